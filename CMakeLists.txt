@@ -1,0 +1,39 @@
+cmake_minimum_required(VERSION 3.21)
+project(osteoscale
+  VERSION 0.1.0
+  DESCRIPTION "Osteometric scaling: least-squares similarity fits (Challis 1995) for muscle atlases"
+  LANGUAGES CXX)
+
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+set(CMAKE_CXX_STANDARD 17)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_POSITION_INDEPENDENT_CODE ON)
+
+# Tests and install rules only when osteoscale is the top-level project (as fmt and CLI11 do).
+option(OSTEOSCALE_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
+option(OSTEOSCALE_BUILD_APP "Build the osteoscale command-line tool" ON)
+option(OSTEOSCALE_INSTALL "Generate install rules" ${PROJECT_IS_TOP_LEVEL})
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(fmt REQUIRED)
+find_package(nlohmann_json 3.9 REQUIRED)
+
+add_subdirectory(lib)
+
+if(OSTEOSCALE_BUILD_APP)
+  find_package(CLI11 REQUIRED)
+  add_subdirectory(app)
+endif()
+
+if(OSTEOSCALE_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+if(OSTEOSCALE_INSTALL)
+  include(cmake/install.cmake)
+endif()

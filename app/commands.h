@@ -1,0 +1,16 @@
+#pragma once
+// The subcommands of the osteoscale tool. Each registers its options on the CLI11 app
+// and returns the action to run once parsing succeeded.
+
+#include <CLI/CLI.hpp>
+
+#include <functional>
+
+namespace osteoscale::cli {
+
+using Action = std::function<void()>;
+
+/// `osteoscale fit SOURCE TARGET ...`
+Action addFitCommand(CLI::App& app);
+
+}  // namespace osteoscale::cli

@@ -1,0 +1,60 @@
+#include "commands.h"
+#include "fit_options.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+#include "osteoscale/landmarks.h"
+#include "osteoscale/report.h"
+
+#include <fmt/format.h>
+
+#include <iostream>
+#include <memory>
+
+namespace osteoscale::cli {
+
+namespace {
+
+struct FitCommand {
+  std::string source;
+  std::string target;
+  std::string json;
+  FitArguments fit;
+
+  void run() const {
+    if (!json.empty()) {
+      for (const std::string& input : {source, target}) {
+        if (samePath(json, input)) {
+          throw InvalidArgumentError(fmt::format("--json '{}' is one of the inputs; refusing to overwrite it", json));
+        }
+      }
+    }
+    const FitOptions options = fit.toOptions();
+    const LandmarkSet source_set = readLandmarksCsv(source, fit.sourceUnit());
+    const LandmarkSet target_set = readLandmarksCsv(target, fit.targetUnit());
+    const LandmarkPairs pairs = matchLandmarks(source_set, target_set);
+    const FitResult result = fitSimilarity(pairs, options);
+    const FitProvenance provenance{source, target};
+    if (!json.empty()) writeFileAtomically(json, fitToJson(result, provenance).dump(2) + "\n");
+    std::cout << formatFitSummary(result, provenance);
+    if (!json.empty()) std::cout << "wrote " << json << "\n";
+  }
+};
+
+}  // namespace
+
+Action addFitCommand(CLI::App& app) {
+  auto command = std::make_shared<FitCommand>();
+  CLI::App* sub = app.add_subcommand("fit", "Fit y = s R x + v from SOURCE (specimen) to TARGET (subject) landmarks");
+  sub->add_option("SOURCE", command->source, "Source (specimen) landmark file: CSV name,x,y,z[,weight]")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);
+  addFitOptions(*sub, command->fit);
+  sub->add_option("--json", command->json, "Write the fit as JSON to this file (atomically)");
+  return [sub, command]() {
+    if (sub->parsed()) command->run();
+  };
+}
+
+}  // namespace osteoscale::cli

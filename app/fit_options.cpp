@@ -1,0 +1,48 @@
+#include "fit_options.h"
+
+#include "osteoscale/error.h"
+
+namespace osteoscale::cli {
+
+void addFitOptions(CLI::App& command, FitArguments& arguments) {
+  command.add_flag("--rigid", arguments.rigid, "Fit a rigid transform (s = 1) instead of a similarity");
+  command.add_option("--reflection", arguments.reflection,
+                     "forbid: det R = +1 (eq. 24 correction); allow: a mirror when it fits better; force: reflect "
+                     "the source across --mirror-plane, then fit a rotation")
+      ->check(CLI::IsMember({"forbid", "allow", "force"}, CLI::ignore_case))
+      ->default_str("forbid");
+  command.add_option("--mirror-plane", arguments.mirror_plane,
+                     "x, y or z: the source coordinate negated by --reflection force (default x)")
+      ->check(CLI::IsMember({"x", "y", "z"}, CLI::ignore_case));
+  command.add_option("--units", arguments.units, "Unit of both landmark files when they do not say: mm, cm or m");
+  command.add_option("--source-units", arguments.source_units, "Unit of the source landmark file")
+      ->excludes("--units");
+  command.add_option("--target-units", arguments.target_units, "Unit of the target landmark file")
+      ->excludes("--units");
+}
+
+FitOptions FitArguments::toOptions() const {
+  FitOptions options;
+  options.mode = rigid ? FitMode::Rigid : FitMode::Similarity;
+  options.reflection = parseReflectionMode(reflection);
+  if (!mirror_plane.empty()) {
+    if (options.reflection == ReflectionMode::Forbid) {
+      throw InvalidArgumentError("--mirror-plane needs --reflection force or allow");
+    }
+    options.mirror_plane = parseMirrorPlane(mirror_plane);
+  }
+  return options;
+}
+
+namespace {
+std::optional<LengthUnit> unitOf(const std::string& specific, const std::string& both) {
+  if (!specific.empty()) return parseLengthUnit(specific);
+  if (!both.empty()) return parseLengthUnit(both);
+  return std::nullopt;
+}
+}  // namespace
+
+std::optional<LengthUnit> FitArguments::sourceUnit() const { return unitOf(source_units, units); }
+std::optional<LengthUnit> FitArguments::targetUnit() const { return unitOf(target_units, units); }
+
+}  // namespace osteoscale::cli

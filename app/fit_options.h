@@ -1,0 +1,31 @@
+#pragma once
+// Command-line options shared by the subcommands that fit: the fit mode, reflection
+// handling and units. Parsing only; the meaning lives in the library.
+
+#include "osteoscale/fit.h"
+#include "osteoscale/units.h"
+
+#include <CLI/CLI.hpp>
+
+#include <optional>
+#include <string>
+
+namespace osteoscale::cli {
+
+struct FitArguments {
+  bool rigid = false;
+  std::string reflection = "forbid";
+  std::string mirror_plane;  // empty: not given
+  std::string units;         // both files
+  std::string source_units;
+  std::string target_units;
+
+  FitOptions toOptions() const;
+  std::optional<LengthUnit> sourceUnit() const;
+  std::optional<LengthUnit> targetUnit() const;
+};
+
+/// Adds --rigid, --reflection, --mirror-plane and the unit options to @p command.
+void addFitOptions(CLI::App& command, FitArguments& arguments);
+
+}  // namespace osteoscale::cli

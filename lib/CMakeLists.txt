@@ -1,0 +1,44 @@
+# One library per concern. Dependencies point one way:
+#   core <- landmarks <- fit <- report
+# Every target has a namespaced alias, osteoscale::<module>, the same name it has
+# after find_package(osteoscale).
+
+set(OSTEOSCALE_MODULES "")
+
+function(osteoscale_module name)
+  cmake_parse_arguments(M "" "" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  add_library(osteoscale_${name} ${M_SOURCES})
+  add_library(osteoscale::${name} ALIAS osteoscale_${name})
+  set_target_properties(osteoscale_${name} PROPERTIES EXPORT_NAME ${name} OUTPUT_NAME osteoscale_${name})
+  target_include_directories(osteoscale_${name} PUBLIC
+    $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+    $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
+  target_compile_features(osteoscale_${name} PUBLIC cxx_std_17)
+  target_compile_options(osteoscale_${name} PRIVATE
+    $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion>)
+  target_link_libraries(osteoscale_${name} PUBLIC ${M_PUBLIC_DEPS} PRIVATE ${M_PRIVATE_DEPS})
+  set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} osteoscale_${name} PARENT_SCOPE)
+endfunction()
+
+include(GNUInstallDirs)
+
+osteoscale_module(core
+  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp
+  PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(landmarks
+  SOURCES src/landmarks/landmark_set.cpp src/landmarks/csv.cpp src/landmarks/matching.cpp
+  PUBLIC_DEPS osteoscale::core Eigen3::Eigen
+  PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(fit
+  SOURCES src/fit/moments.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
+  PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
+  PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(report
+  SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp
+  PUBLIC_DEPS osteoscale::fit nlohmann_json::nlohmann_json
+  PRIVATE_DEPS fmt::fmt)
+
+set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

@@ -1,0 +1,83 @@
+#pragma once
+/// @file landmarks.h
+/// Named landmark sets, the landmark CSV format, and matching a source set to a
+/// target set by name. Coordinates are held in millimetres; each set remembers the
+/// unit its file was written in.
+
+#include "osteoscale/units.h"
+
+#include <Eigen/Core>
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <utility>
+#include <vector>
+
+namespace osteoscale {
+
+/// One named bony landmark.
+struct Landmark {
+  std::string name;          ///< Unique within its set; the key for matching.
+  Eigen::Vector3d position;  ///< Millimetres.
+  double weight = 1.0;       ///< w_i >= 0; 0 marks the landmark as missing.
+  /// Columns of the file beyond name, x, y, z and weight, kept so a round trip loses nothing.
+  std::vector<std::pair<std::string, std::string>> extra;
+};
+
+/// A named set of landmarks, in file order.
+struct LandmarkSet {
+  std::string origin;                              ///< Where it came from (a path), for messages.
+  LengthUnit file_unit = LengthUnit::Millimetre;   ///< The unit of the file it was read from.
+  std::vector<Landmark> landmarks;
+
+  /// The landmark called @p name, or nullptr.
+  const Landmark* find(std::string_view name) const;
+};
+
+/// Parses landmark CSV text: a header `name,x,y,z[,weight]` (any order, further
+/// columns kept), `#` comment lines, blank lines, RFC 4180 quoting, CRLF line ends
+/// and a UTF-8 byte-order mark are accepted.
+/// The file may state its unit in a comment line before the first landmark,
+/// `# unit: m` (mm, cm or m); otherwise @p declared_unit applies, and mm by default.
+/// @param origin         names the text in error messages (usually the file path).
+/// @param declared_unit  the unit the caller says the file is in; coordinates are
+///                       converted to mm. A file that states another unit is an error.
+/// @throws ParseError naming origin and line for a missing header or column, a wrong
+///         field count, a non-numeric or non-finite value, a negative weight, an empty
+///         or duplicate name, an unknown or conflicting unit.
+LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
+                              std::optional<LengthUnit> declared_unit = std::nullopt);
+
+/// Reads a landmark CSV file; see parseLandmarksCsv().
+/// @throws IoError when the file cannot be read; ParseError when it is malformed.
+LandmarkSet readLandmarksCsv(const std::filesystem::path& path,
+                             std::optional<LengthUnit> declared_unit = std::nullopt);
+
+/// Formats @p set as landmark CSV in @p unit, with a comment line stating the unit.
+/// Numbers are written with 17 significant digits, so that parsing them back is exact.
+std::string formatLandmarksCsv(const LandmarkSet& set, LengthUnit unit = LengthUnit::Millimetre);
+
+/// Writes formatLandmarksCsv() to @p path atomically.
+void writeLandmarksCsv(const std::filesystem::path& path, const LandmarkSet& set,
+                       LengthUnit unit = LengthUnit::Millimetre);
+
+/// Landmarks present in both sets, paired by name, as 3 x N matrices (the layout of
+/// Eigen::umeyama). Column i of source and target is landmark names[i].
+struct LandmarkPairs {
+  std::vector<std::string> names;
+  Eigen::Matrix3Xd source;  ///< mm
+  Eigen::Matrix3Xd target;  ///< mm
+  /// The product of the landmark's weights in the two files (1 where a file has none).
+  Eigen::VectorXd weights;
+  std::vector<std::string> source_only;  ///< Names in the source set only, left out.
+  std::vector<std::string> target_only;  ///< Names in the target set only, left out.
+};
+
+/// Pairs @p source and @p target landmarks by name, in source order.
+/// @throws InvalidArgumentError when fewer than 3 names are common to both sets; the
+///         message lists the names found on one side only.
+LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& target);
+
+}  // namespace osteoscale

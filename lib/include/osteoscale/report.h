@@ -1,0 +1,30 @@
+#pragma once
+/// @file report.h
+/// Writers for fit results: JSON (for other tools and for `osteoscale scale`) and a
+/// readable text summary. Every number is in millimetres and the outputs say so.
+
+#include "osteoscale/fit.h"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+
+namespace osteoscale {
+
+/// Where a fit's landmarks came from, for the record in its outputs.
+struct FitProvenance {
+  std::string source_file;
+  std::string target_file;
+};
+
+/// The fit as JSON: scale, rotation (row-major nested arrays), translation,
+/// determinant, mode, reflection, reflection_corrected, mirror_plane (or null),
+/// singular_values, rms, helical_angles_deg, landmarks [{name, weight, residual,
+/// distance}], unmatched, inverse, handedness (or null), warnings, unit ("mm").
+/// Non-finite numbers (a missing landmark without coordinates) are written as null.
+nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance = {});
+
+/// A readable multi-line summary of the fit.
+std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenance = {});
+
+}  // namespace osteoscale

@@ -1,0 +1,378 @@
+// The similarity fit of Challis (1995), with the corrections of notes/math.md.
+// Equation numbers refer to the paper.
+
+#include "osteoscale/fit.h"
+#include "osteoscale/helical.h"
+
+#include <Eigen/Eigenvalues>
+#include <Eigen/SVD>
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <limits>
+
+namespace osteoscale {
+
+namespace {
+
+constexpr double kDegreesPerRadian = 180.0 / M_PI;
+
+/// Principal variances of a scatter matrix, descending.
+Eigen::Vector3d principalVariances(const Eigen::Matrix3d& scatter) {
+  // The iterative solver, not computeDirect(): the closed form loses the small
+  // eigenvalues of a nearly collinear set to rounding of the large one.
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(scatter, Eigen::EigenvaluesOnly);
+  const Eigen::Vector3d ascending = solver.eigenvalues().cwiseMax(0.0);
+  return {ascending(2), ascending(1), ascending(0)};
+}
+
+/// True when the spread sqrt(sigma^2) is nothing but rounding of the mean's magnitude.
+bool coincident(double dispersion, const Eigen::Vector3d& mean) {
+  return dispersion <= 0.0 || std::sqrt(dispersion) <= 64.0 * std::numeric_limits<double>::epsilon() * mean.norm();
+}
+
+/// Rejects the configurations whose fit is not unique (notes/math.md), naming the
+/// frame and the numbers.
+void checkGeometry(const CentredMoments& m, const Eigen::Vector3d& sigma, const FitOptions& options,
+                   std::string_view context) {
+  const double tol = options.degeneracy_tolerance;
+  const auto checkFrame = [&](const char* frame, double dispersion, const Eigen::Vector3d& mean,
+                              const Eigen::Matrix3d& scatter) {
+    if (coincident(dispersion, mean)) {
+      throw CoincidentPointsError(fmt::format(
+          "{}: all {} {} points coincide at ({:.6g}, {:.6g}, {:.6g}) mm (RMS spread {:.3g} mm); no fit is possible",
+          context, m.count, frame, mean.x(), mean.y(), mean.z(), std::sqrt(std::max(dispersion, 0.0))));
+    }
+    const Eigen::Vector3d variances = principalVariances(scatter);
+    if (variances(1) < tol * variances(0)) {
+      throw CollinearPointsError(fmt::format(
+          "{}: the {} points are collinear (principal RMS spreads {:.6g}, {:.3g}, {:.3g} mm; variance ratio "
+          "{:.3g} < tolerance {:.3g}); the rotation about their line is undetermined",
+          context, frame, std::sqrt(variances(0)), std::sqrt(variances(1)), std::sqrt(variances(2)),
+          variances(1) / variances(0), tol));
+    }
+  };
+  checkFrame("source", m.source_scatter.trace(), m.source_mean, m.source_scatter);
+  checkFrame("target", m.target_scatter.trace(), m.target_mean, m.target_scatter);
+  if (sigma(1) < tol * sigma(0)) {
+    throw RankDeficientError(fmt::format(
+        "{}: the cross-dispersion matrix C has rank < 2 (singular values {:.6g}, {:.3g}, {:.3g}; sigma2/sigma1 = "
+        "{:.3g} < {:.3g}): source and target do not correspond in a way that determines a rotation",
+        context, sigma(0), sigma(1), sigma(2), sigma(1) / sigma(0), tol));
+  }
+  if (options.reflection == ReflectionMode::Allow) {
+    if (m.count == 3) {
+      throw HandednessUndecidableError(fmt::format(
+          "{}: --reflection allow needs at least 4 non-coplanar landmarks, but only 3 have weight > 0; 3 points are "
+          "always coplanar, so a mirror and a rotation fit them equally well. Say what you mean: use --reflection "
+          "force (with --mirror-plane) to mirror the specimen, or --reflection forbid",
+          context));
+    }
+    if (sigma(2) < tol * sigma(0)) {
+      throw HandednessUndecidableError(fmt::format(
+          "{}: the landmarks are coplanar (singular values of C {:.6g}, {:.6g}, {:.3g}; sigma3/sigma1 = {:.3g} < "
+          "{:.3g}), so a mirror and a rotation fit them equally well and handedness cannot be decided. Use "
+          "--reflection force (with --mirror-plane) to mirror the specimen, or --reflection forbid",
+          context, sigma(0), sigma(1), sigma(2), sigma(2) / sigma(0), tol));
+    }
+  }
+}
+
+/// sqrt(E_min / W) for a candidate whose tr(R^T C) = trace_rc (notes/math.md).
+double rmsFromMoments(const CentredMoments& m, double scale, double trace_rc) {
+  const double sx2 = m.source_scatter.trace();
+  const double sy2 = m.target_scatter.trace();
+  // Expansion of eq. (25) as in eq. (26): sigma_y^2 + s^2 sigma_x^2 - 2 s tr(R^T C).
+  const double e = sy2 + scale * scale * sx2 - 2.0 * scale * trace_rc;
+  return std::sqrt(std::max(e, 0.0));
+}
+
+}  // namespace
+
+Eigen::Matrix3Xd SimilarityTransform::apply(const Eigen::Matrix3Xd& points) const {
+  return ((scale * rotation) * points).colwise() + translation;
+}
+
+SimilarityTransform SimilarityTransform::inverse() const {
+  SimilarityTransform inv;
+  inv.scale = 1.0 / scale;
+  inv.rotation = rotation.transpose();
+  inv.translation = -(inv.scale * (inv.rotation * translation));
+  return inv;
+}
+
+double HandednessDecision::margin() const { return std::abs(proper_rms - mirror_rms); }
+
+double HandednessDecision::ratio() const {
+  const double winner = std::min(proper_rms, mirror_rms);
+  const double loser = std::max(proper_rms, mirror_rms);
+  return winner > 0.0 ? loser / winner : std::numeric_limits<double>::infinity();
+}
+
+Eigen::Matrix3d reflectionMatrix(MirrorPlane plane) {
+  Eigen::Matrix3d m = Eigen::Matrix3d::Identity();
+  m(static_cast<int>(plane), static_cast<int>(plane)) = -1.0;
+  return m;
+}
+
+MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
+                                std::string_view context) {
+  if (moments.count < 3) {
+    throw TooFewLandmarksError(
+        fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context, moments.count));
+  }
+  // Force mode: reflect the source, x -> M x. The moments follow without another pass:
+  // xbar -> M xbar, C -> C M, the source scatter -> M S M.
+  const bool force = options.reflection == ReflectionMode::Force;
+  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
+  CentredMoments m = moments;
+  if (force) {
+    m.source_mean = mirror * moments.source_mean;
+    m.cross_dispersion = moments.cross_dispersion * mirror;
+    m.source_scatter = mirror * moments.source_scatter * mirror;
+  }
+
+  // Eq. (20): C = U W V^T.
+  const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.cross_dispersion, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::Vector3d sigma = svd.singularValues();
+  checkGeometry(m, sigma, options, context);
+  const Eigen::Matrix3d& U = svd.matrixU();
+  const Eigen::Matrix3d& V = svd.matrixV();
+  const double det_uv = U.determinant() * V.determinant() < 0.0 ? -1.0 : 1.0;
+
+  const bool similarity = options.mode == FitMode::Similarity;
+  const double sx2 = m.source_scatter.trace();
+  // Eq. (27), corrected: s = tr(R^T C) / sigma_x^2, and tr(R^T C) = tr(D W).
+  const auto scaleFor = [&](double trace_rc) { return similarity ? trace_rc / sx2 : 1.0; };
+  const double trace_unconstrained = sigma(0) + sigma(1) + sigma(2);   // D = I: R = U V^T, eq. (23)
+  const double trace_flipped = sigma(0) + sigma(1) - sigma(2);         // D = diag(1, 1, -1)
+
+  MomentSolution solution;
+  solution.singular_values = sigma;
+  double d = 1.0;
+  if (options.reflection == ReflectionMode::Allow) {
+    // The unconstrained optimum U V^T has det = det U det V; its rival flips sigma3.
+    HandednessDecision decision;
+    const double rms_unconstrained = rmsFromMoments(m, scaleFor(trace_unconstrained), trace_unconstrained);
+    const double rms_flipped = rmsFromMoments(m, scaleFor(trace_flipped), trace_flipped);
+    decision.mirror_chosen = det_uv < 0.0;
+    decision.proper_rms = decision.mirror_chosen ? rms_flipped : rms_unconstrained;
+    decision.mirror_rms = decision.mirror_chosen ? rms_unconstrained : rms_flipped;
+    solution.handedness = decision;
+    const double s_rival = scaleFor(trace_flipped);
+    SimilarityTransform& rival = solution.rival.emplace();
+    rival.scale = s_rival;
+    rival.rotation = U * Eigen::Vector3d(1.0, 1.0, -1.0).asDiagonal() * V.transpose();
+    rival.translation = moments.target_mean - s_rival * (rival.rotation * moments.source_mean);
+  } else {
+    // Eq. (24): D = diag(1, 1, det U det V) keeps det R = +1.
+    d = det_uv;
+    solution.reflection_corrected = det_uv < 0.0;
+  }
+  const double trace_rc = d > 0.0 ? trace_unconstrained : trace_flipped;
+  Eigen::Matrix3d R = U * Eigen::Vector3d(1.0, 1.0, d).asDiagonal() * V.transpose();
+  const double s = scaleFor(trace_rc);
+  if (force) R = R * mirror;  // y = s R_p (M x) + v = s (R_p M) x + v
+  // Eq. (28): v = ybar - s R xbar, with the original (unreflected) source mean.
+  solution.transform.scale = s;
+  solution.transform.rotation = R;
+  solution.transform.translation = moments.target_mean - s * (R * moments.source_mean);
+  solution.mirrored = R.determinant() < 0.0;
+  solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
+  return solution;
+}
+
+namespace {
+
+std::string landmarkName(const std::vector<std::string>& names, Eigen::Index i) {
+  return names.empty() ? fmt::format("#{}", i + 1) : names[static_cast<std::size_t>(i)];
+}
+
+void validateInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                    const std::vector<std::string>& names) {
+  const Eigen::Index n = source.cols();
+  if (target.cols() != n || weights.size() != n || (!names.empty() && static_cast<Eigen::Index>(names.size()) != n)) {
+    throw InvalidArgumentError(fmt::format("fit inputs disagree in size: {} source points, {} target points, {} "
+                                           "weights, {} names",
+                                           n, target.cols(), weights.size(), names.size()));
+  }
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double w = weights(i);
+    if (!std::isfinite(w) || w < 0.0) {
+      throw InvalidWeightError(fmt::format("landmark '{}': weight {} is {}; weights must be finite and >= 0 (0 marks "
+                                           "a missing landmark)",
+                                           landmarkName(names, i), w, std::isfinite(w) ? "negative" : "not finite"));
+    }
+    if (w == 0.0) continue;
+    for (const auto& [frame, points] : {std::pair<const char*, const Eigen::Matrix3Xd*>{"source", &source},
+                                        std::pair<const char*, const Eigen::Matrix3Xd*>{"target", &target}}) {
+      const Eigen::Vector3d p = points->col(i);
+      if (!p.allFinite()) {
+        throw NonFiniteCoordinateError(fmt::format("landmark '{}': the {} coordinates ({}, {}, {}) are not finite",
+                                                   landmarkName(names, i), frame, p.x(), p.y(), p.z()));
+      }
+    }
+  }
+}
+
+double weightedRms(const SimilarityTransform& transform, const Eigen::Matrix3Xd& source,
+                   const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights) {
+  double sum = 0.0;
+  double total = 0.0;
+  for (Eigen::Index i = 0; i < source.cols(); ++i) {
+    const double w2 = weights(i) * weights(i);
+    if (w2 == 0.0) continue;
+    sum += w2 * (transform.apply(Eigen::Vector3d(source.col(i))) - target.col(i)).squaredNorm();
+    total += w2;
+  }
+  return std::sqrt(sum / total);
+}
+
+std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
+  std::vector<std::string> used;
+  std::vector<std::string> missing;
+  for (Eigen::Index i = 0; i < weights.size(); ++i) {
+    (weights(i) > 0.0 ? used : missing).push_back(landmarkName(names, i));
+  }
+  std::string text = fmt::format("landmarks [{}]", fmt::join(used, ", "));
+  if (!missing.empty()) text += fmt::format(" (weight 0, left out: [{}])", fmt::join(missing, ", "));
+  return text;
+}
+
+}  // namespace
+
+FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                        const Eigen::VectorXd& weights, const FitOptions& options,
+                        const std::vector<std::string>& names) {
+  validateInputs(source, target, weights, names);
+  const CentredMoments moments = computeMoments(source, target, weights);
+  const MomentSolution solution = solveFromMoments(moments, options, describeLandmarks(weights, names));
+
+  FitResult result;
+  result.options = options;
+  result.transform = solution.transform;
+  result.inverse = solution.transform.inverse();
+  result.determinant = solution.transform.determinant();
+  result.reflection_corrected = solution.reflection_corrected;
+  result.mirrored = solution.mirrored;
+  result.singular_values = solution.singular_values;
+  result.handedness = solution.handedness;
+  result.used_landmarks = moments.count;
+  result.total_weight = moments.total_weight;
+
+  // Residuals straight from the data: more accurate than the moment identity when
+  // the fit is nearly exact, and they give each landmark's own error.
+  const Eigen::Index n = source.cols();
+  result.landmarks.reserve(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    LandmarkResidual r;
+    r.name = landmarkName(names, i);
+    r.weight = weights(i);
+    r.residual = solution.transform.apply(Eigen::Vector3d(source.col(i))) - target.col(i);
+    r.distance = r.residual.norm();
+    result.landmarks.push_back(std::move(r));
+  }
+  result.rms = weightedRms(solution.transform, source, target, weights);
+  if (solution.rival) {
+    // The moment identity loses ~sqrt(eps) of the spread to cancellation; with the
+    // data at hand both candidates' RMS are evaluated directly instead.
+    HandednessDecision& decision = *result.handedness;
+    const double rival_rms = weightedRms(*solution.rival, source, target, weights);
+    (decision.mirror_chosen ? decision.mirror_rms : decision.proper_rms) = result.rms;
+    (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
+  }
+
+  Eigen::Matrix3d proper = solution.transform.rotation;
+  if (solution.mirrored) {
+    // R = R_p M with M the reflection across the named plane; M^2 = I gives R_p = R M.
+    result.mirror_plane = options.mirror_plane;
+    proper = proper * reflectionMatrix(options.mirror_plane);
+  }
+  result.helical_angles_deg = kDegreesPerRadian * helicalVector(proper);
+
+  if (solution.reflection_corrected) {
+    result.warnings.push_back(fmt::format(
+        "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
+        "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
+        "force",
+        solution.singular_values(2)));
+  }
+  if (result.handedness) {
+    const HandednessDecision& h = *result.handedness;
+    if (h.ratio() < options.handedness_warning_ratio) {
+      result.warnings.push_back(fmt::format(
+          "handedness is weakly determined: the best {} fit has RMS {:.4g} mm and the best {} fit {:.4g} mm "
+          "(ratio {:.3g} < {:.3g}); consider --reflection force or forbid",
+          h.mirror_chosen ? "mirrored" : "proper", std::min(h.proper_rms, h.mirror_rms),
+          h.mirror_chosen ? "proper" : "mirrored", std::max(h.proper_rms, h.mirror_rms), h.ratio(),
+          options.handedness_warning_ratio));
+    }
+  }
+  return result;
+}
+
+FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
+  FitResult result = fitSimilarity(pairs.source, pairs.target, pairs.weights, options, pairs.names);
+  result.unmatched = pairs.source_only;
+  result.unmatched.insert(result.unmatched.end(), pairs.target_only.begin(), pairs.target_only.end());
+  return result;
+}
+
+namespace {
+std::string lower(std::string_view text) {
+  std::string out(text);
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return out;
+}
+}  // namespace
+
+ReflectionMode parseReflectionMode(std::string_view text) {
+  const std::string t = lower(text);
+  if (t == "forbid") return ReflectionMode::Forbid;
+  if (t == "allow") return ReflectionMode::Allow;
+  if (t == "force") return ReflectionMode::Force;
+  throw InvalidArgumentError(fmt::format("unknown reflection mode '{}' (use forbid, allow or force)", text));
+}
+
+MirrorPlane parseMirrorPlane(std::string_view text) {
+  const std::string t = lower(text);
+  if (t == "x") return MirrorPlane::X;
+  if (t == "y") return MirrorPlane::Y;
+  if (t == "z") return MirrorPlane::Z;
+  throw InvalidArgumentError(fmt::format("unknown mirror plane '{}' (use x, y or z)", text));
+}
+
+FitMode parseFitMode(std::string_view text) {
+  const std::string t = lower(text);
+  if (t == "similarity") return FitMode::Similarity;
+  if (t == "rigid") return FitMode::Rigid;
+  throw InvalidArgumentError(fmt::format("unknown fit mode '{}' (use similarity or rigid)", text));
+}
+
+std::string_view reflectionModeName(ReflectionMode mode) noexcept {
+  switch (mode) {
+    case ReflectionMode::Forbid: return "forbid";
+    case ReflectionMode::Allow: return "allow";
+    case ReflectionMode::Force: return "force";
+  }
+  return "forbid";
+}
+
+std::string_view mirrorPlaneName(MirrorPlane plane) noexcept {
+  switch (plane) {
+    case MirrorPlane::X: return "x";
+    case MirrorPlane::Y: return "y";
+    case MirrorPlane::Z: return "z";
+  }
+  return "x";
+}
+
+std::string_view fitModeName(FitMode mode) noexcept {
+  return mode == FitMode::Rigid ? "rigid" : "similarity";
+}
+
+}  // namespace osteoscale

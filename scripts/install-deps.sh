@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Installs every build and test dependency of osteoscale from Debian 12's packages.
+# Idempotent: packages already installed are skipped, and apt is not touched at all
+# when nothing is missing, so a second run takes well under a second.
+set -euo pipefail
+
+packages=(
+  build-essential cmake pkg-config git
+  libeigen3-dev          # linear algebra (fit)
+  libassimp-dev          # mesh I/O
+  libvtk9-dev            # .vtp I/O and off-screen rendering
+  libosmesa6-dev         # off-screen OpenGL for VTK
+  libgtest-dev libgmock-dev googletest  # tests
+  libbenchmark-dev       # bench/
+  libcli11-dev           # argument parsing (app)
+  nlohmann-json3-dev     # JSON (landmarks, fits, reports)
+  libfmt-dev             # formatting
+  libtomlplusplus-dev    # study files
+)
+
+missing=()
+for p in "${packages[@]}"; do
+  if ! dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed"; then
+    missing+=("$p")
+  fi
+done
+
+if [ ${#missing[@]} -eq 0 ]; then
+  echo "install-deps: all ${#packages[@]} packages already installed"
+  exit 0
+fi
+
+echo "install-deps: installing ${missing[*]}"
+sudo_cmd=()
+if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+export DEBIAN_FRONTEND=noninteractive
+"${sudo_cmd[@]}" apt-get update -qq
+"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"

@@ -1,0 +1,36 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# One test executable per area.
+function(osteoscale_test name)
+  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  add_executable(${name} ${T_SOURCES})
+  target_link_libraries(${name} PRIVATE ${T_LIBS} Eigen3::Eigen GTest::gtest GTest::gtest_main)
+  target_compile_definitions(${name} PRIVATE
+    OSTEOSCALE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
+    OSTEOSCALE_SPECIMENS="${PROJECT_SOURCE_DIR}/specimens")
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
+endfunction()
+
+osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp LIBS osteoscale::fit)
+osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp LIBS osteoscale::landmarks)
+osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
+
+if(TARGET osteoscale)
+  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp LIBS nlohmann_json::nlohmann_json)
+  target_compile_definitions(cli_tests PRIVATE
+    OSTEOSCALE_EXE="$<TARGET_FILE:osteoscale>" OSTEOSCALE_VERSION="${PROJECT_VERSION}")
+  add_dependencies(cli_tests osteoscale)
+endif()
+
+# find_package(osteoscale) works after install: install into a scratch prefix, then
+# configure, build and run a small consumer project against it.
+if(OSTEOSCALE_INSTALL)
+  add_test(NAME install_and_consume
+    COMMAND ${CMAKE_COMMAND}
+      -DBUILD_DIR=${PROJECT_BINARY_DIR}
+      -DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer
+      -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-check
+      -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
+  set_tests_properties(install_and_consume PROPERTIES TIMEOUT 600)
+endif()

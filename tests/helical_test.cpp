@@ -1,0 +1,55 @@
+#include "osteoscale/helical.h"
+#include "osteoscale/error.h"
+#include "test_support.h"
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+namespace osteoscale {
+namespace {
+
+Eigen::Matrix3d rotation(double angle, const Eigen::Vector3d& axis) {
+  return Eigen::AngleAxisd(angle, axis.normalized()).toRotationMatrix();
+}
+
+TEST(Helical, RoundTripOverTheWholeRange) {
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> angle(0.0, M_PI);
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const double theta = angle(rng);
+    const Eigen::Vector3d theta_n = helicalVector(rotation(theta, axis));
+    EXPECT_LT((theta_n - theta * axis).norm(), 1e-12) << "theta " << theta;
+    EXPECT_LT((rotationFromHelical(theta_n) - rotation(theta, axis)).cwiseAbs().maxCoeff(), 1e-14);
+  }
+}
+
+TEST(Helical, NearZero) {
+  const Eigen::Vector3d axis = Eigen::Vector3d(1, -2, 0.5).normalized();
+  for (double theta : {0.0, 1e-14, 1e-10, 1e-7, 1e-5, 1e-3}) {
+    const Eigen::Vector3d theta_n = helicalVector(rotation(theta, axis));
+    EXPECT_LT((theta_n - theta * axis).norm(), 1e-15 + 1e-12 * theta) << theta;
+  }
+}
+
+TEST(Helical, NearOneEightyDegrees) {
+  const Eigen::Vector3d axis = Eigen::Vector3d(0.3, 0.4, -0.8).normalized();
+  for (double gap : {0.0, 1e-12, 1e-9, 1e-6, 1e-3, 0.1}) {
+    const double theta = M_PI - gap;
+    const Eigen::Vector3d theta_n = helicalVector(rotation(theta, axis));
+    // At exactly pi the sign of n is arbitrary: theta n and -theta n are the same rotation.
+    const double error = gap == 0.0 ? std::min((theta_n - theta * axis).norm(), (theta_n + theta * axis).norm())
+                                    : (theta_n - theta * axis).norm();
+    EXPECT_LT(error, 1e-9) << "gap " << gap;
+  }
+}
+
+TEST(Helical, RejectsAMirror) {
+  Eigen::Matrix3d mirror = Eigen::Matrix3d::Identity();
+  mirror(0, 0) = -1.0;
+  EXPECT_THROW_WITH(helicalVector(mirror), InvalidArgumentError, "det R = -1");
+}
+
+}  // namespace
+}  // namespace osteoscale
