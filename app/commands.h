@@ -13,4 +13,7 @@ using Action = std::function<void()>;
 /// `osteoscale fit SOURCE TARGET ...`
 Action addFitCommand(CLI::App& app);
 
+/// `osteoscale crossval SOURCE TARGET ...`
+Action addCrossValidationCommand(CLI::App& app);
+
 }  // namespace osteoscale::cli

@@ -6,8 +6,6 @@
 #include "osteoscale/landmarks.h"
 #include "osteoscale/report.h"
 
-#include <fmt/format.h>
-
 #include <iostream>
 #include <memory>
 
@@ -22,18 +20,9 @@ struct FitCommand {
   FitArguments fit;
 
   void run() const {
-    if (!json.empty()) {
-      for (const std::string& input : {source, target}) {
-        if (samePath(json, input)) {
-          throw InvalidArgumentError(fmt::format("--json '{}' is one of the inputs; refusing to overwrite it", json));
-        }
-      }
-    }
+    checkOutputsAreNotInputs({json}, {source, target});
     const FitOptions options = fit.toOptions();
-    const LandmarkSet source_set = readLandmarksCsv(source, fit.sourceUnit());
-    const LandmarkSet target_set = readLandmarksCsv(target, fit.targetUnit());
-    const LandmarkPairs pairs = matchLandmarks(source_set, target_set);
-    const FitResult result = fitSimilarity(pairs, options);
+    const FitResult result = fitSimilarity(loadLandmarkPairs(source, target, fit), options);
     const FitProvenance provenance{source, target};
     if (!json.empty()) writeFileAtomically(json, fitToJson(result, provenance).dump(2) + "\n");
     std::cout << formatFitSummary(result, provenance);

@@ -42,6 +42,10 @@ std::optional<LengthUnit> unitOf(const std::string& specific, const std::string&
 }
 }  // namespace
 
+LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments) {
+  return matchLandmarks(readLandmarksCsv(source, arguments.sourceUnit()), readLandmarksCsv(target, arguments.targetUnit()));
+}
+
 std::optional<LengthUnit> FitArguments::sourceUnit() const { return unitOf(source_units, units); }
 std::optional<LengthUnit> FitArguments::targetUnit() const { return unitOf(target_units, units); }
 

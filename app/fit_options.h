@@ -3,6 +3,7 @@
 // handling and units. Parsing only; the meaning lives in the library.
 
 #include "osteoscale/fit.h"
+#include "osteoscale/landmarks.h"
 #include "osteoscale/units.h"
 
 #include <CLI/CLI.hpp>
@@ -24,6 +25,9 @@ struct FitArguments {
   std::optional<LengthUnit> sourceUnit() const;
   std::optional<LengthUnit> targetUnit() const;
 };
+
+/// Reads both landmark files with the declared units and pairs them by name.
+LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments);
 
 /// Adds --rigid, --reflection, --mirror-plane and the unit options to @p command.
 void addFitOptions(CLI::App& command, FitArguments& arguments);

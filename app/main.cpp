@@ -17,7 +17,8 @@ int main(int argc, char** argv) {
   app.require_subcommand(1);
   app.failure_message([](const CLI::App*, const CLI::Error& e) { return std::string("error: ") + e.what() + "\n"; });
 
-  const std::vector<osteoscale::cli::Action> actions{osteoscale::cli::addFitCommand(app)};
+  const std::vector<osteoscale::cli::Action> actions{osteoscale::cli::addFitCommand(app),
+                                                     osteoscale::cli::addCrossValidationCommand(app)};
 
   try {
     app.parse(argc, argv);

@@ -1,5 +1,5 @@
 # One library per concern. Dependencies point one way:
-#   core <- landmarks <- fit <- report
+#   core <- landmarks <- fit <- crossval <- report
 # Every target has a namespaced alias, osteoscale::<module>, the same name it has
 # after find_package(osteoscale).
 
@@ -32,13 +32,18 @@ osteoscale_module(landmarks
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(fit
-  SOURCES src/fit/moments.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
+  SOURCES src/fit/moments.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp src/fit/error_prediction.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
 
+osteoscale_module(crossval
+  SOURCES src/crossval/leave_one_out.cpp
+  PUBLIC_DEPS osteoscale::fit
+  PRIVATE_DEPS fmt::fmt)
+
 osteoscale_module(report
-  SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp
-  PUBLIC_DEPS osteoscale::fit nlohmann_json::nlohmann_json
+  SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
+  PUBLIC_DEPS osteoscale::crossval nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

@@ -13,11 +13,12 @@ function(osteoscale_test name)
 endfunction()
 
 osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp LIBS osteoscale::fit)
+osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp LIBS osteoscale::landmarks)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 
 if(TARGET osteoscale)
-  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp LIBS nlohmann_json::nlohmann_json)
+  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(cli_tests PRIVATE
     OSTEOSCALE_EXE="$<TARGET_FILE:osteoscale>" OSTEOSCALE_VERSION="${PROJECT_VERSION}")
   add_dependencies(cli_tests osteoscale)

@@ -7,6 +7,7 @@
 #include <filesystem>
 #include <string>
 #include <string_view>
+#include <vector>
 
 namespace osteoscale {
 
@@ -22,5 +23,11 @@ std::string readFile(const std::filesystem::path& path);
 /// True when @p a and @p b name the same existing file (after resolving links), or the
 /// same path when neither exists. Used to refuse an output that would overwrite an input.
 bool samePath(const std::filesystem::path& a, const std::filesystem::path& b);
+
+/// Refuses outputs that would overwrite an input, or that name one file twice.
+/// Empty paths (an output not asked for) are ignored.
+/// @throws InvalidArgumentError naming the path.
+void checkOutputsAreNotInputs(const std::vector<std::filesystem::path>& outputs,
+                              const std::vector<std::filesystem::path>& inputs);
 
 }  // namespace osteoscale

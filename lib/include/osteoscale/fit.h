@@ -160,6 +160,12 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
                         const Eigen::VectorXd& weights, const FitOptions& options = {},
                         const std::vector<std::string>& names = {});
 
+/// Checks what fitSimilarity() checks before it fits: equal sizes, weights finite and
+/// >= 0, finite coordinates wherever w > 0.
+/// @throws InvalidArgumentError, InvalidWeightError, NonFiniteCoordinateError
+void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                       const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
+
 /// Fits matched landmarks; FitResult::unmatched lists the names left out.
 FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options = {});
 

@@ -99,4 +99,21 @@ bool samePath(const fs::path& a, const fs::path& b) {
   return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
 }
 
+void checkOutputsAreNotInputs(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {
+  for (std::size_t i = 0; i < outputs.size(); ++i) {
+    if (outputs[i].empty()) continue;
+    for (const fs::path& input : inputs) {
+      if (samePath(outputs[i], input)) {
+        throw InvalidArgumentError(
+            fmt::format("output '{}' is one of the inputs; refusing to overwrite it", outputs[i].string()));
+      }
+    }
+    for (std::size_t j = 0; j < i; ++j) {
+      if (!outputs[j].empty() && samePath(outputs[i], outputs[j])) {
+        throw InvalidArgumentError(fmt::format("output '{}' is named twice", outputs[i].string()));
+      }
+    }
+  }
+}
+
 }  // namespace osteoscale

@@ -191,8 +191,10 @@ std::string landmarkName(const std::vector<std::string>& names, Eigen::Index i) 
   return names.empty() ? fmt::format("#{}", i + 1) : names[static_cast<std::size_t>(i)];
 }
 
-void validateInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
-                    const std::vector<std::string>& names) {
+}  // namespace
+
+void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                       const std::vector<std::string>& names) {
   const Eigen::Index n = source.cols();
   if (target.cols() != n || weights.size() != n || (!names.empty() && static_cast<Eigen::Index>(names.size()) != n)) {
     throw InvalidArgumentError(fmt::format("fit inputs disagree in size: {} source points, {} target points, {} "
@@ -217,6 +219,8 @@ void validateInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
     }
   }
 }
+
+namespace {
 
 double weightedRms(const SimilarityTransform& transform, const Eigen::Matrix3Xd& source,
                    const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights) {
@@ -247,7 +251,7 @@ std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<
 FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                         const Eigen::VectorXd& weights, const FitOptions& options,
                         const std::vector<std::string>& names) {
-  validateInputs(source, target, weights, names);
+  validateFitInputs(source, target, weights, names);
   const CentredMoments moments = computeMoments(source, target, weights);
   const MomentSolution solution = solveFromMoments(moments, options, describeLandmarks(weights, names));
 

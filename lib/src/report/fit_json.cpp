@@ -1,20 +1,14 @@
 #include "osteoscale/report.h"
 
-#include <cmath>
+#include "json_numbers.h"
 
 namespace osteoscale {
 
 namespace {
 
-nlohmann::json number(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr); }
-
-nlohmann::json vector3(const Eigen::Vector3d& v) { return {number(v.x()), number(v.y()), number(v.z())}; }
-
-nlohmann::json matrix3(const Eigen::Matrix3d& m) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (int r = 0; r < 3; ++r) rows.push_back({number(m(r, 0)), number(m(r, 1)), number(m(r, 2))});
-  return rows;
-}
+using report_detail::matrix3;
+using report_detail::number;
+using report_detail::vector3;
 
 nlohmann::json transformJson(const SimilarityTransform& t) {
   return {{"scale", number(t.scale)}, {"rotation", matrix3(t.rotation)}, {"translation", vector3(t.translation)}};

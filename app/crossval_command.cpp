@@ -1,0 +1,67 @@
+#include "commands.h"
+#include "fit_options.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
+
+#include <iostream>
+#include <memory>
+
+namespace osteoscale::cli {
+
+namespace {
+
+struct CrossValidationCommand {
+  std::string source;
+  std::string target;
+  std::string csv;
+  std::string json;
+  std::string markdown;
+  double flag_factor = 3.0;
+  double flag_min = 1.0;
+  FitArguments fit;
+
+  void run() const {
+    checkOutputsAreNotInputs({csv, json, markdown}, {source, target});
+    CrossValidationOptions options;
+    options.fit = fit.toOptions();
+    options.flag_factor = flag_factor;
+    options.flag_min_distance = flag_min;
+    const CrossValidationResult result = leaveOneOut(loadLandmarkPairs(source, target, fit), options);
+    // Everything is computed before the first file is written.
+    if (!csv.empty()) writeFileAtomically(csv, formatCrossValidationCsv(result));
+    if (!json.empty()) writeFileAtomically(json, crossValidationToJson(result).dump(2) + "\n");
+    if (!markdown.empty()) {
+      writeFileAtomically(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
+    }
+    std::cout << formatCrossValidationSummary(result);
+  }
+};
+
+}  // namespace
+
+Action addCrossValidationCommand(CLI::App& app) {
+  auto command = std::make_shared<CrossValidationCommand>();
+  CLI::App* sub = app.add_subcommand(
+      "crossval", "Leave-one-out cross-validation: predict each landmark from a fit to the others");
+  sub->add_option("SOURCE", command->source, "Source (specimen) landmark file")->required()->check(CLI::ExistingFile);
+  sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);
+  addFitOptions(*sub, command->fit);
+  sub->add_option("--flag-factor", command->flag_factor,
+                  "Flag a landmark whose error exceeds this multiple of the median error")
+      ->check(CLI::PositiveNumber)
+      ->default_str("3");
+  sub->add_option("--flag-min", command->flag_min,
+                  "... and exceeds this distance in mm (errors below picking precision are never flagged)")
+      ->check(CLI::NonNegativeNumber)
+      ->default_str("1");
+  sub->add_option("--csv", command->csv, "Write one row per landmark as CSV");
+  sub->add_option("--json", command->json, "Write the folds and summary as JSON");
+  sub->add_option("--markdown", command->markdown, "Write a Markdown table laid out like Challis (1995) Table 1");
+  return [sub, command]() {
+    if (sub->parsed()) command->run();
+  };
+}
+
+}  // namespace osteoscale::cli

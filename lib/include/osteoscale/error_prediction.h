@@ -1,0 +1,39 @@
+#pragma once
+/// @file error_prediction.h
+/// Predicted target registration error (TRE) at a point that was never measured, after
+/// Fitzpatrick, West & Maurer (1998), IEEE TMI 17(5):694-702, for N fiducials with
+/// isotropic fiducial localisation error (FLE):
+///
+///     <TRE^2(r)> = <FLE^2>/N * (1 + (1/3) sum_k d_k^2 / f_k^2)          (FWM eq. 46)
+///     <FRE^2>    = (1 - 2/N) <FLE^2>                                      (FWM eq. 10, rigid)
+///
+/// d_k is the distance of r from principal axis k of the fiducial configuration and
+/// f_k the RMS distance of the fiducials from that axis.
+
+#include "osteoscale/fit.h"
+
+#include <Eigen/Core>
+
+namespace osteoscale {
+
+/// The principal axes of a (weighted) fiducial configuration, from its moments.
+struct FiducialConfiguration {
+  Eigen::Index count = 0;
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d axes = Eigen::Matrix3d::Identity();       ///< columns: unit principal axes
+  Eigen::Vector3d variances = Eigen::Vector3d::Zero();      ///< along each axis
+
+  /// From the source side of @p moments.
+  static FiducialConfiguration fromSourceMoments(const CentredMoments& moments);
+
+  /// RMS TRE predicted at @p point (same frame as the configuration), for RMS FLE @p fle.
+  double predictTre(const Eigen::Vector3d& point, double fle) const;
+};
+
+/// RMS FLE estimated from a fit's RMS residual (FRE). The rigid expectation
+/// FRE^2 = (1 - 2/N) FLE^2 counts 6 fitted parameters against 3N coordinates; a
+/// similarity fit has 7, so FRE^2 = (1 - p/(3N)) FLE^2 with p = 6 or 7.
+/// Returns NaN when the fit has no residual degrees of freedom.
+double estimateFle(double fre, Eigen::Index n, FitMode mode);
+
+}  // namespace osteoscale

@@ -1,0 +1,199 @@
+// Leave-one-out cross-validation (Challis 1995, Application 2 and Table 1), in O(n) by
+// downdating the moment sums (notes/math.md), and by naive refits for reference.
+
+#include "osteoscale/crossval.h"
+#include "osteoscale/error_prediction.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace osteoscale {
+
+namespace {
+
+void requireFolds(const LandmarkPairs& pairs) {
+  validateFitInputs(pairs.source, pairs.target, pairs.weights, pairs.names);
+  const Eigen::Index n = (pairs.weights.array() > 0.0).count();
+  if (n < 4) {
+    throw TooFewLandmarksError(fmt::format(
+        "leave-one-out needs at least 4 landmarks with weight > 0 (each fold fits the others), but there are {}", n));
+  }
+}
+
+/// Fills the fold's derived numbers from its prediction.
+void completeFold(CrossValidationFold& fold) {
+  fold.error = fold.predicted - fold.measured;
+  fold.distance = fold.error.norm();
+  for (int k = 0; k < 3; ++k) {
+    fold.relative_difference(k) = fold.measured(k) != 0.0 ? std::abs(fold.error(k) / fold.measured(k))
+                                                           : std::numeric_limits<double>::quiet_NaN();
+  }
+}
+
+FoldStatistics statistics(std::vector<double> values) {
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
+  if (values.empty()) {
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    return {nan, nan, nan, nan};
+  }
+  std::sort(values.begin(), values.end());
+  double sum = 0.0;
+  double sum_squares = 0.0;
+  for (double v : values) {
+    sum += v;
+    sum_squares += v * v;
+  }
+  const std::size_t n = values.size();
+  FoldStatistics stats;
+  stats.mean = sum / static_cast<double>(n);
+  stats.median = n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
+  stats.max = values.back();
+  stats.rms = std::sqrt(sum_squares / static_cast<double>(n));
+  return stats;
+}
+
+/// Flags outliers and fills the summary.
+void summarize(CrossValidationResult& result) {
+  CrossValidationSummary& summary = result.summary;
+  summary.folds = static_cast<Eigen::Index>(result.folds.size());
+  std::vector<double> distance, tre, relative[3], absolute[3];
+  for (const CrossValidationFold& fold : result.folds) {
+    if (fold.degenerate) {
+      ++summary.degenerate_folds;
+      continue;
+    }
+    distance.push_back(fold.distance);
+    tre.push_back(fold.predicted_tre);
+    for (int k = 0; k < 3; ++k) {
+      relative[k].push_back(fold.relative_difference(k));
+      absolute[k].push_back(std::abs(fold.error(k)));
+    }
+  }
+  summary.distance = statistics(distance);
+  summary.predicted_tre = statistics(tre);
+  for (int k = 0; k < 3; ++k) {
+    summary.relative_difference[k] = statistics(relative[k]);
+    summary.absolute_error[k] = statistics(absolute[k]);
+  }
+  const double threshold =
+      std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
+  for (CrossValidationFold& fold : result.folds) {
+    fold.flagged = !fold.degenerate && fold.distance > threshold;
+    if (fold.flagged) ++summary.flagged_folds;
+  }
+}
+
+/// The TRE predicted at the left-out source point from the fold's configuration.
+double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, FitMode mode) {
+  const double fle = estimateFle(fold_rms, fold_moments.count, mode);
+  return FiducialConfiguration::fromSourceMoments(fold_moments).predictTre(point, fle);
+}
+
+}  // namespace
+
+CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
+  requireFolds(pairs);
+  const Eigen::Matrix3Xd& x = pairs.source;
+  const Eigen::Matrix3Xd& y = pairs.target;
+  const Eigen::VectorXd& w = pairs.weights;
+  const Eigen::Index n = x.cols();
+
+  // Centre on the full-set centroid first: the fits do not change, and the downdated
+  // uncentred sums below then do not cancel catastrophically far from the origin.
+  const CentredMoments full = computeMoments(x, y, w);
+
+  // The full set's uncentred sums about that centroid: everything a fit needs.
+  double total = 0.0;
+  Eigen::Vector3d sum_x = Eigen::Vector3d::Zero();
+  Eigen::Vector3d sum_y = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d sum_yx = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d sum_xx = Eigen::Matrix3d::Zero();
+  Eigen::Matrix3d sum_yy = Eigen::Matrix3d::Zero();
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double w2 = w(i) * w(i);
+    if (w2 == 0.0) continue;
+    const Eigen::Vector3d xi = x.col(i) - full.source_mean;
+    const Eigen::Vector3d yi = y.col(i) - full.target_mean;
+    total += w2;
+    sum_x += w2 * xi;
+    sum_y += w2 * yi;
+    sum_yx.noalias() += w2 * yi * xi.transpose();
+    sum_xx.noalias() += w2 * xi * xi.transpose();
+    sum_yy.noalias() += w2 * yi * yi.transpose();
+  }
+
+  CrossValidationResult result;
+  result.options = options;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    const double w2 = w(j) * w(j);
+    if (w2 == 0.0) continue;  // a missing landmark is neither a fold nor used
+    CrossValidationFold fold;
+    fold.name = pairs.names[static_cast<std::size_t>(j)];
+    fold.measured = y.col(j);
+    const Eigen::Vector3d xj = x.col(j) - full.source_mean;
+    const Eigen::Vector3d yj = y.col(j) - full.target_mean;
+
+    // Downdate: subtract landmark j's terms, then centre (C = S_yx/W - ybar xbar^T).
+    CentredMoments m;
+    m.count = full.count - 1;
+    m.total_weight = total - w2;
+    m.source_mean = (sum_x - w2 * xj) / m.total_weight;
+    m.target_mean = (sum_y - w2 * yj) / m.total_weight;
+    m.cross_dispersion =
+        (sum_yx - w2 * yj * xj.transpose()) / m.total_weight - m.target_mean * m.source_mean.transpose();
+    m.source_scatter =
+        (sum_xx - w2 * xj * xj.transpose()) / m.total_weight - m.source_mean * m.source_mean.transpose();
+    m.target_scatter =
+        (sum_yy - w2 * yj * yj.transpose()) / m.total_weight - m.target_mean * m.target_mean.transpose();
+    try {
+      const MomentSolution solution =
+          solveFromMoments(m, options.fit, fmt::format("the fold without '{}'", fold.name));
+      fold.predicted = solution.transform.apply(xj) + full.target_mean;
+      fold.fold_rms = solution.rms_from_moments;
+      fold.mirrored = solution.mirrored;
+      fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
+      completeFold(fold);
+    } catch (const FitError& e) {
+      fold.degenerate = true;
+      fold.degenerate_reason = e.what();
+    }
+    result.folds.push_back(std::move(fold));
+  }
+  summarize(result);
+  return result;
+}
+
+CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
+  requireFolds(pairs);
+  const Eigen::Index n = pairs.source.cols();
+  CrossValidationResult result;
+  result.options = options;
+  for (Eigen::Index j = 0; j < n; ++j) {
+    if (pairs.weights(j) == 0.0) continue;
+    CrossValidationFold fold;
+    fold.name = pairs.names[static_cast<std::size_t>(j)];
+    fold.measured = pairs.target.col(j);
+    Eigen::VectorXd weights = pairs.weights;
+    weights(j) = 0.0;
+    try {
+      const FitResult fit = fitSimilarity(pairs.source, pairs.target, weights, options.fit, pairs.names);
+      const Eigen::Vector3d xj = pairs.source.col(j);
+      fold.predicted = fit.transform.apply(xj);
+      fold.fold_rms = fit.rms;
+      fold.mirrored = fit.mirrored;
+      fold.predicted_tre = foldTre(computeMoments(pairs.source, pairs.target, weights), fit.rms, xj, options.fit.mode);
+      completeFold(fold);
+    } catch (const FitError& e) {
+      fold.degenerate = true;
+      fold.degenerate_reason = e.what();
+    }
+    result.folds.push_back(std::move(fold));
+  }
+  summarize(result);
+  return result;
+}
+
+}  // namespace osteoscale

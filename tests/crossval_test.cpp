@@ -1,0 +1,234 @@
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
+#include "osteoscale/error_prediction.h"
+#include "test_support.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace osteoscale {
+namespace {
+
+using testing::randomPoints;
+using testing::randomRotation;
+
+LandmarkPairs makePairs(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y, Eigen::VectorXd w = {}) {
+  LandmarkPairs pairs;
+  pairs.source = x;
+  pairs.target = y;
+  pairs.weights = w.size() == 0 ? Eigen::VectorXd::Ones(x.cols()) : w;
+  for (Eigen::Index i = 0; i < x.cols(); ++i) pairs.names.push_back("L" + std::to_string(i + 1));
+  return pairs;
+}
+
+/// A noisy similarity correspondence with spread ~extent mm around a far-off centre.
+LandmarkPairs noisyPairs(std::mt19937_64& rng, Eigen::Index n, double noise, bool mirror) {
+  Eigen::Matrix3d R = randomRotation(rng);
+  if (mirror) R = R * reflectionMatrix(MirrorPlane::Z);
+  const Eigen::Matrix3Xd x = randomPoints(rng, n, 120.0, Eigen::Vector3d(300.0, -50.0, 800.0));
+  const Eigen::Matrix3Xd y = ((1.1 * R * x).colwise() + Eigen::Vector3d(-40.0, 10.0, 5.0)) + randomPoints(rng, n, noise);
+  return makePairs(x, y);
+}
+
+void expectFoldsAgree(const CrossValidationResult& fast, const CrossValidationResult& naive) {
+  ASSERT_EQ(fast.folds.size(), naive.folds.size());
+  for (std::size_t j = 0; j < fast.folds.size(); ++j) {
+    const CrossValidationFold& a = fast.folds[j];
+    const CrossValidationFold& b = naive.folds[j];
+    EXPECT_EQ(a.name, b.name);
+    EXPECT_EQ(a.degenerate, b.degenerate);
+    EXPECT_EQ(a.mirrored, b.mirrored);
+    if (a.degenerate) continue;
+    const double scale = std::max(1.0, b.measured.norm());
+    EXPECT_LT((a.predicted - b.predicted).norm(), 1e-9 * scale) << a.name;
+    EXPECT_NEAR(a.distance, b.distance, 1e-9 * scale) << a.name;
+    EXPECT_NEAR(a.predicted_tre, b.predicted_tre, 1e-6 * std::max(b.predicted_tre, 1e-3)) << a.name;
+    EXPECT_NEAR(a.fold_rms, b.fold_rms, 1e-6 * std::max(b.fold_rms, 1e-3)) << a.name;
+    EXPECT_EQ(a.flagged, b.flagged);
+  }
+}
+
+TEST(LeaveOneOut, FastAndNaivePathsAgreeOnRandomConfigurations) {
+  std::mt19937_64 rng(41);
+  std::uniform_real_distribution<double> weight(0.2, 2.0);
+  for (int trial = 0; trial < 40; ++trial) {
+    const bool mirror = trial % 2 == 1;
+    LandmarkPairs pairs = noisyPairs(rng, 5 + trial, 3.0, mirror);
+    for (Eigen::Index i = 0; i < pairs.weights.size(); ++i) pairs.weights(i) = weight(rng);
+    CrossValidationOptions options;
+    options.fit.reflection = mirror ? ReflectionMode::Allow : ReflectionMode::Forbid;
+    options.fit.mode = trial % 3 == 0 ? FitMode::Rigid : FitMode::Similarity;
+    const CrossValidationResult fast = leaveOneOut(pairs, options);
+    const CrossValidationResult naive = leaveOneOutNaive(pairs, options);
+    expectFoldsAgree(fast, naive);
+    if (mirror) {
+      for (const auto& fold : fast.folds) EXPECT_TRUE(fold.mirrored);  // each fold decided afresh
+    }
+  }
+}
+
+TEST(LeaveOneOut, NoiseFreeKnownTruthGivesZeroErrors) {
+  std::mt19937_64 rng(42);
+  const LandmarkPairs pairs = noisyPairs(rng, 8, 0.0, true);
+  CrossValidationOptions options;
+  options.fit.reflection = ReflectionMode::Allow;
+  const CrossValidationResult result = leaveOneOut(pairs, options);
+  ASSERT_EQ(result.folds.size(), 8u);
+  for (const auto& fold : result.folds) {
+    EXPECT_LT(fold.distance, 1e-9) << fold.name;  // coordinates ~1e3 mm: ~1e-12 relative
+    // The fold RMS comes from the moment identity E/W = sy2 - s^2 sx2, whose cancellation
+    // leaves ~sqrt(eps) x the spread (120 mm): about 1e-6 mm here.
+    EXPECT_LT(fold.predicted_tre, 1e-5);
+    EXPECT_FALSE(fold.flagged);
+    EXPECT_LT(fold.relative_difference.maxCoeff(), 1e-11);
+  }
+  EXPECT_LT(result.summary.distance.max, 1e-9);
+}
+
+TEST(LeaveOneOut, ALandmarkMovedByTenMillimetresIsFlaggedAndNoOther) {
+  std::mt19937_64 rng(43);
+  LandmarkPairs pairs = noisyPairs(rng, 12, 1.0, false);  // ±0.5 mm uniform noise
+  pairs.target.col(4) += Eigen::Vector3d(6.0, -8.0, 0.0);  // 10 mm
+  const CrossValidationResult result = leaveOneOut(pairs);
+  for (const auto& fold : result.folds) {
+    EXPECT_EQ(fold.flagged, fold.name == "L5") << fold.name << " distance " << fold.distance;
+  }
+  EXPECT_EQ(result.summary.flagged_folds, 1);
+  EXPECT_GT(result.folds[4].distance, 9.0);
+}
+
+TEST(LeaveOneOut, ADegenerateFoldIsReportedNotSkipped) {
+  // Four landmarks on a line and one off it: without the fifth, the rest are collinear.
+  Eigen::Matrix3Xd x(3, 5);
+  x << 0, 10, 20, 30, 5,  //
+      0, 0, 0, 0, 40,     //
+      0, 0, 0, 0, 25;
+  const LandmarkPairs pairs = makePairs(x, 2.0 * x);
+  const CrossValidationResult result = leaveOneOut(pairs);
+  ASSERT_EQ(result.folds.size(), 5u);
+  EXPECT_TRUE(result.folds[4].degenerate);
+  EXPECT_NE(result.folds[4].degenerate_reason.find("the fold without 'L5'"), std::string::npos);
+  EXPECT_NE(result.folds[4].degenerate_reason.find("collinear"), std::string::npos);
+  for (int j = 0; j < 4; ++j) EXPECT_FALSE(result.folds[j].degenerate);
+  EXPECT_EQ(result.summary.degenerate_folds, 1);
+  const CrossValidationResult naive = leaveOneOutNaive(pairs);
+  EXPECT_TRUE(naive.folds[4].degenerate);
+  const std::string markdown = formatCrossValidationMarkdown(result, "t");
+  EXPECT_NE(markdown.find("| 5 L5 | degenerate |"), std::string::npos) << markdown;
+  EXPECT_NE(markdown.find("1 degenerate"), std::string::npos);
+}
+
+TEST(LeaveOneOut, MissingLandmarksAreNeitherFoldsNorUsed) {
+  std::mt19937_64 rng(44);
+  LandmarkPairs pairs = noisyPairs(rng, 8, 2.0, false);
+  pairs.weights(2) = 0.0;
+  pairs.target.col(2).setConstant(std::numeric_limits<double>::quiet_NaN());
+  const CrossValidationResult result = leaveOneOut(pairs);
+  ASSERT_EQ(result.folds.size(), 7u);
+  for (const auto& fold : result.folds) EXPECT_NE(fold.name, "L3");
+  // The same as deleting the landmark.
+  LandmarkPairs removed;
+  removed.source.resize(3, 7);
+  removed.target.resize(3, 7);
+  removed.source << pairs.source.leftCols(2), pairs.source.rightCols(5);
+  removed.target << pairs.target.leftCols(2), pairs.target.rightCols(5);
+  removed.weights = Eigen::VectorXd::Ones(7);
+  removed.names = {"L1", "L2", "L4", "L5", "L6", "L7", "L8"};
+  const CrossValidationResult reference = leaveOneOut(removed);
+  for (std::size_t j = 0; j < 7; ++j) {
+    EXPECT_NEAR(result.folds[j].distance, reference.folds[j].distance, 1e-9);
+  }
+}
+
+TEST(LeaveOneOut, NeedsFourLandmarks) {
+  std::mt19937_64 rng(45);
+  const LandmarkPairs pairs = noisyPairs(rng, 3, 1.0, false);
+  EXPECT_THROW_WITH(leaveOneOut(pairs), TooFewLandmarksError, "at least 4 landmarks");
+}
+
+TEST(LeaveOneOut, Table1Layout) {
+  std::mt19937_64 rng(46);
+  const LandmarkPairs pairs = noisyPairs(rng, 6, 2.0, false);
+  const CrossValidationResult result = leaveOneOut(pairs);
+  const std::string markdown = formatCrossValidationMarkdown(result, "Tibia");
+  EXPECT_NE(markdown.find("## Tibia"), std::string::npos);
+  EXPECT_NE(markdown.find("| Point excluded/predicted | x | y | z | distance (mm) | predicted TRE (mm) |"),
+            std::string::npos);
+  const auto& f = result.folds[0];
+  const std::string first_row = fmt::format("| 1 L1 | {:.3f} | {:.3f} | {:.3f} | {:.2f} | {:.2f} |",
+                                            f.relative_difference.x(), f.relative_difference.y(),
+                                            f.relative_difference.z(), f.distance, f.predicted_tre);
+  EXPECT_NE(markdown.find(first_row), std::string::npos) << markdown;
+  double mean_x = 0.0;
+  for (const auto& fold : result.folds) mean_x += fold.relative_difference.x() / 6.0;
+  EXPECT_NEAR(result.summary.relative_difference[0].mean, mean_x, 1e-15);
+  EXPECT_NE(markdown.find(fmt::format("| Mean | {:.3f} |", mean_x)), std::string::npos);
+  for (const char* row : {"| Median |", "| Max |", "| RMS |"}) EXPECT_NE(markdown.find(row), std::string::npos);
+}
+
+TEST(LeaveOneOut, SummaryStatistics) {
+  std::mt19937_64 rng(47);
+  const CrossValidationResult result = leaveOneOut(noisyPairs(rng, 7, 3.0, false));
+  std::vector<double> d;
+  double sum = 0.0, sum2 = 0.0;
+  for (const auto& fold : result.folds) {
+    d.push_back(fold.distance);
+    sum += fold.distance;
+    sum2 += fold.distance * fold.distance;
+  }
+  std::sort(d.begin(), d.end());
+  EXPECT_NEAR(result.summary.distance.mean, sum / 7.0, 1e-12);
+  EXPECT_EQ(result.summary.distance.median, d[3]);
+  EXPECT_EQ(result.summary.distance.max, d[6]);
+  EXPECT_NEAR(result.summary.distance.rms, std::sqrt(sum2 / 7.0), 1e-12);
+}
+
+// ---- Predicted TRE (Fitzpatrick, West & Maurer 1998)
+
+TEST(PredictedTre, AtTheCentroidItIsFleOverRootN) {
+  Eigen::Matrix3Xd x(3, 6);
+  x << 50, -50, 0, 0, 0, 0,  //
+      0, 0, 30, -30, 0, 0,   //
+      0, 0, 0, 0, 20, -20;
+  const CentredMoments m = computeMoments(x, x, Eigen::VectorXd::Ones(6));
+  const FiducialConfiguration config = FiducialConfiguration::fromSourceMoments(m);
+  EXPECT_NEAR(config.predictTre(Eigen::Vector3d::Zero(), 2.0), 2.0 / std::sqrt(6.0), 1e-12);
+  // Farther from the centroid, larger.
+  EXPECT_GT(config.predictTre(Eigen::Vector3d(0, 0, 100), 2.0), config.predictTre(Eigen::Vector3d(0, 0, 10), 2.0));
+}
+
+TEST(PredictedTre, FleFromFreCountsTheFittedParameters) {
+  EXPECT_NEAR(estimateFle(1.0, 6, FitMode::Rigid), 1.0 / std::sqrt(1.0 - 2.0 / 6.0), 1e-15);
+  EXPECT_NEAR(estimateFle(1.0, 7, FitMode::Similarity), 1.0 / std::sqrt(1.0 - 7.0 / 21.0), 1e-15);
+}
+
+// Brute force: the RMS TRE over many noisy rigid fits matches the prediction.
+TEST(PredictedTre, MatchesMonteCarloForRigidFits) {
+  std::mt19937_64 rng(48);
+  Eigen::Matrix3Xd x(3, 6);
+  x << 40, -30, 10, 0, 25, -15,  //
+      0, 20, -35, 15, 5, -5,     //
+      10, -10, 0, 30, -25, 5;
+  const Eigen::Vector3d target(60.0, 80.0, -40.0);
+  const double fle = 1.5;  // per-point RMS (isotropic, sigma = fle / sqrt(3) per axis)
+  std::normal_distribution<double> noise(0.0, fle / std::sqrt(3.0));
+  FitOptions rigid;
+  rigid.mode = FitMode::Rigid;
+  double sum2 = 0.0;
+  const int trials = 4000;
+  for (int t = 0; t < trials; ++t) {
+    Eigen::Matrix3Xd y = x;
+    for (Eigen::Index i = 0; i < y.size(); ++i) y.data()[i] += noise(rng);
+    const FitResult fit = fitSimilarity(x, y, Eigen::VectorXd::Ones(6), rigid);
+    sum2 += (fit.transform.apply(target) - target).squaredNorm();
+  }
+  const double measured = std::sqrt(sum2 / trials);
+  const CentredMoments m = computeMoments(x, x, Eigen::VectorXd::Ones(6));
+  const double predicted = FiducialConfiguration::fromSourceMoments(m).predictTre(target, fle);
+  EXPECT_NEAR(measured, predicted, 0.1 * predicted);
+}
+
+}  // namespace
+}  // namespace osteoscale
