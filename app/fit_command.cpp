@@ -35,7 +35,7 @@ struct FitCommand {
 Action addFitCommand(CLI::App& app) {
   auto command = std::make_shared<FitCommand>();
   CLI::App* sub = app.add_subcommand("fit", "Fit y = s R x + v from SOURCE (specimen) to TARGET (subject) landmarks");
-  sub->add_option("SOURCE", command->source, "Source (specimen) landmark file: CSV name,x,y,z[,weight]")
+  sub->add_option("SOURCE", command->source, "Source (specimen) landmark file: .csv, .mrk.json, .fcsv or .pp")
       ->required()
       ->check(CLI::ExistingFile);
   sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);

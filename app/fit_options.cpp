@@ -19,6 +19,15 @@ void addFitOptions(CLI::App& command, FitArguments& arguments) {
       ->excludes("--units");
   command.add_option("--target-units", arguments.target_units, "Unit of the target landmark file")
       ->excludes("--units");
+  const auto formats = CLI::IsMember({"csv", "mrk.json", "fcsv", "pp"}, CLI::ignore_case);
+  command.add_option("--format", arguments.format, "Format of both landmark files (default: from the extension)")
+      ->check(formats);
+  command.add_option("--source-format", arguments.source_format, "Format of the source landmark file")
+      ->check(formats)
+      ->excludes("--format");
+  command.add_option("--target-format", arguments.target_format, "Format of the target landmark file")
+      ->check(formats)
+      ->excludes("--format");
 }
 
 FitOptions FitArguments::toOptions() const {
@@ -42,8 +51,17 @@ std::optional<LengthUnit> unitOf(const std::string& specific, const std::string&
 }
 }  // namespace
 
+namespace {
+std::optional<LandmarkFormat> formatOf(const std::string& specific, const std::string& both) {
+  if (!specific.empty()) return parseLandmarkFormat(specific);
+  if (!both.empty()) return parseLandmarkFormat(both);
+  return std::nullopt;
+}
+}  // namespace
+
 LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments) {
-  return matchLandmarks(readLandmarksCsv(source, arguments.sourceUnit()), readLandmarksCsv(target, arguments.targetUnit()));
+  return matchLandmarks(readLandmarks(source, formatOf(arguments.source_format, arguments.format), arguments.sourceUnit()),
+                        readLandmarks(target, formatOf(arguments.target_format, arguments.format), arguments.targetUnit()));
 }
 
 std::optional<LengthUnit> FitArguments::sourceUnit() const { return unitOf(source_units, units); }

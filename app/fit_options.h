@@ -20,13 +20,16 @@ struct FitArguments {
   std::string units;         // both files
   std::string source_units;
   std::string target_units;
+  std::string format;  // both files; empty: from the extension
+  std::string source_format;
+  std::string target_format;
 
   FitOptions toOptions() const;
   std::optional<LengthUnit> sourceUnit() const;
   std::optional<LengthUnit> targetUnit() const;
 };
 
-/// Reads both landmark files with the declared units and pairs them by name.
+/// Reads both landmark files with the declared formats and units and pairs them by name.
 LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments);
 
 /// Adds --rigid, --reflection, --mirror-plane and the unit options to @p command.

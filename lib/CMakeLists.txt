@@ -27,9 +27,11 @@ osteoscale_module(core
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(landmarks
-  SOURCES src/landmarks/landmark_set.cpp src/landmarks/csv.cpp src/landmarks/matching.cpp
+  SOURCES src/landmarks/landmark_set.cpp src/landmarks/csv_fields.cpp src/landmarks/csv.cpp
+          src/landmarks/slicer_json.cpp src/landmarks/slicer_fcsv.cpp src/landmarks/meshlab_pp.cpp
+          src/landmarks/formats.cpp src/landmarks/matching.cpp
   PUBLIC_DEPS osteoscale::core Eigen3::Eigen
-  PRIVATE_DEPS fmt::fmt)
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml)
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp src/fit/error_prediction.cpp

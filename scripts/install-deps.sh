@@ -15,7 +15,8 @@ packages=(
   libcli11-dev           # argument parsing (app)
   nlohmann-json3-dev     # JSON (landmarks, fits, reports)
   libfmt-dev             # formatting
-  libtomlplusplus-dev    # study files
+  libtomlplusplus-dev    # study files and landmark rules
+  libpugixml-dev         # MeshLab .pp landmark files (XML)
 )
 
 missing=()

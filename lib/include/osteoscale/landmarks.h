@@ -38,7 +38,8 @@ struct LandmarkSet {
 
 /// Parses landmark CSV text: a header `name,x,y,z[,weight]` (any order, further
 /// columns kept), `#` comment lines, blank lines, RFC 4180 quoting, CRLF line ends
-/// and a UTF-8 byte-order mark are accepted.
+/// and a UTF-8 byte-order mark are accepted. A landmark with weight 0 (missing) may
+/// leave its coordinates empty; they are then NaN.
 /// The file may state its unit in a comment line before the first landmark,
 /// `# unit: m` (mm, cm or m); otherwise @p declared_unit applies, and mm by default.
 /// @param origin         names the text in error messages (usually the file path).
@@ -62,6 +63,60 @@ std::string formatLandmarksCsv(const LandmarkSet& set, LengthUnit unit = LengthU
 /// Writes formatLandmarksCsv() to @p path atomically.
 void writeLandmarksCsv(const std::filesystem::path& path, const LandmarkSet& set,
                        LengthUnit unit = LengthUnit::Millimetre);
+
+/// The landmark file formats osteoscale reads and writes.
+enum class LandmarkFormat {
+  Csv,         ///< `name,x,y,z[,weight]`, osteoscale's own
+  SlicerJson,  ///< 3D Slicer markups `.mrk.json`
+  SlicerFcsv,  ///< legacy 3D Slicer `.fcsv` (Slicer 4.x to 5.x)
+  MeshLabPp,   ///< MeshLab picked points `.pp` (XML)
+};
+
+/// The format named by a file's extension: .csv, .mrk.json (or .json), .fcsv, .pp.
+/// @throws InvalidArgumentError for any other extension, listing the known ones.
+LandmarkFormat landmarkFormatFromPath(const std::filesystem::path& path);
+
+/// Parses "csv", "mrk.json" (or "slicer"), "fcsv", "pp" (or "meshlab").
+/// @throws InvalidArgumentError
+LandmarkFormat parseLandmarkFormat(std::string_view text);
+std::string_view landmarkFormatName(LandmarkFormat format) noexcept;
+
+/// Reads a landmark file of any supported format.
+///
+/// Units: Slicer files state theirs (`coordinateUnits`; .fcsv is always mm), CSV may
+/// (`# unit: m`); otherwise @p declared_unit applies, and mm by default. A declared unit
+/// that contradicts the file is an error.
+///
+/// Coordinate systems: Slicer files may be in RAS or LPS; both are converted to LPS (the
+/// frame Slicer writes models and markups in since 4.11), so that landmarks and models
+/// saved by Slicer agree. CSV and MeshLab files are taken as they are (the mesh's frame).
+///
+/// Missing landmarks (Slicer `positionStatus` missing or undefined, MeshLab `active="0"`)
+/// are kept with weight 0, never dropped.
+/// @param format  std::nullopt: from the extension.
+/// @throws IoError, ParseError (naming file and line where the format has lines, or
+///         the control point), InvalidArgumentError for an unknown extension
+LandmarkSet readLandmarks(const std::filesystem::path& path, std::optional<LandmarkFormat> format = std::nullopt,
+                          std::optional<LengthUnit> declared_unit = std::nullopt);
+
+/// Formats @p set in @p format and @p unit. Weights other than 0 and 1 survive only in
+/// CSV; Slicer and MeshLab files mark weight 0 as missing / inactive.
+std::string formatLandmarks(const LandmarkSet& set, LandmarkFormat format, LengthUnit unit = LengthUnit::Millimetre);
+
+/// Writes formatLandmarks() atomically; the format follows the extension unless given.
+void writeLandmarks(const std::filesystem::path& path, const LandmarkSet& set,
+                    std::optional<LandmarkFormat> format = std::nullopt, LengthUnit unit = LengthUnit::Millimetre);
+
+/// Parsers of the individual formats, for text already in memory; @p origin names it in errors.
+LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin,
+                            std::optional<LengthUnit> declared_unit = std::nullopt);
+LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin,
+                            std::optional<LengthUnit> declared_unit = std::nullopt);
+LandmarkSet parseMeshLabPp(std::string_view text, const std::string& origin,
+                           std::optional<LengthUnit> declared_unit = std::nullopt);
+std::string formatSlicerJson(const LandmarkSet& set, LengthUnit unit = LengthUnit::Millimetre);
+std::string formatSlicerFcsv(const LandmarkSet& set);
+std::string formatMeshLabPp(const LandmarkSet& set, LengthUnit unit = LengthUnit::Millimetre);
 
 /// Landmarks present in both sets, paired by name, as 3 x N matrices (the layout of
 /// Eigen::umeyama). Column i of source and target is landmark names[i].
