@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.21)
 project(osteoscale
   VERSION 0.1.0
   DESCRIPTION "Osteometric scaling: least-squares similarity fits (Challis 1995) for muscle atlases"
-  LANGUAGES CXX)
+  LANGUAGES C CXX)
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
@@ -22,6 +22,16 @@ find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(pugixml REQUIRED)
+find_package(tomlplusplus 3 REQUIRED)
+find_package(assimp REQUIRED)
+# Debian's VTK package config needs MPI's C target before it will load (its VTK::mpi
+# link interface names MPI::MPI_C), hence the C language above.
+find_package(MPI REQUIRED COMPONENTS C)
+find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel CommonExecutionModel IOXML FiltersCore
+  FiltersSources IOImage RenderingCore RenderingOpenGL2 RenderingFreeType InteractionStyle ChartsCore ViewsContext2D
+  RenderingContextOpenGL2 RenderingContext2D)
+find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
 
 add_subdirectory(lib)
 

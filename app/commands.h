@@ -16,4 +16,13 @@ Action addFitCommand(CLI::App& app);
 /// `osteoscale crossval SOURCE TARGET ...`
 Action addCrossValidationCommand(CLI::App& app);
 
+/// `osteoscale mesh info|transform ...`
+Action addMeshCommands(CLI::App& app);
+
+/// `osteoscale landmarks check|convert ...`
+Action addLandmarksCommands(CLI::App& app);
+
+/// `osteoscale render ...`
+Action addRenderCommands(CLI::App& app);
+
 }  // namespace osteoscale::cli

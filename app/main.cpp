@@ -18,7 +18,10 @@ int main(int argc, char** argv) {
   app.failure_message([](const CLI::App*, const CLI::Error& e) { return std::string("error: ") + e.what() + "\n"; });
 
   const std::vector<osteoscale::cli::Action> actions{osteoscale::cli::addFitCommand(app),
-                                                     osteoscale::cli::addCrossValidationCommand(app)};
+                                                     osteoscale::cli::addCrossValidationCommand(app),
+                                                     osteoscale::cli::addMeshCommands(app),
+                                                     osteoscale::cli::addLandmarksCommands(app),
+                                                     osteoscale::cli::addRenderCommands(app)};
 
   try {
     app.parse(argc, argv);

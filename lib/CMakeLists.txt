@@ -1,5 +1,6 @@
 # One library per concern. Dependencies point one way:
 #   core <- landmarks <- fit <- crossval <- report
+#                           fit <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
 # Every target has a namespaced alias, osteoscale::<module>, the same name it has
 # after find_package(osteoscale).
 
@@ -47,5 +48,25 @@ osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
   PUBLIC_DEPS osteoscale::crossval nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(meshio
+  SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtp.cpp
+          src/meshio/landmark_rules.cpp
+  PUBLIC_DEPS osteoscale::fit
+  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML
+               VTK::FiltersCore)
+vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::FiltersCore)
+
+# OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).
+osteoscale_module(render
+  SOURCES src/render/osmesa_context.cpp src/render/png_output.cpp src/render/render_scene.cpp src/render/bar_chart.cpp
+          src/render/summary_scenes.cpp
+  PUBLIC_DEPS osteoscale::meshio
+  PRIVATE_DEPS ${OSMESA_LIBRARY} fmt::fmt VTK::CommonCore VTK::CommonDataModel VTK::RenderingCore VTK::RenderingOpenGL2
+               VTK::RenderingFreeType VTK::FiltersSources VTK::FiltersCore VTK::IOImage VTK::ChartsCore
+               VTK::ViewsContext2D VTK::RenderingContextOpenGL2 VTK::RenderingContext2D VTK::InteractionStyle)
+target_include_directories(osteoscale_render PRIVATE ${OSMESA_INCLUDE_DIR})
+vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK::RenderingFreeType
+                    VTK::RenderingContextOpenGL2 VTK::InteractionStyle)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

@@ -15,6 +15,7 @@ endfunction()
 osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp LIBS osteoscale::fit)
 osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_test.cpp LIBS osteoscale::landmarks)
+osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 
 if(TARGET osteoscale)

@@ -13,6 +13,8 @@
 #include "osteoscale/landmarks.h"
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <Eigen/LU>
 
 #include <optional>
 #include <string>

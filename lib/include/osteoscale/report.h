@@ -24,6 +24,15 @@ struct FitProvenance {
 /// Non-finite numbers (a missing landmark without coordinates) are written as null.
 nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance = {});
 
+/// The transform of a fit JSON written by fitToJson() (`osteoscale fit --json`):
+/// scale, rotation and translation, in mm.
+/// @throws ParseError naming the file and the missing or malformed field, when the
+///         rotation is not orthogonal, or when the file's unit is not mm.
+SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::string& origin);
+
+/// Reads a fit JSON file; see transformFromFitJson(). @throws IoError, ParseError
+SimilarityTransform readFitJson(const std::string& path);
+
 /// A readable multi-line summary of the fit.
 std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenance = {});
 

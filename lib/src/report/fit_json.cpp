@@ -2,6 +2,10 @@
 
 #include "json_numbers.h"
 
+#include "osteoscale/atomic_file.h"
+
+#include <fmt/format.h>
+
 namespace osteoscale {
 
 namespace {
@@ -56,6 +60,70 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
   j["unmatched"] = fit.unmatched;
   j["warnings"] = fit.warnings;
   return j;
+}
+
+namespace {
+
+double finiteNumber(const nlohmann::json& value, const std::string& origin, const std::string& field) {
+  if (!value.is_number()) {
+    throw ParseError(origin, 0, fmt::format("fit field '{}' must be a number, not {}", field, value.dump()));
+  }
+  const double number = value.get<double>();
+  if (!std::isfinite(number)) throw ParseError(origin, 0, fmt::format("fit field '{}' is not finite", field));
+  return number;
+}
+
+const nlohmann::json& member(const nlohmann::json& object, const char* key, const std::string& origin) {
+  const auto found = object.find(key);
+  if (found == object.end()) throw ParseError(origin, 0, fmt::format("the fit has no '{}' field", key));
+  return *found;
+}
+
+}  // namespace
+
+SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::string& origin) {
+  if (!fit.is_object()) throw ParseError(origin, 0, "a fit file must hold a JSON object");
+  if (fit.contains("unit") && fit["unit"] != "mm") {
+    throw ParseError(origin, 0, fmt::format("the fit's unit is {}, but osteoscale fits are in mm", fit["unit"].dump()));
+  }
+  SimilarityTransform t;
+  t.scale = finiteNumber(member(fit, "scale", origin), origin, "scale");
+  if (!(t.scale > 0.0)) throw ParseError(origin, 0, fmt::format("the fit's scale {} is not positive", t.scale));
+  const nlohmann::json& rotation = member(fit, "rotation", origin);
+  const nlohmann::json& translation = member(fit, "translation", origin);
+  if (!rotation.is_array() || rotation.size() != 3) {
+    throw ParseError(origin, 0, "the fit's 'rotation' must be 3 rows of 3 numbers");
+  }
+  for (int r = 0; r < 3; ++r) {
+    const nlohmann::json& row = rotation[static_cast<std::size_t>(r)];
+    if (!row.is_array() || row.size() != 3) throw ParseError(origin, 0, "the fit's 'rotation' must be 3 rows of 3 numbers");
+    for (int c = 0; c < 3; ++c) {
+      t.rotation(r, c) = finiteNumber(row[static_cast<std::size_t>(c)], origin, fmt::format("rotation[{}][{}]", r, c));
+    }
+  }
+  if (!translation.is_array() || translation.size() != 3) {
+    throw ParseError(origin, 0, "the fit's 'translation' must be 3 numbers");
+  }
+  for (int k = 0; k < 3; ++k) {
+    t.translation(k) = finiteNumber(translation[static_cast<std::size_t>(k)], origin, fmt::format("translation[{}]", k));
+  }
+  const double orthogonality = (t.rotation.transpose() * t.rotation - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
+  if (orthogonality > 1e-6) {
+    throw ParseError(origin, 0,
+                     fmt::format("the fit's rotation is not orthogonal (|R^T R - I| = {:.3g})", orthogonality));
+  }
+  return t;
+}
+
+SimilarityTransform readFitJson(const std::string& path) {
+  const std::string text = readFile(path);
+  nlohmann::json fit;
+  try {
+    fit = nlohmann::json::parse(text);
+  } catch (const nlohmann::json::parse_error& e) {
+    throw ParseError(path, 0, fmt::format("not valid JSON: {}", e.what()));
+  }
+  return transformFromFitJson(fit, path);
 }
 
 }  // namespace osteoscale

@@ -1,0 +1,156 @@
+#include "commands.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/landmark_rules.h"
+#include "osteoscale/landmarks.h"
+#include "osteoscale/mesh_io.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <iostream>
+#include <memory>
+#include <optional>
+
+namespace osteoscale::cli {
+
+namespace {
+
+std::optional<LengthUnit> optionalUnit(const std::string& text) {
+  return text.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(text));
+}
+
+std::optional<LandmarkFormat> optionalFormat(const std::string& text) {
+  return text.empty() ? std::nullopt : std::optional<LandmarkFormat>(parseLandmarkFormat(text));
+}
+
+struct CheckCommand {
+  std::string mesh;
+  std::string landmarks;
+  std::string mesh_units;
+  std::string units;
+  std::string format;
+  std::string snap;
+  double threshold = 2.0;
+
+  void run() const {
+    checkOutputsAreNotInputs({snap}, {mesh, landmarks});
+    const TriangleMesh surface = readMesh(mesh, optionalUnit(mesh_units));
+    const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
+    const auto distances = landmarkSurfaceDistances(surface, set, threshold);
+    std::size_t width = 8;
+    for (const auto& d : distances) width = std::max(width, d.name.size());
+    std::cout << fmt::format("surface distances of {} to {} (mm; warning beyond {:g} mm)\n", landmarks, mesh,
+                             threshold);
+    std::size_t far = 0;
+    for (const auto& d : distances) {
+      if (!std::isfinite(d.distance)) {
+        std::cout << fmt::format("  {:<{}}  missing (no position)\n", d.name, width);
+        continue;
+      }
+      std::cout << fmt::format("  {:<{}}  {:9.3f}{}\n", d.name, width, d.distance,
+                               d.far ? "  far from the surface" : "");
+      if (d.far) ++far;
+    }
+    if (!snap.empty()) {
+      const LandmarkSet snapped = snapLandmarks(surface, set);
+      writeLandmarks(snap, snapped, std::nullopt, set.file_unit);
+      std::cout << fmt::format("wrote {}: each landmark moved onto the surface by the distance above (in {})\n", snap,
+                               unitName(set.file_unit));
+    }
+    for (const auto& d : distances) {
+      if (d.far) {
+        std::cerr << fmt::format("warning: landmark '{}' is {:.3f} mm from the surface of {} (threshold {:g} mm)\n",
+                                 d.name, d.distance, mesh, threshold);
+      }
+    }
+    (void)far;
+  }
+};
+
+struct ConvertCommand {
+  std::string input;
+  std::string output;
+  std::string from;
+  std::string to;
+  std::string units;
+  std::string output_units;
+
+  void run() const {
+    checkOutputsAreNotInputs({output}, {input});
+    const LandmarkSet set = readLandmarks(input, optionalFormat(from), optionalUnit(units));
+    const LengthUnit unit = output_units.empty() ? set.file_unit : parseLengthUnit(output_units);
+    const LandmarkFormat format = to.empty() ? landmarkFormatFromPath(output) : parseLandmarkFormat(to);
+    writeLandmarks(output, set, format, unit);
+    const auto missing = std::count_if(set.landmarks.begin(), set.landmarks.end(),
+                                       [](const Landmark& l) { return l.weight == 0.0; });
+    std::cout << fmt::format("wrote {} ({}, {} landmarks, {} missing, in {})\n", output, landmarkFormatName(format),
+                             set.landmarks.size(), missing, unitName(unit));
+  }
+};
+
+struct DeriveCommand {
+  std::string derivation;
+  std::string output;  // overrides the file's own
+
+  void run() const {
+    const LandmarkDerivation d = readLandmarkDerivation(derivation);
+    const std::filesystem::path destination = output.empty() ? d.output : std::filesystem::path(output);
+    checkOutputsAreNotInputs({destination}, {derivation, d.mesh, d.rules});
+    const TriangleMesh mesh = readMesh(d.mesh, d.mesh_unit);
+    const LandmarkSet set = deriveLandmarks(mesh, derivationFrame(d, mesh), readLandmarkRules(d.rules));
+    writeLandmarks(destination, set, std::nullopt, d.output_unit);
+    std::cout << fmt::format("wrote {} ({} landmarks on {}, in {})\n", destination.string(), set.landmarks.size(),
+                             d.mesh.string(), unitName(d.output_unit));
+    for (const Landmark& landmark : set.landmarks) {
+      std::cout << fmt::format("  {:<24} ({:9.3f}, {:9.3f}, {:9.3f}) mm  {}\n", landmark.name, landmark.position.x(),
+                               landmark.position.y(), landmark.position.z(), landmark.extra.at(1).second);
+    }
+  }
+};
+
+}  // namespace
+
+Action addLandmarksCommands(CLI::App& app) {
+  CLI::App* group = app.add_subcommand("landmarks", "Check landmarks against a mesh and convert landmark files");
+  group->require_subcommand(1);
+  const auto formats = CLI::IsMember({"csv", "mrk.json", "fcsv", "pp"}, CLI::ignore_case);
+
+  auto check = std::make_shared<CheckCommand>();
+  CLI::App* check_cmd = group->add_subcommand("check", "Distance of each landmark to the mesh surface");
+  check_cmd->add_option("MESH", check->mesh, "Bone mesh")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("LANDMARKS", check->landmarks, "Landmark file")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("--mesh-units", check->mesh_units, "Unit of the mesh file (default mm)");
+  check_cmd->add_option("--units", check->units, "Unit of the landmark file when it does not say (default mm)");
+  check_cmd->add_option("--format", check->format, "Landmark file format (default: from the extension)")
+      ->check(formats);
+  check_cmd->add_option("--max-distance", check->threshold, "Warn about landmarks farther than this (mm)")
+      ->check(CLI::NonNegativeNumber)
+      ->default_str("2");
+  check_cmd->add_option("--snap", check->snap, "Write the landmarks moved onto the surface to this file");
+
+  auto convert = std::make_shared<ConvertCommand>();
+  CLI::App* convert_cmd = group->add_subcommand("convert", "Convert between .csv, .mrk.json, .fcsv and .pp");
+  convert_cmd->add_option("IN", convert->input, "Landmark file to read")->required()->check(CLI::ExistingFile);
+  convert_cmd->add_option("OUT", convert->output, "Landmark file to write")->required();
+  convert_cmd->add_option("--from", convert->from, "Input format (default: from the extension)")->check(formats);
+  convert_cmd->add_option("--to", convert->to, "Output format (default: from the extension)")->check(formats);
+  convert_cmd->add_option("--units", convert->units, "Unit of the input when it does not say (default mm)");
+  convert_cmd->add_option("--output-units", convert->output_units, "Unit to write (default: the input's)");
+
+  auto derive = std::make_shared<DeriveCommand>();
+  CLI::App* derive_cmd =
+      group->add_subcommand("derive", "Locate landmarks on a mesh by the rules named in a derivation file (TOML)");
+  derive_cmd->add_option("DERIVATION", derive->derivation, "Derivation file: mesh, rules, frame, output")
+      ->required()
+      ->check(CLI::ExistingFile);
+  derive_cmd->add_option("-o,--output", derive->output, "Write here instead of the file's own output");
+
+  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive]() {
+    if (check_cmd->parsed()) check->run();
+    if (convert_cmd->parsed()) convert->run();
+    if (derive_cmd->parsed()) derive->run();
+  };
+}
+
+}  // namespace osteoscale::cli

@@ -1,0 +1,91 @@
+#include "commands.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/mesh_io.h"
+#include "osteoscale/report.h"
+
+#include <fmt/format.h>
+
+#include <iostream>
+#include <memory>
+#include <optional>
+
+namespace osteoscale::cli {
+
+namespace {
+
+std::optional<LengthUnit> optionalUnit(const std::string& text) {
+  return text.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(text));
+}
+
+struct MeshInfoCommand {
+  std::string mesh;
+  std::string units;
+
+  void run() const {
+    const TriangleMesh m = readMesh(mesh, optionalUnit(units));
+    const MeshDiagnostics d = diagnoseMesh(m);
+    std::cout << fmt::format("mesh      {} (read as {})\n", mesh, unitName(m.file_unit));
+    std::cout << fmt::format("vertices  {}\nfaces     {}\n", d.vertices, d.faces);
+    std::cout << fmt::format("bounds    ({:.3f}, {:.3f}, {:.3f}) to ({:.3f}, {:.3f}, {:.3f}) mm\n", d.bounds_min.x(),
+                             d.bounds_min.y(), d.bounds_min.z(), d.bounds_max.x(), d.bounds_max.y(), d.bounds_max.z());
+    const Eigen::Vector3d size = d.bounds_max - d.bounds_min;
+    std::cout << fmt::format("size      {:.3f} x {:.3f} x {:.3f} mm\n", size.x(), size.y(), size.z());
+    std::cout << fmt::format("volume    {:.6g} mm^3 (signed; > 0 means outward normals on a closed surface)\n",
+                             d.signed_volume);
+    std::cout << fmt::format("surface   {}: {} boundary edges, {} non-manifold edges, {} degenerate faces\n",
+                             d.closed() ? "closed" : "OPEN", d.boundary_edges, d.non_manifold_edges,
+                             d.degenerate_faces);
+  }
+};
+
+struct MeshTransformCommand {
+  std::string mesh;
+  std::string fit;
+  std::string output;
+  std::string units;
+  std::string output_units;
+
+  void run() const {
+    checkOutputsAreNotInputs({output}, {mesh, fit});
+    const SimilarityTransform transform = readFitJson(fit);
+    const TriangleMesh input = readMesh(mesh, optionalUnit(units));
+    const TriangleMesh mapped = transformMesh(input, transform);
+    const LengthUnit unit = output_units.empty() ? input.file_unit : parseLengthUnit(output_units);
+    writeMesh(output, mapped, unit);
+    std::cout << fmt::format("wrote {} ({} vertices, {} faces, in {}; det R = {:+.0f}{})\n", output,
+                             mapped.vertexCount(), mapped.faceCount(), unitName(unit), transform.determinant(),
+                             transform.determinant() < 0.0 ? ", winding reversed to keep normals outward" : "");
+  }
+};
+
+}  // namespace
+
+Action addMeshCommands(CLI::App& app) {
+  CLI::App* mesh = app.add_subcommand("mesh", "Inspect meshes and apply fits to them");
+  mesh->require_subcommand(1);
+
+  auto info = std::make_shared<MeshInfoCommand>();
+  CLI::App* info_cmd = mesh->add_subcommand("info", "Vertex and face counts, bounds, volume and closedness");
+  info_cmd->add_option("MESH", info->mesh, "Mesh file (.stl, .obj, .ply, .off, .gltf, .glb, .vtp)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  info_cmd->add_option("--units", info->units, "Unit of the mesh file: mm (default), cm or m");
+
+  auto transform = std::make_shared<MeshTransformCommand>();
+  CLI::App* transform_cmd = mesh->add_subcommand("transform", "Map a mesh with a fit written by `osteoscale fit --json`");
+  transform_cmd->add_option("MESH", transform->mesh, "Mesh file in the fit's source frame")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transform_cmd->add_option("--fit", transform->fit, "Fit JSON")->required()->check(CLI::ExistingFile);
+  transform_cmd->add_option("-o,--output", transform->output, "Output mesh (.stl, .ply, .obj or .vtp)")->required();
+  transform_cmd->add_option("--units", transform->units, "Unit of the input mesh file: mm (default), cm or m");
+  transform_cmd->add_option("--output-units", transform->output_units, "Unit to write (default: the input's)");
+
+  return [info_cmd, info, transform_cmd, transform]() {
+    if (info_cmd->parsed()) info->run();
+    if (transform_cmd->parsed()) transform->run();
+  };
+}
+
+}  // namespace osteoscale::cli

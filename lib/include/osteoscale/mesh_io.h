@@ -1,0 +1,32 @@
+#pragma once
+/// @file mesh_io.h
+/// Reading and writing triangle meshes. STL (ASCII and binary), OBJ, PLY, OFF and
+/// glTF/GLB go through assimp; VTK XML PolyData (.vtp, OpenSim's geometry format)
+/// through VTK's XML reader and writer. Quads and polygons are triangulated, vertices
+/// shared between faces are merged, and coordinates are converted to millimetres.
+
+#include "osteoscale/mesh.h"
+
+#include <filesystem>
+#include <optional>
+
+namespace osteoscale {
+
+/// A mesh file that cannot be read or written as a mesh.
+class MeshError : public Error {
+ public:
+  using Error::Error;
+};
+
+/// Reads a mesh. glTF states its unit (metres, by its specification); the other formats
+/// do not, so @p declared_unit applies, and mm by default.
+/// @throws IoError when the file cannot be read; MeshError carrying assimp's or VTK's
+///         own message when it cannot be parsed, or when it holds no triangles;
+///         ParseError when a declared unit contradicts the file's.
+TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt);
+
+/// Writes @p mesh in the format of the extension (.stl binary, .ply binary, .obj, .vtp),
+/// in @p unit, atomically. @throws MeshError, IoError
+void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit = LengthUnit::Millimetre);
+
+}  // namespace osteoscale

@@ -1,0 +1,115 @@
+#pragma once
+/// @file render.h
+/// Summary images, rendered off-screen with VTK through OSMesa: no X server, and
+/// DISPLAY may be unset. Cameras are parallel projections placed deterministically from
+/// the bounds of what is drawn, so the same inputs give the same picture.
+
+#include "osteoscale/mesh.h"
+
+#include <Eigen/Core>
+
+#include <cstdint>
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace osteoscale {
+
+/// A colour, each channel in [0, 1].
+struct Rgb {
+  double r = 0.0, g = 0.0, b = 0.0;
+};
+
+/// A surface to draw.
+struct MeshLayer {
+  TriangleMesh mesh;
+  Rgb color{0.89, 0.85, 0.79};
+  double opacity = 1.0;
+};
+
+/// Points drawn as spheres or cubes, optionally labelled.
+struct MarkerLayer {
+  enum class Shape { Sphere, Cube };
+  std::vector<std::string> names;  ///< one per point; labels are drawn where show_labels
+  Eigen::Matrix3Xd points;         ///< mm
+  Rgb color{0.85, 0.1, 0.1};
+  Shape shape = Shape::Sphere;
+  double radius = 3.0;             ///< mm
+  bool show_labels = true;
+};
+
+/// Straight segments from[i] -> to[i].
+struct SegmentLayer {
+  Eigen::Matrix3Xd from;
+  Eigen::Matrix3Xd to;
+  Rgb color{0.1, 0.1, 0.1};
+  double width = 2.0;  ///< pixels
+};
+
+/// One view of the scene: the camera looks along -toward_camera with @c up upward.
+struct ViewSpec {
+  std::string title;
+  Eigen::Vector3d toward_camera = Eigen::Vector3d::UnitX();
+  Eigen::Vector3d up = Eigen::Vector3d::UnitZ();
+};
+
+/// Everything drawn in one image; the views are laid out side by side.
+struct Scene {
+  std::string title;
+  std::vector<MeshLayer> meshes;
+  std::vector<MarkerLayer> markers;
+  std::vector<SegmentLayer> segments;
+  std::vector<ViewSpec> views;
+  std::vector<std::string> legend;  ///< lines of text at the bottom left
+  /// Points the cameras must frame; empty: everything drawn. A close-up lists only the
+  /// points of the part to show.
+  Eigen::Matrix3Xd focus;
+};
+
+struct ImageSize {
+  int width = 1600;
+  int height = 900;
+};
+
+/// Renders @p scene to a PNG file, atomically.
+/// @throws InvalidArgumentError for an empty scene or a bad size; Error when no
+///         OpenGL context can be created; IoError when the file cannot be written.
+void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png);
+
+/// Where @p point appears in view @p view of the image renderScene() draws: pixel
+/// column from the left and row from the top.
+Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point);
+
+/// One bar of a bar chart.
+struct Bar {
+  std::string label;
+  double value = 0.0;
+  double marker = 0.0;       ///< a second value drawn beside the bar (e.g. predicted TRE); NaN for none
+  bool highlighted = false;  ///< drawn in the highlight colour
+};
+
+/// A bar chart (VTK charts) with a marker series beside the bars.
+struct BarChart {
+  std::string title;
+  std::string x_title;
+  std::string y_title;
+  std::string bar_legend;
+  std::string marker_legend;
+  std::vector<Bar> bars;
+};
+
+/// Renders @p chart to a PNG file, atomically.
+void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png);
+
+/// A decoded RGB image, rows from the top.
+struct RgbImage {
+  int width = 0;
+  int height = 0;
+  std::vector<std::uint8_t> pixels;  ///< width * height * 3
+  Rgb at(int column, int row) const;
+};
+
+/// Reads a PNG (for checking rendered images). @throws IoError
+RgbImage readPng(const std::filesystem::path& png);
+
+}  // namespace osteoscale

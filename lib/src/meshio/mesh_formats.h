@@ -1,0 +1,18 @@
+#pragma once
+// The two back ends of mesh I/O (private to the meshio module): assimp for the common
+// formats, VTK's XML PolyData reader and writer for OpenSim's .vtp.
+
+#include "osteoscale/mesh.h"
+
+#include <filesystem>
+
+namespace osteoscale::meshio_detail {
+
+TriangleMesh readWithAssimp(const std::filesystem::path& path, LengthUnit unit);
+void writeWithAssimp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit,
+                     const char* format_id);
+
+TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit);
+void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit);
+
+}  // namespace osteoscale::meshio_detail

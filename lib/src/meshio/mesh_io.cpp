@@ -1,0 +1,52 @@
+#include "osteoscale/mesh_io.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+
+#include "mesh_formats.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cctype>
+
+namespace osteoscale {
+
+namespace {
+
+std::string lowerExtension(const std::filesystem::path& path) {
+  std::string extension = path.extension().string();
+  std::transform(extension.begin(), extension.end(), extension.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return extension;
+}
+
+}  // namespace
+
+TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
+  const std::string extension = lowerExtension(path);
+  readFile(path);  // IoError for a missing or unreadable file, before any parser sees it
+  if (extension == ".vtp") {
+    return meshio_detail::readVtp(path, declared_unit.value_or(LengthUnit::Millimetre));
+  }
+  // glTF 2.0 specifies metres; nothing else these formats hold states a unit.
+  const bool gltf = extension == ".gltf" || extension == ".glb";
+  if (gltf && declared_unit && *declared_unit != LengthUnit::Metre) {
+    throw ParseError(path.string(), 0,
+                     fmt::format("glTF files are in metres by specification, but {} was declared",
+                                 unitName(*declared_unit)));
+  }
+  const LengthUnit unit = gltf ? LengthUnit::Metre : declared_unit.value_or(LengthUnit::Millimetre);
+  return meshio_detail::readWithAssimp(path, unit);
+}
+
+void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
+  const std::string extension = lowerExtension(path);
+  if (extension == ".vtp") return meshio_detail::writeVtp(path, mesh, unit);
+  if (extension == ".stl") return meshio_detail::writeWithAssimp(path, mesh, unit, "stlb");
+  if (extension == ".ply") return meshio_detail::writeWithAssimp(path, mesh, unit, "plyb");
+  if (extension == ".obj") return meshio_detail::writeWithAssimp(path, mesh, unit, "objnomtl");
+  throw MeshError(fmt::format("cannot write mesh '{}': use .stl, .ply, .obj or .vtp", path.string()));
+}
+
+}  // namespace osteoscale

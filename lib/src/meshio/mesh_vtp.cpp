@@ -1,0 +1,145 @@
+// VTK XML PolyData (.vtp), OpenSim's geometry format, through VTK's own reader and
+// writer. VTK reports problems through its output window rather than by exceptions
+// (its XML parser even from objects nobody can observe), so while a file is read the
+// output window is replaced by one that collects the text for the MeshError message.
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/mesh_io.h"
+
+#include "mesh_formats.h"
+
+#include <fmt/format.h>
+#include <vtkCellArray.h>
+#include <vtkLogger.h>
+#include <vtkOutputWindow.h>
+#include <vtkIdList.h>
+#include <vtkNew.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkSmartPointer.h>
+#include <vtkTriangleFilter.h>
+#include <vtkXMLPolyDataReader.h>
+#include <vtkXMLPolyDataWriter.h>
+
+#include <string>
+
+namespace osteoscale::meshio_detail {
+
+namespace {
+
+/// Collects what VTK would print, while it is installed.
+class CollectingOutputWindow : public vtkOutputWindow {
+ public:
+  static CollectingOutputWindow* New() { return new CollectingOutputWindow; }
+  void DisplayText(const char* text) override {
+    if (text == nullptr || messages.size() > 2000) return;
+    std::string line = text;
+    // VTK's messages start with the source file and object; keep the first line after it.
+    if (const auto colon = line.find("): "); colon != std::string::npos) line = line.substr(colon + 3);
+    line = line.substr(0, line.find('\n'));
+    while (!line.empty() && line.back() == ' ') line.pop_back();
+    // The pipeline's own "returned failure for request" only repeats the reader's reason.
+    if (line.rfind("Algorithm ", 0) == 0 && line.find("returned failure") != std::string::npos) return;
+    if (!messages.empty()) messages += "; ";
+    messages += line;
+  }
+  std::string messages;
+};
+
+/// Installs a CollectingOutputWindow for its lifetime.
+class ScopedOutputCapture {
+ public:
+  // VTK 9 also logs errors to stderr through vtkLogger; that is silenced meanwhile.
+  ScopedOutputCapture()
+      : previous_(vtkOutputWindow::GetInstance()), previous_verbosity_(vtkLogger::GetCurrentVerbosityCutoff()) {
+    vtkOutputWindow::SetInstance(window_);
+    vtkLogger::SetStderrVerbosity(vtkLogger::VERBOSITY_OFF);
+  }
+  ~ScopedOutputCapture() {
+    vtkOutputWindow::SetInstance(previous_);
+    vtkLogger::SetStderrVerbosity(static_cast<vtkLogger::Verbosity>(previous_verbosity_));
+  }
+  ScopedOutputCapture(const ScopedOutputCapture&) = delete;
+  ScopedOutputCapture& operator=(const ScopedOutputCapture&) = delete;
+  const std::string& messages() const { return window_->messages; }
+
+ private:
+  vtkSmartPointer<vtkOutputWindow> previous_;
+  int previous_verbosity_;
+  vtkNew<CollectingOutputWindow> window_;
+};
+
+}  // namespace
+
+TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit) {
+  readFile(path);  // a clear IoError for a missing or unreadable file
+  const ScopedOutputCapture capture;
+  vtkNew<vtkXMLPolyDataReader> reader;
+  reader->SetFileName(path.c_str());
+  if (reader->CanReadFile(path.c_str()) == 0) {
+    throw MeshError(fmt::format("cannot read mesh '{}': not a VTK XML PolyData file", path.string()));
+  }
+  // Quads and polygons (OpenSim's fibula has both) become triangles; strips too.
+  vtkNew<vtkTriangleFilter> triangles;
+  triangles->SetInputConnection(reader->GetOutputPort());
+  triangles->PassVertsOff();
+  triangles->PassLinesOff();
+  triangles->Update();
+  if (!capture.messages().empty()) {
+    throw MeshError(fmt::format("cannot read mesh '{}': {}", path.string(), capture.messages()));
+  }
+  vtkPolyData* data = triangles->GetOutput();
+  if (data == nullptr || data->GetNumberOfPolys() == 0) {
+    throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
+                                data == nullptr ? 0 : data->GetNumberOfPoints()));
+  }
+  TriangleMesh mesh;
+  mesh.origin = path.string();
+  mesh.file_unit = unit;
+  const double to_mm = millimetresPer(unit);
+  mesh.vertices.resize(3, data->GetNumberOfPoints());
+  for (vtkIdType i = 0; i < data->GetNumberOfPoints(); ++i) {
+    double p[3];
+    data->GetPoint(i, p);
+    mesh.vertices.col(i) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  vtkCellArray* polys = data->GetPolys();
+  mesh.faces.resize(3, polys->GetNumberOfCells());
+  vtkNew<vtkIdList> cell;
+  Eigen::Index f = 0;
+  for (polys->InitTraversal(); polys->GetNextCell(cell) != 0;) {
+    if (cell->GetNumberOfIds() != 3) continue;
+    mesh.faces.col(f++) = Eigen::Vector3i(static_cast<int>(cell->GetId(0)), static_cast<int>(cell->GetId(1)),
+                                          static_cast<int>(cell->GetId(2)));
+  }
+  mesh.faces.conservativeResize(3, f);
+  return mesh;
+}
+
+void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
+  vtkNew<vtkPoints> points;
+  points->SetDataTypeToDouble();
+  const double from_mm = 1.0 / millimetresPer(unit);
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+    points->InsertNextPoint(mesh.vertices(0, v) * from_mm, mesh.vertices(1, v) * from_mm,
+                            mesh.vertices(2, v) * from_mm);
+  }
+  vtkNew<vtkCellArray> polys;
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const vtkIdType ids[3] = {mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
+    polys->InsertNextCell(3, ids);
+  }
+  vtkNew<vtkPolyData> data;
+  data->SetPoints(points);
+  data->SetPolys(polys);
+  vtkNew<vtkXMLPolyDataWriter> writer;
+  writer->SetInputData(data);
+  writer->SetDataModeToAscii();
+  writer->WriteToOutputStringOn();
+  if (writer->Write() == 0) {
+    throw MeshError(fmt::format("cannot write mesh '{}': VTK's writer failed", path.string()));
+  }
+  writeFileAtomically(path, writer->GetOutputString());
+}
+
+}  // namespace osteoscale::meshio_detail

@@ -1,0 +1,112 @@
+// Bar charts through VTK's charts (vtkChartXY in a vtkContextView), rendered into the
+// same OSMesa context as the 3-D scenes.
+
+#include "osteoscale/render.h"
+
+#include "osmesa_context.h"
+#include "png_output.h"
+
+#include "osteoscale/error.h"
+
+#include <vtkAxis.h>
+#include <vtkBrush.h>
+#include <vtkChartLegend.h>
+#include <vtkChartXY.h>
+#include <vtkContextScene.h>
+#include <vtkContextView.h>
+#include <vtkDoubleArray.h>
+#include <vtkGenericOpenGLRenderWindow.h>
+#include <vtkNew.h>
+#include <vtkPen.h>
+#include <vtkPlotBar.h>
+#include <vtkPlotPoints.h>
+#include <vtkRenderer.h>
+#include <vtkStringArray.h>
+#include <vtkTable.h>
+#include <vtkTextProperty.h>
+
+#include <cmath>
+
+namespace osteoscale {
+
+void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png) {
+  if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
+  render_detail::OffscreenContext context(size.width, size.height);
+  const int font_size = std::max(10, size.height / 45);
+
+  // Three series on one x axis: ordinary bars, highlighted bars (zero elsewhere, so each
+  // bar has exactly one colour), and the markers beside them.
+  vtkNew<vtkTable> table;
+  vtkNew<vtkDoubleArray> x, normal, highlighted, marker_x, marker;
+  x->SetName("index");
+  normal->SetName(chart.bar_legend.c_str());
+  highlighted->SetName((chart.bar_legend + " (flagged)").c_str());
+  marker_x->SetName("marker_index");
+  marker->SetName(chart.marker_legend.c_str());
+  table->AddColumn(x);
+  table->AddColumn(normal);
+  table->AddColumn(highlighted);
+  table->AddColumn(marker_x);
+  table->AddColumn(marker);
+  table->SetNumberOfRows(static_cast<vtkIdType>(chart.bars.size()));
+  vtkNew<vtkDoubleArray> ticks;
+  vtkNew<vtkStringArray> labels;
+  double top = 0.0;
+  for (std::size_t i = 0; i < chart.bars.size(); ++i) {
+    const Bar& bar = chart.bars[i];
+    const auto row = static_cast<vtkIdType>(i);
+    const double value = std::isfinite(bar.value) ? bar.value : 0.0;
+    table->SetValue(row, 0, static_cast<double>(i + 1));
+    table->SetValue(row, 1, bar.highlighted ? 0.0 : value);
+    table->SetValue(row, 2, bar.highlighted ? value : 0.0);
+    table->SetValue(row, 3, static_cast<double>(i + 1) + 0.3);
+    table->SetValue(row, 4, std::isfinite(bar.marker) ? bar.marker : 0.0);
+    ticks->InsertNextValue(static_cast<double>(i + 1));
+    labels->InsertNextValue(bar.label);
+    top = std::max({top, value, std::isfinite(bar.marker) ? bar.marker : 0.0});
+  }
+
+  vtkNew<vtkContextView> view;
+  view->SetRenderWindow(context.window());
+  view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
+  vtkNew<vtkChartXY> xy;
+  view->GetScene()->AddItem(xy);
+  xy->SetTitle(chart.title);
+  xy->GetTitleProperties()->SetFontSize(static_cast<int>(1.3 * font_size));
+  xy->SetShowLegend(true);
+  xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
+  xy->SetBarWidthFraction(0.55f);
+
+  vtkPlotBar* bars = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
+  bars->SetInputData(table, 0, 1);
+  bars->SetColor(70, 120, 190, 255);
+  vtkPlotBar* flagged = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
+  flagged->SetInputData(table, 0, 2);
+  flagged->SetColor(215, 40, 40, 255);
+  vtkPlotPoints* markers = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));
+  markers->SetInputData(table, 3, 4);
+  markers->SetMarkerStyle(vtkPlotPoints::DIAMOND);
+  markers->SetMarkerSize(static_cast<float>(font_size));
+  markers->SetColor(20, 20, 20, 255);
+
+  vtkAxis* bottom = xy->GetAxis(vtkAxis::BOTTOM);
+  bottom->SetTitle(chart.x_title);
+  bottom->SetCustomTickPositions(ticks, labels);
+  bottom->SetBehavior(vtkAxis::FIXED);
+  bottom->SetRange(0.3, static_cast<double>(chart.bars.size()) + 0.8);
+  bottom->GetLabelProperties()->SetFontSize(font_size);
+  bottom->GetLabelProperties()->SetOrientation(30.0);
+  bottom->GetLabelProperties()->SetJustificationToRight();
+  bottom->GetTitleProperties()->SetFontSize(font_size);
+  vtkAxis* left = xy->GetAxis(vtkAxis::LEFT);
+  left->SetTitle(chart.y_title);
+  left->SetBehavior(vtkAxis::FIXED);
+  left->SetRange(0.0, top > 0.0 ? 1.15 * top : 1.0);
+  left->GetLabelProperties()->SetFontSize(font_size);
+  left->GetTitleProperties()->SetFontSize(font_size);
+
+  context.window()->Render();
+  render_detail::writeWindowPng(context.window(), png);
+}
+
+}  // namespace osteoscale

@@ -1,0 +1,108 @@
+// Off-screen OpenGL for VTK through OSMesa, with no X server and DISPLAY unset.
+//
+// Debian 12's VTK 9.1 is built for X11 only: it has no vtkOSOpenGLRenderWindow, and a
+// plain vtkRenderWindow wants a display. What works (notes/offscreen-rendering.md):
+// create an OSMesa core-profile context ourselves, make it current on a buffer, and
+// hand it to a vtkGenericOpenGLRenderWindow that does not own its context.
+//
+// The catch is GLEW 2.2, which VTK uses: it loads every GL entry point through
+// glXGetProcAddressARB, and glewInit asks glXGetCurrentDisplay, glXQueryVersion and
+// glXGetClientString. Without a GLX context those fail ("GLEW could not be
+// initialized: Missing GL version") and VTK then crashes. This file therefore defines
+// those few GLX functions itself, answered from OSMesa: the executable exports them,
+// so the dynamic linker binds GLEW's calls here rather than to libGLX. OSMesa is linked
+// ahead of VTK so that VTK's direct gl* calls bind to it as well.
+
+#include "osmesa_context.h"
+
+#include "osteoscale/error.h"
+
+#include <GL/osmesa.h>
+#include <fmt/format.h>
+#include <vtkGenericOpenGLRenderWindow.h>
+
+#include <cstring>
+
+extern "C" {
+
+using OsteoscaleGlxFunction = void (*)();
+
+// A non-null stand-in for the X Display; GLEW only checks that there is one.
+__attribute__((visibility("default"))) void* glXGetCurrentDisplay() {
+  static int dummy_display = 0;
+  return &dummy_display;
+}
+
+__attribute__((visibility("default"))) int glXQueryVersion(void*, int* major, int* minor) {
+  if (major != nullptr) *major = 1;
+  if (minor != nullptr) *minor = 4;
+  return 1;
+}
+
+// No GLX extensions: GLEW then initialises only the core GL entry points.
+__attribute__((visibility("default"))) const char* glXGetClientString(void*, int) { return ""; }
+
+__attribute__((visibility("default"))) OsteoscaleGlxFunction glXGetProcAddressARB(const unsigned char* name) {
+  const char* text = reinterpret_cast<const char*>(name);
+  if (std::strcmp(text, "glXGetCurrentDisplay") == 0) {
+    return reinterpret_cast<OsteoscaleGlxFunction>(&glXGetCurrentDisplay);
+  }
+  if (std::strcmp(text, "glXQueryVersion") == 0) return reinterpret_cast<OsteoscaleGlxFunction>(&glXQueryVersion);
+  if (std::strcmp(text, "glXGetClientString") == 0) {
+    return reinterpret_cast<OsteoscaleGlxFunction>(&glXGetClientString);
+  }
+  return reinterpret_cast<OsteoscaleGlxFunction>(OSMesaGetProcAddress(text));
+}
+
+__attribute__((visibility("default"))) OsteoscaleGlxFunction glXGetProcAddress(const unsigned char* name) {
+  return glXGetProcAddressARB(name);
+}
+
+}  // extern "C"
+
+namespace osteoscale::render_detail {
+
+OffscreenContext::OffscreenContext(int width, int height) {
+  if (width < 16 || height < 16 || width > 8192 || height > 8192) {
+    throw InvalidArgumentError(fmt::format("image size {} x {} is outside 16..8192 pixels", width, height));
+  }
+  const int attributes[] = {OSMESA_FORMAT,
+                            OSMESA_RGBA,
+                            OSMESA_DEPTH_BITS,
+                            24,
+                            OSMESA_STENCIL_BITS,
+                            0,
+                            OSMESA_ACCUM_BITS,
+                            0,
+                            OSMESA_PROFILE,
+                            OSMESA_CORE_PROFILE,
+                            OSMESA_CONTEXT_MAJOR_VERSION,
+                            3,
+                            OSMESA_CONTEXT_MINOR_VERSION,
+                            2,
+                            0};
+  OSMesaContext context = OSMesaCreateContextAttribs(attributes, nullptr);
+  if (context == nullptr) throw Error("cannot create an OSMesa OpenGL 3.2 core context for off-screen rendering");
+  context_ = context;
+  buffer_.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4);
+  if (OSMesaMakeCurrent(context, buffer_.data(), GL_UNSIGNED_BYTE, width, height) == 0) {
+    OSMesaDestroyContext(context);
+    throw Error("cannot make the OSMesa context current");
+  }
+  window_ = vtkGenericOpenGLRenderWindow::New();
+  window_->SetOwnContext(false);
+  window_->SetReadyForRendering(true);
+  window_->SetIsCurrent(true);
+  window_->SetOffScreenRendering(1);
+  window_->SetSize(width, height);
+}
+
+OffscreenContext::~OffscreenContext() {
+  if (window_ != nullptr) {
+    window_->Finalize();
+    window_->Delete();
+  }
+  if (context_ != nullptr) OSMesaDestroyContext(static_cast<OSMesaContext>(context_));
+}
+
+}  // namespace osteoscale::render_detail

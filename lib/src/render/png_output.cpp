@@ -1,0 +1,73 @@
+#include "png_output.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+#include "osteoscale/render.h"
+
+#include <fmt/format.h>
+#include <vtkImageData.h>
+#include <vtkNew.h>
+#include <vtkPNGReader.h>
+#include <vtkPNGWriter.h>
+#include <vtkRenderWindow.h>
+#include <vtkUnsignedCharArray.h>
+#include <vtkWindowToImageFilter.h>
+
+#include <string_view>
+
+namespace osteoscale {
+
+namespace render_detail {
+
+void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {
+  vtkNew<vtkWindowToImageFilter> grab;
+  grab->SetInput(window);
+  grab->SetInputBufferTypeToRGB();
+  grab->ReadFrontBufferOff();
+  grab->Update();
+  vtkNew<vtkPNGWriter> writer;
+  writer->SetInputConnection(grab->GetOutputPort());
+  writer->WriteToMemoryOn();
+  writer->Write();
+  vtkUnsignedCharArray* bytes = writer->GetResult();
+  if (bytes == nullptr || bytes->GetNumberOfTuples() == 0) {
+    throw Error(fmt::format("cannot encode '{}' as PNG", png.string()));
+  }
+  writeFileAtomically(png, std::string_view(reinterpret_cast<const char*>(bytes->GetPointer(0)),
+                                            static_cast<std::size_t>(bytes->GetNumberOfTuples())));
+}
+
+}  // namespace render_detail
+
+Rgb RgbImage::at(int column, int row) const {
+  const std::size_t i = (static_cast<std::size_t>(row) * static_cast<std::size_t>(width) + static_cast<std::size_t>(column)) * 3;
+  return {pixels[i] / 255.0, pixels[i + 1] / 255.0, pixels[i + 2] / 255.0};
+}
+
+RgbImage readPng(const std::filesystem::path& png) {
+  vtkNew<vtkPNGReader> reader;
+  if (reader->CanReadFile(png.c_str()) == 0) throw IoError(fmt::format("cannot read '{}' as PNG", png.string()));
+  reader->SetFileName(png.c_str());
+  reader->Update();
+  vtkImageData* image = reader->GetOutput();
+  int dims[3];
+  image->GetDimensions(dims);
+  const int components = image->GetNumberOfScalarComponents();
+  RgbImage out;
+  out.width = dims[0];
+  out.height = dims[1];
+  out.pixels.resize(static_cast<std::size_t>(dims[0]) * static_cast<std::size_t>(dims[1]) * 3);
+  for (int row = 0; row < dims[1]; ++row) {
+    for (int column = 0; column < dims[0]; ++column) {
+      // VTK's image rows run from the bottom.
+      const auto* source = static_cast<const unsigned char*>(image->GetScalarPointer(column, dims[1] - 1 - row, 0));
+      for (int c = 0; c < 3; ++c) {
+        out.pixels[(static_cast<std::size_t>(row) * static_cast<std::size_t>(dims[0]) + static_cast<std::size_t>(column)) * 3 +
+                   static_cast<std::size_t>(c)] = source[std::min(c, components - 1)];
+      }
+    }
+  }
+  return out;
+}
+
+}  // namespace osteoscale

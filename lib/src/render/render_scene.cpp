@@ -1,0 +1,276 @@
+// 3-D summary scenes: meshes, markers, segments and text, in side-by-side views.
+
+#include "osteoscale/render.h"
+
+#include "osmesa_context.h"
+#include "png_output.h"
+
+#include "osteoscale/error.h"
+
+#include <fmt/format.h>
+#include <vtkActor.h>
+#include <vtkBillboardTextActor3D.h>
+#include <vtkCamera.h>
+#include <vtkCellArray.h>
+#include <vtkCubeSource.h>
+#include <vtkGenericOpenGLRenderWindow.h>
+#include <vtkNew.h>
+#include <vtkPoints.h>
+#include <vtkPolyData.h>
+#include <vtkPolyDataMapper.h>
+#include <vtkPolyDataNormals.h>
+#include <vtkProperty.h>
+#include <vtkRenderer.h>
+#include <vtkSphereSource.h>
+#include <vtkTextActor.h>
+#include <vtkTextProperty.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace osteoscale {
+
+namespace {
+
+// Vertical layout of the window, as fractions of its height: the views sit between
+// the legend band at the bottom and the title band at the top.
+constexpr double kViewBottom = 0.16;
+constexpr double kViewTop = 0.90;
+
+/// The camera of one view, fixed by the scene's bounds.
+struct ViewCamera {
+  Eigen::Vector3d focal, toward, up, right;
+  double parallel_scale = 1.0;  // half the view's height, mm
+  double viewport[4] = {0, 0, 1, 1};  // x0, y0, x1, y1 as fractions of the window
+};
+
+std::vector<Eigen::Vector3d> scenePoints(const Scene& scene) {
+  std::vector<Eigen::Vector3d> points;
+  if (scene.focus.cols() > 0) {
+    for (Eigen::Index i = 0; i < scene.focus.cols(); ++i) points.push_back(scene.focus.col(i));
+    return points;
+  }
+  for (const MeshLayer& layer : scene.meshes) {
+    for (Eigen::Index v = 0; v < layer.mesh.vertexCount(); ++v) points.push_back(layer.mesh.vertices.col(v));
+  }
+  for (const MarkerLayer& layer : scene.markers) {
+    for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
+      if (layer.points.col(i).allFinite()) points.push_back(layer.points.col(i));
+    }
+  }
+  return points;
+}
+
+ViewCamera cameraFor(const Scene& scene, ImageSize size, std::size_t view) {
+  const std::vector<Eigen::Vector3d> points = scenePoints(scene);
+  if (points.empty()) throw InvalidArgumentError("nothing to render: the scene has no meshes or points");
+  if (view >= scene.views.size()) throw InvalidArgumentError(fmt::format("the scene has no view {}", view));
+  Eigen::Vector3d low = points.front(), high = points.front();
+  for (const auto& p : points) {
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  const ViewSpec& spec = scene.views[view];
+  ViewCamera camera;
+  camera.focal = 0.5 * (low + high);
+  camera.toward = spec.toward_camera.normalized();
+  camera.up = (spec.up - spec.up.dot(camera.toward) * camera.toward).normalized();
+  camera.right = camera.up.cross(camera.toward);
+  double half_width = 1e-9, half_height = 1e-9;
+  for (const auto& p : points) {
+    half_width = std::max(half_width, std::abs((p - camera.focal).dot(camera.right)));
+    half_height = std::max(half_height, std::abs((p - camera.focal).dot(camera.up)));
+  }
+  const double n = static_cast<double>(scene.views.size());
+  camera.viewport[0] = static_cast<double>(view) / n;
+  camera.viewport[1] = kViewBottom;
+  camera.viewport[2] = static_cast<double>(view + 1) / n;
+  camera.viewport[3] = kViewTop;
+  const double aspect = (camera.viewport[2] - camera.viewport[0]) * size.width /
+                        ((camera.viewport[3] - camera.viewport[1]) * size.height);
+  camera.parallel_scale = 1.2 * std::max(half_height, half_width / aspect);  // a margin for labels
+  return camera;
+}
+
+vtkNew<vtkPolyData> toPolyData(const TriangleMesh& mesh) {
+  vtkNew<vtkPoints> points;
+  points->SetDataTypeToDouble();
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+    points->InsertNextPoint(mesh.vertices(0, v), mesh.vertices(1, v), mesh.vertices(2, v));
+  }
+  vtkNew<vtkCellArray> polys;
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const vtkIdType ids[3] = {mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
+    polys->InsertNextCell(3, ids);
+  }
+  vtkNew<vtkPolyData> data;
+  data->SetPoints(points);
+  data->SetPolys(polys);
+  return data;
+}
+
+void addMesh(vtkRenderer* renderer, const MeshLayer& layer) {
+  vtkNew<vtkPolyData> data = toPolyData(layer.mesh);
+  vtkNew<vtkPolyDataNormals> normals;  // smooth shading, creases kept at 60 degrees
+  normals->SetInputData(data);
+  normals->SetFeatureAngle(60.0);
+  normals->ConsistencyOn();
+  vtkNew<vtkPolyDataMapper> mapper;
+  mapper->SetInputConnection(normals->GetOutputPort());
+  vtkNew<vtkActor> actor;
+  actor->SetMapper(mapper);
+  actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
+  actor->GetProperty()->SetOpacity(layer.opacity);
+  actor->GetProperty()->SetSpecular(0.15);
+  renderer->AddActor(actor);
+}
+
+void addMarkers(vtkRenderer* renderer, vtkRenderer* labels, const MarkerLayer& layer, int font_size) {
+  for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
+    const Eigen::Vector3d p = layer.points.col(i);
+    if (!p.allFinite()) continue;
+    vtkNew<vtkPolyDataMapper> mapper;
+    if (layer.shape == MarkerLayer::Shape::Sphere) {
+      vtkNew<vtkSphereSource> sphere;
+      sphere->SetCenter(p.x(), p.y(), p.z());
+      sphere->SetRadius(layer.radius);
+      sphere->SetThetaResolution(24);
+      sphere->SetPhiResolution(16);
+      mapper->SetInputConnection(sphere->GetOutputPort());
+    } else {
+      vtkNew<vtkCubeSource> cube;
+      cube->SetCenter(p.x(), p.y(), p.z());
+      cube->SetXLength(1.6 * layer.radius);
+      cube->SetYLength(1.6 * layer.radius);
+      cube->SetZLength(1.6 * layer.radius);
+      mapper->SetInputConnection(cube->GetOutputPort());
+    }
+    vtkNew<vtkActor> actor;
+    actor->SetMapper(mapper);
+    actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
+    actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
+    renderer->AddActor(actor);
+    if (layer.show_labels && static_cast<std::size_t>(i) < layer.names.size()) {
+      vtkNew<vtkBillboardTextActor3D> label;
+      label->SetInput(layer.names[static_cast<std::size_t>(i)].c_str());
+      label->SetPosition(p.x(), p.y(), p.z());
+      label->SetDisplayOffset(static_cast<int>(0.6 * font_size), static_cast<int>(0.4 * font_size));
+      label->GetTextProperty()->SetFontSize(font_size);
+      label->GetTextProperty()->SetColor(layer.color.r * 0.7, layer.color.g * 0.7, layer.color.b * 0.7);
+      label->GetTextProperty()->SetBackgroundColor(1.0, 1.0, 1.0);
+      label->GetTextProperty()->SetBackgroundOpacity(0.6);
+      label->GetTextProperty()->BoldOn();
+      labels->AddActor(label);
+    }
+  }
+}
+
+void addSegments(vtkRenderer* renderer, const SegmentLayer& layer) {
+  vtkNew<vtkPoints> points;
+  vtkNew<vtkCellArray> lines;
+  for (Eigen::Index i = 0; i < layer.from.cols(); ++i) {
+    if (!layer.from.col(i).allFinite() || !layer.to.col(i).allFinite()) continue;
+    const vtkIdType a = points->InsertNextPoint(layer.from(0, i), layer.from(1, i), layer.from(2, i));
+    const vtkIdType b = points->InsertNextPoint(layer.to(0, i), layer.to(1, i), layer.to(2, i));
+    const vtkIdType ids[2] = {a, b};
+    lines->InsertNextCell(2, ids);
+  }
+  vtkNew<vtkPolyData> data;
+  data->SetPoints(points);
+  data->SetLines(lines);
+  vtkNew<vtkPolyDataMapper> mapper;
+  mapper->SetInputData(data);
+  vtkNew<vtkActor> actor;
+  actor->SetMapper(mapper);
+  actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
+  actor->GetProperty()->SetLineWidth(static_cast<float>(layer.width));
+  actor->GetProperty()->LightingOff();
+  renderer->AddActor(actor);
+}
+
+vtkNew<vtkTextActor> text(const std::string& content, double x, double y, int font_size, bool bold) {
+  vtkNew<vtkTextActor> actor;
+  actor->SetInput(content.c_str());
+  actor->GetPositionCoordinate()->SetCoordinateSystemToNormalizedViewport();
+  actor->SetPosition(x, y);
+  actor->GetTextProperty()->SetFontSize(font_size);
+  actor->GetTextProperty()->SetColor(0.1, 0.1, 0.1);
+  actor->GetTextProperty()->SetBold(bold);
+  return actor;
+}
+
+}  // namespace
+
+Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point) {
+  const ViewCamera camera = cameraFor(scene, size, view);
+  const double x0 = camera.viewport[0] * size.width, x1 = camera.viewport[2] * size.width;
+  const double y0 = camera.viewport[1] * size.height, y1 = camera.viewport[3] * size.height;
+  const double aspect = (x1 - x0) / (y1 - y0);
+  const double u = (point - camera.focal).dot(camera.right) / (camera.parallel_scale * aspect);
+  const double v = (point - camera.focal).dot(camera.up) / camera.parallel_scale;
+  const double column = x0 + 0.5 * (1.0 + u) * (x1 - x0);
+  const double row_from_bottom = y0 + 0.5 * (1.0 + v) * (y1 - y0);
+  return {column, size.height - row_from_bottom};
+}
+
+void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
+  if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
+  render_detail::OffscreenContext context(size.width, size.height);
+  vtkGenericOpenGLRenderWindow* window = context.window();
+  const int font_size = std::max(10, size.height / 60);
+
+  // A full-window background renderer for the titles and legend.
+  vtkNew<vtkRenderer> overlay;
+  overlay->SetBackground(1.0, 1.0, 1.0);
+  overlay->SetViewport(0, 0, 1, 1);
+  overlay->SetLayer(0);
+  overlay->InteractiveOff();
+  if (!scene.title.empty()) overlay->AddActor2D(text(scene.title, 0.01, 0.955, static_cast<int>(1.5 * font_size), true));
+  for (std::size_t k = 0; k < scene.views.size(); ++k) {
+    const double x = (static_cast<double>(k) + 0.02) / static_cast<double>(scene.views.size());
+    overlay->AddActor2D(text(scene.views[k].title, x, kViewTop + 0.015, static_cast<int>(1.2 * font_size), true));
+  }
+  double y = kViewBottom - 0.035;
+  for (const std::string& line : scene.legend) {
+    overlay->AddActor2D(text(line, 0.01, y, font_size, false));
+    y -= 0.032;
+  }
+  window->SetNumberOfLayers(3);
+  window->AddRenderer(overlay);
+
+  for (std::size_t k = 0; k < scene.views.size(); ++k) {
+    const ViewCamera camera = cameraFor(scene, size, k);
+    vtkNew<vtkRenderer> renderer;
+    renderer->SetLayer(1);
+    renderer->SetViewport(camera.viewport);
+    renderer->SetBackground(1.0, 1.0, 1.0);
+    renderer->SetUseDepthPeeling(1);
+    renderer->SetMaximumNumberOfPeels(8);
+    for (const MeshLayer& layer : scene.meshes) addMesh(renderer, layer);
+    for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
+    // Labels go on a layer of their own, drawn over the surfaces with the same camera,
+    // so that the bone never hides a landmark's name.
+    vtkNew<vtkRenderer> labels;
+    labels->SetLayer(2);
+    labels->SetViewport(camera.viewport);
+    labels->SetActiveCamera(renderer->GetActiveCamera());
+    labels->InteractiveOff();
+    for (const MarkerLayer& layer : scene.markers) addMarkers(renderer, labels, layer, font_size);
+    vtkCamera* vtk_camera = renderer->GetActiveCamera();
+    vtk_camera->ParallelProjectionOn();
+    const Eigen::Vector3d position = camera.focal + 10.0 * camera.parallel_scale * camera.toward;
+    vtk_camera->SetFocalPoint(camera.focal.data());
+    vtk_camera->SetPosition(position.data());
+    vtk_camera->SetViewUp(camera.up.data());
+    vtk_camera->SetParallelScale(camera.parallel_scale);
+    renderer->ResetCameraClippingRange();
+    window->AddRenderer(renderer);
+    window->AddRenderer(labels);
+  }
+  window->SetAlphaBitPlanes(1);
+  window->SetMultiSamples(0);
+  window->Render();
+  render_detail::writeWindowPng(window, png);
+}
+
+}  // namespace osteoscale

@@ -1,0 +1,236 @@
+#include "osteoscale/mesh.h"
+#include "osteoscale/mesh_io.h"
+#include "test_support.h"
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <map>
+
+namespace osteoscale {
+namespace {
+
+namespace fs = std::filesystem;
+
+/// An axis-aligned cube of side @p side centred at the origin, faces wound outward.
+TriangleMesh makeCube(double side) {
+  TriangleMesh cube;
+  cube.origin = "cube";
+  cube.vertices.resize(3, 8);
+  for (int i = 0; i < 8; ++i) {
+    cube.vertices.col(i) = 0.5 * side * Eigen::Vector3d(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1);
+  }
+  cube.faces.resize(3, 12);
+  cube.faces << 0, 0, 4, 4, 0, 0, 2, 2, 0, 0, 1, 1,  //
+      2, 3, 5, 7, 1, 5, 6, 7, 4, 6, 3, 7,            //
+      3, 1, 7, 6, 5, 4, 7, 3, 6, 2, 7, 5;
+  return cube;
+}
+
+/// A unit-radius icosphere, subdivided @p levels times, scaled by @p radius.
+TriangleMesh makeSphere(double radius, int levels) {
+  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
+  std::vector<Eigen::Vector3d> v{{-1, t, 0}, {1, t, 0}, {-1, -t, 0}, {1, -t, 0}, {0, -1, t}, {0, 1, t},
+                                 {0, -1, -t}, {0, 1, -t}, {t, 0, -1}, {t, 0, 1}, {-t, 0, -1}, {-t, 0, 1}};
+  std::vector<Eigen::Vector3i> f{{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11}, {1, 5, 9}, {5, 11, 4},
+                                 {11, 10, 2}, {10, 7, 6}, {7, 1, 8},  {3, 9, 4},  {3, 4, 2},   {3, 2, 6}, {3, 6, 8},
+                                 {3, 8, 9},   {4, 9, 5},  {2, 4, 11}, {6, 2, 10}, {8, 6, 7},   {9, 8, 1}};
+  for (auto& p : v) p.normalize();
+  for (int level = 0; level < levels; ++level) {
+    std::map<std::pair<int, int>, int> midpoint;
+    auto mid = [&](int a, int b) {
+      const auto key = std::make_pair(std::min(a, b), std::max(a, b));
+      if (auto it = midpoint.find(key); it != midpoint.end()) return it->second;
+      v.push_back((v[a] + v[b]).normalized());
+      return midpoint[key] = static_cast<int>(v.size()) - 1;
+    };
+    std::vector<Eigen::Vector3i> next;
+    for (const auto& tri : f) {
+      const int ab = mid(tri(0), tri(1)), bc = mid(tri(1), tri(2)), ca = mid(tri(2), tri(0));
+      next.insert(next.end(), {{tri(0), ab, ca}, {tri(1), bc, ab}, {tri(2), ca, bc}, {ab, bc, ca}});
+    }
+    f = next;
+  }
+  TriangleMesh sphere;
+  sphere.origin = "sphere";
+  sphere.vertices.resize(3, static_cast<Eigen::Index>(v.size()));
+  for (std::size_t i = 0; i < v.size(); ++i) sphere.vertices.col(static_cast<Eigen::Index>(i)) = radius * v[i];
+  sphere.faces.resize(3, static_cast<Eigen::Index>(f.size()));
+  for (std::size_t i = 0; i < f.size(); ++i) sphere.faces.col(static_cast<Eigen::Index>(i)) = f[i];
+  return sphere;
+}
+
+class ScratchFolder {
+ public:
+  ScratchFolder() : path_(fs::temp_directory_path() / ("osteoscale-meshio-" + std::to_string(::getpid()))) {
+    fs::create_directories(path_);
+  }
+  ~ScratchFolder() { fs::remove_all(path_); }
+  fs::path operator/(const std::string& name) const { return path_ / name; }
+
+ private:
+  fs::path path_;
+};
+
+TEST(MeshGeometry, SignedVolumeOfClosedMeshes) {
+  EXPECT_NEAR(signedVolume(makeCube(10.0)), 1000.0, 1e-9);
+  const MeshDiagnostics d = diagnoseMesh(makeCube(10.0));
+  EXPECT_TRUE(d.closed());
+  EXPECT_EQ(d.degenerate_faces, 0);
+  const TriangleMesh sphere = makeSphere(20.0, 4);
+  // An inscribed polyhedron: slightly less than 4/3 pi r^3.
+  const double exact = 4.0 / 3.0 * M_PI * 8000.0;
+  EXPECT_LT(signedVolume(sphere), exact);
+  EXPECT_GT(signedVolume(sphere), 0.99 * exact);
+  EXPECT_TRUE(diagnoseMesh(sphere).closed());
+}
+
+TEST(MeshGeometry, DiagnosesOpenAndDegenerateMeshes) {
+  TriangleMesh open = makeCube(10.0);
+  open.faces.conservativeResize(3, 10);
+  EXPECT_EQ(diagnoseMesh(open).boundary_edges, 4);
+  TriangleMesh degenerate = makeCube(10.0);
+  degenerate.faces.col(0) = Eigen::Vector3i(1, 1, 2);
+  EXPECT_EQ(diagnoseMesh(degenerate).degenerate_faces, 1);
+}
+
+TEST(MeshGeometry, AMirrorKeepsNormalsOutward) {
+  std::mt19937_64 rng(51);
+  const TriangleMesh sphere = makeSphere(15.0, 2);
+  const double volume = signedVolume(sphere);
+  for (MirrorPlane plane : {MirrorPlane::X, MirrorPlane::Y, MirrorPlane::Z}) {
+    SimilarityTransform mirror;
+    mirror.scale = 1.5;
+    mirror.rotation = testing::randomRotation(rng) * reflectionMatrix(plane);
+    mirror.translation = Eigen::Vector3d(100, -20, 3);
+    const TriangleMesh mirrored = transformMesh(sphere, mirror);
+    EXPECT_NEAR(signedVolume(mirrored), std::pow(1.5, 3) * volume, 1e-9 * volume);
+    // Without the winding flip the volume would be negative.
+    TriangleMesh unflipped = mirrored;
+    unflipped.faces = sphere.faces;
+    EXPECT_LT(signedVolume(unflipped), 0.0);
+  }
+  SimilarityTransform proper;
+  proper.rotation = testing::randomRotation(rng);
+  EXPECT_EQ(transformMesh(sphere, proper).faces, sphere.faces);
+}
+
+TEST(MeshGeometry, ClosestPointsOnACubeAreExact) {
+  const TriangleMesh cube = makeCube(10.0);  // [-5, 5]^3
+  EXPECT_NEAR(closestSurfacePoint(cube, Eigen::Vector3d(8, 1, 2)).distance, 3.0, 1e-12);
+  EXPECT_NEAR(closestSurfacePoint(cube, Eigen::Vector3d(0, 0, 4)).distance, 1.0, 1e-12);  // inside
+  EXPECT_NEAR(closestSurfacePoint(cube, Eigen::Vector3d(8, 9, 9)).distance, std::sqrt(9.0 + 16.0 + 16.0), 1e-12);
+  EXPECT_LT((closestSurfacePoint(cube, Eigen::Vector3d(8, 9, 9)).position - Eigen::Vector3d(5, 5, 5)).norm(), 1e-12);
+  EXPECT_NEAR(closestSurfacePoint(cube, Eigen::Vector3d(7, 7, 0)).distance, std::sqrt(8.0), 1e-12);  // an edge
+}
+
+TEST(MeshGeometry, ClosestPointsOnASphereMatchTheRadius) {
+  const TriangleMesh sphere = makeSphere(30.0, 4);
+  std::mt19937_64 rng(52);
+  std::normal_distribution<double> normal;
+  for (int i = 0; i < 50; ++i) {
+    const Eigen::Vector3d direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const double r = 10.0 + 40.0 * (i % 5);
+    // The polyhedron lies within 30 (1 - cos(edge/2r)) < 0.1 mm of the sphere.
+    EXPECT_NEAR(closestSurfacePoint(sphere, r * direction).distance, std::abs(r - 30.0), 0.1) << r;
+  }
+}
+
+TEST(MeshGeometry, ClosestPointOnTriangleBeatsDenseSampling) {
+  std::mt19937_64 rng(53);
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Matrix3Xd tri = testing::randomPoints(rng, 3, 10.0);
+    const Eigen::Vector3d p = testing::randomPoints(rng, 1, 30.0).col(0);
+    const Eigen::Vector3d q = closestPointOnTriangle(p, tri.col(0), tri.col(1), tri.col(2));
+    double sampled = std::numeric_limits<double>::infinity();
+    const int n = 200;
+    for (int i = 0; i <= n; ++i) {
+      for (int j = 0; i + j <= n; ++j) {
+        const Eigen::Vector3d s = tri.col(0) + (tri.col(1) - tri.col(0)) * i / n + (tri.col(2) - tri.col(0)) * j / n;
+        sampled = std::min(sampled, (s - p).norm());
+      }
+    }
+    EXPECT_LE((q - p).norm(), sampled + 1e-12);
+    EXPECT_GT((q - p).norm(), sampled - 0.1);  // the grid spacing bounds the gap
+  }
+}
+
+TEST(MeshGeometry, LandmarkDistancesAndSnapping) {
+  const TriangleMesh cube = makeCube(10.0);
+  LandmarkSet set;
+  set.landmarks.push_back({"on", Eigen::Vector3d(5, 0, 0), 1.0, {}});
+  set.landmarks.push_back({"near", Eigen::Vector3d(6, 1, 1), 1.0, {}});
+  set.landmarks.push_back({"far", Eigen::Vector3d(0, 0, 12), 1.0, {}});
+  set.landmarks.push_back({"missing", Eigen::Vector3d::Constant(std::nan("")), 0.0, {}});
+  const auto distances = landmarkSurfaceDistances(cube, set, 2.0);
+  EXPECT_NEAR(distances[0].distance, 0.0, 1e-12);
+  EXPECT_NEAR(distances[1].distance, 1.0, 1e-12);
+  EXPECT_NEAR(distances[2].distance, 7.0, 1e-12);
+  EXPECT_FALSE(distances[1].far);
+  EXPECT_TRUE(distances[2].far);
+  EXPECT_TRUE(std::isnan(distances[3].distance));
+  const LandmarkSet snapped = snapLandmarks(cube, set);
+  EXPECT_LT((snapped.landmarks[2].position - Eigen::Vector3d(0, 0, 5)).norm(), 1e-12);
+  EXPECT_FALSE(snapped.landmarks[3].position.allFinite());
+}
+
+TEST(MeshIo, RoundTripThroughEveryWritableFormat) {
+  ScratchFolder dir;
+  const TriangleMesh sphere = makeSphere(25.0, 2);
+  for (const char* name : {"s.stl", "s.ply", "s.obj", "s.vtp"}) {
+    writeMesh(dir / name, sphere);
+    const TriangleMesh back = readMesh(dir / name);
+    EXPECT_EQ(back.vertexCount(), sphere.vertexCount()) << name;
+    EXPECT_EQ(back.faceCount(), sphere.faceCount()) << name;
+    EXPECT_NEAR(signedVolume(back), signedVolume(sphere), 1e-5 * signedVolume(sphere)) << name;  // float files
+    EXPECT_TRUE(diagnoseMesh(back).closed()) << name;
+  }
+}
+
+TEST(MeshIo, UnitsAreConvertedToMillimetres) {
+  ScratchFolder dir;
+  writeMesh(dir / "m.stl", makeCube(100.0), LengthUnit::Metre);
+  const TriangleMesh metres = readMesh(dir / "m.stl", LengthUnit::Metre);
+  EXPECT_NEAR(signedVolume(metres), 1e6, 1e-6 * 1e6);  // float coordinates in the file
+  EXPECT_EQ(metres.file_unit, LengthUnit::Metre);
+  const TriangleMesh as_mm = readMesh(dir / "m.stl");
+  EXPECT_NEAR(signedVolume(as_mm), 1e-3, 1e-8);
+  const TriangleMesh gltf = readMesh(std::string(OSTEOSCALE_TEST_DATA) + "/triangle.gltf");
+  EXPECT_EQ(gltf.file_unit, LengthUnit::Metre);
+  EXPECT_NEAR(gltf.vertices.cwiseAbs().maxCoeff(), 10000.0, 1e-9);  // 10 m
+  EXPECT_THROW_WITH(readMesh(std::string(OSTEOSCALE_TEST_DATA) + "/triangle.gltf", LengthUnit::Millimetre), ParseError,
+                    "glTF files are in metres by specification");
+}
+
+TEST(MeshIo, ReadsAsciiStlAndOffAndTriangulatesQuads) {
+  ScratchFolder dir;
+  std::ofstream(dir / "t.stl") << "solid t\n facet normal 0 0 1\n  outer loop\n   vertex 0 0 0\n   vertex 1 0 0\n"
+                                  "   vertex 0 1 0\n  endloop\n endfacet\n facet normal 0 0 1\n  outer loop\n"
+                                  "   vertex 1 0 0\n   vertex 1 1 0\n   vertex 0 1 0\n  endloop\n endfacet\nendsolid t\n";
+  const TriangleMesh stl = readMesh(dir / "t.stl");
+  EXPECT_EQ(stl.faceCount(), 2);
+  EXPECT_EQ(stl.vertexCount(), 4);  // shared vertices merged
+  std::ofstream(dir / "q.off") << "OFF\n4 1 0\n0 0 0\n2 0 0\n2 2 0\n0 2 0\n4 0 1 2 3\n";
+  const TriangleMesh off = readMesh(dir / "q.off");
+  EXPECT_EQ(off.faceCount(), 2);  // the quad, triangulated
+  EXPECT_EQ(off.vertexCount(), 4);
+}
+
+TEST(MeshIo, ErrorsCarryTheReadersMessage) {
+  ScratchFolder dir;
+  EXPECT_THROW_WITH(readMesh(dir / "none.stl"), IoError, "cannot read");
+  std::ofstream(dir / "empty.stl").close();
+  EXPECT_THROW_WITH(readMesh(dir / "empty.stl"), MeshError, "cannot read mesh");
+  std::ofstream(dir / "garbage.ply") << "\x01\x02 this is not a mesh \xff\n";
+  EXPECT_THROW_WITH(readMesh(dir / "garbage.ply"), MeshError, "garbage.ply");
+  std::ofstream(dir / "garbage.vtp") << "<VTKFile type='PolyData'><broken";
+  EXPECT_THROW_WITH(readMesh(dir / "garbage.vtp"), MeshError, "garbage.vtp");
+  std::ofstream(dir / "points.off") << "OFF\n3 0 0\n0 0 0\n1 0 0\n0 1 0\n";
+  EXPECT_THROW_WITH(readMesh(dir / "points.off"), MeshError, "points.off");
+  EXPECT_THROW_WITH(writeMesh(dir / "x.3ds", makeCube(1.0)), MeshError, "use .stl, .ply, .obj or .vtp");
+}
+
+}  // namespace
+}  // namespace osteoscale
