@@ -16,6 +16,8 @@ osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp LIBS osteoscale:
 osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_test.cpp LIBS osteoscale::landmarks)
 osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
+osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::meshio osteoscale::crossval)
+osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 
 if(TARGET osteoscale)

@@ -16,6 +16,7 @@
 #include <vtkContextView.h>
 #include <vtkDoubleArray.h>
 #include <vtkGenericOpenGLRenderWindow.h>
+#include <vtkLookupTable.h>
 #include <vtkNew.h>
 #include <vtkPen.h>
 #include <vtkPlotBar.h>
@@ -34,18 +35,18 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   render_detail::OffscreenContext context(size.width, size.height);
   const int font_size = std::max(10, size.height / 45);
 
-  // Three series on one x axis: ordinary bars, highlighted bars (zero elsewhere, so each
-  // bar has exactly one colour), and the markers beside them.
+  // One bar series coloured per bar through a two-entry lookup table (ordinary,
+  // highlighted), and a marker series beside the bars.
   vtkNew<vtkTable> table;
-  vtkNew<vtkDoubleArray> x, normal, highlighted, marker_x, marker;
+  vtkNew<vtkDoubleArray> x, values, colour, marker_x, marker;
   x->SetName("index");
-  normal->SetName(chart.bar_legend.c_str());
-  highlighted->SetName((chart.bar_legend + " (flagged)").c_str());
+  values->SetName(chart.bar_legend.c_str());
+  colour->SetName("highlight");
   marker_x->SetName("marker_index");
   marker->SetName(chart.marker_legend.c_str());
   table->AddColumn(x);
-  table->AddColumn(normal);
-  table->AddColumn(highlighted);
+  table->AddColumn(values);
+  table->AddColumn(colour);
   table->AddColumn(marker_x);
   table->AddColumn(marker);
   table->SetNumberOfRows(static_cast<vtkIdType>(chart.bars.size()));
@@ -57,9 +58,9 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
     const auto row = static_cast<vtkIdType>(i);
     const double value = std::isfinite(bar.value) ? bar.value : 0.0;
     table->SetValue(row, 0, static_cast<double>(i + 1));
-    table->SetValue(row, 1, bar.highlighted ? 0.0 : value);
-    table->SetValue(row, 2, bar.highlighted ? value : 0.0);
-    table->SetValue(row, 3, static_cast<double>(i + 1) + 0.3);
+    table->SetValue(row, 1, value);
+    table->SetValue(row, 2, bar.highlighted ? 1.0 : 0.0);
+    table->SetValue(row, 3, static_cast<double>(i + 1) + 0.42);
     table->SetValue(row, 4, std::isfinite(bar.marker) ? bar.marker : 0.0);
     ticks->InsertNextValue(static_cast<double>(i + 1));
     labels->InsertNextValue(bar.label);
@@ -75,14 +76,19 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   xy->GetTitleProperties()->SetFontSize(static_cast<int>(1.3 * font_size));
   xy->SetShowLegend(true);
   xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
-  xy->SetBarWidthFraction(0.55f);
+  xy->SetBarWidthFraction(0.6f);
 
   vtkPlotBar* bars = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
   bars->SetInputData(table, 0, 1);
-  bars->SetColor(70, 120, 190, 255);
-  vtkPlotBar* flagged = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
-  flagged->SetInputData(table, 0, 2);
-  flagged->SetColor(215, 40, 40, 255);
+  vtkNew<vtkLookupTable> colours;
+  colours->SetNumberOfTableValues(2);
+  colours->SetRange(0.0, 1.0);
+  colours->SetTableValue(0, 70 / 255.0, 120 / 255.0, 190 / 255.0, 1.0);
+  colours->SetTableValue(1, 215 / 255.0, 40 / 255.0, 40 / 255.0, 1.0);
+  colours->Build();
+  bars->SetLookupTable(colours);
+  bars->SelectColorArray("highlight");
+  bars->ScalarVisibilityOn();
   vtkPlotPoints* markers = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));
   markers->SetInputData(table, 3, 4);
   markers->SetMarkerStyle(vtkPlotPoints::DIAMOND);

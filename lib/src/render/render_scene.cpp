@@ -9,7 +9,10 @@
 
 #include <fmt/format.h>
 #include <vtkActor.h>
-#include <vtkBillboardTextActor3D.h>
+#include <vtkActor2D.h>
+#include <vtkCoordinate.h>
+#include <vtkPolyDataMapper2D.h>
+#include <vtkProperty2D.h>
 #include <vtkCamera.h>
 #include <vtkCellArray.h>
 #include <vtkCubeSource.h>
@@ -125,7 +128,7 @@ void addMesh(vtkRenderer* renderer, const MeshLayer& layer) {
   renderer->AddActor(actor);
 }
 
-void addMarkers(vtkRenderer* renderer, vtkRenderer* labels, const MarkerLayer& layer, int font_size) {
+void addMarkers(vtkRenderer* renderer, const MarkerLayer& layer) {
   for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
     const Eigen::Vector3d p = layer.points.col(i);
     if (!p.allFinite()) continue;
@@ -150,18 +153,73 @@ void addMarkers(vtkRenderer* renderer, vtkRenderer* labels, const MarkerLayer& l
     actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
     actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
     renderer->AddActor(actor);
-    if (layer.show_labels && static_cast<std::size_t>(i) < layer.names.size()) {
-      vtkNew<vtkBillboardTextActor3D> label;
-      label->SetInput(layer.names[static_cast<std::size_t>(i)].c_str());
-      label->SetPosition(p.x(), p.y(), p.z());
-      label->SetDisplayOffset(static_cast<int>(0.6 * font_size), static_cast<int>(0.4 * font_size));
-      label->GetTextProperty()->SetFontSize(font_size);
-      label->GetTextProperty()->SetColor(layer.color.r * 0.7, layer.color.g * 0.7, layer.color.b * 0.7);
-      label->GetTextProperty()->SetBackgroundColor(1.0, 1.0, 1.0);
-      label->GetTextProperty()->SetBackgroundOpacity(0.6);
-      label->GetTextProperty()->BoldOn();
-      labels->AddActor(label);
+  }
+}
+
+/// A label to place: the marker's pixel (column, row from the top) and its text.
+struct PendingLabel {
+  Eigen::Vector2d anchor;
+  std::string text;
+  Rgb color;
+};
+
+/// Places labels beside their markers, nudging each down or up until it overlaps no
+/// label placed before it, and draws a leader line where a label had to move. Text is
+/// drawn on its own layer, over the surfaces.
+void placeLabels(vtkRenderer* labels, std::vector<PendingLabel> pending, int font_size, ImageSize size) {
+  std::sort(pending.begin(), pending.end(),
+            [](const PendingLabel& a, const PendingLabel& b) { return a.anchor.y() < b.anchor.y(); });
+  struct Box {
+    double x0, y0, x1, y1;
+    bool overlaps(const Box& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+  };
+  std::vector<Box> placed;
+  vtkNew<vtkPoints> leader_points;
+  vtkNew<vtkCellArray> leader_lines;
+  const double height = 1.3 * font_size;
+  for (const PendingLabel& label : pending) {
+    const double width = 0.62 * font_size * static_cast<double>(label.text.size()) + 6.0;
+    double x = label.anchor.x() + 0.9 * font_size;
+    if (x + width > size.width - 4.0) x = label.anchor.x() - 0.9 * font_size - width;  // keep it in the window
+    const double y_natural = label.anchor.y() - 0.5 * height;
+    Box box{x, y_natural, x + width, y_natural + height};
+    for (int attempt = 1; attempt < 40; ++attempt) {
+      const bool clash = std::any_of(placed.begin(), placed.end(), [&](const Box& b) { return b.overlaps(box); });
+      if (!clash) break;
+      const double shift = 0.55 * height * ((attempt + 1) / 2) * (attempt % 2 == 1 ? 1.0 : -1.0);
+      box.y0 = y_natural + shift;
+      box.y1 = box.y0 + height;
     }
+    placed.push_back(box);
+    vtkNew<vtkTextActor> actor;
+    actor->SetInput(label.text.c_str());
+    actor->SetDisplayPosition(static_cast<int>(box.x0), static_cast<int>(size.height - box.y1));
+    actor->GetTextProperty()->SetFontSize(font_size);
+    actor->GetTextProperty()->SetColor(label.color.r * 0.7, label.color.g * 0.7, label.color.b * 0.7);
+    actor->GetTextProperty()->SetBackgroundColor(1.0, 1.0, 1.0);
+    actor->GetTextProperty()->SetBackgroundOpacity(0.75);
+    actor->GetTextProperty()->BoldOn();
+    labels->AddActor2D(actor);
+    if (std::abs(box.y0 - y_natural) > 0.25 * height) {
+      const vtkIdType a = leader_points->InsertNextPoint(label.anchor.x(), size.height - label.anchor.y(), 0.0);
+      const vtkIdType b = leader_points->InsertNextPoint(box.x0, size.height - 0.5 * (box.y0 + box.y1), 0.0);
+      const vtkIdType ids[2] = {a, b};
+      leader_lines->InsertNextCell(2, ids);
+    }
+  }
+  if (leader_lines->GetNumberOfCells() > 0) {
+    vtkNew<vtkPolyData> data;
+    data->SetPoints(leader_points);
+    data->SetLines(leader_lines);
+    vtkNew<vtkCoordinate> display;
+    display->SetCoordinateSystemToDisplay();
+    vtkNew<vtkPolyDataMapper2D> mapper;
+    mapper->SetInputData(data);
+    mapper->SetTransformCoordinate(display);
+    vtkNew<vtkActor2D> actor;
+    actor->SetMapper(mapper);
+    actor->GetProperty()->SetColor(0.35, 0.35, 0.35);
+    labels->AddActor2D(actor);
   }
 }
 
@@ -255,7 +313,17 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
     labels->SetViewport(camera.viewport);
     labels->SetActiveCamera(renderer->GetActiveCamera());
     labels->InteractiveOff();
-    for (const MarkerLayer& layer : scene.markers) addMarkers(renderer, labels, layer, font_size);
+    std::vector<PendingLabel> pending;
+    for (const MarkerLayer& layer : scene.markers) {
+      addMarkers(renderer, layer);
+      if (!layer.show_labels) continue;
+      for (Eigen::Index i = 0; i < layer.points.cols() && static_cast<std::size_t>(i) < layer.names.size(); ++i) {
+        if (!layer.points.col(i).allFinite()) continue;
+        pending.push_back({projectToPixel(scene, size, k, layer.points.col(i)), layer.names[static_cast<std::size_t>(i)],
+                           layer.color});
+      }
+    }
+    placeLabels(labels, pending, font_size, size);
     vtkCamera* vtk_camera = renderer->GetActiveCamera();
     vtk_camera->ParallelProjectionOn();
     const Eigen::Vector3d position = camera.focal + 10.0 * camera.parallel_scale * camera.toward;

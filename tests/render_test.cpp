@@ -1,0 +1,160 @@
+#include "osteoscale/render.h"
+#include "osteoscale/summary_scenes.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cstdlib>
+#include <filesystem>
+
+namespace osteoscale {
+namespace {
+
+namespace fs = std::filesystem;
+
+TriangleMesh cube(double side) {
+  TriangleMesh mesh;
+  mesh.origin = "cube";
+  mesh.vertices.resize(3, 8);
+  for (int i = 0; i < 8; ++i) {
+    mesh.vertices.col(i) = 0.5 * side * Eigen::Vector3d(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1);
+  }
+  mesh.faces.resize(3, 12);
+  mesh.faces << 0, 0, 4, 4, 0, 0, 2, 2, 0, 0, 1, 1,  //
+      2, 3, 5, 7, 1, 5, 6, 7, 4, 6, 3, 7,            //
+      3, 1, 7, 6, 5, 4, 7, 3, 6, 2, 7, 5;
+  return mesh;
+}
+
+class Render : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ::unsetenv("DISPLAY");  // rendering must not need an X server
+    dir_ = fs::temp_directory_path() / ("osteoscale-render-" + std::to_string(::getpid()));
+    fs::create_directories(dir_);
+  }
+  void TearDown() override {
+    if (std::getenv("OSTEOSCALE_KEEP_RENDERS") == nullptr) fs::remove_all(dir_);
+  }
+  fs::path dir_;
+};
+
+struct PixelCounts {
+  double background = 0.0;  // white
+  double foreground = 0.0;
+};
+
+PixelCounts count(const RgbImage& image) {
+  PixelCounts c;
+  for (int row = 0; row < image.height; ++row) {
+    for (int column = 0; column < image.width; ++column) {
+      const Rgb p = image.at(column, row);
+      if (p.r > 0.98 && p.g > 0.98 && p.b > 0.98) c.background += 1.0;
+    }
+  }
+  c.background /= image.width * image.height;
+  c.foreground = 1.0 - c.background;
+  return c;
+}
+
+TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
+  Scene scene;
+  scene.title = "test";
+  scene.meshes.push_back({cube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
+                 {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
+  const ImageSize size{640, 360};
+  renderScene(scene, size, dir_ / "scene.png");
+  const RgbImage image = readPng(dir_ / "scene.png");
+  EXPECT_EQ(image.width, 640);
+  EXPECT_EQ(image.height, 360);
+  const PixelCounts c = count(image);
+  EXPECT_GT(c.background, 0.4);
+  EXPECT_LT(c.background, 0.95);
+  EXPECT_GT(c.foreground, 0.05);
+}
+
+TEST_F(Render, AProjectedLandmarkHasTheLandmarksColour) {
+  Scene scene;
+  scene.meshes.push_back({cube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  MarkerLayer marker;
+  marker.points.resize(3, 2);
+  marker.points.col(0) = Eigen::Vector3d(50.0, 20.0, -30.0);  // on the +x face
+  marker.points.col(1) = Eigen::Vector3d(50.0, -35.0, 25.0);
+  marker.names = {"a", "b"};
+  marker.color = {0.0, 0.2, 0.95};
+  marker.radius = 6.0;
+  marker.show_labels = false;
+  scene.markers.push_back(marker);
+  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
+                 {"top", Eigen::Vector3d::UnitZ(), Eigen::Vector3d::UnitY()}};
+  const ImageSize size{800, 450};
+  renderScene(scene, size, dir_ / "marker.png");
+  const RgbImage image = readPng(dir_ / "marker.png");
+  for (Eigen::Index i = 0; i < 2; ++i) {
+    const Eigen::Vector2d pixel = projectToPixel(scene, size, 0, marker.points.col(i));
+    const Rgb p = image.at(static_cast<int>(pixel.x()), static_cast<int>(pixel.y()));
+    EXPECT_GT(p.b, 0.5) << "marker " << i << " at " << pixel.transpose();
+    EXPECT_LT(p.r, 0.3) << "marker " << i;
+  }
+  // A point of the face away from the markers shows the bone colour, not the marker's.
+  const Eigen::Vector2d face = projectToPixel(scene, size, 0, Eigen::Vector3d(50.0, 0.0, 0.0));
+  const Rgb bone = image.at(static_cast<int>(face.x()), static_cast<int>(face.y()));
+  EXPECT_GT(bone.r, 0.4);
+  EXPECT_GT(bone.r, bone.b);
+}
+
+TEST_F(Render, LandmarkSceneDrawsLabels) {
+  LandmarkSet set;
+  set.origin = "points";
+  set.landmarks.push_back({"corner_landmark", Eigen::Vector3d(50, 50, 50), 1.0, {}});
+  const Scene scene = landmarkScene(cube(100.0), set, AnatomicalFrame{}, "labels");
+  ASSERT_EQ(scene.views.size(), 3u);
+  renderScene(scene, {900, 400}, dir_ / "labels.png");
+  const RgbImage image = readPng(dir_ / "labels.png");
+  EXPECT_EQ(image.width, 900);
+  EXPECT_LT(count(image).background, 0.97);
+}
+
+TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {
+  BarChart chart;
+  chart.title = "errors";
+  chart.x_title = "landmark";
+  chart.y_title = "mm";
+  chart.bar_legend = "distance";
+  chart.marker_legend = "predicted TRE";
+  chart.bars = {{"a", 2.0, 1.5, false}, {"b", 3.0, 2.0, false}, {"c", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}};
+  renderBarChart(chart, {800, 500}, dir_ / "chart.png");
+  const RgbImage image = readPng(dir_ / "chart.png");
+  EXPECT_EQ(image.width, 800);
+  EXPECT_EQ(image.height, 500);
+  const PixelCounts c = count(image);
+  EXPECT_GT(c.foreground, 0.03);
+  EXPECT_GT(c.background, 0.5);
+  // Some pixels are the highlight red, some the ordinary blue.
+  int red = 0, blue = 0;
+  for (int row = 0; row < image.height; ++row) {
+    for (int column = 0; column < image.width; ++column) {
+      const Rgb p = image.at(column, row);
+      if (p.r > 0.75 && p.g < 0.3 && p.b < 0.3) ++red;
+      if (p.b > 0.6 && p.r < 0.4 && p.g < 0.6) ++blue;
+    }
+  }
+  EXPECT_GT(red, 200);
+  EXPECT_GT(blue, 200);
+}
+
+TEST_F(Render, BadInputsAreErrors) {
+  Scene empty;
+  empty.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+  EXPECT_THROW_WITH(renderScene(empty, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "nothing to render");
+  Scene scene;
+  scene.meshes.push_back({cube(1.0), {}, 1.0});
+  EXPECT_THROW_WITH(renderScene(scene, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "no views");
+  scene.views = empty.views;
+  EXPECT_THROW_WITH(renderScene(scene, {4, 100}, dir_ / "x.png"), InvalidArgumentError, "image size 4 x 100");
+  EXPECT_FALSE(fs::exists(dir_ / "x.png"));
+}
+
+}  // namespace
+}  // namespace osteoscale

@@ -1,0 +1,94 @@
+// The bundled specimens: their meshes are what the provenance says, their landmark
+// files are exactly what the rules derive, and the fits between them behave.
+
+#include "osteoscale/crossval.h"
+#include "osteoscale/fit.h"
+#include "osteoscale/landmark_rules.h"
+#include "osteoscale/mesh_io.h"
+
+#include <gtest/gtest.h>
+
+#include <string>
+
+namespace osteoscale {
+namespace {
+
+const std::string kSpecimens = OSTEOSCALE_SPECIMENS;
+
+class Derivation : public ::testing::TestWithParam<const char*> {};
+
+TEST_P(Derivation, CommittedLandmarksAreWhatTheRulesDerive) {
+  const LandmarkDerivation d = readLandmarkDerivation(kSpecimens + "/" + GetParam());
+  const TriangleMesh mesh = readMesh(d.mesh, d.mesh_unit);
+  const LandmarkSet derived = deriveLandmarks(mesh, derivationFrame(d, mesh), readLandmarkRules(d.rules));
+  const LandmarkSet committed = readLandmarks(d.output, std::nullopt, d.output_unit);
+  ASSERT_EQ(derived.landmarks.size(), committed.landmarks.size());
+  ASSERT_GE(committed.landmarks.size(), 6u);
+  for (std::size_t i = 0; i < derived.landmarks.size(); ++i) {
+    EXPECT_EQ(derived.landmarks[i].name, committed.landmarks[i].name);
+    // Written with 17 significant digits: the round trip is exact to rounding.
+    EXPECT_LT((derived.landmarks[i].position - committed.landmarks[i].position).norm(), 1e-9)
+        << derived.landmarks[i].name;
+    EXPECT_EQ(derived.landmarks[i].extra, committed.landmarks[i].extra) << derived.landmarks[i].name;
+  }
+  // Extreme rules pick vertices, so those landmarks lie on the surface.
+  const auto distances = landmarkSurfaceDistances(mesh, committed, 1e-6);
+  for (std::size_t i = 0; i < distances.size(); ++i) {
+    if (committed.landmarks[i].extra.at(1).second.rfind("extreme", 0) == 0) {
+      EXPECT_LT(distances[i].distance, 1e-6) << distances[i].name;
+    }
+  }
+}
+
+INSTANTIATE_TEST_SUITE_P(Specimens, Derivation,
+                         ::testing::Values("gait2392-right/tibia_r.derive.toml", "gait2392-right/femur_r.derive.toml",
+                                           "vhf-left/tibia_l.derive.toml", "vhf-right/tibia_r.derive.toml",
+                                           "vhf-right/femur_r.derive.toml"));
+
+TEST(Specimens, MeshesMatchTheirProvenance) {
+  struct Expected {
+    const char* path;
+    LengthUnit unit;
+    Eigen::Index vertices, faces;
+  };
+  for (const Expected& e : {Expected{"gait2392-right/tibia_r.vtp", LengthUnit::Metre, 145, 286},
+                            Expected{"gait2392-right/femur_r.vtp", LengthUnit::Metre, 456, 908},
+                            Expected{"gait2392-right/fibula.vtp", LengthUnit::Metre, 122, 240},
+                            Expected{"vhf-left/VHF_Left_Bone_Tibia_smooth.stl", LengthUnit::Millimetre, 29730, 59456},
+                            Expected{"vhf-right/VHF_Right_Bone_Tibia_smooth.stl", LengthUnit::Millimetre, 30183, 60362},
+                            Expected{"vhf-right/FemurR.stl", LengthUnit::Metre, 7349, 14694}}) {
+    const TriangleMesh mesh = readMesh(kSpecimens + "/" + e.path, e.unit);
+    const MeshDiagnostics d = diagnoseMesh(mesh);
+    EXPECT_EQ(d.vertices, e.vertices) << e.path;
+    EXPECT_EQ(d.faces, e.faces) << e.path;
+    EXPECT_TRUE(d.closed()) << e.path;
+    EXPECT_GT(d.signed_volume, 0.0) << e.path;  // outward normals
+  }
+}
+
+FitResult fitTibia(const char* target_file, ReflectionMode reflection) {
+  const LandmarkSet source = readLandmarks(kSpecimens + "/gait2392-right/tibia_r.landmarks.csv");
+  const LandmarkSet target = readLandmarks(kSpecimens + "/" + target_file);
+  FitOptions options;
+  options.reflection = reflection;
+  return fitSimilarity(matchLandmarks(source, target), options);
+}
+
+// The real mirror case: a right atlas tibia onto a left subject tibia.
+TEST(Specimens, AllowPicksTheMirrorForTheLeftTibiaAndNotForTheRight) {
+  const FitResult left = fitTibia("vhf-left/tibia_l.landmarks.csv", ReflectionMode::Allow);
+  ASSERT_TRUE(left.handedness.has_value());
+  EXPECT_TRUE(left.handedness->mirror_chosen);
+  EXPECT_NEAR(left.determinant, -1.0, 1e-12);
+  EXPECT_NEAR(left.rms, 12.03, 0.01);  // mm, the figure in the README
+  EXPECT_GT(left.handedness->proper_rms, 2.0 * left.rms);
+  EXPECT_NEAR(left.transform.scale, 0.884, 0.001);  // the VHF tibia is 335 mm long, gait2392's 387 mm
+
+  const FitResult right = fitTibia("vhf-right/tibia_r.landmarks.csv", ReflectionMode::Allow);
+  EXPECT_FALSE(right.handedness->mirror_chosen);
+  EXPECT_NEAR(right.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(right.rms, 10.77, 0.01);
+}
+
+}  // namespace
+}  // namespace osteoscale
