@@ -61,7 +61,8 @@ inline ToolRun runTool(const std::vector<std::string>& args, const ScratchDir& s
   for (const std::string& arg : args) command += " " + shellQuote(arg);
   const auto out = scratch / ".stdout";
   const auto err = scratch / ".stderr";
-  command += " >" + shellQuote(out.string()) + " 2>" + shellQuote(err.string()) + " </dev/null";
+  // DISPLAY unset: nothing the tool does may need an X server.
+  command = "env -u DISPLAY " + command + " >" + shellQuote(out.string()) + " 2>" + shellQuote(err.string()) + " </dev/null";
   const int status = std::system(command.c_str());
   ToolRun run;
   if (WIFEXITED(status)) run.exit_code = WEXITSTATUS(status);

@@ -1,0 +1,141 @@
+#include "cli_support.h"
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+#include <regex>
+
+namespace osteoscale {
+namespace {
+
+using testing::runTool;
+using testing::ScratchDir;
+using testing::slurp;
+
+std::string specimen(const std::string& path) { return std::string(OSTEOSCALE_SPECIMENS) + "/" + path; }
+
+double numberAfter(const std::string& text, const std::string& key) {
+  const auto at = text.find(key);
+  EXPECT_NE(at, std::string::npos) << key << " in\n" << text;
+  return at == std::string::npos ? 0.0 : std::stod(text.substr(at + key.size()));
+}
+
+TEST(CliMesh, InfoReportsCountsAndClosedness) {
+  ScratchDir dir;
+  const auto run = runTool({"mesh", "info", specimen("gait2392-right/tibia_r.vtp"), "--units", "m"}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("vertices  145"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("faces     286"), std::string::npos);
+  EXPECT_NE(run.out.find("surface   closed"), std::string::npos);
+  EXPECT_NEAR(numberAfter(run.out, "volume    "), 409275.0, 1.0);  // mm^3
+}
+
+TEST(CliMesh, UnreadableMeshIsAOneLineError) {
+  ScratchDir dir;
+  { std::ofstream(dir / "broken.stl") << "solid x\n facet normal 0 0 1\n  outer loop\n   vertex 0 0\n"; }
+  const auto run = runTool({"mesh", "info", (dir / "broken.stl").string()}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_EQ(run.err.rfind("error: ", 0), 0u) << run.err;
+  EXPECT_NE(run.err.find("broken.stl"), std::string::npos);
+}
+
+TEST(CliMesh, TransformingWithAMirrorKeepsTheVolumePositive) {
+  ScratchDir dir;
+  const auto fit = dir / "fit.json";
+  auto run = runTool({"fit", specimen("gait2392-right/tibia_r.landmarks.csv"), specimen("vhf-left/tibia_l.landmarks.csv"),
+                      "--reflection", "allow", "--json", fit.string()},
+                     dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto scale = nlohmann::json::parse(slurp(fit)).at("scale").get<double>();
+  const auto out = dir / "mapped.stl";
+  run = runTool({"mesh", "transform", specimen("gait2392-right/tibia_r.vtp"), "--units", "m", "--fit", fit.string(),
+                 "-o", out.string(), "--output-units", "mm"},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("winding reversed"), std::string::npos) << run.out;
+  run = runTool({"mesh", "info", out.string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  // s^3 times the source volume, and positive: the normals still point outward.
+  EXPECT_NEAR(numberAfter(run.out, "volume    "), std::pow(scale, 3) * 409275.0, 0.001 * 409275.0) << run.out;
+  // A mesh output that names an input is refused.
+  run = runTool({"mesh", "transform", out.string(), "--fit", fit.string(), "-o", fit.string()}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("is one of the inputs"), std::string::npos);
+}
+
+TEST(CliLandmarks, CheckReportsSurfaceDistancesAndSnaps) {
+  ScratchDir dir;
+  // Move one landmark 25 mm along x, off the surface.
+  std::string text = slurp(specimen("vhf-right/tibia_r.landmarks.csv"));
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(text, m, std::regex("\nmedial_malleolus,([-0-9.]+),")));
+  const double x = std::stod(m[1].str());
+  text.replace(static_cast<std::size_t>(m.position(1)), m[1].length(), std::to_string(x + 25.0));
+  { std::ofstream(dir / "moved.csv") << text; }
+  const auto snapped = dir / "snapped.csv";
+  auto run = runTool({"landmarks", "check", specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"),
+                      (dir / "moved.csv").string(), "--snap", snapped.string()},
+                     dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_TRUE(std::regex_search(run.out, std::regex("tibial_tuberosity +0\\.000\n"))) << run.out;
+  EXPECT_TRUE(std::regex_search(run.out, std::regex("medial_malleolus +[1-9][0-9.]+  far from the surface"))) << run.out;
+  EXPECT_NE(run.err.find("warning: landmark 'medial_malleolus' is"), std::string::npos) << run.err;
+  run = runTool({"landmarks", "check", specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), snapped.string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(run.err, "");  // every snapped landmark is on the surface
+}
+
+TEST(CliLandmarks, ConvertBetweenFormatsAndFitAcceptsEveryFormat) {
+  ScratchDir dir;
+  const std::string source = specimen("gait2392-right/tibia_r.landmarks.csv");
+  const std::string target = specimen("vhf-left/tibia_l.landmarks.csv");
+  auto reference = runTool({"fit", source, target, "--reflection", "allow", "--json", (dir / "ref.json").string()}, dir);
+  ASSERT_EQ(reference.exit_code, 0) << reference.err;
+  const double scale = nlohmann::json::parse(slurp(dir / "ref.json")).at("scale").get<double>();
+  for (const char* name : {"t.mrk.json", "t.fcsv", "t.pp"}) {
+    auto run = runTool({"landmarks", "convert", target, (dir / name).string()}, dir);
+    ASSERT_EQ(run.exit_code, 0) << run.err;
+    EXPECT_NE(run.out.find("8 landmarks, 0 missing"), std::string::npos) << run.out;
+    const auto json = dir / (std::string(name) + ".fit.json");
+    run = runTool({"fit", source, (dir / name).string(), "--reflection", "allow", "--json", json.string()}, dir);
+    ASSERT_EQ(run.exit_code, 0) << name << ": " << run.err;
+    EXPECT_NEAR(nlohmann::json::parse(slurp(json)).at("scale").get<double>(), scale, 1e-12) << name;
+  }
+  // --format overrides the extension.
+  { std::ofstream(dir / "t.txt") << slurp(target); }
+  auto run = runTool({"fit", source, (dir / "t.txt").string(), "--target-format", "csv", "--reflection", "allow"}, dir);
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  run = runTool({"fit", source, (dir / "t.txt").string()}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("give --format"), std::string::npos) << run.err;
+}
+
+TEST(CliLandmarks, DeriveReproducesTheBundledFile) {
+  ScratchDir dir;
+  const auto out = dir / "derived.csv";
+  const auto run = runTool({"landmarks", "derive", specimen("vhf-left/tibia_l.derive.toml"), "-o", out.string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(slurp(out), slurp(specimen("vhf-left/tibia_l.landmarks.csv")));
+}
+
+TEST(CliRender, LandmarksImageHasTheRequestedSize) {
+  ScratchDir dir;
+  const auto png = dir / "check.png";
+  const auto run = runTool({"render", "landmarks", specimen("gait2392-right/tibia_r.derive.toml"), "-o", png.string(),
+                            "--width", "600", "--height", "300", "--part", "proximal"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const std::string bytes = slurp(png);
+  ASSERT_GT(bytes.size(), 24u);
+  EXPECT_EQ(bytes.substr(1, 3), "PNG");
+  auto be32 = [&](std::size_t at) {
+    return (static_cast<unsigned char>(bytes[at]) << 24) | (static_cast<unsigned char>(bytes[at + 1]) << 16) |
+           (static_cast<unsigned char>(bytes[at + 2]) << 8) | static_cast<unsigned char>(bytes[at + 3]);
+  };
+  EXPECT_EQ(be32(16), 600);
+  EXPECT_EQ(be32(20), 300);
+}
+
+}  // namespace
+}  // namespace osteoscale
