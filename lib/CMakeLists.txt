@@ -24,7 +24,7 @@ endfunction()
 include(GNUInstallDirs)
 
 osteoscale_module(core
-  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp
+  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp src/core/text_fields.cpp
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(landmarks
@@ -41,6 +41,11 @@ osteoscale_module(fit
 
 osteoscale_module(crossval
   SOURCES src/crossval/leave_one_out.cpp
+  PUBLIC_DEPS osteoscale::fit
+  PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(scaling
+  SOURCES src/scaling/atlas_csv.cpp src/scaling/scale_atlas.cpp
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt)
 

@@ -27,24 +27,6 @@ using namespace landmarks_detail;
 
 namespace {
 
-/// The unit named by a comment line `# unit: m` (or `# units = m`), if it is one.
-std::optional<LengthUnit> unitDirective(std::string_view comment, const std::string& origin, std::size_t line_number) {
-  std::string_view body = trim(comment.substr(1));
-  const std::string lower = lowercase(body.substr(0, std::min<std::size_t>(body.size(), 5)));
-  std::size_t keyword = 0;
-  if (lower.rfind("units", 0) == 0) keyword = 5;
-  else if (lower.rfind("unit", 0) == 0) keyword = 4;
-  else return std::nullopt;
-  body = trim(body.substr(keyword));
-  if (body.empty() || (body.front() != ':' && body.front() != '=')) return std::nullopt;
-  const std::string_view value = trim(body.substr(1));
-  try {
-    return parseLengthUnit(value);
-  } catch (const InvalidArgumentError&) {
-    throw ParseError(origin, line_number, fmt::format("unknown unit '{}' (use mm, cm or m)", value));
-  }
-}
-
 }  // namespace
 
 LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,

@@ -1,50 +1,16 @@
 #pragma once
-// Field-level helpers shared by the line-oriented landmark formats (private to the
-// landmarks module).
+// Helpers private to the landmarks module's parsers.
+
+#include "osteoscale/landmarks.h"
+#include "osteoscale/text_fields.h"
 
 #include <cstddef>
 #include <string>
-#include <string_view>
-#include <vector>
-
-namespace osteoscale::landmarks_detail {
-
-/// Strips blanks and tabs at both ends.
-std::string_view trim(std::string_view text);
-
-std::string lowercase(std::string_view text);
-
-/// Splits one RFC 4180 record into unquoted, trimmed fields. A quoted field may not
-/// span lines. @throws ParseError naming origin and line.
-std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number);
-
-/// A finite double from the whole of @p text. @throws ParseError naming the landmark and column.
-double parseNumber(const std::string& text, std::string_view column, const std::string& landmark,
-                   const std::string& origin, std::size_t line_number);
-
-/// The lines of @p text without a UTF-8 BOM or CR line ends; line k is element k - 1.
-std::vector<std::string_view> splitLines(std::string_view text);
-
-/// The 1-based line number of byte @p offset.
-std::size_t lineOfOffset(std::string_view text, std::size_t offset);
-
-/// Quotes a field for CSV when it holds a comma, quote, line break, '#' or outer blanks.
-std::string quoteIfNeeded(const std::string& field);
-
-}  // namespace osteoscale::landmarks_detail
-
-#include "osteoscale/landmarks.h"
-#include "osteoscale/units.h"
-
-#include <optional>
 #include <unordered_map>
 
 namespace osteoscale::landmarks_detail {
 
-/// The unit of a file: the one it states, else the declared one, else mm.
-/// @throws ParseError when the file states a unit other than the declared one.
-LengthUnit resolveUnit(std::optional<LengthUnit> stated, std::optional<LengthUnit> declared, const std::string& origin,
-                       std::size_t line);
+using namespace osteoscale::text;
 
 /// Appends @p landmark to @p set, refusing an empty or repeated name.
 /// @param seen  name -> line (or index) where it was first seen

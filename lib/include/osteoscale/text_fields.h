@@ -1,0 +1,48 @@
+#pragma once
+/// @file text_fields.h
+/// Field-level helpers for osteoscale's line-oriented text formats (landmark CSV, .fcsv,
+/// atlas tables): RFC 4180 record splitting, trimming, strict locale-independent numbers,
+/// and the unit rule shared by every format.
+
+#include "osteoscale/units.h"
+
+#include <cstddef>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace osteoscale::text {
+
+/// Strips blanks and tabs at both ends.
+std::string_view trim(std::string_view text);
+
+std::string lowercase(std::string_view text);
+
+/// Splits one RFC 4180 record into unquoted, trimmed fields. A quoted field may not
+/// span lines. @throws ParseError naming origin and line.
+std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number);
+
+/// A finite double from the whole of @p text. @throws ParseError naming the item and column.
+double parseNumber(const std::string& text, std::string_view column, const std::string& item,
+                   const std::string& origin, std::size_t line_number);
+
+/// The lines of @p text without a UTF-8 BOM or CR line ends; line k is element k - 1.
+std::vector<std::string_view> splitLines(std::string_view text);
+
+/// The 1-based line number of byte @p offset.
+std::size_t lineOfOffset(std::string_view text, std::size_t offset);
+
+/// Quotes a field for CSV when it holds a comma, quote, line break, '#' or outer blanks.
+std::string quoteIfNeeded(const std::string& field);
+
+/// The unit of a file: the one it states, else the declared one, else mm.
+/// @throws ParseError when the file states a unit other than the declared one.
+LengthUnit resolveUnit(std::optional<LengthUnit> stated, std::optional<LengthUnit> declared, const std::string& origin,
+                       std::size_t line);
+
+/// The unit named by a comment line `# unit: m` (or `# units = m`), if it is one.
+/// @throws ParseError for an unknown unit name.
+std::optional<LengthUnit> unitDirective(std::string_view comment, const std::string& origin, std::size_t line_number);
+
+}  // namespace osteoscale::text

@@ -1,0 +1,164 @@
+// Field-level helpers shared by the line-oriented text formats (CSV, .fcsv, atlases):
+// RFC 4180 record splitting, trimming, and strict, locale-independent numbers.
+
+#include "osteoscale/text_fields.h"
+
+#include "osteoscale/error.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cctype>
+#include <charconv>
+#include <cmath>
+
+namespace osteoscale::text {
+
+std::string_view trim(std::string_view text) {
+  const auto is_space = [](char c) { return c == ' ' || c == '\t'; };
+  while (!text.empty() && is_space(text.front())) text.remove_prefix(1);
+  while (!text.empty() && is_space(text.back())) text.remove_suffix(1);
+  return text;
+}
+
+std::string lowercase(std::string_view text) {
+  std::string out(text);
+  std::transform(out.begin(), out.end(), out.begin(),
+                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return out;
+}
+
+/// Splits one CSV record into fields (unquoted, outer white space trimmed).
+std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number) {
+  std::vector<std::string> fields;
+  std::string field;
+  std::size_t i = 0;
+  while (true) {
+    field.clear();
+    // Skip leading blanks before a possible opening quote.
+    while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+    if (i < line.size() && line[i] == '"') {
+      ++i;
+      bool closed = false;
+      while (i < line.size()) {
+        if (line[i] == '"') {
+          if (i + 1 < line.size() && line[i + 1] == '"') {
+            field.push_back('"');
+            i += 2;
+            continue;
+          }
+          closed = true;
+          ++i;
+          break;
+        }
+        field.push_back(line[i++]);
+      }
+      if (!closed) throw ParseError(origin, line_number, "unterminated quoted field");
+      while (i < line.size() && (line[i] == ' ' || line[i] == '\t')) ++i;
+      if (i < line.size() && line[i] != ',') {
+        throw ParseError(origin, line_number, fmt::format("unexpected character '{}' after a quoted field", line[i]));
+      }
+      fields.push_back(field);
+    } else {
+      const std::size_t end = std::min(line.find(',', i), line.size());
+      fields.emplace_back(trim(line.substr(i, end - i)));
+      i = end;
+    }
+    if (i >= line.size()) break;
+    ++i;  // the comma
+  }
+  return fields;
+}
+
+/// A finite double from the whole of @p text (locale-independent).
+double parseNumber(const std::string& text, std::string_view column, const std::string& landmark,
+                   const std::string& origin, std::size_t line_number) {
+  const std::string_view body = trim(text);
+  double value = 0.0;
+  const char* first = body.data();
+  const char* last = body.data() + body.size();
+  if (!body.empty() && *first == '+') ++first;  // from_chars rejects a leading '+'
+  const auto [end, error] = std::from_chars(first, last, value);
+  if (error == std::errc::result_out_of_range && end == last) {
+    throw ParseError(origin, line_number,
+                     fmt::format("landmark '{}': {} is out of range: '{}'", landmark, column, text));
+  }
+  if (body.empty() || error != std::errc() || end != last) {
+    throw ParseError(origin, line_number,
+                     fmt::format("landmark '{}': {} is not a number: '{}'", landmark, column, text));
+  }
+  if (!std::isfinite(value)) {
+    throw ParseError(origin, line_number,
+                     fmt::format("landmark '{}': {} is not finite: '{}'", landmark, column, text));
+  }
+  return value;
+}
+
+std::vector<std::string_view> splitLines(std::string_view text) {
+  constexpr std::string_view kBom = "\xEF\xBB\xBF";
+  if (text.substr(0, kBom.size()) == kBom) text.remove_prefix(kBom.size());
+  std::vector<std::string_view> lines;
+  std::size_t position = 0;
+  while (position <= text.size()) {
+    const std::size_t newline = text.find('\n', position);
+    std::string_view line =
+        text.substr(position, newline == std::string_view::npos ? std::string_view::npos : newline - position);
+    if (!line.empty() && line.back() == '\r') line.remove_suffix(1);
+    lines.push_back(line);
+    if (newline == std::string_view::npos) break;
+    position = newline + 1;
+  }
+  return lines;
+}
+
+std::size_t lineOfOffset(std::string_view text, std::size_t offset) {
+  offset = std::min(offset, text.size());
+  return 1 + static_cast<std::size_t>(std::count(text.begin(), text.begin() + static_cast<std::ptrdiff_t>(offset), '\n'));
+}
+
+std::string quoteIfNeeded(const std::string& field) {
+  if (field.find_first_of(",\"\r\n#") == std::string::npos && trim(field) == field) return field;
+  std::string quoted = "\"";
+  for (char c : field) {
+    if (c == '"') quoted += "\"\"";
+    else quoted += c;
+  }
+  return quoted + "\"";
+}
+
+}  // namespace osteoscale::text
+
+namespace osteoscale::text {
+
+LengthUnit resolveUnit(std::optional<LengthUnit> stated, std::optional<LengthUnit> declared, const std::string& origin,
+                       std::size_t line) {
+  if (stated && declared && *stated != *declared) {
+    throw ParseError(origin, line,
+                     fmt::format("the file says its unit is {} but {} was declared", unitName(*stated),
+                                 unitName(*declared)));
+  }
+  return stated ? *stated : declared.value_or(LengthUnit::Millimetre);
+}
+
+}  // namespace osteoscale::text
+
+namespace osteoscale::text {
+
+std::optional<LengthUnit> unitDirective(std::string_view comment, const std::string& origin, std::size_t line_number) {
+  std::string_view body = trim(comment.substr(1));
+  const std::string lower = lowercase(body.substr(0, std::min<std::size_t>(body.size(), 5)));
+  std::size_t keyword = 0;
+  if (lower.rfind("units", 0) == 0) keyword = 5;
+  else if (lower.rfind("unit", 0) == 0) keyword = 4;
+  else return std::nullopt;
+  body = trim(body.substr(keyword));
+  if (body.empty() || (body.front() != ':' && body.front() != '=')) return std::nullopt;
+  const std::string_view value = trim(body.substr(1));
+  try {
+    return parseLengthUnit(value);
+  } catch (const InvalidArgumentError&) {
+    throw ParseError(origin, line_number, fmt::format("unknown unit '{}' (use mm, cm or m)", value));
+  }
+}
+
+}  // namespace osteoscale::text

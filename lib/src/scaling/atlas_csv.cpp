@@ -1,0 +1,125 @@
+// The atlas table: OpenSim-style muscle attachment CSV.
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+#include "osteoscale/scaling.h"
+
+#include "osteoscale/text_fields.h"
+
+#include <fmt/format.h>
+
+#include <map>
+#include <set>
+
+namespace osteoscale {
+
+using namespace text;
+
+
+AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::optional<LengthUnit> declared_unit) {
+  AtlasTable table;
+  table.origin = origin;
+  std::optional<LengthUnit> stated;
+  std::vector<std::string> header;
+  std::map<std::string, std::size_t> column;
+  std::vector<std::size_t> extra_indices;
+  std::map<std::string, std::size_t> line_of_muscle;
+  const std::vector<std::string_view> lines = splitLines(text);
+  for (std::size_t index = 0; index < lines.size(); ++index) {
+    const std::size_t line_number = index + 1;
+    const std::string_view content = trim(lines[index]);
+    if (content.empty()) continue;
+    if (content.front() == '#') {
+      if (const auto unit = unitDirective(content, origin, line_number)) {
+        if (!table.muscles.empty()) throw ParseError(origin, line_number, "the unit line must come before the first muscle");
+        resolveUnit(unit, declared_unit, origin, line_number);
+        stated = unit;
+      }
+      continue;
+    }
+    const std::vector<std::string> fields = splitRecord(lines[index], origin, line_number);
+    if (header.empty()) {
+      header = fields;
+      for (std::size_t c = 0; c < fields.size(); ++c) {
+        const std::string key = lowercase(fields[c]);
+        if (column.count(key) != 0) throw ParseError(origin, line_number, fmt::format("column '{}' appears twice", fields[c]));
+        column[key] = c;
+      }
+      for (const char* required : {"muscle", "body", "origin_x", "origin_y", "origin_z", "insertion_x", "insertion_y",
+                                   "insertion_z", "insertion_body"}) {
+        if (column.count(required) == 0) {
+          throw ParseError(origin, line_number,
+                           fmt::format("the atlas header has no '{}' column (needed: muscle, body, origin_x, origin_y, "
+                                       "origin_z, insertion_x, insertion_y, insertion_z, insertion_body)",
+                                       required));
+        }
+      }
+      while (column.count(fmt::format("via{}_x", table.via_points + 1)) != 0) {
+        const std::size_t k = table.via_points + 1;
+        for (const char* suffix : {"_y", "_z", "_body"}) {
+          if (column.count(fmt::format("via{}{}", k, suffix)) == 0) {
+            throw ParseError(origin, line_number, fmt::format("via point {} has no 'via{}{}' column", k, k, suffix));
+          }
+        }
+        ++table.via_points;
+      }
+      std::set<std::string> known{"muscle", "body", "origin_x", "origin_y", "origin_z", "insertion_x", "insertion_y",
+                                  "insertion_z", "insertion_body"};
+      for (std::size_t k = 1; k <= table.via_points; ++k) {
+        for (const char* suffix : {"_x", "_y", "_z", "_body"}) known.insert(fmt::format("via{}{}", k, suffix));
+      }
+      for (std::size_t c = 0; c < header.size(); ++c) {
+        if (known.count(lowercase(header[c])) == 0) {
+          table.extra_columns.push_back(header[c]);
+          extra_indices.push_back(c);
+        }
+      }
+      table.file_unit = resolveUnit(stated, declared_unit, origin, line_number);
+      continue;
+    }
+    if (fields.size() != header.size()) {
+      throw ParseError(origin, line_number,
+                       fmt::format("expected {} fields as in the header, found {}", header.size(), fields.size()));
+    }
+    AtlasMuscle muscle;
+    muscle.line = line_number;
+    muscle.name = fields[column["muscle"]];
+    if (muscle.name.empty()) throw ParseError(origin, line_number, "empty muscle name");
+    if (const auto seen = line_of_muscle.find(muscle.name); seen != line_of_muscle.end()) {
+      throw ParseError(origin, line_number, fmt::format("duplicate muscle '{}' (first on line {})", muscle.name, seen->second));
+    }
+    line_of_muscle[muscle.name] = line_number;
+    const double to_mm = millimetresPer(table.file_unit);
+    const auto point = [&](const std::string& role, const std::string& prefix, const std::string& body_column) {
+      AtlasPoint p;
+      p.role = role;
+      p.body = fields[column[body_column]];
+      if (p.body.empty()) {
+        throw ParseError(origin, line_number, fmt::format("muscle '{}': {} has no body ('{}' is empty)", muscle.name, role,
+                                                          header[column[body_column]]));
+      }
+      for (int k = 0; k < 3; ++k) {
+        const std::string key = prefix + static_cast<char>('x' + k);
+        p.position(k) = to_mm * parseNumber(fields[column[key]], header[column[key]], muscle.name, origin, line_number);
+      }
+      return p;
+    };
+    muscle.points.push_back(point("origin", "origin_", "body"));
+    for (std::size_t k = 1; k <= table.via_points; ++k) {
+      const std::string body_column = fmt::format("via{}_body", k);
+      if (trim(fields[column[body_column]]).empty()) continue;  // this muscle has fewer via points
+      muscle.points.push_back(point(fmt::format("via{}", k), fmt::format("via{}_", k), body_column));
+    }
+    muscle.points.push_back(point("insertion", "insertion_", "insertion_body"));
+    for (std::size_t c : extra_indices) muscle.extra_values.push_back(fields[c]);
+    table.muscles.push_back(std::move(muscle));
+  }
+  if (header.empty()) throw ParseError(origin, 0, "no header line (the file is empty or only comments)");
+  return table;
+}
+
+AtlasTable readAtlasCsv(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
+  return parseAtlasCsv(readFile(path), path.string(), declared_unit);
+}
+
+}  // namespace osteoscale

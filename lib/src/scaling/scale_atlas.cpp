@@ -1,0 +1,169 @@
+// Mapping an atlas bone by bone (Challis 1995, Application 2).
+
+#include "osteoscale/error.h"
+#include "osteoscale/scaling.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cctype>
+#include <cmath>
+#include <limits>
+#include <set>
+
+namespace osteoscale {
+
+BoneMapping BoneMapping::fromFit(const FitResult& fit, const CentredMoments& moments) {
+  BoneMapping mapping;
+  mapping.transform = fit.transform;
+  mapping.mirrored = fit.mirrored;
+  mapping.fiducials = FiducialConfiguration::fromSourceMoments(moments);
+  mapping.rms = fit.rms;
+  mapping.fle = estimateFle(fit.rms, fit.used_landmarks, fit.options.mode);
+  return mapping;
+}
+
+namespace {
+
+std::string lower(std::string text) {
+  std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  return text;
+}
+
+/// @p replacement in the case pattern of @p original: all upper, capitalised, or lower.
+std::string matchCase(const std::string& original, const std::string& replacement) {
+  const bool all_upper = std::all_of(original.begin(), original.end(), [](unsigned char c) { return !std::islower(c); });
+  std::string out = replacement;
+  if (all_upper) {
+    std::transform(out.begin(), out.end(), out.begin(), [](unsigned char c) { return static_cast<char>(std::toupper(c)); });
+  } else if (std::isupper(static_cast<unsigned char>(original.front())) && !out.empty()) {
+    out[0] = static_cast<char>(std::toupper(static_cast<unsigned char>(out[0])));
+  }
+  return out;
+}
+
+bool isSeparator(char c) { return c == '_' || c == '.' || c == '-' || c == ' '; }
+
+}  // namespace
+
+std::string SideLabels::swap(const std::string& name) const {
+  std::string out;
+  std::size_t i = 0;
+  while (i < name.size()) {
+    if (isSeparator(name[i])) {
+      out += name[i++];
+      continue;
+    }
+    std::size_t end = i;
+    while (end < name.size() && !isSeparator(name[end])) ++end;
+    const std::string token = name.substr(i, end - i);
+    std::string replaced = token;
+    for (const auto& [a, b] : pairs) {
+      if (lower(token) == lower(a)) replaced = matchCase(token, b);
+      else if (lower(token) == lower(b)) replaced = matchCase(token, a);
+      else continue;
+      break;
+    }
+    out += replaced;
+    i = end;
+  }
+  return out;
+}
+
+SideLabels SideLabels::parse(std::string_view text) {
+  SideLabels labels;
+  labels.pairs.clear();
+  std::size_t start = 0;
+  while (start <= text.size()) {
+    const std::size_t comma = std::min(text.find(',', start), text.size());
+    const std::string_view item = text.substr(start, comma - start);
+    const std::size_t colon = item.find(':');
+    if (colon == std::string_view::npos || colon == 0 || colon + 1 == item.size()) {
+      throw InvalidArgumentError(fmt::format("side labels '{}': each pair must read a:b, as in r:l,right:left", text));
+    }
+    labels.pairs.emplace_back(std::string(item.substr(0, colon)), std::string(item.substr(colon + 1)));
+    start = comma + 1;
+  }
+  return labels;
+}
+
+ScaledAtlas scaleAtlas(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
+                       const ScalingOptions& options) {
+  // Which muscles need a bone that has no mapping?
+  std::map<std::string, std::vector<std::string>> missing;
+  for (const AtlasMuscle& muscle : atlas.muscles) {
+    for (const AtlasPoint& point : muscle.points) {
+      if (bones.count(point.body) == 0) {
+        auto& list = missing[point.body];
+        if (list.empty() || list.back() != muscle.name) list.push_back(muscle.name);
+      }
+    }
+  }
+  if (!missing.empty() && !options.keep_unmapped) {
+    std::string detail;
+    for (const auto& [body, muscles] : missing) {
+      detail += fmt::format("{}{} ({} muscles: {})", detail.empty() ? "" : "; ", body, muscles.size(), fmt::join(muscles, ", "));
+    }
+    std::vector<std::string> fitted;
+    for (const auto& [body, mapping] : bones) fitted.push_back(body);
+    throw InvalidArgumentError(fmt::format(
+        "{}: no fit for {} bone(s) that the atlas uses: {}. Fitted bones: [{}]. Fit those bones too, or use "
+        "--keep-unmapped to copy their points through unmapped",
+        atlas.origin, missing.size(), detail, fmt::join(fitted, ", ")));
+  }
+
+  ScaledAtlas scaled;
+  scaled.atlas = atlas;
+  for (const AtlasMuscle& muscle : atlas.muscles) {
+    ScaledMuscle out;
+    out.specimen_name = muscle.name;
+    out.extra_values = muscle.extra_values;
+    std::set<bool> mirror_states;
+    for (const AtlasPoint& point : muscle.points) {
+      ScaledPoint p;
+      p.role = point.role;
+      p.specimen_body = point.body;
+      p.subject_body = point.body;
+      p.specimen = point.position;
+      const auto bone = bones.find(point.body);
+      if (bone == bones.end()) {
+        p.subject = point.position;
+        p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
+        out.mapped = false;
+      } else {
+        const BoneMapping& m = bone->second;
+        p.subject = m.transform.apply(point.position);
+        // FLE is measured in the subject frame; the configuration's shape ratio d/f is
+        // the same in either frame, so the prediction is made at the specimen point.
+        p.predicted_tre = m.fiducials.predictTre(point.position, m.fle);
+        p.mapped = true;
+        if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
+        mirror_states.insert(m.mirrored);
+      }
+      out.points.push_back(p);
+    }
+    // Relabel the muscle only when every mapped bone of it mirrors; a muscle across a
+    // mirrored and an unmirrored bone keeps its name and is reported.
+    if (mirror_states.size() == 1 && *mirror_states.begin()) out.subject_name = options.side_labels.swap(muscle.name);
+    else out.subject_name = muscle.name;
+    if (mirror_states.size() == 2) {
+      scaled.warnings.push_back(fmt::format("muscle '{}' spans a mirrored and an unmirrored bone; its name is kept",
+                                            muscle.name));
+    }
+    const ScaledPoint& origin = out.points.front();
+    const ScaledPoint& insertion = out.points.back();
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const bool same_bone = origin.specimen_body == insertion.specimen_body;
+    out.specimen_length = same_bone ? (insertion.specimen - origin.specimen).norm() : nan;
+    out.subject_length = same_bone && out.mapped ? (insertion.subject - origin.subject).norm() : nan;
+    scaled.muscles.push_back(std::move(out));
+  }
+  for (const auto& [body, muscles] : missing) {
+    scaled.warnings.push_back(fmt::format("no fit for bone '{}': the points of {} muscle(s) on it are copied unmapped",
+                                          body, muscles.size()));
+  }
+  return scaled;
+}
+
+}  // namespace osteoscale
