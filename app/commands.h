@@ -16,6 +16,9 @@ Action addFitCommand(CLI::App& app);
 /// `osteoscale crossval SOURCE TARGET ...`
 Action addCrossValidationCommand(CLI::App& app);
 
+/// `osteoscale scale ATLAS --fit BODY=FIT.json ...`
+Action addScaleCommand(CLI::App& app);
+
 /// `osteoscale mesh info|transform ...`
 Action addMeshCommands(CLI::App& app);
 

@@ -1,5 +1,5 @@
 # One library per concern. Dependencies point one way:
-#   core <- landmarks <- fit <- crossval <- report
+#   core <- landmarks <- fit <- crossval, scaling <- report
 #                           fit <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
 # Every target has a namespaced alias, osteoscale::<module>, the same name it has
 # after find_package(osteoscale).
@@ -51,7 +51,8 @@ osteoscale_module(scaling
 
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
-  PUBLIC_DEPS osteoscale::crossval nlohmann_json::nlohmann_json
+          src/report/scaled_atlas_report.cpp
+  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(meshio

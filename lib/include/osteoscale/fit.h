@@ -148,6 +148,7 @@ struct FitResult {
   Eigen::Index used_landmarks = 0;  ///< w > 0
   double total_weight = 0.0;        ///< sum w_i^2
   std::vector<std::string> unmatched;  ///< names on one side only (filled by the LandmarkPairs overload)
+  CentredMoments moments;              ///< of the landmarks with w > 0, for error prediction
   std::vector<std::string> warnings;   ///< human-readable, each a full sentence
 };
 

@@ -4,6 +4,7 @@
 /// readable text summary. Every number is in millimetres and the outputs say so.
 
 #include "osteoscale/fit.h"
+#include "osteoscale/scaling.h"
 
 #include <nlohmann/json.hpp>
 
@@ -32,6 +33,19 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
 
 /// Reads a fit JSON file; see transformFromFitJson(). @throws IoError, ParseError
 SimilarityTransform readFitJson(const std::string& path);
+
+/// The mapping of one bone from a fit JSON: its transform and its `error_model`
+/// (landmark configuration and FLE), for predicted TRE. @throws IoError, ParseError
+BoneMapping readBoneMapping(const std::string& path);
+
+/// The scaled atlas as CSV: the input's columns, names relabelled where a bone mirrors,
+/// coordinates in @p unit, and a final `mapping` column ("mapped", or which bones were not).
+std::string formatScaledAtlasCsv(const ScaledAtlas& atlas, LengthUnit unit);
+
+/// The scaled atlas as JSON: `points` [{muscle, role, body, specimen, subject,
+/// predicted_tre, mapped}], `muscles` [{muscle, subject_name, specimen_length,
+/// subject_length, length_change}], `warnings`, `unit` ("mm").
+nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas);
 
 /// A readable multi-line summary of the fit.
 std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenance = {});

@@ -64,8 +64,8 @@ struct BoneMapping {
   double fle = 0.0;  ///< RMS fiducial localisation error, mm (estimated from the fit residual)
   double rms = 0.0;  ///< the fit's RMS residual, mm
 
-  /// From a fit and the moments of its landmarks.
-  static BoneMapping fromFit(const FitResult& fit, const CentredMoments& moments);
+  /// From a fit: its transform, and its landmarks' configuration and residual.
+  static BoneMapping fromFit(const FitResult& fit);
 };
 
 /// Side-marker relabelling applied to names on a mirror: whole tokens (separated by
@@ -80,6 +80,9 @@ struct SideLabels {
 
 struct ScalingOptions {
   bool keep_unmapped = false;  ///< copy muscles on bones without a fit through, flagged, instead of failing
+  /// Leave out the muscles with no point on a fitted bone (an atlas of both legs scaled
+  /// onto one bone keeps only the muscles of that bone).
+  bool only_fitted = false;
   SideLabels side_labels;
 };
 

@@ -265,6 +265,7 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
   result.singular_values = solution.singular_values;
   result.handedness = solution.handedness;
   result.used_landmarks = moments.count;
+  result.moments = moments;
   result.total_weight = moments.total_weight;
 
   // Residuals straight from the data: more accurate than the moment identity when

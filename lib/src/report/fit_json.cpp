@@ -3,8 +3,11 @@
 #include "json_numbers.h"
 
 #include "osteoscale/atomic_file.h"
+#include "osteoscale/error_prediction.h"
 
 #include <fmt/format.h>
+
+#include <limits>
 
 namespace osteoscale {
 
@@ -58,6 +61,13 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
   }
   j["landmarks"] = landmarks;
   j["unmatched"] = fit.unmatched;
+  // What `osteoscale scale` needs to predict the error at atlas points (FWM 1998).
+  const FiducialConfiguration fiducials = FiducialConfiguration::fromSourceMoments(fit.moments);
+  j["error_model"] = {{"landmarks", fiducials.count},
+                      {"centroid", vector3(fiducials.centroid)},
+                      {"axes", matrix3(fiducials.axes)},
+                      {"variances", vector3(fiducials.variances)},
+                      {"fle", number(estimateFle(fit.rms, fit.used_landmarks, fit.options.mode))}};
   j["warnings"] = fit.warnings;
   return j;
 }
@@ -115,15 +125,54 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
   return t;
 }
 
-SimilarityTransform readFitJson(const std::string& path) {
+namespace {
+
+nlohmann::json parseJsonFile(const std::string& path) {
   const std::string text = readFile(path);
-  nlohmann::json fit;
   try {
-    fit = nlohmann::json::parse(text);
+    return nlohmann::json::parse(text);
   } catch (const nlohmann::json::parse_error& e) {
     throw ParseError(path, 0, fmt::format("not valid JSON: {}", e.what()));
   }
-  return transformFromFitJson(fit, path);
+}
+
+Eigen::Vector3d vectorField(const nlohmann::json& object, const char* key, const std::string& origin) {
+  const nlohmann::json& value = member(object, key, origin);
+  if (!value.is_array() || value.size() != 3) throw ParseError(origin, 0, fmt::format("'{}' must be 3 numbers", key));
+  Eigen::Vector3d v;
+  for (int k = 0; k < 3; ++k) v(k) = finiteNumber(value[static_cast<std::size_t>(k)], origin, fmt::format("{}[{}]", key, k));
+  return v;
+}
+
+}  // namespace
+
+SimilarityTransform readFitJson(const std::string& path) { return transformFromFitJson(parseJsonFile(path), path); }
+
+BoneMapping readBoneMapping(const std::string& path) {
+  const nlohmann::json fit = parseJsonFile(path);
+  BoneMapping mapping;
+  mapping.transform = transformFromFitJson(fit, path);
+  mapping.mirrored = mapping.transform.determinant() < 0.0;
+  mapping.rms = finiteNumber(member(fit, "rms", path), path, "rms");
+  const nlohmann::json& model = member(fit, "error_model", path);
+  const nlohmann::json& count = member(model, "landmarks", path);
+  if (!count.is_number_integer() || count.get<long>() < 3) {
+    throw ParseError(path, 0, "error_model.landmarks must be an integer >= 3");
+  }
+  mapping.fiducials.count = count.get<Eigen::Index>();
+  mapping.fiducials.centroid = vectorField(model, "centroid", path);
+  mapping.fiducials.variances = vectorField(model, "variances", path);
+  const nlohmann::json& axes = member(model, "axes", path);
+  if (!axes.is_array() || axes.size() != 3) throw ParseError(path, 0, "error_model.axes must be 3 rows of 3 numbers");
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      mapping.fiducials.axes(r, c) =
+          finiteNumber(axes[static_cast<std::size_t>(r)].at(static_cast<std::size_t>(c)), path, "error_model.axes");
+    }
+  }
+  const nlohmann::json& fle = member(model, "fle", path);
+  mapping.fle = fle.is_null() ? std::numeric_limits<double>::quiet_NaN() : finiteNumber(fle, path, "error_model.fle");
+  return mapping;
 }
 
 }  // namespace osteoscale

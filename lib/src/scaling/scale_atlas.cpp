@@ -14,11 +14,11 @@
 
 namespace osteoscale {
 
-BoneMapping BoneMapping::fromFit(const FitResult& fit, const CentredMoments& moments) {
+BoneMapping BoneMapping::fromFit(const FitResult& fit) {
   BoneMapping mapping;
   mapping.transform = fit.transform;
   mapping.mirrored = fit.mirrored;
-  mapping.fiducials = FiducialConfiguration::fromSourceMoments(moments);
+  mapping.fiducials = FiducialConfiguration::fromSourceMoments(fit.moments);
   mapping.rms = fit.rms;
   mapping.fle = estimateFle(fit.rms, fit.used_landmarks, fit.options.mode);
   return mapping;
@@ -88,8 +88,18 @@ SideLabels SideLabels::parse(std::string_view text) {
   return labels;
 }
 
-ScaledAtlas scaleAtlas(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
+ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, BoneMapping>& bones,
                        const ScalingOptions& options) {
+  AtlasTable atlas = input;
+  if (options.only_fitted) {
+    const auto touches_fit = [&](const AtlasMuscle& muscle) {
+      return std::any_of(muscle.points.begin(), muscle.points.end(),
+                         [&](const AtlasPoint& p) { return bones.count(p.body) != 0; });
+    };
+    atlas.muscles.erase(std::remove_if(atlas.muscles.begin(), atlas.muscles.end(),
+                                       [&](const AtlasMuscle& m) { return !touches_fit(m); }),
+                        atlas.muscles.end());
+  }
   // Which muscles need a bone that has no mapping?
   std::map<std::string, std::vector<std::string>> missing;
   for (const AtlasMuscle& muscle : atlas.muscles) {
@@ -158,6 +168,15 @@ ScaledAtlas scaleAtlas(const AtlasTable& atlas, const std::map<std::string, Bone
     out.specimen_length = same_bone ? (insertion.specimen - origin.specimen).norm() : nan;
     out.subject_length = same_bone && out.mapped ? (insertion.subject - origin.subject).norm() : nan;
     scaled.muscles.push_back(std::move(out));
+  }
+  std::map<std::string, int> uses;
+  for (const ScaledMuscle& muscle : scaled.muscles) ++uses[muscle.subject_name];
+  for (const auto& [name, count] : uses) {
+    if (count > 1) {
+      scaled.warnings.push_back(fmt::format(
+          "{} muscles are called '{}' after side relabelling: the atlas holds both sides; consider --only-fitted",
+          count, name));
+    }
   }
   for (const auto& [body, muscles] : missing) {
     scaled.warnings.push_back(fmt::format("no fit for bone '{}': the points of {} muscle(s) on it are copied unmapped",

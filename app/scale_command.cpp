@@ -1,0 +1,99 @@
+#include "commands.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+#include "osteoscale/report.h"
+#include "osteoscale/scaling.h"
+
+#include <fmt/format.h>
+
+#include <iostream>
+#include <map>
+#include <memory>
+
+namespace osteoscale::cli {
+
+namespace {
+
+struct ScaleCommand {
+  std::string atlas;
+  std::vector<std::string> fits;  // BODY=FIT.json
+  std::string csv;
+  std::string json;
+  std::string units;
+  std::string output_units = "mm";
+  std::string side_labels;
+  bool keep_unmapped = false;
+  bool only_fitted = false;
+
+  void run() const {
+    std::vector<std::filesystem::path> inputs{atlas};
+    std::map<std::string, BoneMapping> bones;
+    for (const std::string& item : fits) {
+      const std::size_t equals = item.find('=');
+      if (equals == std::string::npos || equals == 0 || equals + 1 == item.size()) {
+        throw InvalidArgumentError(fmt::format("--fit '{}': expected BODY=FIT.json", item));
+      }
+      const std::string body = item.substr(0, equals);
+      const std::string file = item.substr(equals + 1);
+      if (bones.count(body) != 0) throw InvalidArgumentError(fmt::format("--fit names bone '{}' twice", body));
+      bones[body] = readBoneMapping(file);
+      inputs.emplace_back(file);
+    }
+    checkOutputsAreNotInputs({csv, json}, inputs);
+    ScalingOptions options;
+    options.keep_unmapped = keep_unmapped;
+    options.only_fitted = only_fitted;
+    if (!side_labels.empty()) options.side_labels = SideLabels::parse(side_labels);
+    const AtlasTable table =
+        readAtlasCsv(atlas, units.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(units)));
+    const ScaledAtlas scaled = scaleAtlas(table, bones, options);
+    const LengthUnit unit = parseLengthUnit(output_units);
+    if (!csv.empty()) writeFileAtomically(csv, formatScaledAtlasCsv(scaled, unit));
+    if (!json.empty()) writeFileAtomically(json, scaledAtlasToJson(scaled).dump(2) + "\n");
+    std::size_t mapped_points = 0, points = 0;
+    for (const ScaledMuscle& muscle : scaled.muscles) {
+      for (const ScaledPoint& p : muscle.points) {
+        ++points;
+        if (p.mapped) ++mapped_points;
+      }
+    }
+    std::cout << fmt::format("scaled {} muscles of {}: {} of {} points mapped with {} bone fit(s)\n",
+                             scaled.muscles.size(), atlas, mapped_points, points, bones.size());
+    for (const auto& [body, mapping] : bones) {
+      std::cout << fmt::format("  {}: s = {:.6f}, det R = {:+.0f}{}, fit RMS {:.3f} mm, FLE {:.3f} mm\n", body,
+                               mapping.transform.scale, mapping.transform.determinant(),
+                               mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.rms, mapping.fle);
+    }
+    if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
+    if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
+    for (const std::string& warning : scaled.warnings) std::cerr << "warning: " << warning << "\n";
+  }
+};
+
+}  // namespace
+
+Action addScaleCommand(CLI::App& app) {
+  auto command = std::make_shared<ScaleCommand>();
+  CLI::App* sub = app.add_subcommand("scale", "Map a muscle attachment atlas onto a subject, each point with its bone's fit");
+  sub->add_option("ATLAS", command->atlas,
+                  "Atlas CSV: muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body")
+      ->required()
+      ->check(CLI::ExistingFile);
+  sub->add_option("--fit", command->fits, "BODY=FIT.json, a fit written by `osteoscale fit --json`, once per bone")
+      ->required();
+  sub->add_option("--csv", command->csv, "Write the scaled atlas as CSV (same columns, plus 'mapping')");
+  sub->add_option("--json", command->json, "Write every mapped point with its predicted error as JSON");
+  sub->add_option("--units", command->units, "Unit of the atlas when it does not say: mm, cm or m");
+  sub->add_option("--output-units", command->output_units, "Unit of the CSV output (default mm)");
+  sub->add_flag("--keep-unmapped", command->keep_unmapped,
+                "Copy muscles on bones without a fit through, flagged, instead of failing");
+  sub->add_flag("--only-fitted", command->only_fitted, "Leave out the muscles with no point on a fitted bone");
+  sub->add_option("--side-labels", command->side_labels,
+                  "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");
+  return [sub, command]() {
+    if (sub->parsed()) command->run();
+  };
+}
+
+}  // namespace osteoscale::cli
