@@ -19,6 +19,9 @@ Action addCrossValidationCommand(CLI::App& app);
 /// `osteoscale scale ATLAS --fit BODY=FIT.json ...`
 Action addScaleCommand(CLI::App& app);
 
+/// `osteoscale run STUDY ...`
+Action addRunCommand(CLI::App& app);
+
 /// `osteoscale mesh info|transform ...`
 Action addMeshCommands(CLI::App& app);
 

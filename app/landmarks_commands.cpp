@@ -4,6 +4,7 @@
 #include "osteoscale/landmark_rules.h"
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh_io.h"
+#include "osteoscale/report.h"
 
 #include <fmt/format.h>
 
@@ -89,6 +90,32 @@ struct ConvertCommand {
   }
 };
 
+struct TransformCommand {
+  std::string input;
+  std::string fit;
+  std::string output;
+  std::string units;
+  std::string output_units;
+  double noise = 0.0;
+  std::uint64_t seed = 1;
+
+  void run() const {
+    checkOutputsAreNotInputs({output}, {input, fit});
+    const SimilarityTransform transform = readFitJson(fit);
+    LandmarkSet set = readLandmarks(input, std::nullopt, optionalUnit(units));
+    for (Landmark& landmark : set.landmarks) {
+      if (landmark.position.allFinite()) landmark.position = transform.apply(landmark.position);
+    }
+    if (noise > 0.0) set = addNoise(set, noise, seed);
+    const LengthUnit unit = output_units.empty() ? set.file_unit : parseLengthUnit(output_units);
+    writeLandmarks(output, set, std::nullopt, unit);
+    std::cout << fmt::format("wrote {} ({} landmarks mapped by {}{}, in {})\n", output, set.landmarks.size(), fit,
+                             noise > 0.0 ? fmt::format(", Gaussian noise sigma {:g} mm per axis, seed {}", noise, seed)
+                                         : std::string(),
+                             unitName(unit));
+  }
+};
+
 struct DeriveCommand {
   std::string derivation;
   std::string output;  // overrides the file's own
@@ -138,6 +165,20 @@ Action addLandmarksCommands(CLI::App& app) {
   convert_cmd->add_option("--units", convert->units, "Unit of the input when it does not say (default mm)");
   convert_cmd->add_option("--output-units", convert->output_units, "Unit to write (default: the input's)");
 
+  auto transform = std::make_shared<TransformCommand>();
+  CLI::App* transform_cmd = group->add_subcommand(
+      "transform", "Map landmarks with a fit JSON, optionally adding noise (for known-truth studies)");
+  transform_cmd->add_option("IN", transform->input, "Landmark file")->required()->check(CLI::ExistingFile);
+  transform_cmd->add_option("--fit", transform->fit, "Fit JSON (scale, rotation, translation)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transform_cmd->add_option("-o,--output", transform->output, "Landmark file to write")->required();
+  transform_cmd->add_option("--units", transform->units, "Unit of the input when it does not say (default mm)");
+  transform_cmd->add_option("--output-units", transform->output_units, "Unit to write (default: the input's)");
+  transform_cmd->add_option("--noise", transform->noise, "Gaussian noise, standard deviation per axis in mm")
+      ->check(CLI::NonNegativeNumber);
+  transform_cmd->add_option("--seed", transform->seed, "Seed of the noise");
+
   auto derive = std::make_shared<DeriveCommand>();
   CLI::App* derive_cmd =
       group->add_subcommand("derive", "Locate landmarks on a mesh by the rules named in a derivation file (TOML)");
@@ -146,7 +187,8 @@ Action addLandmarksCommands(CLI::App& app) {
       ->check(CLI::ExistingFile);
   derive_cmd->add_option("-o,--output", derive->output, "Write here instead of the file's own output");
 
-  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive]() {
+  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive, transform_cmd, transform]() {
+    if (transform_cmd->parsed()) transform->run();
     if (check_cmd->parsed()) check->run();
     if (convert_cmd->parsed()) convert->run();
     if (derive_cmd->parsed()) derive->run();

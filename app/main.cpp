@@ -20,6 +20,7 @@ int main(int argc, char** argv) {
   const std::vector<osteoscale::cli::Action> actions{osteoscale::cli::addFitCommand(app),
                                                      osteoscale::cli::addCrossValidationCommand(app),
                                                      osteoscale::cli::addScaleCommand(app),
+                                                     osteoscale::cli::addRunCommand(app),
                                                      osteoscale::cli::addMeshCommands(app),
                                                      osteoscale::cli::addLandmarksCommands(app),
                                                      osteoscale::cli::addRenderCommands(app)};

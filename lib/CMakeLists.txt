@@ -51,7 +51,7 @@ osteoscale_module(scaling
 
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
-          src/report/scaled_atlas_report.cpp
+          src/report/scaled_atlas_report.cpp src/report/study_report.cpp
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
@@ -74,5 +74,11 @@ osteoscale_module(render
 target_include_directories(osteoscale_render PRIVATE ${OSMESA_INCLUDE_DIR})
 vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK::RenderingFreeType
                     VTK::RenderingContextOpenGL2 VTK::InteractionStyle)
+
+# The study pipeline: the one module that depends on every other.
+osteoscale_module(pipeline
+  SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp
+  PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

@@ -9,6 +9,7 @@
 #include <Eigen/Core>
 
 #include <filesystem>
+#include <cstdint>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -117,6 +118,15 @@ LandmarkSet parseMeshLabPp(std::string_view text, const std::string& origin,
 std::string formatSlicerJson(const LandmarkSet& set, LengthUnit unit = LengthUnit::Millimetre);
 std::string formatSlicerFcsv(const LandmarkSet& set);
 std::string formatMeshLabPp(const LandmarkSet& set, LengthUnit unit = LengthUnit::Millimetre);
+
+/// False when the landmark's file says it is not a surface point (an `on_surface` column
+/// holding "no", as derived centres have): such landmarks are not checked against the mesh.
+bool expectedOnSurface(const Landmark& landmark);
+
+/// @p set with isotropic Gaussian noise of standard deviation @p sigma (mm, per axis)
+/// added to every landmark that has a position; the same @p seed gives the same noise.
+/// For known-truth studies and simulations.
+LandmarkSet addNoise(const LandmarkSet& set, double sigma, std::uint64_t seed);
 
 /// Landmarks present in both sets, paired by name, as 3 x N matrices (the layout of
 /// Eigen::umeyama). Column i of source and target is landmark names[i].

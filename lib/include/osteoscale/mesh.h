@@ -71,7 +71,7 @@ struct LandmarkSurfaceDistance {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();
   Eigen::Vector3d surface_point = Eigen::Vector3d::Zero();
   double distance = 0.0;  ///< mm; NaN for a missing landmark without coordinates
-  bool far = false;       ///< distance > the threshold
+  bool far = false;       ///< distance > the threshold, for a landmark meant to lie on the surface
 };
 
 /// Distances of every landmark of @p set to @p mesh; `far` marks those beyond

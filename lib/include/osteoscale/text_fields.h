@@ -23,7 +23,8 @@ std::string lowercase(std::string_view text);
 /// span lines. @throws ParseError naming origin and line.
 std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number);
 
-/// A finite double from the whole of @p text. @throws ParseError naming the item and column.
+/// A finite double from the whole of @p text. @throws ParseError naming the item (such as
+/// "landmark 'knee'") and the column.
 double parseNumber(const std::string& text, std::string_view column, const std::string& item,
                    const std::string& origin, std::size_t line_number);
 

@@ -71,7 +71,7 @@ std::vector<std::string> splitRecord(std::string_view line, const std::string& o
 }
 
 /// A finite double from the whole of @p text (locale-independent).
-double parseNumber(const std::string& text, std::string_view column, const std::string& landmark,
+double parseNumber(const std::string& text, std::string_view column, const std::string& item,
                    const std::string& origin, std::size_t line_number) {
   const std::string_view body = trim(text);
   double value = 0.0;
@@ -81,15 +81,15 @@ double parseNumber(const std::string& text, std::string_view column, const std::
   const auto [end, error] = std::from_chars(first, last, value);
   if (error == std::errc::result_out_of_range && end == last) {
     throw ParseError(origin, line_number,
-                     fmt::format("landmark '{}': {} is out of range: '{}'", landmark, column, text));
+                     fmt::format("{}: {} is out of range: '{}'", item, column, text));
   }
   if (body.empty() || error != std::errc() || end != last) {
     throw ParseError(origin, line_number,
-                     fmt::format("landmark '{}': {} is not a number: '{}'", landmark, column, text));
+                     fmt::format("{}: {} is not a number: '{}'", item, column, text));
   }
   if (!std::isfinite(value)) {
     throw ParseError(origin, line_number,
-                     fmt::format("landmark '{}': {} is not finite: '{}'", landmark, column, text));
+                     fmt::format("{}: {} is not finite: '{}'", item, column, text));
   }
   return value;
 }

@@ -100,7 +100,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
     landmark.name = fields[columns[0]];
     if (landmark.name.empty()) throw ParseError(origin, line_number, "empty landmark name");
     if (weight_column) {
-      landmark.weight = parseNumber(fields[*weight_column], "weight", landmark.name, origin, line_number);
+      landmark.weight = parseNumber(fields[*weight_column], "weight", "landmark '" + landmark.name + "'", origin, line_number);
       if (landmark.weight < 0.0) {
         throw ParseError(origin, line_number,
                          fmt::format("landmark '{}': weight {} is negative (0 marks a missing landmark)",
@@ -115,7 +115,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
       for (int axis = 0; axis < 3; ++axis) {
         const std::size_t column = columns[static_cast<std::size_t>(axis) + 1];
         landmark.position(axis) =
-            to_mm * parseNumber(fields[column], header[column], landmark.name, origin, line_number);
+            to_mm * parseNumber(fields[column], header[column], "landmark '" + landmark.name + "'", origin, line_number);
       }
     }
     for (std::size_t c = 0; c < fields.size(); ++c) {

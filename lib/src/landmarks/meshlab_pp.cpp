@@ -46,7 +46,7 @@ LandmarkSet parseMeshLabPp(std::string_view text, const std::string& origin, std
       if (!attribute) {
         throw ParseError(origin, line, fmt::format("point '{}' has no {} attribute", landmark.name, axis));
       }
-      landmark.position(k) = to_mm * parseNumber(attribute.value(), axis, landmark.name, origin, line);
+      landmark.position(k) = to_mm * parseNumber(attribute.value(), axis, "landmark '" + landmark.name + "'", origin, line);
     }
     const pugi::xml_attribute active = point.attribute("active");
     if (active) {

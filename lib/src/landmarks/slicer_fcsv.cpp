@@ -91,7 +91,7 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
     } else {
       for (int k = 0; k < 3; ++k) {
         landmark.position(k) =
-            parseNumber(fields[coordinate_columns[k]], columns[coordinate_columns[k]], landmark.name, origin, line_number);
+            parseNumber(fields[coordinate_columns[k]], columns[coordinate_columns[k]], "landmark '" + landmark.name + "'", origin, line_number);
       }
       if (!lps) landmark.position = landmark.position.cwiseProduct(Eigen::Vector3d(-1.0, -1.0, 1.0));
     }

@@ -148,10 +148,10 @@ LandmarkDerivation readLandmarkDerivation(const std::filesystem::path& path) {
   const toml::table root = parseToml(path);
   const std::filesystem::path folder = path.parent_path();
   LandmarkDerivation d;
-  d.mesh = folder / requiredString(root, "mesh", origin);
+  d.mesh = (folder / requiredString(root, "mesh", origin)).lexically_normal();
   d.mesh_unit = unitOf(root, "mesh_units", origin);
-  d.rules = folder / requiredString(root, "rules", origin);
-  d.output = folder / requiredString(root, "output", origin);
+  d.rules = (folder / requiredString(root, "rules", origin)).lexically_normal();
+  d.output = (folder / requiredString(root, "output", origin)).lexically_normal();
   d.output_unit = unitOf(root, "output_units", origin);
   const toml::table* frame = root["frame"].as_table();
   if (frame == nullptr) throw ParseError(origin, 0, "missing table [frame] (anterior, superior, lateral)");
@@ -256,7 +256,10 @@ LandmarkSet deriveLandmarks(const TriangleMesh& mesh, const AnatomicalFrame& fra
         break;
       }
     }
-    landmark.extra = {{"definition", rule.definition}, {"method", method}};
+    // An extreme vertex lies on the surface; a sphere centre or centroid lies inside.
+    landmark.extra = {{"definition", rule.definition},
+                      {"method", method},
+                      {"on_surface", rule.kind == LandmarkRule::Kind::Extreme ? "yes" : "no"}};
     set.landmarks.push_back(std::move(landmark));
   }
   return set;

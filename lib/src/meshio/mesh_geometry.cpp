@@ -122,7 +122,7 @@ std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh
       const SurfacePoint surface = closestSurfacePoint(mesh, landmark.position);
       d.surface_point = surface.position;
       d.distance = surface.distance;
-      d.far = d.distance > threshold;
+      d.far = d.distance > threshold && expectedOnSurface(landmark);
     } else {
       d.surface_point.setConstant(std::numeric_limits<double>::quiet_NaN());
       d.distance = std::numeric_limits<double>::quiet_NaN();

@@ -153,7 +153,13 @@ BoneMapping readBoneMapping(const std::string& path) {
   BoneMapping mapping;
   mapping.transform = transformFromFitJson(fit, path);
   mapping.mirrored = mapping.transform.determinant() < 0.0;
-  mapping.rms = finiteNumber(member(fit, "rms", path), path, "rms");
+  mapping.rms = fit.contains("rms") ? finiteNumber(fit["rms"], path, "rms") : std::numeric_limits<double>::quiet_NaN();
+  if (!fit.contains("error_model") || fit["error_model"].is_null()) {
+    // A transform without landmarks behind it (e.g. a known truth): no error prediction.
+    mapping.fle = std::numeric_limits<double>::quiet_NaN();
+    mapping.fiducials.count = 1;
+    return mapping;
+  }
   const nlohmann::json& model = member(fit, "error_model", path);
   const nlohmann::json& count = member(model, "landmarks", path);
   if (!count.is_number_integer() || count.get<long>() < 3) {

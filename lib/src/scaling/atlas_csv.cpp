@@ -100,7 +100,7 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
       }
       for (int k = 0; k < 3; ++k) {
         const std::string key = prefix + static_cast<char>('x' + k);
-        p.position(k) = to_mm * parseNumber(fields[column[key]], header[column[key]], muscle.name, origin, line_number);
+        p.position(k) = to_mm * parseNumber(fields[column[key]], header[column[key]], "muscle '" + muscle.name + "'", origin, line_number);
       }
       return p;
     };

@@ -1,0 +1,40 @@
+#pragma once
+/// @file pipeline.h
+/// `osteoscale run`: a study from landmark files to the scaled atlas, with a fit,
+/// cross-validation and summary images per bone, and a report. The output folder is
+/// built beside its destination and moved into place only when complete, so a failed
+/// run leaves no partial folder and an earlier result intact.
+
+#include "osteoscale/render.h"
+#include "osteoscale/study.h"
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <utility>
+#include <vector>
+
+namespace osteoscale {
+
+struct RunOptions {
+  std::optional<std::filesystem::path> output;  ///< overrides the study's
+  bool render = true;                           ///< draw the summary images
+  ImageSize image_size{1600, 900};
+};
+
+struct RunResult {
+  std::filesystem::path output;
+  std::string summary;                                   ///< what `run` prints
+  std::vector<std::pair<std::string, double>> timings;   ///< stage, seconds
+  std::vector<std::string> warnings;
+};
+
+/// Runs @p study. @throws the errors of every stage; nothing is written then.
+RunResult runStudy(const Study& study, const RunOptions& options = {});
+
+/// Replaces @p destination by the folder @p staged (a sibling), atomically where the file
+/// system allows (renameat2 RENAME_EXCHANGE), then removes the old folder.
+/// @throws IoError
+void replaceFolder(const std::filesystem::path& staged, const std::filesystem::path& destination);
+
+}  // namespace osteoscale

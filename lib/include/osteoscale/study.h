@@ -1,0 +1,77 @@
+#pragma once
+/// @file study.h
+/// Study files: what `osteoscale run` scales onto what. TOML or JSON (comments allowed):
+///
+///     name = "gait2392 right leg onto the VHF left leg"
+///     output = "../../out/study-a"          # relative to this file; --output overrides
+///     [atlas]
+///     table = "../gait2392-right/muscle_attachments.csv"
+///     units = "m"
+///     keep_unmapped = true                  # points on bones without a fit: copied, flagged
+///     only_fitted = true                    # leave out muscles on no fitted bone
+///     [specimen.tibia_r]                    # per atlas body: a derivation file, or mesh,
+///     derivation = "../gait2392-right/tibia_r.derive.toml"   # landmarks and units
+///     side = "right"
+///     [subject.tibia_r]
+///     mesh = "../vhf-left/VHF_Left_Bone_Tibia_smooth.stl"
+///     landmarks = "../vhf-left/tibia_l.landmarks.csv"
+///     units = "mm"
+///     side = "left"
+///     [fit.tibia_r]
+///     mode = "similarity"                   # or "rigid"
+///     reflection = "allow"                  # forbid | allow | force
+///     mirror_plane = "z"
+///     [crossval]
+///     flag_factor = 3
+///     flag_min = 1.0                        # mm
+///
+/// Paths are relative to the study file. Unknown keys are errors, so a typo never passes
+/// silently.
+
+#include "osteoscale/fit.h"
+#include "osteoscale/landmark_rules.h"
+#include "osteoscale/scaling.h"
+
+#include <filesystem>
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace osteoscale {
+
+/// One side (specimen or subject) of one bone.
+struct BoneSource {
+  std::filesystem::path mesh;                  ///< may be empty: no mesh
+  std::filesystem::path landmarks;
+  std::optional<LengthUnit> units;             ///< of both files, when they do not say
+  std::string side;                            ///< "left", "right" or empty
+  std::optional<AnatomicalFrame> frame;        ///< for the views of the images (from a derivation)
+  bool align_long_axis = false;
+};
+
+struct StudyBone {
+  std::string body;  ///< the atlas body name
+  BoneSource specimen;
+  BoneSource subject;
+  FitOptions fit;
+};
+
+struct Study {
+  std::filesystem::path file;
+  std::string name;
+  std::string description;
+  std::filesystem::path output;
+  std::filesystem::path atlas;
+  std::optional<LengthUnit> atlas_units;
+  ScalingOptions scaling;
+  double flag_factor = 3.0;
+  double flag_min_distance = 1.0;       ///< mm
+  double surface_warning_distance = 2.0;  ///< mm: landmarks farther from their mesh are a warning
+  std::vector<StudyBone> bones;
+};
+
+/// Reads a study file (.toml, or .json with comments).
+/// @throws ParseError naming the file, the line where known, and the offending key
+Study readStudy(const std::filesystem::path& path);
+
+}  // namespace osteoscale

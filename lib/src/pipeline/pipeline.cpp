@@ -1,0 +1,402 @@
+// osteoscale run: load -> fit per bone -> cross-validation -> scaled atlas -> images ->
+// report, staged in a sibling folder and moved into place at the end.
+
+#include "osteoscale/pipeline.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
+#include "osteoscale/error.h"
+#include "osteoscale/mesh_io.h"
+#include "osteoscale/report.h"
+#include "osteoscale/summary_scenes.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <chrono>
+#include <map>
+#include <random>
+#include <set>
+#include <unistd.h>
+
+namespace osteoscale {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// Removes the staging folder unless the run completed.
+class StagingFolder {
+ public:
+  explicit StagingFolder(const fs::path& destination) {
+    std::random_device entropy;
+    path_ = destination.parent_path() /
+            fmt::format(".{}.tmp-{}-{:08x}", destination.filename().string(), ::getpid(), entropy());
+    fs::create_directories(path_);
+  }
+  ~StagingFolder() {
+    std::error_code ec;
+    if (!path_.empty()) fs::remove_all(path_, ec);
+  }
+  StagingFolder(const StagingFolder&) = delete;
+  StagingFolder& operator=(const StagingFolder&) = delete;
+  const fs::path& path() const { return path_; }
+  void release() { path_.clear(); }
+
+ private:
+  fs::path path_;
+};
+
+class Stopwatch {
+ public:
+  double lap() {
+    const auto now = std::chrono::steady_clock::now();
+    const double seconds = std::chrono::duration<double>(now - last_).count();
+    last_ = now;
+    return seconds;
+  }
+
+ private:
+  std::chrono::steady_clock::time_point last_ = std::chrono::steady_clock::now();
+};
+
+struct LoadedSide {
+  LandmarkSet landmarks;
+  std::optional<TriangleMesh> mesh;
+};
+
+struct BoneWork {
+  const StudyBone* bone = nullptr;
+  LoadedSide specimen, subject;
+  BoneReport report;
+  BoneMapping mapping;
+};
+
+LoadedSide loadSide(const BoneSource& source) {
+  LoadedSide side;
+  side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
+  if (!source.mesh.empty()) side.mesh = readMesh(source.mesh, source.units);
+  return side;
+}
+
+/// Refuses a destination that holds one of the inputs: replacing it would lose them.
+void checkDestination(const fs::path& destination, const std::vector<fs::path>& inputs) {
+  const fs::path target = fs::weakly_canonical(destination);
+  for (const fs::path& input : inputs) {
+    if (input.empty()) continue;
+    const fs::path in = fs::weakly_canonical(input);
+    auto t = target.begin();
+    auto i = in.begin();
+    while (t != target.end() && i != in.end() && *t == *i) {
+      ++t;
+      ++i;
+    }
+    if (t == target.end()) {
+      throw InvalidArgumentError(fmt::format("output folder '{}' holds the input '{}'; refusing to replace it",
+                                             destination.string(), input.string()));
+    }
+  }
+}
+
+std::vector<ViewSpec> viewsFor(const BoneSource& source, const LoadedSide& side, std::size_t count) {
+  std::vector<ViewSpec> views;
+  if (source.frame && side.mesh) {
+    const AnatomicalFrame frame = source.align_long_axis ? alignToLongAxis(*side.mesh, *source.frame) : *source.frame;
+    views = anatomicalViews(frame);
+  } else {
+    views = {{"view along +x", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
+             {"view along +y", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()},
+             {"view along -x", -Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+  }
+  views.resize(std::min(count, views.size()));
+  return views;
+}
+
+MarkerLayer markersOf(const LandmarkSet& set, const SimilarityTransform* map, Rgb color, MarkerLayer::Shape shape,
+                      double radius, bool labels) {
+  MarkerLayer layer;
+  layer.color = color;
+  layer.shape = shape;
+  layer.radius = radius;
+  layer.show_labels = labels;
+  layer.points.resize(3, static_cast<Eigen::Index>(set.landmarks.size()));
+  for (std::size_t i = 0; i < set.landmarks.size(); ++i) {
+    const Eigen::Vector3d p = set.landmarks[i].position;
+    layer.points.col(static_cast<Eigen::Index>(i)) = map ? map->apply(p) : p;
+    layer.names.push_back(set.landmarks[i].name);
+  }
+  return layer;
+}
+
+double markerRadius(const LoadedSide& side) {
+  if (!side.mesh) return 3.0;
+  const Eigen::Vector3d extent = side.mesh->vertices.rowwise().maxCoeff() - side.mesh->vertices.rowwise().minCoeff();
+  return std::max(0.5, 0.01 * extent.maxCoeff());
+}
+
+Scene overlayScene(const BoneWork& work) {
+  const FitResult& fit = work.report.fit;
+  Scene scene;
+  scene.title = fmt::format("{}: specimen mapped onto subject", work.bone->body);
+  if (work.subject.mesh) scene.meshes.push_back({*work.subject.mesh, {0.89, 0.85, 0.79}, 1.0});
+  if (work.specimen.mesh) scene.meshes.push_back({transformMesh(*work.specimen.mesh, fit.transform), {0.25, 0.45, 0.9}, 0.35});
+  const double r = markerRadius(work.subject);
+  scene.markers.push_back(markersOf(work.subject.landmarks, nullptr, {0.85, 0.1, 0.1}, MarkerLayer::Shape::Sphere, r, true));
+  scene.markers.push_back(
+      markersOf(work.specimen.landmarks, &fit.transform, {0.1, 0.3, 0.95}, MarkerLayer::Shape::Cube, 0.8 * r, false));
+  SegmentLayer residuals;
+  residuals.color = {0.05, 0.05, 0.05};
+  residuals.width = 3.0;
+  std::vector<Eigen::Vector3d> from, to;
+  for (const Landmark& s : work.specimen.landmarks.landmarks) {
+    const Landmark* t = work.subject.landmarks.find(s.name);
+    if (t == nullptr || !s.position.allFinite() || !t->position.allFinite()) continue;
+    from.push_back(fit.transform.apply(s.position));
+    to.push_back(t->position);
+  }
+  residuals.from.resize(3, static_cast<Eigen::Index>(from.size()));
+  residuals.to.resize(3, static_cast<Eigen::Index>(to.size()));
+  for (std::size_t i = 0; i < from.size(); ++i) {
+    residuals.from.col(static_cast<Eigen::Index>(i)) = from[i];
+    residuals.to.col(static_cast<Eigen::Index>(i)) = to[i];
+  }
+  scene.segments.push_back(residuals);
+  scene.views = viewsFor(work.bone->subject, work.subject, 2);
+  scene.legend = {
+      fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
+                  fit.transform.scale, fit.determinant, fit.mirrored ? " (mirror)" : "", fit.rms, fit.used_landmarks),
+      "opaque: subject bone, red spheres: subject landmarks;  translucent blue: specimen bone mapped, blue cubes: "
+      "specimen landmarks mapped;  black lines: residuals"};
+  return scene;
+}
+
+Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas) {
+  Scene scene;
+  scene.title = fmt::format("{}: muscle attachments mapped onto the subject", work.bone->body);
+  if (work.subject.mesh) scene.meshes.push_back({*work.subject.mesh, {0.89, 0.85, 0.79}, 1.0});
+  MarkerLayer origins, insertions, vias;
+  const double r = markerRadius(work.subject);
+  origins.color = {0.9, 0.45, 0.0};
+  insertions.color = {0.45, 0.1, 0.75};
+  vias.color = {0.1, 0.55, 0.3};
+  for (MarkerLayer* layer : {&origins, &insertions, &vias}) layer->radius = r;
+  std::vector<std::pair<MarkerLayer*, std::pair<Eigen::Vector3d, std::string>>> entries;
+  SegmentLayer lines;
+  lines.color = {0.3, 0.3, 0.3};
+  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> segments;
+  for (const ScaledMuscle& muscle : atlas.muscles) {
+    const ScaledPoint* previous = nullptr;
+    for (const ScaledPoint& p : muscle.points) {
+      if (p.mapped && p.specimen_body == work.bone->body) {
+        MarkerLayer* layer = p.role == "origin" ? &origins : (p.role == "insertion" ? &insertions : &vias);
+        entries.push_back({layer, {p.subject, fmt::format("{} {}", muscle.subject_name, p.role)}});
+        if (previous != nullptr && previous->mapped && previous->specimen_body == work.bone->body) {
+          segments.emplace_back(previous->subject, p.subject);
+        }
+      }
+      previous = &p;
+    }
+  }
+  for (MarkerLayer* layer : {&origins, &insertions, &vias}) {
+    std::vector<std::pair<Eigen::Vector3d, std::string>> mine;
+    for (const auto& [owner, entry] : entries) {
+      if (owner == layer) mine.push_back(entry);
+    }
+    layer->points.resize(3, static_cast<Eigen::Index>(mine.size()));
+    for (std::size_t i = 0; i < mine.size(); ++i) {
+      layer->points.col(static_cast<Eigen::Index>(i)) = mine[i].first;
+      layer->names.push_back(mine[i].second);
+    }
+    layer->show_labels = entries.size() <= 30;
+    if (!mine.empty()) scene.markers.push_back(*layer);
+  }
+  lines.from.resize(3, static_cast<Eigen::Index>(segments.size()));
+  lines.to.resize(3, static_cast<Eigen::Index>(segments.size()));
+  for (std::size_t i = 0; i < segments.size(); ++i) {
+    lines.from.col(static_cast<Eigen::Index>(i)) = segments[i].first;
+    lines.to.col(static_cast<Eigen::Index>(i)) = segments[i].second;
+  }
+  if (!segments.empty()) scene.segments.push_back(lines);
+  scene.views = viewsFor(work.bone->subject, work.subject, 2);
+  scene.legend = {fmt::format("{} attachment points on this bone: orange = origins, purple = insertions, green = via "
+                              "points; grey lines join consecutive points of a muscle on this bone",
+                              entries.size()),
+                  "each muscle's other end lies on another bone; lengths in mm"};
+  return scene;
+}
+
+BarChart crossvalChart(const BoneWork& work) {
+  BarChart chart;
+  chart.title = fmt::format("{}: leave-one-out error per landmark (red: flagged)", work.bone->body);
+  chart.x_title = "landmark left out";
+  chart.y_title = "mm";
+  chart.bar_legend = "distance error";
+  chart.marker_legend = "predicted TRE";
+  for (const CrossValidationFold& fold : work.report.crossval->folds) {
+    chart.bars.push_back({fold.name, fold.degenerate ? 0.0 : fold.distance,
+                          fold.degenerate ? std::nan("") : fold.predicted_tre, fold.flagged});
+  }
+  return chart;
+}
+
+}  // namespace
+
+RunResult runStudy(const Study& study, const RunOptions& options) {
+  const fs::path destination = options.output.value_or(study.output);
+  std::vector<fs::path> inputs{study.file, study.atlas};
+  for (const StudyBone& bone : study.bones) {
+    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
+      inputs.push_back(source->mesh);
+      inputs.push_back(source->landmarks);
+    }
+  }
+  checkDestination(destination, inputs);
+  if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
+  StagingFolder staging(destination);
+  const fs::path out = staging.path();
+  for (const char* sub : {"fits", "crossval", "atlas", "images", "meshes"}) fs::create_directories(out / sub);
+
+  RunResult result;
+  Stopwatch clock;
+  std::vector<BoneWork> work(study.bones.size());
+  for (std::size_t i = 0; i < study.bones.size(); ++i) {
+    work[i].bone = &study.bones[i];
+    work[i].specimen = loadSide(study.bones[i].specimen);
+    work[i].subject = loadSide(study.bones[i].subject);
+  }
+  const AtlasTable atlas = readAtlasCsv(study.atlas, study.atlas_units);
+  result.timings.emplace_back("load", clock.lap());
+
+  std::map<std::string, BoneMapping> mappings;
+  std::set<LengthUnit> subject_units;
+  for (BoneWork& w : work) {
+    const StudyBone& bone = *w.bone;
+    w.report.body = bone.body;
+    w.report.provenance = {bone.specimen.landmarks.string(), bone.subject.landmarks.string()};
+    w.report.fit = fitSimilarity(matchLandmarks(w.specimen.landmarks, w.subject.landmarks), bone.fit);
+    w.mapping = BoneMapping::fromFit(w.report.fit);
+    mappings[bone.body] = w.mapping;
+    subject_units.insert(w.subject.landmarks.file_unit);
+    for (const std::string& warning : w.report.fit.warnings) result.warnings.push_back(bone.body + ": " + warning);
+    if (w.report.fit.mirrored) {
+      result.warnings.push_back(fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the "
+                                            "scaled atlas",
+                                            bone.body,
+                                            bone.fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
+    }
+    if (!w.report.fit.unmatched.empty()) {
+      result.warnings.push_back(fmt::format("{}: landmarks on one side only, left out: {}", bone.body,
+                                            fmt::join(w.report.fit.unmatched, ", ")));
+    }
+    for (const auto* side : {&w.specimen, &w.subject}) {
+      if (!side->mesh) continue;
+      for (const auto& d : landmarkSurfaceDistances(*side->mesh, side->landmarks, study.surface_warning_distance)) {
+        if (d.far) {
+          result.warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", bone.body,
+                                                d.name, side->landmarks.origin, d.distance));
+        }
+      }
+    }
+    const FitProvenance& provenance = w.report.provenance;
+    writeFileAtomically(out / "fits" / (bone.body + ".json"), fitToJson(w.report.fit, provenance).dump(2) + "\n");
+    writeFileAtomically(out / "fits" / (bone.body + ".txt"), formatFitSummary(w.report.fit, provenance));
+    if (w.specimen.mesh) {
+      writeMesh(out / "meshes" / (bone.body + "_specimen_mapped.stl"), transformMesh(*w.specimen.mesh, w.report.fit.transform),
+                w.subject.landmarks.file_unit);
+    }
+  }
+  result.timings.emplace_back("fit", clock.lap());
+
+  for (BoneWork& w : work) {
+    const Eigen::Index weighted = w.report.fit.used_landmarks;
+    if (weighted < 4) {
+      w.report.crossval_note = fmt::format("No cross-validation: {} landmarks, and leave-one-out needs 4.", weighted);
+      continue;
+    }
+    CrossValidationOptions cv;
+    cv.fit = w.bone->fit;
+    cv.flag_factor = study.flag_factor;
+    cv.flag_min_distance = study.flag_min_distance;
+    LandmarkPairs pairs = matchLandmarks(w.specimen.landmarks, w.subject.landmarks);
+    w.report.crossval = leaveOneOut(pairs, cv);
+    const std::string stem = (out / "crossval" / w.bone->body).string();
+    writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
+    writeFileAtomically(stem + ".json", crossValidationToJson(*w.report.crossval).dump(2) + "\n");
+    writeFileAtomically(stem + ".md", formatCrossValidationMarkdown(*w.report.crossval, w.bone->body));
+    for (const CrossValidationFold& fold : w.report.crossval->folds) {
+      if (fold.flagged) {
+        result.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
+                                              "(> {:g} x the median): likely misplaced or mislabelled",
+                                              w.bone->body, fold.name, fold.distance, study.flag_factor));
+      }
+      if (fold.degenerate) result.warnings.push_back(fmt::format("{}: {}", w.bone->body, fold.degenerate_reason));
+    }
+  }
+  result.timings.emplace_back("crossval", clock.lap());
+
+  const ScaledAtlas scaled = scaleAtlas(atlas, mappings, study.scaling);
+  const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
+  writeFileAtomically(out / "atlas" / "scaled.csv", formatScaledAtlasCsv(scaled, atlas_unit));
+  writeFileAtomically(out / "atlas" / "scaled.json", scaledAtlasToJson(scaled).dump(2) + "\n");
+  for (const std::string& warning : scaled.warnings) result.warnings.push_back("atlas: " + warning);
+  result.timings.emplace_back("scale", clock.lap());
+
+  if (options.render) {
+    for (BoneWork& w : work) {
+      const std::string body = w.bone->body;
+      renderScene(overlayScene(w), options.image_size, out / "images" / (body + "_overlay.png"));
+      w.report.images.emplace_back(fmt::format("{}: the specimen mapped onto the subject", body),
+                                   fs::path("images") / (body + "_overlay.png"));
+      renderScene(attachmentScene(w, scaled), options.image_size, out / "images" / (body + "_attachments.png"));
+      w.report.images.emplace_back(fmt::format("{}: mapped muscle attachments", body),
+                                   fs::path("images") / (body + "_attachments.png"));
+      if (w.report.crossval) {
+        renderBarChart(crossvalChart(w), {options.image_size.width, options.image_size.height * 2 / 3},
+                       out / "images" / (body + "_crossval.png"));
+        w.report.images.emplace_back(fmt::format("{}: leave-one-out errors and predicted TRE", body),
+                                     fs::path("images") / (body + "_crossval.png"));
+      }
+    }
+  }
+  result.timings.emplace_back("render", clock.lap());
+
+  StudyReport report;
+  report.name = study.name;
+  report.description = study.description;
+  report.study_file = study.file.filename().string();
+  for (const BoneWork& w : work) report.bones.push_back(w.report);
+  report.atlas = &scaled;
+  report.warnings = result.warnings;
+  report.timings = result.timings;
+  writeFileAtomically(out / "report.md", formatStudyMarkdown(report));
+  writeFileAtomically(out / "report.html", formatStudyHtml(report, out));
+
+  std::string summary = fmt::format("{}\n", study.name);
+  for (const BoneWork& w : work) {
+    const FitResult& f = w.report.fit;
+    summary += fmt::format("  {}: s = {:.4f}, det R = {:+.0f}{}, RMS {:.2f} mm over {} landmarks", w.bone->body,
+                           f.transform.scale, f.determinant, f.mirrored ? " (mirror)" : "", f.rms, f.used_landmarks);
+    if (w.report.crossval) {
+      summary += fmt::format("; leave-one-out median {:.2f} mm, max {:.2f} mm", w.report.crossval->summary.distance.median,
+                             w.report.crossval->summary.distance.max);
+    }
+    summary += "\n";
+  }
+  std::size_t mapped = 0;
+  for (const ScaledMuscle& m : scaled.muscles) {
+    for (const ScaledPoint& p : m.points) mapped += p.mapped ? 1 : 0;
+  }
+  summary += fmt::format("  atlas: {} muscles, {} points mapped\n", scaled.muscles.size(), mapped);
+  for (const std::string& warning : result.warnings) summary += "  warning: " + warning + "\n";
+  writeFileAtomically(out / "summary.txt", summary);
+  result.timings.emplace_back("report", clock.lap());
+
+  replaceFolder(out, destination);
+  staging.release();
+  result.output = destination;
+  result.summary = summary;
+  return result;
+}
+
+}  // namespace osteoscale

@@ -1,0 +1,235 @@
+// Study files in TOML (toml++) or JSON (nlohmann, comments allowed). Both are read into
+// one JSON document, keeping TOML's line numbers by key path, and checked once.
+
+#include "osteoscale/study.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <toml++/toml.h>
+
+#include <map>
+#include <set>
+
+namespace osteoscale {
+
+namespace {
+
+namespace fs = std::filesystem;
+
+/// The document and where each key path was written (TOML only).
+struct Document {
+  std::string origin;
+  nlohmann::json root;
+  std::map<std::string, std::size_t> lines;
+
+  [[noreturn]] void fail(const std::string& path, const std::string& what) const {
+    const auto line = lines.find(path);
+    throw ParseError(origin, line == lines.end() ? 0 : line->second, fmt::format("'{}': {}", path, what));
+  }
+};
+
+nlohmann::json fromToml(const toml::node& node, const std::string& path, std::map<std::string, std::size_t>& lines) {
+  lines[path] = node.source().begin.line;
+  if (const toml::table* table = node.as_table()) {
+    nlohmann::json object = nlohmann::json::object();
+    for (const auto& [key, value] : *table) {
+      const std::string child = path.empty() ? std::string(key.str()) : path + "." + std::string(key.str());
+      object[std::string(key.str())] = fromToml(value, child, lines);
+    }
+    return object;
+  }
+  if (const toml::array* array = node.as_array()) {
+    nlohmann::json list = nlohmann::json::array();
+    for (std::size_t i = 0; i < array->size(); ++i) list.push_back(fromToml((*array)[i], fmt::format("{}[{}]", path, i), lines));
+    return list;
+  }
+  if (const auto* s = node.as_string()) return s->get();
+  if (const auto* i = node.as_integer()) return i->get();
+  if (const auto* f = node.as_floating_point()) return f->get();
+  if (const auto* b = node.as_boolean()) return b->get();
+  return nullptr;  // dates and times: not used by studies
+}
+
+Document load(const fs::path& file) {
+  Document doc;
+  doc.origin = file.string();
+  const std::string text = readFile(file);
+  if (file.extension() == ".json") {
+    try {
+      doc.root = nlohmann::json::parse(text, nullptr, true, /*ignore_comments=*/true);
+    } catch (const nlohmann::json::parse_error& e) {
+      throw ParseError(doc.origin, 0, fmt::format("not valid JSON: {}", e.what()));
+    }
+  } else {
+    try {
+      doc.root = fromToml(toml::parse(text, doc.origin), "", doc.lines);
+    } catch (const toml::parse_error& e) {
+      throw ParseError(doc.origin, e.source().begin.line, fmt::format("not valid TOML: {}", e.description()));
+    }
+  }
+  if (!doc.root.is_object()) throw ParseError(doc.origin, 0, "a study must be a table (object) of keys");
+  return doc;
+}
+
+void allowOnly(const Document& doc, const nlohmann::json& object, const std::string& path,
+               const std::set<std::string>& keys) {
+  for (const auto& [key, value] : object.items()) {
+    if (keys.count(key) == 0) {
+      std::string known;
+      for (const std::string& k : keys) known += (known.empty() ? "" : ", ") + k;
+      doc.fail(path.empty() ? key : path + "." + key, fmt::format("unknown key (known here: {})", known));
+    }
+  }
+}
+
+/// @p relative resolved against @p folder, without "a/../" detours.
+fs::path resolved(const fs::path& folder, const std::string& relative) { return (folder / relative).lexically_normal(); }
+
+std::string stringAt(const Document& doc, const nlohmann::json& object, const std::string& path, const char* key,
+                     bool required, const std::string& fallback = "") {
+  const std::string full = path.empty() ? key : path + "." + key;
+  if (!object.contains(key)) {
+    if (required) doc.fail(full, "missing");
+    return fallback;
+  }
+  if (!object[key].is_string()) doc.fail(full, "must be a string");
+  return object[key].get<std::string>();
+}
+
+double numberAt(const Document& doc, const nlohmann::json& object, const std::string& path, const char* key,
+                double fallback) {
+  if (!object.contains(key)) return fallback;
+  if (!object[key].is_number()) doc.fail(path + "." + key, "must be a number");
+  return object[key].get<double>();
+}
+
+bool boolAt(const Document& doc, const nlohmann::json& object, const std::string& path, const char* key) {
+  if (!object.contains(key)) return false;
+  if (!object[key].is_boolean()) doc.fail(path + "." + key, "must be true or false");
+  return object[key].get<bool>();
+}
+
+template <typename Parse>
+auto parsed(const Document& doc, const std::string& path, Parse parse) {
+  try {
+    return parse();
+  } catch (const InvalidArgumentError& e) {
+    doc.fail(path, e.what());
+  }
+}
+
+BoneSource boneSource(const Document& doc, const nlohmann::json& object, const std::string& path, const fs::path& folder) {
+  if (!object.is_object()) doc.fail(path, "must be a table");
+  allowOnly(doc, object, path, {"derivation", "mesh", "landmarks", "units", "side"});
+  BoneSource source;
+  if (object.contains("derivation")) {
+    if (object.contains("mesh") || object.contains("landmarks")) {
+      doc.fail(path, "give either a derivation or mesh and landmarks, not both");
+    }
+    const fs::path derivation_file = resolved(folder, stringAt(doc, object, path, "derivation", true));
+    const LandmarkDerivation d = readLandmarkDerivation(derivation_file);
+    source.mesh = d.mesh;
+    source.landmarks = d.output;
+    if (d.mesh_unit != d.output_unit) {
+      doc.fail(path + ".derivation", fmt::format("the derivation's mesh is in {} but its landmarks in {}; give mesh, "
+                                                 "landmarks and units instead",
+                                                 unitName(d.mesh_unit), unitName(d.output_unit)));
+    }
+    source.units = d.mesh_unit;
+    source.frame = d.frame;
+    source.align_long_axis = d.align_long_axis;
+  } else {
+    source.landmarks = resolved(folder, stringAt(doc, object, path, "landmarks", true));
+    const std::string mesh = stringAt(doc, object, path, "mesh", false);
+    if (!mesh.empty()) source.mesh = resolved(folder, mesh);
+  }
+  const std::string units = stringAt(doc, object, path, "units", false);
+  if (!units.empty()) {
+    const LengthUnit unit = parsed(doc, path + ".units", [&] { return parseLengthUnit(units); });
+    if (source.units && *source.units != unit) doc.fail(path + ".units", "contradicts the derivation's unit");
+    source.units = unit;
+  }
+  source.side = stringAt(doc, object, path, "side", false);
+  if (!source.side.empty() && source.side != "left" && source.side != "right") {
+    doc.fail(path + ".side", fmt::format("'{}' is neither left nor right", source.side));
+  }
+  return source;
+}
+
+}  // namespace
+
+Study readStudy(const fs::path& path) {
+  const Document doc = load(path);
+  const nlohmann::json& root = doc.root;
+  const fs::path folder = path.parent_path();  // study paths are relative to the study file
+  allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks"});
+  Study study;
+  study.file = path;
+  study.name = stringAt(doc, root, "", "name", true);
+  study.description = stringAt(doc, root, "", "description", false);
+  study.output = resolved(folder, stringAt(doc, root, "", "output", true));
+
+  if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
+  const nlohmann::json& atlas = root["atlas"];
+  allowOnly(doc, atlas, "atlas", {"table", "units", "keep_unmapped", "only_fitted", "side_labels"});
+  study.atlas = resolved(folder, stringAt(doc, atlas, "atlas", "table", true));
+  const std::string atlas_units = stringAt(doc, atlas, "atlas", "units", false);
+  if (!atlas_units.empty()) study.atlas_units = parsed(doc, "atlas.units", [&] { return parseLengthUnit(atlas_units); });
+  study.scaling.keep_unmapped = boolAt(doc, atlas, "atlas", "keep_unmapped");
+  study.scaling.only_fitted = boolAt(doc, atlas, "atlas", "only_fitted");
+  const std::string labels = stringAt(doc, atlas, "atlas", "side_labels", false);
+  if (!labels.empty()) study.scaling.side_labels = parsed(doc, "atlas.side_labels", [&] { return SideLabels::parse(labels); });
+
+  for (const char* table : {"specimen", "subject"}) {
+    if (!root.contains(table) || !root[table].is_object() || root[table].empty()) {
+      doc.fail(table, fmt::format("missing: give [{}.<body>] for every bone to fit", table));
+    }
+  }
+  for (const auto& [body, specimen] : root["specimen"].items()) {
+    StudyBone bone;
+    bone.body = body;
+    bone.specimen = boneSource(doc, specimen, "specimen." + body, folder);
+    if (!root["subject"].contains(body)) doc.fail("subject." + body, "missing: the specimen has this bone, the subject not");
+    bone.subject = boneSource(doc, root["subject"][body], "subject." + body, folder);
+    if (root.contains("fit") && root["fit"].contains(body)) {
+      const std::string fit_path = "fit." + body;
+      const nlohmann::json& fit = root["fit"][body];
+      if (!fit.is_object()) doc.fail(fit_path, "must be a table");
+      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane"});
+      const std::string mode = stringAt(doc, fit, fit_path, "mode", false, "similarity");
+      const std::string reflection = stringAt(doc, fit, fit_path, "reflection", false, "forbid");
+      const std::string plane = stringAt(doc, fit, fit_path, "mirror_plane", false, "x");
+      bone.fit.mode = parsed(doc, fit_path + ".mode", [&] { return parseFitMode(mode); });
+      bone.fit.reflection = parsed(doc, fit_path + ".reflection", [&] { return parseReflectionMode(reflection); });
+      bone.fit.mirror_plane = parsed(doc, fit_path + ".mirror_plane", [&] { return parseMirrorPlane(plane); });
+    }
+    study.bones.push_back(bone);
+  }
+  for (const auto& [body, subject] : root["subject"].items()) {
+    if (!root["specimen"].contains(body)) doc.fail("specimen." + body, "missing: the subject has this bone, the specimen not");
+  }
+  if (root.contains("fit")) {
+    for (const auto& [body, fit] : root["fit"].items()) {
+      if (!root["specimen"].contains(body)) doc.fail("fit." + body, "names a bone that is not in [specimen]");
+    }
+  }
+  if (root.contains("crossval")) {
+    const nlohmann::json& crossval = root["crossval"];
+    allowOnly(doc, crossval, "crossval", {"flag_factor", "flag_min"});
+    study.flag_factor = numberAt(doc, crossval, "crossval", "flag_factor", 3.0);
+    study.flag_min_distance = numberAt(doc, crossval, "crossval", "flag_min", 1.0);
+    if (!(study.flag_factor > 0.0)) doc.fail("crossval.flag_factor", "must be positive");
+    if (!(study.flag_min_distance >= 0.0)) doc.fail("crossval.flag_min", "must not be negative");
+  }
+  if (root.contains("checks")) {
+    const nlohmann::json& checks = root["checks"];
+    allowOnly(doc, checks, "checks", {"surface_distance"});
+    study.surface_warning_distance = numberAt(doc, checks, "checks", "surface_distance", 2.0);
+  }
+  return study;
+}
+
+}  // namespace osteoscale

@@ -1,0 +1,271 @@
+// Study reports: Markdown and a self-contained HTML page with the same tables.
+
+#include "osteoscale/crossval_report.h"
+#include "osteoscale/report.h"
+
+#include "osteoscale/atomic_file.h"
+
+#include <fmt/format.h>
+
+#include <cmath>
+#include <functional>
+
+namespace osteoscale {
+
+namespace {
+
+std::string cell(double value, int decimals) {
+  return std::isfinite(value) ? fmt::format("{:.{}f}", value, decimals) : "–";
+}
+
+/// A table as rows of cells; the writers below render it as Markdown or HTML.
+struct Table {
+  std::vector<std::string> header;
+  std::vector<std::vector<std::string>> rows;
+  std::vector<bool> emphasised;  ///< per row
+};
+
+Table fitTable(const StudyReport& report) {
+  Table t;
+  t.header = {"bone", "landmarks", "mode", "reflection", "s", "det R", "eq. 24", "handedness", "RMS (mm)",
+              "helical angle (deg)"};
+  for (const BoneReport& bone : report.bones) {
+    const FitResult& f = bone.fit;
+    std::string handed = "–";
+    if (f.handedness) {
+      handed = fmt::format("{} (proper {:.2f} mm, mirror {:.2f} mm)", f.handedness->mirror_chosen ? "mirror" : "proper",
+                           f.handedness->proper_rms, f.handedness->mirror_rms);
+    }
+    t.rows.push_back({bone.body, std::to_string(f.used_landmarks), std::string(fitModeName(f.options.mode)),
+                      std::string(reflectionModeName(f.options.reflection)), fmt::format("{:.4f}", f.transform.scale),
+                      fmt::format("{:+.0f}", f.determinant), f.reflection_corrected ? "applied" : "–", handed,
+                      cell(f.rms, 2), cell(f.helical_angles_deg.norm(), 1)});
+    t.emphasised.push_back(false);
+  }
+  return t;
+}
+
+Table residualTable(const BoneReport& bone) {
+  Table t;
+  t.header = {"landmark", "weight", "dx (mm)", "dy (mm)", "dz (mm)", "distance (mm)"};
+  for (const LandmarkResidual& r : bone.fit.landmarks) {
+    t.rows.push_back({r.name, fmt::format("{:g}", r.weight), cell(r.residual.x(), 2), cell(r.residual.y(), 2),
+                      cell(r.residual.z(), 2), cell(r.distance, 2)});
+    t.emphasised.push_back(false);
+  }
+  return t;
+}
+
+Table crossvalTable(const CrossValidationResult& cv) {
+  Table t;
+  t.header = {"Point excluded/predicted", "x", "y", "z", "distance (mm)", "predicted TRE (mm)"};
+  int index = 1;
+  for (const CrossValidationFold& f : cv.folds) {
+    const std::string label = fmt::format("{} {}{}", index++, f.name, f.flagged ? " (flagged)" : "");
+    if (f.degenerate) {
+      t.rows.push_back({label, "degenerate", "", "", "", ""});
+    } else {
+      t.rows.push_back({label, cell(f.relative_difference.x(), 3), cell(f.relative_difference.y(), 3),
+                        cell(f.relative_difference.z(), 3), cell(f.distance, 2), cell(f.predicted_tre, 2)});
+    }
+    t.emphasised.push_back(f.flagged);
+  }
+  const CrossValidationSummary& s = cv.summary;
+  const auto row = [&](const char* name, double FoldStatistics::*field) {
+    t.rows.push_back({name, cell(s.relative_difference[0].*field, 3), cell(s.relative_difference[1].*field, 3),
+                      cell(s.relative_difference[2].*field, 3), cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2)});
+    t.emphasised.push_back(false);
+  };
+  row("Mean", &FoldStatistics::mean);
+  row("Median", &FoldStatistics::median);
+  row("Max", &FoldStatistics::max);
+  row("RMS", &FoldStatistics::rms);
+  return t;
+}
+
+Table atlasTable(const ScaledAtlas& atlas) {
+  Table t;
+  t.header = {"muscle", "point", "bone", "subject x (mm)", "subject y (mm)", "subject z (mm)", "predicted TRE (mm)"};
+  for (const ScaledMuscle& m : atlas.muscles) {
+    for (const ScaledPoint& p : m.points) {
+      if (!p.mapped) continue;
+      t.rows.push_back({m.subject_name, p.role, p.subject_body, cell(p.subject.x(), 2), cell(p.subject.y(), 2),
+                        cell(p.subject.z(), 2), cell(p.predicted_tre, 2)});
+      t.emphasised.push_back(false);
+    }
+  }
+  return t;
+}
+
+std::string markdownTable(const Table& t) {
+  std::string out = "|";
+  for (const std::string& h : t.header) out += " " + h + " |";
+  out += "\n|";
+  for (std::size_t i = 0; i < t.header.size(); ++i) out += i == 0 ? "---|" : "---:|";
+  out += "\n";
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    out += "|";
+    for (std::size_t c = 0; c < t.rows[r].size(); ++c) {
+      out += t.emphasised[r] && c == 0 ? fmt::format(" **{}** |", t.rows[r][c]) : " " + t.rows[r][c] + " |";
+    }
+    out += "\n";
+  }
+  return out;
+}
+
+std::string escapeHtml(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
+
+std::string htmlTable(const Table& t) {
+  std::string out = "<table>\n<tr>";
+  for (const std::string& h : t.header) out += "<th>" + escapeHtml(h) + "</th>";
+  out += "</tr>\n";
+  for (std::size_t r = 0; r < t.rows.size(); ++r) {
+    out += t.emphasised[r] ? "<tr class=\"flagged\">" : "<tr>";
+    for (const std::string& c : t.rows[r]) out += "<td>" + escapeHtml(c) + "</td>";
+    out += "</tr>\n";
+  }
+  return out + "</table>\n";
+}
+
+/// RFC 4648 base64, for embedding PNG files in the HTML page.
+std::string base64(const std::string& bytes) {
+  static const char* alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((bytes.size() + 2) / 3 * 4);
+  for (std::size_t i = 0; i < bytes.size(); i += 3) {
+    const std::size_t n = std::min<std::size_t>(3, bytes.size() - i);
+    std::uint32_t chunk = 0;
+    for (std::size_t k = 0; k < 3; ++k) {
+      chunk = (chunk << 8) | (k < n ? static_cast<unsigned char>(bytes[i + k]) : 0u);
+    }
+    for (std::size_t k = 0; k < 4; ++k) {
+      out += k <= n ? alphabet[(chunk >> (18 - 6 * k)) & 0x3f] : '=';
+    }
+  }
+  return out;
+}
+
+/// Walks the report once; the Markdown and HTML writers supply how each piece looks.
+struct Writer {
+  std::function<void(int, const std::string&)> heading;
+  std::function<void(const std::string&)> paragraph;
+  std::function<void(const Table&)> table;
+  std::function<void(const std::string&, const std::filesystem::path&)> image;
+  std::function<void(const std::vector<std::string>&)> list;
+};
+
+void walk(const StudyReport& report, const Writer& w) {
+  w.heading(1, report.name);
+  if (!report.description.empty()) w.paragraph(report.description);
+  w.paragraph(fmt::format("Study file `{}`. All lengths in mm. Each muscle point is mapped with the least-squares "
+                          "similarity fit (Challis 1995) of the bone it lies on.",
+                          report.study_file));
+  w.heading(2, "Warnings");
+  w.list(report.warnings.empty() ? std::vector<std::string>{"none"} : report.warnings);
+  w.heading(2, "Fits");
+  w.table(fitTable(report));
+  for (const BoneReport& bone : report.bones) {
+    w.heading(2, "Bone " + bone.body);
+    w.paragraph(fmt::format("Specimen landmarks `{}`, subject landmarks `{}`.", bone.provenance.source_file,
+                            bone.provenance.target_file));
+    for (const auto& [caption, path] : bone.images) w.image(caption, path);
+    w.heading(3, "Residuals after the fit");
+    w.table(residualTable(bone));
+    w.heading(3, "Leave-one-out cross-validation");
+    if (bone.crossval) {
+      w.paragraph("Each landmark left out in turn and predicted from a fit to the others, laid out like Challis "
+                  "(1995) Table 1: x, y, z are the absolute relative differences |(y − ŷ)/y|, which depend on where "
+                  "the coordinate origin is; the distance does not. The predicted TRE (Fitzpatrick et al. 1998) is "
+                  "what the remaining landmarks lead one to expect.");
+      w.table(crossvalTable(*bone.crossval));
+    } else {
+      w.paragraph(bone.crossval_note);
+    }
+  }
+  if (report.atlas != nullptr) {
+    w.heading(2, "Scaled atlas");
+    std::size_t mapped = 0, total = 0;
+    for (const ScaledMuscle& m : report.atlas->muscles) {
+      for (const ScaledPoint& p : m.points) {
+        ++total;
+        if (p.mapped) ++mapped;
+      }
+    }
+    w.paragraph(fmt::format("{} muscles, {} of {} points mapped (the others lie on bones this study does not fit). "
+                            "Coordinates in each subject bone's frame.",
+                            report.atlas->muscles.size(), mapped, total));
+    w.table(atlasTable(*report.atlas));
+  }
+  if (!report.timings.empty()) {
+    Table t;
+    t.header = {"stage", "seconds"};
+    for (const auto& [stage, seconds] : report.timings) {
+      t.rows.push_back({stage, fmt::format("{:.3f}", seconds)});
+      t.emphasised.push_back(false);
+    }
+    w.heading(2, "Timings");
+    w.table(t);
+  }
+}
+
+}  // namespace
+
+std::string formatStudyMarkdown(const StudyReport& report) {
+  std::string out;
+  Writer w;
+  w.heading = [&](int level, const std::string& text) { out += std::string(static_cast<std::size_t>(level), '#') + " " + text + "\n\n"; };
+  w.paragraph = [&](const std::string& text) { out += text + "\n\n"; };
+  w.table = [&](const Table& t) { out += markdownTable(t) + "\n"; };
+  w.image = [&](const std::string& caption, const std::filesystem::path& path) {
+    out += fmt::format("![{}]({})\n\n*{}*\n\n", caption, path.generic_string(), caption);
+  };
+  w.list = [&](const std::vector<std::string>& items) {
+    for (const std::string& item : items) out += "- " + item + "\n";
+    out += "\n";
+  };
+  walk(report, w);
+  return out;
+}
+
+std::string formatStudyHtml(const StudyReport& report, const std::filesystem::path& folder) {
+  std::string body;
+  Writer w;
+  w.heading = [&](int level, const std::string& text) { body += fmt::format("<h{0}>{1}</h{0}>\n", level, escapeHtml(text)); };
+  w.paragraph = [&](const std::string& text) { body += "<p>" + escapeHtml(text) + "</p>\n"; };
+  w.table = [&](const Table& t) { body += htmlTable(t); };
+  w.image = [&](const std::string& caption, const std::filesystem::path& path) {
+    body += fmt::format("<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption>{0}</figcaption></figure>\n",
+                        escapeHtml(caption), base64(readFile(folder / path)));
+  };
+  w.list = [&](const std::vector<std::string>& items) {
+    body += "<ul>\n";
+    for (const std::string& item : items) body += "<li>" + escapeHtml(item) + "</li>\n";
+    body += "</ul>\n";
+  };
+  walk(report, w);
+  return fmt::format(
+      "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>\n"
+      "body {{ font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }}\n"
+      "table {{ border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }}\n"
+      "th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }}\n"
+      "th:first-child, td:first-child {{ text-align: left; }}\n"
+      "tr.flagged td {{ background: #fbdcdc; font-weight: bold; }}\n"
+      "img {{ max-width: 100%; border: 1px solid #ddd; }}\n"
+      "figcaption {{ font-style: italic; color: #555; }}\n"
+      "</style>\n</head>\n<body>\n{}</body>\n</html>\n",
+      escapeHtml(report.name), body);
+}
+
+}  // namespace osteoscale

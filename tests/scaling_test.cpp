@@ -1,0 +1,173 @@
+#include "osteoscale/report.h"
+#include "osteoscale/scaling.h"
+#include "test_support.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+namespace osteoscale {
+namespace {
+
+const char* kAtlas =
+    "# unit: m\n"
+    "muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body,n_path_points\n"
+    "vas_lat_r,femur_r,0.0048,-0.1854,0.0349,0.0599557,0.0195864,0.0165,tibia_r,5\n"
+    "soleus_r,tibia_r,-0.0024,-0.1533,0.0071,0,0.031,-0.0053,calcn_r,2\n"
+    "tib_post_r,tibia_r,-0.0094,-0.1348,0.0019,0.01,-0.2,0.002,tibia_r,4\n";
+
+/// A mapping with a known transform and a small, sensible error model.
+BoneMapping mappingOf(const SimilarityTransform& transform) {
+  Eigen::Matrix3Xd x = Eigen::Matrix3Xd::Random(3, 8) * 100.0;
+  const FitResult fit = fitSimilarity(x, transform.apply(x) + Eigen::Matrix3Xd::Random(3, 8), Eigen::VectorXd::Ones(8));
+  BoneMapping m = BoneMapping::fromFit(fit);
+  m.transform = transform;
+  m.mirrored = transform.determinant() < 0.0;
+  return m;
+}
+
+TEST(AtlasCsv, ReadsTheGait2392Columns) {
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  EXPECT_EQ(table.file_unit, LengthUnit::Metre);
+  ASSERT_EQ(table.muscles.size(), 3u);
+  const AtlasMuscle& vas = table.muscles[0];
+  EXPECT_EQ(vas.name, "vas_lat_r");
+  ASSERT_EQ(vas.points.size(), 2u);
+  EXPECT_EQ(vas.points[0].role, "origin");
+  EXPECT_EQ(vas.points[0].body, "femur_r");
+  EXPECT_NEAR((vas.points[0].position - Eigen::Vector3d(4.8, -185.4, 34.9)).norm(), 0.0, 1e-9);
+  EXPECT_EQ(vas.points[1].body, "tibia_r");
+  EXPECT_EQ(table.extra_columns, std::vector<std::string>{"n_path_points"});
+  EXPECT_EQ(vas.extra_values, std::vector<std::string>{"5"});
+}
+
+TEST(AtlasCsv, ViaPointsAreOptional) {
+  const AtlasTable table = parseAtlasCsv(
+      "muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body,via1_x,via1_y,via1_z,"
+      "via1_body\n"
+      "a,femur_r,1,2,3,4,5,6,tibia_r,7,8,9,femur_r\n"
+      "b,femur_r,1,2,3,4,5,6,tibia_r,,,,\n",
+      "v.csv");
+  EXPECT_EQ(table.via_points, 1u);
+  ASSERT_EQ(table.muscles[0].points.size(), 3u);
+  EXPECT_EQ(table.muscles[0].points[1].role, "via1");
+  EXPECT_EQ(table.muscles[1].points.size(), 2u);
+}
+
+TEST(AtlasCsv, MalformedTablesNameFileLineMuscleAndColumn) {
+  EXPECT_THROW_WITH(parseAtlasCsv("muscle,body,origin_x\n", "a.csv"), ParseError, "a.csv:1: the atlas header has no 'origin_y'");
+  EXPECT_THROW_WITH(parseAtlasCsv("muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body\n"
+                                  "m,femur_r,1,nan,3,4,5,6,tibia_r\n",
+                                  "a.csv"),
+                    ParseError, "a.csv:2: muscle 'm': origin_y is not finite: 'nan'");
+  EXPECT_THROW_WITH(parseAtlasCsv("muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body\n"
+                                  "m,,1,2,3,4,5,6,tibia_r\n",
+                                  "a.csv"),
+                    ParseError, "a.csv:2: muscle 'm': origin has no body");
+  EXPECT_THROW_WITH(parseAtlasCsv("muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body\n"
+                                  "m,f,1,2,3,4,5,6,t\nm,f,1,2,3,4,5,6,t\n",
+                                  "a.csv"),
+                    ParseError, "a.csv:3: duplicate muscle 'm' (first on line 2)");
+  EXPECT_THROW_WITH(parseAtlasCsv("", "a.csv"), ParseError, "no header line");
+}
+
+// Two bones with very different transforms: every point must follow its own bone.
+TEST(ScaleAtlas, EachPointFollowsItsOwnBone) {
+  SimilarityTransform femur;
+  femur.scale = 1.3;
+  femur.rotation = Eigen::AngleAxisd(1.0, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  femur.translation = Eigen::Vector3d(500.0, 0.0, 0.0);
+  SimilarityTransform tibia;
+  tibia.scale = 0.7;
+  tibia.rotation = Eigen::AngleAxisd(-2.0, Eigen::Vector3d(1, 1, 0).normalized()).toRotationMatrix();
+  tibia.translation = Eigen::Vector3d(0.0, -300.0, 40.0);
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  ScalingOptions options;
+  options.keep_unmapped = true;  // calcn_r has no fit
+  const ScaledAtlas scaled = scaleAtlas(table, {{"femur_r", mappingOf(femur)}, {"tibia_r", mappingOf(tibia)}}, options);
+  for (std::size_t m = 0; m < table.muscles.size(); ++m) {
+    for (std::size_t p = 0; p < table.muscles[m].points.size(); ++p) {
+      const AtlasPoint& in = table.muscles[m].points[p];
+      const ScaledPoint& out = scaled.muscles[m].points[p];
+      if (in.body == "calcn_r") {
+        EXPECT_FALSE(out.mapped);
+        EXPECT_TRUE(std::isnan(out.predicted_tre));
+        continue;
+      }
+      const SimilarityTransform& t = in.body == "femur_r" ? femur : tibia;
+      EXPECT_LT((out.subject - t.apply(in.position)).norm(), 1e-9) << table.muscles[m].name << " " << in.role;
+      EXPECT_TRUE(out.mapped);
+      EXPECT_GT(out.predicted_tre, 0.0);
+    }
+  }
+  // tib_post_r lies on one bone: its length scales by that bone's s.
+  EXPECT_NEAR(scaled.muscles[2].subject_length / scaled.muscles[2].specimen_length, 0.7, 1e-12);
+  EXPECT_TRUE(std::isnan(scaled.muscles[0].specimen_length));  // across the knee: posture-dependent
+  EXPECT_FALSE(scaled.muscles[1].mapped);
+}
+
+TEST(ScaleAtlas, AMissingBoneIsAnErrorListingTheMusclesThatNeedIt) {
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  EXPECT_THROW_WITH(scaleAtlas(table, {{"tibia_r", mappingOf({})}}), InvalidArgumentError,
+                    "calcn_r (1 muscles: soleus_r); femur_r (1 muscles: vas_lat_r)");
+  ScalingOptions only;
+  only.only_fitted = true;
+  only.keep_unmapped = true;
+  EXPECT_EQ(scaleAtlas(table, {{"femur_r", mappingOf({})}}, only).muscles.size(), 1u);
+}
+
+TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
+  SimilarityTransform mirror;
+  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  ScalingOptions options;
+  options.keep_unmapped = true;
+  const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", mappingOf(mirror)}, {"femur_r", mappingOf(mirror)}}, options);
+  EXPECT_EQ(scaled.muscles[0].subject_name, "vas_lat_l");
+  EXPECT_EQ(scaled.muscles[0].points[0].subject_body, "femur_l");
+  EXPECT_EQ(scaled.muscles[2].subject_name, "tib_post_l");
+  // soleus_r: the tibia mirrors, calcn_r is unmapped: all mapped bones mirror, so it is relabelled.
+  EXPECT_EQ(scaled.muscles[1].subject_name, "soleus_l");
+  EXPECT_EQ(scaled.muscles[1].points[1].subject_body, "calcn_r");  // unmapped: kept
+  const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
+  EXPECT_NE(csv.find("\nvas_lat_l,femur_l,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",unmapped: no fit for calcn_r\n"), std::string::npos) << csv;
+}
+
+TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {
+  SimilarityTransform mirror;
+  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  ScalingOptions options;
+  options.keep_unmapped = true;
+  const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", mappingOf(mirror)}, {"femur_r", mappingOf({})}}, options);
+  EXPECT_EQ(scaled.muscles[0].subject_name, "vas_lat_r");
+  ASSERT_FALSE(scaled.warnings.empty());
+  EXPECT_NE(scaled.warnings.front().find("spans a mirrored and an unmirrored bone"), std::string::npos);
+}
+
+TEST(SideLabels, SwapWholeTokensKeepingCase) {
+  const SideLabels labels;
+  EXPECT_EQ(labels.swap("glut_med1_r"), "glut_med1_l");
+  EXPECT_EQ(labels.swap("R.Knee.Lat"), "L.Knee.Lat");
+  EXPECT_EQ(labels.swap("Right thigh"), "Left thigh");
+  EXPECT_EQ(labels.swap("LEFT-leg"), "RIGHT-leg");
+  EXPECT_EQ(labels.swap("rectus_femoris"), "rectus_femoris");  // 'r' inside a word is not a side
+  EXPECT_EQ(SideLabels::parse("dx:sx").swap("tibia_dx"), "tibia_sx");
+  EXPECT_THROW_WITH(SideLabels::parse("r-l"), InvalidArgumentError, "each pair must read a:b");
+}
+
+TEST(ScaledAtlasJson, ListsEveryPoint) {
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  ScalingOptions options;
+  options.keep_unmapped = true;
+  const nlohmann::json j = scaledAtlasToJson(scaleAtlas(table, {{"tibia_r", mappingOf({})}}, options));
+  ASSERT_EQ(j.at("points").size(), 6u);
+  const auto& p = j.at("points")[1];
+  for (const char* key : {"muscle", "role", "body", "specimen", "subject", "predicted_tre"}) EXPECT_TRUE(p.contains(key)) << key;
+  EXPECT_EQ(p.at("role"), "insertion");
+  EXPECT_TRUE(j.at("points")[0].at("subject").is_null());  // femur_r: unmapped
+}
+
+}  // namespace
+}  // namespace osteoscale
