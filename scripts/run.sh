@@ -1,13 +1,24 @@
 #!/usr/bin/env bash
-# README command 1: install dependencies, build, and run the main job on the bundled
-# specimens. For now the main job is a similarity fit of the gait2392 generic tibia
-# onto OpenSim's scaled subject01 tibia, whose true scale (0.988523) is known; its
-# result is printed and written to out/tibia_r_fit.json.
+# README command 1: install dependencies, build, and run the bundled studies.
+#   out/study-a  gait2392 right tibia atlas onto the VHF LEFT tibia (a mirror)
+#   out/study-b  gait2392 right tibia and femur onto the VHF right leg
+#   out/study-c  known truth: the gait2392 leg under a stated similarity, 1 mm noise
+# Each folder holds report.html (self-contained), report.md, summary.txt, fits/,
+# crossval/, atlas/ (the scaled atlas), images/ and meshes/. The summary images the
+# README shows are copied to renders/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
-mkdir -p out
-./build/app/osteoscale fit \
-  specimens/gait2392-right/tibia_r_attachments.csv \
-  specimens/gait2392-subject01/tibia_r_attachments.csv \
-  --reflection allow --json out/tibia_r_fit.json
+tool=build/app/osteoscale
+for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-truth; do
+  letter=${study%%-*}
+  "$tool" run "specimens/studies/$study.toml" --output "out/study-$letter" --timings
+  echo
+done
+mkdir -p renders
+cp out/study-a/images/tibia_r_overlay.png renders/study-a_tibia_overlay.png
+cp out/study-a/images/tibia_r_attachments.png renders/study-a_tibia_attachments.png
+cp out/study-a/images/tibia_r_crossval.png renders/study-a_tibia_crossval.png
+cp out/study-b/images/femur_r_overlay.png renders/study-b_femur_overlay.png
+cp out/study-b/images/femur_r_crossval.png renders/study-b_femur_crossval.png
+echo "reports: out/study-a/report.html, out/study-b/report.html, out/study-c/report.html; images: renders/"

@@ -19,10 +19,11 @@ osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
 osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::meshio osteoscale::crossval)
 osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
 osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report)
+osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 
 if(TARGET osteoscale)
-  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp LIBS nlohmann_json::nlohmann_json)
+  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(cli_tests PRIVATE
     OSTEOSCALE_EXE="$<TARGET_FILE:osteoscale>" OSTEOSCALE_VERSION="${PROJECT_VERSION}")
   add_dependencies(cli_tests osteoscale)

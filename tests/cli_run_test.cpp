@@ -1,0 +1,76 @@
+#include "cli_support.h"
+
+#include <nlohmann/json.hpp>
+
+#include <gtest/gtest.h>
+
+namespace osteoscale {
+namespace {
+
+using testing::runTool;
+using testing::ScratchDir;
+using testing::slurp;
+
+std::string specimen(const std::string& path) { return std::string(OSTEOSCALE_SPECIMENS) + "/" + path; }
+
+TEST(CliRun, RunsAStudyAndPrintsTimings) {
+  ScratchDir dir;
+  const auto out = dir / "study-c";
+  const auto run = runTool({"run", specimen("studies/c-known-truth.toml"), "--output", out.string(), "--no-render",
+                            "--timings"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  for (const char* stage : {"load", "fit", "crossval", "render", "report", "total"}) {
+    EXPECT_NE(run.out.find("  " + std::string(stage) + " "), std::string::npos) << stage << "\n" << run.out;
+  }
+  EXPECT_TRUE(std::filesystem::exists(out / "report.html"));
+  EXPECT_NE(run.out.find("atlas: 43 muscles, 47 points mapped"), std::string::npos) << run.out;
+}
+
+TEST(CliRun, AStudyErrorIsOneLineAndLeavesNoFolder) {
+  ScratchDir dir;
+  { std::ofstream(dir / "bad.toml") << "name = \"x\"\noutput = \"out\"\n[atlas]\ntable = \"nothing.csv\"\nfoo = 1\n"; }
+  const auto run = runTool({"run", (dir / "bad.toml").string()}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("bad.toml:5: 'atlas.foo': unknown key"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+TEST(CliScale, MapsAnAtlasWithFitJsons) {
+  ScratchDir dir;
+  const auto fit = dir / "tibia.json";
+  auto run = runTool({"fit", specimen("gait2392-right/tibia_r.landmarks.csv"), specimen("vhf-left/tibia_l.landmarks.csv"),
+                      "--reflection", "allow", "--json", fit.string()},
+                     dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto csv = dir / "scaled.csv";
+  const auto json = dir / "scaled.json";
+  run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
+                 "tibia_r=" + fit.string(), "--csv", csv.string(), "--json", json.string()},
+                dir);
+  EXPECT_EQ(run.exit_code, 1);  // bones without a fit
+  EXPECT_NE(run.err.find("no fit for"), std::string::npos);
+  EXPECT_NE(run.err.find("--keep-unmapped"), std::string::npos);
+  EXPECT_FALSE(std::filesystem::exists(csv));
+  run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
+                 "tibia_r=" + fit.string(), "--keep-unmapped", "--only-fitted", "--csv", csv.string(), "--json",
+                 json.string()},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto j = nlohmann::json::parse(slurp(json));
+  int mapped = 0;
+  for (const auto& p : j.at("points")) {
+    if (!p.at("mapped").get<bool>()) continue;
+    ++mapped;
+    EXPECT_EQ(p.at("body"), "tibia_l");  // mirrored: relabelled
+    EXPECT_GT(p.at("predicted_tre").get<double>(), 0.0);
+  }
+  EXPECT_EQ(mapped, 21);
+  EXPECT_NE(slurp(csv).find("# unit: mm\n"), std::string::npos);
+  run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--fit", "tibia_r"}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("expected BODY=FIT.json"), std::string::npos) << run.err;
+}
+
+}  // namespace
+}  // namespace osteoscale

@@ -1,0 +1,187 @@
+#include "osteoscale/pipeline.h"
+#include "osteoscale/report.h"
+#include "osteoscale/study.h"
+#include "test_support.h"
+
+#include <fmt/format.h>
+#include <nlohmann/json.hpp>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+
+namespace osteoscale {
+namespace {
+
+namespace fs = std::filesystem;
+const fs::path kStudies = fs::path(OSTEOSCALE_SPECIMENS) / "studies";
+
+std::string slurp(const fs::path& path) {
+  std::ifstream in(path);
+  std::stringstream text;
+  text << in.rdbuf();
+  return text.str();
+}
+
+class Pipeline : public ::testing::Test {
+ protected:
+  void SetUp() override {
+    ::unsetenv("DISPLAY");
+    dir_ = fs::temp_directory_path() / ("osteoscale-study-" + std::to_string(::getpid()) + "-" +
+                                        ::testing::UnitTest::GetInstance()->current_test_info()->name());
+    fs::remove_all(dir_);
+    fs::create_directories(dir_);
+  }
+  void TearDown() override { fs::remove_all(dir_); }
+  /// A copy of a bundled study file, with @p replace applied, next to the original so
+  /// that its relative paths still resolve.
+  fs::path variant(const std::string& name, const std::string& from, const std::string& to) {
+    std::string text = slurp(kStudies / name);
+    const auto at = text.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) text.replace(at, from.size(), to);
+    const fs::path path = kStudies / (".test-" + std::to_string(::getpid()) + "-" + name);
+    std::ofstream(path) << text;
+    written_.push_back(path);
+    return path;
+  }
+  ~Pipeline() override {
+    for (const fs::path& p : written_) fs::remove(p);
+  }
+  fs::path dir_;
+  std::vector<fs::path> written_;
+};
+
+// Known truth (study c): the subject is the specimen under a stated similarity with
+// 1 mm noise on its landmarks. Criterion: every mapped attachment lies within 3 x its
+// predicted TRE of the truth, and the RMS of error / predicted TRE is between 0.3 and 2.
+TEST_F(Pipeline, KnownTruthAttachmentErrorsLieWithinThePredictedTreEnvelope) {
+  const Study study = readStudy(kStudies / "c-known-truth.toml");
+  RunOptions options;
+  options.output = dir_ / "c";
+  options.render = false;
+  const RunResult result = runStudy(study, options);
+  const SimilarityTransform truth = readFitJson((fs::path(OSTEOSCALE_SPECIMENS) / "known-truth" / "truth.json").string());
+  const nlohmann::json scaled = nlohmann::json::parse(slurp(dir_ / "c" / "atlas" / "scaled.json"));
+  double sum_ratio2 = 0.0;
+  int mapped = 0;
+  for (const auto& point : scaled.at("points")) {
+    if (!point.at("mapped").get<bool>()) continue;
+    const Eigen::Vector3d specimen(point["specimen"][0], point["specimen"][1], point["specimen"][2]);
+    const Eigen::Vector3d subject(point["subject"][0], point["subject"][1], point["subject"][2]);
+    const double error = (subject - truth.apply(specimen)).norm();
+    const double tre = point.at("predicted_tre").get<double>();
+    EXPECT_LT(error, 3.0 * tre) << point.at("muscle") << " " << point.at("role");
+    sum_ratio2 += (error / tre) * (error / tre);
+    ++mapped;
+  }
+  EXPECT_EQ(mapped, 47);  // the tibia's and the femur's attachment points
+  const double rms_ratio = std::sqrt(sum_ratio2 / mapped);
+  EXPECT_GT(rms_ratio, 0.3);
+  EXPECT_LT(rms_ratio, 2.0);
+  // The scale is recovered to within the noise.
+  const nlohmann::json tibia = nlohmann::json::parse(slurp(dir_ / "c" / "fits" / "tibia_r.json"));
+  EXPECT_NEAR(tibia.at("scale").get<double>(), 1.08, 0.01);
+  EXPECT_NE(result.summary.find("tibia_r: s = 1.07"), std::string::npos) << result.summary;
+}
+
+TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
+  RunOptions options;
+  options.output = dir_ / "a";
+  options.image_size = {640, 360};
+  const RunResult result = runStudy(readStudy(kStudies / "a-gait2392-right-to-vhf-left.toml"), options);
+  for (const char* file : {"report.html", "report.md", "summary.txt", "fits/tibia_r.json", "fits/tibia_r.txt",
+                           "crossval/tibia_r.csv", "crossval/tibia_r.json", "crossval/tibia_r.md", "atlas/scaled.csv",
+                           "atlas/scaled.json", "images/tibia_r_overlay.png", "images/tibia_r_attachments.png",
+                           "images/tibia_r_crossval.png", "meshes/tibia_r_specimen_mapped.stl"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "a" / file)) << file;
+  }
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "a" / "fits" / "tibia_r.json"));
+  const nlohmann::json cv = nlohmann::json::parse(slurp(dir_ / "a" / "crossval" / "tibia_r.json"));
+  const std::string html = slurp(dir_ / "a" / "report.html");
+  const std::string md = slurp(dir_ / "a" / "report.md");
+  const std::string scale = fmt::format("{:.4f}", fit.at("scale").get<double>());
+  const std::string rms = fmt::format("{:.2f}", fit.at("rms").get<double>());
+  const std::string median = fmt::format("{:.2f}", cv.at("summary").at("median").at("distance").get<double>());
+  for (const std::string& number : {scale, rms, median}) {
+    EXPECT_NE(html.find("<td>" + number + "</td>"), std::string::npos) << number;
+    EXPECT_NE(md.find(" " + number + " |"), std::string::npos) << number;
+  }
+  EXPECT_NE(html.find("data:image/png;base64,iVBORw0KGgo"), std::string::npos);  // embedded, self-contained
+  EXPECT_EQ(html.find("src=\"images/"), std::string::npos);
+  EXPECT_NE(md.find("](images/tibia_r_overlay.png)"), std::string::npos);
+  EXPECT_NE(md.find("the fit is a mirror"), std::string::npos);  // the warning is in the report
+  EXPECT_NE(result.summary.find("det R = -1 (mirror)"), std::string::npos);
+  // The mirror relabels: the subject's muscles are left-side ones.
+  EXPECT_NE(slurp(dir_ / "a" / "atlas" / "scaled.csv").find("\nsoleus_l,"), std::string::npos);
+}
+
+TEST_F(Pipeline, AFailedRunLeavesNoFolderAndEarlierResultsIntact) {
+  const fs::path earlier = dir_ / "out";
+  fs::create_directories(earlier);
+  std::ofstream(earlier / "keep.txt") << "earlier";
+  const fs::path broken = variant("c-known-truth.toml", "../known-truth/tibia_r.landmarks.csv",
+                                  "../known-truth/does-not-exist.csv");
+  RunOptions options;
+  options.output = earlier;
+  options.render = false;
+  EXPECT_THROW_WITH(runStudy(readStudy(broken), options), IoError, "does-not-exist.csv");
+  EXPECT_EQ(slurp(earlier / "keep.txt"), "earlier");
+  std::size_t entries = 0;
+  for (const auto& entry : fs::directory_iterator(dir_)) {
+    ++entries;
+    EXPECT_EQ(entry.path().filename(), "out");  // no staging folder left behind
+  }
+  EXPECT_EQ(entries, 1u);
+  // A successful run then replaces the folder whole.
+  runStudy(readStudy(kStudies / "c-known-truth.toml"), options);
+  EXPECT_FALSE(fs::exists(earlier / "keep.txt"));
+  EXPECT_TRUE(fs::exists(earlier / "report.md"));
+}
+
+TEST_F(Pipeline, RefusesAnOutputFolderThatHoldsAnInput) {
+  RunOptions options;
+  options.output = fs::path(OSTEOSCALE_SPECIMENS);
+  options.render = false;
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "holds the input");
+}
+
+TEST(StudyFile, ErrorsNameTheOffendingKeyAndLine) {
+  const fs::path dir = fs::temp_directory_path() / ("osteoscale-studyfile-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "a.csv") << "name,x,y,z\n";
+  const auto write = [&](const std::string& name, const std::string& text) {
+    std::ofstream(dir / name) << text;
+    return dir / name;
+  };
+  const std::string base =
+      "name = \"t\"\noutput = \"out\"\n[atlas]\ntable = \"a.csv\"\n[specimen.tibia_r]\nlandmarks = \"a.csv\"\n"
+      "[subject.tibia_r]\nlandmarks = \"a.csv\"\n";
+  EXPECT_NO_THROW(readStudy(write("ok.toml", base)));
+  EXPECT_THROW_WITH(readStudy(write("typo.toml", base + "[fit.tibia_r]\nreflexion = \"allow\"\n")), ParseError,
+                    "typo.toml:10: 'fit.tibia_r.reflexion': unknown key");
+  EXPECT_THROW_WITH(readStudy(write("mode.toml", base + "[fit.tibia_r]\nreflection = \"sometimes\"\n")), ParseError,
+                    "mode.toml:10: 'fit.tibia_r.reflection': unknown reflection mode 'sometimes'");
+  EXPECT_THROW_WITH(readStudy(write("side.toml", base + "[subject.femur_r]\nlandmarks = \"a.csv\"\n")), ParseError,
+                    "'specimen.femur_r': missing");
+  EXPECT_THROW_WITH(readStudy(write("units.toml", base + "[fit.tibia_r]\n" "mode = 3\n")), ParseError,
+                    "'fit.tibia_r.mode': must be a string");
+  EXPECT_THROW_WITH(readStudy(write("noatlas.toml", "name = \"t\"\noutput = \"o\"\n")), ParseError, "'atlas': missing");
+  EXPECT_THROW_WITH(readStudy(write("bad.toml", "name = \n")), ParseError, "bad.toml:1: not valid TOML");
+  // JSON, with comments.
+  EXPECT_NO_THROW(readStudy(write("ok.json",
+                                  "// a study\n{\"name\": \"t\", \"output\": \"out\", \"atlas\": {\"table\": \"a.csv\"},\n"
+                                  " \"specimen\": {\"tibia_r\": {\"landmarks\": \"a.csv\"}}, /* both sides */\n"
+                                  " \"subject\": {\"tibia_r\": {\"landmarks\": \"a.csv\", \"units\": \"mm\"}}}\n")));
+  EXPECT_THROW_WITH(readStudy(write("unit.json",
+                                    "{\"name\": \"t\", \"output\": \"out\", \"atlas\": {\"table\": \"a.csv\", \"units\": "
+                                    "\"inch\"}, \"specimen\": {}, \"subject\": {}}")),
+                    ParseError, "'atlas.units': unknown length unit 'inch'");
+  fs::remove_all(dir);
+}
+
+}  // namespace
+}  // namespace osteoscale
