@@ -3,6 +3,8 @@
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/landmark_rules.h"
 #include "osteoscale/mesh_io.h"
+#include "osteoscale/pipeline.h"
+#include "osteoscale/study.h"
 #include "osteoscale/summary_scenes.h"
 
 #include <fmt/format.h>
@@ -35,6 +37,23 @@ struct RenderLandmarksCommand {
   }
 };
 
+struct RenderStudyCommand {
+  std::string study;
+  std::string bone;
+  std::string image = "overlay";
+  std::string output;
+  int width = 1600;
+  int height = 900;
+
+  void run() const {
+    const SummaryImage kind = image == "attachments" ? SummaryImage::Attachments
+                              : image == "crossval"  ? SummaryImage::CrossValidation
+                                                     : SummaryImage::Overlay;
+    renderStudyImage(readStudy(study), bone, kind, {width, height}, output);
+    std::cout << fmt::format("wrote {} ({} of {}, {} x {})\n", output, image, bone, width, height);
+  }
+};
+
 }  // namespace
 
 Action addRenderCommands(CLI::App& app) {
@@ -51,8 +70,18 @@ Action addRenderCommands(CLI::App& app) {
       ->check(CLI::IsMember({"whole", "proximal", "distal"}));
   landmarks_cmd->add_option("--width", landmarks->width, "Image width in pixels")->check(CLI::Range(16, 8192));
   landmarks_cmd->add_option("--height", landmarks->height, "Image height in pixels")->check(CLI::Range(16, 8192));
-  return [landmarks_cmd, landmarks]() {
+  auto study = std::make_shared<RenderStudyCommand>();
+  CLI::App* study_cmd = group->add_subcommand("study", "One summary image of one bone of a study");
+  study_cmd->add_option("STUDY", study->study, "Study file (.toml or .json)")->required()->check(CLI::ExistingFile);
+  study_cmd->add_option("--bone", study->bone, "The bone (atlas body name)")->required();
+  study_cmd->add_option("--image", study->image, "overlay (default), attachments or crossval")
+      ->check(CLI::IsMember({"overlay", "attachments", "crossval"}));
+  study_cmd->add_option("-o,--output", study->output, "PNG to write")->required();
+  study_cmd->add_option("--width", study->width, "Image width in pixels")->check(CLI::Range(16, 8192));
+  study_cmd->add_option("--height", study->height, "Image height in pixels")->check(CLI::Range(16, 8192));
+  return [landmarks_cmd, landmarks, study_cmd, study]() {
     if (landmarks_cmd->parsed()) landmarks->run();
+    if (study_cmd->parsed()) study->run();
   };
 }
 

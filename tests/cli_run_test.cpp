@@ -36,6 +36,24 @@ TEST(CliRun, AStudyErrorIsOneLineAndLeavesNoFolder) {
   EXPECT_FALSE(std::filesystem::exists(dir / "out"));
 }
 
+TEST(CliRender, OneStudyImageFromGivenInputs) {
+  ScratchDir dir;
+  for (const char* image : {"overlay", "attachments", "crossval"}) {
+    const auto png = dir / (std::string(image) + ".png");
+    const auto run = runTool({"render", "study", specimen("studies/a-gait2392-right-to-vhf-left.toml"), "--bone",
+                              "tibia_r", "--image", image, "-o", png.string(), "--width", "400", "--height", "300"},
+                             dir);
+    ASSERT_EQ(run.exit_code, 0) << run.err;
+    EXPECT_EQ(slurp(png).substr(1, 3), "PNG");
+  }
+  const auto run = runTool({"render", "study", specimen("studies/a-gait2392-right-to-vhf-left.toml"), "--bone",
+                            "femur_r", "-o", (dir / "x.png").string()},
+                           dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("the study has no bone 'femur_r' (it fits: tibia_r)"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
+}
+
 TEST(CliScale, MapsAnAtlasWithFitJsons) {
   ScratchDir dir;
   const auto fit = dir / "tibia.json";

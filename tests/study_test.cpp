@@ -169,6 +169,10 @@ TEST(StudyFile, ErrorsNameTheOffendingKeyAndLine) {
                     "'specimen.femur_r': missing");
   EXPECT_THROW_WITH(readStudy(write("units.toml", base + "[fit.tibia_r]\n" "mode = 3\n")), ParseError,
                     "'fit.tibia_r.mode': must be a string");
+  EXPECT_EQ(readStudy(write("labels.toml", base + "[images]\nlabel_muscles = [\"soleus_r\"]\n")).label_muscles,
+            std::vector<std::string>{"soleus_r"});
+  EXPECT_THROW_WITH(readStudy(write("labels2.toml", base + "[images]\nlabel_muscles = [3]\n")), ParseError,
+                    "'images.label_muscles[0]': must be a string");
   EXPECT_THROW_WITH(readStudy(write("noatlas.toml", "name = \"t\"\noutput = \"o\"\n")), ParseError, "'atlas': missing");
   EXPECT_THROW_WITH(readStudy(write("bad.toml", "name = \n")), ParseError, "bad.toml:1: not valid TOML");
   // JSON, with comments.

@@ -29,6 +29,18 @@ struct RunResult {
   std::vector<std::string> warnings;
 };
 
+/// The summary images of a bone.
+enum class SummaryImage {
+  Overlay,          ///< subject mesh and landmarks, the mapped specimen over them, residuals
+  Attachments,      ///< the mapped muscle origins, insertions and via points on the subject
+  CrossValidation,  ///< leave-one-out errors as bars, predicted TRE beside them
+};
+
+/// Draws one summary image of bone @p body of @p study, computing what it needs in
+/// memory and writing nothing else. @throws the errors of the stages it runs
+void renderStudyImage(const Study& study, const std::string& body, SummaryImage image, ImageSize size,
+                      const std::filesystem::path& png);
+
 /// Runs @p study. @throws the errors of every stage; nothing is written then.
 RunResult runStudy(const Study& study, const RunOptions& options = {});
 

@@ -30,7 +30,7 @@ struct MeshLayer {
 /// Points drawn as spheres or cubes, optionally labelled.
 struct MarkerLayer {
   enum class Shape { Sphere, Cube };
-  std::vector<std::string> names;  ///< one per point; labels are drawn where show_labels
+  std::vector<std::string> names;  ///< one per point; labels are drawn where show_labels (an empty name: none)
   Eigen::Matrix3Xd points;         ///< mm
   Rgb color{0.85, 0.1, 0.1};
   Shape shape = Shape::Sphere;

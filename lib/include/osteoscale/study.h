@@ -24,6 +24,8 @@
 ///     [crossval]
 ///     flag_factor = 3
 ///     flag_min = 1.0                        # mm
+///     [images]
+///     label_muscles = ["soleus_r", "tib_ant_r"]   # label these attachments only
 ///
 /// Paths are relative to the study file. Unknown keys are errors, so a typo never passes
 /// silently.
@@ -67,6 +69,8 @@ struct Study {
   double flag_factor = 3.0;
   double flag_min_distance = 1.0;       ///< mm
   double surface_warning_distance = 2.0;  ///< mm: landmarks farther from their mesh are a warning
+  /// `[images] label_muscles = [...]`: the muscles whose attachments are labelled (all when empty).
+  std::vector<std::string> label_muscles;
   std::vector<StudyBone> bones;
 };
 

@@ -171,7 +171,9 @@ Scene overlayScene(const BoneWork& work) {
   return scene;
 }
 
-Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas) {
+/// @param label_muscles  the muscles to label (specimen or subject names); empty: all,
+///                       when there are at most 30 points
+Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas, const std::vector<std::string>& label_muscles) {
   Scene scene;
   scene.title = fmt::format("{}: muscle attachments mapped onto the subject", work.bone->body);
   if (work.subject.mesh) scene.meshes.push_back({*work.subject.mesh, {0.89, 0.85, 0.79}, 1.0});
@@ -190,7 +192,10 @@ Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas) {
     for (const ScaledPoint& p : muscle.points) {
       if (p.mapped && p.specimen_body == work.bone->body) {
         MarkerLayer* layer = p.role == "origin" ? &origins : (p.role == "insertion" ? &insertions : &vias);
-        entries.push_back({layer, {p.subject, fmt::format("{} {}", muscle.subject_name, p.role)}});
+        const bool chosen = label_muscles.empty() ||
+                            std::find(label_muscles.begin(), label_muscles.end(), muscle.specimen_name) != label_muscles.end() ||
+                            std::find(label_muscles.begin(), label_muscles.end(), muscle.subject_name) != label_muscles.end();
+        entries.push_back({layer, {p.subject, chosen ? fmt::format("{} {}", muscle.subject_name, p.role) : std::string()}});
         if (previous != nullptr && previous->mapped && previous->specimen_body == work.bone->body) {
           segments.emplace_back(previous->subject, p.subject);
         }
@@ -208,7 +213,7 @@ Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas) {
       layer->points.col(static_cast<Eigen::Index>(i)) = mine[i].first;
       layer->names.push_back(mine[i].second);
     }
-    layer->show_labels = entries.size() <= 30;
+    layer->show_labels = !label_muscles.empty() || entries.size() <= 30;
     if (!mine.empty()) scene.markers.push_back(*layer);
   }
   lines.from.resize(3, static_cast<Eigen::Index>(segments.size()));
@@ -240,36 +245,28 @@ BarChart crossvalChart(const BoneWork& work) {
   return chart;
 }
 
-}  // namespace
+/// Everything a study computes before anything is written.
+struct Computation {
+  std::vector<BoneWork> work;
+  std::optional<ScaledAtlas> scaled;
+  std::vector<std::string> warnings;
+  std::vector<std::pair<std::string, double>> timings;
+};
 
-RunResult runStudy(const Study& study, const RunOptions& options) {
-  const fs::path destination = options.output.value_or(study.output);
-  std::vector<fs::path> inputs{study.file, study.atlas};
-  for (const StudyBone& bone : study.bones) {
-    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
-      inputs.push_back(source->mesh);
-      inputs.push_back(source->landmarks);
-    }
-  }
-  checkDestination(destination, inputs);
-  if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
-  StagingFolder staging(destination);
-  const fs::path out = staging.path();
-  for (const char* sub : {"fits", "crossval", "atlas", "images", "meshes"}) fs::create_directories(out / sub);
-
-  RunResult result;
+Computation compute(const Study& study) {
+  Computation c;
   Stopwatch clock;
-  std::vector<BoneWork> work(study.bones.size());
+  std::vector<BoneWork>& work = c.work;
+  work.resize(study.bones.size());
   for (std::size_t i = 0; i < study.bones.size(); ++i) {
     work[i].bone = &study.bones[i];
     work[i].specimen = loadSide(study.bones[i].specimen);
     work[i].subject = loadSide(study.bones[i].subject);
   }
   const AtlasTable atlas = readAtlasCsv(study.atlas, study.atlas_units);
-  result.timings.emplace_back("load", clock.lap());
+  c.timings.emplace_back("load", clock.lap());
 
   std::map<std::string, BoneMapping> mappings;
-  std::set<LengthUnit> subject_units;
   for (BoneWork& w : work) {
     const StudyBone& bone = *w.bone;
     w.report.body = bone.body;
@@ -277,36 +274,28 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     w.report.fit = fitSimilarity(matchLandmarks(w.specimen.landmarks, w.subject.landmarks), bone.fit);
     w.mapping = BoneMapping::fromFit(w.report.fit);
     mappings[bone.body] = w.mapping;
-    subject_units.insert(w.subject.landmarks.file_unit);
-    for (const std::string& warning : w.report.fit.warnings) result.warnings.push_back(bone.body + ": " + warning);
+    for (const std::string& warning : w.report.fit.warnings) c.warnings.push_back(bone.body + ": " + warning);
     if (w.report.fit.mirrored) {
-      result.warnings.push_back(fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the "
-                                            "scaled atlas",
-                                            bone.body,
-                                            bone.fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
+      c.warnings.push_back(fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the "
+                                       "scaled atlas",
+                                       bone.body,
+                                       bone.fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
     }
     if (!w.report.fit.unmatched.empty()) {
-      result.warnings.push_back(fmt::format("{}: landmarks on one side only, left out: {}", bone.body,
-                                            fmt::join(w.report.fit.unmatched, ", ")));
+      c.warnings.push_back(fmt::format("{}: landmarks on one side only, left out: {}", bone.body,
+                                       fmt::join(w.report.fit.unmatched, ", ")));
     }
     for (const auto* side : {&w.specimen, &w.subject}) {
       if (!side->mesh) continue;
       for (const auto& d : landmarkSurfaceDistances(*side->mesh, side->landmarks, study.surface_warning_distance)) {
         if (d.far) {
-          result.warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", bone.body,
-                                                d.name, side->landmarks.origin, d.distance));
+          c.warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", bone.body,
+                                           d.name, side->landmarks.origin, d.distance));
         }
       }
     }
-    const FitProvenance& provenance = w.report.provenance;
-    writeFileAtomically(out / "fits" / (bone.body + ".json"), fitToJson(w.report.fit, provenance).dump(2) + "\n");
-    writeFileAtomically(out / "fits" / (bone.body + ".txt"), formatFitSummary(w.report.fit, provenance));
-    if (w.specimen.mesh) {
-      writeMesh(out / "meshes" / (bone.body + "_specimen_mapped.stl"), transformMesh(*w.specimen.mesh, w.report.fit.transform),
-                w.subject.landmarks.file_unit);
-    }
   }
-  result.timings.emplace_back("fit", clock.lap());
+  c.timings.emplace_back("fit", clock.lap());
 
   for (BoneWork& w : work) {
     const Eigen::Index weighted = w.report.fit.used_landmarks;
@@ -318,44 +307,119 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     cv.fit = w.bone->fit;
     cv.flag_factor = study.flag_factor;
     cv.flag_min_distance = study.flag_min_distance;
-    LandmarkPairs pairs = matchLandmarks(w.specimen.landmarks, w.subject.landmarks);
-    w.report.crossval = leaveOneOut(pairs, cv);
-    const std::string stem = (out / "crossval" / w.bone->body).string();
-    writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
-    writeFileAtomically(stem + ".json", crossValidationToJson(*w.report.crossval).dump(2) + "\n");
-    writeFileAtomically(stem + ".md", formatCrossValidationMarkdown(*w.report.crossval, w.bone->body));
+    w.report.crossval = leaveOneOut(matchLandmarks(w.specimen.landmarks, w.subject.landmarks), cv);
     for (const CrossValidationFold& fold : w.report.crossval->folds) {
       if (fold.flagged) {
-        result.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
-                                              "(> {:g} x the median): likely misplaced or mislabelled",
-                                              w.bone->body, fold.name, fold.distance, study.flag_factor));
+        c.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
+                                         "(> {:g} x the median): likely misplaced or mislabelled",
+                                         w.bone->body, fold.name, fold.distance, study.flag_factor));
       }
-      if (fold.degenerate) result.warnings.push_back(fmt::format("{}: {}", w.bone->body, fold.degenerate_reason));
+      if (fold.degenerate) c.warnings.push_back(fmt::format("{}: {}", w.bone->body, fold.degenerate_reason));
     }
   }
-  result.timings.emplace_back("crossval", clock.lap());
+  c.timings.emplace_back("crossval", clock.lap());
 
-  const ScaledAtlas scaled = scaleAtlas(atlas, mappings, study.scaling);
+  c.scaled = scaleAtlas(atlas, mappings, study.scaling);
+  for (const std::string& warning : c.scaled->warnings) c.warnings.push_back("atlas: " + warning);
+  c.timings.emplace_back("scale", clock.lap());
+  return c;
+}
+
+const BoneWork& boneOf(const Computation& c, const std::string& body) {
+  for (const BoneWork& w : c.work) {
+    if (w.bone->body == body) return w;
+  }
+  std::string known;
+  for (const BoneWork& w : c.work) known += (known.empty() ? "" : ", ") + w.bone->body;
+  throw InvalidArgumentError(fmt::format("the study has no bone '{}' (it fits: {})", body, known));
+}
+
+void renderImage(const BoneWork& w, const Computation& c, SummaryImage image, ImageSize size,
+                 const std::vector<std::string>& label_muscles, const fs::path& png) {
+  switch (image) {
+    case SummaryImage::Overlay: renderScene(overlayScene(w), size, png); return;
+    case SummaryImage::Attachments: renderScene(attachmentScene(w, *c.scaled, label_muscles), size, png); return;
+    case SummaryImage::CrossValidation:
+      if (!w.report.crossval) throw InvalidArgumentError(fmt::format("{}: {}", w.bone->body, w.report.crossval_note));
+      renderBarChart(crossvalChart(w), {size.width, size.height * 2 / 3}, png);
+      return;
+  }
+}
+
+}  // namespace
+
+void renderStudyImage(const Study& study, const std::string& body, SummaryImage image, ImageSize size,
+                      const fs::path& png) {
+  std::vector<fs::path> inputs{study.file, study.atlas};
+  for (const StudyBone& bone : study.bones) {
+    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
+      inputs.push_back(source->mesh);
+      inputs.push_back(source->landmarks);
+    }
+  }
+  checkOutputsAreNotInputs({png}, inputs);
+  const Computation c = compute(study);
+  renderImage(boneOf(c, body), c, image, size, study.label_muscles, png);
+}
+
+RunResult runStudy(const Study& study, const RunOptions& options) {
+  const fs::path destination = options.output.value_or(study.output);
+  std::vector<fs::path> inputs{study.file, study.atlas};
+  for (const StudyBone& bone : study.bones) {
+    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
+      inputs.push_back(source->mesh);
+      inputs.push_back(source->landmarks);
+    }
+  }
+  checkDestination(destination, inputs);
+  Computation c = compute(study);
+  if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
+  StagingFolder staging(destination);
+  const fs::path out = staging.path();
+  for (const char* sub : {"fits", "crossval", "atlas", "images", "meshes"}) fs::create_directories(out / sub);
+
+  RunResult result;
+  result.timings = c.timings;
+  result.warnings = c.warnings;
+  Stopwatch clock;
+  std::vector<BoneWork>& work = c.work;
+  const ScaledAtlas& scaled = *c.scaled;
+  std::set<LengthUnit> subject_units;
+  for (const BoneWork& w : work) {
+    const std::string& body = w.bone->body;
+    subject_units.insert(w.subject.landmarks.file_unit);
+    writeFileAtomically(out / "fits" / (body + ".json"), fitToJson(w.report.fit, w.report.provenance).dump(2) + "\n");
+    writeFileAtomically(out / "fits" / (body + ".txt"), formatFitSummary(w.report.fit, w.report.provenance));
+    if (w.specimen.mesh) {
+      writeMesh(out / "meshes" / (body + "_specimen_mapped.stl"), transformMesh(*w.specimen.mesh, w.report.fit.transform),
+                w.subject.landmarks.file_unit);
+    }
+    if (w.report.crossval) {
+      const std::string stem = (out / "crossval" / body).string();
+      writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
+      writeFileAtomically(stem + ".json", crossValidationToJson(*w.report.crossval).dump(2) + "\n");
+      writeFileAtomically(stem + ".md", formatCrossValidationMarkdown(*w.report.crossval, body));
+    }
+  }
   const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
   writeFileAtomically(out / "atlas" / "scaled.csv", formatScaledAtlasCsv(scaled, atlas_unit));
   writeFileAtomically(out / "atlas" / "scaled.json", scaledAtlasToJson(scaled).dump(2) + "\n");
-  for (const std::string& warning : scaled.warnings) result.warnings.push_back("atlas: " + warning);
-  result.timings.emplace_back("scale", clock.lap());
+  clock.lap();  // the writes above count as the report's
 
   if (options.render) {
     for (BoneWork& w : work) {
       const std::string body = w.bone->body;
-      renderScene(overlayScene(w), options.image_size, out / "images" / (body + "_overlay.png"));
-      w.report.images.emplace_back(fmt::format("{}: the specimen mapped onto the subject", body),
-                                   fs::path("images") / (body + "_overlay.png"));
-      renderScene(attachmentScene(w, scaled), options.image_size, out / "images" / (body + "_attachments.png"));
-      w.report.images.emplace_back(fmt::format("{}: mapped muscle attachments", body),
-                                   fs::path("images") / (body + "_attachments.png"));
-      if (w.report.crossval) {
-        renderBarChart(crossvalChart(w), {options.image_size.width, options.image_size.height * 2 / 3},
-                       out / "images" / (body + "_crossval.png"));
-        w.report.images.emplace_back(fmt::format("{}: leave-one-out errors and predicted TRE", body),
-                                     fs::path("images") / (body + "_crossval.png"));
+      const std::vector<std::pair<SummaryImage, std::string>> images{
+          {SummaryImage::Overlay, "overlay"}, {SummaryImage::Attachments, "attachments"},
+          {SummaryImage::CrossValidation, "crossval"}};
+      for (const auto& [image, suffix] : images) {
+        if (image == SummaryImage::CrossValidation && !w.report.crossval) continue;
+        const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
+        renderImage(w, c, image, options.image_size, study.label_muscles, out / file);
+        const char* caption = image == SummaryImage::Overlay       ? "the specimen mapped onto the subject"
+                              : image == SummaryImage::Attachments ? "mapped muscle attachments"
+                                                                   : "leave-one-out errors and predicted TRE";
+        w.report.images.emplace_back(fmt::format("{}: {}", body, caption), file);
       }
     }
   }

@@ -165,7 +165,7 @@ Study readStudy(const fs::path& path) {
   const Document doc = load(path);
   const nlohmann::json& root = doc.root;
   const fs::path folder = path.parent_path();  // study paths are relative to the study file
-  allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks"});
+  allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks", "images"});
   Study study;
   study.file = path;
   study.name = stringAt(doc, root, "", "name", true);
@@ -223,6 +223,18 @@ Study readStudy(const fs::path& path) {
     study.flag_min_distance = numberAt(doc, crossval, "crossval", "flag_min", 1.0);
     if (!(study.flag_factor > 0.0)) doc.fail("crossval.flag_factor", "must be positive");
     if (!(study.flag_min_distance >= 0.0)) doc.fail("crossval.flag_min", "must not be negative");
+  }
+  if (root.contains("images")) {
+    const nlohmann::json& images = root["images"];
+    allowOnly(doc, images, "images", {"label_muscles"});
+    if (images.contains("label_muscles")) {
+      const nlohmann::json& list = images["label_muscles"];
+      if (!list.is_array()) doc.fail("images.label_muscles", "must be a list of muscle names");
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        if (!list[i].is_string()) doc.fail(fmt::format("images.label_muscles[{}]", i), "must be a string");
+        study.label_muscles.push_back(list[i].get<std::string>());
+      }
+    }
   }
   if (root.contains("checks")) {
     const nlohmann::json& checks = root["checks"];

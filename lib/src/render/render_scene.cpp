@@ -318,7 +318,7 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
       addMarkers(renderer, layer);
       if (!layer.show_labels) continue;
       for (Eigen::Index i = 0; i < layer.points.cols() && static_cast<std::size_t>(i) < layer.names.size(); ++i) {
-        if (!layer.points.col(i).allFinite()) continue;
+        if (!layer.points.col(i).allFinite() || layer.names[static_cast<std::size_t>(i)].empty()) continue;
         pending.push_back({projectToPixel(scene, size, k, layer.points.col(i)), layer.names[static_cast<std::size_t>(i)],
                            layer.color});
       }
