@@ -12,8 +12,7 @@ namespace {
 using testing::runTool;
 using testing::ScratchDir;
 using testing::slurp;
-
-std::string specimen(const std::string& path) { return std::string(OSTEOSCALE_SPECIMENS) + "/" + path; }
+using testing::specimen;
 
 double numberAfter(const std::string& text, const std::string& key) {
   const auto at = text.find(key);

@@ -10,8 +10,7 @@ namespace {
 using testing::runTool;
 using testing::ScratchDir;
 using testing::slurp;
-
-std::string specimen(const std::string& path) { return std::string(OSTEOSCALE_SPECIMENS) + "/" + path; }
+using testing::specimen;
 
 TEST(CliRun, RunsAStudyAndPrintsTimings) {
   ScratchDir dir;

@@ -75,4 +75,7 @@ inline ToolRun runTool(const std::vector<std::string>& args, const ScratchDir& s
 
 inline std::string dataFile(const std::string& name) { return std::string(OSTEOSCALE_TEST_DATA) + "/" + name; }
 
+/// A file of the bundled specimens.
+inline std::string specimen(const std::string& path) { return std::string(OSTEOSCALE_SPECIMENS) + "/" + path; }
+
 }  // namespace osteoscale::testing

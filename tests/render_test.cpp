@@ -1,5 +1,6 @@
 #include "osteoscale/render.h"
 #include "osteoscale/summary_scenes.h"
+#include "mesh_shapes.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
@@ -12,19 +13,6 @@ namespace {
 
 namespace fs = std::filesystem;
 
-TriangleMesh cube(double side) {
-  TriangleMesh mesh;
-  mesh.origin = "cube";
-  mesh.vertices.resize(3, 8);
-  for (int i = 0; i < 8; ++i) {
-    mesh.vertices.col(i) = 0.5 * side * Eigen::Vector3d(i & 1 ? 1 : -1, i & 2 ? 1 : -1, i & 4 ? 1 : -1);
-  }
-  mesh.faces.resize(3, 12);
-  mesh.faces << 0, 0, 4, 4, 0, 0, 2, 2, 0, 0, 1, 1,  //
-      2, 3, 5, 7, 1, 5, 6, 7, 4, 6, 3, 7,            //
-      3, 1, 7, 6, 5, 4, 7, 3, 6, 2, 7, 5;
-  return mesh;
-}
 
 class Render : public ::testing::Test {
  protected:
@@ -60,7 +48,7 @@ PixelCounts count(const RgbImage& image) {
 TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
   Scene scene;
   scene.title = "test";
-  scene.meshes.push_back({cube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0});
   scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
                  {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
   const ImageSize size{640, 360};
@@ -76,7 +64,7 @@ TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
 
 TEST_F(Render, AProjectedLandmarkHasTheLandmarksColour) {
   Scene scene;
-  scene.meshes.push_back({cube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0});
   MarkerLayer marker;
   marker.points.resize(3, 2);
   marker.points.col(0) = Eigen::Vector3d(50.0, 20.0, -30.0);  // on the +x face
@@ -108,7 +96,7 @@ TEST_F(Render, LandmarkSceneDrawsLabels) {
   LandmarkSet set;
   set.origin = "points";
   set.landmarks.push_back({"corner_landmark", Eigen::Vector3d(50, 50, 50), 1.0, {}});
-  const Scene scene = landmarkScene(cube(100.0), set, AnatomicalFrame{}, "labels");
+  const Scene scene = landmarkScene(testing::makeCube(100.0), set, AnatomicalFrame{}, "labels");
   ASSERT_EQ(scene.views.size(), 3u);
   renderScene(scene, {900, 400}, dir_ / "labels.png");
   const RgbImage image = readPng(dir_ / "labels.png");
@@ -149,7 +137,7 @@ TEST_F(Render, BadInputsAreErrors) {
   empty.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
   EXPECT_THROW_WITH(renderScene(empty, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "nothing to render");
   Scene scene;
-  scene.meshes.push_back({cube(1.0), {}, 1.0});
+  scene.meshes.push_back({testing::makeCube(1.0), {}, 1.0});
   EXPECT_THROW_WITH(renderScene(scene, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "no views");
   scene.views = empty.views;
   EXPECT_THROW_WITH(renderScene(scene, {4, 100}, dir_ / "x.png"), InvalidArgumentError, "image size 4 x 100");

@@ -86,6 +86,19 @@ void summarize(CrossValidationResult& result) {
   }
 }
 
+/// Runs one fold's solve; a degenerate remaining configuration marks the fold instead of
+/// ending the cross-validation.
+template <typename Solve>
+void runFold(CrossValidationFold& fold, Solve solve) {
+  try {
+    solve();
+    completeFold(fold);
+  } catch (const FitError& e) {
+    fold.degenerate = true;
+    fold.degenerate_reason = e.what();
+  }
+}
+
 /// The TRE predicted at the left-out source point from the fold's configuration.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, FitMode mode) {
   const double fle = estimateFle(fold_rms, fold_moments.count, mode);
@@ -148,18 +161,14 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
         (sum_xx - w2 * xj * xj.transpose()) / m.total_weight - m.source_mean * m.source_mean.transpose();
     m.target_scatter =
         (sum_yy - w2 * yj * yj.transpose()) / m.total_weight - m.target_mean * m.target_mean.transpose();
-    try {
+    runFold(fold, [&] {
       const MomentSolution solution =
           solveFromMoments(m, options.fit, fmt::format("the fold without '{}'", fold.name));
       fold.predicted = solution.transform.apply(xj) + full.target_mean;
       fold.fold_rms = solution.rms_from_moments;
       fold.mirrored = solution.mirrored;
       fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
-      completeFold(fold);
-    } catch (const FitError& e) {
-      fold.degenerate = true;
-      fold.degenerate_reason = e.what();
-    }
+    });
     result.folds.push_back(std::move(fold));
   }
   summarize(result);
@@ -178,18 +187,14 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
     fold.measured = pairs.target.col(j);
     Eigen::VectorXd weights = pairs.weights;
     weights(j) = 0.0;
-    try {
+    runFold(fold, [&] {
       const FitResult fit = fitSimilarity(pairs.source, pairs.target, weights, options.fit, pairs.names);
       const Eigen::Vector3d xj = pairs.source.col(j);
       fold.predicted = fit.transform.apply(xj);
       fold.fold_rms = fit.rms;
       fold.mirrored = fit.mirrored;
-      fold.predicted_tre = foldTre(computeMoments(pairs.source, pairs.target, weights), fit.rms, xj, options.fit.mode);
-      completeFold(fold);
-    } catch (const FitError& e) {
-      fold.degenerate = true;
-      fold.degenerate_reason = e.what();
-    }
+      fold.predicted_tre = foldTre(fit.moments, fit.rms, xj, options.fit.mode);
+    });
     result.folds.push_back(std::move(fold));
   }
   summarize(result);

@@ -7,6 +7,7 @@
 #include "osteoscale/mesh_io.h"
 
 #include "mesh_formats.h"
+#include "mesh_vtk.h"
 
 #include <fmt/format.h>
 #include <vtkCellArray.h>
@@ -116,22 +117,25 @@ TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit) {
   return mesh;
 }
 
-void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
+vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scale) {
   vtkNew<vtkPoints> points;
   points->SetDataTypeToDouble();
-  const double from_mm = 1.0 / millimetresPer(unit);
   for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
-    points->InsertNextPoint(mesh.vertices(0, v) * from_mm, mesh.vertices(1, v) * from_mm,
-                            mesh.vertices(2, v) * from_mm);
+    points->InsertNextPoint(mesh.vertices(0, v) * scale, mesh.vertices(1, v) * scale, mesh.vertices(2, v) * scale);
   }
   vtkNew<vtkCellArray> polys;
   for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
     const vtkIdType ids[3] = {mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
     polys->InsertNextCell(3, ids);
   }
-  vtkNew<vtkPolyData> data;
+  auto data = vtkSmartPointer<vtkPolyData>::New();
   data->SetPoints(points);
   data->SetPolys(polys);
+  return data;
+}
+
+void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
+  const vtkSmartPointer<vtkPolyData> data = toVtkPolyData(mesh, 1.0 / millimetresPer(unit));
   vtkNew<vtkXMLPolyDataWriter> writer;
   writer->SetInputData(data);
   writer->SetDataModeToAscii();

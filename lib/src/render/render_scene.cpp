@@ -4,6 +4,7 @@
 
 #include "osmesa_context.h"
 #include "png_output.h"
+#include "../meshio/mesh_vtk.h"  // the meshio module's own mesh -> PolyData conversion
 
 #include "osteoscale/error.h"
 
@@ -95,25 +96,8 @@ ViewCamera cameraFor(const Scene& scene, ImageSize size, std::size_t view) {
   return camera;
 }
 
-vtkNew<vtkPolyData> toPolyData(const TriangleMesh& mesh) {
-  vtkNew<vtkPoints> points;
-  points->SetDataTypeToDouble();
-  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
-    points->InsertNextPoint(mesh.vertices(0, v), mesh.vertices(1, v), mesh.vertices(2, v));
-  }
-  vtkNew<vtkCellArray> polys;
-  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
-    const vtkIdType ids[3] = {mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
-    polys->InsertNextCell(3, ids);
-  }
-  vtkNew<vtkPolyData> data;
-  data->SetPoints(points);
-  data->SetPolys(polys);
-  return data;
-}
-
 void addMesh(vtkRenderer* renderer, const MeshLayer& layer) {
-  vtkNew<vtkPolyData> data = toPolyData(layer.mesh);
+  const vtkSmartPointer<vtkPolyData> data = meshio_detail::toVtkPolyData(layer.mesh);
   vtkNew<vtkPolyDataNormals> normals;  // smooth shading, creases kept at 60 degrees
   normals->SetInputData(data);
   normals->SetFeatureAngle(60.0);
