@@ -20,6 +20,7 @@ option(OSTEOSCALE_INSTALL "Generate install rules" ${PROJECT_IS_TOP_LEVEL})
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
+find_package(Threads REQUIRED)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(pugixml REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)

@@ -22,6 +22,9 @@ Action addScaleCommand(CLI::App& app);
 /// `osteoscale run STUDY ...`
 Action addRunCommand(CLI::App& app);
 
+/// `osteoscale simulate attitude ...`
+Action addSimulateCommands(CLI::App& app);
+
 /// `osteoscale mesh info|transform ...`
 Action addMeshCommands(CLI::App& app);
 

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
                                                      osteoscale::cli::addCrossValidationCommand(app),
                                                      osteoscale::cli::addScaleCommand(app),
                                                      osteoscale::cli::addRunCommand(app),
+                                                     osteoscale::cli::addSimulateCommands(app),
                                                      osteoscale::cli::addMeshCommands(app),
                                                      osteoscale::cli::addLandmarksCommands(app),
                                                      osteoscale::cli::addRenderCommands(app)};

@@ -1,5 +1,5 @@
 # One library per concern. Dependencies point one way:
-#   core <- landmarks <- fit <- crossval, scaling <- report
+#   core <- landmarks <- fit <- crossval, scaling, simulation <- report
 #                           fit <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
 # Every target has a namespaced alias, osteoscale::<module>, the same name it has
 # after find_package(osteoscale).
@@ -48,6 +48,11 @@ osteoscale_module(scaling
   SOURCES src/scaling/atlas_csv.cpp src/scaling/scale_atlas.cpp
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt)
+
+osteoscale_module(simulation
+  SOURCES src/simulation/attitude.cpp
+  PUBLIC_DEPS osteoscale::fit
+  PRIVATE_DEPS fmt::fmt Threads::Threads)
 
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp

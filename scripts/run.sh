@@ -16,6 +16,8 @@ for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-
   echo
 done
 mkdir -p renders
+# The paper's Application 1 (Fig. 2): attitude accuracy against the number of markers.
+"$tool" simulate attitude --trials 100 --seed 1995 --csv out/attitude.csv --plot renders/attitude_fig2.png
 cp out/study-a/images/tibia_r_overlay.png renders/study-a_tibia_overlay.png
 cp out/study-a/images/tibia_r_attachments.png renders/study-a_tibia_attachments.png
 cp out/study-a/images/tibia_r_crossval.png renders/study-a_tibia_crossval.png

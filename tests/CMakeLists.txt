@@ -20,6 +20,7 @@ osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::mesh
 osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
 osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report)
 osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt)
+osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 
 if(TARGET osteoscale)

@@ -53,6 +53,22 @@ TEST(CliRender, OneStudyImageFromGivenInputs) {
   EXPECT_FALSE(std::filesystem::exists(dir / "x.png"));
 }
 
+TEST(CliSimulate, AttitudeWritesTheCsvAndPlotWithoutAProgressBarOffATerminal) {
+  ScratchDir dir;
+  const auto csv = dir / "attitude.csv";
+  const auto png = dir / "fig2.png";
+  const auto run = runTool({"simulate", "attitude", "--markers", "3-6", "--trials", "20", "--seed", "7", "--csv",
+                            csv.string(), "--plot", png.string()},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(run.err, "");  // stderr is a file here: no progress bar
+  const std::string table = slurp(csv);
+  EXPECT_EQ(table.rfind("markers,ardiff,rms_angle_error_deg,reflection_corrections,trials\n3,", 0), 0u) << table;
+  EXPECT_EQ(std::count(table.begin(), table.end(), '\n'), 5);
+  EXPECT_NE(table.find("\n6,"), std::string::npos);
+  EXPECT_EQ(slurp(png).substr(1, 3), "PNG");
+}
+
 TEST(CliScale, MapsAnAtlasWithFitJsons) {
   ScratchDir dir;
   const auto fit = dir / "tibia.json";

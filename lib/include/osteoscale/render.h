@@ -101,6 +101,23 @@ struct BarChart {
 /// Renders @p chart to a PNG file, atomically.
 void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png);
 
+/// A line chart of one or more series over a shared x axis (VTK charts).
+struct LineChart {
+  struct Series {
+    std::string name;
+    std::vector<double> x;
+    std::vector<double> y;
+    Rgb color{0.1, 0.1, 0.1};
+  };
+  std::string title;
+  std::string x_title;
+  std::string y_title;
+  std::vector<Series> series;
+};
+
+/// Renders @p chart to a PNG file, atomically.
+void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png);
+
 /// A decoded RGB image, rows from the top.
 struct RgbImage {
   int width = 0;

@@ -19,12 +19,16 @@
 #include <vtkLookupTable.h>
 #include <vtkNew.h>
 #include <vtkPen.h>
+#include <vtkPlot.h>
 #include <vtkPlotBar.h>
 #include <vtkPlotPoints.h>
 #include <vtkRenderer.h>
 #include <vtkStringArray.h>
 #include <vtkTable.h>
 #include <vtkTextProperty.h>
+
+#include <fmt/format.h>
+#include <vtkSmartPointer.h>
 
 #include <cmath>
 
@@ -111,6 +115,60 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
 
+  context.window()->Render();
+  render_detail::writeWindowPng(context.window(), png);
+}
+
+void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png) {
+  if (chart.series.empty()) throw InvalidArgumentError("nothing to chart: no series");
+  render_detail::OffscreenContext context(size.width, size.height);
+  const int font_size = std::max(10, size.height / 40);
+  vtkNew<vtkContextView> view;
+  view->SetRenderWindow(context.window());
+  view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
+  vtkNew<vtkChartXY> xy;
+  view->GetScene()->AddItem(xy);
+  xy->SetTitle(chart.title);
+  xy->GetTitleProperties()->SetFontSize(static_cast<int>(1.2 * font_size));
+  xy->SetShowLegend(chart.series.size() > 1);
+  std::vector<vtkSmartPointer<vtkTable>> tables;
+  for (const LineChart::Series& series : chart.series) {
+    if (series.x.size() != series.y.size() || series.x.empty()) {
+      throw InvalidArgumentError(fmt::format("chart series '{}' has {} x and {} y values", series.name, series.x.size(),
+                                             series.y.size()));
+    }
+    auto table = vtkSmartPointer<vtkTable>::New();
+    vtkNew<vtkDoubleArray> x, y;
+    x->SetName("x");
+    y->SetName(series.name.c_str());
+    table->AddColumn(x);
+    table->AddColumn(y);
+    table->SetNumberOfRows(static_cast<vtkIdType>(series.x.size()));
+    for (std::size_t i = 0; i < series.x.size(); ++i) {
+      table->SetValue(static_cast<vtkIdType>(i), 0, series.x[i]);
+      table->SetValue(static_cast<vtkIdType>(i), 1, std::isfinite(series.y[i]) ? series.y[i] : 0.0);
+    }
+    const auto rgb = [](double c) { return static_cast<unsigned char>(std::lround(255.0 * c)); };
+    vtkPlot* line = xy->AddPlot(vtkChart::LINE);
+    line->SetInputData(table, 0, 1);
+    line->SetColor(rgb(series.color.r), rgb(series.color.g), rgb(series.color.b), 255);
+    line->SetWidth(2.0f);
+    vtkPlotPoints* points = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));
+    points->SetInputData(table, 0, 1);
+    points->SetColor(rgb(series.color.r), rgb(series.color.g), rgb(series.color.b), 255);
+    points->SetMarkerStyle(vtkPlotPoints::CIRCLE);
+    points->SetMarkerSize(static_cast<float>(0.5 * font_size));
+    points->SetLegendVisibility(false);
+    tables.push_back(table);
+  }
+  vtkAxis* bottom = xy->GetAxis(vtkAxis::BOTTOM);
+  bottom->SetTitle(chart.x_title);
+  bottom->GetLabelProperties()->SetFontSize(font_size);
+  bottom->GetTitleProperties()->SetFontSize(font_size);
+  vtkAxis* left = xy->GetAxis(vtkAxis::LEFT);
+  left->SetTitle(chart.y_title);
+  left->GetLabelProperties()->SetFontSize(font_size);
+  left->GetTitleProperties()->SetFontSize(font_size);
   context.window()->Render();
   render_detail::writeWindowPng(context.window(), png);
 }
