@@ -17,6 +17,7 @@ set(CMAKE_POSITION_INDEPENDENT_CODE ON)
 option(OSTEOSCALE_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(OSTEOSCALE_BUILD_APP "Build the osteoscale command-line tool" ON)
 option(OSTEOSCALE_INSTALL "Generate install rules" ${PROJECT_IS_TOP_LEVEL})
+option(OSTEOSCALE_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL})
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -44,6 +45,10 @@ endif()
 if(OSTEOSCALE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(OSTEOSCALE_BUILD_BENCH)
+  add_subdirectory(bench)
 endif()
 
 if(OSTEOSCALE_INSTALL)

@@ -308,6 +308,21 @@ TEST(Result, InverseMapsTargetBackToSource) {
   EXPECT_NEAR(fit.inverse.scale * fit.transform.scale, 1.0, 1e-15);
 }
 
+TEST(Result, ApplyToMatchesApplyAndWorksInPlace) {
+  std::mt19937_64 rng(25);
+  SimilarityTransform t;
+  t.scale = 1.7;
+  t.rotation = randomRotation(rng) * reflectionMatrix(MirrorPlane::X);
+  t.translation = Eigen::Vector3d(3, -4, 5);
+  Eigen::Matrix3Xd points = randomPoints(rng, 50, 100.0);
+  const Eigen::Matrix3Xd expected = t.apply(points);
+  Eigen::Matrix3Xd out(3, 50);
+  t.applyTo(points, out);
+  EXPECT_LT(maxDiff(out, expected), 1e-12);
+  t.applyTo(points, points);  // in place
+  EXPECT_LT(maxDiff(points, expected), 1e-12);
+}
+
 TEST(Result, ResidualsAndRmsAgreeWithTheMomentIdentity) {
   // E_min / W = sigma_y^2 - s^2 sigma_x^2 for a similarity fit (notes/math.md).
   std::mt19937_64 rng(20);

@@ -63,6 +63,9 @@ struct SimilarityTransform {
   Eigen::Vector3d apply(const Eigen::Vector3d& x) const { return scale * (rotation * x) + translation; }
   /// Maps every column of @p points.
   Eigen::Matrix3Xd apply(const Eigen::Matrix3Xd& points) const;
+  /// Maps every column of @p points into @p out (already of the same size; may be
+  /// @p points itself), without allocating: one streaming pass over the data.
+  void applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const;
   /// x = (1/s) R^T (y - v).
   SimilarityTransform inverse() const;
   double determinant() const { return rotation.determinant(); }

@@ -95,7 +95,8 @@ void runFold(CrossValidationFold& fold, Solve solve) {
     completeFold(fold);
   } catch (const FitError& e) {
     fold.degenerate = true;
-    fold.degenerate_reason = e.what();
+    // The fold is named here, on failure only, rather than formatted into every solve.
+    fold.degenerate_reason = fmt::format("the fold without '{}': {}", fold.name, e.what());
   }
 }
 
@@ -162,8 +163,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
     m.target_scatter =
         (sum_yy - w2 * yj * yj.transpose()) / m.total_weight - m.target_mean * m.target_mean.transpose();
     runFold(fold, [&] {
-      const MomentSolution solution =
-          solveFromMoments(m, options.fit, fmt::format("the fold without '{}'", fold.name));
+      const MomentSolution solution = solveFromMoments(m, options.fit, "the remaining landmarks");
       fold.predicted = solution.transform.apply(xj) + full.target_mean;
       fold.fold_rms = solution.rms_from_moments;
       fold.mirrored = solution.mirrored;

@@ -11,6 +11,7 @@
 
 #include <algorithm>
 #include <cctype>
+#include <functional>
 #include <cmath>
 #include <limits>
 
@@ -36,32 +37,39 @@ bool coincident(double dispersion, const Eigen::Vector3d& mean) {
 
 /// Rejects the configurations whose fit is not unique (notes/math.md), naming the
 /// frame and the numbers.
+/// Names the landmarks in a message; called only when there is an error to report, so a
+/// fit of many landmarks does not format their names on every call.
+using Context = std::function<std::string()>;
+
 void checkGeometry(const CentredMoments& m, const Eigen::Vector3d& sigma, const FitOptions& options,
-                   std::string_view context) {
+                   const Context& context) {
   const double tol = options.degeneracy_tolerance;
   const auto checkFrame = [&](const char* frame, double dispersion, const Eigen::Vector3d& mean,
                               const Eigen::Matrix3d& scatter) {
     if (coincident(dispersion, mean)) {
       throw CoincidentPointsError(fmt::format(
           "{}: all {} {} points coincide at ({:.6g}, {:.6g}, {:.6g}) mm (RMS spread {:.3g} mm); no fit is possible",
-          context, m.count, frame, mean.x(), mean.y(), mean.z(), std::sqrt(std::max(dispersion, 0.0))));
+          context(), m.count, frame, mean.x(), mean.y(), mean.z(), std::sqrt(std::max(dispersion, 0.0))));
     }
     const Eigen::Vector3d variances = principalVariances(scatter);
     if (variances(1) < tol * variances(0)) {
       throw CollinearPointsError(fmt::format(
           "{}: the {} points are collinear (principal RMS spreads {:.6g}, {:.3g}, {:.3g} mm; variance ratio "
           "{:.3g} < tolerance {:.3g}); the rotation about their line is undetermined",
-          context, frame, std::sqrt(variances(0)), std::sqrt(variances(1)), std::sqrt(variances(2)),
+          context(), frame, std::sqrt(variances(0)), std::sqrt(variances(1)), std::sqrt(variances(2)),
           variances(1) / variances(0), tol));
     }
   };
-  checkFrame("source", m.source_scatter.trace(), m.source_mean, m.source_scatter);
-  checkFrame("target", m.target_scatter.trace(), m.target_mean, m.target_scatter);
-  if (sigma(1) < tol * sigma(0)) {
+  // Coincident or collinear points in either frame make C rank-deficient, so the cheap
+  // test on C's singular values comes first; only a failing set pays for the per-frame
+  // eigen-decompositions that name the frame and its spreads in the message.
+  if (!(sigma(1) >= tol * sigma(0)) || sigma(0) == 0.0) {
+    checkFrame("source", m.source_scatter.trace(), m.source_mean, m.source_scatter);
+    checkFrame("target", m.target_scatter.trace(), m.target_mean, m.target_scatter);
     throw RankDeficientError(fmt::format(
         "{}: the cross-dispersion matrix C has rank < 2 (singular values {:.6g}, {:.3g}, {:.3g}; sigma2/sigma1 = "
         "{:.3g} < {:.3g}): source and target do not correspond in a way that determines a rotation",
-        context, sigma(0), sigma(1), sigma(2), sigma(1) / sigma(0), tol));
+        context(), sigma(0), sigma(1), sigma(2), sigma(1) / sigma(0), tol));
   }
   if (options.reflection == ReflectionMode::Allow) {
     if (m.count == 3) {
@@ -69,14 +77,14 @@ void checkGeometry(const CentredMoments& m, const Eigen::Vector3d& sigma, const 
           "{}: --reflection allow needs at least 4 non-coplanar landmarks, but only 3 have weight > 0; 3 points are "
           "always coplanar, so a mirror and a rotation fit them equally well. Say what you mean: use --reflection "
           "force (with --mirror-plane) to mirror the specimen, or --reflection forbid",
-          context));
+          context()));
     }
     if (sigma(2) < tol * sigma(0)) {
       throw HandednessUndecidableError(fmt::format(
           "{}: the landmarks are coplanar (singular values of C {:.6g}, {:.6g}, {:.3g}; sigma3/sigma1 = {:.3g} < "
           "{:.3g}), so a mirror and a rotation fit them equally well and handedness cannot be decided. Use "
           "--reflection force (with --mirror-plane) to mirror the specimen, or --reflection forbid",
-          context, sigma(0), sigma(1), sigma(2), sigma(2) / sigma(0), tol));
+          context(), sigma(0), sigma(1), sigma(2), sigma(2) / sigma(0), tol));
     }
   }
 }
@@ -94,6 +102,21 @@ double rmsFromMoments(const CentredMoments& m, double scale, double trace_rc) {
 
 Eigen::Matrix3Xd SimilarityTransform::apply(const Eigen::Matrix3Xd& points) const {
   return ((scale * rotation) * points).colwise() + translation;
+}
+
+void SimilarityTransform::applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const {
+  if (out.cols() != points.cols()) out.resize(3, points.cols());
+  const Eigen::Matrix3d A = scale * rotation;
+  const double* in = points.data();
+  double* o = out.data();
+  // Column by column, each read once and written once; reading all three coordinates
+  // first makes the in-place case (out aliasing points) safe.
+  for (Eigen::Index i = 0; i < points.cols(); ++i, in += 3, o += 3) {
+    const double x = in[0], y = in[1], z = in[2];
+    o[0] = A(0, 0) * x + A(0, 1) * y + A(0, 2) * z + translation(0);
+    o[1] = A(1, 0) * x + A(1, 1) * y + A(1, 2) * z + translation(1);
+    o[2] = A(2, 0) * x + A(2, 1) * y + A(2, 2) * z + translation(2);
+  }
 }
 
 SimilarityTransform SimilarityTransform::inverse() const {
@@ -118,11 +141,12 @@ Eigen::Matrix3d reflectionMatrix(MirrorPlane plane) {
   return m;
 }
 
-MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context) {
+namespace {
+
+MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context) {
   if (moments.count < 3) {
     throw TooFewLandmarksError(
-        fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context, moments.count));
+        fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
   }
   // Force mode: reflect the source, x -> M x. The moments follow without another pass:
   // xbar -> M xbar, C -> C M, the source scatter -> M S M.
@@ -185,10 +209,17 @@ MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions&
   return solution;
 }
 
+}  // namespace
+
+MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
+                                std::string_view context) {
+  return solve(moments, options, [context] { return std::string(context); });
+}
+
 namespace {
 
 std::string landmarkName(const std::vector<std::string>& names, Eigen::Index i) {
-  return names.empty() ? fmt::format("#{}", i + 1) : names[static_cast<std::size_t>(i)];
+  return names.empty() ? "#" + std::to_string(i + 1) : names[static_cast<std::size_t>(i)];
 }
 
 }  // namespace
@@ -253,7 +284,7 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
                         const std::vector<std::string>& names) {
   validateFitInputs(source, target, weights, names);
   const CentredMoments moments = computeMoments(source, target, weights);
-  const MomentSolution solution = solveFromMoments(moments, options, describeLandmarks(weights, names));
+  const MomentSolution solution = solve(moments, options, [&] { return describeLandmarks(weights, names); });
 
   FitResult result;
   result.options = options;

@@ -1,0 +1,7 @@
+# Google Benchmark: osteoscale's fit, leave-one-out and mesh transform side by side with
+# the peers (Eigen::umeyama, vtkLandmarkTransform, memcpy), in one binary on the same data.
+find_package(benchmark REQUIRED)
+find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonTransforms)
+add_executable(osteoscale_bench fit_bench.cpp)
+target_link_libraries(osteoscale_bench PRIVATE osteoscale::crossval osteoscale::fit benchmark::benchmark
+                      VTK::CommonCore VTK::CommonTransforms Eigen3::Eigen)
