@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <regex>
+
 namespace osteoscale {
 namespace {
 
@@ -103,6 +105,60 @@ TEST(CliScale, MapsAnAtlasWithFitJsons) {
   run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--fit", "tibia_r"}, dir);
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("expected BODY=FIT.json"), std::string::npos) << run.err;
+}
+
+}  // namespace
+}  // namespace osteoscale
+
+namespace osteoscale {
+namespace {
+
+// No output of any command on the bundled data may hold NaN or infinity: JSON has no
+// such numbers, and a CSV cell "nan" would be read back as a number by spreadsheets.
+TEST(CliOutputs, HoldNoNanOrInfAcrossAllCommands) {
+  using testing::runTool;
+  using testing::ScratchDir;
+  using testing::specimen;
+  ScratchDir dir;
+  const std::string tibia = specimen("gait2392-right/tibia_r.landmarks.csv");
+  const std::string left = specimen("vhf-left/tibia_l.landmarks.csv");
+  std::vector<std::vector<std::string>> commands{
+      {"run", specimen("studies/a-gait2392-right-to-vhf-left.toml"), "--output", (dir / "a").string()},
+      {"run", specimen("studies/b-gait2392-right-to-vhf-right.toml"), "--output", (dir / "b").string(), "--no-render"},
+      {"run", specimen("studies/c-known-truth.toml"), "--output", (dir / "c").string(), "--no-render"},
+      {"fit", tibia, left, "--reflection", "allow", "--json", (dir / "fit.json").string()},
+      {"crossval", tibia, left, "--reflection", "allow", "--csv", (dir / "cv.csv").string(), "--json",
+       (dir / "cv.json").string(), "--markdown", (dir / "cv.md").string()},
+      {"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
+       "tibia_r=" + (dir / "fit.json").string(), "--keep-unmapped", "--csv", (dir / "scaled.csv").string(), "--json",
+       (dir / "scaled.json").string()},
+      {"landmarks", "convert", left, (dir / "l.mrk.json").string()},
+      {"landmarks", "convert", left, (dir / "l.fcsv").string()},
+      {"landmarks", "convert", left, (dir / "l.pp").string()},
+      {"landmarks", "derive", specimen("vhf-right/femur_r.derive.toml"), "-o", (dir / "femur.csv").string()},
+      {"landmarks", "check", specimen("vhf-right/FemurR.stl"), specimen("vhf-right/femur_r.landmarks.csv"), "--units",
+       "m", "--mesh-units", "m", "--snap", (dir / "snapped.csv").string()},
+      {"mesh", "transform", specimen("gait2392-right/femur_r.vtp"), "--units", "m", "--fit", (dir / "fit.json").string(),
+       "-o", (dir / "femur.vtp").string()},
+      {"simulate", "attitude", "--trials", "10", "--csv", (dir / "attitude.csv").string()},
+  };
+  for (const auto& command : commands) {
+    const auto run = runTool(command, dir);
+    ASSERT_EQ(run.exit_code, 0) << command[0] << " " << command[1] << ": " << run.err;
+    EXPECT_EQ(run.out.find("nan"), std::string::npos) << command[0];
+  }
+  const std::regex bad("(^|[^A-Za-z_])(nan|inf|infinity)([^A-Za-z_]|$)", std::regex::icase);
+  int files = 0;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir.path())) {
+    if (!entry.is_regular_file()) continue;
+    const std::string extension = entry.path().extension().string();
+    if (extension == ".png" || extension == ".stl") continue;  // binary
+    const std::string text = slurp(entry.path());
+    ++files;
+    std::smatch match;
+    EXPECT_FALSE(std::regex_search(text, match, bad)) << entry.path() << " holds '" << match.str() << "'";
+  }
+  EXPECT_GT(files, 30);
 }
 
 }  // namespace

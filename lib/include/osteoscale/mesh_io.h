@@ -21,7 +21,8 @@ class MeshError : public Error {
 /// Reads a mesh. glTF states its unit (metres, by its specification); the other formats
 /// do not, so @p declared_unit applies, and mm by default.
 /// @throws IoError when the file cannot be read; MeshError carrying assimp's or VTK's
-///         own message when it cannot be parsed, or when it holds no triangles;
+///         own message when it cannot be parsed, when it holds no triangles, zero-area
+///         triangles or non-manifold edges (edges of more than two triangles);
 ///         ParseError when a declared unit contradicts the file's.
 TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt);
 

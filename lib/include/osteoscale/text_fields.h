@@ -37,6 +37,10 @@ std::size_t lineOfOffset(std::string_view text, std::size_t offset);
 /// Quotes a field for CSV when it holds a comma, quote, line break, '#' or outer blanks.
 std::string quoteIfNeeded(const std::string& field);
 
+/// True when @p text is well-formed UTF-8 (RFC 3629: no overlong forms, no surrogates,
+/// nothing above U+10FFFF). Names end up in JSON, which must be UTF-8.
+bool isValidUtf8(std::string_view text);
+
 /// The unit of a file: the one it states, else the declared one, else mm.
 /// @throws ParseError when the file states a unit other than the declared one.
 LengthUnit resolveUnit(std::optional<LengthUnit> stated, std::optional<LengthUnit> declared, const std::string& origin,

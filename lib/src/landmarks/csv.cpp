@@ -98,7 +98,6 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
     const double to_mm = millimetresPer(set.file_unit);
     Landmark landmark;
     landmark.name = fields[columns[0]];
-    if (landmark.name.empty()) throw ParseError(origin, line_number, "empty landmark name");
     if (weight_column) {
       landmark.weight = parseNumber(fields[*weight_column], "weight", "landmark '" + landmark.name + "'", origin, line_number);
       if (landmark.weight < 0.0) {

@@ -23,11 +23,33 @@ std::string lowerExtension(const std::filesystem::path& path) {
 
 }  // namespace
 
+namespace {
+
+/// Refuses meshes whose geometry would make distances, volumes and winding meaningless:
+/// zero-area triangles and edges shared by more than two triangles. Open meshes (edges
+/// used once) are allowed: a partial scan is still a surface.
+TriangleMesh validated(TriangleMesh mesh) {
+  const MeshDiagnostics d = diagnoseMesh(mesh);
+  if (d.degenerate_faces > 0) {
+    throw MeshError(fmt::format("mesh '{}' has {} degenerate triangle(s) of zero area (of {}); remove them first, e.g. "
+                                "MeshLab's 'Remove Zero Area Faces'",
+                                mesh.origin, d.degenerate_faces, d.faces));
+  }
+  if (d.non_manifold_edges > 0) {
+    throw MeshError(fmt::format("mesh '{}' has {} non-manifold edge(s) shared by more than two triangles; repair it "
+                                "first, e.g. MeshLab's 'Repair non Manifold Edges'",
+                                mesh.origin, d.non_manifold_edges));
+  }
+  return mesh;
+}
+
+}  // namespace
+
 TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
   const std::string extension = lowerExtension(path);
   readFile(path);  // IoError for a missing or unreadable file, before any parser sees it
   if (extension == ".vtp") {
-    return meshio_detail::readVtp(path, declared_unit.value_or(LengthUnit::Millimetre));
+    return validated(meshio_detail::readVtp(path, declared_unit.value_or(LengthUnit::Millimetre)));
   }
   // glTF 2.0 specifies metres; nothing else these formats hold states a unit.
   const bool gltf = extension == ".gltf" || extension == ".glb";
@@ -37,7 +59,7 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
                                  unitName(*declared_unit)));
   }
   const LengthUnit unit = gltf ? LengthUnit::Metre : declared_unit.value_or(LengthUnit::Millimetre);
-  return meshio_detail::readWithAssimp(path, unit);
+  return validated(meshio_detail::readWithAssimp(path, unit));
 }
 
 void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {

@@ -85,6 +85,9 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
     muscle.line = line_number;
     muscle.name = fields[column["muscle"]];
     if (muscle.name.empty()) throw ParseError(origin, line_number, "empty muscle name");
+    for (const std::string& field : fields) {
+      if (!isValidUtf8(field)) throw ParseError(origin, line_number, fmt::format("muscle row holds text that is not valid UTF-8"));
+    }
     if (const auto seen = line_of_muscle.find(muscle.name); seen != line_of_muscle.end()) {
       throw ParseError(origin, line_number, fmt::format("duplicate muscle '{}' (first on line {})", muscle.name, seen->second));
     }

@@ -1,0 +1,3 @@
+<!DOCTYPE PickedPoints>
+<PickedPoints>
+ <point x="1" y="2"
