@@ -17,6 +17,7 @@ packages=(
   libfmt-dev             # formatting
   libtomlplusplus-dev    # study files and landmark rules
   libpugixml-dev         # MeshLab .pp landmark files (XML)
+  clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
 )
 
 missing=()

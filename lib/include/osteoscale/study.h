@@ -78,4 +78,9 @@ struct Study {
 /// @throws ParseError naming the file, the line where known, and the offending key
 Study readStudy(const std::filesystem::path& path);
 
+/// Parses study text as if read from @p path (which names it in messages and anchors its
+/// relative paths); JSON when @p path ends in .json, TOML otherwise. Derivation files it
+/// names are still read from disk. @throws ParseError
+Study parseStudy(std::string_view text, const std::filesystem::path& path);
+
 }  // namespace osteoscale

@@ -53,19 +53,18 @@ nlohmann::json fromToml(const toml::node& node, const std::string& path, std::ma
   return nullptr;  // dates and times: not used by studies
 }
 
-Document load(const fs::path& file) {
+Document load(std::string_view text, const fs::path& file) {
   Document doc;
   doc.origin = file.string();
-  const std::string text = readFile(file);
   if (file.extension() == ".json") {
     try {
-      doc.root = nlohmann::json::parse(text, nullptr, true, /*ignore_comments=*/true);
+      doc.root = nlohmann::json::parse(text.begin(), text.end(), nullptr, true, /*ignore_comments=*/true);
     } catch (const nlohmann::json::parse_error& e) {
       throw ParseError(doc.origin, 0, fmt::format("not valid JSON: {}", e.what()));
     }
   } else {
     try {
-      doc.root = fromToml(toml::parse(text, doc.origin), "", doc.lines);
+      doc.root = fromToml(toml::parse(text, std::string_view(doc.origin)), "", doc.lines);
     } catch (const toml::parse_error& e) {
       throw ParseError(doc.origin, e.source().begin.line, fmt::format("not valid TOML: {}", e.description()));
     }
@@ -161,8 +160,10 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
 
 }  // namespace
 
-Study readStudy(const fs::path& path) {
-  const Document doc = load(path);
+Study readStudy(const fs::path& path) { return parseStudy(readFile(path), path); }
+
+Study parseStudy(std::string_view text, const fs::path& path) {
+  const Document doc = load(text, path);
   const nlohmann::json& root = doc.root;
   const fs::path folder = path.parent_path();  // study paths are relative to the study file
   allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks", "images"});
