@@ -29,8 +29,11 @@ target_link_libraries(parsers PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohm
 set(SANITIZE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
 target_compile_options(parsers PRIVATE ${SANITIZE})
 
+set(index 0)
 foreach(target landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json)
-  add_executable(fuzz_${target} fuzz_${target}.cpp)
+  math(EXPR index "${index} + 1")
+  add_executable(fuzz_${target} fuzz_parser.cpp)
+  target_compile_definitions(fuzz_${target} PRIVATE OSTEOSCALE_FUZZ_PARSER=${index})
   target_compile_options(fuzz_${target} PRIVATE -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=undefined -g -O1)
   target_link_options(fuzz_${target} PRIVATE -fsanitize=fuzzer,address,undefined)
   target_link_libraries(fuzz_${target} PRIVATE parsers)

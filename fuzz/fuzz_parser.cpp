@@ -1,0 +1,46 @@
+// libFuzzer target for one parser of user files, chosen at compile time by
+// OSTEOSCALE_FUZZ_PARSER (see CMakeLists.txt). osteoscale's own errors are the expected
+// answer to bad input; anything else escaping (another exception, a crash, a sanitizer
+// report) is a bug.
+
+#include "osteoscale/error.h"
+#include "osteoscale/landmarks.h"
+#include "osteoscale/scaling.h"
+#include "osteoscale/study.h"
+
+#include <cstddef>
+#include <cstdint>
+#include <string_view>
+
+namespace {
+
+void parse(std::string_view text) {
+  using namespace osteoscale;
+#if OSTEOSCALE_FUZZ_PARSER == 1
+  (void)parseLandmarksCsv(text, "fuzz.csv");
+#elif OSTEOSCALE_FUZZ_PARSER == 2
+  (void)parseSlicerJson(text, "fuzz.mrk.json");
+#elif OSTEOSCALE_FUZZ_PARSER == 3
+  (void)parseSlicerFcsv(text, "fuzz.fcsv");
+#elif OSTEOSCALE_FUZZ_PARSER == 4
+  (void)parseMeshLabPp(text, "fuzz.pp");
+#elif OSTEOSCALE_FUZZ_PARSER == 5
+  (void)parseAtlasCsv(text, "fuzz.csv");
+#elif OSTEOSCALE_FUZZ_PARSER == 6
+  (void)parseStudy(text, "/nonexistent/fuzz.toml");
+#elif OSTEOSCALE_FUZZ_PARSER == 7
+  (void)parseStudy(text, "/nonexistent/fuzz.json");
+#else
+#error "OSTEOSCALE_FUZZ_PARSER must name a parser (1..7)"
+#endif
+}
+
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  try {
+    parse(std::string_view(reinterpret_cast<const char*>(data), size));
+  } catch (const osteoscale::Error&) {
+  }
+  return 0;
+}
