@@ -454,6 +454,27 @@ TEST(Degenerate, AllowWarnsWhenHandednessIsWeak) {
   EXPECT_NE(fit.warnings.back().find("handedness is weakly determined"), std::string::npos);
 }
 
+// Near-degenerate input gets either a correct result or the proper error, never a guess.
+TEST(Degenerate, NearlyCollinearSetsAreFittedOrRefused) {
+  std::mt19937_64 rng(26);
+  const Eigen::Matrix3d R = randomRotation(rng);
+  for (double thickness : {1e-2, 1e-4, 1e-6, 1e-12}) {
+    Eigen::Matrix3Xd x = randomPoints(rng, 10, 100.0);
+    x.row(1) *= thickness;  // spread 100 mm along x, 100 * thickness mm across
+    x.row(2) *= thickness;
+    const Eigen::Matrix3Xd y = 1.5 * R * x;
+    // The principal variance ratio is thickness^2; below 1e-9 the set counts as collinear.
+    if (thickness * thickness < 1e-9) {
+      EXPECT_THROW_WITH(fitSimilarity(x, y, ones(10)), CollinearPointsError, "collinear");
+      continue;
+    }
+    const FitResult fit = fitSimilarity(x, y, ones(10));
+    // The rotation about the line is fixed by the thin spread: error ~ eps / thickness.
+    EXPECT_LT(maxDiff(fit.transform.rotation, R), 1e-13 / thickness) << thickness;
+    EXPECT_NEAR(fit.transform.scale, 1.5, 1e-12) << thickness;
+  }
+}
+
 TEST(Degenerate, MismatchedSizesAreAnError) {
   EXPECT_THROW_WITH(fitSimilarity(Eigen::Matrix3Xd::Zero(3, 4), Eigen::Matrix3Xd::Zero(3, 5), ones(4)),
                     InvalidArgumentError, "4 source points, 5 target points");
