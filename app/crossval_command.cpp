@@ -4,6 +4,7 @@
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/crossval.h"
 #include "osteoscale/crossval_report.h"
+#include "osteoscale/report.h"
 
 #include <iostream>
 #include <memory>
@@ -31,7 +32,7 @@ struct CrossValidationCommand {
     const CrossValidationResult result = leaveOneOut(loadLandmarkPairs(source, target, fit), options);
     // Everything is computed before the first file is written.
     if (!csv.empty()) writeFileAtomically(csv, formatCrossValidationCsv(result));
-    if (!json.empty()) writeFileAtomically(json, crossValidationToJson(result).dump(2) + "\n");
+    if (!json.empty()) writeFileAtomically(json, formatJson(crossValidationToJson(result)));
     if (!markdown.empty()) {
       writeFileAtomically(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
     }

@@ -24,7 +24,7 @@ struct FitCommand {
     const FitOptions options = fit.toOptions();
     const FitResult result = fitSimilarity(loadLandmarkPairs(source, target, fit), options);
     const FitProvenance provenance{source, target};
-    if (!json.empty()) writeFileAtomically(json, fitToJson(result, provenance).dump(2) + "\n");
+    if (!json.empty()) writeFileAtomically(json, formatJson(fitToJson(result, provenance)));
     std::cout << formatFitSummary(result, provenance);
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }

@@ -50,7 +50,7 @@ struct ScaleCommand {
     const ScaledAtlas scaled = scaleAtlas(table, bones, options);
     const LengthUnit unit = parseLengthUnit(output_units);
     if (!csv.empty()) writeFileAtomically(csv, formatScaledAtlasCsv(scaled, unit));
-    if (!json.empty()) writeFileAtomically(json, scaledAtlasToJson(scaled).dump(2) + "\n");
+    if (!json.empty()) writeFileAtomically(json, formatJson(scaledAtlasToJson(scaled)));
     std::size_t mapped_points = 0, points = 0;
     for (const ScaledMuscle& muscle : scaled.muscles) {
       for (const ScaledPoint& p : muscle.points) {

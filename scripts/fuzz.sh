@@ -17,11 +17,11 @@ for target in landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_to
   log="$work.log"
   status=0
   ./build-fuzz/fuzz_$target "$work" -max_total_time="$seconds" -timeout=10 -rss_limit_mb=2048 -max_len=65536 \
-    -print_final_stats=1 > "$log" 2>&1 || status=$?
+    -print_final_stats=1 -artifact_prefix="$PWD/build-fuzz/crash-$target-" > "$log" 2>&1 || status=$?
   grep -E "^(Done|stat::number_of_executed_units)" "$log" || true
   rm -rf "$work"
   if [ "$status" -ne 0 ]; then
-    echo "fuzz_$target FAILED (exit $status):"
+    echo "fuzz_$target FAILED (exit $status); the input is in build-fuzz/crash-$target-*:"
     tail -40 "$log"
     exit 1
   fi

@@ -47,6 +47,10 @@ std::string formatScaledAtlasCsv(const ScaledAtlas& atlas, LengthUnit unit);
 /// subject_length, length_change}], `warnings`, `unit` ("mm").
 nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas);
 
+/// @p json as indented text with a final newline. Text that is not valid UTF-8 (a file
+/// path, say) is written with replacement characters rather than failing the output.
+std::string formatJson(const nlohmann::json& json);
+
 /// A readable multi-line summary of the fit.
 std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenance = {});
 

@@ -43,9 +43,10 @@ LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, st
   nlohmann::json root;
   try {
     root = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::parse_error& e) {
-    throw ParseError(origin, lineOfOffset(text, e.byte == 0 ? 0 : e.byte - 1),
-                     fmt::format("not valid JSON: {}", e.what()));
+  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
+    const auto* located = dynamic_cast<const nlohmann::json::parse_error*>(&e);
+    const std::size_t byte = located != nullptr && located->byte > 0 ? located->byte - 1 : 0;
+    throw ParseError(origin, located != nullptr ? lineOfOffset(text, byte) : 0, fmt::format("not valid JSON: {}", e.what()));
   }
   if (!root.is_object() || !root.contains("markups") || !root["markups"].is_array()) {
     throw ParseError(origin, 0, "not a Slicer markups file: no \"markups\" array at the top level");
@@ -151,7 +152,7 @@ std::string formatSlicerJson(const LandmarkSet& set, LengthUnit unit) {
                                   {"coordinateSystem", "LPS"},
                                   {"coordinateUnits", std::string(unitName(unit))},
                                   {"controlPoints", points}}}}};
-  return root.dump(4) + "\n";
+  return root.dump(4, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
 }
 
 }  // namespace osteoscale

@@ -388,7 +388,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   for (const BoneWork& w : work) {
     const std::string& body = w.bone->body;
     subject_units.insert(w.subject.landmarks.file_unit);
-    writeFileAtomically(out / "fits" / (body + ".json"), fitToJson(w.report.fit, w.report.provenance).dump(2) + "\n");
+    writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fitToJson(w.report.fit, w.report.provenance)));
     writeFileAtomically(out / "fits" / (body + ".txt"), formatFitSummary(w.report.fit, w.report.provenance));
     if (w.specimen.mesh) {
       writeMesh(out / "meshes" / (body + "_specimen_mapped.stl"), transformMesh(*w.specimen.mesh, w.report.fit.transform),
@@ -397,13 +397,13 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     if (w.report.crossval) {
       const std::string stem = (out / "crossval" / body).string();
       writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
-      writeFileAtomically(stem + ".json", crossValidationToJson(*w.report.crossval).dump(2) + "\n");
+      writeFileAtomically(stem + ".json", formatJson(crossValidationToJson(*w.report.crossval)));
       writeFileAtomically(stem + ".md", formatCrossValidationMarkdown(*w.report.crossval, body));
     }
   }
   const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
   writeFileAtomically(out / "atlas" / "scaled.csv", formatScaledAtlasCsv(scaled, atlas_unit));
-  writeFileAtomically(out / "atlas" / "scaled.json", scaledAtlasToJson(scaled).dump(2) + "\n");
+  writeFileAtomically(out / "atlas" / "scaled.json", formatJson(scaledAtlasToJson(scaled)));
   clock.lap();  // the writes above count as the report's
 
   if (options.render) {

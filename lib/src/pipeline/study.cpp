@@ -59,7 +59,7 @@ Document load(std::string_view text, const fs::path& file) {
   if (file.extension() == ".json") {
     try {
       doc.root = nlohmann::json::parse(text.begin(), text.end(), nullptr, true, /*ignore_comments=*/true);
-    } catch (const nlohmann::json::parse_error& e) {
+    } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
       throw ParseError(doc.origin, 0, fmt::format("not valid JSON: {}", e.what()));
     }
   } else {

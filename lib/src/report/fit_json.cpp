@@ -131,7 +131,7 @@ nlohmann::json parseJsonFile(const std::string& path) {
   const std::string text = readFile(path);
   try {
     return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::parse_error& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
     throw ParseError(path, 0, fmt::format("not valid JSON: {}", e.what()));
   }
 }
@@ -145,6 +145,10 @@ Eigen::Vector3d vectorField(const nlohmann::json& object, const char* key, const
 }
 
 }  // namespace
+
+std::string formatJson(const nlohmann::json& json) {
+  return json.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
+}
 
 SimilarityTransform readFitJson(const std::string& path) { return transformFromFitJson(parseJsonFile(path), path); }
 
