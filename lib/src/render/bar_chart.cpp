@@ -34,6 +34,23 @@
 
 namespace osteoscale {
 
+namespace {
+
+/// A white context view drawing into @p context, holding one titled XY chart, which the
+/// view's scene keeps alive.
+vtkChartXY* addChart(vtkContextView* view, render_detail::OffscreenContext& context, const std::string& title,
+                     int title_size) {
+  view->SetRenderWindow(context.window());
+  view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
+  vtkNew<vtkChartXY> xy;
+  view->GetScene()->AddItem(xy);
+  xy->SetTitle(title);
+  xy->GetTitleProperties()->SetFontSize(title_size);
+  return xy;
+}
+
+}  // namespace
+
 void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png) {
   if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
   render_detail::OffscreenContext context(size.width, size.height);
@@ -72,12 +89,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   }
 
   vtkNew<vtkContextView> view;
-  view->SetRenderWindow(context.window());
-  view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
-  vtkNew<vtkChartXY> xy;
-  view->GetScene()->AddItem(xy);
-  xy->SetTitle(chart.title);
-  xy->GetTitleProperties()->SetFontSize(static_cast<int>(1.3 * font_size));
+  vtkChartXY* xy = addChart(view, context, chart.title, static_cast<int>(1.3 * font_size));
   xy->SetShowLegend(true);
   xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
   xy->SetBarWidthFraction(0.6f);
@@ -124,12 +136,7 @@ void renderLineChart(const LineChart& chart, ImageSize size, const std::filesyst
   render_detail::OffscreenContext context(size.width, size.height);
   const int font_size = std::max(10, size.height / 40);
   vtkNew<vtkContextView> view;
-  view->SetRenderWindow(context.window());
-  view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
-  vtkNew<vtkChartXY> xy;
-  view->GetScene()->AddItem(xy);
-  xy->SetTitle(chart.title);
-  xy->GetTitleProperties()->SetFontSize(static_cast<int>(1.2 * font_size));
+  vtkChartXY* xy = addChart(view, context, chart.title, static_cast<int>(1.2 * font_size));
   xy->SetShowLegend(chart.series.size() > 1);
   std::vector<vtkSmartPointer<vtkTable>> tables;
   for (const LineChart::Series& series : chart.series) {
