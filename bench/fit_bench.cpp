@@ -42,7 +42,19 @@ Data makeData(Eigen::Index n) {
   return d;
 }
 
+/// The public fit call refilling one result, as a loop over subjects or a bootstrap would:
+/// every diagnostic is computed, but no storage is allocated after the first call.
 void BM_Fit(benchmark::State& state) {
+  const Data d = makeData(state.range(0));
+  osteoscale::FitResult fit;
+  for (auto _ : state) {
+    osteoscale::fitSimilarity(d.source, d.target, d.weights, {}, {}, fit);
+    benchmark::DoNotOptimize(fit);
+  }
+}
+
+/// The same call returning a new result each time: its allocations counted.
+void BM_FitFresh(benchmark::State& state) {
   const Data d = makeData(state.range(0));
   for (auto _ : state) {
     osteoscale::FitResult fit = osteoscale::fitSimilarity(d.source, d.target, d.weights);
@@ -132,6 +144,7 @@ void BM_Memcpy(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Fit)->Arg(6)->Arg(36)->Arg(1000);
+BENCHMARK(BM_FitFresh)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_EigenUmeyama)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_VtkLandmark)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_LooFast)->Arg(36)->Arg(1000);

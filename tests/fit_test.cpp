@@ -213,7 +213,7 @@ TEST(Weights, ZeroWeightIsTheSameAsRemovingTheLandmark) {
   EXPECT_LT((with_zero.transform.translation - removed.transform.translation).norm(), 1e-11);
   EXPECT_NEAR(with_zero.rms, removed.rms, 1e-12);
   EXPECT_EQ(with_zero.used_landmarks, 6);
-  EXPECT_EQ(with_zero.landmarks.size(), 7u);  // still reported, as a prediction
+  EXPECT_EQ(with_zero.landmarkCount(), 7);  // still reported, as a prediction
 }
 
 TEST(Weights, ScalingAllWeightsChangesNothing) {
@@ -257,7 +257,7 @@ TEST(Weights, WeightsChangeTheFitWhenTheDataAreNoisy) {
   const FitResult a = fitSimilarity(k.x, k.y, ones(6));
   const FitResult b = fitSimilarity(k.x, k.y, w);
   EXPECT_GT((a.transform.translation - b.transform.translation).norm(), 1.0);
-  EXPECT_LT(b.landmarks[1].distance, a.landmarks[1].distance);
+  EXPECT_LT(b.distances(1), a.distances(1));
 }
 
 TEST(Weights, NegativeOrNonFiniteWeightsAreErrors) {
@@ -333,7 +333,8 @@ TEST(Result, ResidualsAndRmsAgreeWithTheMomentIdentity) {
   const double identity = m.target_scatter.trace() - std::pow(fit.transform.scale, 2) * m.source_scatter.trace();
   EXPECT_NEAR(fit.rms * fit.rms, identity, 1e-9 * m.target_scatter.trace());
   double sum = 0.0;
-  for (const LandmarkResidual& r : fit.landmarks) {
+  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) {
+    const LandmarkResidual r = fit.landmark(i);
     EXPECT_NEAR(r.distance, r.residual.norm(), 1e-15);
     sum += r.residual.squaredNorm();
   }

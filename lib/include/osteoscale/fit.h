@@ -39,6 +39,16 @@ enum class ReflectionMode {
 /// A coordinate plane of the source frame: X is the plane x = 0 (x is negated), etc.
 enum class MirrorPlane { X, Y, Z };
 
+/// How the 3 x 3 step (the rotation from C) is solved.
+enum class RotationSolver {
+  /// Horn's quaternion eigenproblem by Newton's method (Theobald's QCP) where the
+  /// dominant eigenvalue is well separated, so the result is exact to rounding; the
+  /// SVD wherever it is not (near-collinear, near-coplanar in Allow mode, a small gap).
+  Fast,
+  /// Always the SVD of eq. (20): the reference the fast path is tested against.
+  ReferenceSvd,
+};
+
 /// Options of a fit.
 struct FitOptions {
   FitMode mode = FitMode::Similarity;
@@ -52,6 +62,7 @@ struct FitOptions {
   /// Allow mode: warn that handedness is weakly determined when the losing candidate's
   /// RMS residual is less than this multiple of the winner's.
   double handedness_warning_ratio = 2.0;
+  RotationSolver solver = RotationSolver::Fast;
 };
 
 /// y = s R x + v.
@@ -87,9 +98,11 @@ struct CentredMoments {
   Eigen::Matrix3d target_scatter = Eigen::Matrix3d::Zero();
 };
 
-/// Computes the moments in two passes (means, then centred sums), which keeps full
-/// precision for coordinates far from the origin. Columns with weight 0 are skipped
-/// entirely, so their coordinates may even be non-finite.
+/// Computes the moments in one fused pass about the first landmark with w > 0, then
+/// centres them (C = S/W - ybar' xbar'^T about that origin): the shift keeps full
+/// precision for coordinates far from the origin, since the sums are then of the
+/// spread, not of the offset. Columns with weight 0 are skipped entirely, so their
+/// coordinates may even be non-finite.
 CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                               const Eigen::VectorXd& weights);
 
@@ -107,7 +120,7 @@ struct HandednessDecision {
 /// The transform and decisions that follow from the moments alone.
 struct MomentSolution {
   SimilarityTransform transform;
-  Eigen::Vector3d singular_values = Eigen::Vector3d::Zero();  ///< of C, descending
+  bool used_svd = false;  ///< the SVD decided (RotationSolver::ReferenceSvd, or the fast path declined)
   bool reflection_corrected = false;  ///< eq. 24 turned a det -1 optimum into det +1
   bool mirrored = false;              ///< det R = -1
   double rms_from_moments = 0.0;      ///< sqrt(E_min / W), mm
@@ -123,7 +136,7 @@ struct MomentSolution {
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context = "the landmarks");
 
-/// One landmark's residual after the fit: s R x + v - y.
+/// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {
   std::string name;
   double weight = 1.0;
@@ -142,9 +155,15 @@ struct FitResult {
   /// Force: the plane reflected across. Allow with a mirror chosen: the plane of the
   /// split R = R_p M used for the helical angles. Otherwise empty.
   std::optional<MirrorPlane> mirror_plane;
-  Eigen::Vector3d singular_values = Eigen::Vector3d::Zero();
+  bool used_svd = false;  ///< the rotation came from the SVD rather than the fast solver
   double rms = 0.0;  ///< weighted RMS residual over the landmarks with w > 0, mm
-  std::vector<LandmarkResidual> landmarks;  ///< every landmark given, in input order
+  /// Every landmark given, in input order, as columns: s R x + v - y, mm; NaN where a
+  /// missing landmark has no coordinates.
+  Eigen::Matrix3Xd residuals;
+  Eigen::VectorXd distances;  ///< |residual| per landmark, mm
+  Eigen::VectorXd weights;    ///< as given
+  /// As given; empty when the fit was called without names ("#1", "#2", ... then).
+  std::vector<std::string> names;
   /// Helical vector theta n of R (of its proper part R_p for a mirror), degrees.
   Eigen::Vector3d helical_angles_deg = Eigen::Vector3d::Zero();
   std::optional<HandednessDecision> handedness;
@@ -153,6 +172,15 @@ struct FitResult {
   std::vector<std::string> unmatched;  ///< names on one side only (filled by the LandmarkPairs overload)
   CentredMoments moments;              ///< of the landmarks with w > 0, for error prediction
   std::vector<std::string> warnings;   ///< human-readable, each a full sentence
+
+  /// Singular values of C, descending (eq. 20), by the SVD on request: the fast solver
+  /// does not need them, and most callers never ask.
+  Eigen::Vector3d singularValues() const;
+
+  Eigen::Index landmarkCount() const { return residuals.cols(); }
+  /// The name given, or "#i" (1-based) when the fit had none.
+  std::string landmarkName(Eigen::Index i) const;
+  LandmarkResidual landmark(Eigen::Index i) const;
 };
 
 /// Fits y = s R x + v to corresponding columns of @p source and @p target.
@@ -165,6 +193,12 @@ struct FitResult {
 FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                         const Eigen::VectorXd& weights, const FitOptions& options = {},
                         const std::vector<std::string>& names = {});
+
+/// The same fit into @p result, reusing its storage: refitting landmark sets of the same
+/// size (bootstrap, simulation, many subjects) allocates nothing. @p result is
+/// overwritten entirely, also when the fit throws (it is then unspecified).
+void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                   const FitOptions& options, const std::vector<std::string>& names, FitResult& result);
 
 /// Checks what fitSimilarity() checks before it fits: equal sizes, weights finite and
 /// >= 0, finite coordinates wherever w > 0.

@@ -4,6 +4,8 @@
 #include "osteoscale/fit.h"
 #include "osteoscale/helical.h"
 
+#include "quaternion_solver.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <fmt/format.h>
@@ -143,22 +145,12 @@ Eigen::Matrix3d reflectionMatrix(MirrorPlane plane) {
 
 namespace {
 
-MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context) {
-  if (moments.count < 3) {
-    throw TooFewLandmarksError(
-        fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
-  }
-  // Force mode: reflect the source, x -> M x. The moments follow without another pass:
-  // xbar -> M xbar, C -> C M, the source scatter -> M S M.
+/// The reference path: eq. (20), C = U W V^T, by Eigen's two-sided Jacobi SVD. @p m has
+/// the source already reflected in Force mode; @p moments is as measured.
+MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments, const FitOptions& options,
+                          const Context& context) {
   const bool force = options.reflection == ReflectionMode::Force;
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
-  CentredMoments m = moments;
-  if (force) {
-    m.source_mean = mirror * moments.source_mean;
-    m.cross_dispersion = moments.cross_dispersion * mirror;
-    m.source_scatter = mirror * moments.source_scatter * mirror;
-  }
-
   // Eq. (20): C = U W V^T.
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.cross_dispersion, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::Vector3d sigma = svd.singularValues();
@@ -175,7 +167,6 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
   const double trace_flipped = sigma(0) + sigma(1) - sigma(2);         // D = diag(1, 1, -1)
 
   MomentSolution solution;
-  solution.singular_values = sigma;
   double d = 1.0;
   if (options.reflection == ReflectionMode::Allow) {
     // The unconstrained optimum U V^T has det = det U det V; its rival flips sigma3.
@@ -206,7 +197,99 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
   solution.transform.translation = moments.target_mean - s * (R * moments.source_mean);
   solution.mirrored = R.determinant() < 0.0;
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
+  solution.used_svd = true;
   return solution;
+}
+
+/// The fast solver may decide only where its result is exact to rounding: every ratio of
+/// C's singular values it depends on at least this (or 1000 x the user's degeneracy
+/// tolerance), so that its error, ~ eps / gap, stays below 1e-12 and no degeneracy test
+/// can fall between the two paths. Anything closer goes to the SVD.
+constexpr double kFastPathMinRatio = 1e-4;
+
+/// The quaternion path, or nothing when it cannot vouch for its accuracy.
+std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMoments& moments,
+                                        const FitOptions& options) {
+  const double min_ratio = std::max(kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
+  const double sx2 = m.source_scatter.trace();
+  const double sy2 = m.target_scatter.trace();
+  if (coincident(sx2, m.source_mean) || coincident(sy2, m.target_mean)) return std::nullopt;
+  const detail::CrossInvariants inv = detail::crossInvariants(m.cross_dispersion);
+  if (!(detail::sigmaRatio21LowerBound(inv) >= min_ratio)) return std::nullopt;
+  const bool allow = options.reflection == ReflectionMode::Allow;
+  if (allow && !(detail::sigmaRatio31LowerBound(inv) >= min_ratio)) return std::nullopt;
+
+  // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Newton starts at the root for an
+  // exact similarity and a little above it otherwise.
+  const double bound = std::sqrt(sx2 * sy2);
+  const std::optional<detail::ProperRotation> proper =
+      detail::bestProperRotation(m.cross_dispersion, inv, bound, min_ratio);
+  if (!proper) return std::nullopt;
+
+  const bool similarity = options.mode == FitMode::Similarity;
+  const auto scaleFor = [&](double trace_rc) { return similarity ? trace_rc / sx2 : 1.0; };
+  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
+  MomentSolution solution;
+  Eigen::Matrix3d R = proper->rotation;
+  double trace_rc = proper->trace_rc;
+  if (allow) {
+    // The best mirror R_p' M: R_p' is the best proper rotation for C M, and
+    // tr((R_p' M)^T C) = tr(R_p'^T C M). C M has C's invariants with det negated.
+    detail::CrossInvariants mirrored_inv = inv;
+    mirrored_inv.determinant = -inv.determinant;
+    const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
+    const std::optional<detail::ProperRotation> reflected =
+        detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio);
+    if (!reflected) return std::nullopt;
+    const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
+    HandednessDecision decision;
+    decision.mirror_chosen = reflected->trace_rc > proper->trace_rc;
+    const double proper_rms = rmsFromMoments(m, scaleFor(proper->trace_rc), proper->trace_rc);
+    const double mirror_rms = rmsFromMoments(m, scaleFor(reflected->trace_rc), reflected->trace_rc);
+    decision.proper_rms = proper_rms;
+    decision.mirror_rms = mirror_rms;
+    solution.handedness = decision;
+    SimilarityTransform& rival = solution.rival.emplace();
+    rival.rotation = decision.mirror_chosen ? proper->rotation : R_mirror;
+    rival.scale = scaleFor(decision.mirror_chosen ? proper->trace_rc : reflected->trace_rc);
+    rival.translation = moments.target_mean - rival.scale * (rival.rotation * moments.source_mean);
+    if (decision.mirror_chosen) {
+      R = R_mirror;
+      trace_rc = reflected->trace_rc;
+    }
+  } else {
+    // Eq. (24): the unconstrained optimum U V^T has det U det V = sign(det C); the best
+    // proper rotation differs from it exactly when that is negative.
+    solution.reflection_corrected = inv.determinant < 0.0;
+  }
+  const double s = scaleFor(trace_rc);
+  if (options.reflection == ReflectionMode::Force) R = R * mirror;  // y = s R_p (M x) + v
+  solution.transform.scale = s;
+  solution.transform.rotation = R;
+  solution.transform.translation = moments.target_mean - s * (R * moments.source_mean);
+  solution.mirrored = R.determinant() < 0.0;
+  solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
+  return solution;
+}
+
+MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context) {
+  if (moments.count < 3) {
+    throw TooFewLandmarksError(
+        fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
+  }
+  // Force mode: reflect the source, x -> M x. The moments follow without another pass:
+  // xbar -> M xbar, C -> C M, the source scatter -> M S M.
+  CentredMoments m = moments;
+  if (options.reflection == ReflectionMode::Force) {
+    const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
+    m.source_mean = mirror * moments.source_mean;
+    m.cross_dispersion = moments.cross_dispersion * mirror;
+    m.source_scatter = mirror * moments.source_scatter * mirror;
+  }
+  if (options.solver == RotationSolver::Fast) {
+    if (std::optional<MomentSolution> fast = solveFast(m, moments, options)) return *std::move(fast);
+  }
+  return solveBySvd(m, moments, options, context);
 }
 
 }  // namespace
@@ -222,9 +305,7 @@ std::string landmarkName(const std::vector<std::string>& names, Eigen::Index i) 
   return names.empty() ? "#" + std::to_string(i + 1) : names[static_cast<std::size_t>(i)];
 }
 
-}  // namespace
-
-void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+void requireEqualSizes(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
                        const std::vector<std::string>& names) {
   const Eigen::Index n = source.cols();
   if (target.cols() != n || weights.size() != n || (!names.empty() && static_cast<Eigen::Index>(names.size()) != n)) {
@@ -232,7 +313,14 @@ void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& t
                                            "weights, {} names",
                                            n, target.cols(), weights.size(), names.size()));
   }
-  for (Eigen::Index i = 0; i < n; ++i) {
+}
+
+}  // namespace
+
+void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                       const std::vector<std::string>& names) {
+  requireEqualSizes(source, target, weights, names);
+  for (Eigen::Index i = 0; i < source.cols(); ++i) {
     const double w = weights(i);
     if (!std::isfinite(w) || w < 0.0) {
       throw InvalidWeightError(fmt::format("landmark '{}': weight {} is {}; weights must be finite and >= 0 (0 marks "
@@ -253,17 +341,9 @@ void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& t
 
 namespace {
 
-double weightedRms(const SimilarityTransform& transform, const Eigen::Matrix3Xd& source,
-                   const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights) {
-  double sum = 0.0;
-  double total = 0.0;
-  for (Eigen::Index i = 0; i < source.cols(); ++i) {
-    const double w2 = weights(i) * weights(i);
-    if (w2 == 0.0) continue;
-    sum += w2 * (transform.apply(Eigen::Vector3d(source.col(i))) - target.col(i)).squaredNorm();
-    total += w2;
-  }
-  return std::sqrt(sum / total);
+bool allFinite(const CentredMoments& m) {
+  return std::isfinite(m.total_weight) && m.source_mean.allFinite() && m.target_mean.allFinite() &&
+         m.cross_dispersion.allFinite() && m.source_scatter.allFinite() && m.target_scatter.allFinite();
 }
 
 std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
@@ -277,46 +357,110 @@ std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<
   return text;
 }
 
+/// The residual pass: r_i = s R x_i + v - y_i and |r_i| for every landmark, and the
+/// weighted sums of |r|^2 over w > 0 of the fit and of its rival. Straight from the data,
+/// which is more accurate than the moment identity when the fit is nearly exact (that
+/// loses ~sqrt(eps) of the spread to cancellation).
+struct ResidualSums {
+  double fit = 0.0;
+  double rival = 0.0;
+};
+
+ResidualSums computeResiduals(const SimilarityTransform& fit, const SimilarityTransform* rival,
+                              const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                              const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals, Eigen::VectorXd& distances) {
+  const Eigen::Index n = source.cols();
+  const Eigen::Matrix3d A = fit.scale * fit.rotation;
+  const Eigen::Vector3d v = fit.translation;
+  const double* xs = source.data();
+  const double* ys = target.data();
+  const double* ws = weights.data();
+  double* rs = residuals.data();
+  double* ds = distances.data();
+  ResidualSums sums;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double x0 = xs[3 * i], x1 = xs[3 * i + 1], x2 = xs[3 * i + 2];
+    const double r0 = A(0, 0) * x0 + A(0, 1) * x1 + A(0, 2) * x2 + v(0) - ys[3 * i];
+    const double r1 = A(1, 0) * x0 + A(1, 1) * x1 + A(1, 2) * x2 + v(1) - ys[3 * i + 1];
+    const double r2 = A(2, 0) * x0 + A(2, 1) * x1 + A(2, 2) * x2 + v(2) - ys[3 * i + 2];
+    const double d2 = r0 * r0 + r1 * r1 + r2 * r2;
+    rs[3 * i] = r0, rs[3 * i + 1] = r1, rs[3 * i + 2] = r2;
+    ds[i] = std::sqrt(d2);
+    const double w2 = ws[i] * ws[i];
+    if (w2 != 0.0) sums.fit += w2 * d2;  // a missing landmark's NaN stays out
+  }
+  if (rival) {
+    for (Eigen::Index i = 0; i < n; ++i) {
+      const double w2 = ws[i] * ws[i];
+      if (w2 != 0.0) {
+        sums.rival += w2 * (rival->apply(Eigen::Vector3d(source.col(i))) - target.col(i)).squaredNorm();
+      }
+    }
+  }
+  return sums;
+}
+
 }  // namespace
 
-FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                        const Eigen::VectorXd& weights, const FitOptions& options,
-                        const std::vector<std::string>& names) {
-  validateFitInputs(source, target, weights, names);
-  const CentredMoments moments = computeMoments(source, target, weights);
-  const MomentSolution solution = solve(moments, options, [&] { return describeLandmarks(weights, names); });
+Eigen::Vector3d FitResult::singularValues() const {
+  // C M has the singular values of C: a reflection is orthogonal.
+  return Eigen::JacobiSVD<Eigen::Matrix3d>(moments.cross_dispersion).singularValues();
+}
 
-  FitResult result;
+std::string FitResult::landmarkName(Eigen::Index i) const { return osteoscale::landmarkName(names, i); }
+
+LandmarkResidual FitResult::landmark(Eigen::Index i) const {
+  LandmarkResidual r;
+  r.name = landmarkName(i);
+  r.weight = weights(i);
+  r.residual = residuals.col(i);
+  r.distance = distances(i);
+  return r;
+}
+
+void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                   const FitOptions& options, const std::vector<std::string>& names, FitResult& result) {
+  requireEqualSizes(source, target, weights, names);
+  const Eigen::Index n = source.cols();
+  // Validation rides on the one pass: a NaN or infinite coordinate of a landmark with
+  // w > 0, or a NaN or infinite weight, makes the sums non-finite. Only then is the data
+  // searched again, for the landmark to name.
+  result.moments = computeMoments(source, target, weights);
+  if (!allFinite(result.moments) || (n > 0 && !(weights.minCoeff() >= 0.0))) {
+    validateFitInputs(source, target, weights, names);
+    throw InvalidArgumentError(fmt::format(
+        "the fit's sums overflow: coordinates up to {:.3g} mm (source) and {:.3g} mm (target) are too large to "
+        "square in double precision",
+        source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
+  }
+  const MomentSolution solution =
+      solve(result.moments, options, [&] { return describeLandmarks(weights, names); });
+
   result.options = options;
   result.transform = solution.transform;
   result.inverse = solution.transform.inverse();
   result.determinant = solution.transform.determinant();
   result.reflection_corrected = solution.reflection_corrected;
   result.mirrored = solution.mirrored;
-  result.singular_values = solution.singular_values;
+  result.used_svd = solution.used_svd;
   result.handedness = solution.handedness;
-  result.used_landmarks = moments.count;
-  result.moments = moments;
-  result.total_weight = moments.total_weight;
+  result.used_landmarks = result.moments.count;
+  result.total_weight = result.moments.total_weight;
+  result.names = names;
+  result.weights = weights;
+  result.unmatched.clear();
+  result.warnings.clear();
+  result.mirror_plane.reset();
 
-  // Residuals straight from the data: more accurate than the moment identity when
-  // the fit is nearly exact, and they give each landmark's own error.
-  const Eigen::Index n = source.cols();
-  result.landmarks.reserve(static_cast<std::size_t>(n));
-  for (Eigen::Index i = 0; i < n; ++i) {
-    LandmarkResidual r;
-    r.name = landmarkName(names, i);
-    r.weight = weights(i);
-    r.residual = solution.transform.apply(Eigen::Vector3d(source.col(i))) - target.col(i);
-    r.distance = r.residual.norm();
-    result.landmarks.push_back(std::move(r));
-  }
-  result.rms = weightedRms(solution.transform, source, target, weights);
-  if (solution.rival) {
-    // The moment identity loses ~sqrt(eps) of the spread to cancellation; with the
-    // data at hand both candidates' RMS are evaluated directly instead.
+  result.residuals.resize(3, n);
+  result.distances.resize(n);
+  const SimilarityTransform* rival = solution.rival ? &*solution.rival : nullptr;
+  const ResidualSums sums =
+      computeResiduals(solution.transform, rival, source, target, weights, result.residuals, result.distances);
+  result.rms = std::sqrt(sums.fit / result.total_weight);
+  if (rival) {
     HandednessDecision& decision = *result.handedness;
-    const double rival_rms = weightedRms(*solution.rival, source, target, weights);
+    const double rival_rms = std::sqrt(sums.rival / result.total_weight);
     (decision.mirror_chosen ? decision.mirror_rms : decision.proper_rms) = result.rms;
     (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
   }
@@ -334,7 +478,7 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
         "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
         "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
         "force",
-        solution.singular_values(2)));
+        result.singularValues()(2)));
   }
   if (result.handedness) {
     const HandednessDecision& h = *result.handedness;
@@ -347,6 +491,13 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
           options.handedness_warning_ratio));
     }
   }
+}
+
+FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                        const Eigen::VectorXd& weights, const FitOptions& options,
+                        const std::vector<std::string>& names) {
+  FitResult result;
+  fitSimilarity(source, target, weights, options, names, result);
   return result;
 }
 

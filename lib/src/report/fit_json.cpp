@@ -37,7 +37,7 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
   j["mirrored"] = fit.mirrored;
   j["reflection_corrected"] = fit.reflection_corrected;
   j["mirror_plane"] = fit.mirror_plane ? nlohmann::json(mirrorPlaneName(*fit.mirror_plane)) : nlohmann::json(nullptr);
-  j["singular_values"] = vector3(fit.singular_values);
+  j["singular_values"] = vector3(fit.singularValues());
   j["rms"] = number(fit.rms);
   j["helical_angles_deg"] = vector3(fit.helical_angles_deg);
   j["used_landmarks"] = fit.used_landmarks;
@@ -53,7 +53,8 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
     j["handedness"] = nullptr;
   }
   nlohmann::json landmarks = nlohmann::json::array();
-  for (const LandmarkResidual& r : fit.landmarks) {
+  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) {
+    const LandmarkResidual r = fit.landmark(i);
     landmarks.push_back({{"name", r.name},
                          {"weight", number(r.weight)},
                          {"residual", vector3(r.residual)},

@@ -28,7 +28,7 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
   const Eigen::Vector3d& h = fit.helical_angles_deg;
   line(fmt::format("helical  ({:.4f}, {:.4f}, {:.4f}) deg, |theta| = {:.4f} deg{}", h.x(), h.y(), h.z(), h.norm(),
                    fit.mirrored ? " (of R_p)" : ""));
-  const Eigen::Vector3d& sv = fit.singular_values;
+  const Eigen::Vector3d sv = fit.singularValues();
   line(fmt::format("sigma(C) {:.6g}, {:.6g}, {:.6g}", sv(0), sv(1), sv(2)));
   line(fmt::format("eq. 24   correction {}", fit.reflection_corrected ? "APPLIED" : "not needed"));
   if (fit.handedness) {
@@ -38,10 +38,11 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
   }
   line(fmt::format("RMS      {:.6g} mm", fit.rms));
   std::size_t width = 8;
-  for (const LandmarkResidual& r : fit.landmarks) width = std::max(width, r.name.size());
+  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) width = std::max(width, fit.landmarkName(i).size());
   line(fmt::format("  {:<{}}  {:>8} {:>10} {:>10} {:>10} {:>10}", "landmark", width, "weight", "dx", "dy", "dz",
                    "distance"));
-  for (const LandmarkResidual& r : fit.landmarks) {
+  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) {
+    const LandmarkResidual r = fit.landmark(i);
     line(fmt::format("  {:<{}}  {:8.4g} {:10.4f} {:10.4f} {:10.4f} {:10.4f}{}", r.name, width, r.weight,
                      r.residual.x(), r.residual.y(), r.residual.z(), r.distance,
                      r.weight > 0.0 ? "" : "  (missing: predicted, not fitted)"));

@@ -48,7 +48,8 @@ Table fitTable(const StudyReport& report) {
 Table residualTable(const BoneReport& bone) {
   Table t;
   t.header = {"landmark", "weight", "dx (mm)", "dy (mm)", "dz (mm)", "distance (mm)"};
-  for (const LandmarkResidual& r : bone.fit.landmarks) {
+  for (Eigen::Index i = 0; i < bone.fit.landmarkCount(); ++i) {
+    const LandmarkResidual r = bone.fit.landmark(i);
     t.rows.push_back({r.name, fmt::format("{:g}", r.weight), cell(r.residual.x(), 2), cell(r.residual.y(), 2),
                       cell(r.residual.z(), 2), cell(r.distance, 2)});
     t.emphasised.push_back(false);

@@ -1,0 +1,43 @@
+#pragma once
+// The fast 3 x 3 step of the fit: the proper rotation R maximising tr(R^T C), found as
+// the dominant eigenvector of Horn's (1987) symmetric 4 x 4 matrix N(C), with the
+// eigenvalue by Newton's method on the characteristic quartic (Theobald 2005, "QCP")
+// and the eigenvector as a column of adj(N - lambda I). It is exact to rounding
+// only where the dominant eigenvalue is well separated; it says so, and the caller
+// falls back to the SVD (eq. 20) otherwise. Private to the fit module.
+
+#include <Eigen/Core>
+
+#include <optional>
+
+namespace osteoscale::detail {
+
+/// Invariants of C that bound its singular values without computing them.
+struct CrossInvariants {
+  double frobenius2 = 0.0;  ///< ||C||_F^2 = s1^2 + s2^2 + s3^2
+  double cofactor2 = 0.0;   ///< ||cof C||_F^2 = s1^2 s2^2 + s1^2 s3^2 + s2^2 s3^2
+  double determinant = 0.0; ///< det C = +-s1 s2 s3
+};
+
+CrossInvariants crossInvariants(const Eigen::Matrix3d& C);
+
+/// Guaranteed lower bound on sigma2 / sigma1: sigma2^2/sigma1^2 >= cof^2 / (3 ||C||^4),
+/// because cof^2 <= 3 s1^2 s2^2 and ||C||^2 >= s1^2.
+double sigmaRatio21LowerBound(const CrossInvariants& inv);
+/// Guaranteed lower bound on sigma3 / sigma1: |det C| = s1 s2 s3 <= s1^2 s3 and ||C||^3 >= s1^3.
+double sigmaRatio31LowerBound(const CrossInvariants& inv);
+
+struct ProperRotation {
+  Eigen::Matrix3d rotation;  ///< det +1
+  double trace_rc = 0.0;     ///< tr(R^T C) = s1 + s2 + sign(det C) s3
+};
+
+/// The best proper rotation for C, or nothing when the eigen-gap of N relative to its
+/// dominant eigenvalue is below @p min_relative_gap or Newton does not converge; then
+/// the result could lose accuracy, and the SVD must decide.
+/// @param upper_bound  an upper bound on the dominant eigenvalue, e.g. sigma_x sigma_y
+///                     (nuclear norm of C <= ||X||_F ||Y||_F), the start of Newton's method.
+std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
+                                                 double upper_bound, double min_relative_gap);
+
+}  // namespace osteoscale::detail
