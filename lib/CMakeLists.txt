@@ -35,10 +35,16 @@ osteoscale_module(landmarks
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml)
 
 osteoscale_module(fit
-  SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
-          src/fit/error_prediction.cpp
+  SOURCES src/fit/moments.cpp src/fit/sum_kernels.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp
+          src/fit/helical.cpp src/fit/error_prediction.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
+# The AVX2/FMA loops of a fit, chosen at run time (per-function target attributes, so
+# the library keeps the x86-64 baseline).
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
+  target_sources(osteoscale_fit PRIVATE src/fit/sum_kernels_avx2.cpp)
+  target_compile_definitions(osteoscale_fit PRIVATE OSTEOSCALE_AVX2_KERNELS)
+endif()
 
 osteoscale_module(crossval
   SOURCES src/crossval/leave_one_out.cpp

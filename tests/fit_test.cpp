@@ -257,7 +257,7 @@ TEST(Weights, WeightsChangeTheFitWhenTheDataAreNoisy) {
   const FitResult a = fitSimilarity(k.x, k.y, ones(6));
   const FitResult b = fitSimilarity(k.x, k.y, w);
   EXPECT_GT((a.transform.translation - b.transform.translation).norm(), 1.0);
-  EXPECT_LT(b.distances(1), a.distances(1));
+  EXPECT_LT(b.distance(1), a.distance(1));
 }
 
 TEST(Weights, NegativeOrNonFiniteWeightsAreErrors) {

@@ -160,7 +160,6 @@ struct FitResult {
   /// Every landmark given, in input order, as columns: s R x + v - y, mm; NaN where a
   /// missing landmark has no coordinates.
   Eigen::Matrix3Xd residuals;
-  Eigen::VectorXd distances;  ///< |residual| per landmark, mm
   Eigen::VectorXd weights;    ///< as given
   /// As given; empty when the fit was called without names ("#1", "#2", ... then).
   std::vector<std::string> names;
@@ -178,6 +177,8 @@ struct FitResult {
   Eigen::Vector3d singularValues() const;
 
   Eigen::Index landmarkCount() const { return residuals.cols(); }
+  /// |residual| of landmark i, mm.
+  double distance(Eigen::Index i) const { return residuals.col(i).norm(); }
   /// The name given, or "#i" (1-based) when the fit had none.
   std::string landmarkName(Eigen::Index i) const;
   LandmarkResidual landmark(Eigen::Index i) const;

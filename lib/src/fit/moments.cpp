@@ -1,5 +1,7 @@
 #include "osteoscale/fit.h"
 
+#include "sum_kernels.h"
+
 namespace osteoscale {
 
 CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
@@ -12,38 +14,23 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
 
   // One pass over the data: every sum about the origin (x0, y0) = the first landmark
   // with w > 0, so the products are of the spread and not of the distance from the
-  // frame's origin (1e6 mm away loses nothing). Plain scalars in registers; no Eigen
-  // temporaries in the loop.
-  const double* xs = source.data();
-  const double* ys = target.data();
-  const double* ws = weights.data();
-  const double x0 = xs[3 * first], x1 = xs[3 * first + 1], x2 = xs[3 * first + 2];
-  const double y0 = ys[3 * first], y1 = ys[3 * first + 1], y2 = ys[3 * first + 2];
-  double total = 0.0;
-  double sx0 = 0.0, sx1 = 0.0, sx2 = 0.0, sy0 = 0.0, sy1 = 0.0, sy2 = 0.0;
-  double c00 = 0.0, c01 = 0.0, c02 = 0.0, c10 = 0.0, c11 = 0.0, c12 = 0.0, c20 = 0.0, c21 = 0.0, c22 = 0.0;
-  double a00 = 0.0, a01 = 0.0, a02 = 0.0, a11 = 0.0, a12 = 0.0, a22 = 0.0;  // source scatter
-  double b00 = 0.0, b01 = 0.0, b02 = 0.0, b11 = 0.0, b12 = 0.0, b22 = 0.0;  // target scatter
-  Eigen::Index count = 0;
-  for (Eigen::Index i = first; i < n; ++i) {
-    const double w2 = ws[i] * ws[i];
-    if (w2 == 0.0) continue;  // missing: its coordinates may be NaN
-    ++count;
-    const double* x = xs + 3 * i;
-    const double* y = ys + 3 * i;
-    const double dx0 = x[0] - x0, dx1 = x[1] - x1, dx2 = x[2] - x2;
-    const double dy0 = y[0] - y0, dy1 = y[1] - y1, dy2 = y[2] - y2;
-    const double wx0 = w2 * dx0, wx1 = w2 * dx1, wx2 = w2 * dx2;
-    const double wy0 = w2 * dy0, wy1 = w2 * dy1, wy2 = w2 * dy2;
-    total += w2;
-    sx0 += wx0, sx1 += wx1, sx2 += wx2;
-    sy0 += wy0, sy1 += wy1, sy2 += wy2;
-    c00 += dy0 * wx0, c01 += dy0 * wx1, c02 += dy0 * wx2;
-    c10 += dy1 * wx0, c11 += dy1 * wx1, c12 += dy1 * wx2;
-    c20 += dy2 * wx0, c21 += dy2 * wx1, c22 += dy2 * wx2;
-    a00 += dx0 * wx0, a01 += dx0 * wx1, a02 += dx0 * wx2, a11 += dx1 * wx1, a12 += dx1 * wx2, a22 += dx2 * wx2;
-    b00 += dy0 * wy0, b01 += dy0 * wy1, b02 += dy0 * wy2, b11 += dy1 * wy1, b12 += dy1 * wy2, b22 += dy2 * wy2;
-  }
+  // frame's origin (1e6 mm away loses nothing).
+  const double* origin_x = source.data() + 3 * first;
+  const double* origin_y = target.data() + 3 * first;
+  const double x0 = origin_x[0], x1 = origin_x[1], x2 = origin_x[2];
+  const double y0 = origin_y[0], y1 = origin_y[1], y2 = origin_y[2];
+  detail::ShiftedSums sums;
+  detail::accumulateShiftedSums()(origin_x, origin_y, weights.data() + first, n - first, origin_x, origin_y, sums);
+  const double total = sums.total;
+  const double sx0 = sums.sx[0], sx1 = sums.sx[1], sx2 = sums.sx[2];
+  const double sy0 = sums.sy[0], sy1 = sums.sy[1], sy2 = sums.sy[2];
+  const double c00 = sums.yx[0], c01 = sums.yx[1], c02 = sums.yx[2], c10 = sums.yx[3], c11 = sums.yx[4],
+               c12 = sums.yx[5], c20 = sums.yx[6], c21 = sums.yx[7], c22 = sums.yx[8];
+  const double a00 = sums.xx[0], a01 = sums.xx[1], a02 = sums.xx[2], a11 = sums.xx[3], a12 = sums.xx[4],
+               a22 = sums.xx[5];
+  const double b00 = sums.yy[0], b01 = sums.yy[1], b02 = sums.yy[2], b11 = sums.yy[3], b12 = sums.yy[4],
+               b22 = sums.yy[5];
+  const Eigen::Index count = sums.count;
 
   // Means (eqs. 30, 31) about the shifted origin, then the centred second moments
   // (eq. 32 centred as eq. 19): sum w^2 (y - ybar)(x - xbar)^T / W = S_yx / W - ybar' xbar'^T.

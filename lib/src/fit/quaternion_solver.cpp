@@ -38,32 +38,38 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
                                                  double upper_bound, double min_relative_gap) {
   if (!(upper_bound > 0.0) || !std::isfinite(upper_bound)) return std::nullopt;
   // Horn's N with S_ab = sum x_a y_b = C(b, a); q^T N q = tr(R(q)^T C) for unit q.
+  // Plain scalars throughout: this runs once per fit and per fold, and Eigen's
+  // comma-initialised matrices read back with packed loads stall store forwarding.
   const double sxx = C(0, 0), syy = C(1, 1), szz = C(2, 2);
   const double sxy = C(1, 0), syx = C(0, 1), sxz = C(2, 0), szx = C(0, 2), syz = C(2, 1), szy = C(1, 2);
-  Eigen::Matrix4d N;
-  N << sxx + syy + szz, syz - szy, szx - sxz, sxy - syx,  //
-      syz - szy, sxx - syy - szz, sxy + syx, szx + sxz,    //
-      szx - sxz, sxy + syx, -sxx + syy - szz, syz + szy,   //
-      sxy - syx, szx + sxz, syz + szy, -sxx - syy + szz;
+  const double n00 = sxx + syy + szz, n01 = syz - szy, n02 = szx - sxz, n03 = sxy - syx;
+  const double n11 = sxx - syy - szz, n12 = sxy + syx, n13 = szx + sxz;
+  const double n22 = -sxx + syy - szz, n23 = syz + szy;
+  const double n33 = -sxx - syy + szz;
 
   // det(N - l I) = l^4 + c2 l^2 + c1 l + c0: N is traceless, c2 = -2 ||C||^2, c1 = -8 det C.
   const double c2 = -2.0 * inv.frobenius2;
   const double c1 = -8.0 * inv.determinant;
-  // c0 = det N by Laplace expansion in the 2 x 2 minors of rows 0-1 and rows 2-3.
-  const auto minor01 = [&](int a, int b) { return N(0, a) * N(1, b) - N(0, b) * N(1, a); };
-  const auto minor23 = [&](int a, int b) { return N(2, a) * N(3, b) - N(2, b) * N(3, a); };
-  const double c0 = minor01(0, 1) * minor23(2, 3) - minor01(0, 2) * minor23(1, 3) + minor01(0, 3) * minor23(1, 2) +
-                    minor01(1, 2) * minor23(0, 3) - minor01(1, 3) * minor23(0, 2) + minor01(2, 3) * minor23(0, 1);
+  // c0 = det N by Laplace expansion in the 2 x 2 minors of rows 0-1 (u) and rows 2-3 (t).
+  const auto det4 = [](double a00, double a01, double a02, double a03, double a11, double a12, double a13,
+                       double a22, double a23, double a33) {
+    // Symmetric: a_ji = a_ij.
+    const double u01 = a00 * a11 - a01 * a01, u02 = a00 * a12 - a02 * a01, u03 = a00 * a13 - a03 * a01;
+    const double u12 = a01 * a12 - a02 * a11, u13 = a01 * a13 - a03 * a11, u23 = a02 * a13 - a03 * a12;
+    const double t01 = a02 * a13 - a12 * a03, t02 = a02 * a23 - a22 * a03, t03 = a02 * a33 - a23 * a03;
+    const double t12 = a12 * a23 - a22 * a13, t13 = a12 * a33 - a23 * a13, t23 = a22 * a33 - a23 * a23;
+    return u01 * t23 - u02 * t13 + u03 * t12 + u12 * t03 - u13 * t02 + u23 * t01;
+  };
+  const double c0 = det4(n00, n01, n02, n03, n11, n12, n13, n22, n23, n33);
 
   // Newton from above the largest root: the quartic has real roots only, so above the
   // largest it is increasing and convex and the iteration descends monotonically to it.
   double lambda = upper_bound;
-  double slope = 0.0;
   bool converged = false;
   for (int iteration = 0; iteration < 64; ++iteration) {
     const double l2 = lambda * lambda;
     const double p = ((l2 + c2) * lambda + c1) * lambda + c0;
-    slope = (4.0 * l2 + 2.0 * c2) * lambda + c1;
+    const double slope = (4.0 * l2 + 2.0 * c2) * lambda + c1;
     if (!(slope > 0.0)) return std::nullopt;
     const double step = p / slope;
     lambda -= step;
@@ -75,49 +81,54 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   if (!converged || !(lambda > 0.0)) return std::nullopt;
   // P'(l1) = prod_{j != 1} (l1 - l_j) = 8 (s2 + s3')(s1 + s3')(s1 + s2) <= 32 (l1 - l2)/2 l1^2,
   // so this bounds the relative gap (l1 - l2) / (2 l1) from below.
-  slope = (4.0 * lambda * lambda + 2.0 * c2) * lambda + c1;
+  const double slope = (4.0 * lambda * lambda + 2.0 * c2) * lambda + c1;
   if (!(slope >= 32.0 * min_relative_gap * lambda * lambda * lambda)) return std::nullopt;
 
   // adj(N - l1 I) = prod_{j != 1}(l_j - l1) q q^T: its column with the largest diagonal
-  // entry is the eigenvector along its largest, best-determined component.
-  Eigen::Matrix4d M = N;
-  M.diagonal().array() -= lambda;
-  const auto m01 = [&](int a, int b) { return M(0, a) * M(1, b) - M(0, b) * M(1, a); };
-  const auto m23 = [&](int a, int b) { return M(2, a) * M(3, b) - M(2, b) * M(3, a); };
-  const double s0 = m01(0, 1), s1 = m01(0, 2), s2 = m01(0, 3), s3 = m01(1, 2), s4 = m01(1, 3), s5 = m01(2, 3);
-  const double t0 = m23(0, 1), t1 = m23(0, 2), t2 = m23(0, 3), t3 = m23(1, 2), t4 = m23(1, 3), t5 = m23(2, 3);
-  Eigen::Matrix4d adj;
-  adj(0, 0) = M(1, 1) * t5 - M(1, 2) * t4 + M(1, 3) * t3;
-  adj(1, 0) = -M(1, 0) * t5 + M(1, 2) * t2 - M(1, 3) * t1;
-  adj(2, 0) = M(1, 0) * t4 - M(1, 1) * t2 + M(1, 3) * t0;
-  adj(3, 0) = -M(1, 0) * t3 + M(1, 1) * t1 - M(1, 2) * t0;
-  adj(0, 1) = -M(0, 1) * t5 + M(0, 2) * t4 - M(0, 3) * t3;
-  adj(1, 1) = M(0, 0) * t5 - M(0, 2) * t2 + M(0, 3) * t1;
-  adj(2, 1) = -M(0, 0) * t4 + M(0, 1) * t2 - M(0, 3) * t0;
-  adj(3, 1) = M(0, 0) * t3 - M(0, 1) * t1 + M(0, 2) * t0;
-  adj(0, 2) = M(3, 1) * s5 - M(3, 2) * s4 + M(3, 3) * s3;
-  adj(1, 2) = -M(3, 0) * s5 + M(3, 2) * s2 - M(3, 3) * s1;
-  adj(2, 2) = M(3, 0) * s4 - M(3, 1) * s2 + M(3, 3) * s0;
-  adj(3, 2) = -M(3, 0) * s3 + M(3, 1) * s1 - M(3, 2) * s0;
-  adj(0, 3) = -M(2, 1) * s5 + M(2, 2) * s4 - M(2, 3) * s3;
-  adj(1, 3) = M(2, 0) * s5 - M(2, 2) * s2 + M(2, 3) * s1;
-  adj(2, 3) = -M(2, 0) * s4 + M(2, 1) * s2 - M(2, 3) * s0;
-  adj(3, 3) = M(2, 0) * s3 - M(2, 1) * s1 + M(2, 2) * s0;
-  Eigen::Index column = 0;
-  adj.diagonal().cwiseAbs().maxCoeff(&column);
-  Eigen::Vector4d q = adj.col(column);
-  const double norm = q.norm();
-  if (!(norm > 0.0) || !std::isfinite(norm)) return std::nullopt;
-  q /= norm;
+  // entry is the eigenvector along its largest, best-determined component. M = N - l1 I
+  // is symmetric, so its adjugate is too, and a column is a row of cofactors.
+  const double m00 = n00 - lambda, m11 = n11 - lambda, m22 = n22 - lambda, m33 = n33 - lambda;
+  const double m01 = n01, m02 = n02, m03 = n03, m12 = n12, m13 = n13, m23 = n23;
+  // 2 x 2 minors of rows 2-3 (t) and rows 0-1 (u), by their column pairs.
+  const double t01 = m02 * m13 - m12 * m03, t02 = m02 * m23 - m22 * m03, t03 = m02 * m33 - m23 * m03;
+  const double t12 = m12 * m23 - m22 * m13, t13 = m12 * m33 - m23 * m13, t23 = m22 * m33 - m23 * m23;
+  const double u01 = m00 * m11 - m01 * m01, u02 = m00 * m12 - m02 * m01, u03 = m00 * m13 - m03 * m01;
+  const double u12 = m01 * m12 - m02 * m11, u13 = m01 * m13 - m03 * m11, u23 = m02 * m13 - m03 * m12;
+  const double d0 = m11 * t23 - m12 * t13 + m13 * t12;
+  const double d1 = m00 * t23 - m02 * t03 + m03 * t02;
+  const double d2 = m03 * u13 - m13 * u03 + m33 * u01;
+  const double d3 = m02 * u12 - m12 * u02 + m22 * u01;
+  double q[4];
+  const double a0 = std::abs(d0), a1 = std::abs(d1), a2 = std::abs(d2), a3 = std::abs(d3);
+  if (a0 >= a1 && a0 >= a2 && a0 >= a3) {
+    q[0] = d0, q[1] = -m01 * t23 + m02 * t13 - m03 * t12, q[2] = m01 * t13 - m11 * t03 + m13 * t01,
+    q[3] = -m01 * t12 + m11 * t02 - m12 * t01;
+  } else if (a1 >= a2 && a1 >= a3) {
+    q[0] = -m01 * t23 + m12 * t03 - m13 * t02, q[1] = d1, q[2] = -m00 * t13 + m01 * t03 - m03 * t01,
+    q[3] = m00 * t12 - m01 * t02 + m02 * t01;
+  } else if (a2 >= a3) {
+    q[0] = m13 * u23 - m23 * u13 + m33 * u12, q[1] = -m03 * u23 + m23 * u03 - m33 * u02, q[2] = d2,
+    q[3] = -m03 * u12 + m13 * u02 - m23 * u01;
+  } else {
+    q[0] = -m12 * u23 + m22 * u13 - m23 * u12, q[1] = m02 * u23 - m22 * u03 + m23 * u02,
+    q[2] = -m02 * u13 + m12 * u03 - m23 * u01, q[3] = d3;
+  }
+  const double norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
+  if (!(norm2 > 0.0) || !std::isfinite(norm2)) return std::nullopt;
+  const double scale = 1.0 / std::sqrt(norm2);
+  const double w = q[0] * scale, x = q[1] * scale, y = q[2] * scale, z = q[3] * scale;
 
-  const double w = q(0), x = q(1), y = q(2), z = q(3);
+  const double r00 = w * w + x * x - y * y - z * z, r01 = 2.0 * (x * y - w * z), r02 = 2.0 * (x * z + w * y);
+  const double r10 = 2.0 * (x * y + w * z), r11 = w * w - x * x + y * y - z * z, r12 = 2.0 * (y * z - w * x);
+  const double r20 = 2.0 * (x * z - w * y), r21 = 2.0 * (y * z + w * x), r22 = w * w - x * x - y * y + z * z;
   ProperRotation result;
   Eigen::Matrix3d& R = result.rotation;
-  R << w * w + x * x - y * y - z * z, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),  //
-      2.0 * (x * y + w * z), w * w - x * x + y * y - z * z, 2.0 * (y * z - w * x),  //
-      2.0 * (x * z - w * y), 2.0 * (y * z + w * x), w * w - x * x - y * y + z * z;
+  R(0, 0) = r00, R(0, 1) = r01, R(0, 2) = r02;
+  R(1, 0) = r10, R(1, 1) = r11, R(1, 2) = r12;
+  R(2, 0) = r20, R(2, 1) = r21, R(2, 2) = r22;
   // From R itself rather than from lambda: it is what the scale (eq. 27) must match.
-  result.trace_rc = R.cwiseProduct(C).sum();
+  result.trace_rc = r00 * C(0, 0) + r01 * C(0, 1) + r02 * C(0, 2) + r10 * C(1, 0) + r11 * C(1, 1) + r12 * C(1, 2) +
+                    r20 * C(2, 0) + r21 * C(2, 1) + r22 * C(2, 2);
   return result;
 }
 

@@ -5,6 +5,7 @@
 #include "osteoscale/helical.h"
 
 #include "quaternion_solver.h"
+#include "sum_kernels.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
@@ -368,34 +369,24 @@ struct ResidualSums {
 
 ResidualSums computeResiduals(const SimilarityTransform& fit, const SimilarityTransform* rival,
                               const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals, Eigen::VectorXd& distances) {
-  const Eigen::Index n = source.cols();
-  const Eigen::Matrix3d A = fit.scale * fit.rotation;
-  const Eigen::Vector3d v = fit.translation;
-  const double* xs = source.data();
-  const double* ys = target.data();
-  const double* ws = weights.data();
-  double* rs = residuals.data();
-  double* ds = distances.data();
-  ResidualSums sums;
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double x0 = xs[3 * i], x1 = xs[3 * i + 1], x2 = xs[3 * i + 2];
-    const double r0 = A(0, 0) * x0 + A(0, 1) * x1 + A(0, 2) * x2 + v(0) - ys[3 * i];
-    const double r1 = A(1, 0) * x0 + A(1, 1) * x1 + A(1, 2) * x2 + v(1) - ys[3 * i + 1];
-    const double r2 = A(2, 0) * x0 + A(2, 1) * x1 + A(2, 2) * x2 + v(2) - ys[3 * i + 2];
-    const double d2 = r0 * r0 + r1 * r1 + r2 * r2;
-    rs[3 * i] = r0, rs[3 * i + 1] = r1, rs[3 * i + 2] = r2;
-    ds[i] = std::sqrt(d2);
-    const double w2 = ws[i] * ws[i];
-    if (w2 != 0.0) sums.fit += w2 * d2;  // a missing landmark's NaN stays out
-  }
-  if (rival) {
-    for (Eigen::Index i = 0; i < n; ++i) {
-      const double w2 = ws[i] * ws[i];
-      if (w2 != 0.0) {
-        sums.rival += w2 * (rival->apply(Eigen::Vector3d(source.col(i))) - target.col(i)).squaredNorm();
-      }
+                              const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
+  const auto mapOf = [](const SimilarityTransform& t) {
+    detail::ResidualMap map;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) map.A[3 * r + c] = t.scale * t.rotation(r, c);
+      map.v[r] = t.translation(r);
     }
+    return map;
+  };
+  const Eigen::Index n = source.cols();
+  ResidualSums sums;
+  sums.fit = detail::computeResiduals()(mapOf(fit), source.data(), target.data(), weights.data(), n,
+                                        residuals.data());
+  if (rival) {
+    // Into scratch columns: only the rival's sum is kept. Allow mode only.
+    Eigen::Matrix3Xd scratch(3, n);
+    sums.rival = detail::computeResiduals()(mapOf(*rival), source.data(), target.data(), weights.data(), n,
+                                            scratch.data());
   }
   return sums;
 }
@@ -414,7 +405,7 @@ LandmarkResidual FitResult::landmark(Eigen::Index i) const {
   r.name = landmarkName(i);
   r.weight = weights(i);
   r.residual = residuals.col(i);
-  r.distance = distances(i);
+  r.distance = distance(i);
   return r;
 }
 
@@ -453,10 +444,9 @@ void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targe
   result.mirror_plane.reset();
 
   result.residuals.resize(3, n);
-  result.distances.resize(n);
   const SimilarityTransform* rival = solution.rival ? &*solution.rival : nullptr;
   const ResidualSums sums =
-      computeResiduals(solution.transform, rival, source, target, weights, result.residuals, result.distances);
+      computeResiduals(solution.transform, rival, source, target, weights, result.residuals);
   result.rms = std::sqrt(sums.fit / result.total_weight);
   if (rival) {
     HandednessDecision& decision = *result.handedness;

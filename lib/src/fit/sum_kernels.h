@@ -1,0 +1,50 @@
+#pragma once
+// The two O(n) loops of a fit, over raw column-major 3 x n data: the shifted moment sums
+// and the residual columns. A portable version of each, and an AVX2/FMA version chosen
+// at run time where the CPU has it (x86-64 builds with GCC or Clang). Both visit the
+// same terms; they differ only in the order of the additions. Private to the fit module.
+
+#include <cstddef>
+
+namespace osteoscale::detail {
+
+/// Sums about the origin (ox, oy) over the columns with w != 0 (w^2 weights):
+/// sum w^2, sum w^2 dx, sum w^2 dy, sum w^2 dy dx^T (row-major), and the upper
+/// triangles (00, 01, 02, 11, 12, 22) of sum w^2 dx dx^T and sum w^2 dy dy^T.
+struct ShiftedSums {
+  std::ptrdiff_t count = 0;
+  double total = 0.0;
+  double sx[3] = {0, 0, 0};
+  double sy[3] = {0, 0, 0};
+  double yx[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
+  double xx[6] = {0, 0, 0, 0, 0, 0};
+  double yy[6] = {0, 0, 0, 0, 0, 0};
+};
+
+/// The affine map of a residual pass, r = A x + v - y, A row-major.
+struct ResidualMap {
+  double A[9];
+  double v[3];
+};
+
+using AccumulateFn = void (*)(const double* x, const double* y, const double* w, std::ptrdiff_t n,
+                              const double* ox, const double* oy, ShiftedSums& sums);
+/// Writes r_i (3 per column); returns sum over w_i != 0 of w_i^2 |r_i|^2.
+using ResidualFn = double (*)(const ResidualMap& map, const double* x, const double* y, const double* w,
+                              std::ptrdiff_t n, double* r);
+
+void accumulateShiftedSumsPortable(const double* x, const double* y, const double* w, std::ptrdiff_t n,
+                                   const double* ox, const double* oy, ShiftedSums& sums);
+double computeResidualsPortable(const ResidualMap& map, const double* x, const double* y, const double* w,
+                                std::ptrdiff_t n, double* r);
+
+/// The AVX2/FMA versions (with AVX-512VL's registers where present), or nullptr where
+/// this build or this CPU has none.
+AccumulateFn accumulateShiftedSumsAvx2();
+ResidualFn computeResidualsAvx2();
+
+/// The fastest version this CPU runs.
+AccumulateFn accumulateShiftedSums();
+ResidualFn computeResiduals();
+
+}  // namespace osteoscale::detail
