@@ -30,6 +30,13 @@ struct FiducialConfiguration {
   double predictTre(const Eigen::Vector3d& point, double fle) const;
 };
 
+/// The TRE of FiducialConfiguration::predictTre straight from the source moments, without
+/// their eigen-decomposition: with M = tr(S) I - S, whose eigenvalues are the f_k^2,
+///     sum_k d_k^2 / f_k^2 = tr(M^-1) |p|^2 - p^T M^-1 p,   p = point - centroid,
+/// because d_k^2 = |p|^2 - p_k^2 in principal coordinates. Infinite where M is singular
+/// (collinear fiducials). What leave-one-out evaluates once per fold.
+double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, double fle);
+
 /// RMS FLE estimated from a fit's RMS residual (FRE). The rigid expectation
 /// FRE^2 = (1 - 2/N) FLE^2 counts 6 fitted parameters against 3N coordinates; a
 /// similarity fit has 7, so FRE^2 = (1 - p/(3N)) FLE^2 with p = 6 or 7.

@@ -131,10 +131,13 @@ struct MomentSolution {
 
 /// Solves the fit from moments (eqs. 20, 24, 27 corrected, 28).
 /// @param context  describes the landmarks in error messages, e.g. "landmarks [a, b, c]".
+/// @param near     the solution for nearby moments (a leave-one-out fold's full set), to
+///                 start the fast solver's iteration from; the result does not depend on it
+///                 beyond rounding, only the number of iterations does.
 /// @throws TooFewLandmarksError, CoincidentPointsError, CollinearPointsError,
 ///         RankDeficientError, HandednessUndecidableError
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context = "the landmarks");
+                                std::string_view context = "the landmarks", const MomentSolution* near = nullptr);
 
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {

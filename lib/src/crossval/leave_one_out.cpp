@@ -33,24 +33,31 @@ void completeFold(CrossValidationFold& fold) {
   }
 }
 
-FoldStatistics statistics(std::vector<double> values) {
+/// Mean, median, max and RMS of the finite values; the median by selection, O(n).
+FoldStatistics statistics(std::vector<double>& values) {
   values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
   if (values.empty()) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  std::sort(values.begin(), values.end());
   double sum = 0.0;
   double sum_squares = 0.0;
+  double max = values.front();
   for (double v : values) {
     sum += v;
     sum_squares += v * v;
+    max = std::max(max, v);
   }
   const std::size_t n = values.size();
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  double median = *middle;
+  // Even n: the other middle value is the largest of the lower half.
+  if (n % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), middle));
   FoldStatistics stats;
   stats.mean = sum / static_cast<double>(n);
-  stats.median = n % 2 == 1 ? values[n / 2] : 0.5 * (values[n / 2 - 1] + values[n / 2]);
-  stats.max = values.back();
+  stats.median = median;
+  stats.max = max;
   stats.rms = std::sqrt(sum_squares / static_cast<double>(n));
   return stats;
 }
@@ -60,6 +67,9 @@ void summarize(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
   summary.folds = static_cast<Eigen::Index>(result.folds.size());
   std::vector<double> distance, tre, relative[3], absolute[3];
+  const std::size_t n = result.folds.size();
+  distance.reserve(n), tre.reserve(n);
+  for (int k = 0; k < 3; ++k) relative[k].reserve(n), absolute[k].reserve(n);
   for (const CrossValidationFold& fold : result.folds) {
     if (fold.degenerate) {
       ++summary.degenerate_folds;
@@ -102,8 +112,7 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 
 /// The TRE predicted at the left-out source point from the fold's configuration.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, FitMode mode) {
-  const double fle = estimateFle(fold_rms, fold_moments.count, mode);
-  return FiducialConfiguration::fromSourceMoments(fold_moments).predictTre(point, fle);
+  return predictTre(fold_moments, point, estimateFle(fold_rms, fold_moments.count, mode));
 }
 
 }  // namespace
@@ -139,37 +148,49 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
     sum_yy.noalias() += w2 * yi * yi.transpose();
   }
 
+  // The full set's solution starts each fold's iteration: a fold's moments differ from
+  // it by O(1/n), so Newton starts within O(1/n^2) of the fold's root.
+  std::optional<MomentSolution> full_solution;
+  try {
+    CentredMoments centred = full;
+    centred.source_mean.setZero();
+    centred.target_mean.setZero();
+    full_solution = solveFromMoments(centred, options.fit, "all landmarks");
+  } catch (const FitError&) {
+    // No hint: every fold starts cold (and reports its own degeneracy).
+  }
+  const MomentSolution* near = full_solution ? &*full_solution : nullptr;
+
   CrossValidationResult result;
   result.options = options;
+  result.folds.reserve(static_cast<std::size_t>(n));
   for (Eigen::Index j = 0; j < n; ++j) {
     const double w2 = w(j) * w(j);
     if (w2 == 0.0) continue;  // a missing landmark is neither a fold nor used
-    CrossValidationFold fold;
+    CrossValidationFold& fold = result.folds.emplace_back();
     fold.name = pairs.names[static_cast<std::size_t>(j)];
     fold.measured = y.col(j);
     const Eigen::Vector3d xj = x.col(j) - full.source_mean;
     const Eigen::Vector3d yj = y.col(j) - full.target_mean;
 
     // Downdate: subtract landmark j's terms, then centre (C = S_yx/W - ybar xbar^T).
+    // One reciprocal instead of 27 divisions.
     CentredMoments m;
     m.count = full.count - 1;
     m.total_weight = total - w2;
-    m.source_mean = (sum_x - w2 * xj) / m.total_weight;
-    m.target_mean = (sum_y - w2 * yj) / m.total_weight;
-    m.cross_dispersion =
-        (sum_yx - w2 * yj * xj.transpose()) / m.total_weight - m.target_mean * m.source_mean.transpose();
-    m.source_scatter =
-        (sum_xx - w2 * xj * xj.transpose()) / m.total_weight - m.source_mean * m.source_mean.transpose();
-    m.target_scatter =
-        (sum_yy - w2 * yj * yj.transpose()) / m.total_weight - m.target_mean * m.target_mean.transpose();
+    const double inv = 1.0 / m.total_weight;
+    m.source_mean = (sum_x - w2 * xj) * inv;
+    m.target_mean = (sum_y - w2 * yj) * inv;
+    m.cross_dispersion.noalias() = (sum_yx - w2 * yj * xj.transpose()) * inv - m.target_mean * m.source_mean.transpose();
+    m.source_scatter.noalias() = (sum_xx - w2 * xj * xj.transpose()) * inv - m.source_mean * m.source_mean.transpose();
+    m.target_scatter.noalias() = (sum_yy - w2 * yj * yj.transpose()) * inv - m.target_mean * m.target_mean.transpose();
     runFold(fold, [&] {
-      const MomentSolution solution = solveFromMoments(m, options.fit, "the remaining landmarks");
+      const MomentSolution solution = solveFromMoments(m, options.fit, "the remaining landmarks", near);
       fold.predicted = solution.transform.apply(xj) + full.target_mean;
       fold.fold_rms = solution.rms_from_moments;
       fold.mirrored = solution.mirrored;
       fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
     });
-    result.folds.push_back(std::move(fold));
   }
   summarize(result);
   return result;
@@ -180,6 +201,7 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
   const Eigen::Index n = pairs.source.cols();
   CrossValidationResult result;
   result.options = options;
+  result.folds.reserve(static_cast<std::size_t>(n));
   for (Eigen::Index j = 0; j < n; ++j) {
     if (pairs.weights(j) == 0.0) continue;
     CrossValidationFold fold;

@@ -31,6 +31,23 @@ double FiducialConfiguration::predictTre(const Eigen::Vector3d& point, double fl
   return std::sqrt(fle * fle / static_cast<double>(count) * (1.0 + ratio_sum / 3.0));
 }
 
+double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, double fle) {
+  const Eigen::Matrix3d& S = moments.source_scatter;
+  const double trace = S(0, 0) + S(1, 1) + S(2, 2);
+  // M = tr(S) I - S and its cofactors (M^-1 = cofactor / det), on scalars.
+  const double m00 = trace - S(0, 0), m11 = trace - S(1, 1), m22 = trace - S(2, 2);
+  const double m01 = -S(0, 1), m02 = -S(0, 2), m12 = -S(1, 2);
+  const double k00 = m11 * m22 - m12 * m12, k11 = m00 * m22 - m02 * m02, k22 = m00 * m11 - m01 * m01;
+  const double k01 = m02 * m12 - m01 * m22, k02 = m01 * m12 - m02 * m11, k12 = m01 * m02 - m00 * m12;
+  const double det = m00 * k00 + m01 * k01 + m02 * k02;
+  if (!(det > 0.0)) return std::numeric_limits<double>::infinity();
+  const double p0 = point(0) - moments.source_mean(0), p1 = point(1) - moments.source_mean(1),
+               p2 = point(2) - moments.source_mean(2);
+  const double quadratic = k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 + 2.0 * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
+  const double ratio_sum = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / det;
+  return std::sqrt(fle * fle / static_cast<double>(moments.count) * (1.0 + ratio_sum / 3.0));
+}
+
 double estimateFle(double fre, Eigen::Index n, FitMode mode) {
   const double parameters = mode == FitMode::Rigid ? 6.0 : 7.0;
   const double factor = 1.0 - parameters / (3.0 * static_cast<double>(n));

@@ -24,18 +24,19 @@ CrossInvariants crossInvariants(const Eigen::Matrix3d& C) {
   return inv;
 }
 
-double sigmaRatio21LowerBound(const CrossInvariants& inv) {
-  if (!(inv.frobenius2 > 0.0)) return 0.0;
-  return std::sqrt(inv.cofactor2 / 3.0) / inv.frobenius2;
+bool sigmaRatio21AtLeast(const CrossInvariants& inv, double ratio) {
+  const double f2 = inv.frobenius2;
+  return f2 > 0.0 && inv.cofactor2 >= 3.0 * ratio * ratio * f2 * f2;
 }
 
-double sigmaRatio31LowerBound(const CrossInvariants& inv) {
-  if (!(inv.frobenius2 > 0.0)) return 0.0;
-  return std::abs(inv.determinant) / (inv.frobenius2 * std::sqrt(inv.frobenius2));
+bool sigmaRatio31AtLeast(const CrossInvariants& inv, double ratio) {
+  const double f2 = inv.frobenius2;
+  return f2 > 0.0 && inv.determinant * inv.determinant >= ratio * ratio * f2 * f2 * f2;
 }
 
 std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
-                                                 double upper_bound, double min_relative_gap) {
+                                                 double upper_bound, double min_relative_gap,
+                                                 std::optional<double> near_trace) {
   if (!(upper_bound > 0.0) || !std::isfinite(upper_bound)) return std::nullopt;
   // Horn's N with S_ab = sum x_a y_b = C(b, a); q^T N q = tr(R(q)^T C) for unit q.
   // Plain scalars throughout: this runs once per fit and per fold, and Eigen's
@@ -64,16 +65,26 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
 
   // Newton from above the largest root: the quartic has real roots only, so above the
   // largest it is increasing and convex and the iteration descends monotonically to it.
-  double lambda = upper_bound;
+  // From a close lower bound (a nearby rotation's trace), the first step lands just above
+  // the root, where the same holds; if the slope there is not positive, start again above.
+  const bool warm = near_trace && *near_trace > 0.0 && *near_trace < upper_bound;
+  double lambda = warm ? *near_trace : upper_bound;
   bool converged = false;
   for (int iteration = 0; iteration < 64; ++iteration) {
     const double l2 = lambda * lambda;
     const double p = ((l2 + c2) * lambda + c1) * lambda + c0;
     const double slope = (4.0 * l2 + 2.0 * c2) * lambda + c1;
-    if (!(slope > 0.0)) return std::nullopt;
+    if (!(slope > 0.0)) {
+      if (warm && iteration == 0) return bestProperRotation(C, inv, upper_bound, min_relative_gap);
+      return std::nullopt;
+    }
     const double step = p / slope;
     lambda -= step;
-    if (std::abs(step) <= 4.0 * std::numeric_limits<double>::epsilon() * lambda) {
+    // Newton's error after this step is at most (P''/2P') step^2 <= 3 step^2 / gap, and
+    // the gap is at least P'/(16 l^2) (see below): stop once that is below rounding, so
+    // no extra iteration is spent only to observe a negligible step.
+    const double eps = std::numeric_limits<double>::epsilon();
+    if (std::abs(step) <= 4.0 * eps * lambda || 48.0 * step * step * lambda <= eps * slope) {
       converged = true;
       break;
     }

@@ -21,11 +21,12 @@ struct CrossInvariants {
 
 CrossInvariants crossInvariants(const Eigen::Matrix3d& C);
 
-/// Guaranteed lower bound on sigma2 / sigma1: sigma2^2/sigma1^2 >= cof^2 / (3 ||C||^4),
-/// because cof^2 <= 3 s1^2 s2^2 and ||C||^2 >= s1^2.
-double sigmaRatio21LowerBound(const CrossInvariants& inv);
-/// Guaranteed lower bound on sigma3 / sigma1: |det C| = s1 s2 s3 <= s1^2 s3 and ||C||^3 >= s1^3.
-double sigmaRatio31LowerBound(const CrossInvariants& inv);
+/// True only if sigma2 / sigma1 >= ratio: sigma2^2/sigma1^2 >= cof^2 / (3 ||C||^4), because
+/// cof^2 <= 3 s1^2 s2^2 and ||C||^2 >= s1^2. (Squared: no root or division per fit.)
+bool sigmaRatio21AtLeast(const CrossInvariants& inv, double ratio);
+/// True only if sigma3 / sigma1 >= ratio: |det C| = s1 s2 s3 <= s1^2 s3 and ||C||^3 >= s1^3,
+/// so det^2 >= ratio^2 ||C||^6 suffices.
+bool sigmaRatio31AtLeast(const CrossInvariants& inv, double ratio);
 
 struct ProperRotation {
   Eigen::Matrix3d rotation;  ///< det +1
@@ -37,7 +38,11 @@ struct ProperRotation {
 /// the result could lose accuracy, and the SVD must decide.
 /// @param upper_bound  an upper bound on the dominant eigenvalue, e.g. sigma_x sigma_y
 ///                     (nuclear norm of C <= ||X||_F ||Y||_F), the start of Newton's method.
+/// @param near_trace   optionally tr(G^T C) for a nearby rotation G: a lower bound within
+///                     second order of the root, a better start; the upper bound is the
+///                     fallback when Newton cannot proceed from it.
 std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
-                                                 double upper_bound, double min_relative_gap);
+                                                 double upper_bound, double min_relative_gap,
+                                                 std::optional<double> near_trace = std::nullopt);
 
 }  // namespace osteoscale::detail

@@ -35,7 +35,9 @@ Eigen::Vector3d principalVariances(const Eigen::Matrix3d& scatter) {
 
 /// True when the spread sqrt(sigma^2) is nothing but rounding of the mean's magnitude.
 bool coincident(double dispersion, const Eigen::Vector3d& mean) {
-  return dispersion <= 0.0 || std::sqrt(dispersion) <= 64.0 * std::numeric_limits<double>::epsilon() * mean.norm();
+  // Squared on both sides: no square roots on the path of every fit.
+  const double tolerance = 64.0 * std::numeric_limits<double>::epsilon();
+  return dispersion <= 0.0 || dispersion <= tolerance * tolerance * mean.squaredNorm();
 }
 
 /// Rejects the configurations whose fit is not unique (notes/math.md), naming the
@@ -209,22 +211,36 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
 constexpr double kFastPathMinRatio = 1e-4;
 
 /// The quaternion path, or nothing when it cannot vouch for its accuracy.
+/// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
+/// start of that candidate's Newton iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
+std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
+  if (!near) return std::nullopt;
+  const auto traceWith = [&](const SimilarityTransform& t) -> std::optional<double> {
+    if ((t.rotation.determinant() > 0.0) != (det > 0.0)) return std::nullopt;
+    return t.rotation.cwiseProduct(C).sum();
+  };
+  if (std::optional<double> t = traceWith(near->transform)) return t;
+  if (near->rival) return traceWith(*near->rival);
+  return std::nullopt;
+}
+
 std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMoments& moments,
-                                        const FitOptions& options) {
+                                        const FitOptions& options, const MomentSolution* near) {
   const double min_ratio = std::max(kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
   const double sx2 = m.source_scatter.trace();
   const double sy2 = m.target_scatter.trace();
   if (coincident(sx2, m.source_mean) || coincident(sy2, m.target_mean)) return std::nullopt;
   const detail::CrossInvariants inv = detail::crossInvariants(m.cross_dispersion);
-  if (!(detail::sigmaRatio21LowerBound(inv) >= min_ratio)) return std::nullopt;
+  if (!detail::sigmaRatio21AtLeast(inv, min_ratio)) return std::nullopt;
   const bool allow = options.reflection == ReflectionMode::Allow;
-  if (allow && !(detail::sigmaRatio31LowerBound(inv) >= min_ratio)) return std::nullopt;
+  if (allow && !detail::sigmaRatio31AtLeast(inv, min_ratio)) return std::nullopt;
 
   // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Newton starts at the root for an
   // exact similarity and a little above it otherwise.
   const double bound = std::sqrt(sx2 * sy2);
-  const std::optional<detail::ProperRotation> proper =
-      detail::bestProperRotation(m.cross_dispersion, inv, bound, min_ratio);
+  const bool force = options.reflection == ReflectionMode::Force;
+  const std::optional<detail::ProperRotation> proper = detail::bestProperRotation(
+      m.cross_dispersion, inv, bound, min_ratio, nearTrace(near, force ? -1.0 : 1.0, moments.cross_dispersion));
   if (!proper) return std::nullopt;
 
   const bool similarity = options.mode == FitMode::Similarity;
@@ -239,8 +255,8 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
     detail::CrossInvariants mirrored_inv = inv;
     mirrored_inv.determinant = -inv.determinant;
     const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
-    const std::optional<detail::ProperRotation> reflected =
-        detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio);
+    const std::optional<detail::ProperRotation> reflected = detail::bestProperRotation(
+        CM, mirrored_inv, bound, min_ratio, nearTrace(near, -1.0, moments.cross_dispersion));
     if (!reflected) return std::nullopt;
     const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
     HandednessDecision decision;
@@ -273,22 +289,27 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
   return solution;
 }
 
-MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context) {
+MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context,
+                     const MomentSolution* near = nullptr) {
   if (moments.count < 3) {
     throw TooFewLandmarksError(
         fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
   }
   // Force mode: reflect the source, x -> M x. The moments follow without another pass:
   // xbar -> M xbar, C -> C M, the source scatter -> M S M.
-  CentredMoments m = moments;
+  const CentredMoments* effective = &moments;
+  CentredMoments reflected;
   if (options.reflection == ReflectionMode::Force) {
     const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
-    m.source_mean = mirror * moments.source_mean;
-    m.cross_dispersion = moments.cross_dispersion * mirror;
-    m.source_scatter = mirror * moments.source_scatter * mirror;
+    reflected = moments;
+    reflected.source_mean = mirror * moments.source_mean;
+    reflected.cross_dispersion = moments.cross_dispersion * mirror;
+    reflected.source_scatter = mirror * moments.source_scatter * mirror;
+    effective = &reflected;
   }
+  const CentredMoments& m = *effective;
   if (options.solver == RotationSolver::Fast) {
-    if (std::optional<MomentSolution> fast = solveFast(m, moments, options)) return *std::move(fast);
+    if (std::optional<MomentSolution> fast = solveFast(m, moments, options, near)) return *std::move(fast);
   }
   return solveBySvd(m, moments, options, context);
 }
@@ -296,8 +317,8 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
 }  // namespace
 
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context) {
-  return solve(moments, options, [context] { return std::string(context); });
+                                std::string_view context, const MomentSolution* near) {
+  return solve(moments, options, [context] { return std::string(context); }, near);
 }
 
 namespace {
