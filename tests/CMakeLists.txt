@@ -12,7 +12,9 @@ function(osteoscale_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
 endfunction()
 
-osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp LIBS osteoscale::fit)
+osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp fast_path_test.cpp LIBS osteoscale::fit)
+# The fast-path tests call the fit module's private loops directly.
+target_include_directories(fit_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/fit)
 osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_test.cpp LIBS osteoscale::landmarks)
 osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)

@@ -66,27 +66,23 @@ FoldStatistics statistics(std::vector<double>& values) {
 void summarize(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
   summary.folds = static_cast<Eigen::Index>(result.folds.size());
-  std::vector<double> distance, tre, relative[3], absolute[3];
-  const std::size_t n = result.folds.size();
-  distance.reserve(n), tre.reserve(n);
-  for (int k = 0; k < 3; ++k) relative[k].reserve(n), absolute[k].reserve(n);
-  for (const CrossValidationFold& fold : result.folds) {
-    if (fold.degenerate) {
-      ++summary.degenerate_folds;
-      continue;
+  // One scratch buffer, refilled for each quantity in turn.
+  std::vector<double> values;
+  values.reserve(result.folds.size());
+  const auto statisticsOf = [&](auto quantity) {
+    values.clear();
+    for (const CrossValidationFold& fold : result.folds) {
+      if (!fold.degenerate) values.push_back(quantity(fold));
     }
-    distance.push_back(fold.distance);
-    tre.push_back(fold.predicted_tre);
-    for (int k = 0; k < 3; ++k) {
-      relative[k].push_back(fold.relative_difference(k));
-      absolute[k].push_back(std::abs(fold.error(k)));
-    }
-  }
-  summary.distance = statistics(distance);
-  summary.predicted_tre = statistics(tre);
+    return statistics(values);
+  };
+  for (const CrossValidationFold& fold : result.folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
+  summary.distance = statisticsOf([](const CrossValidationFold& f) { return f.distance; });
+  summary.predicted_tre = statisticsOf([](const CrossValidationFold& f) { return f.predicted_tre; });
   for (int k = 0; k < 3; ++k) {
-    summary.relative_difference[k] = statistics(relative[k]);
-    summary.absolute_error[k] = statistics(absolute[k]);
+    summary.relative_difference[k] =
+        statisticsOf([k](const CrossValidationFold& f) { return f.relative_difference(k); });
+    summary.absolute_error[k] = statisticsOf([k](const CrossValidationFold& f) { return std::abs(f.error(k)); });
   }
   const double threshold =
       std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);

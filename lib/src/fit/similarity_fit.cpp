@@ -12,13 +12,64 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#if defined(__SSE2__)
+#include <emmintrin.h>
+#endif
+
 #include <algorithm>
+#include <cstdint>
 #include <cctype>
 #include <functional>
 #include <cmath>
 #include <limits>
 
 namespace osteoscale {
+
+namespace detail {
+
+#if defined(__SSE2__)
+/// A mesh larger than the caches: the output is written with non-temporal stores, which
+/// skip the read-for-ownership of every output line, so the pass moves the bytes of a
+/// memcpy and no more. Two points (48 bytes, 16-byte aligned when the buffer is) per step.
+bool transformPointsStreaming(const SimilarityTransform& t, const double* in, double* o, Eigen::Index n) {
+  constexpr Eigen::Index kStreamingPoints = 1 << 16;  // 1.5 MB each way: past the L2 cache
+  if (n < kStreamingPoints || (reinterpret_cast<std::uintptr_t>(o) % 16) != 0) return false;
+  static const detail::StreamingTransformFn avx2 = detail::transformStreamingAvx2();
+  if (avx2) {
+    ResidualMap map;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) map.A[3 * r + c] = t.scale * t.rotation(r, c);
+      map.v[r] = t.translation(r);
+    }
+    avx2(map, in, o, n);
+    return true;
+  }
+  const Eigen::Matrix3d A = t.scale * t.rotation;
+  const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1), a12 = A(1, 2),
+               a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
+  const double v0 = t.translation(0), v1 = t.translation(1), v2 = t.translation(2);
+  Eigen::Index i = 0;
+  for (; i + 2 <= n; i += 2, in += 6, o += 6) {
+    // Both points read before anything is written: in place (o == in) stays correct.
+    const double x0 = in[0], y0 = in[1], z0 = in[2], x1 = in[3], y1 = in[4], z1 = in[5];
+    _mm_stream_pd(o, _mm_set_pd(a10 * x0 + a11 * y0 + a12 * z0 + v1, a00 * x0 + a01 * y0 + a02 * z0 + v0));
+    _mm_stream_pd(o + 2, _mm_set_pd(a00 * x1 + a01 * y1 + a02 * z1 + v0, a20 * x0 + a21 * y0 + a22 * z0 + v2));
+    _mm_stream_pd(o + 4, _mm_set_pd(a20 * x1 + a21 * y1 + a22 * z1 + v2, a10 * x1 + a11 * y1 + a12 * z1 + v1));
+  }
+  _mm_sfence();  // the streamed stores are visible before anyone reads the result
+  if (i < n) {
+    const double x = in[0], y = in[1], z = in[2];
+    o[0] = a00 * x + a01 * y + a02 * z + v0;
+    o[1] = a10 * x + a11 * y + a12 * z + v1;
+    o[2] = a20 * x + a21 * y + a22 * z + v2;
+  }
+  return true;
+}
+#else
+bool transformPointsStreaming(const SimilarityTransform&, const double*, double*, Eigen::Index) { return false; }
+#endif
+
+}  // namespace detail
 
 namespace {
 
@@ -111,6 +162,7 @@ Eigen::Matrix3Xd SimilarityTransform::apply(const Eigen::Matrix3Xd& points) cons
 
 void SimilarityTransform::applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const {
   if (out.cols() != points.cols()) out.resize(3, points.cols());
+  if (detail::transformPointsStreaming(*this, points.data(), out.data(), points.cols())) return;
   const Eigen::Matrix3d A = scale * rotation;
   const double* in = points.data();
   double* o = out.data();
@@ -206,9 +258,11 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
 
 /// The fast solver may decide only where its result is exact to rounding: every ratio of
 /// C's singular values it depends on at least this (or 1000 x the user's degeneracy
-/// tolerance), so that its error, ~ eps / gap, stays below 1e-12 and no degeneracy test
-/// can fall between the two paths. Anything closer goes to the SVD.
-constexpr double kFastPathMinRatio = 1e-4;
+/// tolerance). Its rotation error grows as eps / gap^2 (Newton's eigenvalue carries
+/// eps / gap, the adjugate divides by the gap again; measured: 8.6e-12 at a gap of 5e-3),
+/// so 2e-2 keeps it below ~1e-12, and no degeneracy test can fall between the two paths.
+/// Anything closer goes to the SVD; anatomical landmark sets have ratios of 0.1 to 1.
+constexpr double kFastPathMinRatio = 2e-2;
 
 /// The quaternion path, or nothing when it cannot vouch for its accuracy.
 /// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm

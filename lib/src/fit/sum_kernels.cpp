@@ -70,6 +70,7 @@ ResidualFn computeResiduals() {
 }
 
 #if !defined(OSTEOSCALE_AVX2_KERNELS)
+StreamingTransformFn transformStreamingAvx2() { return nullptr; }
 AccumulateFn accumulateShiftedSumsAvx2() { return nullptr; }
 ResidualFn computeResidualsAvx2() { return nullptr; }
 #endif

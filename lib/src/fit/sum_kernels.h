@@ -43,6 +43,11 @@ double computeResidualsPortable(const ResidualMap& map, const double* x, const d
 AccumulateFn accumulateShiftedSumsAvx2();
 ResidualFn computeResidualsAvx2();
 
+/// out_i = A x_i + v with non-temporal stores, for meshes past the caches; @p out must be
+/// 16-byte aligned and may be @p in. AVX2/FMA only (nullptr elsewhere).
+using StreamingTransformFn = void (*)(const ResidualMap& map, const double* in, double* out, std::ptrdiff_t n);
+StreamingTransformFn transformStreamingAvx2();
+
 /// The fastest version this CPU runs.
 AccumulateFn accumulateShiftedSums();
 ResidualFn computeResiduals();

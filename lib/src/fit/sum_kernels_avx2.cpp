@@ -5,6 +5,7 @@
 
 #include "sum_kernels.h"
 
+#include <cstdint>
 #include <immintrin.h>
 
 // The bodies need AVX2 and FMA; each is inlined into two entry points, one for AVX2 and
@@ -141,6 +142,43 @@ OSTEOSCALE_AVX512VL double residualsAvx512vl(const ResidualMap& m, const double*
   return residualsBody(m, x, y, w, n, r);
 }
 
+/// Stores four columns with non-temporal stores (p 32-byte aligned).
+OSTEOSCALE_AVX2_BODY void stream4(double* p, const Columns4& v) {
+  const __m256d tx = _mm256_permute4x64_pd(v.c0, _MM_SHUFFLE(1, 2, 3, 0));
+  const __m256d ty = _mm256_permute_pd(v.c1, 0b0101);
+  const __m256d tz = _mm256_permute4x64_pd(v.c2, _MM_SHUFFLE(3, 0, 1, 2));
+  _mm256_stream_pd(p, _mm256_blend_pd(_mm256_blend_pd(tx, ty, 0b0010), tz, 0b0100));
+  _mm256_stream_pd(p + 4, _mm256_blend_pd(_mm256_blend_pd(ty, tz, 0b0010), tx, 0b0100));
+  _mm256_stream_pd(p + 8, _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100));
+}
+
+OSTEOSCALE_AVX2 void transformOne(const ResidualMap& m, const double* in, double* out) {
+  const double x = in[0], y = in[1], z = in[2];
+  out[0] = m.A[0] * x + m.A[1] * y + m.A[2] * z + m.v[0];
+  out[1] = m.A[3] * x + m.A[4] * y + m.A[5] * z + m.v[1];
+  out[2] = m.A[6] * x + m.A[7] * y + m.A[8] * z + m.v[2];
+}
+
+OSTEOSCALE_AVX2 void transformStreaming(const ResidualMap& m, const double* in, double* out, std::ptrdiff_t n) {
+  std::ptrdiff_t i = 0;
+  // Peel one or two columns until out is 32-byte aligned (a column is 24 bytes; out is
+  // 16-byte aligned, and four columns are 96 bytes, so once aligned it stays aligned).
+  while (i < n && (reinterpret_cast<std::uintptr_t>(out + 3 * i) % 32) != 0) transformOne(m, in + 3 * i, out + 3 * i), ++i;
+  __m256d A[9];
+  for (int k = 0; k < 9; ++k) A[k] = _mm256_set1_pd(m.A[k]);
+  const __m256d v0 = _mm256_set1_pd(m.v[0]), v1 = _mm256_set1_pd(m.v[1]), v2 = _mm256_set1_pd(m.v[2]);
+  for (; i + 4 <= n; i += 4) {
+    const Columns4 X = load4(in + 3 * i);  // read before written: in place is safe
+    Columns4 Y;
+    Y.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, v0)));
+    Y.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, v1)));
+    Y.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, v2)));
+    stream4(out + 3 * i, Y);
+  }
+  _mm_sfence();  // the streamed stores are visible before the result is read
+  for (; i < n; ++i) transformOne(m, in + 3 * i, out + 3 * i);
+}
+
 bool cpuHasAvx2Fma() {
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
@@ -154,6 +192,8 @@ AccumulateFn accumulateShiftedSumsAvx2() {
   if (!cpuHasAvx2Fma()) return nullptr;
   return cpuHasAvx512vl() ? &accumulateAvx512vl : &accumulateAvx2;
 }
+StreamingTransformFn transformStreamingAvx2() { return cpuHasAvx2Fma() ? &transformStreaming : nullptr; }
+
 ResidualFn computeResidualsAvx2() {
   if (!cpuHasAvx2Fma()) return nullptr;
   return cpuHasAvx512vl() ? &residualsAvx512vl : &residualsAvx2;
