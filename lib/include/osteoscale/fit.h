@@ -210,6 +210,14 @@ void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targe
 void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                        const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
 
+/// computeMoments() with the checks of validateFitInputs(), which ride on the one pass:
+/// a non-finite coordinate (w > 0) or weight makes the sums non-finite, and only then is
+/// the data searched again for the landmark to name.
+/// @throws the errors of validateFitInputs(), and InvalidArgumentError when finite
+///         coordinates are too large to square.
+CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
+
 /// Fits matched landmarks; FitResult::unmatched lists the names left out.
 FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options = {});
 

@@ -14,13 +14,15 @@ namespace osteoscale {
 
 namespace {
 
-void requireFolds(const LandmarkPairs& pairs) {
-  validateFitInputs(pairs.source, pairs.target, pairs.weights, pairs.names);
-  const Eigen::Index n = (pairs.weights.array() > 0.0).count();
+/// The checked moments of all landmarks, which must leave every fold at least 3.
+CentredMoments requireFolds(const LandmarkPairs& pairs) {
+  CentredMoments moments = computeCheckedMoments(pairs.source, pairs.target, pairs.weights, pairs.names);
+  const Eigen::Index n = moments.count;
   if (n < 4) {
     throw TooFewLandmarksError(fmt::format(
         "leave-one-out needs at least 4 landmarks with weight > 0 (each fold fits the others), but there are {}", n));
   }
+  return moments;
 }
 
 /// Fills the fold's derived numbers from its prediction.
@@ -114,35 +116,22 @@ double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen:
 }  // namespace
 
 CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
-  requireFolds(pairs);
+  // One pass over the data, which also checks it.
+  const CentredMoments full = requireFolds(pairs);
   const Eigen::Matrix3Xd& x = pairs.source;
   const Eigen::Matrix3Xd& y = pairs.target;
   const Eigen::VectorXd& w = pairs.weights;
   const Eigen::Index n = x.cols();
 
-  // Centre on the full-set centroid first: the fits do not change, and the downdated
-  // uncentred sums below then do not cancel catastrophically far from the origin.
-  const CentredMoments full = computeMoments(x, y, w);
-
-  // The full set's uncentred sums about that centroid: everything a fit needs.
-  double total = 0.0;
-  Eigen::Vector3d sum_x = Eigen::Vector3d::Zero();
-  Eigen::Vector3d sum_y = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d sum_yx = Eigen::Matrix3d::Zero();
-  Eigen::Matrix3d sum_xx = Eigen::Matrix3d::Zero();
-  Eigen::Matrix3d sum_yy = Eigen::Matrix3d::Zero();
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double w2 = w(i) * w(i);
-    if (w2 == 0.0) continue;
-    const Eigen::Vector3d xi = x.col(i) - full.source_mean;
-    const Eigen::Vector3d yi = y.col(i) - full.target_mean;
-    total += w2;
-    sum_x += w2 * xi;
-    sum_y += w2 * yi;
-    sum_yx.noalias() += w2 * yi * xi.transpose();
-    sum_xx.noalias() += w2 * xi * xi.transpose();
-    sum_yy.noalias() += w2 * yi * yi.transpose();
-  }
+  // Everything is downdated about the full-set centroid, so the subtraction below does
+  // not cancel catastrophically far from the origin. About it the weighted first sums
+  // vanish and the second sums are W times the centred moments: no second pass.
+  const double total = full.total_weight;
+  const Eigen::Vector3d sum_x = Eigen::Vector3d::Zero();
+  const Eigen::Vector3d sum_y = Eigen::Vector3d::Zero();
+  const Eigen::Matrix3d sum_yx = total * full.cross_dispersion;
+  const Eigen::Matrix3d sum_xx = total * full.source_scatter;
+  const Eigen::Matrix3d sum_yy = total * full.target_scatter;
 
   // The full set's solution starts each fold's iteration: a fold's moments differ from
   // it by O(1/n), so Newton starts within O(1/n^2) of the fold's root.

@@ -19,14 +19,38 @@ struct CrossInvariants {
   double determinant = 0.0; ///< det C = +-s1 s2 s3
 };
 
-CrossInvariants crossInvariants(const Eigen::Matrix3d& C);
+
+inline CrossInvariants crossInvariants(const Eigen::Matrix3d& C) {
+  // Cofactors of C: the 2 x 2 minors, which also give det C by expansion along row 0.
+  const double k00 = C(1, 1) * C(2, 2) - C(1, 2) * C(2, 1);
+  const double k01 = C(1, 2) * C(2, 0) - C(1, 0) * C(2, 2);
+  const double k02 = C(1, 0) * C(2, 1) - C(1, 1) * C(2, 0);
+  const double k10 = C(0, 2) * C(2, 1) - C(0, 1) * C(2, 2);
+  const double k11 = C(0, 0) * C(2, 2) - C(0, 2) * C(2, 0);
+  const double k12 = C(0, 1) * C(2, 0) - C(0, 0) * C(2, 1);
+  const double k20 = C(0, 1) * C(1, 2) - C(0, 2) * C(1, 1);
+  const double k21 = C(0, 2) * C(1, 0) - C(0, 0) * C(1, 2);
+  const double k22 = C(0, 0) * C(1, 1) - C(0, 1) * C(1, 0);
+  CrossInvariants inv;
+  inv.frobenius2 = C.squaredNorm();
+  inv.cofactor2 = k00 * k00 + k01 * k01 + k02 * k02 + k10 * k10 + k11 * k11 + k12 * k12 + k20 * k20 + k21 * k21 +
+                  k22 * k22;
+  inv.determinant = C(0, 0) * k00 + C(0, 1) * k01 + C(0, 2) * k02;
+  return inv;
+}
 
 /// True only if sigma2 / sigma1 >= ratio: sigma2^2/sigma1^2 >= cof^2 / (3 ||C||^4), because
 /// cof^2 <= 3 s1^2 s2^2 and ||C||^2 >= s1^2. (Squared: no root or division per fit.)
-bool sigmaRatio21AtLeast(const CrossInvariants& inv, double ratio);
+inline bool sigmaRatio21AtLeast(const CrossInvariants& inv, double ratio) {
+  const double f2 = inv.frobenius2;
+  return f2 > 0.0 && inv.cofactor2 >= 3.0 * ratio * ratio * f2 * f2;
+}
 /// True only if sigma3 / sigma1 >= ratio: |det C| = s1 s2 s3 <= s1^2 s3 and ||C||^3 >= s1^3,
 /// so det^2 >= ratio^2 ||C||^6 suffices.
-bool sigmaRatio31AtLeast(const CrossInvariants& inv, double ratio);
+inline bool sigmaRatio31AtLeast(const CrossInvariants& inv, double ratio) {
+  const double f2 = inv.frobenius2;
+  return f2 > 0.0 && inv.determinant * inv.determinant >= ratio * ratio * f2 * f2 * f2;
+}
 
 struct ProperRotation {
   Eigen::Matrix3d rotation;  ///< det +1

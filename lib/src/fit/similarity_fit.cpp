@@ -180,7 +180,11 @@ SimilarityTransform SimilarityTransform::inverse() const {
   SimilarityTransform inv;
   inv.scale = 1.0 / scale;
   inv.rotation = rotation.transpose();
-  inv.translation = -(inv.scale * (inv.rotation * translation));
+  // -(1/s) R^T v, entry by entry (no Eigen temporary read back with packed loads).
+  for (int r = 0; r < 3; ++r) {
+    inv.translation(r) = -inv.scale * (rotation(0, r) * translation(0) + rotation(1, r) * translation(1) +
+                                       rotation(2, r) * translation(2));
+  }
   return inv;
 }
 
@@ -267,7 +271,7 @@ constexpr double kFastPathMinRatio = 2e-2;
 /// The quaternion path, or nothing when it cannot vouch for its accuracy.
 /// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
 /// start of that candidate's Newton iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
-std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
+inline std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
   if (!near) return std::nullopt;
   const auto traceWith = [&](const SimilarityTransform& t) -> std::optional<double> {
     if ((t.rotation.determinant() > 0.0) != (det > 0.0)) return std::nullopt;
@@ -338,7 +342,8 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
   solution.transform.scale = s;
   solution.transform.rotation = R;
   solution.transform.translation = moments.target_mean - s * (R * moments.source_mean);
-  solution.mirrored = R.determinant() < 0.0;
+  // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
+  solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return solution;
 }
@@ -473,6 +478,20 @@ Eigen::Vector3d FitResult::singularValues() const {
   return Eigen::JacobiSVD<Eigen::Matrix3d>(moments.cross_dispersion).singularValues();
 }
 
+CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
+  requireEqualSizes(source, target, weights, names);
+  CentredMoments moments = computeMoments(source, target, weights);
+  if (!allFinite(moments) || (weights.size() > 0 && !(weights.minCoeff() >= 0.0))) {
+    validateFitInputs(source, target, weights, names);
+    throw InvalidArgumentError(fmt::format(
+        "the fit's sums overflow: coordinates up to {:.3g} mm (source) and {:.3g} mm (target) are too large to "
+        "square in double precision",
+        source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
+  }
+  return moments;
+}
+
 std::string FitResult::landmarkName(Eigen::Index i) const { return osteoscale::landmarkName(names, i); }
 
 LandmarkResidual FitResult::landmark(Eigen::Index i) const {
@@ -486,19 +505,8 @@ LandmarkResidual FitResult::landmark(Eigen::Index i) const {
 
 void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
                    const FitOptions& options, const std::vector<std::string>& names, FitResult& result) {
-  requireEqualSizes(source, target, weights, names);
   const Eigen::Index n = source.cols();
-  // Validation rides on the one pass: a NaN or infinite coordinate of a landmark with
-  // w > 0, or a NaN or infinite weight, makes the sums non-finite. Only then is the data
-  // searched again, for the landmark to name.
-  result.moments = computeMoments(source, target, weights);
-  if (!allFinite(result.moments) || (n > 0 && !(weights.minCoeff() >= 0.0))) {
-    validateFitInputs(source, target, weights, names);
-    throw InvalidArgumentError(fmt::format(
-        "the fit's sums overflow: coordinates up to {:.3g} mm (source) and {:.3g} mm (target) are too large to "
-        "square in double precision",
-        source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
-  }
+  result.moments = computeCheckedMoments(source, target, weights, names);
   const MomentSolution solution =
       solve(result.moments, options, [&] { return describeLandmarks(weights, names); });
 

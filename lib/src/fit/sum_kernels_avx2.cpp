@@ -51,51 +51,102 @@ OSTEOSCALE_AVX2 inline double sum4(__m256d v) {
   return _mm_cvtsd_f64(_mm_add_sd(pair, _mm_unpackhi_pd(pair, pair)));
 }
 
+/// The 28 running sums of the moment loop, four lanes each, in the order of ShiftedSums:
+/// total, sx[3], sy[3], yx[9], xx[6], yy[6].
+struct MomentLanes {
+  __m256d v[28];
+};
+
+/// Adds four columns' terms. keep: all-ones lanes are used, zero lanes dropped (a missing
+/// landmark, whose coordinates may be NaN, or a lane past the end): their differences and
+/// weight are cleared bit-wise, so not even a NaN reaches the sums.
+template <bool Masked>
+OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Columns4& Y, __m256d w2, __m256d keep,
+                                     const __m256d* ox, const __m256d* oy) {
+  __m256d dx[3] = {_mm256_sub_pd(X.c0, ox[0]), _mm256_sub_pd(X.c1, ox[1]), _mm256_sub_pd(X.c2, ox[2])};
+  __m256d dy[3] = {_mm256_sub_pd(Y.c0, oy[0]), _mm256_sub_pd(Y.c1, oy[1]), _mm256_sub_pd(Y.c2, oy[2])};
+  if (Masked) {
+    w2 = _mm256_and_pd(w2, keep);
+    for (int k = 0; k < 3; ++k) dx[k] = _mm256_and_pd(dx[k], keep), dy[k] = _mm256_and_pd(dy[k], keep);
+  }
+  __m256d wx[3], wy[3];
+  for (int k = 0; k < 3; ++k) wx[k] = _mm256_mul_pd(w2, dx[k]), wy[k] = _mm256_mul_pd(w2, dy[k]);
+  m.v[0] = _mm256_add_pd(m.v[0], w2);
+  for (int k = 0; k < 3; ++k) m.v[1 + k] = _mm256_add_pd(m.v[1 + k], wx[k]), m.v[4 + k] = _mm256_add_pd(m.v[4 + k], wy[k]);
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) m.v[7 + 3 * r + c] = _mm256_fmadd_pd(dy[r], wx[c], m.v[7 + 3 * r + c]);
+  }
+  static constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
+  for (int k = 0; k < 6; ++k) {
+    m.v[16 + k] = _mm256_fmadd_pd(dx[kRow[k]], wx[kCol[k]], m.v[16 + k]);
+    m.v[22 + k] = _mm256_fmadd_pd(dy[kRow[k]], wy[kCol[k]], m.v[22 + k]);
+  }
+}
+
+/// Lane masks for the first k of 4 lanes, k = 0..4.
+OSTEOSCALE_AVX2_BODY __m256i firstLanes(std::ptrdiff_t k) {
+  const __m256i index = _mm256_set_epi64x(3, 2, 1, 0);
+  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(k), index);
+}
+
+/// The last 1 to 3 columns, loaded under masks so nothing past the end is touched.
+OSTEOSCALE_AVX2_BODY Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
+  const std::ptrdiff_t doubles = 3 * columns;
+  const __m256d a = _mm256_maskload_pd(p, firstLanes(doubles));
+  const __m256d b = _mm256_maskload_pd(p + 4, firstLanes(doubles - 4 < 0 ? 0 : doubles - 4));
+  const __m256d c = _mm256_maskload_pd(p + 8, firstLanes(doubles - 8 < 0 ? 0 : doubles - 8));
+  const __m256d tx = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0100), c, 0b0010);
+  const __m256d ty = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b1001), c, 0b0100);
+  const __m256d tz = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0010), c, 0b1001);
+  return {_mm256_permute4x64_pd(tx, _MM_SHUFFLE(1, 2, 3, 0)), _mm256_permute_pd(ty, 0b0101),
+          _mm256_permute4x64_pd(tz, _MM_SHUFFLE(3, 0, 1, 2))};
+}
+
 OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const double* w, std::ptrdiff_t n,
-                                    const double* ox, const double* oy, ShiftedSums& s) {
+                                         const double* origin_x, const double* origin_y, ShiftedSums& s) {
+  const __m256d ox[3] = {_mm256_set1_pd(origin_x[0]), _mm256_set1_pd(origin_x[1]), _mm256_set1_pd(origin_x[2])};
+  const __m256d oy[3] = {_mm256_set1_pd(origin_y[0]), _mm256_set1_pd(origin_y[1]), _mm256_set1_pd(origin_y[2])};
   const __m256d zero = _mm256_setzero_pd();
-  const __m256d ox0 = _mm256_set1_pd(ox[0]), ox1 = _mm256_set1_pd(ox[1]), ox2 = _mm256_set1_pd(ox[2]);
-  const __m256d oy0 = _mm256_set1_pd(oy[0]), oy1 = _mm256_set1_pd(oy[1]), oy2 = _mm256_set1_pd(oy[2]);
-  __m256d total = zero, sx0 = zero, sx1 = zero, sx2 = zero, sy0 = zero, sy1 = zero, sy2 = zero;
-  __m256d c00 = zero, c01 = zero, c02 = zero, c10 = zero, c11 = zero, c12 = zero, c20 = zero, c21 = zero, c22 = zero;
-  __m256d a00 = zero, a01 = zero, a02 = zero, a11 = zero, a12 = zero, a22 = zero;
-  __m256d b00 = zero, b01 = zero, b02 = zero, b11 = zero, b12 = zero, b22 = zero;
+  MomentLanes m;
+  for (__m256d& lane : m.v) lane = zero;
+  std::ptrdiff_t count = 0;
   std::ptrdiff_t i = 0;
   for (; i + 4 <= n; i += 4) {
     const __m256d wv = _mm256_loadu_pd(w + i);
     const __m256d w2 = _mm256_mul_pd(wv, wv);
-    if (_mm256_movemask_pd(_mm256_cmp_pd(w2, zero, _CMP_EQ_OQ)) != 0) {
-      // A missing landmark in this group: its coordinates may be NaN, so the group
-      // takes the portable path, which skips it.
-      accumulateShiftedSumsPortable(x + 3 * i, y + 3 * i, w + i, 4, ox, oy, s);
-      continue;
+    // Unordered-or-not-equal: a NaN weight is kept, so that it poisons the sums and the
+    // caller's check finds it.
+    const __m256d keep = _mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ);
+    const int kept = _mm256_movemask_pd(keep);
+    if (kept == 0b1111) {
+      addColumns<false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
+    } else {
+      addColumns<true>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
     }
-    const Columns4 X = load4(x + 3 * i);
-    const Columns4 Y = load4(y + 3 * i);
-    const __m256d dx0 = _mm256_sub_pd(X.c0, ox0), dx1 = _mm256_sub_pd(X.c1, ox1), dx2 = _mm256_sub_pd(X.c2, ox2);
-    const __m256d dy0 = _mm256_sub_pd(Y.c0, oy0), dy1 = _mm256_sub_pd(Y.c1, oy1), dy2 = _mm256_sub_pd(Y.c2, oy2);
-    const __m256d wx0 = _mm256_mul_pd(w2, dx0), wx1 = _mm256_mul_pd(w2, dx1), wx2 = _mm256_mul_pd(w2, dx2);
-    const __m256d wy0 = _mm256_mul_pd(w2, dy0), wy1 = _mm256_mul_pd(w2, dy1), wy2 = _mm256_mul_pd(w2, dy2);
-    total = _mm256_add_pd(total, w2);
-    sx0 = _mm256_add_pd(sx0, wx0), sx1 = _mm256_add_pd(sx1, wx1), sx2 = _mm256_add_pd(sx2, wx2);
-    sy0 = _mm256_add_pd(sy0, wy0), sy1 = _mm256_add_pd(sy1, wy1), sy2 = _mm256_add_pd(sy2, wy2);
-    c00 = _mm256_fmadd_pd(dy0, wx0, c00), c01 = _mm256_fmadd_pd(dy0, wx1, c01), c02 = _mm256_fmadd_pd(dy0, wx2, c02);
-    c10 = _mm256_fmadd_pd(dy1, wx0, c10), c11 = _mm256_fmadd_pd(dy1, wx1, c11), c12 = _mm256_fmadd_pd(dy1, wx2, c12);
-    c20 = _mm256_fmadd_pd(dy2, wx0, c20), c21 = _mm256_fmadd_pd(dy2, wx1, c21), c22 = _mm256_fmadd_pd(dy2, wx2, c22);
-    a00 = _mm256_fmadd_pd(dx0, wx0, a00), a01 = _mm256_fmadd_pd(dx0, wx1, a01), a02 = _mm256_fmadd_pd(dx0, wx2, a02);
-    a11 = _mm256_fmadd_pd(dx1, wx1, a11), a12 = _mm256_fmadd_pd(dx1, wx2, a12), a22 = _mm256_fmadd_pd(dx2, wx2, a22);
-    b00 = _mm256_fmadd_pd(dy0, wy0, b00), b01 = _mm256_fmadd_pd(dy0, wy1, b01), b02 = _mm256_fmadd_pd(dy0, wy2, b02);
-    b11 = _mm256_fmadd_pd(dy1, wy1, b11), b12 = _mm256_fmadd_pd(dy1, wy2, b12), b22 = _mm256_fmadd_pd(dy2, wy2, b22);
-    s.count += 4;
+    count += __builtin_popcount(static_cast<unsigned>(kept));
   }
-  if (i < n) accumulateShiftedSumsPortable(x + 3 * i, y + 3 * i, w + i, n - i, ox, oy, s);
-  s.total += sum4(total);
-  const __m256d sx[3] = {sx0, sx1, sx2}, sy[3] = {sy0, sy1, sy2};
-  const __m256d yx[9] = {c00, c01, c02, c10, c11, c12, c20, c21, c22};
-  const __m256d xx[6] = {a00, a01, a02, a11, a12, a22}, yy[6] = {b00, b01, b02, b11, b12, b22};
-  for (int k = 0; k < 3; ++k) s.sx[k] += sum4(sx[k]), s.sy[k] += sum4(sy[k]);
-  for (int k = 0; k < 9; ++k) s.yx[k] += sum4(yx[k]);
-  for (int k = 0; k < 6; ++k) s.xx[k] += sum4(xx[k]), s.yy[k] += sum4(yy[k]);
+  if (i < n) {
+    const std::ptrdiff_t rest = n - i;
+    const __m256d wv = _mm256_maskload_pd(w + i, firstLanes(rest));
+    const __m256d w2 = _mm256_mul_pd(wv, wv);
+    const __m256d keep = _mm256_and_pd(_mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ),
+                                       _mm256_castsi256_pd(firstLanes(rest)));
+    addColumns<true>(m, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest), w2, keep, ox, oy);
+    count += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(keep)));
+  }
+  // Horizontal sums four at a time: pairwise adds, then the two halves.
+  alignas(32) double sums[28];
+  for (int g = 0; g < 7; ++g) {
+    const __m256d t0 = _mm256_hadd_pd(m.v[4 * g], m.v[4 * g + 1]);
+    const __m256d t1 = _mm256_hadd_pd(m.v[4 * g + 2], m.v[4 * g + 3]);
+    _mm256_store_pd(sums + 4 * g, _mm256_add_pd(_mm256_permute2f128_pd(t0, t1, 0x20),
+                                                _mm256_permute2f128_pd(t0, t1, 0x31)));
+  }
+  s.count += count;
+  s.total += sums[0];
+  for (int k = 0; k < 3; ++k) s.sx[k] += sums[1 + k], s.sy[k] += sums[4 + k];
+  for (int k = 0; k < 9; ++k) s.yx[k] += sums[7 + k];
+  for (int k = 0; k < 6; ++k) s.xx[k] += sums[16 + k], s.yy[k] += sums[22 + k];
 }
 
 OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x, const double* y, const double* w,
