@@ -35,7 +35,8 @@ osteoscale_module(landmarks
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml)
 
 osteoscale_module(fit
-  SOURCES src/fit/moments.cpp src/fit/sum_kernels.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp
+  SOURCES src/fit/moments.cpp src/fit/sum_kernels.cpp src/fit/quaternion_solver.cpp src/fit/fold_solver_avx2.cpp
+          src/fit/similarity_fit.cpp
           src/fit/helical.cpp src/fit/error_prediction.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)

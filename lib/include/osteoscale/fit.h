@@ -139,6 +139,15 @@ struct MomentSolution {
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context = "the landmarks", const MomentSolution* near = nullptr);
 
+/// Many nearby solves at once, e.g. the folds of leave-one-out: solutions[k] is what
+/// solveFromMoments(moments[k], options, ..., &near) gives on its fast path, computed four
+/// at a time on AVX2 lanes where the CPU has them. Left empty where the fast path declines
+/// (Allow mode, the reference solver, a near-degenerate fold): solve those one by one with
+/// solveFromMoments(), which also names what is wrong.
+std::vector<std::optional<MomentSolution>> solveNearbyFromMoments(const CentredMoments* moments, std::size_t count,
+                                                                  const FitOptions& options,
+                                                                  const MomentSolution& near);
+
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {
   std::string name;

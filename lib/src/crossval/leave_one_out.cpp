@@ -127,8 +127,6 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   // not cancel catastrophically far from the origin. About it the weighted first sums
   // vanish and the second sums are W times the centred moments: no second pass.
   const double total = full.total_weight;
-  const Eigen::Vector3d sum_x = Eigen::Vector3d::Zero();
-  const Eigen::Vector3d sum_y = Eigen::Vector3d::Zero();
   const Eigen::Matrix3d sum_yx = total * full.cross_dispersion;
   const Eigen::Matrix3d sum_xx = total * full.source_scatter;
   const Eigen::Matrix3d sum_yy = total * full.target_scatter;
@@ -148,35 +146,68 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
 
   CrossValidationResult result;
   result.options = options;
-  result.folds.reserve(static_cast<std::size_t>(n));
+  result.folds.reserve(static_cast<std::size_t>(full.count));
+  // Each fold's moments by downdating (O(1) each), then the fold solves of a chunk at once
+  // (four per AVX2 step where the CPU has it); a fold the batch declines is solved alone,
+  // which also names what makes it degenerate. Chunks keep the buffers small (no page
+  // faults from large temporaries on every call).
+  constexpr std::size_t kChunk = 64;
+  // Allocated once and overwritten field by field (no zeroing of fresh moments per fold).
+  const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
+  std::vector<CentredMoments> fold_moments(chunk);
+  std::vector<Eigen::Index> fold_columns(chunk);
+  std::size_t pending = 0;
+  const auto solveChunk = [&] {
+    const std::vector<std::optional<MomentSolution>> batch =
+        near ? solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near)
+             : std::vector<std::optional<MomentSolution>>(pending);
+    for (std::size_t k = 0; k < pending; ++k) {
+      const Eigen::Index j = fold_columns[k];
+      const CentredMoments& m = fold_moments[k];
+      CrossValidationFold& fold = result.folds.emplace_back();
+      fold.name = pairs.names[static_cast<std::size_t>(j)];
+      fold.measured = y.col(j);
+      const Eigen::Vector3d xj = x.col(j) - full.source_mean;
+      runFold(fold, [&] {
+        std::optional<MomentSolution> alone;
+        if (!batch[k]) alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
+        const MomentSolution& solution = batch[k] ? *batch[k] : *alone;
+        fold.predicted = solution.transform.apply(xj) + full.target_mean;
+        fold.fold_rms = solution.rms_from_moments;
+        fold.mirrored = solution.mirrored;
+        fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
+      });
+    }
+    pending = 0;
+  };
   for (Eigen::Index j = 0; j < n; ++j) {
     const double w2 = w(j) * w(j);
     if (w2 == 0.0) continue;  // a missing landmark is neither a fold nor used
-    CrossValidationFold& fold = result.folds.emplace_back();
-    fold.name = pairs.names[static_cast<std::size_t>(j)];
-    fold.measured = y.col(j);
     const Eigen::Vector3d xj = x.col(j) - full.source_mean;
     const Eigen::Vector3d yj = y.col(j) - full.target_mean;
-
-    // Downdate: subtract landmark j's terms, then centre (C = S_yx/W - ybar xbar^T).
-    // One reciprocal instead of 27 divisions.
-    CentredMoments m;
+    // Downdate: subtract landmark j's terms, then centre (C = S_yx/W' - ybar' xbar'^T).
+    // About the full centroid the first sums vanish, so xbar' = -w^2 x_j / W' and
+    // C' = S_yx/W' - a y_j x_j^T with a = (w^2/W')(1 + w^2/W'); the same for both
+    // scatters. Entry by entry: one reciprocal, 21 multiply-adds.
+    CentredMoments& m = fold_moments[pending];
     m.count = full.count - 1;
     m.total_weight = total - w2;
     const double inv = 1.0 / m.total_weight;
-    m.source_mean = (sum_x - w2 * xj) * inv;
-    m.target_mean = (sum_y - w2 * yj) * inv;
-    m.cross_dispersion.noalias() = (sum_yx - w2 * yj * xj.transpose()) * inv - m.target_mean * m.source_mean.transpose();
-    m.source_scatter.noalias() = (sum_xx - w2 * xj * xj.transpose()) * inv - m.source_mean * m.source_mean.transpose();
-    m.target_scatter.noalias() = (sum_yy - w2 * yj * yj.transpose()) * inv - m.target_mean * m.target_mean.transpose();
-    runFold(fold, [&] {
-      const MomentSolution solution = solveFromMoments(m, options.fit, "the remaining landmarks", near);
-      fold.predicted = solution.transform.apply(xj) + full.target_mean;
-      fold.fold_rms = solution.rms_from_moments;
-      fold.mirrored = solution.mirrored;
-      fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
-    });
+    const double f = w2 * inv;
+    const double a = f * (1.0 + f);
+    m.source_mean = -f * xj;
+    m.target_mean = -f * yj;
+    for (int r = 0; r < 3; ++r) {
+      for (int c = 0; c < 3; ++c) {
+        m.cross_dispersion(r, c) = sum_yx(r, c) * inv - a * yj(r) * xj(c);
+        m.source_scatter(r, c) = sum_xx(r, c) * inv - a * xj(r) * xj(c);
+        m.target_scatter(r, c) = sum_yy(r, c) * inv - a * yj(r) * yj(c);
+      }
+    }
+    fold_columns[pending++] = j;
+    if (pending == chunk) solveChunk();
   }
+  solveChunk();
   summarize(result);
   return result;
 }

@@ -4,6 +4,7 @@
 #include "osteoscale/fit.h"
 #include "osteoscale/helical.h"
 
+#include "fold_solver.h"
 #include "quaternion_solver.h"
 #include "sum_kernels.h"
 
@@ -378,6 +379,77 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context, const MomentSolution* near) {
   return solve(moments, options, [context] { return std::string(context); }, near);
+}
+
+std::vector<std::optional<MomentSolution>> solveNearbyFromMoments(const CentredMoments* moments, std::size_t count,
+                                                                  const FitOptions& options,
+                                                                  const MomentSolution& near) {
+  std::vector<std::optional<MomentSolution>> solutions(count);
+  if (options.solver != RotationSolver::Fast || options.reflection == ReflectionMode::Allow) return solutions;
+  const bool force = options.reflection == ReflectionMode::Force;
+  const int plane = static_cast<int>(options.mirror_plane);
+  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
+  const double min_ratio = std::max(kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
+  const bool similarity = options.mode == FitMode::Similarity;
+  // The near solution's proper rotation G (G M = R in Force mode): tr(G^T C_eff) starts
+  // each fold's Newton iteration, C_eff = C M the reflected problem.
+  const Eigen::Matrix3d G = force ? Eigen::Matrix3d(near.transform.rotation * mirror) : near.transform.rotation;
+
+  detail::FoldLanes lanes;
+  detail::FoldSolutions lane_solutions;
+  for (std::size_t start = 0; start < count; start += 4) {
+    for (std::size_t lane = 0; lane < 4; ++lane) {
+      // Past the end, the last fold again (its answer is ignored).
+      const CentredMoments& m = moments[std::min(start + lane, count - 1)];
+      double near_trace = 0.0;
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) {
+          const double entry = (force && c == plane) ? -m.cross_dispersion(r, c) : m.cross_dispersion(r, c);
+          lanes.C[3 * r + c][lane] = entry;
+          near_trace += G(r, c) * entry;
+        }
+      }
+      lanes.sx2[lane] = m.source_scatter.trace();
+      lanes.sy2[lane] = m.target_scatter.trace();
+      lanes.source_mean_norm2[lane] = m.source_mean.squaredNorm();
+      lanes.target_mean_norm2[lane] = m.target_mean.squaredNorm();
+      lanes.near_trace[lane] = near_trace;
+    }
+    if (!detail::solveFoldsAvx2(lanes, min_ratio, lane_solutions)) {
+      // No AVX2: the same fast path one fold at a time.
+      for (std::size_t k = start; k < std::min(start + 4, count); ++k) {
+        CentredMoments effective = moments[k];
+        if (force) {
+          effective.source_mean = mirror * moments[k].source_mean;
+          effective.cross_dispersion = moments[k].cross_dispersion * mirror;
+          effective.source_scatter = mirror * moments[k].source_scatter * mirror;
+        }
+        solutions[k] = solveFast(effective, moments[k], options, &near);
+      }
+      continue;
+    }
+    for (std::size_t lane = 0; lane < 4 && start + lane < count; ++lane) {
+      if (!lane_solutions.ok[lane]) continue;
+      const CentredMoments& m = moments[start + lane];
+      Eigen::Matrix3d R;
+      for (int r = 0; r < 3; ++r) {
+        for (int c = 0; c < 3; ++c) R(r, c) = lane_solutions.R[3 * r + c][lane];
+      }
+      const double trace_rc = lane_solutions.trace_rc[lane];
+      const double sx2 = lanes.sx2[lane];
+      const double s = similarity ? trace_rc / sx2 : 1.0;
+      MomentSolution& solution = solutions[start + lane].emplace();
+      if (force) R = R * mirror;  // y = s R_p (M x) + v
+      solution.transform.scale = s;
+      solution.transform.rotation = R;
+      solution.transform.translation = m.target_mean - s * (R * m.source_mean);
+      solution.mirrored = force;
+      solution.reflection_corrected = !force && lane_solutions.det[lane] < 0.0;
+      const double e = lanes.sy2[lane] + s * s * sx2 - 2.0 * s * trace_rc;  // eq. (26), as rmsFromMoments
+      solution.rms_from_moments = std::sqrt(std::max(e, 0.0));
+    }
+  }
+  return solutions;
 }
 
 namespace {
