@@ -321,6 +321,11 @@ TEST(ErrorPrediction, ClosedFormTreEqualsThePrincipalAxesFormula) {
     const Eigen::Vector3d target = randomPoints(rng, 1, 150.0).col(0);
     const double expected = FiducialConfiguration::fromSourceMoments(m).predictTre(target, 0.7);
     EXPECT_NEAR(predictTre(m, target, 0.7), expected, 1e-12 * expected) << trial;
+    const double fre = 0.6;
+    EXPECT_NEAR(predictTreFromFre(m, target, fre, FitMode::Similarity),
+                FiducialConfiguration::fromSourceMoments(m).predictTre(target, estimateFle(fre, 8, FitMode::Similarity)),
+                1e-12 * expected)
+        << trial;
   }
 }
 

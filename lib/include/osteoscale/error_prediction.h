@@ -37,6 +37,17 @@ struct FiducialConfiguration {
 /// (collinear fiducials). What leave-one-out evaluates once per fold.
 double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, double fle);
 
+/// predictTre(moments, point, estimateFle(fre, moments.count, mode)) in one step, with one
+/// square root: TRE^2 = FRE^2 / ((1 - p/3N) N) (1 + sum/3). NaN where estimateFle is.
+double predictTreFromFre(const CentredMoments& moments, const Eigen::Vector3d& point, double fre, FitMode mode);
+
+/// sum_k d_k^2 / f_k^2 of FWM eq. 46 at @p point, by the closed form of predictTre().
+double axisRatioSum(const CentredMoments& moments, const Eigen::Vector3d& point);
+
+/// 1 / ((1 - p/3N) N): TRE^2 = FRE^2 x this x (1 + axisRatioSum / 3). NaN without
+/// residual degrees of freedom. Leave-one-out computes it once, for all its folds.
+double treFactorPerFre2(Eigen::Index n, FitMode mode);
+
 /// RMS FLE estimated from a fit's RMS residual (FRE). The rigid expectation
 /// FRE^2 = (1 - 2/N) FLE^2 counts 6 fitted parameters against 3N coordinates; a
 /// similarity fit has 7, so FRE^2 = (1 - p/(3N)) FLE^2 with p = 6 or 7.

@@ -144,9 +144,9 @@ MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions&
 /// at a time on AVX2 lanes where the CPU has them. Left empty where the fast path declines
 /// (Allow mode, the reference solver, a near-degenerate fold): solve those one by one with
 /// solveFromMoments(), which also names what is wrong.
-std::vector<std::optional<MomentSolution>> solveNearbyFromMoments(const CentredMoments* moments, std::size_t count,
-                                                                  const FitOptions& options,
-                                                                  const MomentSolution& near);
+/// @param solutions  count entries, all overwritten.
+void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
+                            const MomentSolution& near, std::optional<MomentSolution>* solutions);
 
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {

@@ -35,22 +35,29 @@ void completeFold(CrossValidationFold& fold) {
   }
 }
 
-/// Mean, median, max and RMS of the finite values; the median by selection, O(n).
-FoldStatistics statistics(std::vector<double>& values) {
-  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
-  if (values.empty()) {
+/// Mean, median, max and RMS of the finite values of quantity(fold) over the
+/// non-degenerate folds: one pass gathers and sums, then the median by selection, O(n).
+template <typename Quantity>
+FoldStatistics statisticsOf(const std::vector<CrossValidationFold>& folds, Quantity quantity,
+                            std::vector<double>& values) {
+  // Gathered by index into a buffer of the right size, then reduced by Eigen (several
+  // independent partial sums, vectorised) rather than one serial chain of additions.
+  values.resize(folds.size());
+  std::size_t n = 0;
+  for (const CrossValidationFold& fold : folds) {
+    const double v = fold.degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(fold);
+    values[n] = v;
+    n += std::isfinite(v) ? 1 : 0;
+  }
+  values.resize(n);
+  if (n == 0) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  double sum = 0.0;
-  double sum_squares = 0.0;
-  double max = values.front();
-  for (double v : values) {
-    sum += v;
-    sum_squares += v * v;
-    max = std::max(max, v);
-  }
-  const std::size_t n = values.size();
+  const Eigen::Map<const Eigen::VectorXd> map(values.data(), static_cast<Eigen::Index>(n));
+  const double sum = map.sum();
+  const double sum_squares = map.squaredNorm();
+  const double max = map.maxCoeff();
   const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
   std::nth_element(values.begin(), middle, values.end());
   double median = *middle;
@@ -71,20 +78,15 @@ void summarize(CrossValidationResult& result) {
   // One scratch buffer, refilled for each quantity in turn.
   std::vector<double> values;
   values.reserve(result.folds.size());
-  const auto statisticsOf = [&](auto quantity) {
-    values.clear();
-    for (const CrossValidationFold& fold : result.folds) {
-      if (!fold.degenerate) values.push_back(quantity(fold));
-    }
-    return statistics(values);
-  };
-  for (const CrossValidationFold& fold : result.folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
-  summary.distance = statisticsOf([](const CrossValidationFold& f) { return f.distance; });
-  summary.predicted_tre = statisticsOf([](const CrossValidationFold& f) { return f.predicted_tre; });
+  const std::vector<CrossValidationFold>& folds = result.folds;
+  for (const CrossValidationFold& fold : folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
+  summary.distance = statisticsOf(folds, [](const CrossValidationFold& f) { return f.distance; }, values);
+  summary.predicted_tre = statisticsOf(folds, [](const CrossValidationFold& f) { return f.predicted_tre; }, values);
   for (int k = 0; k < 3; ++k) {
     summary.relative_difference[k] =
-        statisticsOf([k](const CrossValidationFold& f) { return f.relative_difference(k); });
-    summary.absolute_error[k] = statisticsOf([k](const CrossValidationFold& f) { return std::abs(f.error(k)); });
+        statisticsOf(folds, [k](const CrossValidationFold& f) { return f.relative_difference(k); }, values);
+    summary.absolute_error[k] =
+        statisticsOf(folds, [k](const CrossValidationFold& f) { return std::abs(f.error(k)); }, values);
   }
   const double threshold =
       std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
@@ -110,7 +112,12 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 
 /// The TRE predicted at the left-out source point from the fold's configuration.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, FitMode mode) {
-  return predictTre(fold_moments, point, estimateFle(fold_rms, fold_moments.count, mode));
+  return predictTreFromFre(fold_moments, point, fold_rms, mode);
+}
+
+/// The same, with treFactorPerFre2 of the fold size computed once by the caller.
+double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
+  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
 }
 
 }  // namespace
@@ -156,11 +163,11 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
   std::vector<CentredMoments> fold_moments(chunk);
   std::vector<Eigen::Index> fold_columns(chunk);
+  std::vector<std::optional<MomentSolution>> batch(chunk);
+  const double tre_factor = treFactorPerFre2(full.count - 1, options.fit.mode);  // every fold has N - 1
   std::size_t pending = 0;
   const auto solveChunk = [&] {
-    const std::vector<std::optional<MomentSolution>> batch =
-        near ? solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near)
-             : std::vector<std::optional<MomentSolution>>(pending);
+    if (near) solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near, batch.data());
     for (std::size_t k = 0; k < pending; ++k) {
       const Eigen::Index j = fold_columns[k];
       const CentredMoments& m = fold_moments[k];
@@ -175,7 +182,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
         fold.predicted = solution.transform.apply(xj) + full.target_mean;
         fold.fold_rms = solution.rms_from_moments;
         fold.mirrored = solution.mirrored;
-        fold.predicted_tre = foldTre(m, fold.fold_rms, xj, options.fit.mode);
+        fold.predicted_tre = foldTre(m, fold.fold_rms, xj, tre_factor);
       });
     }
     pending = 0;

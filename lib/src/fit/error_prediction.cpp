@@ -31,10 +31,21 @@ double FiducialConfiguration::predictTre(const Eigen::Vector3d& point, double fl
   return std::sqrt(fle * fle / static_cast<double>(count) * (1.0 + ratio_sum / 3.0));
 }
 
-double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, double fle) {
+namespace {
+
+/// 1 - p / (3N): FRE^2 = factor FLE^2 (estimateFle).
+double freFactor(Eigen::Index n, FitMode mode) {
+  const double parameters = mode == FitMode::Rigid ? 6.0 : 7.0;
+  return 1.0 - parameters / (3.0 * static_cast<double>(n));
+}
+
+}  // namespace
+
+/// sum_k d_k^2 / f_k^2 = tr(M^-1) |p|^2 - p^T M^-1 p with M = tr(S) I - S (header).
+double axisRatioSum(const CentredMoments& moments, const Eigen::Vector3d& point) {
   const Eigen::Matrix3d& S = moments.source_scatter;
   const double trace = S(0, 0) + S(1, 1) + S(2, 2);
-  // M = tr(S) I - S and its cofactors (M^-1 = cofactor / det), on scalars.
+  // M and its cofactors (M^-1 = cofactor / det), on scalars.
   const double m00 = trace - S(0, 0), m11 = trace - S(1, 1), m22 = trace - S(2, 2);
   const double m01 = -S(0, 1), m02 = -S(0, 2), m12 = -S(1, 2);
   const double k00 = m11 * m22 - m12 * m12, k11 = m00 * m22 - m02 * m02, k22 = m00 * m11 - m01 * m01;
@@ -43,14 +54,28 @@ double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, d
   if (!(det > 0.0)) return std::numeric_limits<double>::infinity();
   const double p0 = point(0) - moments.source_mean(0), p1 = point(1) - moments.source_mean(1),
                p2 = point(2) - moments.source_mean(2);
-  const double quadratic = k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 + 2.0 * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
-  const double ratio_sum = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / det;
+  const double quadratic =
+      k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 + 2.0 * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
+  return ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / det;
+}
+
+double treFactorPerFre2(Eigen::Index n, FitMode mode) {
+  const double factor = freFactor(n, mode);
+  if (!(factor > 0.0)) return std::numeric_limits<double>::quiet_NaN();
+  return 1.0 / (factor * static_cast<double>(n));
+}
+
+double predictTre(const CentredMoments& moments, const Eigen::Vector3d& point, double fle) {
+  const double ratio_sum = axisRatioSum(moments, point);
   return std::sqrt(fle * fle / static_cast<double>(moments.count) * (1.0 + ratio_sum / 3.0));
 }
 
+double predictTreFromFre(const CentredMoments& moments, const Eigen::Vector3d& point, double fre, FitMode mode) {
+  return std::sqrt(fre * fre * treFactorPerFre2(moments.count, mode) * (1.0 + axisRatioSum(moments, point) / 3.0));
+}
+
 double estimateFle(double fre, Eigen::Index n, FitMode mode) {
-  const double parameters = mode == FitMode::Rigid ? 6.0 : 7.0;
-  const double factor = 1.0 - parameters / (3.0 * static_cast<double>(n));
+  const double factor = freFactor(n, mode);
   if (!(factor > 0.0)) return std::numeric_limits<double>::quiet_NaN();
   return fre / std::sqrt(factor);
 }

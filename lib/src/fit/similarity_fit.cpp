@@ -381,11 +381,10 @@ MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions&
   return solve(moments, options, [context] { return std::string(context); }, near);
 }
 
-std::vector<std::optional<MomentSolution>> solveNearbyFromMoments(const CentredMoments* moments, std::size_t count,
-                                                                  const FitOptions& options,
-                                                                  const MomentSolution& near) {
-  std::vector<std::optional<MomentSolution>> solutions(count);
-  if (options.solver != RotationSolver::Fast || options.reflection == ReflectionMode::Allow) return solutions;
+void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
+                            const MomentSolution& near, std::optional<MomentSolution>* solutions) {
+  for (std::size_t k = 0; k < count; ++k) solutions[k].reset();
+  if (options.solver != RotationSolver::Fast || options.reflection == ReflectionMode::Allow) return;
   const bool force = options.reflection == ReflectionMode::Force;
   const int plane = static_cast<int>(options.mirror_plane);
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
@@ -449,7 +448,6 @@ std::vector<std::optional<MomentSolution>> solveNearbyFromMoments(const CentredM
       solution.rms_from_moments = std::sqrt(std::max(e, 0.0));
     }
   }
-  return solutions;
 }
 
 namespace {
