@@ -95,3 +95,9 @@ osteoscale_module(pipeline
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
+
+# Leave-one-out builds a record per fold; GCC's generic tuning clears each with
+# "rep stos", whose start-up costs more than the small record. Measured in bench/.
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
+  target_compile_options(osteoscale_crossval PRIVATE -mstringop-strategy=unrolled_loop)
+endif()

@@ -36,15 +36,6 @@ OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
           _mm256_permute4x64_pd(tz, _MM_SHUFFLE(3, 0, 1, 2))};
 }
 
-/// The inverse of load4.
-OSTEOSCALE_AVX2 inline void store4(double* p, const Columns4& v) {
-  const __m256d tx = _mm256_permute4x64_pd(v.c0, _MM_SHUFFLE(1, 2, 3, 0));  // x0 x3 x2 x1
-  const __m256d ty = _mm256_permute_pd(v.c1, 0b0101);                        // y1 y0 y3 y2
-  const __m256d tz = _mm256_permute4x64_pd(v.c2, _MM_SHUFFLE(3, 0, 1, 2));  // z2 z1 z0 z3
-  _mm256_storeu_pd(p, _mm256_blend_pd(_mm256_blend_pd(tx, ty, 0b0010), tz, 0b0100));
-  _mm256_storeu_pd(p + 4, _mm256_blend_pd(_mm256_blend_pd(ty, tz, 0b0010), tx, 0b0100));
-  _mm256_storeu_pd(p + 8, _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100));
-}
 
 OSTEOSCALE_AVX2 inline double sum4(__m256d v) {
   const __m128d pair = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
@@ -149,6 +140,36 @@ OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const
   for (int k = 0; k < 6; ++k) s.xx[k] += sums[16 + k], s.yy[k] += sums[22 + k];
 }
 
+/// Interleaves four columns back (the inverse of load4) into three registers.
+OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d& a, __m256d& b, __m256d& c) {
+  const __m256d tx = _mm256_permute4x64_pd(v.c0, _MM_SHUFFLE(1, 2, 3, 0));  // x0 x3 x2 x1
+  const __m256d ty = _mm256_permute_pd(v.c1, 0b0101);                        // y1 y0 y3 y2
+  const __m256d tz = _mm256_permute4x64_pd(v.c2, _MM_SHUFFLE(3, 0, 1, 2));  // z2 z1 z0 z3
+  a = _mm256_blend_pd(_mm256_blend_pd(tx, ty, 0b0010), tz, 0b0100);
+  b = _mm256_blend_pd(_mm256_blend_pd(ty, tz, 0b0010), tx, 0b0100);
+  c = _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100);
+}
+
+OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
+  __m256d a, b, c;
+  interleave4(v, a, b, c);
+  _mm256_storeu_pd(p, a);
+  _mm256_storeu_pd(p + 4, b);
+  _mm256_storeu_pd(p + 8, c);
+}
+
+/// r = A x + v - y on four columns; returns w^2 |r|^2 where w != 0 (a missing landmark
+/// stays out, even with NaN coordinates).
+OSTEOSCALE_AVX2_BODY __m256d residual4(const __m256d* A, const __m256d* v, const Columns4& X, const Columns4& Y,
+                                       __m256d wv, Columns4& R) {
+  R.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, _mm256_sub_pd(v[0], Y.c0))));
+  R.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, _mm256_sub_pd(v[1], Y.c1))));
+  R.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, _mm256_sub_pd(v[2], Y.c2))));
+  const __m256d d2 = _mm256_fmadd_pd(R.c0, R.c0, _mm256_fmadd_pd(R.c1, R.c1, _mm256_mul_pd(R.c2, R.c2)));
+  const __m256d w2 = _mm256_mul_pd(wv, wv);
+  return _mm256_andnot_pd(_mm256_cmp_pd(w2, _mm256_setzero_pd(), _CMP_EQ_OQ), _mm256_mul_pd(w2, d2));
+}
+
 OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x, const double* y, const double* w,
                                           std::ptrdiff_t n, double* r) {
   const __m256d zero = _mm256_setzero_pd();
@@ -156,24 +177,27 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
   for (int k = 0; k < 9; ++k) A[k] = _mm256_set1_pd(m.A[k]);
   const __m256d v0 = _mm256_set1_pd(m.v[0]), v1 = _mm256_set1_pd(m.v[1]), v2 = _mm256_set1_pd(m.v[2]);
   __m256d sum = zero;
+  const __m256d v[3] = {v0, v1, v2};
   std::ptrdiff_t i = 0;
   for (; i + 4 <= n; i += 4) {
-    const Columns4 X = load4(x + 3 * i);
-    const Columns4 Y = load4(y + 3 * i);
     Columns4 R;
-    R.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, _mm256_sub_pd(v0, Y.c0))));
-    R.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, _mm256_sub_pd(v1, Y.c1))));
-    R.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, _mm256_sub_pd(v2, Y.c2))));
-    const __m256d d2 = _mm256_fmadd_pd(R.c0, R.c0, _mm256_fmadd_pd(R.c1, R.c1, _mm256_mul_pd(R.c2, R.c2)));
+    sum = _mm256_add_pd(sum, residual4(A, v, load4(x + 3 * i), load4(y + 3 * i), _mm256_loadu_pd(w + i), R));
     store4(r + 3 * i, R);
-    const __m256d wv = _mm256_loadu_pd(w + i);
-    const __m256d w2 = _mm256_mul_pd(wv, wv);
-    // A missing landmark (w = 0) stays out, even with NaN coordinates.
-    sum = _mm256_add_pd(sum, _mm256_andnot_pd(_mm256_cmp_pd(w2, zero, _CMP_EQ_OQ), _mm256_mul_pd(w2, d2)));
   }
-  double total = sum4(sum);
-  if (i < n) total += computeResidualsPortable(m, x + 3 * i, y + 3 * i, w + i, n - i, r + 3 * i);
-  return total;
+  if (i < n) {
+    // The last 1 to 3 columns under masks: nothing past the end is read or written.
+    const std::ptrdiff_t rest = n - i, doubles = 3 * rest;
+    Columns4 R;
+    sum = _mm256_add_pd(sum, residual4(A, v, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest),
+                                       _mm256_maskload_pd(w + i, firstLanes(rest)), R));
+    __m256d a, b, c;
+    interleave4(R, a, b, c);
+    double* out = r + 3 * i;
+    _mm256_maskstore_pd(out, firstLanes(doubles), a);
+    if (doubles > 4) _mm256_maskstore_pd(out + 4, firstLanes(doubles - 4), b);
+    if (doubles > 8) _mm256_maskstore_pd(out + 8, firstLanes(doubles - 8), c);
+  }
+  return sum4(sum);
 }
 
 OSTEOSCALE_AVX2 void accumulateAvx2(const double* x, const double* y, const double* w, std::ptrdiff_t n,
@@ -195,12 +219,11 @@ OSTEOSCALE_AVX512VL double residualsAvx512vl(const ResidualMap& m, const double*
 
 /// Stores four columns with non-temporal stores (p 32-byte aligned).
 OSTEOSCALE_AVX2_BODY void stream4(double* p, const Columns4& v) {
-  const __m256d tx = _mm256_permute4x64_pd(v.c0, _MM_SHUFFLE(1, 2, 3, 0));
-  const __m256d ty = _mm256_permute_pd(v.c1, 0b0101);
-  const __m256d tz = _mm256_permute4x64_pd(v.c2, _MM_SHUFFLE(3, 0, 1, 2));
-  _mm256_stream_pd(p, _mm256_blend_pd(_mm256_blend_pd(tx, ty, 0b0010), tz, 0b0100));
-  _mm256_stream_pd(p + 4, _mm256_blend_pd(_mm256_blend_pd(ty, tz, 0b0010), tx, 0b0100));
-  _mm256_stream_pd(p + 8, _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100));
+  __m256d a, b, c;
+  interleave4(v, a, b, c);
+  _mm256_stream_pd(p, a);
+  _mm256_stream_pd(p + 4, b);
+  _mm256_stream_pd(p + 8, c);
 }
 
 OSTEOSCALE_AVX2 void transformOne(const ResidualMap& m, const double* in, double* out) {
