@@ -69,6 +69,26 @@ TEST(LeaveOneOut, FastAndNaivePathsAgreeOnRandomConfigurations) {
   }
 }
 
+TEST(LeaveOneOut, FastAndNaiveAgreeInForceModeOverManyFoldsWithMissingLandmarks) {
+  // Several chunks of folds solved four at a time, a reflected source, weights 0 among them.
+  std::mt19937_64 rng(43);
+  for (Eigen::Index n : {7, 65, 150}) {
+    LandmarkPairs pairs = noisyPairs(rng, n, 2.0, true);
+    for (Eigen::Index i = 3; i < n; i += 11) pairs.weights(i) = 0.0;
+    for (MirrorPlane plane : {MirrorPlane::X, MirrorPlane::Z}) {
+      CrossValidationOptions options;
+      options.fit.reflection = ReflectionMode::Force;
+      options.fit.mirror_plane = plane;
+      const CrossValidationResult fast = leaveOneOut(pairs, options);
+      const CrossValidationResult naive = leaveOneOutNaive(pairs, options);
+      expectFoldsAgree(fast, naive);
+      for (const auto& fold : fast.folds) EXPECT_TRUE(fold.mirrored);
+      EXPECT_EQ(fast.summary.folds, naive.summary.folds);
+      EXPECT_NEAR(fast.summary.distance.median, naive.summary.distance.median, 1e-9);
+    }
+  }
+}
+
 TEST(LeaveOneOut, NoiseFreeKnownTruthGivesZeroErrors) {
   std::mt19937_64 rng(42);
   const LandmarkPairs pairs = noisyPairs(rng, 8, 0.0, true);
