@@ -9,6 +9,8 @@
 
 #include <immintrin.h>
 
+#include <cstdlib>
+
 #include <limits>
 
 #define OSTEOSCALE_AVX2 __attribute__((target("avx2,fma")))
@@ -37,6 +39,8 @@ OSTEOSCALE_AVX2 inline V det4(V a00, V a01, V a02, V a03, V a11, V a12, V a13, V
 }
 
 bool cpuHasAvx2Fma() {
+  // OSTEOSCALE_NO_AVX2=1 forces the portable paths (a test runs the suites so).
+  if (const char* off = std::getenv("OSTEOSCALE_NO_AVX2"); off && *off && *off != '0') return false;
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }

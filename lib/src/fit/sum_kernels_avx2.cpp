@@ -8,6 +8,8 @@
 #include <cstdint>
 #include <immintrin.h>
 
+#include <cstdlib>
+
 // The bodies need AVX2 and FMA; each is inlined into two entry points, one for AVX2 and
 // one that may also use the 32 vector registers of AVX-512VL, where the 28 running sums
 // of the moment loop fit without spilling.
@@ -254,6 +256,8 @@ OSTEOSCALE_AVX2 void transformStreaming(const ResidualMap& m, const double* in, 
 }
 
 bool cpuHasAvx2Fma() {
+  // OSTEOSCALE_NO_AVX2=1 forces the portable paths (a test runs the suites so).
+  if (const char* off = std::getenv("OSTEOSCALE_NO_AVX2"); off && *off && *off != '0') return false;
   __builtin_cpu_init();
   return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
