@@ -7,9 +7,9 @@
 
 #if defined(OSTEOSCALE_AVX2_KERNELS)
 
-#include <immintrin.h>
+#include "sum_kernels.h"
 
-#include <cstdlib>
+#include <immintrin.h>
 
 #include <limits>
 
@@ -36,13 +36,6 @@ OSTEOSCALE_AVX2 inline V det4(V a00, V a01, V a02, V a03, V a11, V a12, V a13, V
   const V t01 = a02 * a13 - a12 * a03, t02 = a02 * a23 - a22 * a03, t03 = a02 * a33 - a23 * a03;
   const V t12 = a12 * a23 - a22 * a13, t13 = a12 * a33 - a23 * a13, t23 = a22 * a33 - a23 * a23;
   return u01 * t23 - u02 * t13 + u03 * t12 + u12 * t03 - u13 * t02 + u23 * t01;
-}
-
-bool cpuHasAvx2Fma() {
-  // OSTEOSCALE_NO_AVX2=1 forces the portable paths (a test runs the suites so).
-  if (const char* off = std::getenv("OSTEOSCALE_NO_AVX2"); off && *off && *off != '0') return false;
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
 
 OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
@@ -145,8 +138,7 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
 }  // namespace
 
 bool solveFoldsAvx2(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
-  static const bool available = cpuHasAvx2Fma();
-  if (!available) return false;
+  if (!cpuRunsAvx2Kernels()) return false;
   solve4(in, min_ratio, out);
   return true;
 }

@@ -1,5 +1,7 @@
 #include "sum_kernels.h"
 
+#include <cstdlib>
+
 
 namespace osteoscale::detail {
 
@@ -58,15 +60,27 @@ double computeResidualsPortable(const ResidualMap& m, const double* x, const dou
   return sum;
 }
 
+bool cpuRunsAvx2Kernels() {
+#if defined(OSTEOSCALE_AVX2_KERNELS)
+  static const bool runs = [] {
+    if (const char* off = std::getenv("OSTEOSCALE_NO_AVX2"); off && *off && *off != '0') return false;
+    __builtin_cpu_init();
+    return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  }();
+  return runs;
+#else
+  return false;
+#endif
+}
+
 AccumulateFn accumulateShiftedSums() {
-  static const AccumulateFn chosen = accumulateShiftedSumsAvx2() ? accumulateShiftedSumsAvx2()
-                                                                   : &accumulateShiftedSumsPortable;
-  return chosen;
+  static const AccumulateFn avx2 = accumulateShiftedSumsAvx2();
+  return avx2 ? avx2 : &accumulateShiftedSumsPortable;
 }
 
 ResidualFn computeResiduals() {
-  static const ResidualFn chosen = computeResidualsAvx2() ? computeResidualsAvx2() : &computeResidualsPortable;
-  return chosen;
+  static const ResidualFn avx2 = computeResidualsAvx2();
+  return avx2 ? avx2 : &computeResidualsPortable;
 }
 
 #if !defined(OSTEOSCALE_AVX2_KERNELS)

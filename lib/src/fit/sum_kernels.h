@@ -48,6 +48,11 @@ ResidualFn computeResidualsAvx2();
 using StreamingTransformFn = void (*)(const ResidualMap& map, const double* in, double* out, std::ptrdiff_t n);
 StreamingTransformFn transformStreamingAvx2();
 
+/// True when this build has the AVX2/FMA versions and this CPU runs them, and
+/// OSTEOSCALE_NO_AVX2 is not set (=1 forces the portable paths; a test runs the suites so).
+/// Every AVX2 entry point of the fit module asks this.
+bool cpuRunsAvx2Kernels();
+
 /// The fastest version this CPU runs.
 AccumulateFn accumulateShiftedSums();
 ResidualFn computeResiduals();

@@ -8,8 +8,6 @@
 #include <cstdint>
 #include <immintrin.h>
 
-#include <cstdlib>
-
 // The bodies need AVX2 and FMA; each is inlined into two entry points, one for AVX2 and
 // one that may also use the 32 vector registers of AVX-512VL, where the 28 running sums
 // of the moment loop fit without spilling.
@@ -26,16 +24,18 @@ struct Columns4 {
   __m256d c0, c1, c2;
 };
 
-OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
-  // a = [x0 y0 z0 x1], b = [y1 z1 x2 y2], c = [z2 x3 y3 z3]
-  const __m256d a = _mm256_loadu_pd(p);
-  const __m256d b = _mm256_loadu_pd(p + 4);
-  const __m256d c = _mm256_loadu_pd(p + 8);
+/// Four xyz columns as loaded, a = [x0 y0 z0 x1], b = [y1 z1 x2 y2], c = [z2 x3 y3 z3],
+/// regrouped by coordinate.
+OSTEOSCALE_AVX2 inline Columns4 deinterleave4(__m256d a, __m256d b, __m256d c) {
   const __m256d tx = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0100), c, 0b0010);  // x0 x3 x2 x1
   const __m256d ty = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b1001), c, 0b0100);  // y1 y0 y3 y2
   const __m256d tz = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0010), c, 0b1001);  // z2 z1 z0 z3
   return {_mm256_permute4x64_pd(tx, _MM_SHUFFLE(1, 2, 3, 0)), _mm256_permute_pd(ty, 0b0101),
           _mm256_permute4x64_pd(tz, _MM_SHUFFLE(3, 0, 1, 2))};
+}
+
+OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
+  return deinterleave4(_mm256_loadu_pd(p), _mm256_loadu_pd(p + 4), _mm256_loadu_pd(p + 8));
 }
 
 
@@ -85,14 +85,9 @@ OSTEOSCALE_AVX2_BODY __m256i firstLanes(std::ptrdiff_t k) {
 /// The last 1 to 3 columns, loaded under masks so nothing past the end is touched.
 OSTEOSCALE_AVX2_BODY Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
   const std::ptrdiff_t doubles = 3 * columns;
-  const __m256d a = _mm256_maskload_pd(p, firstLanes(doubles));
-  const __m256d b = _mm256_maskload_pd(p + 4, firstLanes(doubles - 4 < 0 ? 0 : doubles - 4));
-  const __m256d c = _mm256_maskload_pd(p + 8, firstLanes(doubles - 8 < 0 ? 0 : doubles - 8));
-  const __m256d tx = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0100), c, 0b0010);
-  const __m256d ty = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b1001), c, 0b0100);
-  const __m256d tz = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0010), c, 0b1001);
-  return {_mm256_permute4x64_pd(tx, _MM_SHUFFLE(1, 2, 3, 0)), _mm256_permute_pd(ty, 0b0101),
-          _mm256_permute4x64_pd(tz, _MM_SHUFFLE(3, 0, 1, 2))};
+  return deinterleave4(_mm256_maskload_pd(p, firstLanes(doubles)),
+                       _mm256_maskload_pd(p + 4, firstLanes(doubles - 4 < 0 ? 0 : doubles - 4)),
+                       _mm256_maskload_pd(p + 8, firstLanes(doubles - 8 < 0 ? 0 : doubles - 8)));
 }
 
 OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const double* w, std::ptrdiff_t n,
@@ -152,12 +147,19 @@ OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d& a, __m256d& b,
   c = _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100);
 }
 
+/// Stores four columns; NonTemporal: with streaming stores (p 32-byte aligned), for
+/// output that is not read again soon.
+template <bool NonTemporal = false>
 OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
-  __m256d a, b, c;
-  interleave4(v, a, b, c);
-  _mm256_storeu_pd(p, a);
-  _mm256_storeu_pd(p + 4, b);
-  _mm256_storeu_pd(p + 8, c);
+  __m256d abc[3];
+  interleave4(v, abc[0], abc[1], abc[2]);
+  for (int k = 0; k < 3; ++k) {
+    if constexpr (NonTemporal) {
+      _mm256_stream_pd(p + 4 * k, abc[k]);
+    } else {
+      _mm256_storeu_pd(p + 4 * k, abc[k]);
+    }
+  }
 }
 
 /// r = A x + v - y on four columns; returns w^2 |r|^2 where w != 0 (a missing landmark
@@ -177,9 +179,8 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
   const __m256d zero = _mm256_setzero_pd();
   __m256d A[9];
   for (int k = 0; k < 9; ++k) A[k] = _mm256_set1_pd(m.A[k]);
-  const __m256d v0 = _mm256_set1_pd(m.v[0]), v1 = _mm256_set1_pd(m.v[1]), v2 = _mm256_set1_pd(m.v[2]);
+  const __m256d v[3] = {_mm256_set1_pd(m.v[0]), _mm256_set1_pd(m.v[1]), _mm256_set1_pd(m.v[2])};
   __m256d sum = zero;
-  const __m256d v[3] = {v0, v1, v2};
   std::ptrdiff_t i = 0;
   for (; i + 4 <= n; i += 4) {
     Columns4 R;
@@ -219,15 +220,6 @@ OSTEOSCALE_AVX512VL double residualsAvx512vl(const ResidualMap& m, const double*
   return residualsBody(m, x, y, w, n, r);
 }
 
-/// Stores four columns with non-temporal stores (p 32-byte aligned).
-OSTEOSCALE_AVX2_BODY void stream4(double* p, const Columns4& v) {
-  __m256d a, b, c;
-  interleave4(v, a, b, c);
-  _mm256_stream_pd(p, a);
-  _mm256_stream_pd(p + 4, b);
-  _mm256_stream_pd(p + 8, c);
-}
-
 OSTEOSCALE_AVX2 void transformOne(const ResidualMap& m, const double* in, double* out) {
   const double x = in[0], y = in[1], z = in[2];
   out[0] = m.A[0] * x + m.A[1] * y + m.A[2] * z + m.v[0];
@@ -249,17 +241,10 @@ OSTEOSCALE_AVX2 void transformStreaming(const ResidualMap& m, const double* in, 
     Y.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, v0)));
     Y.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, v1)));
     Y.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, v2)));
-    stream4(out + 3 * i, Y);
+    store4<true>(out + 3 * i, Y);
   }
   _mm_sfence();  // the streamed stores are visible before the result is read
   for (; i < n; ++i) transformOne(m, in + 3 * i, out + 3 * i);
-}
-
-bool cpuHasAvx2Fma() {
-  // OSTEOSCALE_NO_AVX2=1 forces the portable paths (a test runs the suites so).
-  if (const char* off = std::getenv("OSTEOSCALE_NO_AVX2"); off && *off && *off != '0') return false;
-  __builtin_cpu_init();
-  return __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
 }
 
 bool cpuHasAvx512vl() { return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl"); }
@@ -267,13 +252,13 @@ bool cpuHasAvx512vl() { return __builtin_cpu_supports("avx512f") && __builtin_cp
 }  // namespace
 
 AccumulateFn accumulateShiftedSumsAvx2() {
-  if (!cpuHasAvx2Fma()) return nullptr;
+  if (!cpuRunsAvx2Kernels()) return nullptr;
   return cpuHasAvx512vl() ? &accumulateAvx512vl : &accumulateAvx2;
 }
-StreamingTransformFn transformStreamingAvx2() { return cpuHasAvx2Fma() ? &transformStreaming : nullptr; }
+StreamingTransformFn transformStreamingAvx2() { return cpuRunsAvx2Kernels() ? &transformStreaming : nullptr; }
 
 ResidualFn computeResidualsAvx2() {
-  if (!cpuHasAvx2Fma()) return nullptr;
+  if (!cpuRunsAvx2Kernels()) return nullptr;
   return cpuHasAvx512vl() ? &residualsAvx512vl : &residualsAvx2;
 }
 
