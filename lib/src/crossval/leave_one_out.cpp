@@ -110,12 +110,9 @@ void runFold(CrossValidationFold& fold, Solve solve) {
   }
 }
 
-/// The TRE predicted at the left-out source point from the fold's configuration.
-double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, FitMode mode) {
-  return predictTreFromFre(fold_moments, point, fold_rms, mode);
-}
-
-/// The same, with treFactorPerFre2 of the fold size computed once by the caller.
+/// The TRE predicted at the left-out source point from the fold's configuration (as
+/// predictTreFromFre), with @p factor = treFactorPerFre2 of the fold size, which is N - 1
+/// for every fold and so computed once by the caller.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
   return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
 }
@@ -220,7 +217,8 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
 }
 
 CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
-  requireFolds(pairs);
+  const Eigen::Index used = requireFolds(pairs).count;
+  const double tre_factor = treFactorPerFre2(used - 1, options.fit.mode);  // every fold has N - 1
   const Eigen::Index n = pairs.source.cols();
   CrossValidationResult result;
   result.options = options;
@@ -238,7 +236,7 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
       fold.predicted = fit.transform.apply(xj);
       fold.fold_rms = fit.rms;
       fold.mirrored = fit.mirrored;
-      fold.predicted_tre = foldTre(fit.moments, fit.rms, xj, options.fit.mode);
+      fold.predicted_tre = foldTre(fit.moments, fit.rms, xj, tre_factor);
     });
     result.folds.push_back(std::move(fold));
   }
