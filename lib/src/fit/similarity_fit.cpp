@@ -46,13 +46,14 @@ ResidualMap affineMapOf(const SimilarityTransform& t) {
 /// A mesh larger than the caches: the output is written with non-temporal stores, which
 /// skip the read-for-ownership of every output line, so the pass moves the bytes of a
 /// memcpy and no more. Two points (48 bytes, 16-byte aligned when the buffer is) per step.
-bool transformPointsStreaming(const SimilarityTransform& t, const double* in, double* o, Eigen::Index n) {
+/// Returns how many leading columns it wrote (0: not a case for streaming).
+Eigen::Index transformPointsStreaming(const SimilarityTransform& t, const double* in, double* o, Eigen::Index n) {
   constexpr Eigen::Index kStreamingPoints = 1 << 16;  // 1.5 MB each way: past the L2 cache
-  if (n < kStreamingPoints || (reinterpret_cast<std::uintptr_t>(o) % 16) != 0) return false;
+  if (n < kStreamingPoints || (reinterpret_cast<std::uintptr_t>(o) % 16) != 0) return 0;
   static const detail::StreamingTransformFn avx2 = detail::transformStreamingAvx2();
   if (avx2) {
     avx2(affineMapOf(t), in, o, n);
-    return true;
+    return n;
   }
   const Eigen::Matrix3d A = t.scale * t.rotation;
   const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1), a12 = A(1, 2),
@@ -67,16 +68,10 @@ bool transformPointsStreaming(const SimilarityTransform& t, const double* in, do
     _mm_stream_pd(o + 4, _mm_set_pd(a20 * x1 + a21 * y1 + a22 * z1 + v2, a10 * x1 + a11 * y1 + a12 * z1 + v1));
   }
   _mm_sfence();  // the streamed stores are visible before anyone reads the result
-  if (i < n) {
-    const double x = in[0], y = in[1], z = in[2];
-    o[0] = a00 * x + a01 * y + a02 * z + v0;
-    o[1] = a10 * x + a11 * y + a12 * z + v1;
-    o[2] = a20 * x + a21 * y + a22 * z + v2;
-  }
-  return true;
+  return i;      // an odd last column is left to the caller's loop
 }
 #else
-bool transformPointsStreaming(const SimilarityTransform&, const double*, double*, Eigen::Index) { return false; }
+Eigen::Index transformPointsStreaming(const SimilarityTransform&, const double*, double*, Eigen::Index) { return 0; }
 #endif
 
 }  // namespace detail
@@ -196,13 +191,13 @@ Eigen::Matrix3Xd SimilarityTransform::apply(const Eigen::Matrix3Xd& points) cons
 
 void SimilarityTransform::applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const {
   if (out.cols() != points.cols()) out.resize(3, points.cols());
-  if (detail::transformPointsStreaming(*this, points.data(), out.data(), points.cols())) return;
+  const Eigen::Index streamed = detail::transformPointsStreaming(*this, points.data(), out.data(), points.cols());
   const Eigen::Matrix3d A = scale * rotation;
-  const double* in = points.data();
-  double* o = out.data();
+  const double* in = points.data() + 3 * streamed;
+  double* o = out.data() + 3 * streamed;
   // Column by column, each read once and written once; reading all three coordinates
   // first makes the in-place case (out aliasing points) safe.
-  for (Eigen::Index i = 0; i < points.cols(); ++i, in += 3, o += 3) {
+  for (Eigen::Index i = streamed; i < points.cols(); ++i, in += 3, o += 3) {
     const double x = in[0], y = in[1], z = in[2];
     o[0] = A(0, 0) * x + A(0, 1) * y + A(0, 2) * z + translation(0);
     o[1] = A(1, 0) * x + A(1, 1) * y + A(1, 2) * z + translation(1);
