@@ -257,19 +257,28 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
   const detail::AccumulateFn avx2 = detail::accumulateShiftedSumsAvx2();
   if (!avx2) GTEST_SKIP() << "no AVX2/FMA on this CPU or in this build";
   std::mt19937_64 rng(14);
+  // Random weights with missing landmarks, then all equal (the unweighted loops): 1, 1.7.
+  for (int weighting = 0; weighting < 3; ++weighting)
   for (Eigen::Index n : {0, 1, 3, 4, 5, 8, 13, 36, 1001}) {
     const Eigen::Matrix3Xd x = randomPoints(rng, n, 100.0, Eigen::Vector3d(1e5, 0, 0));
     Eigen::Matrix3Xd y = randomPoints(rng, n, 100.0);
     Eigen::VectorXd w = (Eigen::VectorXd::Random(n).array() + 2.0).matrix();
-    for (Eigen::Index i = 2; i < n; i += 7) {
-      w(i) = 0.0;  // missing, with NaN coordinates that must stay out
-      y(0, i) = std::numeric_limits<double>::quiet_NaN();
+    if (weighting == 0) {
+      for (Eigen::Index i = 2; i < n; i += 7) {
+        w(i) = 0.0;  // missing, with NaN coordinates that must stay out
+        y(0, i) = std::numeric_limits<double>::quiet_NaN();
+      }
+    } else {
+      w.setConstant(weighting == 1 ? 1.0 : 1.7);
     }
     const double origin_x[3] = {1e5, 0, 0}, origin_y[3] = {0, 0, 0};
     detail::ShiftedSums a, b;
     detail::accumulateShiftedSumsPortable(x.data(), y.data(), w.data(), n, origin_x, origin_y, a);
     avx2(x.data(), y.data(), w.data(), n, origin_x, origin_y, b);
     EXPECT_EQ(a.count, b.count) << n;
+    EXPECT_FALSE(a.equal_weights);  // the portable loop does not look
+    EXPECT_EQ(b.equal_weights, (weighting > 0 && n > 0) || n == 1) << n;  // one weight is always equal
+    EXPECT_FALSE(b.negative_sign_seen);
     const double scale = 1e-13 * (1.0 + a.total) * 1e4;  // sums of squares of ~100 mm
     EXPECT_NEAR(a.total, b.total, 1e-13 * (1.0 + a.total)) << n;
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.sx[k], b.sx[k], scale) << n;
@@ -282,6 +291,16 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
     const double sa = detail::computeResidualsPortable(map, x.data(), y.data(), w.data(), n, ra.data());
     const double sb = detail::computeResidualsAvx2()(map, x.data(), y.data(), w.data(), n, rb.data());
     EXPECT_NEAR(sa, sb, 1e-12 * (1.0 + sa)) << n;
+    if (weighting > 0) {
+      // Without the weights (nullptr): sum |r|^2, for the caller to scale by w^2.
+      Eigen::Matrix3Xd rc(3, n);
+      const double w2 = w.size() ? w(0) * w(0) : 1.0;
+      EXPECT_NEAR(w2 * detail::computeResidualsAvx2()(map, x.data(), y.data(), nullptr, n, rc.data()), sa,
+                  1e-12 * (1.0 + sa)) << n;
+      EXPECT_NEAR(w2 * detail::computeResidualsPortable(map, x.data(), y.data(), nullptr, n, rc.data()), sa,
+                  1e-12 * (1.0 + sa)) << n;
+      if (n > 0) EXPECT_LT((rc - ra).cwiseAbs().maxCoeff(), 1e-9) << n;
+    }
     for (Eigen::Index i = 0; i < n; ++i) {
       for (int k = 0; k < 3; ++k) {
         if (std::isnan(ra(k, i))) {
@@ -291,6 +310,31 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
         }
       }
     }
+  }
+}
+
+TEST(SumKernels, EveryLoopNotesASignBitAmongTheWeights) {
+  std::mt19937_64 rng(16);
+  const Eigen::Matrix3Xd x = randomPoints(rng, 9, 100.0), y = randomPoints(rng, 9, 100.0);
+  const double origin[3] = {0, 0, 0};
+  std::vector<detail::AccumulateFn> loops{&detail::accumulateShiftedSumsPortable};
+  if (detail::AccumulateFn avx2 = detail::accumulateShiftedSumsAvx2()) loops.push_back(avx2);
+  for (detail::AccumulateFn loop : loops) {
+    for (Eigen::Index at : {1, 4, 8}) {  // in a full step and in the tail
+      for (double sign : {-0.0, -2.0}) {
+        Eigen::VectorXd w = Eigen::VectorXd::Ones(9);
+        w(at) = sign;
+        detail::ShiftedSums sums;
+        loop(x.data(), y.data(), w.data(), 9, origin, origin, sums);
+        EXPECT_TRUE(sums.negative_sign_seen) << at << " " << sign;
+        EXPECT_FALSE(sums.equal_weights);
+        EXPECT_EQ(sums.count, sign == 0.0 ? 8 : 9);
+      }
+    }
+    detail::ShiftedSums sums;
+    const Eigen::VectorXd w = Eigen::VectorXd::Ones(9);
+    loop(x.data(), y.data(), w.data(), 9, origin, origin, sums);
+    EXPECT_FALSE(sums.negative_sign_seen);
   }
 }
 

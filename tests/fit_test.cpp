@@ -271,6 +271,38 @@ TEST(Weights, NegativeOrNonFiniteWeightsAreErrors) {
   EXPECT_THROW_WITH(fitSimilarity(k.x, k.y, w, {}, names), InvalidWeightError, "not finite");
   w(1) = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW_WITH(fitSimilarity(k.x, k.y, w, {}, names), InvalidWeightError, "landmark 'b'");
+  // All equal and negative: the squares are those of an unweighted fit, but w < 0 is still
+  // an error (the moment pass's equal-weights shortcut must not hide it).
+  EXPECT_THROW_WITH(fitSimilarity(k.x, k.y, -ones(5), {}, names), InvalidWeightError, "landmark 'a': weight -1");
+  w = ones(5);
+  w(4) = -1.0;
+  EXPECT_THROW_WITH(fitSimilarity(k.x, k.y, w, {}, names), InvalidWeightError, "landmark 'e': weight -1");
+}
+
+TEST(Weights, NegativeZeroIsAMissingLandmarkNotAnError) {
+  std::mt19937_64 rng(16);
+  const Known k = makeKnown(rng, 5, 100.0, 1.0);
+  Eigen::VectorXd w = ones(5);
+  w(0) = -0.0;
+  w(3) = -0.0;
+  const FitResult fit = fitSimilarity(k.x, k.y, w);
+  EXPECT_EQ(fit.used_landmarks, 3);
+  EXPECT_NEAR(fit.transform.scale, k.s, 1e-12);
+}
+
+TEST(Weights, EqualWeightsOfAnyValueGiveTheUnweightedFit) {
+  std::mt19937_64 rng(18);
+  Known k = makeKnown(rng, 11, 100.0, 0.9);
+  k.y += randomPoints(rng, 11, 2.0);
+  const FitResult ones_fit = fitSimilarity(k.x, k.y, ones(11));
+  for (double w : {1e-3, 0.7, 1.0, 3.0, 1e4}) {
+    const FitResult fit = fitSimilarity(k.x, k.y, Eigen::VectorXd::Constant(11, w));
+    EXPECT_NEAR(fit.transform.scale, ones_fit.transform.scale, 1e-13) << w;
+    EXPECT_LT((fit.transform.rotation - ones_fit.transform.rotation).norm(), 1e-13) << w;
+    EXPECT_LT((fit.residuals - ones_fit.residuals).norm(), 1e-10) << w;
+    EXPECT_NEAR(fit.rms, ones_fit.rms, 1e-12 * ones_fit.rms) << w;  // RMS is normalised by W
+    EXPECT_NEAR(fit.total_weight, 11 * w * w, 1e-12 * 11 * w * w) << w;
+  }
 }
 
 TEST(Invariance, TranslatingBothFramesLeavesRotationAndScaleUnchanged) {

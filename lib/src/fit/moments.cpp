@@ -1,16 +1,18 @@
 #include "osteoscale/fit.h"
 
+#include "moments_internal.h"
 #include "sum_kernels.h"
 
 namespace osteoscale {
 
-CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights) {
+CentredMoments detail::computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                      const Eigen::VectorXd& weights, MomentPassFacts& facts) {
   CentredMoments m;
+  facts = {};
   const Eigen::Index n = source.cols();
   Eigen::Index first = 0;
   while (first < n && weights(first) == 0.0) ++first;
-  if (first == n) return m;
+  if (first == n) return m;  // also when all are -0: nothing negative to report
 
   // One pass over the data: every sum about the origin (x0, y0) = the first landmark
   // with w > 0, so the products are of the spread and not of the distance from the
@@ -19,6 +21,10 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
   const double* origin_y = target.data() + 3 * first;
   detail::ShiftedSums sums;
   detail::accumulateShiftedSums()(origin_x, origin_y, weights.data() + first, n - first, origin_x, origin_y, sums);
+  facts.negative_sign_seen = sums.negative_sign_seen;
+  // Zero weights before the first landmark do not count: equal means equal over w > 0
+  // only when there are none.
+  facts.equal_weights = sums.equal_weights && first == 0;
 
   // Means (eqs. 30, 31) about the shifted origin, then the centred second moments
   // (eq. 32 centred as eq. 19): sum w^2 (y - ybar)(x - xbar)^T / W = S_yx / W - ybar' xbar'^T.
@@ -45,6 +51,12 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
     m.target_scatter(r, c) = m.target_scatter(c, r) = sums.yy[k] * inv - my[r] * my[c];
   }
   return m;
+}
+
+CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                              const Eigen::VectorXd& weights) {
+  detail::MomentPassFacts facts;
+  return detail::computeMoments(source, target, weights, facts);
 }
 
 }  // namespace osteoscale

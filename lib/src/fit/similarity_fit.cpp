@@ -5,6 +5,7 @@
 #include "osteoscale/helical.h"
 
 #include "fold_solver.h"
+#include "moments_internal.h"
 #include "quaternion_solver.h"
 #include "sum_kernels.h"
 
@@ -520,16 +521,19 @@ struct ResidualSums {
 
 ResidualSums computeResiduals(const SimilarityTransform& fit, const SimilarityTransform* rival,
                               const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
+                              const Eigen::VectorXd& weights, bool equal_weights, Eigen::Matrix3Xd& residuals) {
   const Eigen::Index n = source.cols();
+  // Equal weights w: the loop sums |r|^2 alone, and w^2 scales the sum once.
+  const double* w = equal_weights ? nullptr : weights.data();
+  const double scale = equal_weights ? weights(0) * weights(0) : 1.0;
   ResidualSums sums;
-  sums.fit = detail::computeResiduals()(detail::affineMapOf(fit), source.data(), target.data(), weights.data(), n,
-                                        residuals.data());
+  sums.fit = scale * detail::computeResiduals()(detail::affineMapOf(fit), source.data(), target.data(), w, n,
+                                                residuals.data());
   if (rival) {
     // Into scratch columns: only the rival's sum is kept. Allow mode only.
     Eigen::Matrix3Xd scratch(3, n);
-    sums.rival = detail::computeResiduals()(detail::affineMapOf(*rival), source.data(), target.data(), weights.data(), n,
-                                            scratch.data());
+    sums.rival = scale * detail::computeResiduals()(detail::affineMapOf(*rival), source.data(), target.data(), w, n,
+                                                    scratch.data());
   }
   return sums;
 }
@@ -541,11 +545,13 @@ Eigen::Vector3d FitResult::singularValues() const {
   return Eigen::JacobiSVD<Eigen::Matrix3d>(moments.cross_dispersion).singularValues();
 }
 
-CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
+CentredMoments detail::computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                             const Eigen::VectorXd& weights, const std::vector<std::string>& names,
+                                             MomentPassFacts& facts) {
   requireEqualSizes(source, target, weights, names);
-  CentredMoments moments = computeMoments(source, target, weights);
-  if (!allFinite(moments) || (weights.size() > 0 && !(weights.minCoeff() >= 0.0))) {
+  CentredMoments moments = detail::computeMoments(source, target, weights, facts);
+  // Weights before the first w != 0 are +-0; a negative one after it set a sign bit.
+  if (!allFinite(moments) || (facts.negative_sign_seen && !(weights.minCoeff() >= 0.0))) {
     validateFitInputs(source, target, weights, names);
     throw InvalidArgumentError(fmt::format(
         "the fit's sums overflow: coordinates up to {:.3g} mm (source) and {:.3g} mm (target) are too large to "
@@ -553,6 +559,12 @@ CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen
         source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
   }
   return moments;
+}
+
+CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
+  detail::MomentPassFacts facts;
+  return detail::computeCheckedMoments(source, target, weights, names, facts);
 }
 
 std::string FitResult::landmarkName(Eigen::Index i) const { return osteoscale::landmarkName(names, i); }
@@ -569,7 +581,8 @@ LandmarkResidual FitResult::landmark(Eigen::Index i) const {
 void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
                    const FitOptions& options, const std::vector<std::string>& names, FitResult& result) {
   const Eigen::Index n = source.cols();
-  result.moments = computeCheckedMoments(source, target, weights, names);
+  detail::MomentPassFacts facts;
+  result.moments = detail::computeCheckedMoments(source, target, weights, names, facts);
   const MomentSolution solution =
       solve(result.moments, options, [&] { return describeLandmarks(weights, names); });
 
@@ -591,8 +604,8 @@ void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targe
 
   result.residuals.resize(3, n);
   const SimilarityTransform* rival = solution.rival ? &*solution.rival : nullptr;
-  const ResidualSums sums =
-      computeResiduals(solution.transform, rival, source, target, weights, result.residuals);
+  const ResidualSums sums = computeResiduals(solution.transform, rival, source, target, weights,
+                                             facts.equal_weights, result.residuals);
   result.rms = std::sqrt(sums.fit / result.total_weight);
   if (rival) {
     HandednessDecision& decision = *result.handedness;

@@ -1,5 +1,6 @@
 #include "sum_kernels.h"
 
+#include <cmath>
 #include <cstdlib>
 
 
@@ -14,7 +15,9 @@ void accumulateShiftedSumsPortable(const double* x, const double* y, const doubl
   double a00 = 0.0, a01 = 0.0, a02 = 0.0, a11 = 0.0, a12 = 0.0, a22 = 0.0;
   double b00 = 0.0, b01 = 0.0, b02 = 0.0, b11 = 0.0, b12 = 0.0, b22 = 0.0;
   std::ptrdiff_t count = 0;
+  bool negative = false;
   for (std::ptrdiff_t i = 0; i < n; ++i) {
+    negative |= std::signbit(w[i]);
     const double w2 = w[i] * w[i];
     if (w2 == 0.0) continue;  // missing: its coordinates may be NaN
     ++count;
@@ -34,6 +37,7 @@ void accumulateShiftedSumsPortable(const double* x, const double* y, const doubl
     b00 += dy0 * wy0, b01 += dy0 * wy1, b02 += dy0 * wy2, b11 += dy1 * wy1, b12 += dy1 * wy2, b22 += dy2 * wy2;
   }
   s.count += count;
+  s.negative_sign_seen |= negative;
   s.total += total;
   const double sx[3] = {sx0, sx1, sx2}, sy[3] = {sy0, sy1, sy2};
   const double yx[9] = {c00, c01, c02, c10, c11, c12, c20, c21, c22};
@@ -54,7 +58,7 @@ double computeResidualsPortable(const ResidualMap& m, const double* x, const dou
     const double r2 = A[6] * x0 + A[7] * x1 + A[8] * x2 + m.v[2] - y[3 * i + 2];
     const double d2 = r0 * r0 + r1 * r1 + r2 * r2;
     r[3 * i] = r0, r[3 * i + 1] = r1, r[3 * i + 2] = r2;
-    const double w2 = w[i] * w[i];
+    const double w2 = w ? w[i] * w[i] : 1.0;
     if (w2 != 0.0) sum += w2 * d2;  // a missing landmark's NaN stays out
   }
   return sum;

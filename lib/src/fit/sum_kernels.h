@@ -13,6 +13,12 @@ namespace osteoscale::detail {
 /// triangles (00, 01, 02, 11, 12, 22) of sum w^2 dx dx^T and sum w^2 dy dy^T.
 struct ShiftedSums {
   std::ptrdiff_t count = 0;
+  /// Some weight had its sign bit set (a negative weight, or -0): the caller then checks
+  /// the weights exactly, so the fit needs no second pass over them to reject w < 0.
+  bool negative_sign_seen = false;
+  /// Every weight was the same w > 0 (found by the AVX2 loop only; the portable one
+  /// leaves it false): the residual pass may then skip the weights.
+  bool equal_weights = false;
   double total = 0.0;
   double sx[3] = {0, 0, 0};
   double sy[3] = {0, 0, 0};
@@ -29,7 +35,8 @@ struct ResidualMap {
 
 using AccumulateFn = void (*)(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                               const double* ox, const double* oy, ShiftedSums& sums);
-/// Writes r_i (3 per column); returns sum over w_i != 0 of w_i^2 |r_i|^2.
+/// Writes r_i (3 per column); returns sum over w_i != 0 of w_i^2 |r_i|^2, or, with
+/// w = nullptr (every weight the same, w > 0), sum |r_i|^2 for the caller to scale.
 using ResidualFn = double (*)(const ResidualMap& map, const double* x, const double* y, const double* w,
                               std::ptrdiff_t n, double* r);
 

@@ -24,20 +24,42 @@ struct Columns4 {
   __m256d c0, c1, c2;
 };
 
-/// Four xyz columns as loaded, a = [x0 y0 z0 x1], b = [y1 z1 x2 y2], c = [z2 x3 y3 z3],
-/// regrouped by coordinate.
-OSTEOSCALE_AVX2 inline Columns4 deinterleave4(__m256d a, __m256d b, __m256d c) {
-  const __m256d tx = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0100), c, 0b0010);  // x0 x3 x2 x1
-  const __m256d ty = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b1001), c, 0b0100);  // y1 y0 y3 y2
-  const __m256d tz = _mm256_blend_pd(_mm256_blend_pd(a, b, 0b0010), c, 0b1001);  // z2 z1 z0 z3
-  return {_mm256_permute4x64_pd(tx, _MM_SHUFFLE(1, 2, 3, 0)), _mm256_permute_pd(ty, 0b0101),
-          _mm256_permute4x64_pd(tz, _MM_SHUFFLE(3, 0, 1, 2))};
+/// 128-bit halves of two 128-bit loads: [p[0] p[1] | p[6] p[7]].
+OSTEOSCALE_AVX2 inline __m256d loadHalves(const double* p) {
+  return _mm256_insertf128_pd(_mm256_castpd128_pd256(_mm_loadu_pd(p)), _mm_loadu_pd(p + 6), 1);
 }
 
+/// Loaded as halves, the four columns are a = [x0 y0 | x2 y2], b = [z0 x1 | z2 x3] and
+/// c = [y1 z1 | y3 z3], and each coordinate is one in-lane shuffle away: three shuffles
+/// instead of the nine blends and lane-crossing permutes that full-width loads need,
+/// which made the residual loop shuffle-bound rather than multiply-bound.
 OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
-  return deinterleave4(_mm256_loadu_pd(p), _mm256_loadu_pd(p + 4), _mm256_loadu_pd(p + 8));
+  const __m256d a = loadHalves(p), b = loadHalves(p + 2), c = loadHalves(p + 4);
+  return {_mm256_shuffle_pd(a, b, 0b1010), _mm256_shuffle_pd(a, c, 0b0101), _mm256_shuffle_pd(b, c, 0b1010)};
 }
 
+/// Lane masks for the first k of 4 lanes, k = 0..4.
+OSTEOSCALE_AVX2 inline __m256i firstLanes(std::ptrdiff_t k) {
+  const __m256i index = _mm256_set_epi64x(3, 2, 1, 0);
+  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(k), index);
+}
+
+/// 3 * columns doubles at p (columns < 4) read under masks, so nothing past the end is
+/// touched, into a zero-padded copy of four columns.
+OSTEOSCALE_AVX2 inline void copyTail(const double* p, std::ptrdiff_t columns, double* padded) {
+  const std::ptrdiff_t doubles = 3 * columns;
+  for (std::ptrdiff_t k = 0; k < 3; ++k) {
+    const std::ptrdiff_t left = doubles - 4 * k;
+    _mm256_storeu_pd(padded + 4 * k, _mm256_maskload_pd(p + 4 * k, firstLanes(left < 0 ? 0 : left)));
+  }
+}
+
+/// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end.
+OSTEOSCALE_AVX2 inline Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
+  alignas(32) double padded[12];
+  copyTail(p, columns, padded);
+  return load4(padded);
+}
 
 OSTEOSCALE_AVX2 inline double sum4(__m256d v) {
   const __m128d pair = _mm_add_pd(_mm256_castpd256_pd128(v), _mm256_extractf128_pd(v, 1));
@@ -52,8 +74,10 @@ struct MomentLanes {
 
 /// Adds four columns' terms. keep: all-ones lanes are used, zero lanes dropped (a missing
 /// landmark, whose coordinates may be NaN, or a lane past the end): their differences and
-/// weight are cleared bit-wise, so not even a NaN reaches the sums.
-template <bool Masked>
+/// weight are cleared bit-wise, so not even a NaN reaches the sums. Unweighted: every
+/// weight is the same, so the terms are summed unweighted and scaled once at the end;
+/// the seven multiplications by w^2 were a quarter of the loop's multiply pipe.
+template <bool Masked, bool Unweighted>
 OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Columns4& Y, __m256d w2, __m256d keep,
                                      const __m256d* ox, const __m256d* oy) {
   __m256d dx[3] = {_mm256_sub_pd(X.c0, ox[0]), _mm256_sub_pd(X.c1, ox[1]), _mm256_sub_pd(X.c2, ox[2])};
@@ -63,7 +87,10 @@ OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Co
     for (int k = 0; k < 3; ++k) dx[k] = _mm256_and_pd(dx[k], keep), dy[k] = _mm256_and_pd(dy[k], keep);
   }
   __m256d wx[3], wy[3];
-  for (int k = 0; k < 3; ++k) wx[k] = _mm256_mul_pd(w2, dx[k]), wy[k] = _mm256_mul_pd(w2, dy[k]);
+  for (int k = 0; k < 3; ++k) {
+    wx[k] = Unweighted ? dx[k] : _mm256_mul_pd(w2, dx[k]);
+    wy[k] = Unweighted ? dy[k] : _mm256_mul_pd(w2, dy[k]);
+  }
   m.v[0] = _mm256_add_pd(m.v[0], w2);
   for (int k = 0; k < 3; ++k) m.v[1 + k] = _mm256_add_pd(m.v[1 + k], wx[k]), m.v[4 + k] = _mm256_add_pd(m.v[4 + k], wy[k]);
   for (int r = 0; r < 3; ++r) {
@@ -76,50 +103,59 @@ OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Co
   }
 }
 
-/// Lane masks for the first k of 4 lanes, k = 0..4.
-OSTEOSCALE_AVX2_BODY __m256i firstLanes(std::ptrdiff_t k) {
-  const __m256i index = _mm256_set_epi64x(3, 2, 1, 0);
-  return _mm256_cmpgt_epi64(_mm256_set1_epi64x(k), index);
+/// True when all n weights equal w[0] and w[0] > 0 (n >= 1): the unweighted case, by far
+/// the most common, found with one compare per four weights.
+OSTEOSCALE_AVX2_BODY bool allWeightsEqualPositive(const double* w, std::ptrdiff_t n) {
+  if (!(w[0] > 0.0)) return false;
+  const __m256d w0 = _mm256_set1_pd(w[0]);
+  __m256d differs = _mm256_setzero_pd();
+  std::ptrdiff_t i = 0;
+  for (; i + 4 <= n; i += 4) differs = _mm256_or_pd(differs, _mm256_cmp_pd(_mm256_loadu_pd(w + i), w0, _CMP_NEQ_UQ));
+  bool equal = _mm256_movemask_pd(differs) == 0;
+  for (; i < n; ++i) equal &= w[i] == w[0];
+  return equal;
 }
 
-/// The last 1 to 3 columns, loaded under masks so nothing past the end is touched.
-OSTEOSCALE_AVX2_BODY Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
-  const std::ptrdiff_t doubles = 3 * columns;
-  return deinterleave4(_mm256_maskload_pd(p, firstLanes(doubles)),
-                       _mm256_maskload_pd(p + 4, firstLanes(doubles - 4 < 0 ? 0 : doubles - 4)),
-                       _mm256_maskload_pd(p + 8, firstLanes(doubles - 8 < 0 ? 0 : doubles - 8)));
-}
-
+/// The moment loop; Unweighted when every weight is w[0] > 0 (w2 then scales the sums).
+template <bool Unweighted>
 OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                          const double* origin_x, const double* origin_y, ShiftedSums& s) {
   const __m256d ox[3] = {_mm256_set1_pd(origin_x[0]), _mm256_set1_pd(origin_x[1]), _mm256_set1_pd(origin_x[2])};
   const __m256d oy[3] = {_mm256_set1_pd(origin_y[0]), _mm256_set1_pd(origin_y[1]), _mm256_set1_pd(origin_y[2])};
-  const __m256d zero = _mm256_setzero_pd();
+  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
   MomentLanes m;
   for (__m256d& lane : m.v) lane = zero;
+  __m256d sign_bits = zero;  // of every weight, OR-ed
   std::ptrdiff_t count = 0;
   std::ptrdiff_t i = 0;
   for (; i + 4 <= n; i += 4) {
+    if (Unweighted) {
+      addColumns<false, true>(m, load4(x + 3 * i), load4(y + 3 * i), one, one, ox, oy);
+      continue;
+    }
     const __m256d wv = _mm256_loadu_pd(w + i);
+    sign_bits = _mm256_or_pd(sign_bits, wv);
     const __m256d w2 = _mm256_mul_pd(wv, wv);
     // Unordered-or-not-equal: a NaN weight is kept, so that it poisons the sums and the
     // caller's check finds it.
     const __m256d keep = _mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ);
     const int kept = _mm256_movemask_pd(keep);
     if (kept == 0b1111) {
-      addColumns<false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
+      addColumns<false, false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
     } else {
-      addColumns<true>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
+      addColumns<true, false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
     }
     count += __builtin_popcount(static_cast<unsigned>(kept));
   }
+  if (Unweighted) count = i;
   if (i < n) {
     const std::ptrdiff_t rest = n - i;
     const __m256d wv = _mm256_maskload_pd(w + i, firstLanes(rest));
-    const __m256d w2 = _mm256_mul_pd(wv, wv);
+    sign_bits = _mm256_or_pd(sign_bits, wv);
+    const __m256d w2 = Unweighted ? one : _mm256_mul_pd(wv, wv);
     const __m256d keep = _mm256_and_pd(_mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ),
                                        _mm256_castsi256_pd(firstLanes(rest)));
-    addColumns<true>(m, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest), w2, keep, ox, oy);
+    addColumns<true, Unweighted>(m, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest), w2, keep, ox, oy);
     count += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(keep)));
   }
   // Horizontal sums four at a time: pairwise adds, then the two halves.
@@ -130,50 +166,65 @@ OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const
     _mm256_store_pd(sums + 4 * g, _mm256_add_pd(_mm256_permute2f128_pd(t0, t1, 0x20),
                                                 _mm256_permute2f128_pd(t0, t1, 0x31)));
   }
+  if (Unweighted) {
+    const double w2 = w[0] * w[0];
+    if (w2 != 1.0) {
+      for (double& sum : sums) sum *= w2;
+    }
+    sums[0] = static_cast<double>(count) * w2;
+  }
   s.count += count;
+  s.equal_weights = Unweighted;
+  s.negative_sign_seen |= _mm256_movemask_pd(sign_bits) != 0;
   s.total += sums[0];
   for (int k = 0; k < 3; ++k) s.sx[k] += sums[1 + k], s.sy[k] += sums[4 + k];
   for (int k = 0; k < 9; ++k) s.yx[k] += sums[7 + k];
   for (int k = 0; k < 6; ++k) s.xx[k] += sums[16 + k], s.yy[k] += sums[22 + k];
 }
 
-/// Interleaves four columns back (the inverse of load4) into three registers.
-OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d& a, __m256d& b, __m256d& c) {
-  const __m256d tx = _mm256_permute4x64_pd(v.c0, _MM_SHUFFLE(1, 2, 3, 0));  // x0 x3 x2 x1
-  const __m256d ty = _mm256_permute_pd(v.c1, 0b0101);                        // y1 y0 y3 y2
-  const __m256d tz = _mm256_permute4x64_pd(v.c2, _MM_SHUFFLE(3, 0, 1, 2));  // z2 z1 z0 z3
-  a = _mm256_blend_pd(_mm256_blend_pd(tx, ty, 0b0010), tz, 0b0100);
-  b = _mm256_blend_pd(_mm256_blend_pd(ty, tz, 0b0010), tx, 0b0100);
-  c = _mm256_blend_pd(_mm256_blend_pd(tz, tx, 0b0010), ty, 0b0100);
+OSTEOSCALE_AVX2_BODY void accumulateAny(const double* x, const double* y, const double* w, std::ptrdiff_t n,
+                                        const double* ox, const double* oy, ShiftedSums& s) {
+  if (n > 0 && allWeightsEqualPositive(w, n)) {
+    accumulateBody<true>(x, y, w, n, ox, oy, s);
+  } else {
+    accumulateBody<false>(x, y, w, n, ox, oy, s);
+  }
 }
 
-/// Stores four columns; NonTemporal: with streaming stores (p 32-byte aligned), for
-/// output that is not read again soon.
+/// Stores four columns, the inverse of load4: back to the halves a, b, c, which two
+/// lane permutes per register put in memory order. NonTemporal: with streaming stores
+/// (p 32-byte aligned), for output that is not read again soon.
 template <bool NonTemporal = false>
 OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
-  __m256d abc[3];
-  interleave4(v, abc[0], abc[1], abc[2]);
+  const __m256d a = _mm256_unpacklo_pd(v.c0, v.c1);          // x0 y0 | x2 y2
+  const __m256d b = _mm256_shuffle_pd(v.c2, v.c0, 0b1010);   // z0 x1 | z2 x3
+  const __m256d c = _mm256_unpackhi_pd(v.c1, v.c2);          // y1 z1 | y3 z3
+  const __m256d out[3] = {_mm256_permute2f128_pd(a, b, 0x20), _mm256_permute2f128_pd(c, a, 0x30),
+                          _mm256_permute2f128_pd(b, c, 0x31)};
   for (int k = 0; k < 3; ++k) {
     if constexpr (NonTemporal) {
-      _mm256_stream_pd(p + 4 * k, abc[k]);
+      _mm256_stream_pd(p + 4 * k, out[k]);
     } else {
-      _mm256_storeu_pd(p + 4 * k, abc[k]);
+      _mm256_storeu_pd(p + 4 * k, out[k]);
     }
   }
 }
 
-/// r = A x + v - y on four columns; returns w^2 |r|^2 where w != 0 (a missing landmark
-/// stays out, even with NaN coordinates).
+/// r = A x + v - y on four columns; returns |r|^2, times w^2 where w != 0 (a missing
+/// landmark stays out, even with NaN coordinates) unless Unweighted.
+template <bool Unweighted>
 OSTEOSCALE_AVX2_BODY __m256d residual4(const __m256d* A, const __m256d* v, const Columns4& X, const Columns4& Y,
                                        __m256d wv, Columns4& R) {
   R.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, _mm256_sub_pd(v[0], Y.c0))));
   R.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, _mm256_sub_pd(v[1], Y.c1))));
   R.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, _mm256_sub_pd(v[2], Y.c2))));
   const __m256d d2 = _mm256_fmadd_pd(R.c0, R.c0, _mm256_fmadd_pd(R.c1, R.c1, _mm256_mul_pd(R.c2, R.c2)));
+  if (Unweighted) return d2;
   const __m256d w2 = _mm256_mul_pd(wv, wv);
   return _mm256_andnot_pd(_mm256_cmp_pd(w2, _mm256_setzero_pd(), _CMP_EQ_OQ), _mm256_mul_pd(w2, d2));
 }
 
+template <bool Unweighted>
 OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x, const double* y, const double* w,
                                           std::ptrdiff_t n, double* r) {
   const __m256d zero = _mm256_setzero_pd();
@@ -184,40 +235,52 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
   std::ptrdiff_t i = 0;
   for (; i + 4 <= n; i += 4) {
     Columns4 R;
-    sum = _mm256_add_pd(sum, residual4(A, v, load4(x + 3 * i), load4(y + 3 * i), _mm256_loadu_pd(w + i), R));
+    const __m256d wv = Unweighted ? zero : _mm256_loadu_pd(w + i);
+    sum = _mm256_add_pd(sum, residual4<Unweighted>(A, v, load4(x + 3 * i), load4(y + 3 * i), wv, R));
     store4(r + 3 * i, R);
   }
   if (i < n) {
-    // The last 1 to 3 columns under masks: nothing past the end is read or written.
+    // The last 1 to 3 columns: nothing past the end is read or written, and the padding
+    // lanes (zero coordinates) are kept out of the sum.
     const std::ptrdiff_t rest = n - i, doubles = 3 * rest;
+    const Columns4 X = loadTail(x + 3 * i, rest), Y = loadTail(y + 3 * i, rest);
     Columns4 R;
-    sum = _mm256_add_pd(sum, residual4(A, v, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest),
-                                       _mm256_maskload_pd(w + i, firstLanes(rest)), R));
-    __m256d a, b, c;
-    interleave4(R, a, b, c);
-    double* out = r + 3 * i;
-    _mm256_maskstore_pd(out, firstLanes(doubles), a);
-    if (doubles > 4) _mm256_maskstore_pd(out + 4, firstLanes(doubles - 4), b);
-    if (doubles > 8) _mm256_maskstore_pd(out + 8, firstLanes(doubles - 8), c);
+    if (Unweighted) {
+      const __m256d d2 = residual4<true>(A, v, X, Y, zero, R);
+      sum = _mm256_add_pd(sum, _mm256_and_pd(d2, _mm256_castsi256_pd(firstLanes(rest))));
+    } else {
+      sum = _mm256_add_pd(sum, residual4<false>(A, v, X, Y, _mm256_maskload_pd(w + i, firstLanes(rest)), R));
+    }
+    alignas(32) double padded[12];
+    store4(padded, R);
+    for (std::ptrdiff_t k = 0; k < 3; ++k) {
+      const std::ptrdiff_t left = doubles - 4 * k;
+      if (left > 0) _mm256_maskstore_pd(r + 3 * i + 4 * k, firstLanes(left), _mm256_load_pd(padded + 4 * k));
+    }
   }
   return sum4(sum);
 }
 
+OSTEOSCALE_AVX2_BODY double residualsAny(const ResidualMap& m, const double* x, const double* y, const double* w,
+                                         std::ptrdiff_t n, double* r) {
+  return w ? residualsBody<false>(m, x, y, w, n, r) : residualsBody<true>(m, x, y, w, n, r);
+}
+
 OSTEOSCALE_AVX2 void accumulateAvx2(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                     const double* ox, const double* oy, ShiftedSums& s) {
-  accumulateBody(x, y, w, n, ox, oy, s);
+  accumulateAny(x, y, w, n, ox, oy, s);
 }
 OSTEOSCALE_AVX512VL void accumulateAvx512vl(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                             const double* ox, const double* oy, ShiftedSums& s) {
-  accumulateBody(x, y, w, n, ox, oy, s);
+  accumulateAny(x, y, w, n, ox, oy, s);
 }
 OSTEOSCALE_AVX2 double residualsAvx2(const ResidualMap& m, const double* x, const double* y, const double* w,
                                      std::ptrdiff_t n, double* r) {
-  return residualsBody(m, x, y, w, n, r);
+  return residualsAny(m, x, y, w, n, r);
 }
 OSTEOSCALE_AVX512VL double residualsAvx512vl(const ResidualMap& m, const double* x, const double* y, const double* w,
                                              std::ptrdiff_t n, double* r) {
-  return residualsBody(m, x, y, w, n, r);
+  return residualsAny(m, x, y, w, n, r);
 }
 
 OSTEOSCALE_AVX2 void transformOne(const ResidualMap& m, const double* in, double* out) {
