@@ -29,15 +29,6 @@ OSTEOSCALE_AVX2 inline V gt(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); 
 OSTEOSCALE_AVX2 inline V le(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_LE_OQ); }
 OSTEOSCALE_AVX2 inline V select(V mask, V a, V b) { return _mm256_blendv_pd(b, a, mask); }
 
-OSTEOSCALE_AVX2 inline V det4(V a00, V a01, V a02, V a03, V a11, V a12, V a13, V a22, V a23, V a33) {
-  // det of the symmetric 4 x 4 by the 2 x 2 minors of rows 0-1 (u) and rows 2-3 (t).
-  const V u01 = a00 * a11 - a01 * a01, u02 = a00 * a12 - a02 * a01, u03 = a00 * a13 - a03 * a01;
-  const V u12 = a01 * a12 - a02 * a11, u13 = a01 * a13 - a03 * a11, u23 = a02 * a13 - a03 * a12;
-  const V t01 = a02 * a13 - a12 * a03, t02 = a02 * a23 - a22 * a03, t03 = a02 * a33 - a23 * a03;
-  const V t12 = a12 * a23 - a22 * a13, t13 = a12 * a33 - a23 * a13, t23 = a22 * a33 - a23 * a23;
-  return u01 * t23 - u02 * t13 + u03 * t12 + u12 * t03 - u13 * t02 + u23 * t01;
-}
-
 OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
   const double eps = std::numeric_limits<double>::epsilon();
   V C[9];
@@ -60,7 +51,7 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
   const V det = C[0] * k00 + C[1] * k01 + C[2] * k02;
   ok = _mm256_and_pd(ok, _mm256_and_pd(gt(f2, zero), ge(cof2, splat(3.0 * min_ratio * min_ratio) * f2 * f2)));
 
-  // Horn's N (S_ab = C(b, a)) and its characteristic quartic.
+  // Horn's N (S_ab = C(b, a)) and its characteristic quartic (coefficients from the invariants).
   const V sxx = C[0], syy = C[4], szz = C[8], sxy = C[3], syx = C[1], sxz = C[6], szx = C[2], syz = C[7], szy = C[5];
   const V n00 = sxx + syy + szz, n01 = syz - szy, n02 = szx - sxz, n03 = sxy - syx;
   const V n11 = sxx - syy - szz, n12 = sxy + syx, n13 = szx + sxz;
@@ -68,7 +59,7 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
   const V n33 = szz - sxx - syy;
   const V c2 = splat(-2.0) * f2;
   const V c1 = splat(-8.0) * det;
-  const V c0 = det4(n00, n01, n02, n03, n11, n12, n13, n22, n23, n33);
+  const V c0 = f2 * f2 - splat(4.0) * cof2;  // ||C||^4 - 4 ||cof C||^2
 
   // Newton from the warm start (a lower bound within O(1/n^2)); a lane without a usable
   // one starts at the Hoelder bound sigma_x sigma_y. Lanes iterate until each converges.

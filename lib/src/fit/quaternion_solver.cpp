@@ -19,20 +19,13 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   const double n22 = -sxx + syy - szz, n23 = syz + szy;
   const double n33 = -sxx - syy + szz;
 
-  // det(N - l I) = l^4 + c2 l^2 + c1 l + c0: N is traceless, c2 = -2 ||C||^2, c1 = -8 det C.
+  // det(N - l I) = l^4 + c2 l^2 + c1 l + c0, whose roots are s1 + s2 + s3', s1 - s2 - s3',
+  // -s1 + s2 - s3', -s1 - s2 + s3' (s3' = sign(det C) s3): c2 = -2 ||C||^2, c1 = -8 det C and
+  // c0 = (s1^2 - (s2 + s3')^2)(s1^2 - (s2 - s3')^2) = ||C||^4 - 4 ||cof C||^2, all from the
+  // invariants already at hand (no 4 x 4 determinant of N).
   const double c2 = -2.0 * inv.frobenius2;
   const double c1 = -8.0 * inv.determinant;
-  // c0 = det N by Laplace expansion in the 2 x 2 minors of rows 0-1 (u) and rows 2-3 (t).
-  const auto det4 = [](double a00, double a01, double a02, double a03, double a11, double a12, double a13,
-                       double a22, double a23, double a33) {
-    // Symmetric: a_ji = a_ij.
-    const double u01 = a00 * a11 - a01 * a01, u02 = a00 * a12 - a02 * a01, u03 = a00 * a13 - a03 * a01;
-    const double u12 = a01 * a12 - a02 * a11, u13 = a01 * a13 - a03 * a11, u23 = a02 * a13 - a03 * a12;
-    const double t01 = a02 * a13 - a12 * a03, t02 = a02 * a23 - a22 * a03, t03 = a02 * a33 - a23 * a03;
-    const double t12 = a12 * a23 - a22 * a13, t13 = a12 * a33 - a23 * a13, t23 = a22 * a33 - a23 * a23;
-    return u01 * t23 - u02 * t13 + u03 * t12 + u12 * t03 - u13 * t02 + u23 * t01;
-  };
-  const double c0 = det4(n00, n01, n02, n03, n11, n12, n13, n22, n23, n33);
+  const double c0 = inv.frobenius2 * inv.frobenius2 - 4.0 * inv.cofactor2;
 
   // Newton from above the largest root: the quartic has real roots only, so above the
   // largest it is increasing and convex and the iteration descends monotonically to it.

@@ -33,9 +33,12 @@ OSTEOSCALE_AVX2 inline __m256d loadHalves(const double* p) {
 /// c = [y1 z1 | y3 z3], and each coordinate is one in-lane shuffle away: three shuffles
 /// instead of the nine blends and lane-crossing permutes that full-width loads need,
 /// which made the residual loop shuffle-bound rather than multiply-bound.
-OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
-  const __m256d a = loadHalves(p), b = loadHalves(p + 2), c = loadHalves(p + 4);
+OSTEOSCALE_AVX2 inline Columns4 fromHalves(__m256d a, __m256d b, __m256d c) {
   return {_mm256_shuffle_pd(a, b, 0b1010), _mm256_shuffle_pd(a, c, 0b0101), _mm256_shuffle_pd(b, c, 0b1010)};
+}
+
+OSTEOSCALE_AVX2 inline Columns4 load4(const double* p) {
+  return fromHalves(loadHalves(p), loadHalves(p + 2), loadHalves(p + 4));
 }
 
 /// Lane masks for the first k of 4 lanes, k = 0..4.
@@ -44,21 +47,23 @@ OSTEOSCALE_AVX2 inline __m256i firstLanes(std::ptrdiff_t k) {
   return _mm256_cmpgt_epi64(_mm256_set1_epi64x(k), index);
 }
 
-/// 3 * columns doubles at p (columns < 4) read under masks, so nothing past the end is
-/// touched, into a zero-padded copy of four columns.
-OSTEOSCALE_AVX2 inline void copyTail(const double* p, std::ptrdiff_t columns, double* padded) {
-  const std::ptrdiff_t doubles = 3 * columns;
-  for (std::ptrdiff_t k = 0; k < 3; ++k) {
-    const std::ptrdiff_t left = doubles - 4 * k;
-    _mm256_storeu_pd(padded + 4 * k, _mm256_maskload_pd(p + 4 * k, firstLanes(left < 0 ? 0 : left)));
-  }
+/// The pair p[offset], p[offset + 1], each lane read only if before p[doubles], else 0.
+OSTEOSCALE_AVX2 inline __m128d loadPairBefore(const double* p, std::ptrdiff_t offset, std::ptrdiff_t doubles) {
+  const __m128i mask = _mm_cmpgt_epi64(_mm_set1_epi64x(doubles - offset), _mm_set_epi64x(1, 0));
+  return _mm_maskload_pd(p + offset, mask);
 }
 
-/// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end.
+/// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end: the same
+/// halves, each read under a mask so nothing past the end is touched. (Not through a
+/// padded copy: reading halves of a just-stored register stalls store forwarding.)
+OSTEOSCALE_AVX2 inline __m256d loadHalvesBefore(const double* p, std::ptrdiff_t offset, std::ptrdiff_t doubles) {
+  return _mm256_insertf128_pd(_mm256_castpd128_pd256(loadPairBefore(p, offset, doubles)),
+                              loadPairBefore(p, offset + 6, doubles), 1);
+}
+
 OSTEOSCALE_AVX2 inline Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
-  alignas(32) double padded[12];
-  copyTail(p, columns, padded);
-  return load4(padded);
+  const std::ptrdiff_t doubles = 3 * columns;
+  return fromHalves(loadHalvesBefore(p, 0, doubles), loadHalvesBefore(p, 2, doubles), loadHalvesBefore(p, 4, doubles));
 }
 
 OSTEOSCALE_AVX2 inline double sum4(__m256d v) {
@@ -194,13 +199,19 @@ OSTEOSCALE_AVX2_BODY void accumulateAny(const double* x, const double* y, const 
 /// Stores four columns, the inverse of load4: back to the halves a, b, c, which two
 /// lane permutes per register put in memory order. NonTemporal: with streaming stores
 /// (p 32-byte aligned), for output that is not read again soon.
-template <bool NonTemporal = false>
-OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
+OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d* out) {
   const __m256d a = _mm256_unpacklo_pd(v.c0, v.c1);          // x0 y0 | x2 y2
   const __m256d b = _mm256_shuffle_pd(v.c2, v.c0, 0b1010);   // z0 x1 | z2 x3
   const __m256d c = _mm256_unpackhi_pd(v.c1, v.c2);          // y1 z1 | y3 z3
-  const __m256d out[3] = {_mm256_permute2f128_pd(a, b, 0x20), _mm256_permute2f128_pd(c, a, 0x30),
-                          _mm256_permute2f128_pd(b, c, 0x31)};
+  out[0] = _mm256_permute2f128_pd(a, b, 0x20);
+  out[1] = _mm256_permute2f128_pd(c, a, 0x30);
+  out[2] = _mm256_permute2f128_pd(b, c, 0x31);
+}
+
+template <bool NonTemporal = false>
+OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
+  __m256d out[3];
+  interleave4(v, out);
   for (int k = 0; k < 3; ++k) {
     if constexpr (NonTemporal) {
       _mm256_stream_pd(p + 4 * k, out[k]);
@@ -251,11 +262,11 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
     } else {
       sum = _mm256_add_pd(sum, residual4<false>(A, v, X, Y, _mm256_maskload_pd(w + i, firstLanes(rest)), R));
     }
-    alignas(32) double padded[12];
-    store4(padded, R);
+    __m256d out[3];
+    interleave4(R, out);
     for (std::ptrdiff_t k = 0; k < 3; ++k) {
       const std::ptrdiff_t left = doubles - 4 * k;
-      if (left > 0) _mm256_maskstore_pd(r + 3 * i + 4 * k, firstLanes(left), _mm256_load_pd(padded + 4 * k));
+      if (left > 0) _mm256_maskstore_pd(r + 3 * i + 4 * k, firstLanes(left), out[k]);
     }
   }
   return sum4(sum);
