@@ -100,4 +100,5 @@ set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
 # "rep stos", whose start-up costs more than the small record. Measured in bench/.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(osteoscale_crossval PRIVATE -mstringop-strategy=unrolled_loop)
+  set_source_files_properties(src/fit/similarity_fit.cpp PROPERTIES COMPILE_OPTIONS -mstringop-strategy=unrolled_loop)
 endif()

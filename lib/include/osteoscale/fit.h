@@ -139,14 +139,27 @@ struct MomentSolution {
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context = "the landmarks", const MomentSolution* near = nullptr);
 
+/// One of many nearby solves (solveNearbyFromMoments): the fields of MomentSolution that
+/// its fast path gives, without the Allow-mode ones. Plain fields, so a buffer of them is
+/// overwritten in place, fold after fold, with nothing to construct.
+struct NearbySolution {
+  /// false where the fast path declined: solveFromMoments() decides that one (and names
+  /// what is degenerate); the other fields are then unspecified.
+  bool solved = false;
+  SimilarityTransform transform;
+  bool reflection_corrected = false;
+  bool mirrored = false;
+  double rms_from_moments = 0.0;  ///< sqrt(E_min / W), mm
+};
+
 /// Many nearby solves at once, e.g. the folds of leave-one-out: solutions[k] is what
 /// solveFromMoments(moments[k], options, ..., &near) gives on its fast path, computed four
-/// at a time on AVX2 lanes where the CPU has them. Left empty where the fast path declines
+/// at a time on AVX2 lanes where the CPU has them. Not solved where the fast path declines
 /// (Allow mode, the reference solver, a near-degenerate fold): solve those one by one with
 /// solveFromMoments(), which also names what is wrong.
 /// @param solutions  count entries, all overwritten.
 void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
-                            const MomentSolution& near, std::optional<MomentSolution>* solutions);
+                            const MomentSolution& near, NearbySolution* solutions);
 
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {

@@ -35,34 +35,27 @@ void completeFold(CrossValidationFold& fold) {
   }
 }
 
-/// Mean, median, max and RMS of the finite values of quantity(fold) over the
-/// non-degenerate folds: one pass gathers and sums, then the median by selection, O(n).
-template <typename Quantity>
-FoldStatistics statisticsOf(const std::vector<CrossValidationFold>& folds, Quantity quantity,
-                            std::vector<double>& values) {
-  // Gathered by index into a buffer of the right size, then reduced by Eigen (several
-  // independent partial sums, vectorised) rather than one serial chain of additions.
-  values.resize(folds.size());
-  std::size_t n = 0;
-  for (const CrossValidationFold& fold : folds) {
-    const double v = fold.degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(fold);
-    values[n] = v;
-    n += std::isfinite(v) ? 1 : 0;
-  }
-  values.resize(n);
+/// The quantities summarised over the folds, in the order of fold values below.
+constexpr int kQuantities = 8;  // distance, predicted TRE, relative difference x y z, |error| x y z
+
+/// Mean, median, max and RMS of the n values at @p values, all finite (reordered: the
+/// median is found by selection, O(n)).
+FoldStatistics statisticsOf(double* values, std::size_t n) {
   if (n == 0) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  const Eigen::Map<const Eigen::VectorXd> map(values.data(), static_cast<Eigen::Index>(n));
+  // Reduced by Eigen (several independent partial sums, vectorised) rather than one
+  // serial chain of additions.
+  const Eigen::Map<const Eigen::VectorXd> map(values, static_cast<Eigen::Index>(n));
   const double sum = map.sum();
   const double sum_squares = map.squaredNorm();
   const double max = map.maxCoeff();
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
-  std::nth_element(values.begin(), middle, values.end());
+  double* middle = values + n / 2;
+  std::nth_element(values, middle, values + n);
   double median = *middle;
   // Even n: the other middle value is the largest of the lower half.
-  if (n % 2 == 0) median = 0.5 * (median + *std::max_element(values.begin(), middle));
+  if (n % 2 == 0) median = 0.5 * (median + *std::max_element(values, middle));
   FoldStatistics stats;
   stats.mean = sum / static_cast<double>(n);
   stats.median = median;
@@ -74,19 +67,49 @@ FoldStatistics statisticsOf(const std::vector<CrossValidationFold>& folds, Quant
 /// Flags outliers and fills the summary.
 void summarize(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
-  summary.folds = static_cast<Eigen::Index>(result.folds.size());
-  // One scratch buffer, refilled for each quantity in turn.
-  std::vector<double> values;
-  values.reserve(result.folds.size());
   const std::vector<CrossValidationFold>& folds = result.folds;
-  for (const CrossValidationFold& fold : folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
-  summary.distance = statisticsOf(folds, [](const CrossValidationFold& f) { return f.distance; }, values);
-  summary.predicted_tre = statisticsOf(folds, [](const CrossValidationFold& f) { return f.predicted_tre; }, values);
-  for (int k = 0; k < 3; ++k) {
-    summary.relative_difference[k] =
-        statisticsOf(folds, [k](const CrossValidationFold& f) { return f.relative_difference(k); }, values);
-    summary.absolute_error[k] =
-        statisticsOf(folds, [k](const CrossValidationFold& f) { return std::abs(f.error(k)); }, values);
+  summary.folds = static_cast<Eigen::Index>(folds.size());
+  // One pass over the fold records gathers every quantity of the non-degenerate folds, by
+  // quantity (the records are large, and eight passes over them cost more than the
+  // statistics); then each quantity's finite values are summarised in turn.
+  const std::size_t n = folds.size();
+  std::vector<double> gathered(kQuantities * n);
+  for (std::size_t i = 0; i < n; ++i) {
+    const CrossValidationFold& fold = folds[i];
+    summary.degenerate_folds += fold.degenerate ? 1 : 0;
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double value[kQuantities] = {fold.distance,
+                                       fold.predicted_tre,
+                                       fold.relative_difference(0),
+                                       fold.relative_difference(1),
+                                       fold.relative_difference(2),
+                                       std::abs(fold.error(0)),
+                                       std::abs(fold.error(1)),
+                                       std::abs(fold.error(2))};
+    for (int q = 0; q < kQuantities; ++q) gathered[q * n + i] = fold.degenerate ? nan : value[q];
+  }
+  FoldStatistics* statistics[kQuantities] = {&summary.distance,
+                                             &summary.predicted_tre,
+                                             &summary.relative_difference[0],
+                                             &summary.relative_difference[1],
+                                             &summary.relative_difference[2],
+                                             &summary.absolute_error[0],
+                                             &summary.absolute_error[1],
+                                             &summary.absolute_error[2]};
+  for (int q = 0; q < kQuantities; ++q) {
+    double* values = gathered.data() + q * n;
+    std::size_t finite = n;
+    // Usually every value is finite (one vectorised test); otherwise the finite ones are
+    // moved to the front, in place.
+    if (!Eigen::Map<const Eigen::VectorXd>(values, static_cast<Eigen::Index>(n)).allFinite()) {
+      finite = 0;
+      for (std::size_t i = 0; i < n; ++i) {
+        const double v = values[i];
+        values[finite] = v;
+        finite += std::isfinite(v) ? 1 : 0;
+      }
+    }
+    *statistics[q] = statisticsOf(values, finite);
   }
   const double threshold =
       std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
@@ -102,7 +125,6 @@ template <typename Solve>
 void runFold(CrossValidationFold& fold, Solve solve) {
   try {
     solve();
-    completeFold(fold);
   } catch (const FitError& e) {
     fold.degenerate = true;
     // The fold is named here, on failure only, rather than formatted into every solve.
@@ -115,6 +137,18 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 /// for every fold and so computed once by the caller.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
   return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
+}
+
+/// A fold's record from its fit: the left-out source point @p x (in the frame of the fold's
+/// moments) mapped, plus @p offset back to the target frame, and what follows.
+void recordFold(CrossValidationFold& fold, const SimilarityTransform& transform, double fold_rms, bool mirrored,
+                const CentredMoments& fold_moments, const Eigen::Vector3d& x, const Eigen::Vector3d& offset,
+                double tre_factor) {
+  fold.predicted = transform.apply(x) + offset;
+  fold.fold_rms = fold_rms;
+  fold.mirrored = mirrored;
+  fold.predicted_tre = foldTre(fold_moments, fold_rms, x, tre_factor);
+  completeFold(fold);
 }
 
 }  // namespace
@@ -160,11 +194,15 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
   std::vector<CentredMoments> fold_moments(chunk);
   std::vector<Eigen::Index> fold_columns(chunk);
-  std::vector<std::optional<MomentSolution>> batch(chunk);
+  std::vector<NearbySolution> batch(chunk);
   const double tre_factor = treFactorPerFre2(full.count - 1, options.fit.mode);  // every fold has N - 1
   std::size_t pending = 0;
   const auto solveChunk = [&] {
-    if (near) solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near, batch.data());
+    if (near) {
+      solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near, batch.data());
+    } else {
+      for (std::size_t k = 0; k < pending; ++k) batch[k].solved = false;
+    }
     for (std::size_t k = 0; k < pending; ++k) {
       const Eigen::Index j = fold_columns[k];
       const CentredMoments& m = fold_moments[k];
@@ -172,14 +210,15 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
       fold.name = pairs.names[static_cast<std::size_t>(j)];
       fold.measured = y.col(j);
       const Eigen::Vector3d xj = x.col(j) - full.source_mean;
+      const NearbySolution& solved = batch[k];
+      if (solved.solved) {
+        recordFold(fold, solved.transform, solved.rms_from_moments, solved.mirrored, m, xj, full.target_mean,
+                   tre_factor);
+        continue;
+      }
       runFold(fold, [&] {
-        std::optional<MomentSolution> alone;
-        if (!batch[k]) alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
-        const MomentSolution& solution = batch[k] ? *batch[k] : *alone;
-        fold.predicted = solution.transform.apply(xj) + full.target_mean;
-        fold.fold_rms = solution.rms_from_moments;
-        fold.mirrored = solution.mirrored;
-        fold.predicted_tre = foldTre(m, fold.fold_rms, xj, tre_factor);
+        const MomentSolution alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
+        recordFold(fold, alone.transform, alone.rms_from_moments, alone.mirrored, m, xj, full.target_mean, tre_factor);
       });
     }
     pending = 0;
@@ -232,11 +271,8 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
     weights(j) = 0.0;
     runFold(fold, [&] {
       const FitResult fit = fitSimilarity(pairs.source, pairs.target, weights, options.fit, pairs.names);
-      const Eigen::Vector3d xj = pairs.source.col(j);
-      fold.predicted = fit.transform.apply(xj);
-      fold.fold_rms = fit.rms;
-      fold.mirrored = fit.mirrored;
-      fold.predicted_tre = foldTre(fit.moments, fit.rms, xj, tre_factor);
+      recordFold(fold, fit.transform, fit.rms, fit.mirrored, fit.moments, pairs.source.col(j), Eigen::Vector3d::Zero(),
+                 tre_factor);
     });
     result.folds.push_back(std::move(fold));
   }

@@ -394,8 +394,8 @@ MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions&
 }
 
 void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
-                            const MomentSolution& near, std::optional<MomentSolution>* solutions) {
-  for (std::size_t k = 0; k < count; ++k) solutions[k].reset();
+                            const MomentSolution& near, NearbySolution* solutions) {
+  for (std::size_t k = 0; k < count; ++k) solutions[k].solved = false;
   if (options.solver != RotationSolver::Fast || options.reflection == ReflectionMode::Allow) return;
   const bool force = options.reflection == ReflectionMode::Force;
   const int plane = static_cast<int>(options.mirror_plane);
@@ -428,7 +428,15 @@ void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, co
     if (!detail::solveFoldsAvx2(lanes, min_ratio, lane_solutions)) {
       // No AVX2: the same fast path one fold at a time.
       for (std::size_t k = start; k < std::min(start + 4, count); ++k) {
-        solutions[k] = solveFast(force ? reflectedSource(moments[k], mirror) : moments[k], moments[k], options, &near);
+        const std::optional<MomentSolution> fast =
+            solveFast(force ? reflectedSource(moments[k], mirror) : moments[k], moments[k], options, &near);
+        if (!fast) continue;
+        NearbySolution& solution = solutions[k];
+        solution.solved = true;
+        solution.transform = fast->transform;
+        solution.reflection_corrected = fast->reflection_corrected;
+        solution.mirrored = fast->mirrored;
+        solution.rms_from_moments = fast->rms_from_moments;
       }
       continue;
     }
@@ -442,7 +450,8 @@ void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, co
       const double trace_rc = lane_solutions.trace_rc[lane];
       // sigma_x^2 and sigma_y^2 do not change under the reflection: m serves for both.
       const double s = scaleFor(m, options.mode, trace_rc);
-      MomentSolution& solution = solutions[start + lane].emplace();
+      NearbySolution& solution = solutions[start + lane];
+      solution.solved = true;
       if (force) R = R * mirror;  // y = s R_p (M x) + v
       setTransform(solution.transform, m, s, R);
       solution.mirrored = force;
