@@ -89,6 +89,21 @@ TEST(LeaveOneOut, FastAndNaiveAgreeInForceModeOverManyFoldsWithMissingLandmarks)
   }
 }
 
+TEST(LeaveOneOut, FastAndNaiveAgreeWhenFoldsPickDifferentEigenvectorColumns) {
+  // A rotation whose quaternion has two equal largest components (w = x): with noise, the
+  // folds of one batch take their eigenvector from different adjugate columns.
+  std::mt19937_64 rng(44);
+  const Eigen::Matrix3d R = Eigen::Quaterniond(1.0, 1.0, 0.1, 0.05).normalized().toRotationMatrix();
+  for (int trial = 0; trial < 40; ++trial) {
+    // Few landmarks and much noise: the folds differ by more than the two components do.
+    const Eigen::Index n = 6 + trial % 4;
+    const Eigen::Matrix3Xd x = randomPoints(rng, n, 100.0);
+    const Eigen::Matrix3Xd y = (0.9 * R * x).colwise() + Eigen::Vector3d(5.0, 6.0, 7.0) + randomPoints(rng, n, 8.0);
+    const LandmarkPairs pairs = makePairs(x, y);
+    expectFoldsAgree(leaveOneOut(pairs), leaveOneOutNaive(pairs));
+  }
+}
+
 TEST(LeaveOneOut, NoiseFreeKnownTruthGivesZeroErrors) {
   std::mt19937_64 rng(42);
   const LandmarkPairs pairs = noisyPairs(rng, 8, 0.0, true);

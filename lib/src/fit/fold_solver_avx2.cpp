@@ -29,6 +29,35 @@ OSTEOSCALE_AVX2 inline V gt(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_GT_OQ); 
 OSTEOSCALE_AVX2 inline V le(V a, V b) { return _mm256_cmp_pd(a, b, _CMP_LE_OQ); }
 OSTEOSCALE_AVX2 inline V select(V mask, V a, V b) { return _mm256_blendv_pd(b, a, mask); }
 
+/// M = N - lambda I (symmetric) and its 2 x 2 minors of rows 2-3 (t) and rows 0-1 (u).
+struct Minors {
+  V m00, m01, m02, m03, m11, m12, m13, m22, m23, m33;
+  V t01, t02, t03, t12, t13, t23;
+  V u01, u02, u03, u12, u13, u23;
+};
+
+/// Column k of adj(M), as in quaternion_solver.cpp (its diagonal entry is d_k there).
+OSTEOSCALE_AVX2 inline void adjugateColumn(const Minors& a, int k, V* q) {
+  switch (k) {
+    case 0:
+      q[0] = a.m11 * a.t23 - a.m12 * a.t13 + a.m13 * a.t12, q[1] = -a.m01 * a.t23 + a.m02 * a.t13 - a.m03 * a.t12,
+      q[2] = a.m01 * a.t13 - a.m11 * a.t03 + a.m13 * a.t01, q[3] = -a.m01 * a.t12 + a.m11 * a.t02 - a.m12 * a.t01;
+      return;
+    case 1:
+      q[0] = -a.m01 * a.t23 + a.m12 * a.t03 - a.m13 * a.t02, q[1] = a.m00 * a.t23 - a.m02 * a.t03 + a.m03 * a.t02,
+      q[2] = -a.m00 * a.t13 + a.m01 * a.t03 - a.m03 * a.t01, q[3] = a.m00 * a.t12 - a.m01 * a.t02 + a.m02 * a.t01;
+      return;
+    case 2:
+      q[0] = a.m13 * a.u23 - a.m23 * a.u13 + a.m33 * a.u12, q[1] = -a.m03 * a.u23 + a.m23 * a.u03 - a.m33 * a.u02,
+      q[2] = a.m03 * a.u13 - a.m13 * a.u03 + a.m33 * a.u01, q[3] = -a.m03 * a.u12 + a.m13 * a.u02 - a.m23 * a.u01;
+      return;
+    default:
+      q[0] = -a.m12 * a.u23 + a.m22 * a.u13 - a.m23 * a.u12, q[1] = a.m02 * a.u23 - a.m22 * a.u03 + a.m23 * a.u02,
+      q[2] = -a.m02 * a.u13 + a.m12 * a.u03 - a.m23 * a.u01, q[3] = a.m02 * a.u12 - a.m12 * a.u02 + a.m22 * a.u01;
+      return;
+  }
+}
+
 OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
   const double eps = std::numeric_limits<double>::epsilon();
   V C[9];
@@ -85,30 +114,37 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
   ok = _mm256_and_pd(ok, ge(slope, splat(32.0 * min_ratio) * lambda * lambda * lambda));
 
   // The adjugate column with the largest diagonal entry.
-  const V m00 = n00 - lambda, m11 = n11 - lambda, m22 = n22 - lambda, m33 = n33 - lambda;
-  const V m01 = n01, m02 = n02, m03 = n03, m12 = n12, m13 = n13, m23 = n23;
-  const V t01 = m02 * m13 - m12 * m03, t02 = m02 * m23 - m22 * m03, t03 = m02 * m33 - m23 * m03;
-  const V t12 = m12 * m23 - m22 * m13, t13 = m12 * m33 - m23 * m13, t23 = m22 * m33 - m23 * m23;
-  const V u01 = m00 * m11 - m01 * m01, u02 = m00 * m12 - m02 * m01, u03 = m00 * m13 - m03 * m01;
-  const V u12 = m01 * m12 - m02 * m11, u13 = m01 * m13 - m03 * m11, u23 = m02 * m13 - m03 * m12;
-  const V d0 = m11 * t23 - m12 * t13 + m13 * t12;
-  const V d1 = m00 * t23 - m02 * t03 + m03 * t02;
-  const V d2 = m03 * u13 - m13 * u03 + m33 * u01;
-  const V d3 = m02 * u12 - m12 * u02 + m22 * u01;
-  const V col0[4] = {d0, -m01 * t23 + m02 * t13 - m03 * t12, m01 * t13 - m11 * t03 + m13 * t01,
-                     -m01 * t12 + m11 * t02 - m12 * t01};
-  const V col1[4] = {-m01 * t23 + m12 * t03 - m13 * t02, d1, -m00 * t13 + m01 * t03 - m03 * t01,
-                     m00 * t12 - m01 * t02 + m02 * t01};
-  const V col2[4] = {m13 * u23 - m23 * u13 + m33 * u12, -m03 * u23 + m23 * u03 - m33 * u02, d2,
-                     -m03 * u12 + m13 * u02 - m23 * u01};
-  const V col3[4] = {-m12 * u23 + m22 * u13 - m23 * u12, m02 * u23 - m22 * u03 + m23 * u02,
-                     -m02 * u13 + m12 * u03 - m23 * u01, d3};
+  Minors a;
+  a.m00 = n00 - lambda, a.m11 = n11 - lambda, a.m22 = n22 - lambda, a.m33 = n33 - lambda;
+  a.m01 = n01, a.m02 = n02, a.m03 = n03, a.m12 = n12, a.m13 = n13, a.m23 = n23;
+  a.t01 = a.m02 * a.m13 - a.m12 * a.m03, a.t02 = a.m02 * a.m23 - a.m22 * a.m03, a.t03 = a.m02 * a.m33 - a.m23 * a.m03;
+  a.t12 = a.m12 * a.m23 - a.m22 * a.m13, a.t13 = a.m12 * a.m33 - a.m23 * a.m13, a.t23 = a.m22 * a.m33 - a.m23 * a.m23;
+  a.u01 = a.m00 * a.m11 - a.m01 * a.m01, a.u02 = a.m00 * a.m12 - a.m02 * a.m01, a.u03 = a.m00 * a.m13 - a.m03 * a.m01;
+  a.u12 = a.m01 * a.m12 - a.m02 * a.m11, a.u13 = a.m01 * a.m13 - a.m03 * a.m11, a.u23 = a.m02 * a.m13 - a.m03 * a.m12;
+  const V d0 = a.m11 * a.t23 - a.m12 * a.t13 + a.m13 * a.t12;
+  const V d1 = a.m00 * a.t23 - a.m02 * a.t03 + a.m03 * a.t02;
+  const V d2 = a.m03 * a.u13 - a.m13 * a.u03 + a.m33 * a.u01;
+  const V d3 = a.m02 * a.u12 - a.m12 * a.u02 + a.m22 * a.u01;
   const V a0 = absv(d0), a1 = absv(d1), a2 = absv(d2), a3 = absv(d3);
   const V pick0 = _mm256_and_pd(ge(a0, a1), _mm256_and_pd(ge(a0, a2), ge(a0, a3)));
   const V pick1 = _mm256_andnot_pd(pick0, _mm256_and_pd(ge(a1, a2), ge(a1, a3)));
   const V pick2 = _mm256_andnot_pd(_mm256_or_pd(pick0, pick1), ge(a2, a3));
+  // Nearby problems (the folds of one set) nearly always pick the same column in every
+  // lane: then only that one is computed, otherwise all four and each lane takes its own.
+  const int lanes0 = _mm256_movemask_pd(pick0), lanes1 = _mm256_movemask_pd(pick1),
+            lanes2 = _mm256_movemask_pd(pick2);
+  const int common = lanes0 == 0b1111 ? 0 : lanes1 == 0b1111 ? 1 : lanes2 == 0b1111 ? 2
+                     : (lanes0 | lanes1 | lanes2) == 0 ? 3 : -1;
   V q[4];
-  for (int k = 0; k < 4; ++k) q[k] = select(pick0, col0[k], select(pick1, col1[k], select(pick2, col2[k], col3[k])));
+  if (common >= 0) {
+    adjugateColumn(a, common, q);
+  } else {
+    V column[4][4];
+    for (int k = 0; k < 4; ++k) adjugateColumn(a, k, column[k]);
+    for (int k = 0; k < 4; ++k) {
+      q[k] = select(pick0, column[0][k], select(pick1, column[1][k], select(pick2, column[2][k], column[3][k])));
+    }
+  }
   const V norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   ok = _mm256_and_pd(ok, _mm256_and_pd(gt(norm2, zero), le(norm2, splat(std::numeric_limits<double>::max()))));
   const V scale = splat(1.0) / _mm256_sqrt_pd(select(ok, norm2, splat(1.0)));
