@@ -187,9 +187,10 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   result.folds.reserve(static_cast<std::size_t>(full.count));
   // Each fold's moments by downdating (O(1) each), then the fold solves of a chunk at once
   // (four per AVX2 step where the CPU has it); a fold the batch declines is solved alone,
-  // which also names what makes it degenerate. Chunks keep the buffers small (no page
-  // faults from large temporaries on every call).
-  constexpr std::size_t kChunk = 64;
+  // which also names what makes it degenerate. Chunks keep the buffers small: no page
+  // faults from large temporaries on every call, and little to initialise (16 folds:
+  // 36 landmarks 3.95 us, against 4.19 us with chunks of 64; 1000 landmarks the same).
+  constexpr std::size_t kChunk = 16;
   // Allocated once and overwritten field by field (no zeroing of fresh moments per fold).
   const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
   std::vector<CentredMoments> fold_moments(chunk);
