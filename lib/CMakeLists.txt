@@ -15,8 +15,12 @@ function(osteoscale_module name)
     $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
     $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
   target_compile_features(osteoscale_${name} PUBLIC cxx_std_17)
+  # -fno-math-errno: nothing here reads errno, and without it every std::sqrt carries a
+  # compare and a branch to the library for negative arguments (on the critical path of
+  # a fit's 3 x 3 step and of every leave-one-out fold).
   target_compile_options(osteoscale_${name} PRIVATE
-    $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion>)
+    $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wpedantic -Wshadow -Wconversion -Wno-sign-conversion
+                                   -fno-math-errno>)
   target_link_libraries(osteoscale_${name} PUBLIC ${M_PUBLIC_DEPS} PRIVATE ${M_PRIVATE_DEPS})
   set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} osteoscale_${name} PARENT_SCOPE)
 endfunction()
