@@ -6,6 +6,7 @@
 #include <fmt/format.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace osteoscale {
@@ -221,6 +222,52 @@ TEST(LeaveOneOut, SummaryStatistics) {
 }
 
 // ---- Predicted TRE (Fitzpatrick, West & Maurer 1998)
+
+/// The statistics of one quantity by sorting: the brute-force reference.
+FoldStatistics sortedStatistics(std::vector<double> v) {
+  v.erase(std::remove_if(v.begin(), v.end(), [](double x) { return !std::isfinite(x); }), v.end());
+  std::sort(v.begin(), v.end());
+  const std::size_t n = v.size();
+  FoldStatistics s;
+  for (double x : v) s.mean += x, s.rms += x * x;
+  s.mean /= static_cast<double>(n);
+  s.rms = std::sqrt(s.rms / static_cast<double>(n));
+  s.max = v.back();
+  s.median = n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  return s;
+}
+
+TEST(LeaveOneOut, SummaryStatisticsMatchSortingForEvenAndOddCountsAndNonFiniteValues) {
+  std::mt19937_64 rng(48);
+  for (Eigen::Index n : {8, 9, 37, 64, 101}) {
+    LandmarkPairs pairs = noisyPairs(rng, n, 3.0, false);
+    // A measured coordinate of 0: that fold's relative difference on z is NaN, and only
+    // that value is left out of the z statistics.
+    pairs.target(2, 1) = 0.0;
+    const CrossValidationResult result = leaveOneOut(pairs);
+    const auto column = [&](auto quantity) {
+      std::vector<double> v;
+      for (const auto& fold : result.folds) v.push_back(quantity(fold));
+      return v;
+    };
+    const auto expectSame = [&](const FoldStatistics& a, const FoldStatistics& b, const char* what) {
+      EXPECT_NEAR(a.mean, b.mean, 1e-12 * (1.0 + b.max)) << what << " n = " << n;
+      EXPECT_EQ(a.median, b.median) << what << " n = " << n;
+      EXPECT_EQ(a.max, b.max) << what << " n = " << n;
+      EXPECT_NEAR(a.rms, b.rms, 1e-12 * (1.0 + b.max)) << what << " n = " << n;
+    };
+    const CrossValidationSummary& s = result.summary;
+    expectSame(s.distance, sortedStatistics(column([](const auto& f) { return f.distance; })), "distance");
+    expectSame(s.predicted_tre, sortedStatistics(column([](const auto& f) { return f.predicted_tre; })), "TRE");
+    for (int k = 0; k < 3; ++k) {
+      expectSame(s.relative_difference[k],
+                 sortedStatistics(column([k](const auto& f) { return f.relative_difference(k); })), "relative");
+      expectSame(s.absolute_error[k], sortedStatistics(column([k](const auto& f) { return std::abs(f.error(k)); })),
+                 "absolute");
+    }
+    EXPECT_TRUE(std::isnan(result.folds[1].relative_difference(2)));
+  }
+}
 
 TEST(PredictedTre, AtTheCentroidItIsFleOverRootN) {
   Eigen::Matrix3Xd x(3, 6);

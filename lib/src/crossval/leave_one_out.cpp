@@ -38,29 +38,55 @@ void completeFold(CrossValidationFold& fold) {
 /// The quantities summarised over the folds, in the order of fold values below.
 constexpr int kQuantities = 8;  // distance, predicted TRE, relative difference x y z, |error| x y z
 
-/// Mean, median, max and RMS of the n values at @p values, all finite (reordered: the
-/// median is found by selection, O(n)).
+/// The largest of n >= 1 values, with four partial maxima: one chain of n dependent
+/// comparisons costs more than the selection it follows.
+double maxOf(const double* values, std::size_t n) {
+  double max4[4] = {values[0], values[0], values[0], values[0]};
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    for (int k = 0; k < 4; ++k) max4[k] = values[i + k] > max4[k] ? values[i + k] : max4[k];
+  }
+  for (; i < n; ++i) max4[0] = values[i] > max4[0] ? values[i] : max4[0];
+  return std::max(std::max(max4[0], max4[1]), std::max(max4[2], max4[3]));
+}
+
+/// Mean, median, max and RMS of the finite ones of the n values at @p values, which are
+/// reordered: one pass moves the finite values to the front and sums them and their
+/// squares (four partial sums each, so the additions are not one serial chain), then the
+/// median is found by selection, O(n).
 FoldStatistics statisticsOf(double* values, std::size_t n) {
-  if (n == 0) {
+  double sum4[4] = {0, 0, 0, 0}, squares4[4] = {0, 0, 0, 0};
+  std::size_t finite = 0;
+  const auto take = [&](double v, int k) {
+    const bool is_finite = std::isfinite(v);
+    values[finite] = v;
+    finite += is_finite ? 1 : 0;
+    const double u = is_finite ? v : 0.0;
+    sum4[k] += u;
+    squares4[k] += u * u;
+  };
+  std::size_t i = 0;
+  for (; i + 4 <= n; i += 4) {
+    for (int k = 0; k < 4; ++k) take(values[i + k], k);
+  }
+  for (; i < n; ++i) take(values[i], 0);
+  if (finite == 0) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  // Reduced by Eigen (several independent partial sums, vectorised) rather than one
-  // serial chain of additions.
-  const Eigen::Map<const Eigen::VectorXd> map(values, static_cast<Eigen::Index>(n));
-  const double sum = map.sum();
-  const double sum_squares = map.squaredNorm();
-  const double max = map.maxCoeff();
-  double* middle = values + n / 2;
-  std::nth_element(values, middle, values + n);
+  const double sum = (sum4[0] + sum4[1]) + (sum4[2] + sum4[3]);
+  const double sum_squares = (squares4[0] + squares4[1]) + (squares4[2] + squares4[3]);
+  const double max = maxOf(values, finite);
+  double* middle = values + finite / 2;
+  std::nth_element(values, middle, values + finite);
   double median = *middle;
-  // Even n: the other middle value is the largest of the lower half.
-  if (n % 2 == 0) median = 0.5 * (median + *std::max_element(values, middle));
+  // Even count: the other middle value is the largest of the lower half.
+  if (finite % 2 == 0) median = 0.5 * (median + maxOf(values, finite / 2));
   FoldStatistics stats;
-  stats.mean = sum / static_cast<double>(n);
+  stats.mean = sum / static_cast<double>(finite);
   stats.median = median;
   stats.max = max;
-  stats.rms = std::sqrt(sum_squares / static_cast<double>(n));
+  stats.rms = std::sqrt(sum_squares / static_cast<double>(finite));
   return stats;
 }
 
@@ -96,21 +122,7 @@ void summarize(CrossValidationResult& result) {
                                              &summary.absolute_error[0],
                                              &summary.absolute_error[1],
                                              &summary.absolute_error[2]};
-  for (int q = 0; q < kQuantities; ++q) {
-    double* values = gathered.data() + q * n;
-    std::size_t finite = n;
-    // Usually every value is finite (one vectorised test); otherwise the finite ones are
-    // moved to the front, in place.
-    if (!Eigen::Map<const Eigen::VectorXd>(values, static_cast<Eigen::Index>(n)).allFinite()) {
-      finite = 0;
-      for (std::size_t i = 0; i < n; ++i) {
-        const double v = values[i];
-        values[finite] = v;
-        finite += std::isfinite(v) ? 1 : 0;
-      }
-    }
-    *statistics[q] = statisticsOf(values, finite);
-  }
+  for (int q = 0; q < kQuantities; ++q) *statistics[q] = statisticsOf(gathered.data() + q * n, n);
   const double threshold =
       std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
   for (CrossValidationFold& fold : result.folds) {
