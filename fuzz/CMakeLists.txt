@@ -20,7 +20,7 @@ add_library(parsers STATIC
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
   ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/sum_kernels.cpp ${LIB}/src/fit/quaternion_solver.cpp
-  ${LIB}/src/fit/fold_solver_avx2.cpp ${LIB}/src/fit/similarity_fit.cpp ${LIB}/src/fit/helical.cpp
+  ${LIB}/src/fit/fold_solver_avx2.cpp ${LIB}/src/fit/similarity_fit.cpp ${LIB}/src/fit/held_out.cpp ${LIB}/src/fit/helical.cpp
   ${LIB}/src/fit/error_prediction.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp

@@ -40,7 +40,7 @@ osteoscale_module(landmarks
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/sum_kernels.cpp src/fit/quaternion_solver.cpp src/fit/fold_solver_avx2.cpp
-          src/fit/similarity_fit.cpp
+          src/fit/similarity_fit.cpp src/fit/held_out.cpp
           src/fit/helical.cpp src/fit/error_prediction.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)

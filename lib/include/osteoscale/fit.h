@@ -139,27 +139,37 @@ struct MomentSolution {
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context = "the landmarks", const MomentSolution* near = nullptr);
 
-/// One of many nearby solves (solveNearbyFromMoments): the fields of MomentSolution that
-/// its fast path gives, without the Allow-mode ones. Plain fields, so a buffer of them is
-/// overwritten in place, fold after fold, with nothing to construct.
-struct NearbySolution {
-  /// false where the fast path declined: solveFromMoments() decides that one (and names
-  /// what is degenerate); the other fields are then unspecified.
+/// Leave-one-out's folds (notes/math.md): the moments of all landmarks but one, from those
+/// of the full set in O(1) by subtracting its terms, about the full set's centroid (where
+/// the first sums vanish, so nothing cancels far from the origin).
+/// @param full  the moments of all landmarks (computeCheckedMoments())
+/// @param x, y  the landmark left out, relative to full.source_mean and full.target_mean
+/// @param w2    its w^2 (> 0)
+/// @return the others' moments, their means relative to the full set's.
+CentredMoments downdatedMoments(const CentredMoments& full, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
+                                double w2);
+
+/// What the fit to all landmarks but one says about the one left out.
+struct HeldOutPrediction {
+  /// false where the fast path declined (Allow mode, the reference solver, a near-degenerate
+  /// fold, no AVX2): solve that fold with solveFromMoments(downdatedMoments(...)), which
+  /// also names what is wrong. The other fields are then unspecified.
   bool solved = false;
-  SimilarityTransform transform;
-  bool reflection_corrected = false;
   bool mirrored = false;
-  double rms_from_moments = 0.0;  ///< sqrt(E_min / W), mm
+  Eigen::Vector3d predicted = Eigen::Vector3d::Zero();  ///< the fold's s R x_j + v, target frame, mm
+  double rms = 0.0;             ///< RMS residual of the fold's fit, from its moments, mm
+  double axis_ratio_sum = 0.0;  ///< axisRatioSum() of the fold's landmarks at x_j (error prediction)
 };
 
-/// Many nearby solves at once, e.g. the folds of leave-one-out: solutions[k] is what
-/// solveFromMoments(moments[k], options, ..., &near) gives on its fast path, computed four
-/// at a time on AVX2 lanes where the CPU has them. Not solved where the fast path declines
-/// (Allow mode, the reference solver, a near-degenerate fold): solve those one by one with
-/// solveFromMoments(), which also names what is wrong.
-/// @param solutions  count entries, all overwritten.
-void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
-                            const MomentSolution& near, NearbySolution* solutions);
+/// The leave-one-out folds of the landmarks at @p columns (each with w > 0): for each, what
+/// solveFromMoments(downdatedMoments(...), options, ..., &near) gives on its fast path, and
+/// its map of the left-out source point, four folds at a time on AVX2 lanes.
+/// @param full  computeCheckedMoments() of all landmarks
+/// @param near  the full set's solution (of @p full with zero means), Newton's warm start
+/// @param predictions  count entries, all overwritten.
+void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                    const CentredMoments& full, const MomentSolution& near, const FitOptions& options,
+                    const Eigen::Index* columns, std::size_t count, HeldOutPrediction* predictions);
 
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {

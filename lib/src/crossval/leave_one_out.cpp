@@ -145,10 +145,15 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 }
 
 /// The TRE predicted at the left-out source point from the fold's configuration (as
-/// predictTreFromFre), with @p factor = treFactorPerFre2 of the fold size, which is N - 1
-/// for every fold and so computed once by the caller.
+/// predictTreFromFre, from its axisRatioSum there), with @p factor = treFactorPerFre2 of
+/// the fold size, which is N - 1 for every fold and so computed once by the caller.
+double treFromAxisRatios(double fold_rms, double axis_ratio_sum, double factor) {
+  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axis_ratio_sum / 3.0));
+}
+
+/// The same from the fold's moments.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
-  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
+  return treFromAxisRatios(fold_rms, axisRatioSum(fold_moments, point), factor);
 }
 
 /// A fold's record from its fit: the left-out source point @p x (in the frame of the fold's
@@ -173,14 +178,6 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   const Eigen::VectorXd& w = pairs.weights;
   const Eigen::Index n = x.cols();
 
-  // Everything is downdated about the full-set centroid, so the subtraction below does
-  // not cancel catastrophically far from the origin. About it the weighted first sums
-  // vanish and the second sums are W times the centred moments: no second pass.
-  const double total = full.total_weight;
-  const Eigen::Matrix3d sum_yx = total * full.cross_dispersion;
-  const Eigen::Matrix3d sum_xx = total * full.source_scatter;
-  const Eigen::Matrix3d sum_yy = total * full.target_scatter;
-
   // The full set's solution starts each fold's iteration: a fold's moments differ from
   // it by O(1/n), so Newton starts within O(1/n^2) of the fold's root.
   std::optional<MomentSolution> full_solution;
@@ -197,39 +194,40 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   CrossValidationResult result;
   result.options = options;
   result.folds.reserve(static_cast<std::size_t>(full.count));
-  // Each fold's moments by downdating (O(1) each), then the fold solves of a chunk at once
-  // (four per AVX2 step where the CPU has it); a fold the batch declines is solved alone,
-  // which also names what makes it degenerate. Chunks keep the buffers small: no page
-  // faults from large temporaries on every call, and little to initialise (16 folds:
-  // 36 landmarks 3.95 us, against 4.19 us with chunks of 64; 1000 landmarks the same).
+  // The folds of a chunk of landmarks at once, each from the full set's moments less the
+  // landmark's terms (O(1), notes/math.md), four per AVX2 step where the CPU has them; a
+  // fold the batch declines is solved alone, which also names what makes it degenerate.
+  // Chunks keep the buffers small: no page faults from large temporaries on every call,
+  // and little to initialise.
   constexpr std::size_t kChunk = 16;
-  // Allocated once and overwritten field by field (no zeroing of fresh moments per fold).
   const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
-  std::vector<CentredMoments> fold_moments(chunk);
   std::vector<Eigen::Index> fold_columns(chunk);
-  std::vector<NearbySolution> batch(chunk);
+  std::vector<HeldOutPrediction> batch(chunk);
   const double tre_factor = treFactorPerFre2(full.count - 1, options.fit.mode);  // every fold has N - 1
   std::size_t pending = 0;
   const auto solveChunk = [&] {
     if (near) {
-      solveNearbyFromMoments(fold_moments.data(), pending, options.fit, *near, batch.data());
+      predictHeldOut(x, y, w, full, *near, options.fit, fold_columns.data(), pending, batch.data());
     } else {
       for (std::size_t k = 0; k < pending; ++k) batch[k].solved = false;
     }
     for (std::size_t k = 0; k < pending; ++k) {
       const Eigen::Index j = fold_columns[k];
-      const CentredMoments& m = fold_moments[k];
       CrossValidationFold& fold = result.folds.emplace_back();
       fold.name = pairs.names[static_cast<std::size_t>(j)];
       fold.measured = y.col(j);
-      const Eigen::Vector3d xj = x.col(j) - full.source_mean;
-      const NearbySolution& solved = batch[k];
-      if (solved.solved) {
-        recordFold(fold, solved.transform, solved.rms_from_moments, solved.mirrored, m, xj, full.target_mean,
-                   tre_factor);
+      const HeldOutPrediction& held_out = batch[k];
+      if (held_out.solved) {
+        fold.predicted = held_out.predicted;
+        fold.fold_rms = held_out.rms;
+        fold.mirrored = held_out.mirrored;
+        fold.predicted_tre = treFromAxisRatios(held_out.rms, held_out.axis_ratio_sum, tre_factor);
+        completeFold(fold);
         continue;
       }
       runFold(fold, [&] {
+        const Eigen::Vector3d xj = x.col(j) - full.source_mean;
+        const CentredMoments m = downdatedMoments(full, xj, y.col(j) - full.target_mean, w(j) * w(j));
         const MomentSolution alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
         recordFold(fold, alone.transform, alone.rms_from_moments, alone.mirrored, m, xj, full.target_mean, tre_factor);
       });
@@ -237,29 +235,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
     pending = 0;
   };
   for (Eigen::Index j = 0; j < n; ++j) {
-    const double w2 = w(j) * w(j);
-    if (w2 == 0.0) continue;  // a missing landmark is neither a fold nor used
-    const Eigen::Vector3d xj = x.col(j) - full.source_mean;
-    const Eigen::Vector3d yj = y.col(j) - full.target_mean;
-    // Downdate: subtract landmark j's terms, then centre (C = S_yx/W' - ybar' xbar'^T).
-    // About the full centroid the first sums vanish, so xbar' = -w^2 x_j / W' and
-    // C' = S_yx/W' - a y_j x_j^T with a = (w^2/W')(1 + w^2/W'); the same for both
-    // scatters. Entry by entry: one reciprocal, 21 multiply-adds.
-    CentredMoments& m = fold_moments[pending];
-    m.count = full.count - 1;
-    m.total_weight = total - w2;
-    const double inv = 1.0 / m.total_weight;
-    const double f = w2 * inv;
-    const double a = f * (1.0 + f);
-    m.source_mean = -f * xj;
-    m.target_mean = -f * yj;
-    for (int r = 0; r < 3; ++r) {
-      for (int c = 0; c < 3; ++c) {
-        m.cross_dispersion(r, c) = sum_yx(r, c) * inv - a * yj(r) * xj(c);
-        m.source_scatter(r, c) = sum_xx(r, c) * inv - a * xj(r) * xj(c);
-        m.target_scatter(r, c) = sum_yy(r, c) * inv - a * yj(r) * yj(c);
-      }
-    }
+    if (w(j) == 0.0) continue;  // a missing landmark is neither a fold nor used
     fold_columns[pending++] = j;
     if (pending == chunk) solveChunk();
   }

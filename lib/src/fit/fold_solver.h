@@ -1,30 +1,43 @@
 #pragma once
-// Four nearby 3 x 3 problems (leave-one-out folds) solved at once on AVX2 lanes, with the
-// quaternion method of quaternion_solver.h: the same screens, the same Newton iteration,
-// the same adjugate eigenvector. A lane that fails any screen is reported as such and is
-// solved by the scalar path. Private to the fit module.
+// Four leave-one-out folds at once on AVX2 lanes: each fold's moments downdated from the
+// full set's, solved with the quaternion method of quaternion_solver.h (the same screens,
+// the same Newton iteration, the same adjugate eigenvector), and its left-out point
+// predicted. A lane that fails any screen is reported as such and is solved by the scalar
+// path. Private to the fit module.
 
 #include <cstddef>
 
 namespace osteoscale::detail {
 
-/// Structure of arrays, one entry per fold (lane).
-struct FoldLanes {
-  double C[9][4];        ///< cross-dispersion (source already reflected in Force mode), row-major
-  double sx2[4];         ///< sigma_x^2
-  double sy2[4];         ///< sigma_y^2
-  double source_mean_norm2[4], target_mean_norm2[4];  ///< |xbar|^2, |ybar|^2 (coincidence test)
-  double near_trace[4];  ///< tr(G^T C) for the full set's rotation G: Newton's warm start
+/// What every held-out fold of one landmark set shares (leave-one-out, about the full set's
+/// centroid, where the first sums vanish): the full set's second sums and its solution.
+struct HeldOutShared {
+  double total = 0.0;         ///< W = sum w^2
+  double sum_yx[9];           ///< W C, row-major
+  double sum_xx[9];           ///< W S_xx, row-major
+  double sum_yy_trace = 0.0;  ///< W sigma_y^2
+  double near[9];             ///< the full set's proper rotation G (G M = R in Force mode), row-major
+  bool force = false;         ///< reflect the source across `plane` (ReflectionMode::Force)
+  int plane = 0;
+  bool rigid = false;         ///< s = 1
+  double min_ratio = 0.0;     ///< of the fast path's screens
 };
 
-struct FoldSolutions {
-  double R[9][4];        ///< best proper rotation for C, row-major
-  double trace_rc[4];    ///< tr(R^T C)
-  double det[4];         ///< det C (eq. 24: negative when the best proper rotation is a correction)
-  bool ok[4];            ///< the fast path vouches for this lane
+/// Four left-out landmarks (lanes), relative to the full set's centroids.
+struct HeldOutLanes {
+  double x[3][4], y[3][4];
+  double w2[4];  ///< w^2 > 0
+};
+
+/// Each lane's fold: all landmarks but its own, solved, and its own source point mapped.
+struct HeldOutResults {
+  double predicted[3][4];     ///< relative to the full set's target centroid
+  double rms[4];              ///< of the fold's fit, from its moments
+  double axis_ratio_sum[4];   ///< axisRatioSum of the fold's configuration at the lane's x
+  bool ok[4];                 ///< the fast path vouches for this lane
 };
 
 /// Returns false where this build or CPU has no AVX2/FMA (then nothing is written).
-bool solveFoldsAvx2(const FoldLanes& in, double min_ratio, FoldSolutions& out);
+bool predictHeldOutAvx2(const HeldOutShared& shared, const HeldOutLanes& in, HeldOutResults& out);
 
 }  // namespace osteoscale::detail

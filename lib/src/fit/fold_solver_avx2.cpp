@@ -58,17 +58,30 @@ OSTEOSCALE_AVX2 inline void adjugateColumn(const Minors& a, int k, V* q) {
   }
 }
 
-OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
+/// Four 3 x 3 problems, one per lane.
+struct LaneProblem {
+  V C[9];                ///< cross-dispersion (source already reflected in Force mode), row-major
+  V sx2, sy2;            ///< sigma_x^2, sigma_y^2
+  V source_mean_norm2, target_mean_norm2;  ///< |xbar|^2, |ybar|^2 (coincidence test)
+  V near_trace;          ///< tr(G^T C) for a nearby rotation G: Newton's warm start
+};
+
+struct LaneSolution {
+  V R[9];      ///< best proper rotation for C, row-major
+  V trace_rc;  ///< tr(R^T C)
+  V ok;        ///< all ones where the fast path vouches for the lane
+};
+
+OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, LaneSolution& out) {
   const double eps = std::numeric_limits<double>::epsilon();
-  V C[9];
-  for (int k = 0; k < 9; ++k) C[k] = load(in.C[k]);
-  const V sx2 = load(in.sx2), sy2 = load(in.sy2);
+  const V* C = in.C;
+  const V sx2 = in.sx2, sy2 = in.sy2;
   const V zero = _mm256_setzero_pd();
 
   // Coincident points (quaternion_solver's caller: coincident()) and the sigma2/sigma1 screen.
   const double coincidence = 64.0 * eps * 64.0 * eps;
-  V ok = _mm256_and_pd(gt(sx2, splat(coincidence) * load(in.source_mean_norm2)),
-                       gt(sy2, splat(coincidence) * load(in.target_mean_norm2)));
+  V ok = _mm256_and_pd(gt(sx2, splat(coincidence) * in.source_mean_norm2),
+                       gt(sy2, splat(coincidence) * in.target_mean_norm2));
   ok = _mm256_and_pd(ok, _mm256_and_pd(gt(sx2, zero), gt(sy2, zero)));
   const V k00 = C[4] * C[8] - C[5] * C[7], k01 = C[5] * C[6] - C[3] * C[8], k02 = C[3] * C[7] - C[4] * C[6];
   const V k10 = C[2] * C[7] - C[1] * C[8], k11 = C[0] * C[8] - C[2] * C[6], k12 = C[1] * C[6] - C[0] * C[7];
@@ -93,7 +106,7 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
   // Newton from the warm start (a lower bound within O(1/n^2)); a lane without a usable
   // one starts at the Hoelder bound sigma_x sigma_y. Lanes iterate until each converges.
   const V bound = _mm256_sqrt_pd(sx2 * sy2);
-  const V warm = load(in.near_trace);
+  const V warm = in.near_trace;
   V lambda = select(_mm256_and_pd(gt(warm, zero), gt(bound, warm)), warm, bound);
   V converged = zero;
   for (int iteration = 0; iteration < 32; ++iteration) {
@@ -155,18 +168,86 @@ OSTEOSCALE_AVX2 void solve4(const FoldLanes& in, double min_ratio, FoldSolutions
                   two * (x * z - w * y), two * (y * z + w * x), w * w - x * x - y * y + z * z};
   V trace = zero;
   for (int k = 0; k < 9; ++k) trace = trace + R[k] * C[k];
-  for (int k = 0; k < 9; ++k) _mm256_storeu_pd(out.R[k], R[k]);
-  _mm256_storeu_pd(out.trace_rc, trace);
-  _mm256_storeu_pd(out.det, det);
-  const int ok_bits = _mm256_movemask_pd(ok);
+  for (int k = 0; k < 9; ++k) out.R[k] = R[k];
+  out.trace_rc = trace;
+  out.ok = ok;
+}
+
+/// The held-out folds of four landmarks: the downdate of notes/math.md (about the full
+/// centroid xbar' = -f x, C' = S_yx/W' - a y x^T with f = w^2/W', a = f (1 + f); the same
+/// for the scatters), solve4, then the fold's map of its own x (x - xbar' = (1 + f) x),
+/// its RMS (eq. 26) and error_prediction's axis-ratio sum, all on the lanes.
+OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, HeldOutResults& out) {
+  const V one = splat(1.0), zero = _mm256_setzero_pd();
+  const V x[3] = {load(in.x[0]), load(in.x[1]), load(in.x[2])};
+  const V y[3] = {load(in.y[0]), load(in.y[1]), load(in.y[2])};
+  const V w2 = load(in.w2);
+  const V inv = one / (splat(sh.total) - w2);
+  const V f = w2 * inv;
+  const V a = f * (one + f);
+
+  LaneProblem problem;
+  V near_trace = zero;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      V entry = splat(sh.sum_yx[3 * r + c]) * inv - a * y[r] * x[c];
+      if (sh.force && c == sh.plane) entry = zero - entry;  // C M
+      problem.C[3 * r + c] = entry;
+      near_trace = near_trace + splat(sh.near[3 * r + c]) * entry;
+    }
+  }
+  V S[9];
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) S[3 * r + c] = splat(sh.sum_xx[3 * r + c]) * inv - a * x[r] * x[c];
+  }
+  const V sx2 = S[0] + S[4] + S[8];
+  const V sy2 = splat(sh.sum_yy_trace) * inv - a * (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+  const V f2 = f * f;
+  problem.sx2 = sx2;
+  problem.sy2 = sy2;
+  problem.source_mean_norm2 = f2 * (x[0] * x[0] + x[1] * x[1] + x[2] * x[2]);
+  problem.target_mean_norm2 = f2 * (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
+  problem.near_trace = near_trace;
+  LaneSolution solved;
+  solveLanes(problem, sh.min_ratio, solved);
+
+  // y^ = s R (x - xbar') + ybar' = s (1 + f) R x - f y, with R = R_p M in Force mode.
+  const V trace = solved.trace_rc;
+  const V s = sh.rigid ? one : trace / sx2;
+  V R[9];
+  for (int k = 0; k < 9; ++k) {
+    R[k] = solved.R[k];
+    if (sh.force && k % 3 == sh.plane) R[k] = zero - R[k];
+  }
+  const V gain = s * (one + f);
+  for (int r = 0; r < 3; ++r) {
+    _mm256_storeu_pd(out.predicted[r], gain * (R[3 * r] * x[0] + R[3 * r + 1] * x[1] + R[3 * r + 2] * x[2]) - f * y[r]);
+  }
+  const V e = sy2 + s * s * sx2 - splat(2.0) * s * trace;
+  _mm256_storeu_pd(out.rms, _mm256_sqrt_pd(_mm256_max_pd(e, zero)));
+
+  // sum_k d_k^2 / f_k^2 = (tr(K) |p|^2 - p^T K p) / det M, M = tr(S) I - S, K = cof M.
+  const V m00 = sx2 - S[0], m11 = sx2 - S[4], m22 = sx2 - S[8];
+  const V m01 = zero - S[1], m02 = zero - S[2], m12 = zero - S[5];
+  const V k00 = m11 * m22 - m12 * m12, k11 = m00 * m22 - m02 * m02, k22 = m00 * m11 - m01 * m01;
+  const V k01 = m02 * m12 - m01 * m22, k02 = m01 * m12 - m02 * m11, k12 = m01 * m02 - m00 * m12;
+  const V det = m00 * k00 + m01 * k01 + m02 * k02;
+  const V lift = one + f;
+  const V p0 = lift * x[0], p1 = lift * x[1], p2 = lift * x[2];
+  const V quadratic = k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 +
+                      splat(2.0) * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
+  const V ratio = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / select(gt(det, zero), det, one);
+  _mm256_storeu_pd(out.axis_ratio_sum,
+                   select(gt(det, zero), ratio, splat(std::numeric_limits<double>::infinity())));
+  const int ok_bits = _mm256_movemask_pd(solved.ok);
   for (int lane = 0; lane < 4; ++lane) out.ok[lane] = (ok_bits >> lane) & 1;
 }
 
 }  // namespace
 
-bool solveFoldsAvx2(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
+bool predictHeldOutAvx2(const HeldOutShared& shared, const HeldOutLanes& in, HeldOutResults& out) {
   if (!cpuRunsAvx2Kernels()) return false;
-  solve4(in, min_ratio, out);
+  heldOut4(shared, in, out);
   return true;
 }
 
@@ -175,7 +256,7 @@ bool solveFoldsAvx2(const FoldLanes& in, double min_ratio, FoldSolutions& out) {
 #else
 
 namespace osteoscale::detail {
-bool solveFoldsAvx2(const FoldLanes&, double, FoldSolutions&) { return false; }
+bool predictHeldOutAvx2(const HeldOutShared&, const HeldOutLanes&, HeldOutResults&) { return false; }
 }  // namespace osteoscale::detail
 
 #endif

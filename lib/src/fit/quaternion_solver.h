@@ -12,6 +12,14 @@
 
 namespace osteoscale::detail {
 
+/// The fast solver may decide only where its result is exact to rounding: every ratio of
+/// C's singular values it depends on at least this (or 1000 x the user's degeneracy
+/// tolerance). Its rotation error grows as eps / gap^2 (Newton's eigenvalue carries
+/// eps / gap, the adjugate divides by the gap again; measured: 8.6e-12 at a gap of 5e-3),
+/// so 2e-2 keeps it below ~1e-12, and no degeneracy test can fall between the two paths.
+/// Anything closer goes to the SVD; anatomical landmark sets have ratios of 0.1 to 1.
+constexpr double kFastPathMinRatio = 2e-2;
+
 /// Invariants of C that bound its singular values without computing them.
 struct CrossInvariants {
   double frobenius2 = 0.0;  ///< ||C||_F^2 = s1^2 + s2^2 + s3^2

@@ -282,13 +282,6 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   return solution;
 }
 
-/// The fast solver may decide only where its result is exact to rounding: every ratio of
-/// C's singular values it depends on at least this (or 1000 x the user's degeneracy
-/// tolerance). Its rotation error grows as eps / gap^2 (Newton's eigenvalue carries
-/// eps / gap, the adjugate divides by the gap again; measured: 8.6e-12 at a gap of 5e-3),
-/// so 2e-2 keeps it below ~1e-12, and no degeneracy test can fall between the two paths.
-/// Anything closer goes to the SVD; anatomical landmark sets have ratios of 0.1 to 1.
-constexpr double kFastPathMinRatio = 2e-2;
 
 /// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
 /// start of that candidate's Newton iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
@@ -307,7 +300,7 @@ inline std::optional<double> nearTrace(const MomentSolution* near, double det, c
 /// source already reflected in Force mode; @p moments is as measured.
 std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMoments& moments,
                                         const FitOptions& options, const MomentSolution* near) {
-  const double min_ratio = std::max(kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
+  const double min_ratio = std::max(detail::kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
   const double sx2 = m.source_scatter.trace();
   const double sy2 = m.target_scatter.trace();
   if (coincident(sx2, m.source_mean) || coincident(sy2, m.target_mean)) return std::nullopt;
@@ -391,74 +384,6 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
                                 std::string_view context, const MomentSolution* near) {
   return solve(moments, options, [context] { return std::string(context); }, near);
-}
-
-void solveNearbyFromMoments(const CentredMoments* moments, std::size_t count, const FitOptions& options,
-                            const MomentSolution& near, NearbySolution* solutions) {
-  for (std::size_t k = 0; k < count; ++k) solutions[k].solved = false;
-  if (options.solver != RotationSolver::Fast || options.reflection == ReflectionMode::Allow) return;
-  const bool force = options.reflection == ReflectionMode::Force;
-  const int plane = static_cast<int>(options.mirror_plane);
-  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
-  const double min_ratio = std::max(kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
-  // The near solution's proper rotation G (G M = R in Force mode): tr(G^T C_eff) starts
-  // each fold's Newton iteration, C_eff = C M the reflected problem.
-  const Eigen::Matrix3d G = force ? Eigen::Matrix3d(near.transform.rotation * mirror) : near.transform.rotation;
-
-  detail::FoldLanes lanes;
-  detail::FoldSolutions lane_solutions;
-  for (std::size_t start = 0; start < count; start += 4) {
-    for (std::size_t lane = 0; lane < 4; ++lane) {
-      // Past the end, the last fold again (its answer is ignored).
-      const CentredMoments& m = moments[std::min(start + lane, count - 1)];
-      double near_trace = 0.0;
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) {
-          const double entry = (force && c == plane) ? -m.cross_dispersion(r, c) : m.cross_dispersion(r, c);
-          lanes.C[3 * r + c][lane] = entry;
-          near_trace += G(r, c) * entry;
-        }
-      }
-      lanes.sx2[lane] = m.source_scatter.trace();
-      lanes.sy2[lane] = m.target_scatter.trace();
-      lanes.source_mean_norm2[lane] = m.source_mean.squaredNorm();
-      lanes.target_mean_norm2[lane] = m.target_mean.squaredNorm();
-      lanes.near_trace[lane] = near_trace;
-    }
-    if (!detail::solveFoldsAvx2(lanes, min_ratio, lane_solutions)) {
-      // No AVX2: the same fast path one fold at a time.
-      for (std::size_t k = start; k < std::min(start + 4, count); ++k) {
-        const std::optional<MomentSolution> fast =
-            solveFast(force ? reflectedSource(moments[k], mirror) : moments[k], moments[k], options, &near);
-        if (!fast) continue;
-        NearbySolution& solution = solutions[k];
-        solution.solved = true;
-        solution.transform = fast->transform;
-        solution.reflection_corrected = fast->reflection_corrected;
-        solution.mirrored = fast->mirrored;
-        solution.rms_from_moments = fast->rms_from_moments;
-      }
-      continue;
-    }
-    for (std::size_t lane = 0; lane < 4 && start + lane < count; ++lane) {
-      if (!lane_solutions.ok[lane]) continue;
-      const CentredMoments& m = moments[start + lane];
-      Eigen::Matrix3d R;
-      for (int r = 0; r < 3; ++r) {
-        for (int c = 0; c < 3; ++c) R(r, c) = lane_solutions.R[3 * r + c][lane];
-      }
-      const double trace_rc = lane_solutions.trace_rc[lane];
-      // sigma_x^2 and sigma_y^2 do not change under the reflection: m serves for both.
-      const double s = scaleFor(m, options.mode, trace_rc);
-      NearbySolution& solution = solutions[start + lane];
-      solution.solved = true;
-      if (force) R = R * mirror;  // y = s R_p (M x) + v
-      setTransform(solution.transform, m, s, R);
-      solution.mirrored = force;
-      solution.reflection_corrected = !force && lane_solutions.det[lane] < 0.0;
-      solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
-    }
-  }
 }
 
 namespace {
