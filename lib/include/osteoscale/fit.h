@@ -157,8 +157,9 @@ struct HeldOutPrediction {
   bool solved = false;
   bool mirrored = false;
   Eigen::Vector3d predicted = Eigen::Vector3d::Zero();  ///< the fold's s R x_j + v, target frame, mm
-  double rms = 0.0;             ///< RMS residual of the fold's fit, from its moments, mm
-  double axis_ratio_sum = 0.0;  ///< axisRatioSum() of the fold's landmarks at x_j (error prediction)
+  double rms = 0.0;            ///< RMS residual of the fold's fit, from its moments, mm
+  /// TRE predicted at x_j from the fold's landmarks and its RMS (predictTreFromFre()), mm
+  double predicted_tre = 0.0;
 };
 
 /// The leave-one-out folds of the landmarks at @p columns (each with w > 0): for each, what

@@ -145,15 +145,10 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 }
 
 /// The TRE predicted at the left-out source point from the fold's configuration (as
-/// predictTreFromFre, from its axisRatioSum there), with @p factor = treFactorPerFre2 of
-/// the fold size, which is N - 1 for every fold and so computed once by the caller.
-double treFromAxisRatios(double fold_rms, double axis_ratio_sum, double factor) {
-  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axis_ratio_sum / 3.0));
-}
-
-/// The same from the fold's moments.
+/// predictTreFromFre), with @p factor = treFactorPerFre2 of the fold size, which is N - 1
+/// for every fold and so computed once by the caller.
 double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
-  return treFromAxisRatios(fold_rms, axisRatioSum(fold_moments, point), factor);
+  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
 }
 
 /// A fold's record from its fit: the left-out source point @p x (in the frame of the fold's
@@ -221,7 +216,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
         fold.predicted = held_out.predicted;
         fold.fold_rms = held_out.rms;
         fold.mirrored = held_out.mirrored;
-        fold.predicted_tre = treFromAxisRatios(held_out.rms, held_out.axis_ratio_sum, tre_factor);
+        fold.predicted_tre = held_out.predicted_tre;
         completeFold(fold);
         continue;
       }

@@ -21,6 +21,7 @@ struct HeldOutShared {
   int plane = 0;
   bool rigid = false;         ///< s = 1
   double min_ratio = 0.0;     ///< of the fast path's screens
+  double tre_factor = 0.0;    ///< treFactorPerFre2 of the fold size N - 1
 };
 
 /// Four left-out landmarks (lanes), relative to the full set's centroids.
@@ -33,7 +34,7 @@ struct HeldOutLanes {
 struct HeldOutResults {
   double predicted[3][4];     ///< relative to the full set's target centroid
   double rms[4];              ///< of the fold's fit, from its moments
-  double axis_ratio_sum[4];   ///< axisRatioSum of the fold's configuration at the lane's x
+  double predicted_tre[4];    ///< predictTreFromFre of the fold's configuration at the lane's x
   bool ok[4];                 ///< the fast path vouches for this lane
 };
 

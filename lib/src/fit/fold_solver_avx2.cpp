@@ -176,7 +176,7 @@ OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, 
 /// The held-out folds of four landmarks: the downdate of notes/math.md (about the full
 /// centroid xbar' = -f x, C' = S_yx/W' - a y x^T with f = w^2/W', a = f (1 + f); the same
 /// for the scatters), solve4, then the fold's map of its own x (x - xbar' = (1 + f) x),
-/// its RMS (eq. 26) and error_prediction's axis-ratio sum, all on the lanes.
+/// its RMS (eq. 26) and the TRE predicted there (error_prediction.cpp), all on the lanes.
 OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, HeldOutResults& out) {
   const V one = splat(1.0), zero = _mm256_setzero_pd();
   const V x[3] = {load(in.x[0]), load(in.x[1]), load(in.x[2])};
@@ -224,7 +224,8 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
     _mm256_storeu_pd(out.predicted[r], gain * (R[3 * r] * x[0] + R[3 * r + 1] * x[1] + R[3 * r + 2] * x[2]) - f * y[r]);
   }
   const V e = sy2 + s * s * sx2 - splat(2.0) * s * trace;
-  _mm256_storeu_pd(out.rms, _mm256_sqrt_pd(_mm256_max_pd(e, zero)));
+  const V rms = _mm256_sqrt_pd(_mm256_max_pd(e, zero));
+  _mm256_storeu_pd(out.rms, rms);
 
   // sum_k d_k^2 / f_k^2 = (tr(K) |p|^2 - p^T K p) / det M, M = tr(S) I - S, K = cof M.
   const V m00 = sx2 - S[0], m11 = sx2 - S[4], m22 = sx2 - S[8];
@@ -237,8 +238,9 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
   const V quadratic = k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 +
                       splat(2.0) * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
   const V ratio = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / select(gt(det, zero), det, one);
-  _mm256_storeu_pd(out.axis_ratio_sum,
-                   select(gt(det, zero), ratio, splat(std::numeric_limits<double>::infinity())));
+  const V ratio_sum = select(gt(det, zero), ratio, splat(std::numeric_limits<double>::infinity()));
+  // predictTreFromFre: TRE^2 = FRE^2 x factor x (1 + sum / 3).
+  _mm256_storeu_pd(out.predicted_tre, _mm256_sqrt_pd(rms * rms * splat(sh.tre_factor) * (one + ratio_sum / splat(3.0))));
   const int ok_bits = _mm256_movemask_pd(solved.ok);
   for (int lane = 0; lane < 4; ++lane) out.ok[lane] = (ok_bits >> lane) & 1;
 }

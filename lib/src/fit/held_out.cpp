@@ -1,6 +1,7 @@
 // Leave-one-out's folds in O(1) each (notes/math.md): the full set's sums less one
 // landmark's terms, solved four folds at a time on AVX2 lanes.
 
+#include "osteoscale/error_prediction.h"
 #include "osteoscale/fit.h"
 
 #include "fold_solver.h"
@@ -46,6 +47,7 @@ void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
   shared.plane = static_cast<int>(options.mirror_plane);
   shared.rigid = options.mode == FitMode::Rigid;
   shared.min_ratio = std::max(detail::kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
+  shared.tre_factor = treFactorPerFre2(full.count - 1, options.mode);
   // The near solution's proper rotation G (G M = R in Force mode): tr(G^T C') starts each
   // fold's Newton iteration, within O(1/n^2) of its root.
   const Eigen::Matrix3d G = shared.force ? Eigen::Matrix3d(near.transform.rotation * reflectionMatrix(options.mirror_plane))
@@ -79,7 +81,7 @@ void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
       prediction.mirrored = shared.force;
       for (int r = 0; r < 3; ++r) prediction.predicted(r) = results.predicted[r][lane] + full.target_mean(r);
       prediction.rms = results.rms[lane];
-      prediction.axis_ratio_sum = results.axis_ratio_sum[lane];
+      prediction.predicted_tre = results.predicted_tre[lane];
     }
   }
 }
