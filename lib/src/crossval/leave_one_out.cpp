@@ -51,11 +51,12 @@ double maxOf(const double* values, std::size_t n) {
 }
 
 /// Mean, median, max and RMS of the finite ones of the n values at @p values, which are
-/// reordered: one pass moves the finite values to the front and sums them and their
-/// squares (four partial sums each, so the additions are not one serial chain), then the
-/// median is found by selection, O(n).
+/// reordered: one pass moves the finite values to the front and sums them, their squares
+/// and their maximum (four partial results each, so that none is one serial chain), then
+/// the median is found by selection, O(n).
 FoldStatistics statisticsOf(double* values, std::size_t n) {
-  double sum4[4] = {0, 0, 0, 0}, squares4[4] = {0, 0, 0, 0};
+  const double lowest = -std::numeric_limits<double>::infinity();
+  double sum4[4] = {0, 0, 0, 0}, squares4[4] = {0, 0, 0, 0}, max4[4] = {lowest, lowest, lowest, lowest};
   std::size_t finite = 0;
   const auto take = [&](double v, int k) {
     const bool is_finite = std::isfinite(v);
@@ -64,6 +65,7 @@ FoldStatistics statisticsOf(double* values, std::size_t n) {
     const double u = is_finite ? v : 0.0;
     sum4[k] += u;
     squares4[k] += u * u;
+    max4[k] = is_finite && v > max4[k] ? v : max4[k];
   };
   std::size_t i = 0;
   for (; i + 4 <= n; i += 4) {
@@ -76,7 +78,7 @@ FoldStatistics statisticsOf(double* values, std::size_t n) {
   }
   const double sum = (sum4[0] + sum4[1]) + (sum4[2] + sum4[3]);
   const double sum_squares = (squares4[0] + squares4[1]) + (squares4[2] + squares4[3]);
-  const double max = maxOf(values, finite);
+  const double max = std::max(std::max(max4[0], max4[1]), std::max(max4[2], max4[3]));
   double* middle = values + finite / 2;
   std::nth_element(values, middle, values + finite);
   double median = *middle;
