@@ -163,12 +163,13 @@ OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, 
   const V scale = splat(1.0) / _mm256_sqrt_pd(select(ok, norm2, splat(1.0)));
   const V w = q[0] * scale, x = q[1] * scale, y = q[2] * scale, z = q[3] * scale;
   const V two = splat(2.0);
-  const V R[9] = {w * w + x * x - y * y - z * z, two * (x * y - w * z), two * (x * z + w * y),
-                  two * (x * y + w * z), w * w - x * x + y * y - z * z, two * (y * z - w * x),
-                  two * (x * z - w * y), two * (y * z + w * x), w * w - x * x - y * y + z * z};
+  // Written in place (a local array copied out costs a block copy per call).
+  V* R = out.R;
+  R[0] = w * w + x * x - y * y - z * z, R[1] = two * (x * y - w * z), R[2] = two * (x * z + w * y);
+  R[3] = two * (x * y + w * z), R[4] = w * w - x * x + y * y - z * z, R[5] = two * (y * z - w * x);
+  R[6] = two * (x * z - w * y), R[7] = two * (y * z + w * x), R[8] = w * w - x * x - y * y + z * z;
   V trace = zero;
   for (int k = 0; k < 9; ++k) trace = trace + R[k] * C[k];
-  for (int k = 0; k < 9; ++k) out.R[k] = R[k];
   out.trace_rc = trace;
   out.ok = ok;
 }
@@ -214,10 +215,9 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
   // y^ = s R (x - xbar') + ybar' = s (1 + f) R x - f y, with R = R_p M in Force mode.
   const V trace = solved.trace_rc;
   const V s = sh.rigid ? one : trace / sx2;
-  V R[9];
-  for (int k = 0; k < 9; ++k) {
-    R[k] = solved.R[k];
-    if (sh.force && k % 3 == sh.plane) R[k] = zero - R[k];
+  V* R = solved.R;
+  if (sh.force) {
+    for (int r = 0; r < 3; ++r) R[3 * r + sh.plane] = zero - R[3 * r + sh.plane];
   }
   const V gain = s * (one + f);
   for (int r = 0; r < 3; ++r) {
