@@ -105,9 +105,13 @@ OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, 
 
   // Newton from the warm start (a lower bound within O(1/n^2)); a lane without a usable
   // one starts at the Hoelder bound sigma_x sigma_y. Lanes iterate until each converges.
-  const V bound = _mm256_sqrt_pd(sx2 * sy2);
+  // The warm start is usable below the bound: warm^2 < sigma_x^2 sigma_y^2 needs no root,
+  // and the bound itself is computed only if some lane starts cold.
   const V warm = in.near_trace;
-  V lambda = select(_mm256_and_pd(gt(warm, zero), gt(bound, warm)), warm, bound);
+  const V bound2 = sx2 * sy2;
+  const V use_warm = _mm256_and_pd(gt(warm, zero), gt(bound2, warm * warm));
+  V lambda = warm;
+  if (_mm256_movemask_pd(use_warm) != 0b1111) lambda = select(use_warm, warm, _mm256_sqrt_pd(bound2));
   V converged = zero;
   for (int iteration = 0; iteration < 32; ++iteration) {
     const V l2 = lambda * lambda;
@@ -160,14 +164,15 @@ OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, 
   }
   const V norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   ok = _mm256_and_pd(ok, _mm256_and_pd(gt(norm2, zero), le(norm2, splat(std::numeric_limits<double>::max()))));
-  const V scale = splat(1.0) / _mm256_sqrt_pd(select(ok, norm2, splat(1.0)));
-  const V w = q[0] * scale, x = q[1] * scale, y = q[2] * scale, z = q[3] * scale;
-  const V two = splat(2.0);
+  // R(q) / |q|^2: the quaternion need not be normalised (one division, no square root).
+  const V inv_norm2 = splat(1.0) / select(ok, norm2, splat(1.0));
+  const V w = q[0], x = q[1], y = q[2], z = q[3];
+  const V two = splat(2.0) * inv_norm2;
   // Written in place (a local array copied out costs a block copy per call).
   V* R = out.R;
-  R[0] = w * w + x * x - y * y - z * z, R[1] = two * (x * y - w * z), R[2] = two * (x * z + w * y);
-  R[3] = two * (x * y + w * z), R[4] = w * w - x * x + y * y - z * z, R[5] = two * (y * z - w * x);
-  R[6] = two * (x * z - w * y), R[7] = two * (y * z + w * x), R[8] = w * w - x * x - y * y + z * z;
+  R[0] = (w * w + x * x - y * y - z * z) * inv_norm2, R[1] = two * (x * y - w * z), R[2] = two * (x * z + w * y);
+  R[3] = two * (x * y + w * z), R[4] = (w * w - x * x + y * y - z * z) * inv_norm2, R[5] = two * (y * z - w * x);
+  R[6] = two * (x * z - w * y), R[7] = two * (y * z + w * x), R[8] = (w * w - x * x - y * y + z * z) * inv_norm2;
   V trace = zero;
   for (int k = 0; k < 9; ++k) trace = trace + R[k] * C[k];
   out.trace_rc = trace;
@@ -197,9 +202,9 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
       near_trace = near_trace + splat(sh.near[3 * r + c]) * entry;
     }
   }
-  V S[9];
+  V S[9];  // symmetric: the upper triangle computed, mirrored
   for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) S[3 * r + c] = splat(sh.sum_xx[3 * r + c]) * inv - a * x[r] * x[c];
+    for (int c = r; c < 3; ++c) S[3 * r + c] = S[3 * c + r] = splat(sh.sum_xx[3 * r + c]) * inv - a * x[r] * x[c];
   }
   const V sx2 = S[0] + S[4] + S[8];
   const V sy2 = splat(sh.sum_yy_trace) * inv - a * (y[0] * y[0] + y[1] * y[1] + y[2] * y[2]);
@@ -224,8 +229,8 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
     _mm256_storeu_pd(out.predicted[r], gain * (R[3 * r] * x[0] + R[3 * r + 1] * x[1] + R[3 * r + 2] * x[2]) - f * y[r]);
   }
   const V e = sy2 + s * s * sx2 - splat(2.0) * s * trace;
-  const V rms = _mm256_sqrt_pd(_mm256_max_pd(e, zero));
-  _mm256_storeu_pd(out.rms, rms);
+  const V rms2 = _mm256_max_pd(e, zero);
+  _mm256_storeu_pd(out.rms, _mm256_sqrt_pd(rms2));
 
   // sum_k d_k^2 / f_k^2 = (tr(K) |p|^2 - p^T K p) / det M, M = tr(S) I - S, K = cof M.
   const V m00 = sx2 - S[0], m11 = sx2 - S[4], m22 = sx2 - S[8];
@@ -240,7 +245,7 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
   const V ratio = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / select(gt(det, zero), det, one);
   const V ratio_sum = select(gt(det, zero), ratio, splat(std::numeric_limits<double>::infinity()));
   // predictTreFromFre: TRE^2 = FRE^2 x factor x (1 + sum / 3).
-  _mm256_storeu_pd(out.predicted_tre, _mm256_sqrt_pd(rms * rms * splat(sh.tre_factor) * (one + ratio_sum / splat(3.0))));
+  _mm256_storeu_pd(out.predicted_tre, _mm256_sqrt_pd(rms2 * splat(sh.tre_factor) * (one + ratio_sum / splat(3.0))));
   const int ok_bits = _mm256_movemask_pd(solved.ok);
   for (int lane = 0; lane < 4; ++lane) out.ok[lane] = (ok_bits >> lane) & 1;
 }

@@ -90,12 +90,18 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   }
   const double norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (!(norm2 > 0.0) || !std::isfinite(norm2)) return std::nullopt;
-  const double scale = 1.0 / std::sqrt(norm2);
-  const double w = q[0] * scale, x = q[1] * scale, y = q[2] * scale, z = q[3] * scale;
+  // R(q) / |q|^2: the quaternion need not be normalised (one division, no square root on
+  // the fit's critical path).
+  const double inv_norm2 = 1.0 / norm2;
+  const double w = q[0], x = q[1], y = q[2], z = q[3];
+  const double two = 2.0 * inv_norm2;
 
-  const double r00 = w * w + x * x - y * y - z * z, r01 = 2.0 * (x * y - w * z), r02 = 2.0 * (x * z + w * y);
-  const double r10 = 2.0 * (x * y + w * z), r11 = w * w - x * x + y * y - z * z, r12 = 2.0 * (y * z - w * x);
-  const double r20 = 2.0 * (x * z - w * y), r21 = 2.0 * (y * z + w * x), r22 = w * w - x * x - y * y + z * z;
+  const double r00 = (w * w + x * x - y * y - z * z) * inv_norm2, r01 = two * (x * y - w * z),
+               r02 = two * (x * z + w * y);
+  const double r10 = two * (x * y + w * z), r11 = (w * w - x * x + y * y - z * z) * inv_norm2,
+               r12 = two * (y * z - w * x);
+  const double r20 = two * (x * z - w * y), r21 = two * (y * z + w * x),
+               r22 = (w * w - x * x - y * y + z * z) * inv_norm2;
   ProperRotation result;
   Eigen::Matrix3d& R = result.rotation;
   R(0, 0) = r00, R(0, 1) = r01, R(0, 2) = r02;
