@@ -298,16 +298,16 @@ inline std::optional<double> nearTrace(const MomentSolution* near, double det, c
 
 /// The quaternion path, or nothing when it cannot vouch for its accuracy. @p m has the
 /// source already reflected in Force mode; @p moments is as measured.
-std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMoments& moments,
-                                        const FitOptions& options, const MomentSolution* near) {
+bool solveFast(const CentredMoments& m, const CentredMoments& moments, const FitOptions& options,
+               const MomentSolution* near, MomentSolution& solution) {
   const double min_ratio = std::max(detail::kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
   const double sx2 = m.source_scatter.trace();
   const double sy2 = m.target_scatter.trace();
-  if (coincident(sx2, m.source_mean) || coincident(sy2, m.target_mean)) return std::nullopt;
+  if (coincident(sx2, m.source_mean) || coincident(sy2, m.target_mean)) return false;
   const detail::CrossInvariants inv = detail::crossInvariants(m.cross_dispersion);
-  if (!detail::sigmaRatio21AtLeast(inv, min_ratio)) return std::nullopt;
+  if (!detail::sigmaRatio21AtLeast(inv, min_ratio)) return false;
   const bool allow = options.reflection == ReflectionMode::Allow;
-  if (allow && !detail::sigmaRatio31AtLeast(inv, min_ratio)) return std::nullopt;
+  if (allow && !detail::sigmaRatio31AtLeast(inv, min_ratio)) return false;
 
   // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Newton starts at the root for an
   // exact similarity and a little above it otherwise.
@@ -315,11 +315,10 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
   const bool force = options.reflection == ReflectionMode::Force;
   const std::optional<detail::ProperRotation> proper = detail::bestProperRotation(
       m.cross_dispersion, inv, bound, min_ratio, nearTrace(near, force ? -1.0 : 1.0, moments.cross_dispersion));
-  if (!proper) return std::nullopt;
+  if (!proper) return false;
 
   const auto scaleOf = [&](double trace_rc) { return scaleFor(m, options.mode, trace_rc); };
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
-  MomentSolution solution;
   Eigen::Matrix3d R = proper->rotation;
   double trace_rc = proper->trace_rc;
   if (allow) {
@@ -330,7 +329,7 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
     const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
     const std::optional<detail::ProperRotation> reflected = detail::bestProperRotation(
         CM, mirrored_inv, bound, min_ratio, nearTrace(near, -1.0, moments.cross_dispersion));
-    if (!reflected) return std::nullopt;
+    if (!reflected) return false;
     const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
     HandednessDecision decision;
     decision.mirror_chosen = reflected->trace_rc > proper->trace_rc;
@@ -357,7 +356,7 @@ std::optional<MomentSolution> solveFast(const CentredMoments& m, const CentredMo
   // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
   solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
-  return solution;
+  return true;
 }
 
 MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context,
@@ -373,10 +372,10 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
     effective = &reflected;
   }
   const CentredMoments& m = *effective;
-  if (options.solver == RotationSolver::Fast) {
-    if (std::optional<MomentSolution> fast = solveFast(m, moments, options, near)) return *std::move(fast);
-  }
-  return solveBySvd(m, moments, options, context);
+  MomentSolution solution;
+  if (options.solver == RotationSolver::Fast && solveFast(m, moments, options, near, solution)) return solution;
+  solution = solveBySvd(m, moments, options, context);
+  return solution;
 }
 
 }  // namespace
