@@ -338,6 +338,82 @@ TEST(SumKernels, EveryLoopNotesASignBitAmongTheWeights) {
   }
 }
 
+// --- leave-one-out's folds against refits of the other landmarks ---------------------
+
+TEST(HeldOut, DowndatedMomentsAreThoseOfTheOtherLandmarks) {
+  std::mt19937_64 rng(21);
+  const Eigen::Index n = 12;
+  const Eigen::Matrix3Xd x = randomPoints(rng, n, 80.0, Eigen::Vector3d(1e4, -300, 50));
+  const Eigen::Matrix3Xd y = randomPoints(rng, n, 90.0, Eigen::Vector3d(-20, 4e3, 7));
+  const Eigen::VectorXd w = (Eigen::VectorXd::Random(n).array() + 1.5).matrix();
+  const CentredMoments full = computeMoments(x, y, w);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    Eigen::VectorXd others = w;
+    others(j) = 0.0;
+    const CentredMoments direct = computeMoments(x, y, others);
+    const CentredMoments down =
+        downdatedMoments(full, x.col(j) - full.source_mean, y.col(j) - full.target_mean, w(j) * w(j));
+    EXPECT_EQ(down.count, direct.count);
+    EXPECT_NEAR(down.total_weight, direct.total_weight, 1e-12 * direct.total_weight);
+    // Means relative to the full set's; second moments of ~100 mm spreads.
+    EXPECT_LT((down.source_mean + full.source_mean - direct.source_mean).norm(), 1e-9) << j;
+    EXPECT_LT((down.target_mean + full.target_mean - direct.target_mean).norm(), 1e-9) << j;
+    EXPECT_LT((down.cross_dispersion - direct.cross_dispersion).norm(), 1e-9 * direct.cross_dispersion.norm()) << j;
+    EXPECT_LT((down.source_scatter - direct.source_scatter).norm(), 1e-9 * direct.source_scatter.norm()) << j;
+    EXPECT_LT((down.target_scatter - direct.target_scatter).norm(), 1e-9 * direct.target_scatter.norm()) << j;
+  }
+}
+
+TEST(HeldOut, EachPredictionIsTheRefitOfTheOtherLandmarks) {
+  // Every mode the lanes serve; where they decline (Allow), nothing is claimed solved.
+  std::mt19937_64 rng(22);
+  const Eigen::Index n = 23;  // several steps of lanes and a partial last one
+  const Eigen::Matrix3d R = testing::randomRotation(rng);
+  const Eigen::Matrix3Xd x = randomPoints(rng, n, 100.0, Eigen::Vector3d(200, 300, -100));
+  const Eigen::Matrix3Xd noise = randomPoints(rng, n, 2.0);
+  const Eigen::VectorXd w = (Eigen::VectorXd::Random(n).array() + 1.5).matrix();
+  std::vector<Eigen::Index> columns(static_cast<std::size_t>(n));
+  for (Eigen::Index j = 0; j < n; ++j) columns[static_cast<std::size_t>(j)] = j;
+  for (const auto& [mode, reflection] : {std::pair{FitMode::Similarity, ReflectionMode::Forbid},
+                                         std::pair{FitMode::Rigid, ReflectionMode::Forbid},
+                                         std::pair{FitMode::Similarity, ReflectionMode::Force},
+                                         std::pair{FitMode::Similarity, ReflectionMode::Allow}}) {
+    FitOptions options;
+    options.mode = mode;
+    options.reflection = reflection;
+    // A mirrored specimen where a mirror is forced (a forced mirror of a proper match is
+    // a poor, near-degenerate fit that the lanes rightly decline).
+    const Eigen::Matrix3d T =
+        reflection == ReflectionMode::Force ? Eigen::Matrix3d(R * reflectionMatrix(MirrorPlane::X)) : R;
+    const Eigen::Matrix3Xd y = (1.2 * T * x).colwise() + Eigen::Vector3d(4, 5, 6) + noise;
+    const CentredMoments full = computeMoments(x, y, w);
+    CentredMoments centred = full;
+    centred.source_mean.setZero();
+    centred.target_mean.setZero();
+    const MomentSolution near = solveFromMoments(centred, options);
+    std::vector<HeldOutPrediction> predictions(columns.size());
+    predictHeldOut(x, y, w, full, near, options, columns.data(), columns.size(), predictions.data());
+    const double tre_factor = treFactorPerFre2(n - 1, mode);
+    for (Eigen::Index j = 0; j < n; ++j) {
+      const HeldOutPrediction& p = predictions[static_cast<std::size_t>(j)];
+      if (reflection == ReflectionMode::Allow || !detail::cpuRunsAvx2Kernels()) {
+        EXPECT_FALSE(p.solved);
+        continue;
+      }
+      ASSERT_TRUE(p.solved) << j;
+      Eigen::VectorXd others = w;
+      others(j) = 0.0;
+      const FitResult refit = fitSimilarity(x, y, others, options);
+      EXPECT_LT((p.predicted - refit.transform.apply(Eigen::Vector3d(x.col(j)))).norm(), 1e-9 * y.col(j).norm()) << j;
+      EXPECT_NEAR(p.rms, refit.rms, 1e-9 * refit.rms) << j;
+      EXPECT_EQ(p.mirrored, refit.mirrored) << j;
+      const double tre = std::sqrt(refit.rms * refit.rms * tre_factor *
+                                   (1.0 + axisRatioSum(refit.moments, x.col(j)) / 3.0));
+      EXPECT_NEAR(p.predicted_tre, tre, 1e-8 * tre) << j;
+    }
+  }
+}
+
 TEST(Transform, StreamingLargeMeshesMatchesThePointwiseMap) {
   std::mt19937_64 rng(15);
   SimilarityTransform t;
