@@ -50,8 +50,8 @@ void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
   shared.tre_factor = treFactorPerFre2(full.count - 1, options.mode);
   // The near solution's proper rotation G (G M = R in Force mode): tr(G^T C') starts each
   // fold's Newton iteration, within O(1/n^2) of its root.
-  const Eigen::Matrix3d G = shared.force ? Eigen::Matrix3d(near.transform.rotation * reflectionMatrix(options.mirror_plane))
-                                         : near.transform.rotation;
+  const Eigen::Matrix3d& R = near.transform.rotation;
+  const Eigen::Matrix3d G = shared.force ? Eigen::Matrix3d(R * reflectionMatrix(options.mirror_plane)) : R;
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) {
       shared.sum_yx[3 * r + c] = full.total_weight * full.cross_dispersion(r, c);
