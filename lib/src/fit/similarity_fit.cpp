@@ -4,7 +4,6 @@
 #include "osteoscale/fit.h"
 #include "osteoscale/helical.h"
 
-#include "fold_solver.h"
 #include "moments_internal.h"
 #include "quaternion_solver.h"
 #include "sum_kernels.h"
