@@ -98,8 +98,8 @@ void summarize(CrossValidationResult& result) {
   const std::vector<CrossValidationFold>& folds = result.folds;
   summary.folds = static_cast<Eigen::Index>(folds.size());
   // One pass over the fold records gathers every quantity of the non-degenerate folds, by
-  // quantity (the records are large, and eight passes over them cost more than the
-  // statistics); then each quantity's finite values are summarised in turn.
+  // quantity (NaN for a degenerate fold); then each quantity's finite values are summarised
+  // in turn, in place.
   const std::size_t n = folds.size();
   std::vector<double> gathered(kQuantities * n);
   for (std::size_t i = 0; i < n; ++i) {
