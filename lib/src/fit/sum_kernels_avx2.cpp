@@ -54,8 +54,8 @@ OSTEOSCALE_AVX2 inline __m128d loadPairBefore(const double* p, std::ptrdiff_t of
 }
 
 /// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end: the same
-/// halves, each read under a mask so nothing past the end is touched. (Not through a
-/// padded copy: reading halves of a just-stored register stalls store forwarding.)
+/// halves, each read under a mask so nothing past the end is touched (rather than through
+/// a padded copy, which would be read back in halves of just-stored registers).
 OSTEOSCALE_AVX2 inline __m256d loadHalvesBefore(const double* p, std::ptrdiff_t offset, std::ptrdiff_t doubles) {
   return _mm256_insertf128_pd(_mm256_castpd128_pd256(loadPairBefore(p, offset, doubles)),
                               loadPairBefore(p, offset + 6, doubles), 1);
