@@ -146,22 +146,14 @@ void runFold(CrossValidationFold& fold, Solve solve) {
   }
 }
 
-/// The TRE predicted at the left-out source point from the fold's configuration (as
-/// predictTreFromFre), with @p factor = treFactorPerFre2 of the fold size, which is N - 1
-/// for every fold and so computed once by the caller.
-double foldTre(const CentredMoments& fold_moments, double fold_rms, const Eigen::Vector3d& point, double factor) {
-  return std::sqrt(fold_rms * fold_rms * factor * (1.0 + axisRatioSum(fold_moments, point) / 3.0));
-}
-
-/// A fold's record from its fit: the left-out source point @p x (in the frame of the fold's
-/// moments) mapped, plus @p offset back to the target frame, and what follows.
-void recordFold(CrossValidationFold& fold, const SimilarityTransform& transform, double fold_rms, bool mirrored,
-                const CentredMoments& fold_moments, const Eigen::Vector3d& x, const Eigen::Vector3d& offset,
-                double tre_factor) {
-  fold.predicted = transform.apply(x) + offset;
+/// A fold's record from what its fit predicts for the left-out landmark: its position,
+/// the fit's RMS residual, its handedness and the TRE predicted there; then what follows.
+void recordFold(CrossValidationFold& fold, const Eigen::Vector3d& predicted, double fold_rms, bool mirrored,
+                double predicted_tre) {
+  fold.predicted = predicted;
   fold.fold_rms = fold_rms;
   fold.mirrored = mirrored;
-  fold.predicted_tre = foldTre(fold_moments, fold_rms, x, tre_factor);
+  fold.predicted_tre = predicted_tre;
   completeFold(fold);
 }
 
@@ -200,7 +192,6 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
   std::vector<Eigen::Index> fold_columns(chunk);
   std::vector<HeldOutPrediction> batch(chunk);
-  const double tre_factor = treFactorPerFre2(full.count - 1, options.fit.mode);  // every fold has N - 1
   std::size_t pending = 0;
   const auto solveChunk = [&] {
     if (near) {
@@ -215,18 +206,16 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
       fold.measured = y.col(j);
       const HeldOutPrediction& held_out = batch[k];
       if (held_out.solved) {
-        fold.predicted = held_out.predicted;
-        fold.fold_rms = held_out.rms;
-        fold.mirrored = held_out.mirrored;
-        fold.predicted_tre = held_out.predicted_tre;
-        completeFold(fold);
+        recordFold(fold, held_out.predicted, held_out.rms, held_out.mirrored, held_out.predicted_tre);
         continue;
       }
       runFold(fold, [&] {
         const Eigen::Vector3d xj = x.col(j) - full.source_mean;
         const CentredMoments m = downdatedMoments(full, xj, y.col(j) - full.target_mean, w(j) * w(j));
         const MomentSolution alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
-        recordFold(fold, alone.transform, alone.rms_from_moments, alone.mirrored, m, xj, full.target_mean, tre_factor);
+        const double rms = alone.rms_from_moments;
+        recordFold(fold, alone.transform.apply(xj) + full.target_mean, rms, alone.mirrored,
+                   predictTreFromFre(m, xj, rms, options.fit.mode));
       });
     }
     pending = 0;
@@ -242,8 +231,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
 }
 
 CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
-  const Eigen::Index used = requireFolds(pairs).count;
-  const double tre_factor = treFactorPerFre2(used - 1, options.fit.mode);  // every fold has N - 1
+  requireFolds(pairs);
   const Eigen::Index n = pairs.source.cols();
   CrossValidationResult result;
   result.options = options;
@@ -257,8 +245,9 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
     weights(j) = 0.0;
     runFold(fold, [&] {
       const FitResult fit = fitSimilarity(pairs.source, pairs.target, weights, options.fit, pairs.names);
-      recordFold(fold, fit.transform, fit.rms, fit.mirrored, fit.moments, pairs.source.col(j), Eigen::Vector3d::Zero(),
-                 tre_factor);
+      const Eigen::Vector3d xj = pairs.source.col(j);
+      recordFold(fold, fit.transform.apply(xj), fit.rms, fit.mirrored,
+                 predictTreFromFre(fit.moments, xj, fit.rms, options.fit.mode));
     });
     result.folds.push_back(std::move(fold));
   }
