@@ -27,7 +27,6 @@ struct CrossInvariants {
   double determinant = 0.0; ///< det C = +-s1 s2 s3
 };
 
-
 inline CrossInvariants crossInvariants(const Eigen::Matrix3d& C) {
   // Cofactors of C: the 2 x 2 minors, which also give det C by expansion along row 0.
   const double k00 = C(1, 1) * C(2, 2) - C(1, 2) * C(2, 1);

@@ -281,7 +281,6 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   return solution;
 }
 
-
 /// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
 /// start of that candidate's Newton iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
 inline std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
@@ -295,8 +294,9 @@ inline std::optional<double> nearTrace(const MomentSolution* near, double det, c
   return std::nullopt;
 }
 
-/// The quaternion path, or nothing when it cannot vouch for its accuracy. @p m has the
-/// source already reflected in Force mode; @p moments is as measured.
+/// The quaternion path into @p solution (default-constructed), or false when it cannot
+/// vouch for its accuracy (@p solution is then unspecified). @p m has the source already
+/// reflected in Force mode; @p moments is as measured.
 bool solveFast(const CentredMoments& m, const CentredMoments& moments, const FitOptions& options,
                const MomentSolution* near, MomentSolution& solution) {
   const double min_ratio = std::max(detail::kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
@@ -337,12 +337,10 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
     solution.handedness = decision;
     if (decision.mirror_chosen) {
       setTransform(solution.rival.emplace(), moments, scaleOf(proper->trace_rc), proper->rotation);
-    } else {
-      setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
-    }
-    if (decision.mirror_chosen) {
       R = R_mirror;
       trace_rc = reflected->trace_rc;
+    } else {
+      setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
     }
   } else {
     // Eq. (24): the unconstrained optimum U V^T has det U det V = sign(det C); the best

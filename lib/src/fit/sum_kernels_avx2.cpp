@@ -53,14 +53,15 @@ OSTEOSCALE_AVX2 inline __m128d loadPairBefore(const double* p, std::ptrdiff_t of
   return _mm_maskload_pd(p + offset, mask);
 }
 
-/// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end: the same
-/// halves, each read under a mask so nothing past the end is touched (rather than through
-/// a padded copy, which would be read back in halves of just-stored registers).
+/// loadHalves(p + offset), each lane read only if before p[doubles], else 0.
 OSTEOSCALE_AVX2 inline __m256d loadHalvesBefore(const double* p, std::ptrdiff_t offset, std::ptrdiff_t doubles) {
   return _mm256_insertf128_pd(_mm256_castpd128_pd256(loadPairBefore(p, offset, doubles)),
                               loadPairBefore(p, offset + 6, doubles), 1);
 }
 
+/// The last 1 to 3 columns as load4 gives them, zero in the lanes past the end: the same
+/// halves, each read under a mask so nothing past the end is touched (rather than through
+/// a padded copy, which would be read back in halves of just-stored registers).
 OSTEOSCALE_AVX2 inline Columns4 loadTail(const double* p, std::ptrdiff_t columns) {
   const std::ptrdiff_t doubles = 3 * columns;
   return fromHalves(loadHalvesBefore(p, 0, doubles), loadHalvesBefore(p, 2, doubles), loadHalvesBefore(p, 4, doubles));
@@ -196,9 +197,8 @@ OSTEOSCALE_AVX2_BODY void accumulateAny(const double* x, const double* y, const 
   }
 }
 
-/// Stores four columns, the inverse of load4: back to the halves a, b, c, which two
-/// lane permutes per register put in memory order. NonTemporal: with streaming stores
-/// (p 32-byte aligned), for output that is not read again soon.
+/// Four columns back in memory order, the inverse of load4: to the halves a, b, c, which
+/// two lane permutes per register put in memory order.
 OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d* out) {
   const __m256d a = _mm256_unpacklo_pd(v.c0, v.c1);          // x0 y0 | x2 y2
   const __m256d b = _mm256_shuffle_pd(v.c2, v.c0, 0b1010);   // z0 x1 | z2 x3
@@ -208,6 +208,8 @@ OSTEOSCALE_AVX2_BODY void interleave4(const Columns4& v, __m256d* out) {
   out[2] = _mm256_permute2f128_pd(b, c, 0x31);
 }
 
+/// Stores four columns. NonTemporal: with streaming stores (p 32-byte aligned), for output
+/// that is not read again soon.
 template <bool NonTemporal = false>
 OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
   __m256d out[3];
