@@ -181,7 +181,7 @@ OSTEOSCALE_AVX2 inline void solveLanes(const LaneProblem& in, double min_ratio, 
 
 /// The held-out folds of four landmarks: the downdate of notes/math.md (about the full
 /// centroid xbar' = -f x, C' = S_yx/W' - a y x^T with f = w^2/W', a = f (1 + f); the same
-/// for the scatters), solve4, then the fold's map of its own x (x - xbar' = (1 + f) x),
+/// for the scatters), solveLanes, then the fold's map of its own x (x - xbar' = (1 + f) x),
 /// its RMS (eq. 26) and the TRE predicted there (error_prediction.cpp), all on the lanes.
 OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, HeldOutResults& out) {
   const V one = splat(1.0), zero = _mm256_setzero_pd();
@@ -224,7 +224,8 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
   if (sh.force) {
     for (int r = 0; r < 3; ++r) R[3 * r + sh.plane] = zero - R[3 * r + sh.plane];
   }
-  const V gain = s * (one + f);
+  const V lift = one + f;  // x - xbar' = (1 + f) x
+  const V gain = s * lift;
   for (int r = 0; r < 3; ++r) {
     _mm256_storeu_pd(out.predicted[r], gain * (R[3 * r] * x[0] + R[3 * r + 1] * x[1] + R[3 * r + 2] * x[2]) - f * y[r]);
   }
@@ -238,12 +239,12 @@ OSTEOSCALE_AVX2 void heldOut4(const HeldOutShared& sh, const HeldOutLanes& in, H
   const V k00 = m11 * m22 - m12 * m12, k11 = m00 * m22 - m02 * m02, k22 = m00 * m11 - m01 * m01;
   const V k01 = m02 * m12 - m01 * m22, k02 = m01 * m12 - m02 * m11, k12 = m01 * m02 - m00 * m12;
   const V det = m00 * k00 + m01 * k01 + m02 * k02;
-  const V lift = one + f;
   const V p0 = lift * x[0], p1 = lift * x[1], p2 = lift * x[2];
   const V quadratic = k00 * p0 * p0 + k11 * p1 * p1 + k22 * p2 * p2 +
                       splat(2.0) * (k01 * p0 * p1 + k02 * p0 * p2 + k12 * p1 * p2);
-  const V ratio = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / select(gt(det, zero), det, one);
-  const V ratio_sum = select(gt(det, zero), ratio, splat(std::numeric_limits<double>::infinity()));
+  const V positive = gt(det, zero);
+  const V ratio = ((k00 + k11 + k22) * (p0 * p0 + p1 * p1 + p2 * p2) - quadratic) / select(positive, det, one);
+  const V ratio_sum = select(positive, ratio, splat(std::numeric_limits<double>::infinity()));
   // predictTreFromFre: TRE^2 = FRE^2 x factor x (1 + sum / 3).
   _mm256_storeu_pd(out.predicted_tre, _mm256_sqrt_pd(rms2 * splat(sh.tre_factor) * (one + ratio_sum / splat(3.0))));
   const int ok_bits = _mm256_movemask_pd(solved.ok);
