@@ -1,4 +1,5 @@
 #include "osteoscale/fit.h"
+#include "osteoscale/helical.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>
@@ -383,6 +384,33 @@ TEST(Result, HelicalAnglesAreThoseOfTheRotation) {
   const Eigen::Matrix3d R = Eigen::AngleAxisd(theta_n.norm(), theta_n.normalized()).toRotationMatrix();
   const FitResult fit = fitSimilarity(x, R * x, ones(4));
   EXPECT_LT((fit.helical_angles_deg - theta_n * 180.0 / M_PI).norm(), 1e-10);
+}
+
+TEST(Result, HelicalAnglesAreThoseOfTheProperPartInEveryModeAndSolver) {
+  // The fast solver takes them from its quaternion, the SVD path from R: both must be the
+  // matrix form's helical vector of R, or of R_p = R M for a mirror.
+  std::mt19937_64 rng(41);
+  for (const bool mirror : {false, true}) {
+    Known k = makeKnown(rng, 8, 100.0, 1.2, mirror);
+    k.y += randomPoints(rng, 8, 1.0);
+    for (const ReflectionMode reflection : {ReflectionMode::Forbid, ReflectionMode::Allow, ReflectionMode::Force}) {
+      for (const RotationSolver solver : {RotationSolver::Fast, RotationSolver::ReferenceSvd}) {
+        FitOptions options;
+        options.reflection = reflection;
+        options.mirror_plane = MirrorPlane::Y;
+        options.solver = solver;
+        const FitResult fit = fitSimilarity(k.x, k.y, ones(8), options);
+        const Eigen::Matrix3d proper =
+            fit.mirrored ? Eigen::Matrix3d(fit.transform.rotation * reflectionMatrix(MirrorPlane::Y))
+                         : fit.transform.rotation;
+        EXPECT_EQ(fit.mirrored, reflection == ReflectionMode::Force || (reflection == ReflectionMode::Allow && mirror));
+        EXPECT_EQ(fit.used_svd, solver == RotationSolver::ReferenceSvd);
+        EXPECT_LT((fit.helical_angles_deg - helicalVector(proper) * 180.0 / M_PI).norm(), 1e-10)
+            << "mirror " << mirror << ", mode " << reflectionModeName(reflection) << ", svd " << fit.used_svd;
+        EXPECT_GT(fit.helical_angles_deg.norm(), 1.0);
+      }
+    }
+  }
 }
 
 // ---- Degenerate configurations: each its own error and message.

@@ -124,6 +124,9 @@ struct MomentSolution {
   bool reflection_corrected = false;  ///< eq. 24 turned a det -1 optimum into det +1
   bool mirrored = false;              ///< det R = -1
   double rms_from_moments = 0.0;      ///< sqrt(E_min / W), mm
+  /// Helical vector theta n of R, of its proper part R_p = R M for a mirror (M across
+  /// FitOptions::mirror_plane), radians: from the fast solver's quaternion, or from R.
+  Eigen::Vector3d helical_vector = Eigen::Vector3d::Zero();
   std::optional<HandednessDecision> handedness;  ///< Allow mode only
   /// Allow mode: the best candidate of the other handedness.
   std::optional<SimilarityTransform> rival;

@@ -38,6 +38,20 @@ Eigen::Vector3d helicalVector(const Eigen::Matrix3d& rotation) {
   return theta * axis;
 }
 
+Eigen::Vector3d helicalVector(const Eigen::Quaterniond& q) {
+  const double norm2 = q.squaredNorm();
+  if (!(norm2 > 0.0) || !std::isfinite(norm2)) {
+    throw InvalidArgumentError(fmt::format("helical angles need a rotation, but the quaternion is ({}, {}, {}, {})",
+                                           q.w(), q.x(), q.y(), q.z()));
+  }
+  // q = |q| (cos(theta/2), sin(theta/2) n); with w >= 0, theta/2 lies in [0, pi/2].
+  const Eigen::Vector3d v = q.w() < 0.0 ? Eigen::Vector3d(-q.vec()) : Eigen::Vector3d(q.vec());
+  const double sin_half = v.norm();  // times |q|, as is |w|: atan2 needs no normalisation
+  if (sin_half == 0.0) return Eigen::Vector3d::Zero();
+  // theta n = 2 atan2(|v|, |w|) v / |v|; atan2 keeps full relative precision for small |v|.
+  return (2.0 * std::atan2(sin_half, std::abs(q.w())) / sin_half) * v;
+}
+
 Eigen::Matrix3d rotationFromHelical(const Eigen::Vector3d& theta_n) {
   const double theta = theta_n.norm();
   if (theta == 0.0) return Eigen::Matrix3d::Identity();

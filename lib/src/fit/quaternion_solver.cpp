@@ -103,6 +103,7 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   const double r20 = two * (x * z - w * y), r21 = two * (y * z + w * x),
                r22 = (w * w - x * x - y * y + z * z) * inv_norm2;
   ProperRotation result;
+  result.quaternion = Eigen::Quaterniond(w, x, y, z);
   Eigen::Matrix3d& R = result.rotation;
   R(0, 0) = r00, R(0, 1) = r01, R(0, 2) = r02;
   R(1, 0) = r10, R(1, 1) = r11, R(1, 2) = r12;

@@ -7,6 +7,7 @@
 // falls back to the SVD (eq. 20) otherwise. Private to the fit module.
 
 #include <Eigen/Core>
+#include <Eigen/Geometry>
 
 #include <optional>
 
@@ -62,6 +63,9 @@ inline bool sigmaRatio31AtLeast(const CrossInvariants& inv, double ratio) {
 struct ProperRotation {
   Eigen::Matrix3d rotation;  ///< det +1
   double trace_rc = 0.0;     ///< tr(R^T C) = s1 + s2 + sign(det C) s3
+  /// R's quaternion, not normalised (R = R(q) / |q|^2): the helical angles come from it
+  /// directly (helicalVector(const Eigen::Quaterniond&)).
+  Eigen::Quaterniond quaternion;
 };
 
 /// The best proper rotation for C, or nothing when the eigen-gap of N relative to its

@@ -276,6 +276,8 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   if (force) R = R * mirror;  // y = s R_p (M x) + v = s (R_p M) x + v
   setTransform(solution.transform, moments, s, R);
   solution.mirrored = R.determinant() < 0.0;
+  // R = R_p M for a mirror, and M^2 = I gives R_p = R M.
+  solution.helical_vector = helicalVector(solution.mirrored ? Eigen::Matrix3d(R * mirror) : R);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   solution.used_svd = true;
   return solution;
@@ -320,6 +322,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
   Eigen::Matrix3d R = proper->rotation;
   double trace_rc = proper->trace_rc;
+  const Eigen::Quaterniond* proper_part = &proper->quaternion;  // of R, or of R_p for a mirror
   if (allow) {
     // The best mirror R_p' M: R_p' is the best proper rotation for C M, and
     // tr((R_p' M)^T C) = tr(R_p'^T C M). C M has C's invariants with det negated.
@@ -339,6 +342,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
       setTransform(solution.rival.emplace(), moments, scaleOf(proper->trace_rc), proper->rotation);
       R = R_mirror;
       trace_rc = reflected->trace_rc;
+      proper_part = &reflected->quaternion;
     } else {
       setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
     }
@@ -352,6 +356,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   setTransform(solution.transform, moments, s, R);
   // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
   solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
+  solution.helical_vector = helicalVector(*proper_part);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return true;
 }
@@ -544,13 +549,8 @@ void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targe
     (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
   }
 
-  Eigen::Matrix3d proper = solution.transform.rotation;
-  if (solution.mirrored) {
-    // R = R_p M with M the reflection across the named plane; M^2 = I gives R_p = R M.
-    result.mirror_plane = options.mirror_plane;
-    proper = proper * reflectionMatrix(options.mirror_plane);
-  }
-  result.helical_angles_deg = kDegreesPerRadian * helicalVector(proper);
+  if (solution.mirrored) result.mirror_plane = options.mirror_plane;  // R = R_p M across it
+  result.helical_angles_deg = kDegreesPerRadian * solution.helical_vector;
 
   if (solution.reflection_corrected) {
     result.warnings.push_back(fmt::format(
