@@ -214,6 +214,25 @@ TEST(FastSolver, ScalesFromMicroToMegaAreRecovered) {
   }
 }
 
+TEST(FastSolver, NoisyFitsOfAnyMagnitudeMatchTheSvd) {
+  // Halley's step multiplies up to ~ ||C||^7 (mm^14): within coordinates of 1e-19 to
+  // 1e19 mm the fast path decides; beyond, it leaves the fit to the SVD, never to a
+  // product that under- or overflowed.
+  std::mt19937_64 rng(13);
+  for (double extent : {1e-30, 1e-24, 1e-19, 1e-6, 1.0, 1e3, 1e6, 1e19, 1e24, 1e30}) {
+    const Eigen::Matrix3Xd x = randomPoints(rng, 12, extent);
+    const Eigen::Matrix3d R = randomRotation(rng);
+    const Eigen::Matrix3Xd y = (0.8 * R * x).colwise() + Eigen::Vector3d(extent, 0.0, -extent) +
+                               randomPoints(rng, 12, 1e-2 * extent);
+    const BothPaths both = fitBoth(x, y, {});
+    expectAgreement(both, 1e-11, "extent " + std::to_string(extent));
+    ASSERT_TRUE(both.fast);
+    EXPECT_EQ(both.fast->used_svd, extent < 1e-20 || extent > 1e20) << extent;
+    EXPECT_NEAR(both.fast->transform.scale, 0.8, 2e-2) << extent;
+    EXPECT_LT(maxDiff(both.fast->transform.rotation, R), 5e-2) << extent;
+  }
+}
+
 TEST(FastSolver, NeverReturnsTheIdentityForAPointSetItCannotFit) {
   // Coincident points: an error from either path, not a default transform.
   const Eigen::Matrix3Xd x = Eigen::Matrix3Xd::Constant(3, 5, 7.0);

@@ -41,7 +41,7 @@ enum class MirrorPlane { X, Y, Z };
 
 /// How the 3 x 3 step (the rotation from C) is solved.
 enum class RotationSolver {
-  /// Horn's quaternion eigenproblem by Newton's method (Theobald's QCP) where the
+  /// Horn's quaternion eigenproblem by Halley's method on Theobald's QCP quartic where the
   /// dominant eigenvalue is well separated, so the result is exact to rounding; the
   /// SVD wherever it is not (near-collinear, near-coplanar in Allow mode, a small gap).
   Fast,

@@ -1,7 +1,7 @@
 #pragma once
 // The fast 3 x 3 step of the fit: the proper rotation R maximising tr(R^T C), found as
 // the dominant eigenvector of Horn's (1987) symmetric 4 x 4 matrix N(C), with the
-// eigenvalue by Newton's method on the characteristic quartic (Theobald 2005, "QCP")
+// eigenvalue by Halley's method on the characteristic quartic (Theobald 2005, "QCP")
 // and the eigenvector as a column of adj(N - lambda I). It is exact to rounding
 // only where the dominant eigenvalue is well separated; it says so, and the caller
 // falls back to the SVD (eq. 20) otherwise. Private to the fit module.
@@ -15,7 +15,7 @@ namespace osteoscale::detail {
 
 /// The fast solver may decide only where its result is exact to rounding: every ratio of
 /// C's singular values it depends on at least this (or 1000 x the user's degeneracy
-/// tolerance). Its rotation error grows as eps / gap^2 (Newton's eigenvalue carries
+/// tolerance). Its rotation error grows as eps / gap^2 (the iterated eigenvalue carries
 /// eps / gap, the adjugate divides by the gap again; measured: 8.6e-12 at a gap of 5e-3),
 /// so 2e-2 keeps it below ~1e-12, and no degeneracy test can fall between the two paths.
 /// Anything closer goes to the SVD; anatomical landmark sets have ratios of 0.1 to 1.
@@ -69,13 +69,13 @@ struct ProperRotation {
 };
 
 /// The best proper rotation for C, or nothing when the eigen-gap of N relative to its
-/// dominant eigenvalue is below @p min_relative_gap or Newton does not converge; then
+/// dominant eigenvalue is below @p min_relative_gap or the iteration does not converge; then
 /// the result could lose accuracy, and the SVD must decide.
 /// @param upper_bound  an upper bound on the dominant eigenvalue, e.g. sigma_x sigma_y
-///                     (nuclear norm of C <= ||X||_F ||Y||_F), the start of Newton's method.
+///                     (nuclear norm of C <= ||X||_F ||Y||_F), the start of the iteration.
 /// @param near_trace   optionally tr(G^T C) for a nearby rotation G: a lower bound within
 ///                     second order of the root, a better start; the upper bound is the
-///                     fallback when Newton cannot proceed from it.
+///                     fallback when Newton's first step cannot proceed from it.
 std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
                                                  double upper_bound, double min_relative_gap,
                                                  std::optional<double> near_trace = std::nullopt);

@@ -284,7 +284,7 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
 }
 
 /// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
-/// start of that candidate's Newton iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
+/// start of that candidate's iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
 inline std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
   if (!near) return std::nullopt;
   const auto traceWith = [&](const SimilarityTransform& t) -> std::optional<double> {
@@ -310,7 +310,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   const bool allow = options.reflection == ReflectionMode::Allow;
   if (allow && !detail::sigmaRatio31AtLeast(inv, min_ratio)) return false;
 
-  // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Newton starts at the root for an
+  // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Halley starts at the root for an
   // exact similarity and a little above it otherwise.
   const double bound = std::sqrt(sx2 * sy2);
   const bool force = options.reflection == ReflectionMode::Force;
