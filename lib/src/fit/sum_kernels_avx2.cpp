@@ -78,12 +78,25 @@ struct MomentLanes {
   __m256d v[28];
 };
 
-/// Adds four columns' terms. keep: all-ones lanes are used, zero lanes dropped (a missing
+/// sum + term, or term alone for the first (sum is then unset).
+template <bool First>
+OSTEOSCALE_AVX2_BODY __m256d addTerm(__m256d sum, __m256d term) {
+  return First ? term : _mm256_add_pd(sum, term);
+}
+/// sum + a b, or a b alone for the first.
+template <bool First>
+OSTEOSCALE_AVX2_BODY __m256d addProduct(__m256d a, __m256d b, __m256d sum) {
+  return First ? _mm256_mul_pd(a, b) : _mm256_fmadd_pd(a, b, sum);
+}
+
+/// Adds four columns' terms; First: sets the lanes to them instead, so the 28 running sums
+/// need no zeroing (in memory, as several of them spill, that was a 900-byte rep stos of
+/// ~13 % of a 6-landmark pass). keep: all-ones lanes are used, zero lanes dropped (a missing
 /// landmark, whose coordinates may be NaN, or a lane past the end): their differences and
 /// weight are cleared bit-wise, so not even a NaN reaches the sums. Unweighted: every
 /// weight is the same, so the terms are summed unweighted and scaled once at the end;
 /// the seven multiplications by w^2 were a quarter of the loop's multiply pipe.
-template <bool Masked, bool Unweighted>
+template <bool Masked, bool Unweighted, bool First>
 OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Columns4& Y, __m256d w2, __m256d keep,
                                      const __m256d* ox, const __m256d* oy) {
   __m256d dx[3] = {_mm256_sub_pd(X.c0, ox[0]), _mm256_sub_pd(X.c1, ox[1]), _mm256_sub_pd(X.c2, ox[2])};
@@ -97,15 +110,15 @@ OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Co
     wx[k] = Unweighted ? dx[k] : _mm256_mul_pd(w2, dx[k]);
     wy[k] = Unweighted ? dy[k] : _mm256_mul_pd(w2, dy[k]);
   }
-  m.v[0] = _mm256_add_pd(m.v[0], w2);
-  for (int k = 0; k < 3; ++k) m.v[1 + k] = _mm256_add_pd(m.v[1 + k], wx[k]), m.v[4 + k] = _mm256_add_pd(m.v[4 + k], wy[k]);
+  m.v[0] = addTerm<First>(m.v[0], w2);
+  for (int k = 0; k < 3; ++k) m.v[1 + k] = addTerm<First>(m.v[1 + k], wx[k]), m.v[4 + k] = addTerm<First>(m.v[4 + k], wy[k]);
   for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) m.v[7 + 3 * r + c] = _mm256_fmadd_pd(dy[r], wx[c], m.v[7 + 3 * r + c]);
+    for (int c = 0; c < 3; ++c) m.v[7 + 3 * r + c] = addProduct<First>(dy[r], wx[c], m.v[7 + 3 * r + c]);
   }
   static constexpr int kRow[6] = {0, 0, 0, 1, 1, 2}, kCol[6] = {0, 1, 2, 1, 2, 2};
   for (int k = 0; k < 6; ++k) {
-    m.v[16 + k] = _mm256_fmadd_pd(dx[kRow[k]], wx[kCol[k]], m.v[16 + k]);
-    m.v[22 + k] = _mm256_fmadd_pd(dy[kRow[k]], wy[kCol[k]], m.v[22 + k]);
+    m.v[16 + k] = addProduct<First>(dx[kRow[k]], wx[kCol[k]], m.v[16 + k]);
+    m.v[22 + k] = addProduct<First>(dy[kRow[k]], wy[kCol[k]], m.v[22 + k]);
   }
 }
 
@@ -122,48 +135,71 @@ OSTEOSCALE_AVX2_BODY bool allWeightsEqualPositive(const double* w, std::ptrdiff_
   return equal;
 }
 
+/// The loop's running state besides the sums.
+struct MomentLoopState {
+  __m256d sign_bits;       // of every weight, OR-ed
+  std::ptrdiff_t count = 0;  // landmarks with w != 0
+};
+
+/// Columns i to i + 3.
+template <bool Unweighted, bool First>
+OSTEOSCALE_AVX2_BODY void addGroup(MomentLanes& m, const double* x, const double* y, const double* w, std::ptrdiff_t i,
+                                   const __m256d* ox, const __m256d* oy, MomentLoopState& state) {
+  if (Unweighted) {
+    const __m256d one = _mm256_set1_pd(1.0);
+    addColumns<false, true, First>(m, load4(x + 3 * i), load4(y + 3 * i), one, one, ox, oy);
+    state.count += 4;
+    return;
+  }
+  const __m256d wv = _mm256_loadu_pd(w + i);
+  state.sign_bits = _mm256_or_pd(state.sign_bits, wv);
+  const __m256d w2 = _mm256_mul_pd(wv, wv);
+  // Unordered-or-not-equal: a NaN weight is kept, so that it poisons the sums and the
+  // caller's check finds it.
+  const __m256d keep = _mm256_cmp_pd(w2, _mm256_setzero_pd(), _CMP_NEQ_UQ);
+  const int kept = _mm256_movemask_pd(keep);
+  if (kept == 0b1111) {
+    addColumns<false, false, First>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
+  } else {
+    addColumns<true, false, First>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
+  }
+  state.count += __builtin_popcount(static_cast<unsigned>(kept));
+}
+
+/// The last 1 to 3 columns, from i, under masks.
+template <bool Unweighted, bool First>
+OSTEOSCALE_AVX2_BODY void addTail(MomentLanes& m, const double* x, const double* y, const double* w, std::ptrdiff_t i,
+                                  std::ptrdiff_t rest, const __m256d* ox, const __m256d* oy, MomentLoopState& state) {
+  const __m256d wv = _mm256_maskload_pd(w + i, firstLanes(rest));
+  state.sign_bits = _mm256_or_pd(state.sign_bits, wv);
+  const __m256d w2 = Unweighted ? _mm256_set1_pd(1.0) : _mm256_mul_pd(wv, wv);
+  const __m256d keep = _mm256_and_pd(_mm256_cmp_pd(w2, _mm256_setzero_pd(), _CMP_NEQ_UQ),
+                                     _mm256_castsi256_pd(firstLanes(rest)));
+  addColumns<true, Unweighted, First>(m, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest), w2, keep, ox, oy);
+  state.count += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(keep)));
+}
+
 /// The moment loop; Unweighted when every weight is w[0] > 0 (w2 then scales the sums).
+/// n >= 1: the first group (or the tail, if n < 4) sets the running sums.
 template <bool Unweighted>
 OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                          const double* origin_x, const double* origin_y, ShiftedSums& s) {
   const __m256d ox[3] = {_mm256_set1_pd(origin_x[0]), _mm256_set1_pd(origin_x[1]), _mm256_set1_pd(origin_x[2])};
   const __m256d oy[3] = {_mm256_set1_pd(origin_y[0]), _mm256_set1_pd(origin_y[1]), _mm256_set1_pd(origin_y[2])};
-  const __m256d zero = _mm256_setzero_pd(), one = _mm256_set1_pd(1.0);
   MomentLanes m;
-  for (__m256d& lane : m.v) lane = zero;
-  __m256d sign_bits = zero;  // of every weight, OR-ed
-  std::ptrdiff_t count = 0;
+  MomentLoopState state;
+  state.sign_bits = _mm256_setzero_pd();
   std::ptrdiff_t i = 0;
-  for (; i + 4 <= n; i += 4) {
-    if (Unweighted) {
-      addColumns<false, true>(m, load4(x + 3 * i), load4(y + 3 * i), one, one, ox, oy);
-      continue;
-    }
-    const __m256d wv = _mm256_loadu_pd(w + i);
-    sign_bits = _mm256_or_pd(sign_bits, wv);
-    const __m256d w2 = _mm256_mul_pd(wv, wv);
-    // Unordered-or-not-equal: a NaN weight is kept, so that it poisons the sums and the
-    // caller's check finds it.
-    const __m256d keep = _mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ);
-    const int kept = _mm256_movemask_pd(keep);
-    if (kept == 0b1111) {
-      addColumns<false, false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
-    } else {
-      addColumns<true, false>(m, load4(x + 3 * i), load4(y + 3 * i), w2, keep, ox, oy);
-    }
-    count += __builtin_popcount(static_cast<unsigned>(kept));
+  if (n < 4) {
+    addTail<Unweighted, true>(m, x, y, w, 0, n, ox, oy, state);
+    i = n;
+  } else {
+    addGroup<Unweighted, true>(m, x, y, w, 0, ox, oy, state);
+    for (i = 4; i + 4 <= n; i += 4) addGroup<Unweighted, false>(m, x, y, w, i, ox, oy, state);
+    if (i < n) addTail<Unweighted, false>(m, x, y, w, i, n - i, ox, oy, state);
   }
-  if (Unweighted) count = i;
-  if (i < n) {
-    const std::ptrdiff_t rest = n - i;
-    const __m256d wv = _mm256_maskload_pd(w + i, firstLanes(rest));
-    sign_bits = _mm256_or_pd(sign_bits, wv);
-    const __m256d w2 = Unweighted ? one : _mm256_mul_pd(wv, wv);
-    const __m256d keep = _mm256_and_pd(_mm256_cmp_pd(w2, zero, _CMP_NEQ_UQ),
-                                       _mm256_castsi256_pd(firstLanes(rest)));
-    addColumns<true, Unweighted>(m, loadTail(x + 3 * i, rest), loadTail(y + 3 * i, rest), w2, keep, ox, oy);
-    count += __builtin_popcount(static_cast<unsigned>(_mm256_movemask_pd(keep)));
-  }
+  const std::ptrdiff_t count = state.count;
+  const __m256d sign_bits = state.sign_bits;
   // Horizontal sums four at a time: pairwise adds, then the two halves.
   alignas(32) double sums[28];
   for (int g = 0; g < 7; ++g) {
@@ -190,7 +226,11 @@ OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const
 
 OSTEOSCALE_AVX2_BODY void accumulateAny(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                         const double* ox, const double* oy, ShiftedSums& s) {
-  if (n > 0 && allWeightsEqualPositive(w, n)) {
+  if (n <= 0) {
+    s.equal_weights = false;
+    return;
+  }
+  if (allWeightsEqualPositive(w, n)) {
     accumulateBody<true>(x, y, w, n, ox, oy, s);
   } else {
     accumulateBody<false>(x, y, w, n, ox, oy, s);
