@@ -101,9 +101,11 @@ osteoscale_module(pipeline
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
 
 # Leave-one-out builds a record per fold, and a fit clears and copies its small result
-# objects (the landmark names among them); GCC's generic tuning does each with "rep stos"
-# or "rep movs", whose start-up costs more than the small object. Measured in bench/.
+# objects (the landmark names among them, the moment pass's 30 sums); GCC's generic tuning
+# does each with "rep stos" or "rep movs", whose start-up costs more than the small
+# object. Measured in bench/.
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
   target_compile_options(osteoscale_crossval PRIVATE -mstringop-strategy=unrolled_loop)
-  set_source_files_properties(src/fit/similarity_fit.cpp PROPERTIES COMPILE_OPTIONS -mstringop-strategy=unrolled_loop)
+  set_source_files_properties(src/fit/similarity_fit.cpp src/fit/moments.cpp
+                              PROPERTIES COMPILE_OPTIONS -mstringop-strategy=unrolled_loop)
 endif()

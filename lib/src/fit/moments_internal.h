@@ -17,13 +17,14 @@ struct MomentPassFacts {
   bool equal_weights = false;
 };
 
-/// computeMoments(), and what it found out.
-CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights, MomentPassFacts& facts);
+/// computeMoments() into @p moments (every member written), and what it found out. In
+/// place: a fit writes its result's moments without a temporary to copy.
+void computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                    MomentPassFacts& facts, CentredMoments& moments);
 
-/// computeCheckedMoments(), and what the pass found out.
-CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names,
-                                     MomentPassFacts& facts);
+/// computeCheckedMoments() into @p moments, and what the pass found out.
+void computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                           const Eigen::VectorXd& weights, const std::vector<std::string>& names,
+                           MomentPassFacts& facts, CentredMoments& moments);
 
 }  // namespace osteoscale::detail

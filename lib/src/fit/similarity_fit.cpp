@@ -480,11 +480,11 @@ Eigen::Vector3d FitResult::singularValues() const {
   return Eigen::JacobiSVD<Eigen::Matrix3d>(moments.cross_dispersion).singularValues();
 }
 
-CentredMoments detail::computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                                             const Eigen::VectorXd& weights, const std::vector<std::string>& names,
-                                             MomentPassFacts& facts) {
+void detail::computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                   const Eigen::VectorXd& weights, const std::vector<std::string>& names,
+                                   MomentPassFacts& facts, CentredMoments& moments) {
   requireEqualSizes(source, target, weights, names);
-  CentredMoments moments = detail::computeMoments(source, target, weights, facts);
+  detail::computeMoments(source, target, weights, facts, moments);
   // Weights before the first w != 0 are +-0; a negative one after it set a sign bit.
   if (!allFinite(moments) || (facts.negative_sign_seen && !(weights.minCoeff() >= 0.0))) {
     validateFitInputs(source, target, weights, names);
@@ -493,13 +493,14 @@ CentredMoments detail::computeCheckedMoments(const Eigen::Matrix3Xd& source, con
         "square in double precision",
         source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
   }
-  return moments;
 }
 
 CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                                      const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
   detail::MomentPassFacts facts;
-  return detail::computeCheckedMoments(source, target, weights, names, facts);
+  CentredMoments moments;
+  detail::computeCheckedMoments(source, target, weights, names, facts, moments);
+  return moments;
 }
 
 std::string FitResult::landmarkName(Eigen::Index i) const { return osteoscale::landmarkName(names, i); }
@@ -517,7 +518,7 @@ void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targe
                    const FitOptions& options, const std::vector<std::string>& names, FitResult& result) {
   const Eigen::Index n = source.cols();
   detail::MomentPassFacts facts;
-  result.moments = detail::computeCheckedMoments(source, target, weights, names, facts);
+  detail::computeCheckedMoments(source, target, weights, names, facts, result.moments);
   const MomentSolution solution =
       solve(result.moments, options, [&] { return describeLandmarks(weights, names); });
 
