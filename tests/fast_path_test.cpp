@@ -11,6 +11,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -272,6 +273,18 @@ TEST(FitResultReuse, RefittingIntoOneResultGivesWhatAFreshFitGives) {
 
 // --- the O(n) loops: AVX2 against portable ---------------------------------------------
 
+/// Sums that no loop would leave: every member @p junk (or its cast), the flags set.
+detail::ShiftedSums junkSums(double junk) {
+  detail::ShiftedSums s;
+  s.count = 12345;
+  s.negative_sign_seen = s.equal_weights = true;
+  s.total = junk;
+  for (double* part : {s.sx, s.sy}) std::fill(part, part + 3, junk);
+  std::fill(s.yx, s.yx + 9, junk);
+  for (double* part : {s.xx, s.yy}) std::fill(part, part + 6, junk);
+  return s;
+}
+
 TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
   const detail::AccumulateFn avx2 = detail::accumulateShiftedSumsAvx2();
   if (!avx2) GTEST_SKIP() << "no AVX2/FMA on this CPU or in this build";
@@ -291,7 +304,8 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
       w.setConstant(weighting == 1 ? 1.0 : 1.7);
     }
     const double origin_x[3] = {1e5, 0, 0}, origin_y[3] = {0, 0, 0};
-    detail::ShiftedSums a, b;
+    // Different junk in each: the loops write every member, they do not add to it.
+    detail::ShiftedSums a = junkSums(-7.0), b = junkSums(std::nan(""));
     detail::accumulateShiftedSumsPortable(x.data(), y.data(), w.data(), n, origin_x, origin_y, a);
     avx2(x.data(), y.data(), w.data(), n, origin_x, origin_y, b);
     EXPECT_EQ(a.count, b.count) << n;
@@ -301,6 +315,7 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
     const double scale = 1e-13 * (1.0 + a.total) * 1e4;  // sums of squares of ~100 mm
     EXPECT_NEAR(a.total, b.total, 1e-13 * (1.0 + a.total)) << n;
     for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.sx[k], b.sx[k], scale) << n;
+    for (int k = 0; k < 3; ++k) EXPECT_NEAR(a.sy[k], b.sy[k], scale) << n;
     for (int k = 0; k < 9; ++k) EXPECT_NEAR(a.yx[k], b.yx[k], scale) << n;
     for (int k = 0; k < 6; ++k) EXPECT_NEAR(a.xx[k], b.xx[k], scale) << n;
     for (int k = 0; k < 6; ++k) EXPECT_NEAR(a.yy[k], b.yy[k], scale) << n;

@@ -430,8 +430,13 @@ void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& t
 namespace {
 
 bool allFinite(const CentredMoments& m) {
-  return std::isfinite(m.total_weight) && m.source_mean.allFinite() && m.target_mean.allFinite() &&
-         m.cross_dispersion.allFinite() && m.source_scatter.allFinite() && m.target_scatter.allFinite();
+  // x * 0 is +-0 for a finite x and NaN for an infinity or a NaN, so one sum of such
+  // products answers for all 34 values, without Eigen's allFinite() branch per entry
+  // (which was ~200 instructions of a 6-landmark fit).
+  const auto poison = [](const auto& values) { return (values.array() * 0.0).sum(); };
+  return m.total_weight * 0.0 + poison(m.source_mean) + poison(m.target_mean) + poison(m.cross_dispersion) +
+             poison(m.source_scatter) + poison(m.target_scatter) ==
+         0.0;
 }
 
 std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<std::string>& names) {

@@ -36,15 +36,16 @@ void accumulateShiftedSumsPortable(const double* x, const double* y, const doubl
     a00 += dx0 * wx0, a01 += dx0 * wx1, a02 += dx0 * wx2, a11 += dx1 * wx1, a12 += dx1 * wx2, a22 += dx2 * wx2;
     b00 += dy0 * wy0, b01 += dy0 * wy1, b02 += dy0 * wy2, b11 += dy1 * wy1, b12 += dy1 * wy2, b22 += dy2 * wy2;
   }
-  s.count += count;
-  s.negative_sign_seen |= negative;
-  s.total += total;
+  s.count = count;
+  s.negative_sign_seen = negative;
+  s.equal_weights = false;  // not looked for here
+  s.total = total;
   const double sx[3] = {sx0, sx1, sx2}, sy[3] = {sy0, sy1, sy2};
   const double yx[9] = {c00, c01, c02, c10, c11, c12, c20, c21, c22};
   const double xx[6] = {a00, a01, a02, a11, a12, a22}, yy[6] = {b00, b01, b02, b11, b12, b22};
-  for (int k = 0; k < 3; ++k) s.sx[k] += sx[k], s.sy[k] += sy[k];
-  for (int k = 0; k < 9; ++k) s.yx[k] += yx[k];
-  for (int k = 0; k < 6; ++k) s.xx[k] += xx[k], s.yy[k] += yy[k];
+  for (int k = 0; k < 3; ++k) s.sx[k] = sx[k], s.sy[k] = sy[k];
+  for (int k = 0; k < 9; ++k) s.yx[k] = yx[k];
+  for (int k = 0; k < 6; ++k) s.xx[k] = xx[k], s.yy[k] = yy[k];
 }
 
 double computeResidualsPortable(const ResidualMap& m, const double* x, const double* y, const double* w,

@@ -11,20 +11,22 @@ namespace osteoscale::detail {
 /// Sums about the origin (ox, oy) over the columns with w != 0 (w^2 weights):
 /// sum w^2, sum w^2 dx, sum w^2 dy, sum w^2 dy dx^T (row-major), and the upper
 /// triangles (00, 01, 02, 11, 12, 22) of sum w^2 dx dx^T and sum w^2 dy dy^T.
+/// The loops write every member; nothing is initialised here, as clearing the 30 values
+/// first was a measurable part of a 6-landmark fit.
 struct ShiftedSums {
-  std::ptrdiff_t count = 0;
+  std::ptrdiff_t count;
   /// Some weight had its sign bit set (a negative weight, or -0): the caller then checks
   /// the weights exactly, so the fit needs no second pass over them to reject w < 0.
-  bool negative_sign_seen = false;
+  bool negative_sign_seen;
   /// Every weight was the same w > 0 (found by the AVX2 loop only; the portable one
-  /// leaves it false): the residual pass may then skip the weights.
-  bool equal_weights = false;
-  double total = 0.0;
-  double sx[3] = {0, 0, 0};
-  double sy[3] = {0, 0, 0};
-  double yx[9] = {0, 0, 0, 0, 0, 0, 0, 0, 0};
-  double xx[6] = {0, 0, 0, 0, 0, 0};
-  double yy[6] = {0, 0, 0, 0, 0, 0};
+  /// says false): the residual pass may then skip the weights.
+  bool equal_weights;
+  double total;
+  double sx[3];
+  double sy[3];
+  double yx[9];
+  double xx[6];
+  double yy[6];
 };
 
 /// The affine map of a residual pass, r = A x + v - y, A row-major.

@@ -215,19 +215,19 @@ OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const
     }
     sums[0] = static_cast<double>(count) * w2;
   }
-  s.count += count;
+  s.count = count;
   s.equal_weights = Unweighted;
-  s.negative_sign_seen |= _mm256_movemask_pd(sign_bits) != 0;
-  s.total += sums[0];
-  for (int k = 0; k < 3; ++k) s.sx[k] += sums[1 + k], s.sy[k] += sums[4 + k];
-  for (int k = 0; k < 9; ++k) s.yx[k] += sums[7 + k];
-  for (int k = 0; k < 6; ++k) s.xx[k] += sums[16 + k], s.yy[k] += sums[22 + k];
+  s.negative_sign_seen = _mm256_movemask_pd(sign_bits) != 0;
+  s.total = sums[0];
+  for (int k = 0; k < 3; ++k) s.sx[k] = sums[1 + k], s.sy[k] = sums[4 + k];
+  for (int k = 0; k < 9; ++k) s.yx[k] = sums[7 + k];
+  for (int k = 0; k < 6; ++k) s.xx[k] = sums[16 + k], s.yy[k] = sums[22 + k];
 }
 
 OSTEOSCALE_AVX2_BODY void accumulateAny(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                         const double* ox, const double* oy, ShiftedSums& s) {
   if (n <= 0) {
-    s.equal_weights = false;
+    accumulateShiftedSumsPortable(x, y, w, n, ox, oy, s);  // all zero
     return;
   }
   if (allWeightsEqualPositive(w, n)) {
