@@ -112,26 +112,25 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   const double norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3];
   if (!(norm2 > 0.0) || !std::isfinite(norm2)) return std::nullopt;
   // R(q) / |q|^2: the quaternion need not be normalised (one division, no square root on
-  // the fit's critical path).
+  // the fit's critical path). tr(R^T C) = tr(R(q)^T C) / |q|^2 is summed from G = R(q) while
+  // the division runs, rather than from R after it.
   const double inv_norm2 = 1.0 / norm2;
   const double w = q[0], x = q[1], y = q[2], z = q[3];
-  const double two = 2.0 * inv_norm2;
-
-  const double r00 = (w * w + x * x - y * y - z * z) * inv_norm2, r01 = two * (x * y - w * z),
-               r02 = two * (x * z + w * y);
-  const double r10 = two * (x * y + w * z), r11 = (w * w - x * x + y * y - z * z) * inv_norm2,
-               r12 = two * (y * z - w * x);
-  const double r20 = two * (x * z - w * y), r21 = two * (y * z + w * x),
-               r22 = (w * w - x * x - y * y + z * z) * inv_norm2;
+  const double g00 = w * w + x * x - y * y - z * z, g01 = 2.0 * (x * y - w * z), g02 = 2.0 * (x * z + w * y);
+  const double g10 = 2.0 * (x * y + w * z), g11 = w * w - x * x + y * y - z * z, g12 = 2.0 * (y * z - w * x);
+  const double g20 = 2.0 * (x * z - w * y), g21 = 2.0 * (y * z + w * x), g22 = w * w - x * x - y * y + z * z;
+  // Row by row, then the rows: three short chains instead of one of nine additions.
+  const double trace_q = (g00 * C(0, 0) + g01 * C(0, 1) + g02 * C(0, 2)) +
+                         (g10 * C(1, 0) + g11 * C(1, 1) + g12 * C(1, 2)) +
+                         (g20 * C(2, 0) + g21 * C(2, 1) + g22 * C(2, 2));
   ProperRotation result;
   result.quaternion = Eigen::Quaterniond(w, x, y, z);
   Eigen::Matrix3d& R = result.rotation;
-  R(0, 0) = r00, R(0, 1) = r01, R(0, 2) = r02;
-  R(1, 0) = r10, R(1, 1) = r11, R(1, 2) = r12;
-  R(2, 0) = r20, R(2, 1) = r21, R(2, 2) = r22;
-  // From R itself rather than from lambda: it is what the scale (eq. 27) must match.
-  result.trace_rc = r00 * C(0, 0) + r01 * C(0, 1) + r02 * C(0, 2) + r10 * C(1, 0) + r11 * C(1, 1) + r12 * C(1, 2) +
-                    r20 * C(2, 0) + r21 * C(2, 1) + r22 * C(2, 2);
+  R(0, 0) = g00 * inv_norm2, R(0, 1) = g01 * inv_norm2, R(0, 2) = g02 * inv_norm2;
+  R(1, 0) = g10 * inv_norm2, R(1, 1) = g11 * inv_norm2, R(1, 2) = g12 * inv_norm2;
+  R(2, 0) = g20 * inv_norm2, R(2, 1) = g21 * inv_norm2, R(2, 2) = g22 * inv_norm2;
+  // From the rotation itself rather than from lambda: it is what the scale (eq. 27) must match.
+  result.trace_rc = trace_q * inv_norm2;
   return result;
 }
 

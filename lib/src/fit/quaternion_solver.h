@@ -41,8 +41,10 @@ inline CrossInvariants crossInvariants(const Eigen::Matrix3d& C) {
   const double k22 = C(0, 0) * C(1, 1) - C(0, 1) * C(1, 0);
   CrossInvariants inv;
   inv.frobenius2 = C.squaredNorm();
-  inv.cofactor2 = k00 * k00 + k01 * k01 + k02 * k02 + k10 * k10 + k11 * k11 + k12 * k12 + k20 * k20 + k21 * k21 +
-                  k22 * k22;
+  // Row by row, then the rows: three short chains of additions rather than one of nine
+  // (the quartic, and so the whole solve, waits for this sum).
+  inv.cofactor2 = (k00 * k00 + k01 * k01 + k02 * k02) + (k10 * k10 + k11 * k11 + k12 * k12) +
+                  (k20 * k20 + k21 * k21 + k22 * k22);
   inv.determinant = C(0, 0) * k00 + C(0, 1) * k01 + C(0, 2) * k02;
   return inv;
 }
