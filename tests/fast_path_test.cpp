@@ -327,13 +327,15 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
     EXPECT_NEAR(sa, sb, 1e-12 * (1.0 + sa)) << n;
     if (weighting > 0) {
       // Without the weights (nullptr): sum |r|^2, for the caller to scale by w^2.
-      Eigen::Matrix3Xd rc(3, n);
+      // The AVX2 loop's own unweighted path (no shuffle of the targets) and the portable one.
+      Eigen::Matrix3Xd rc(3, n), rd(3, n);
       const double w2 = w.size() ? w(0) * w(0) : 1.0;
       EXPECT_NEAR(w2 * detail::computeResidualsAvx2()(map, x.data(), y.data(), nullptr, n, rc.data()), sa,
                   1e-12 * (1.0 + sa)) << n;
-      EXPECT_NEAR(w2 * detail::computeResidualsPortable(map, x.data(), y.data(), nullptr, n, rc.data()), sa,
+      EXPECT_NEAR(w2 * detail::computeResidualsPortable(map, x.data(), y.data(), nullptr, n, rd.data()), sa,
                   1e-12 * (1.0 + sa)) << n;
       if (n > 0) EXPECT_LT((rc - ra).cwiseAbs().maxCoeff(), 1e-9) << n;
+      if (n > 0) EXPECT_LT((rd - ra).cwiseAbs().maxCoeff(), 1e-9) << n;
     }
     for (Eigen::Index i = 0; i < n; ++i) {
       for (int k = 0; k < 3; ++k) {

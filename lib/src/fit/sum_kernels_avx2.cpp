@@ -110,7 +110,7 @@ OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Co
     wx[k] = Unweighted ? dx[k] : _mm256_mul_pd(w2, dx[k]);
     wy[k] = Unweighted ? dy[k] : _mm256_mul_pd(w2, dy[k]);
   }
-  m.v[0] = addTerm<First>(m.v[0], w2);
+  if (!Unweighted) m.v[0] = addTerm<First>(m.v[0], w2);  // else the count, scaled at the end
   for (int k = 0; k < 3; ++k) m.v[1 + k] = addTerm<First>(m.v[1 + k], wx[k]), m.v[4 + k] = addTerm<First>(m.v[4 + k], wy[k]);
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) m.v[7 + 3 * r + c] = addProduct<First>(dy[r], wx[c], m.v[7 + 3 * r + c]);
@@ -187,6 +187,7 @@ OSTEOSCALE_AVX2_BODY void accumulateBody(const double* x, const double* y, const
   const __m256d ox[3] = {_mm256_set1_pd(origin_x[0]), _mm256_set1_pd(origin_x[1]), _mm256_set1_pd(origin_x[2])};
   const __m256d oy[3] = {_mm256_set1_pd(origin_y[0]), _mm256_set1_pd(origin_y[1]), _mm256_set1_pd(origin_y[2])};
   MomentLanes m;
+  if (Unweighted) m.v[0] = _mm256_setzero_pd();  // not summed (see addColumns)
   MomentLoopState state;
   state.sign_bits = _mm256_setzero_pd();
   std::ptrdiff_t i = 0;
@@ -286,10 +287,31 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
   const __m256d v[3] = {_mm256_set1_pd(m.v[0]), _mm256_set1_pd(m.v[1]), _mm256_set1_pd(m.v[2])};
   __m256d sum = zero;
   std::ptrdiff_t i = 0;
-  for (; i + 4 <= n; i += 4) {
+  if (Unweighted) {
+    // No weights to match to landmarks: A x + v is interleaved back to memory order, and
+    // the targets are subtracted as they lie (three full loads), not shuffled like the
+    // sources; |r|^2 is summed over the lanes as they are. Six shuffles fewer per four
+    // landmarks, which bound this loop.
+    __m256d squares[3] = {zero, zero, zero};
+    for (; i + 4 <= n; i += 4) {
+      const Columns4 X = load4(x + 3 * i);
+      Columns4 P;
+      P.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, v[0])));
+      P.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, v[1])));
+      P.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, v[2])));
+      __m256d mapped[3];
+      interleave4(P, mapped);
+      for (int k = 0; k < 3; ++k) {
+        const __m256d residual = _mm256_sub_pd(mapped[k], _mm256_loadu_pd(y + 3 * i + 4 * k));
+        _mm256_storeu_pd(r + 3 * i + 4 * k, residual);
+        squares[k] = _mm256_fmadd_pd(residual, residual, squares[k]);
+      }
+    }
+    sum = _mm256_add_pd(squares[0], _mm256_add_pd(squares[1], squares[2]));
+  }
+  for (; !Unweighted && i + 4 <= n; i += 4) {
     Columns4 R;
-    const __m256d wv = Unweighted ? zero : _mm256_loadu_pd(w + i);
-    sum = _mm256_add_pd(sum, residual4<Unweighted>(A, v, load4(x + 3 * i), load4(y + 3 * i), wv, R));
+    sum = _mm256_add_pd(sum, residual4<false>(A, v, load4(x + 3 * i), load4(y + 3 * i), _mm256_loadu_pd(w + i), R));
     store4(r + 3 * i, R);
   }
   if (i < n) {
