@@ -290,8 +290,10 @@ TEST(SumKernels, Avx2AndPortableSumTheSameTerms) {
   if (!avx2) GTEST_SKIP() << "no AVX2/FMA on this CPU or in this build";
   std::mt19937_64 rng(14);
   // Random weights with missing landmarks, then all equal (the unweighted loops): 1, 1.7.
+  // From 64 columns on, the unweighted residuals take eight lanes (AVX-512F): 64 fills
+  // them, 71 and 100 leave tails of 7 and 4, 1001 of 1.
   for (int weighting = 0; weighting < 3; ++weighting)
-  for (Eigen::Index n : {0, 1, 3, 4, 5, 8, 13, 36, 1001}) {
+  for (Eigen::Index n : {0, 1, 3, 4, 5, 8, 13, 36, 63, 64, 71, 100, 1001}) {
     const Eigen::Matrix3Xd x = randomPoints(rng, n, 100.0, Eigen::Vector3d(1e5, 0, 0));
     Eigen::Matrix3Xd y = randomPoints(rng, n, 100.0);
     Eigen::VectorXd w = (Eigen::VectorXd::Random(n).array() + 2.0).matrix();

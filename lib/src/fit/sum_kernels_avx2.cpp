@@ -14,6 +14,7 @@
 #define OSTEOSCALE_AVX2 __attribute__((target("avx2,fma")))
 #define OSTEOSCALE_AVX2_BODY __attribute__((target("avx2,fma"), always_inline)) inline
 #define OSTEOSCALE_AVX512VL __attribute__((target("avx2,fma,avx512f,avx512vl")))
+#define OSTEOSCALE_AVX512_BODY __attribute__((target("avx2,fma,avx512f,avx512vl"), always_inline)) inline
 
 namespace osteoscale::detail {
 
@@ -341,6 +342,87 @@ OSTEOSCALE_AVX2_BODY double residualsAny(const ResidualMap& m, const double* x, 
   return w ? residualsBody<false>(m, x, y, w, n, r) : residualsBody<true>(m, x, y, w, n, r);
 }
 
+// --- The unweighted residual loop on eight lanes (AVX-512F) ---------------------------
+// On the CI machine (AMD EPYC) a 512-bit multiply-add or permute issues at the rate of a
+// 256-bit one, and this loop's pace is set by how many it issues: eight lanes halve them.
+// From kEightLaneMinColumns columns on; below, the four-lane loop's smaller fixed costs win.
+constexpr std::ptrdiff_t kEightLaneMinColumns = 64;
+
+/// Eight xyz columns as three registers of x, y and z.
+struct Columns8 {
+  __m512d c[3];
+};
+
+/// The 24 doubles of eight columns, as three registers a, b, c (elements 0-7, 8-15,
+/// 16-23), to x, y and z: coordinate k of column j is element 3 j + k. A two-source permute
+/// takes the elements below 16 (from a and b), a masked permute the rest (from c).
+OSTEOSCALE_AVX512_BODY Columns8 fromMemoryOrder8(__m512d a, __m512d b, __m512d c) {
+  // _mm512_set_epi64 lists lanes 7 down to 0; the lanes the second permute replaces are 0.
+  const __m512i ab0 = _mm512_set_epi64(0, 0, 15, 12, 9, 6, 3, 0), c0 = _mm512_set_epi64(5, 2, 0, 0, 0, 0, 0, 0);
+  const __m512i ab1 = _mm512_set_epi64(0, 0, 0, 13, 10, 7, 4, 1), c1 = _mm512_set_epi64(6, 3, 0, 0, 0, 0, 0, 0);
+  const __m512i ab2 = _mm512_set_epi64(0, 0, 0, 14, 11, 8, 5, 2), c2 = _mm512_set_epi64(7, 4, 1, 0, 0, 0, 0, 0);
+  Columns8 X;
+  X.c[0] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(a, ab0, b), 0b11000000, c0, c);
+  X.c[1] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(a, ab1, b), 0b11100000, c1, c);
+  X.c[2] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(a, ab2, b), 0b11100000, c2, c);
+  return X;
+}
+
+/// The inverse: x, y, z of eight columns back to memory order, out[0..2] = elements 0-7,
+/// 8-15, 16-23. x and y by a two-source permute, z into its lanes by a masked one.
+OSTEOSCALE_AVX512_BODY void toMemoryOrder8(const Columns8& v, __m512d* out) {
+  // Indices into (x, y): 0-7 = x_j, 8-15 = y_j; into z: j.
+  const __m512i xy0 = _mm512_set_epi64(10, 2, 0, 9, 1, 0, 8, 0), z0 = _mm512_set_epi64(0, 0, 1, 0, 0, 0, 0, 0);
+  const __m512i xy1 = _mm512_set_epi64(5, 0, 12, 4, 0, 11, 3, 0), z1 = _mm512_set_epi64(0, 4, 0, 0, 3, 0, 0, 2);
+  const __m512i xy2 = _mm512_set_epi64(0, 15, 7, 0, 14, 6, 0, 13), z2 = _mm512_set_epi64(7, 0, 0, 6, 0, 0, 5, 0);
+  out[0] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(v.c[0], xy0, v.c[1]), 0b00100100, z0, v.c[2]);
+  out[1] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(v.c[0], xy1, v.c[1]), 0b01001001, z1, v.c[2]);
+  out[2] = _mm512_mask_permutexvar_pd(_mm512_permutex2var_pd(v.c[0], xy2, v.c[1]), 0b10010010, z2, v.c[2]);
+}
+
+/// Mask of the first k (clamped to 0..8) of eight lanes.
+OSTEOSCALE_AVX512_BODY __mmask8 firstLanes8(std::ptrdiff_t k) {
+  return static_cast<__mmask8>(k >= 8 ? 0xFF : k <= 0 ? 0 : (1u << static_cast<unsigned>(k)) - 1u);
+}
+
+/// r = A x + v - y for every column, as residualsBody<true> (no weights), eight at a time;
+/// the last 1 to 7 under masks, so nothing past the end is read or written. n >= 8.
+OSTEOSCALE_AVX512_BODY double unweightedResiduals8(const ResidualMap& m, const double* x, const double* y,
+                                                   std::ptrdiff_t n, double* r) {
+  __m512d A[9];
+  for (int k = 0; k < 9; ++k) A[k] = _mm512_set1_pd(m.A[k]);
+  const __m512d v[3] = {_mm512_set1_pd(m.v[0]), _mm512_set1_pd(m.v[1]), _mm512_set1_pd(m.v[2])};
+  __m512d squares[3] = {_mm512_setzero_pd(), _mm512_setzero_pd(), _mm512_setzero_pd()};
+  for (std::ptrdiff_t i = 0; i < n; i += 8) {
+    const std::ptrdiff_t doubles = 3 * (n - i);  // left from column i on
+    const bool full = doubles >= 24;
+    const double* xi = x + 3 * i;
+    __m512d in[3];
+    for (int k = 0; k < 3; ++k) {
+      in[k] = full ? _mm512_loadu_pd(xi + 8 * k) : _mm512_maskz_loadu_pd(firstLanes8(doubles - 8 * k), xi + 8 * k);
+    }
+    const Columns8 X = fromMemoryOrder8(in[0], in[1], in[2]);
+    Columns8 P;  // A x + v
+    for (int row = 0; row < 3; ++row) {
+      P.c[row] = _mm512_fmadd_pd(A[3 * row], X.c[0],
+                                 _mm512_fmadd_pd(A[3 * row + 1], X.c[1], _mm512_fmadd_pd(A[3 * row + 2], X.c[2], v[row])));
+    }
+    __m512d mapped[3];
+    toMemoryOrder8(P, mapped);
+    for (int k = 0; k < 3; ++k) {
+      const __mmask8 lanes = full ? 0xFF : firstLanes8(doubles - 8 * k);
+      // Past the end, the residual is 0 (maskz), so it adds nothing to the sum.
+      const __m512d residual = _mm512_maskz_sub_pd(lanes, mapped[k], _mm512_maskz_loadu_pd(lanes, y + 3 * i + 8 * k));
+      _mm512_mask_storeu_pd(r + 3 * i + 8 * k, lanes, residual);
+      squares[k] = _mm512_fmadd_pd(residual, residual, squares[k]);
+    }
+  }
+  const __m512d sum = _mm512_add_pd(squares[0], _mm512_add_pd(squares[1], squares[2]));
+  // The halves by masked extracts: GCC 12's unmasked one (behind _mm512_castpd512_pd256 and
+  // _mm512_reduce_add_pd) passes an undefined operand that it then warns about.
+  return sum4(_mm256_add_pd(_mm512_maskz_extractf64x4_pd(0xF, sum, 0), _mm512_maskz_extractf64x4_pd(0xF, sum, 1)));
+}
+
 OSTEOSCALE_AVX2 void accumulateAvx2(const double* x, const double* y, const double* w, std::ptrdiff_t n,
                                     const double* ox, const double* oy, ShiftedSums& s) {
   accumulateAny(x, y, w, n, ox, oy, s);
@@ -355,6 +437,7 @@ OSTEOSCALE_AVX2 double residualsAvx2(const ResidualMap& m, const double* x, cons
 }
 OSTEOSCALE_AVX512VL double residualsAvx512vl(const ResidualMap& m, const double* x, const double* y, const double* w,
                                              std::ptrdiff_t n, double* r) {
+  if (!w && n >= kEightLaneMinColumns) return unweightedResiduals8(m, x, y, n, r);
   return residualsAny(m, x, y, w, n, r);
 }
 
