@@ -1,5 +1,5 @@
 #pragma once
-// Four leave-one-out folds at once on AVX2 lanes: each fold's moments downdated from the
+// Eight leave-one-out folds at once on vector lanes (one AVX-512 step, or two AVX2 ones): each fold's moments downdated from the
 // full set's, solved with the quaternion method of quaternion_solver.h (the same screens,
 // the same Newton iteration, the same adjugate eigenvector), and its left-out point
 // predicted. A lane that fails any screen is reported as such and is solved by the scalar
@@ -24,21 +24,25 @@ struct HeldOutShared {
   double tre_factor = 0.0;    ///< treFactorPerFre2 of the fold size N - 1
 };
 
-/// Four left-out landmarks (lanes), relative to the full set's centroids.
+/// Folds per call of predictHeldOutAvx2.
+constexpr int kHeldOutLanes = 8;
+
+/// Eight left-out landmarks (lanes), relative to the full set's centroids.
 struct HeldOutLanes {
-  double x[3][4], y[3][4];
-  double w2[4];  ///< w^2 > 0
+  double x[3][kHeldOutLanes], y[3][kHeldOutLanes];
+  double w2[kHeldOutLanes];  ///< w^2 > 0
 };
 
 /// Each lane's fold: all landmarks but its own, solved, and its own source point mapped.
 struct HeldOutResults {
-  double predicted[3][4];     ///< relative to the full set's target centroid
-  double rms[4];              ///< of the fold's fit, from its moments
-  double predicted_tre[4];    ///< predictTreFromFre of the fold's configuration at the lane's x
-  bool ok[4];                 ///< the fast path vouches for this lane
+  double predicted[3][kHeldOutLanes];   ///< relative to the full set's target centroid
+  double rms[kHeldOutLanes];            ///< of the fold's fit, from its moments
+  double predicted_tre[kHeldOutLanes];  ///< predictTreFromFre of the fold's configuration at the lane's x
+  bool ok[kHeldOutLanes];               ///< the fast path vouches for this lane
 };
 
 /// Returns false where this build or CPU has no AVX2/FMA (then nothing is written).
+/// Also defined where there are no AVX2 kernels, and then always false.
 bool predictHeldOutAvx2(const HeldOutShared& shared, const HeldOutLanes& in, HeldOutResults& out);
 
 }  // namespace osteoscale::detail

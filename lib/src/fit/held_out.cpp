@@ -1,5 +1,5 @@
 // Leave-one-out's folds in O(1) each (notes/math.md): the full set's sums less one
-// landmark's terms, solved four folds at a time on AVX2 lanes.
+// landmark's terms, solved eight folds at a time on vector lanes.
 
 #include "osteoscale/error_prediction.h"
 #include "osteoscale/fit.h"
@@ -63,8 +63,9 @@ void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
 
   detail::HeldOutLanes lanes;
   detail::HeldOutResults results;
-  for (std::size_t start = 0; start < count; start += 4) {
-    for (std::size_t lane = 0; lane < 4; ++lane) {
+  constexpr std::size_t kLanes = detail::kHeldOutLanes;
+  for (std::size_t start = 0; start < count; start += kLanes) {
+    for (std::size_t lane = 0; lane < kLanes; ++lane) {
       // Past the end, the last fold again (its answer is ignored).
       const Eigen::Index j = columns[std::min(start + lane, count - 1)];
       for (int r = 0; r < 3; ++r) {
@@ -74,7 +75,7 @@ void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& targ
       lanes.w2[lane] = weights(j) * weights(j);
     }
     if (!detail::predictHeldOutAvx2(shared, lanes, results)) return;  // no AVX2: fold by fold
-    for (std::size_t lane = 0; lane < 4 && start + lane < count; ++lane) {
+    for (std::size_t lane = 0; lane < kLanes && start + lane < count; ++lane) {
       if (!results.ok[lane]) continue;
       HeldOutPrediction& prediction = predictions[start + lane];
       prediction.solved = true;

@@ -89,6 +89,7 @@ ResidualFn computeResiduals() {
 }
 
 #if !defined(OSTEOSCALE_AVX2_KERNELS)
+bool cpuHasAvx512vl() { return false; }
 StreamingTransformFn transformStreamingAvx2() { return nullptr; }
 AccumulateFn accumulateShiftedSumsAvx2() { return nullptr; }
 ResidualFn computeResidualsAvx2() { return nullptr; }

@@ -61,6 +61,10 @@ StreamingTransformFn transformStreamingAvx2();
 /// OSTEOSCALE_NO_AVX2 is not set (=1 forces the portable paths; a test runs the suites so).
 /// Every AVX2 entry point of the fit module asks this.
 bool cpuRunsAvx2Kernels();
+/// True when the CPU also has AVX-512F and AVX-512VL (32 vector registers, and the
+/// eight-lane loops), and OSTEOSCALE_NO_AVX512 is not set (=1 keeps the AVX2 versions; a
+/// test runs the suites so). Asked only where cpuRunsAvx2Kernels() is true.
+bool cpuHasAvx512vl();
 
 /// The fastest version this CPU runs.
 AccumulateFn accumulateShiftedSums();

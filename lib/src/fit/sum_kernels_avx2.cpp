@@ -6,6 +6,7 @@
 #include "sum_kernels.h"
 
 #include <cstdint>
+#include <cstdlib>
 #include <immintrin.h>
 
 // The bodies need AVX2 and FMA; each is inlined into two entry points, one for AVX2 and
@@ -468,9 +469,16 @@ OSTEOSCALE_AVX2 void transformStreaming(const ResidualMap& m, const double* in, 
   for (; i < n; ++i) transformOne(m, in + 3 * i, out + 3 * i);
 }
 
-bool cpuHasAvx512vl() { return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl"); }
-
 }  // namespace
+
+bool cpuHasAvx512vl() {
+  static const bool has = [] {
+    // =1 keeps the AVX2 versions on an AVX-512 CPU (a test runs the suites so).
+    if (const char* off = std::getenv("OSTEOSCALE_NO_AVX512"); off && *off && *off != '0') return false;
+    return __builtin_cpu_supports("avx512f") && __builtin_cpu_supports("avx512vl");
+  }();
+  return has;
+}
 
 AccumulateFn accumulateShiftedSumsAvx2() {
   if (!cpuRunsAvx2Kernels()) return nullptr;
