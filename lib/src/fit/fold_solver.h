@@ -1,9 +1,10 @@
 #pragma once
-// Eight leave-one-out folds at once on vector lanes (one AVX-512 step, or two AVX2 ones): each fold's moments downdated from the
-// full set's, solved with the quaternion method of quaternion_solver.h (the same screens,
-// the same Newton iteration, the same adjugate eigenvector), and its left-out point
-// predicted. A lane that fails any screen is reported as such and is solved by the scalar
-// path. Private to the fit module.
+// Eight leave-one-out folds at once on vector lanes (one AVX-512 step, or two AVX2 ones):
+// each fold's moments downdated from the full set's, solved with the quaternion method of
+// quaternion_solver.h (the same screens and adjugate eigenvector; Newton's iteration from
+// the full set's warm start, where the scalar solver continues with Halley's after the
+// first step), and its left-out point predicted. A lane that fails any screen is reported
+// as such and is solved by the scalar path. Private to the fit module.
 
 #include <cstddef>
 
