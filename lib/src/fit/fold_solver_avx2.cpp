@@ -1,7 +1,7 @@
-// The quaternion solver of quaternion_solver.cpp on four lanes at once. The arithmetic is
-// written with the GNU vector operators on __m256d (+ - * /), so it reads like the scalar
-// version it mirrors; see that file for the derivations. Only intrinsics are used here,
-// so no AVX2 code can leak into other translation units.
+// The quaternion solver of quaternion_solver.cpp on vector lanes: fold_solver_lanes.inc,
+// compiled here twice, for four AVX2 lanes and for eight AVX-512 lanes, each in its own
+// namespace with its own helpers and target attributes. Only intrinsics are used here, so
+// no AVX2 code can leak into other translation units.
 
 #include "fold_solver.h"
 
@@ -58,8 +58,8 @@ __attribute__((target("avx2,fma"))) void heldOut(const HeldOutShared& sh, const 
 }  // namespace four
 
 // --- Eight lanes: AVX-512F, where the CPU has it ---------------------------------------
-// On the CI machine (AMD EPYC) a 512-bit operation issues at the rate of a 256-bit one:
-// eight folds per step take little more time than four did.
+// On the CI machine (AMD EPYC, Zen 5) a 512-bit operation issues at the rate of a
+// 256-bit one: eight folds per step take little more time than four did.
 namespace eight {
 
 #define LANE_BODY __attribute__((target("avx2,fma,avx512f,avx512vl"), always_inline)) inline

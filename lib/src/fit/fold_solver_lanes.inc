@@ -155,10 +155,11 @@ LANE_BODY void solveLanes(const LaneProblem& in, double min_ratio, LaneSolution&
   out.ok = ok;
 }
 
-/// The held-out folds of lanes first to first + kLanes - 1 of @p in: the downdate of notes/math.md (about the full
-/// centroid xbar' = -f x, C' = S_yx/W' - a y x^T with f = w^2/W', a = f (1 + f); the same
-/// for the scatters), solveLanes, then the fold's map of its own x (x - xbar' = (1 + f) x),
-/// its RMS (eq. 26) and the TRE predicted there (error_prediction.cpp), all on the lanes.
+/// The held-out folds of lanes first to first + kLanes - 1 of @p in: the downdate of
+/// notes/math.md (about the full centroid xbar' = -f x, C' = S_yx/W' - a y x^T with
+/// f = w^2/W', a = f (1 + f); the same for the scatters), solveLanes, then the fold's map
+/// of its own x (x - xbar' = (1 + f) x), its RMS (eq. 26) and the TRE predicted there
+/// (error_prediction.cpp), all on the lanes.
 LANE_BODY void heldOutLanes(const HeldOutShared& sh, const HeldOutLanes& in, int first, HeldOutResults& out) {
   const V one = splat(1.0), zero = splat(0.0);
   const V x[3] = {load(in.x[0] + first), load(in.x[1] + first), load(in.x[2] + first)};

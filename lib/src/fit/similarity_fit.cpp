@@ -322,7 +322,8 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
   Eigen::Matrix3d R = proper->rotation;
   double trace_rc = proper->trace_rc;
-  const Eigen::Quaterniond* proper_part = &proper->quaternion;  // of R, or of R_p for a mirror
+  // Of R, or of R_p for a mirror: a copy, as the mirror candidate lives only in its branch.
+  Eigen::Quaterniond proper_part = proper->quaternion;
   if (allow) {
     // The best mirror R_p' M: R_p' is the best proper rotation for C M, and
     // tr((R_p' M)^T C) = tr(R_p'^T C M). C M has C's invariants with det negated.
@@ -342,7 +343,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
       setTransform(solution.rival.emplace(), moments, scaleOf(proper->trace_rc), proper->rotation);
       R = R_mirror;
       trace_rc = reflected->trace_rc;
-      proper_part = &reflected->quaternion;
+      proper_part = reflected->quaternion;
     } else {
       setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
     }
@@ -356,7 +357,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   setTransform(solution.transform, moments, s, R);
   // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
   solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
-  solution.helical_vector = helicalVector(*proper_part);
+  solution.helical_vector = helicalVector(proper_part);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return true;
 }

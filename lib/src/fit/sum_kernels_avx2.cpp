@@ -1,7 +1,8 @@
-// AVX2/FMA versions of the fit's two O(n) loops, four landmarks per step. Compiled with
-// per-function target attributes, and called only after the CPU has been asked, so the
-// library still runs on any x86-64. Nothing from a header with inline functions is used
-// here besides the intrinsics, so no AVX2 code can leak into other translation units.
+// AVX2/FMA versions of the fit's two O(n) loops, four landmarks per step, and an AVX-512F
+// version of the unweighted residual loop, eight per step. Compiled with per-function
+// target attributes, and called only after the CPU has been asked, so the library still
+// runs on any x86-64. Nothing from a header with inline functions is used here besides
+// the intrinsics, so no AVX2 code can leak into other translation units.
 
 #include "sum_kernels.h"
 
@@ -10,8 +11,8 @@
 #include <immintrin.h>
 
 // The bodies need AVX2 and FMA; each is inlined into two entry points, one for AVX2 and
-// one that may also use the 32 vector registers of AVX-512VL, where the 28 running sums
-// of the moment loop fit without spilling.
+// one that may also use the 32 vector registers of AVX-512VL, where fewer of the moment
+// loop's 27 running sums spill. The eight-lane bodies need AVX-512F.
 #define OSTEOSCALE_AVX2 __attribute__((target("avx2,fma")))
 #define OSTEOSCALE_AVX2_BODY __attribute__((target("avx2,fma"), always_inline)) inline
 #define OSTEOSCALE_AVX512VL __attribute__((target("avx2,fma,avx512f,avx512vl")))
@@ -113,7 +114,10 @@ OSTEOSCALE_AVX2_BODY void addColumns(MomentLanes& m, const Columns4& X, const Co
     wy[k] = Unweighted ? dy[k] : _mm256_mul_pd(w2, dy[k]);
   }
   if (!Unweighted) m.v[0] = addTerm<First>(m.v[0], w2);  // else the count, scaled at the end
-  for (int k = 0; k < 3; ++k) m.v[1 + k] = addTerm<First>(m.v[1 + k], wx[k]), m.v[4 + k] = addTerm<First>(m.v[4 + k], wy[k]);
+  for (int k = 0; k < 3; ++k) {
+    m.v[1 + k] = addTerm<First>(m.v[1 + k], wx[k]);
+    m.v[4 + k] = addTerm<First>(m.v[4 + k], wy[k]);
+  }
   for (int r = 0; r < 3; ++r) {
     for (int c = 0; c < 3; ++c) m.v[7 + 3 * r + c] = addProduct<First>(dy[r], wx[c], m.v[7 + 3 * r + c]);
   }
@@ -344,8 +348,8 @@ OSTEOSCALE_AVX2_BODY double residualsAny(const ResidualMap& m, const double* x, 
 }
 
 // --- The unweighted residual loop on eight lanes (AVX-512F) ---------------------------
-// On the CI machine (AMD EPYC) a 512-bit multiply-add or permute issues at the rate of a
-// 256-bit one, and this loop's pace is set by how many it issues: eight lanes halve them.
+// On the CI machine (AMD EPYC, Zen 5) a 512-bit multiply-add or permute issues at the rate
+// of a 256-bit one, and this loop's pace is set by how many it issues: eight lanes halve them.
 // From kEightLaneMinColumns columns on; below, the four-lane loop's smaller fixed costs win.
 constexpr std::ptrdiff_t kEightLaneMinColumns = 64;
 
@@ -387,7 +391,7 @@ OSTEOSCALE_AVX512_BODY __mmask8 firstLanes8(std::ptrdiff_t k) {
 }
 
 /// r = A x + v - y for every column, as residualsBody<true> (no weights), eight at a time;
-/// the last 1 to 7 under masks, so nothing past the end is read or written. n >= 8.
+/// the last 1 to 7 under masks, so nothing past the end is read or written.
 OSTEOSCALE_AVX512_BODY double unweightedResiduals8(const ResidualMap& m, const double* x, const double* y,
                                                    std::ptrdiff_t n, double* r) {
   __m512d A[9];
@@ -405,8 +409,8 @@ OSTEOSCALE_AVX512_BODY double unweightedResiduals8(const ResidualMap& m, const d
     const Columns8 X = fromMemoryOrder8(in[0], in[1], in[2]);
     Columns8 P;  // A x + v
     for (int row = 0; row < 3; ++row) {
-      P.c[row] = _mm512_fmadd_pd(A[3 * row], X.c[0],
-                                 _mm512_fmadd_pd(A[3 * row + 1], X.c[1], _mm512_fmadd_pd(A[3 * row + 2], X.c[2], v[row])));
+      const __m512d partial = _mm512_fmadd_pd(A[3 * row + 2], X.c[2], v[row]);
+      P.c[row] = _mm512_fmadd_pd(A[3 * row], X.c[0], _mm512_fmadd_pd(A[3 * row + 1], X.c[1], partial));
     }
     __m512d mapped[3];
     toMemoryOrder8(P, mapped);
