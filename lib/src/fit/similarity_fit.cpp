@@ -322,16 +322,18 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
   Eigen::Matrix3d R = proper->rotation;
   double trace_rc = proper->trace_rc;
-  // Of R, or of R_p for a mirror: a copy, as the mirror candidate lives only in its branch.
-  Eigen::Quaterniond proper_part = proper->quaternion;
+  // The quaternion of R, or of R_p for a mirror; the mirror candidate is declared out here
+  // so that it outlives the branch that finds it.
+  const Eigen::Quaterniond* proper_part = &proper->quaternion;
+  std::optional<detail::ProperRotation> reflected;
   if (allow) {
     // The best mirror R_p' M: R_p' is the best proper rotation for C M, and
     // tr((R_p' M)^T C) = tr(R_p'^T C M). C M has C's invariants with det negated.
     detail::CrossInvariants mirrored_inv = inv;
     mirrored_inv.determinant = -inv.determinant;
     const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
-    const std::optional<detail::ProperRotation> reflected = detail::bestProperRotation(
-        CM, mirrored_inv, bound, min_ratio, nearTrace(near, -1.0, moments.cross_dispersion));
+    reflected = detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio,
+                                           nearTrace(near, -1.0, moments.cross_dispersion));
     if (!reflected) return false;
     const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
     HandednessDecision decision;
@@ -343,7 +345,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
       setTransform(solution.rival.emplace(), moments, scaleOf(proper->trace_rc), proper->rotation);
       R = R_mirror;
       trace_rc = reflected->trace_rc;
-      proper_part = reflected->quaternion;
+      proper_part = &reflected->quaternion;
     } else {
       setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
     }
@@ -357,7 +359,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   setTransform(solution.transform, moments, s, R);
   // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
   solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
-  solution.helical_vector = helicalVector(proper_part);
+  solution.helical_vector = helicalVector(*proper_part);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return true;
 }
