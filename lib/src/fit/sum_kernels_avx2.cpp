@@ -92,7 +92,7 @@ OSTEOSCALE_AVX2_BODY __m256d addProduct(__m256d a, __m256d b, __m256d sum) {
   return First ? _mm256_mul_pd(a, b) : _mm256_fmadd_pd(a, b, sum);
 }
 
-/// Adds four columns' terms; First: sets the lanes to them instead, so the 28 running sums
+/// Adds four columns' terms; First: sets the lanes to them instead, so the running sums
 /// need no zeroing (in memory, as several of them spill, that was a 900-byte rep stos of
 /// ~13 % of a 6-landmark pass). keep: all-ones lanes are used, zero lanes dropped (a missing
 /// landmark, whose coordinates may be NaN, or a lane past the end): their differences and
@@ -270,14 +270,23 @@ OSTEOSCALE_AVX2_BODY void store4(double* p, const Columns4& v) {
   }
 }
 
+/// A x + c on four columns (A row-major, one register of c per row): the transform's map
+/// (c = v) and the residual's (c = v - y).
+OSTEOSCALE_AVX2_BODY Columns4 affine4(const __m256d* A, const Columns4& X, const __m256d* c) {
+  Columns4 out;
+  out.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, c[0])));
+  out.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, c[1])));
+  out.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, c[2])));
+  return out;
+}
+
 /// r = A x + v - y on four columns; returns |r|^2, times w^2 where w != 0 (a missing
 /// landmark stays out, even with NaN coordinates) unless Unweighted.
 template <bool Unweighted>
 OSTEOSCALE_AVX2_BODY __m256d residual4(const __m256d* A, const __m256d* v, const Columns4& X, const Columns4& Y,
                                        __m256d wv, Columns4& R) {
-  R.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, _mm256_sub_pd(v[0], Y.c0))));
-  R.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, _mm256_sub_pd(v[1], Y.c1))));
-  R.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, _mm256_sub_pd(v[2], Y.c2))));
+  const __m256d v_minus_y[3] = {_mm256_sub_pd(v[0], Y.c0), _mm256_sub_pd(v[1], Y.c1), _mm256_sub_pd(v[2], Y.c2)};
+  R = affine4(A, X, v_minus_y);
   const __m256d d2 = _mm256_fmadd_pd(R.c0, R.c0, _mm256_fmadd_pd(R.c1, R.c1, _mm256_mul_pd(R.c2, R.c2)));
   if (Unweighted) return d2;
   const __m256d w2 = _mm256_mul_pd(wv, wv);
@@ -293,20 +302,15 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
   const __m256d v[3] = {_mm256_set1_pd(m.v[0]), _mm256_set1_pd(m.v[1]), _mm256_set1_pd(m.v[2])};
   __m256d sum = zero;
   std::ptrdiff_t i = 0;
-  if (Unweighted) {
+  if constexpr (Unweighted) {
     // No weights to match to landmarks: A x + v is interleaved back to memory order, and
     // the targets are subtracted as they lie (three full loads), not shuffled like the
     // sources; |r|^2 is summed over the lanes as they are. Six shuffles fewer per four
     // landmarks, which bound this loop.
     __m256d squares[3] = {zero, zero, zero};
     for (; i + 4 <= n; i += 4) {
-      const Columns4 X = load4(x + 3 * i);
-      Columns4 P;
-      P.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, v[0])));
-      P.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, v[1])));
-      P.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, v[2])));
       __m256d mapped[3];
-      interleave4(P, mapped);
+      interleave4(affine4(A, load4(x + 3 * i), v), mapped);
       for (int k = 0; k < 3; ++k) {
         const __m256d residual = _mm256_sub_pd(mapped[k], _mm256_loadu_pd(y + 3 * i + 4 * k));
         _mm256_storeu_pd(r + 3 * i + 4 * k, residual);
@@ -314,11 +318,12 @@ OSTEOSCALE_AVX2_BODY double residualsBody(const ResidualMap& m, const double* x,
       }
     }
     sum = _mm256_add_pd(squares[0], _mm256_add_pd(squares[1], squares[2]));
-  }
-  for (; !Unweighted && i + 4 <= n; i += 4) {
-    Columns4 R;
-    sum = _mm256_add_pd(sum, residual4<false>(A, v, load4(x + 3 * i), load4(y + 3 * i), _mm256_loadu_pd(w + i), R));
-    store4(r + 3 * i, R);
+  } else {
+    for (; i + 4 <= n; i += 4) {
+      Columns4 R;
+      sum = _mm256_add_pd(sum, residual4<false>(A, v, load4(x + 3 * i), load4(y + 3 * i), _mm256_loadu_pd(w + i), R));
+      store4(r + 3 * i, R);
+    }
   }
   if (i < n) {
     // The last 1 to 3 columns: nothing past the end is read or written, and the padding
@@ -460,14 +465,10 @@ OSTEOSCALE_AVX2 void transformStreaming(const ResidualMap& m, const double* in, 
   while (i < n && (reinterpret_cast<std::uintptr_t>(out + 3 * i) % 32) != 0) transformOne(m, in + 3 * i, out + 3 * i), ++i;
   __m256d A[9];
   for (int k = 0; k < 9; ++k) A[k] = _mm256_set1_pd(m.A[k]);
-  const __m256d v0 = _mm256_set1_pd(m.v[0]), v1 = _mm256_set1_pd(m.v[1]), v2 = _mm256_set1_pd(m.v[2]);
+  const __m256d v[3] = {_mm256_set1_pd(m.v[0]), _mm256_set1_pd(m.v[1]), _mm256_set1_pd(m.v[2])};
   for (; i + 4 <= n; i += 4) {
-    const Columns4 X = load4(in + 3 * i);  // read before written: in place is safe
-    Columns4 Y;
-    Y.c0 = _mm256_fmadd_pd(A[0], X.c0, _mm256_fmadd_pd(A[1], X.c1, _mm256_fmadd_pd(A[2], X.c2, v0)));
-    Y.c1 = _mm256_fmadd_pd(A[3], X.c0, _mm256_fmadd_pd(A[4], X.c1, _mm256_fmadd_pd(A[5], X.c2, v1)));
-    Y.c2 = _mm256_fmadd_pd(A[6], X.c0, _mm256_fmadd_pd(A[7], X.c1, _mm256_fmadd_pd(A[8], X.c2, v2)));
-    store4<true>(out + 3 * i, Y);
+    // Read before written: in place is safe.
+    store4<true>(out + 3 * i, affine4(A, load4(in + 3 * i), v));
   }
   _mm_sfence();  // the streamed stores are visible before the result is read
   for (; i < n; ++i) transformOne(m, in + 3 * i, out + 3 * i);
