@@ -23,6 +23,7 @@ namespace {
 namespace four {
 
 #define LANE_BODY __attribute__((target("avx2,fma"), always_inline)) inline
+#define LANE_ENTRY __attribute__((target("avx2,fma")))
 
 constexpr int kLanes = 4;
 constexpr unsigned kAllLanes = 0b1111;
@@ -47,13 +48,7 @@ LANE_BODY unsigned bits(M mask) { return static_cast<unsigned>(_mm256_movemask_p
 #include "fold_solver_lanes.inc"
 
 #undef LANE_BODY
-
-/// Eight folds as two steps of four.
-__attribute__((target("avx2,fma"))) void heldOut(const HeldOutShared& sh, const HeldOutLanes& in,
-                                                  HeldOutResults& out) {
-  heldOutLanes(sh, in, 0, out);
-  heldOutLanes(sh, in, 4, out);
-}
+#undef LANE_ENTRY
 
 }  // namespace four
 
@@ -63,6 +58,7 @@ __attribute__((target("avx2,fma"))) void heldOut(const HeldOutShared& sh, const 
 namespace eight {
 
 #define LANE_BODY __attribute__((target("avx2,fma,avx512f,avx512vl"), always_inline)) inline
+#define LANE_ENTRY __attribute__((target("avx2,fma,avx512f,avx512vl")))
 
 constexpr int kLanes = 8;
 constexpr unsigned kAllLanes = 0xFF;
@@ -88,11 +84,7 @@ LANE_BODY unsigned bits(M mask) { return mask; }
 #include "fold_solver_lanes.inc"
 
 #undef LANE_BODY
-
-__attribute__((target("avx2,fma,avx512f,avx512vl"))) void heldOut(const HeldOutShared& sh, const HeldOutLanes& in,
-                                                                   HeldOutResults& out) {
-  heldOutLanes(sh, in, 0, out);
-}
+#undef LANE_ENTRY
 
 }  // namespace eight
 

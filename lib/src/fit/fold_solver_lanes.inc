@@ -1,7 +1,8 @@
 // The quaternion solver of quaternion_solver.cpp on the lanes of a vector, and the
 // held-out folds built on it: included by fold_solver_avx2.cpp once per lane width, in a
 // namespace that defines V (kLanes doubles), M (a mask of kLanes lanes), kLanes,
-// kAllLanes (the bits of all lanes), LANE_BODY (the target attributes) and the helpers
+// kAllLanes (the bits of all lanes), LANE_BODY and LANE_ENTRY (the target attributes of
+// the inlined bodies and of the entry point heldOut) and the helpers
 // load, store, splat, absv, squareRoot, ge, gt, le (V, V -> M), both, either,
 // butNot(a, b) = a and not b, select(M, V if set, V otherwise), bits(M) and noLanes().
 // The arithmetic uses the GNU vector operators (+ - * /), so it reads like the scalar
@@ -228,3 +229,8 @@ LANE_BODY void heldOutLanes(const HeldOutShared& sh, const HeldOutLanes& in, int
   for (int lane = 0; lane < kLanes; ++lane) out.ok[first + lane] = (ok_bits >> lane) & 1;
 }
 
+/// All kHeldOutLanes folds of @p in, kLanes per step: the entry point.
+LANE_ENTRY void heldOut(const HeldOutShared& sh, const HeldOutLanes& in, HeldOutResults& out) {
+  static_assert(kHeldOutLanes % kLanes == 0, "whole steps only");
+  for (int first = 0; first < kHeldOutLanes; first += kLanes) heldOutLanes(sh, in, first, out);
+}
