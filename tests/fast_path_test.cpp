@@ -431,7 +431,6 @@ TEST(HeldOut, EachPredictionIsTheRefitOfTheOtherLandmarks) {
     const MomentSolution near = solveFromMoments(centred, options);
     std::vector<HeldOutPrediction> predictions(columns.size());
     predictHeldOut(x, y, w, full, near, options, columns.data(), columns.size(), predictions.data());
-    const double tre_factor = treFactorPerFre2(n - 1, mode);
     for (Eigen::Index j = 0; j < n; ++j) {
       const HeldOutPrediction& p = predictions[static_cast<std::size_t>(j)];
       if (reflection == ReflectionMode::Allow || !detail::cpuRunsAvx2Kernels()) {
@@ -445,8 +444,7 @@ TEST(HeldOut, EachPredictionIsTheRefitOfTheOtherLandmarks) {
       EXPECT_LT((p.predicted - refit.transform.apply(Eigen::Vector3d(x.col(j)))).norm(), 1e-9 * y.col(j).norm()) << j;
       EXPECT_NEAR(p.rms, refit.rms, 1e-9 * refit.rms) << j;
       EXPECT_EQ(p.mirrored, refit.mirrored) << j;
-      const double tre = std::sqrt(refit.rms * refit.rms * tre_factor *
-                                   (1.0 + axisRatioSum(refit.moments, x.col(j)) / 3.0));
+      const double tre = predictTreFromFre(refit.moments, x.col(j), refit.rms, mode);
       EXPECT_NEAR(p.predicted_tre, tre, 1e-8 * tre) << j;
     }
   }
