@@ -30,12 +30,12 @@ struct CrossValidationCommand {
     options.flag_factor = flag_factor;
     options.flag_min_distance = flag_min;
     const CrossValidationResult result = leaveOneOut(loadLandmarkPairs(source, target, fit), options);
-    // Everything is computed before the first file is written.
-    if (!csv.empty()) writeFileAtomically(csv, formatCrossValidationCsv(result));
-    if (!json.empty()) writeFileAtomically(json, formatJson(crossValidationToJson(result)));
-    if (!markdown.empty()) {
-      writeFileAtomically(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
-    }
+    // Everything is computed first, then written all or nothing.
+    std::vector<std::pair<std::filesystem::path, std::string>> outputs;
+    if (!csv.empty()) outputs.emplace_back(csv, formatCrossValidationCsv(result));
+    if (!json.empty()) outputs.emplace_back(json, formatJson(crossValidationToJson(result)));
+    if (!markdown.empty()) outputs.emplace_back(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
+    writeFilesAtomically(outputs);
     std::cout << formatCrossValidationSummary(result);
   }
 };

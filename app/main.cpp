@@ -8,8 +8,33 @@
 #include <CLI/CLI.hpp>
 
 #include <exception>
+#include <filesystem>
+#include <new>
+#include <string>
+#include <string_view>
 #include <iostream>
 #include <vector>
+
+namespace {
+
+/// @p text with control characters escaped (\\xNN), so that no input can send escape
+/// sequences to the user's terminal.
+std::string printable(std::string_view text) {
+  std::string out;
+  for (const unsigned char c : text) {
+    if (c < 0x20 || c == 0x7f) {
+      static const char* hex = "0123456789abcdef";
+      out += "\\x";
+      out += hex[c >> 4];
+      out += hex[c & 15];
+    } else {
+      out += static_cast<char>(c);
+    }
+  }
+  return out;
+}
+
+}  // namespace
 
 int main(int argc, char** argv) {
   CLI::App app{"osteoscale: osteometric scaling by least-squares similarity fits (Challis 1995)"};
@@ -35,10 +60,17 @@ int main(int argc, char** argv) {
   try {
     for (const auto& action : actions) action();
   } catch (const osteoscale::Error& e) {
-    std::cerr << "error: " << e.what() << "\n";
+    std::cerr << "error: " << printable(e.what()) << "\n";
+    return 1;
+  } catch (const std::filesystem::filesystem_error& e) {
+    // The environment, not a bug: a read-only or full file system, a name too long.
+    std::cerr << "error: " << printable(e.what()) << "\n";
+    return 1;
+  } catch (const std::bad_alloc&) {
+    std::cerr << "error: out of memory\n";
     return 1;
   } catch (const std::exception& e) {
-    std::cerr << "error: internal: " << e.what() << "\n";
+    std::cerr << "error: internal: " << printable(e.what()) << "\n";
     return 3;
   }
   return 0;

@@ -49,8 +49,10 @@ struct ScaleCommand {
         readAtlasCsv(atlas, units.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(units)));
     const ScaledAtlas scaled = scaleAtlas(table, bones, options);
     const LengthUnit unit = parseLengthUnit(output_units);
-    if (!csv.empty()) writeFileAtomically(csv, formatScaledAtlasCsv(scaled, unit));
-    if (!json.empty()) writeFileAtomically(json, formatJson(scaledAtlasToJson(scaled)));
+    std::vector<std::pair<std::filesystem::path, std::string>> outputs;  // all or nothing
+    if (!csv.empty()) outputs.emplace_back(csv, formatScaledAtlasCsv(scaled, unit));
+    if (!json.empty()) outputs.emplace_back(json, formatJson(scaledAtlasToJson(scaled)));
+    writeFilesAtomically(outputs);
     std::size_t mapped_points = 0, points = 0;
     for (const ScaledMuscle& muscle : scaled.muscles) {
       for (const ScaledPoint& p : muscle.points) {

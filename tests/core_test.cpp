@@ -7,6 +7,7 @@
 
 #include <filesystem>
 #include <fstream>
+#include <sys/stat.h>
 
 namespace osteoscale {
 namespace {
@@ -47,6 +48,55 @@ TEST(AtomicFile, SamePathSeesThroughSpellings) {
   EXPECT_TRUE(samePath(file, dir / "." / "a.csv"));
   EXPECT_FALSE(samePath(file, dir / "b.csv"));
   fs::remove_all(dir);
+}
+
+TEST(AtomicFile, RefusesDevicesFifosAndSocketsAndWritesThroughLinks) {
+  const fs::path dir = scratch("special");
+  EXPECT_THROW_WITH(writeFileAtomically("/dev/null", "x"), IoError,
+                    "cannot write '/dev/null': it is a device node; osteoscale writes only regular files");
+  const fs::path fifo = dir / "fifo";
+  ASSERT_EQ(::mkfifo(fifo.c_str(), 0600), 0);
+  EXPECT_THROW_WITH(writeFileAtomically(fifo, "x"), IoError, "it is a FIFO");
+  EXPECT_TRUE(fs::is_fifo(fifo));
+  // A link is written through: the target gets the new content, the link stays a link.
+  const fs::path target = dir / "real.json";
+  std::ofstream(target) << "old";
+  fs::create_symlink("real.json", dir / "link.json");
+  writeFileAtomically(dir / "link.json", "new");
+  EXPECT_TRUE(fs::is_symlink(dir / "link.json"));
+  EXPECT_EQ(readFile(target), "new");
+  // A dangling link creates its target.
+  fs::create_symlink("made.json", dir / "dangling.json");
+  writeFileAtomically(dir / "dangling.json", "made");
+  EXPECT_EQ(readFile(dir / "made.json"), "made");
+  fs::remove_all(dir);
+}
+
+TEST(AtomicFile, SeveralOutputsAreWrittenAllOrNothing) {
+  const fs::path dir = scratch("several");
+  std::ofstream(dir / "a.csv") << "old a";
+  // The second output cannot be written: the first keeps its old content.
+  EXPECT_THROW_WITH(writeFilesAtomically({{dir / "a.csv", "new a"}, {dir / "missing" / "b.json", "new b"}}), IoError,
+                    "missing/b.json");
+  EXPECT_EQ(readFile(dir / "a.csv"), "old a");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 1) << "no temporaries left";
+  writeFilesAtomically({{dir / "a.csv", "new a"}, {dir / "b.json", "new b"}});
+  EXPECT_EQ(readFile(dir / "a.csv"), "new a");
+  EXPECT_EQ(readFile(dir / "b.json"), "new b");
+  EXPECT_EQ(std::distance(fs::directory_iterator(dir), fs::directory_iterator()), 2) << "no backups left";
+  fs::remove_all(dir);
+}
+
+TEST(FileNames, NamesFromDataMustBePlain) {
+  EXPECT_NO_THROW(checkFileNameComponent("tibia_r", "bone"));
+  EXPECT_THROW_WITH(checkFileNameComponent("../x", "bone"), InvalidArgumentError,
+                    "bone '../x' holds a path separator");
+  EXPECT_THROW_WITH(checkFileNameComponent("..", "bone"), InvalidArgumentError, "is a folder reference");
+  EXPECT_THROW_WITH(checkFileNameComponent("a\x1b[2J", "bone"), InvalidArgumentError,
+                    "bone 'a\\x1b[2J' holds a control character");
+  EXPECT_THROW_WITH(checkFileNameComponent(std::string(257, 'a'), "bone"), InvalidArgumentError,
+                    "is 257 bytes long (the limit is 256)");
+  EXPECT_THROW_WITH(checkFileNameComponent("", "bone"), InvalidArgumentError, "is empty");
 }
 
 TEST(Units, ConvertAndName) {

@@ -32,24 +32,46 @@ fs::path temporarySibling(const fs::path& path) {
 
 }  // namespace
 
-void writeFileAtomically(const fs::path& path, std::string_view content) {
-  const fs::path parent = path.parent_path().empty() ? fs::path(".") : path.parent_path();
+fs::path resolveOutputFile(const fs::path& path) {
+  std::error_code ec;
+  fs::path target = path;
+  // A chain of links is followed to its end; a dangling link names the file to create.
+  for (int hops = 0; fs::is_symlink(fs::symlink_status(target, ec)); ++hops) {
+    if (hops == 40) throw IoError(fmt::format("cannot write '{}': too many levels of symbolic links", path.string()));
+    const fs::path link = fs::read_symlink(target, ec);
+    if (ec) throw IoError(fmt::format("cannot write '{}': {}", path.string(), ec.message()));
+    target = link.is_absolute() ? link : target.parent_path() / link;
+  }
+  const fs::file_status status = fs::status(target, ec);
+  if (fs::exists(status)) {
+    if (fs::is_directory(status)) throw IoError(fmt::format("cannot write '{}': it is a folder", path.string()));
+    if (!fs::is_regular_file(status)) {
+      const char* kind = fs::is_fifo(status) ? "a FIFO"
+                         : fs::is_socket(status) ? "a socket"
+                         : (fs::is_block_file(status) || fs::is_character_file(status)) ? "a device node"
+                                                                                      : "not a regular file";
+      throw IoError(fmt::format("cannot write '{}': it is {}; osteoscale writes only regular files", path.string(), kind));
+    }
+  }
+  return target;
+}
+
+namespace {
+
+/// The content written and flushed to a new temporary sibling of @p destination.
+fs::path writeTemporary(const fs::path& shown, const fs::path& destination, std::string_view content) {
+  const fs::path parent = destination.parent_path().empty() ? fs::path(".") : destination.parent_path();
   std::error_code ec;
   if (!fs::is_directory(parent, ec)) {
-    throw IoError(fmt::format("cannot write '{}': folder '{}' does not exist", path.string(), parent.string()));
+    throw IoError(fmt::format("cannot write '{}': folder '{}' does not exist", shown.string(), parent.string()));
   }
-  if (fs::is_directory(path, ec)) {
-    throw IoError(fmt::format("cannot write '{}': it is a folder", path.string()));
-  }
-  const fs::path temporary = temporarySibling(path);
+  const fs::path temporary = temporarySibling(destination);
   const int fd = ::open(temporary.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
-  if (fd < 0) {
-    throw IoError(fmt::format("cannot write '{}': {}", path.string(), systemReason()));
-  }
+  if (fd < 0) throw IoError(fmt::format("cannot write '{}': {}", shown.string(), systemReason()));
   auto fail = [&](const std::string& reason) {
     ::close(fd);
     ::unlink(temporary.c_str());
-    throw IoError(fmt::format("cannot write '{}': {}", path.string(), reason));
+    throw IoError(fmt::format("cannot write '{}': {}", shown.string(), reason));
   };
   const char* data = content.data();
   std::size_t remaining = content.size();
@@ -67,12 +89,95 @@ void writeFileAtomically(const fs::path& path, std::string_view content) {
   if (::fsync(fd) != 0) fail(systemReason());
   if (::close(fd) != 0) {
     ::unlink(temporary.c_str());
-    throw IoError(fmt::format("cannot write '{}': {}", path.string(), systemReason()));
+    throw IoError(fmt::format("cannot write '{}': {}", shown.string(), systemReason()));
   }
-  if (::rename(temporary.c_str(), path.c_str()) != 0) {
+  return temporary;
+}
+
+}  // namespace
+
+void writeFileAtomically(const fs::path& path, std::string_view content) {
+  const fs::path destination = resolveOutputFile(path);
+  const fs::path temporary = writeTemporary(path, destination, content);
+  if (::rename(temporary.c_str(), destination.c_str()) != 0) {
     const std::string reason = systemReason();
     ::unlink(temporary.c_str());
     throw IoError(fmt::format("cannot write '{}': {}", path.string(), reason));
+  }
+}
+
+void writeFilesAtomically(const std::vector<std::pair<fs::path, std::string>>& files) {
+  struct Staged {
+    fs::path shown, destination, temporary, backup;
+  };
+  std::vector<Staged> staged;
+  const auto discard = [&] {
+    for (const Staged& s : staged) {
+      if (!s.temporary.empty()) ::unlink(s.temporary.c_str());
+      if (!s.backup.empty()) ::unlink(s.backup.c_str());
+    }
+  };
+  try {
+    for (const auto& [path, content] : files) {
+      Staged s;
+      s.shown = path;
+      s.destination = resolveOutputFile(path);
+      s.temporary = writeTemporary(path, s.destination, content);
+      staged.push_back(s);
+    }
+  } catch (...) {
+    discard();
+    throw;
+  }
+  // Every temporary is complete: now the renames, with a hard link to each old file so
+  // that a rename failing half-way can put the earlier ones back.
+  for (Staged& s : staged) {
+    std::error_code ec;
+    if (!fs::exists(s.destination, ec)) continue;
+    s.backup = temporarySibling(s.destination).string() + ".old";
+    if (::link(s.destination.c_str(), s.backup.c_str()) != 0) {
+      const std::string reason = systemReason();
+      s.backup.clear();
+      discard();
+      throw IoError(fmt::format("cannot write '{}': {} (making a backup of the old file)", s.shown.string(), reason));
+    }
+  }
+  for (std::size_t i = 0; i < staged.size(); ++i) {
+    if (::rename(staged[i].temporary.c_str(), staged[i].destination.c_str()) == 0) {
+      staged[i].temporary.clear();
+      continue;
+    }
+    const std::string reason = systemReason();
+    for (std::size_t j = 0; j < i; ++j) {
+      if (!staged[j].backup.empty()) {
+        ::rename(staged[j].backup.c_str(), staged[j].destination.c_str());
+        staged[j].backup.clear();
+      } else {
+        ::unlink(staged[j].destination.c_str());  // it did not exist before
+      }
+    }
+    discard();
+    throw IoError(fmt::format("cannot write '{}': {}; the other outputs were left as they were", staged[i].shown.string(),
+                              reason));
+  }
+  discard();  // the backups
+}
+
+void checkFileNameComponent(std::string_view name, std::string_view what) {
+  const auto refuse = [&](std::string_view rule) {
+    std::string shown;
+    for (const unsigned char c : name.substr(0, 80)) {
+      shown += (c < 0x20 || c == 0x7f) ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c));
+    }
+    if (name.size() > 80) shown += "...";
+    throw InvalidArgumentError(fmt::format("{} '{}' {}; it names output files, so it must be a plain name", what, shown, rule));
+  };
+  if (name.empty()) refuse("is empty");
+  if (name.size() > kMaxNameBytes) refuse(fmt::format("is {} bytes long (the limit is {})", name.size(), kMaxNameBytes));
+  if (name == "." || name == "..") refuse("is a folder reference");
+  for (const unsigned char c : name) {
+    if (c == '/' || c == '\\') refuse("holds a path separator");
+    if (c < 0x20 || c == 0x7f) refuse("holds a control character");
   }
 }
 
