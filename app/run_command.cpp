@@ -19,12 +19,14 @@ struct RunCommand {
   bool timings = false;
   int width = 1600;
   int height = 900;
+  std::vector<std::string> argv;
 
   void run() const {
     RunOptions options;
     if (!output.empty()) options.output = output;
     options.render = !no_render;
     options.image_size = {width, height};
+    options.command = argv;
     const RunResult result = runStudy(readStudy(study), options);
     std::cout << result.summary;
     std::cout << fmt::format("wrote {} (report.html, report.md, summary.txt, fits/, crossval/, atlas/, images/, meshes/)\n",
@@ -52,7 +54,11 @@ Action addRunCommand(CLI::App& app) {
   sub->add_option("--width", command->width, "Image width in pixels")->check(CLI::Range(16, 8192));
   sub->add_option("--height", command->height, "Image height in pixels")->check(CLI::Range(16, 8192));
   return [sub, command]() {
-    if (sub->parsed()) command->run();
+    if (!sub->parsed()) return;
+    command->argv = {"osteoscale", "run", command->study};
+    if (!command->output.empty()) command->argv.insert(command->argv.end(), {"--output", command->output});
+    if (command->no_render) command->argv.push_back("--no-render");
+    command->run();
   };
 }
 

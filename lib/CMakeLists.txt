@@ -97,6 +97,7 @@ osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
+target_compile_definitions(osteoscale_pipeline PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
 

@@ -30,7 +30,7 @@ osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
 osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::meshio osteoscale::crossval)
 osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
 osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report)
-osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt)
+osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt GTest::gmock)
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 

@@ -5,6 +5,7 @@
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -120,13 +121,13 @@ TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
 
 TEST_F(Pipeline, AFailedRunLeavesNoFolderAndEarlierResultsIntact) {
   const fs::path earlier = dir_ / "out";
-  fs::create_directories(earlier);
-  std::ofstream(earlier / "keep.txt") << "earlier";
   const fs::path broken = variant("c-known-truth.toml", "../known-truth/tibia_r.landmarks.csv",
                                   "../known-truth/does-not-exist.csv");
   RunOptions options;
   options.output = earlier;
   options.render = false;
+  runStudy(readStudy(kStudies / "c-known-truth.toml"), options);  // an earlier result of osteoscale's
+  std::ofstream(earlier / "keep.txt") << "earlier";
   EXPECT_THROW_WITH(runStudy(readStudy(broken), options), IoError, "does-not-exist.csv");
   EXPECT_EQ(slurp(earlier / "keep.txt"), "earlier");
   std::size_t entries = 0;
@@ -147,6 +148,79 @@ TEST_F(Pipeline, RefusesAnOutputFolderThatHoldsAnInput) {
   options.render = false;
   EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
                     "holds the input");
+}
+
+// The trial that deleted a home folder: `run --output ~` must refuse, and touch nothing.
+TEST_F(Pipeline, NeverReplacesAFolderItDidNotWrite) {
+  const fs::path home = dir_ / "home";
+  fs::create_directories(home / ".ssh");
+  std::ofstream(home / ".ssh" / "id_ed25519") << "secret";
+  RunOptions options;
+  options.output = home;
+  options.render = false;
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "is not empty and was not written by osteoscale");
+  EXPECT_EQ(slurp(home / ".ssh" / "id_ed25519"), "secret");
+  // A foreign run.json is not osteoscale's marker either.
+  std::ofstream(home / "run.json") << R"({"tool": "something else"})";
+  EXPECT_THROW(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError);
+  EXPECT_EQ(slurp(home / ".ssh" / "id_ed25519"), "secret");
+  // A file, and a link to a folder, are refused too.
+  std::ofstream(dir_ / "file") << "x";
+  options.output = dir_ / "file";
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "is not a folder");
+  fs::create_directory_symlink(home, dir_ / "link");
+  options.output = dir_ / "link";
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "is a symbolic link");
+  EXPECT_EQ(slurp(home / ".ssh" / "id_ed25519"), "secret");
+  options.output = fs::path("/");
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "names no folder of its own");
+}
+
+TEST_F(Pipeline, AnEmptyFolderATrailingSlashAndAbandonedStagingAreHandled) {
+  const fs::path out = dir_ / "out";
+  fs::create_directories(out);
+  // What a killed run leaves: a staging folder with its marker and a dead process id
+  // (pid_max is at most 2^22 on Linux), and an old result it had swapped out.
+  const fs::path abandoned = dir_ / ".out.tmp-4999999-0badf00d";
+  fs::create_directories(abandoned / "fits");
+  std::ofstream(abandoned / ".osteoscale-staging") << "4999999";
+  const fs::path swapped = dir_ / ".out.tmp-4999998-0badf00d";
+  fs::create_directories(swapped);
+  std::ofstream(swapped / "run.json") << R"({"tool": "osteoscale"})";
+  const fs::path foreign = dir_ / ".out.tmp-4999997-0badf00d";  // not osteoscale's: kept
+  fs::create_directories(foreign);
+  std::ofstream(foreign / "mine.txt") << "mine";
+  RunOptions options;
+  options.output = fs::path(out.string() + "/");
+  options.render = false;
+  const RunResult result = runStudy(readStudy(kStudies / "c-known-truth.toml"), options);
+  EXPECT_EQ(result.output, out);
+  EXPECT_TRUE(fs::exists(out / "run.json"));
+  EXPECT_FALSE(fs::exists(abandoned));
+  EXPECT_FALSE(fs::exists(swapped));
+  EXPECT_EQ(slurp(foreign / "mine.txt"), "mine");
+}
+
+TEST(StudyFile, BoneNamesThatWouldEscapeTheOutputFolderAreRefused) {
+  const fs::path dir = fs::temp_directory_path() / ("osteoscale-bonenames-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  std::ofstream(dir / "a.csv") << "name,x,y,z\n";
+  for (const std::string& body : {std::string("/abs/path/victim"), std::string("../../x"), std::string(".."),
+                                  std::string("a\\u001b[31m"), std::string(300, 'b')}) {
+    const std::string text = "name = \"t\"\noutput = \"out\"\n[atlas]\ntable = \"a.csv\"\n[specimen.\"" + body +
+                             "\"]\nlandmarks = \"a.csv\"\n[subject.\"" + body + "\"]\nlandmarks = \"a.csv\"\n";
+    try {
+      parseStudy(text, dir / "s.toml");
+      ADD_FAILURE() << "accepted bone '" << body << "'";
+    } catch (const ParseError& e) {
+      EXPECT_THAT(e.what(), ::testing::HasSubstr("it names output files, so it must be a plain name")) << body;
+    }
+  }
+  fs::remove_all(dir);
 }
 
 TEST(StudyFile, ErrorsNameTheOffendingKeyAndLine) {

@@ -20,6 +20,7 @@ struct RunOptions {
   std::optional<std::filesystem::path> output;  ///< overrides the study's
   bool render = true;                           ///< draw the summary images
   ImageSize image_size{1600, 900};
+  std::vector<std::string> command;  ///< the command line, recorded in run.json
 };
 
 struct RunResult {
@@ -41,7 +42,9 @@ enum class SummaryImage {
 void renderStudyImage(const Study& study, const std::string& body, SummaryImage image, ImageSize size,
                       const std::filesystem::path& png);
 
-/// Runs @p study. @throws the errors of every stage; nothing is written then.
+/// Runs @p study into its output folder, which must be new, empty, or an earlier result
+/// of osteoscale's (it holds run.json): any other folder is refused, never deleted.
+/// @throws the errors of every stage; nothing is written then.
 RunResult runStudy(const Study& study, const RunOptions& options = {});
 
 /// Replaces @p destination by the folder @p staged (a sibling), atomically where the file

@@ -43,6 +43,10 @@ namespace osteoscale {
 
 /// One side (specimen or subject) of one bone.
 struct BoneSource {
+  /// A landmark derivation file (`derivation = ...`); loadDerivations() then fills in
+  /// mesh, landmarks, rules, units and frame from it.
+  std::filesystem::path derivation;
+  std::filesystem::path rules;                 ///< the derivation's rule file, if any
   std::filesystem::path mesh;                  ///< may be empty: no mesh
   std::filesystem::path landmarks;
   std::optional<LengthUnit> units;             ///< of both files, when they do not say
@@ -74,13 +78,23 @@ struct Study {
   std::vector<StudyBone> bones;
 };
 
-/// Reads a study file (.toml, or .json with comments).
+/// Reads a study file (.toml, or .json with comments) and the derivation files it names:
+/// parseStudy() then loadDerivations().
 /// @throws ParseError naming the file, the line where known, and the offending key
 Study readStudy(const std::filesystem::path& path);
 
 /// Parses study text as if read from @p path (which names it in messages and anchors its
-/// relative paths); JSON when @p path ends in .json, TOML otherwise. Derivation files it
-/// names are still read from disk. @throws ParseError
+/// relative paths); JSON when @p path ends in .json, TOML otherwise. Reads nothing from
+/// disk: bones given by a derivation keep only its path. Bone names become file names, so
+/// they must be plain names (checkFileNameComponent()). @throws ParseError
 Study parseStudy(std::string_view text, const std::filesystem::path& path);
+
+/// Reads the derivation file of every bone side that names one, and fills in its mesh,
+/// landmarks, rules, units and anatomical frame. @throws ParseError, IoError
+void loadDerivations(Study& study);
+
+/// Every file a study reads: the study, the atlas, and per bone side the mesh, landmarks,
+/// derivation and rules. No output may be one of them, or hold one.
+std::vector<std::filesystem::path> studyInputs(const Study& study);
 
 }  // namespace osteoscale

@@ -11,10 +11,15 @@
 #include "osteoscale/report.h"
 #include "osteoscale/summary_scenes.h"
 
+#include "folder_swap.h"
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
+#include <nlohmann/json.hpp>
+
 #include <chrono>
+#include <ctime>
 #include <map>
 #include <random>
 #include <set>
@@ -26,27 +31,46 @@ namespace fs = std::filesystem;
 
 namespace {
 
-/// Removes the staging folder unless the run completed.
-class StagingFolder {
- public:
-  explicit StagingFolder(const fs::path& destination) {
-    std::random_device entropy;
-    path_ = destination.parent_path() /
-            fmt::format(".{}.tmp-{}-{:08x}", destination.filename().string(), ::getpid(), entropy());
-    fs::create_directories(path_);
-  }
-  ~StagingFolder() {
-    std::error_code ec;
-    if (!path_.empty()) fs::remove_all(path_, ec);
-  }
-  StagingFolder(const StagingFolder&) = delete;
-  StagingFolder& operator=(const StagingFolder&) = delete;
-  const fs::path& path() const { return path_; }
-  void release() { path_.clear(); }
+std::string isoTimeNow() {
+  const std::time_t now = std::time(nullptr);
+  std::tm utc{};
+  gmtime_r(&now, &utc);
+  char text[32];
+  std::strftime(text, sizeof text, "%Y-%m-%dT%H:%M:%SZ", &utc);
+  return text;
+}
 
- private:
-  fs::path path_;
-};
+/// run.json: what made this folder (docs/outputs.md). Its "tool" key is the marker that
+/// lets a later run replace the folder.
+nlohmann::json runRecord(const Study& study, const RunOptions& options, const std::vector<fs::path>& inputs,
+                         const fs::path& staged, const std::string& started) {
+  nlohmann::json record;
+  record["tool"] = "osteoscale";
+  record["version"] = OSTEOSCALE_VERSION;
+  record["command"] = options.command;
+  record["study"] = study.file.string();
+  record["started"] = started;
+  record["finished"] = isoTimeNow();
+  record["inputs"] = nlohmann::json::array();
+  std::error_code ec;
+  for (const fs::path& input : inputs) {
+    const auto bytes = fs::file_size(input, ec);
+    record["inputs"].push_back({{"path", input.string()}, {"bytes", ec ? 0 : bytes}});
+  }
+  record["outputs"] = nlohmann::json::array();
+  for (const fs::directory_entry& entry : fs::recursive_directory_iterator(staged, ec)) {
+    if (entry.is_regular_file(ec) && entry.path().filename().string()[0] != '.') {
+      record["outputs"].push_back(entry.path().lexically_relative(staged).string());
+    }
+  }
+  record["bones"] = nlohmann::json::object();
+  for (const StudyBone& bone : study.bones) {
+    record["bones"][bone.body] = {{"mode", fitModeName(bone.fit.mode)},
+                                  {"reflection", reflectionModeName(bone.fit.reflection)},
+                                  {"mirror_plane", mirrorPlaneName(bone.fit.mirror_plane)}};
+  }
+  return record;
+}
 
 class Stopwatch {
  public:
@@ -78,25 +102,6 @@ LoadedSide loadSide(const BoneSource& source) {
   side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
   if (!source.mesh.empty()) side.mesh = readMesh(source.mesh, source.units);
   return side;
-}
-
-/// Refuses a destination that holds one of the inputs: replacing it would lose them.
-void checkDestination(const fs::path& destination, const std::vector<fs::path>& inputs) {
-  const fs::path target = fs::weakly_canonical(destination);
-  for (const fs::path& input : inputs) {
-    if (input.empty()) continue;
-    const fs::path in = fs::weakly_canonical(input);
-    auto t = target.begin();
-    auto i = in.begin();
-    while (t != target.end() && i != in.end() && *t == *i) {
-      ++t;
-      ++i;
-    }
-    if (t == target.end()) {
-      throw InvalidArgumentError(fmt::format("output folder '{}' holds the input '{}'; refusing to replace it",
-                                             destination.string(), input.string()));
-    }
-  }
 }
 
 std::vector<ViewSpec> viewsFor(const BoneSource& source, const LoadedSide& side, std::size_t count) {
@@ -350,31 +355,19 @@ void renderImage(const BoneWork& w, const Computation& c, SummaryImage image, Im
 
 void renderStudyImage(const Study& study, const std::string& body, SummaryImage image, ImageSize size,
                       const fs::path& png) {
-  std::vector<fs::path> inputs{study.file, study.atlas};
-  for (const StudyBone& bone : study.bones) {
-    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
-      inputs.push_back(source->mesh);
-      inputs.push_back(source->landmarks);
-    }
-  }
-  checkOutputsAreNotInputs({png}, inputs);
+  checkOutputsAreNotInputs({png}, studyInputs(study));
   const Computation c = compute(study);
   renderImage(boneOf(c, body), c, image, size, study.label_muscles, png);
 }
 
 RunResult runStudy(const Study& study, const RunOptions& options) {
-  const fs::path destination = options.output.value_or(study.output);
-  std::vector<fs::path> inputs{study.file, study.atlas};
-  for (const StudyBone& bone : study.bones) {
-    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
-      inputs.push_back(source->mesh);
-      inputs.push_back(source->landmarks);
-    }
-  }
-  checkDestination(destination, inputs);
+  const std::string started = isoTimeNow();
+  const fs::path destination = detail::normalisedOutputFolder(options.output.value_or(study.output));
+  const std::vector<fs::path> inputs = studyInputs(study);
+  detail::checkOutputFolder(destination, inputs);
   Computation c = compute(study);
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
-  StagingFolder staging(destination);
+  detail::StagingFolder staging(destination);
   const fs::path out = staging.path();
   for (const char* sub : {"fits", "crossval", "atlas", "images", "meshes"}) fs::create_directories(out / sub);
 
@@ -455,6 +448,8 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   for (const std::string& warning : result.warnings) summary += "  warning: " + warning + "\n";
   writeFileAtomically(out / "summary.txt", summary);
   result.timings.emplace_back("report", clock.lap());
+  // Last: the marker that makes the folder osteoscale's, so that a later run may replace it.
+  writeFileAtomically(out / detail::kRunMarker, formatJson(runRecord(study, options, inputs, out, started)));
 
   replaceFolder(out, destination);
   staging.release();

@@ -128,29 +128,14 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
     if (object.contains("mesh") || object.contains("landmarks")) {
       doc.fail(path, "give either a derivation or mesh and landmarks, not both");
     }
-    const fs::path derivation_file = resolved(folder, stringAt(doc, object, path, "derivation", true));
-    const LandmarkDerivation d = readLandmarkDerivation(derivation_file);
-    source.mesh = d.mesh;
-    source.landmarks = d.output;
-    if (d.mesh_unit != d.output_unit) {
-      doc.fail(path + ".derivation", fmt::format("the derivation's mesh is in {} but its landmarks in {}; give mesh, "
-                                                 "landmarks and units instead",
-                                                 unitName(d.mesh_unit), unitName(d.output_unit)));
-    }
-    source.units = d.mesh_unit;
-    source.frame = d.frame;
-    source.align_long_axis = d.align_long_axis;
+    source.derivation = resolved(folder, stringAt(doc, object, path, "derivation", true));
   } else {
     source.landmarks = resolved(folder, stringAt(doc, object, path, "landmarks", true));
     const std::string mesh = stringAt(doc, object, path, "mesh", false);
     if (!mesh.empty()) source.mesh = resolved(folder, mesh);
   }
   const std::string units = stringAt(doc, object, path, "units", false);
-  if (!units.empty()) {
-    const LengthUnit unit = parsed(doc, path + ".units", [&] { return parseLengthUnit(units); });
-    if (source.units && *source.units != unit) doc.fail(path + ".units", "contradicts the derivation's unit");
-    source.units = unit;
-  }
+  if (!units.empty()) source.units = parsed(doc, path + ".units", [&] { return parseLengthUnit(units); });
   source.side = stringAt(doc, object, path, "side", false);
   if (!source.side.empty() && source.side != "left" && source.side != "right") {
     doc.fail(path + ".side", fmt::format("'{}' is neither left nor right", source.side));
@@ -160,7 +145,51 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
 
 }  // namespace
 
-Study readStudy(const fs::path& path) { return parseStudy(readFile(path), path); }
+void loadDerivations(Study& study) {
+  for (StudyBone& bone : study.bones) {
+    for (auto& [side, source] : {std::pair<const char*, BoneSource*>{"specimen", &bone.specimen},
+                                 std::pair<const char*, BoneSource*>{"subject", &bone.subject}}) {
+      if (source->derivation.empty()) continue;
+      const std::string where = fmt::format("{}.{}.derivation", side, bone.body);
+      const LandmarkDerivation d = readLandmarkDerivation(source->derivation);
+      if (d.mesh_unit != d.output_unit) {
+        throw ParseError(study.file.string(), 0,
+                         fmt::format("'{}': the derivation's mesh is in {} but its landmarks in {}; give mesh, "
+                                     "landmarks and units instead",
+                                     where, unitName(d.mesh_unit), unitName(d.output_unit)));
+      }
+      if (source->units && *source->units != d.mesh_unit) {
+        throw ParseError(study.file.string(), 0,
+                         fmt::format("'{}.{}.units': {} contradicts the derivation's unit, {}", side, bone.body,
+                                     unitName(*source->units), unitName(d.mesh_unit)));
+      }
+      source->mesh = d.mesh;
+      source->landmarks = d.output;
+      source->rules = d.rules;
+      source->units = d.mesh_unit;
+      source->frame = d.frame;
+      source->align_long_axis = d.align_long_axis;
+    }
+  }
+}
+
+std::vector<fs::path> studyInputs(const Study& study) {
+  std::vector<fs::path> inputs{study.file, study.atlas};
+  for (const StudyBone& bone : study.bones) {
+    for (const BoneSource* source : {&bone.specimen, &bone.subject}) {
+      for (const fs::path* p : {&source->mesh, &source->landmarks, &source->derivation, &source->rules}) {
+        if (!p->empty()) inputs.push_back(*p);
+      }
+    }
+  }
+  return inputs;
+}
+
+Study readStudy(const fs::path& path) {
+  Study study = parseStudy(readFile(path), path);
+  loadDerivations(study);
+  return study;
+}
 
 Study parseStudy(std::string_view text, const fs::path& path) {
   const Document doc = load(text, path);
@@ -172,6 +201,9 @@ Study parseStudy(std::string_view text, const fs::path& path) {
   study.name = stringAt(doc, root, "", "name", true);
   study.description = stringAt(doc, root, "", "description", false);
   study.output = resolved(folder, stringAt(doc, root, "", "output", true));
+  if (study.output.filename().empty() || study.output.filename() == "..") {
+    study.output = study.output.parent_path();  // "out/" names the folder out
+  }
 
   if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
   const nlohmann::json& atlas = root["atlas"];
@@ -192,6 +224,10 @@ Study parseStudy(std::string_view text, const fs::path& path) {
   for (const auto& [body, specimen] : root["specimen"].items()) {
     StudyBone bone;
     bone.body = body;
+    parsed(doc, "specimen." + body, [&] {
+      checkFileNameComponent(body, "bone");
+      return 0;
+    });
     bone.specimen = boneSource(doc, specimen, "specimen." + body, folder);
     if (!root["subject"].contains(body)) doc.fail("subject." + body, "missing: the specimen has this bone, the subject not");
     bone.subject = boneSource(doc, root["subject"][body], "subject." + body, folder);
