@@ -46,38 +46,18 @@ Data makeData(Eigen::Index n) {
 /// every diagnostic is computed, but no storage is allocated after the first call.
 void BM_Fit(benchmark::State& state) {
   const Data d = makeData(state.range(0));
-  osteoscale::FitResult fit;
-  for (auto _ : state) {
-    osteoscale::fitSimilarity(d.source, d.target, d.weights, {}, {}, fit);
-    benchmark::DoNotOptimize(fit);
-  }
-}
-
-/// The same call returning a new result each time: its allocations counted.
-void BM_FitFresh(benchmark::State& state) {
-  const Data d = makeData(state.range(0));
   for (auto _ : state) {
     osteoscale::FitResult fit = osteoscale::fitSimilarity(d.source, d.target, d.weights);
     benchmark::DoNotOptimize(fit);
   }
 }
 
-/// Breakdown of BM_Fit: the one pass over the data ...
+/// Breakdown of BM_Fit: the one pass over the data.
 void BM_FitMoments(benchmark::State& state) {
   const Data d = makeData(state.range(0));
   for (auto _ : state) {
     osteoscale::CentredMoments m = osteoscale::computeMoments(d.source, d.target, d.weights);
     benchmark::DoNotOptimize(m);
-  }
-}
-
-/// ... and the 3 x 3 solve from the moments (quaternion solver, degeneracy screens).
-void BM_FitSolve(benchmark::State& state) {
-  const Data d = makeData(state.range(0));
-  const osteoscale::CentredMoments m = osteoscale::computeMoments(d.source, d.target, d.weights);
-  for (auto _ : state) {
-    osteoscale::MomentSolution solution = osteoscale::solveFromMoments(m, {});
-    benchmark::DoNotOptimize(solution);
   }
 }
 
@@ -163,9 +143,7 @@ void BM_Memcpy(benchmark::State& state) {
 }  // namespace
 
 BENCHMARK(BM_Fit)->Arg(6)->Arg(36)->Arg(1000);
-BENCHMARK(BM_FitFresh)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_FitMoments)->Arg(6)->Arg(36)->Arg(1000);
-BENCHMARK(BM_FitSolve)->Arg(6);
 BENCHMARK(BM_EigenUmeyama)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_VtkLandmark)->Arg(6)->Arg(36)->Arg(1000);
 BENCHMARK(BM_LooFast)->Arg(36)->Arg(1000);

@@ -39,26 +39,21 @@ osteoscale_module(landmarks
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml)
 
 osteoscale_module(fit
-  SOURCES src/fit/moments.cpp src/fit/sum_kernels.cpp src/fit/quaternion_solver.cpp src/fit/fold_solver_avx2.cpp
-          src/fit/similarity_fit.cpp src/fit/held_out.cpp
-          src/fit/helical.cpp src/fit/error_prediction.cpp
+  SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
-# The AVX2/FMA loops of a fit, chosen at run time (per-function target attributes, so
-# the library keeps the x86-64 baseline).
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID MATCHES "GNU|Clang")
-  target_sources(osteoscale_fit PRIVATE src/fit/sum_kernels_avx2.cpp)
-  target_compile_definitions(osteoscale_fit PRIVATE OSTEOSCALE_AVX2_KERNELS)
-endif()
 
+# Leave-one-out solves each fold from downdated moments with the fit's private solver
+# (src/fit/moment_solver.h), and owns the error prediction.
 osteoscale_module(crossval
-  SOURCES src/crossval/leave_one_out.cpp
+  SOURCES src/crossval/leave_one_out.cpp src/crossval/error_prediction.cpp
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt)
+target_include_directories(osteoscale_crossval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 
 osteoscale_module(scaling
   SOURCES src/scaling/atlas_csv.cpp src/scaling/scale_atlas.cpp
-  PUBLIC_DEPS osteoscale::fit
+  PUBLIC_DEPS osteoscale::crossval
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(simulation
@@ -100,13 +95,3 @@ osteoscale_module(pipeline
 target_compile_definitions(osteoscale_pipeline PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
-
-# Leave-one-out builds a record per fold, and a fit clears and copies its small result
-# objects (the landmark names among them, the moment pass's 30 sums); GCC's generic tuning
-# does each with "rep stos" or "rep movs", whose start-up costs more than the small
-# object. Measured in bench/.
-if(CMAKE_SYSTEM_PROCESSOR MATCHES "^(x86_64|AMD64|amd64)$" AND CMAKE_CXX_COMPILER_ID STREQUAL "GNU")
-  target_compile_options(osteoscale_crossval PRIVATE -mstringop-strategy=unrolled_loop)
-  set_source_files_properties(src/fit/similarity_fit.cpp src/fit/moments.cpp
-                              PROPERTIES COMPILE_OPTIONS -mstringop-strategy=unrolled_loop)
-endif()

@@ -13,17 +13,9 @@ function(osteoscale_test name)
 endfunction()
 
 osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp fast_path_test.cpp LIBS osteoscale::fit)
-# The fast-path tests call the fit module's private loops directly.
+# The fast-path tests hold the quaternion solver to the SVD through the fit module's
+# private seam (src/fit/moment_solver.h).
 target_include_directories(fit_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/fit)
-# The same suites on the portable loops and the one-fold-at-a-time fallback, which an
-# AVX2 machine would otherwise never run; and on the AVX2 (four-lane, 16-register)
-# versions, which an AVX-512 machine would otherwise never run.
-foreach(suite fit_tests crossval_tests)
-  add_test(NAME ${suite}_portable COMMAND ${suite})
-  set_tests_properties(${suite}_portable PROPERTIES ENVIRONMENT "OSTEOSCALE_NO_AVX2=1")
-  add_test(NAME ${suite}_avx2 COMMAND ${suite})
-  set_tests_properties(${suite}_avx2 PROPERTIES ENVIRONMENT "OSTEOSCALE_NO_AVX512=1")
-endforeach()
 osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_test.cpp LIBS osteoscale::landmarks)
 osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)

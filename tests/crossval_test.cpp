@@ -51,6 +51,47 @@ void expectFoldsAgree(const CrossValidationResult& fast, const CrossValidationRe
   }
 }
 
+TEST(Downdate, DowndatedMomentsAreThoseOfTheOtherLandmarks) {
+  std::mt19937_64 rng(21);
+  const Eigen::Index n = 12;
+  const Eigen::Matrix3Xd x = randomPoints(rng, n, 80.0, Eigen::Vector3d(1e4, -300, 50));
+  const Eigen::Matrix3Xd y = randomPoints(rng, n, 90.0, Eigen::Vector3d(-20, 4e3, 7));
+  const Eigen::VectorXd w = (Eigen::VectorXd::Random(n).array() + 1.5).matrix();
+  const CentredMoments full = computeMoments(x, y, w);
+  for (Eigen::Index j = 0; j < n; ++j) {
+    Eigen::VectorXd others = w;
+    others(j) = 0.0;
+    const CentredMoments direct = computeMoments(x, y, others);
+    const CentredMoments down =
+        downdatedMoments(full, x.col(j) - full.source_mean, y.col(j) - full.target_mean, w(j) * w(j));
+    EXPECT_EQ(down.count, direct.count);
+    EXPECT_NEAR(down.total_weight, direct.total_weight, 1e-12 * direct.total_weight);
+    // Means relative to the full set's; second moments of ~100 mm spreads.
+    EXPECT_LT((down.source_mean + full.source_mean - direct.source_mean).norm(), 1e-9) << j;
+    EXPECT_LT((down.target_mean + full.target_mean - direct.target_mean).norm(), 1e-9) << j;
+    EXPECT_LT((down.cross_dispersion - direct.cross_dispersion).norm(), 1e-9 * direct.cross_dispersion.norm()) << j;
+    EXPECT_LT((down.source_scatter - direct.source_scatter).norm(), 1e-9 * direct.source_scatter.norm()) << j;
+    EXPECT_LT((down.target_scatter - direct.target_scatter).norm(), 1e-9 * direct.target_scatter.norm()) << j;
+  }
+}
+
+TEST(ErrorPrediction, ClosedFormTreEqualsThePrincipalAxesFormula) {
+  std::mt19937_64 rng(16);
+  for (int trial = 0; trial < 50; ++trial) {
+    Eigen::Matrix3Xd x = randomPoints(rng, 8, 60.0);
+    x.row(trial % 3) *= 0.2;  // anisotropic configurations
+    const CentredMoments m = computeMoments(x, x, Eigen::VectorXd::Ones(8));
+    const Eigen::Vector3d target = randomPoints(rng, 1, 150.0).col(0);
+    const double expected = FiducialConfiguration::fromSourceMoments(m).predictTre(target, 0.7);
+    EXPECT_NEAR(predictTre(m, target, 0.7), expected, 1e-12 * expected) << trial;
+    const double fre = 0.6;
+    EXPECT_NEAR(predictTreFromFre(m, target, fre, FitMode::Similarity),
+                FiducialConfiguration::fromSourceMoments(m).predictTre(target, estimateFle(fre, 8, FitMode::Similarity)),
+                1e-12 * expected)
+        << trial;
+  }
+}
+
 TEST(LeaveOneOut, FastAndNaivePathsAgreeOnRandomConfigurations) {
   std::mt19937_64 rng(41);
   std::uniform_real_distribution<double> weight(0.2, 2.0);

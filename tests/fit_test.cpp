@@ -2,6 +2,8 @@
 #include "osteoscale/helical.h"
 #include "test_support.h"
 
+#include "moment_solver.h"
+
 #include <gtest/gtest.h>
 
 #include <cmath>
@@ -51,7 +53,7 @@ TEST(SimilarityFit, RecoversKnownSimilarityTransforms) {
     EXPECT_NEAR(fit.transform.scale, s, 1e4 * kEps * s * (1.0 + 100.0 / extent)) << "trial " << trial;
     EXPECT_LT(maxDiff(fit.transform.rotation, k.R), 1e4 * kEps * (1.0 + 100.0 / extent)) << "trial " << trial;
     EXPECT_LT((fit.transform.translation - k.v).norm(), 1e4 * kEps * coordinate_scale * (1.0 + 100.0 / extent));
-    EXPECT_NEAR(fit.determinant, 1.0, 1e-12);
+    EXPECT_NEAR(fit.transform.determinant(), 1.0, 1e-12);
     EXPECT_FALSE(fit.reflection_corrected);
     EXPECT_LT(fit.rms, 1e4 * kEps * coordinate_scale);
   }
@@ -108,7 +110,7 @@ TEST(Reflection, ProperFitOfMirroredDataReportsTheCorrection) {
   std::mt19937_64 rng(4);
   const Known k = makeKnown(rng, 10, 100.0, 1.2, /*mirror=*/true);
   const FitResult fit = fitSimilarity(k.x, k.y, ones(10));
-  EXPECT_NEAR(fit.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(fit.transform.determinant(), 1.0, 1e-12);
   EXPECT_TRUE(fit.reflection_corrected);
   EXPECT_FALSE(fit.mirrored);
   EXPECT_GT(fit.rms, 1.0);  // a rotation cannot fit a mirror image
@@ -123,7 +125,7 @@ TEST(Reflection, AllowRecoversAMirrorFromFourOrMoreNonCoplanarPoints) {
   for (Eigen::Index n : {4, 5, 10, 40}) {
     const Known k = makeKnown(rng, n, 100.0, 0.9, /*mirror=*/true);
     const FitResult fit = fitSimilarity(k.x, k.y, ones(n), options);
-    EXPECT_NEAR(fit.determinant, -1.0, 1e-12) << n;
+    EXPECT_NEAR(fit.transform.determinant(), -1.0, 1e-12) << n;
     EXPECT_TRUE(fit.mirrored);
     EXPECT_FALSE(fit.reflection_corrected);
     EXPECT_LT(maxDiff(fit.transform.rotation, k.R), 1e-11);
@@ -143,7 +145,7 @@ TEST(Reflection, AllowKeepsAProperRotationWhenItFitsBetter) {
   options.reflection = ReflectionMode::Allow;
   const Known k = makeKnown(rng, 8, 100.0, 1.1);
   const FitResult fit = fitSimilarity(k.x, k.y, ones(8), options);
-  EXPECT_NEAR(fit.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(fit.transform.determinant(), 1.0, 1e-12);
   ASSERT_TRUE(fit.handedness.has_value());
   EXPECT_FALSE(fit.handedness->mirror_chosen);
   EXPECT_LT(fit.handedness->proper_rms, 1e-9);
@@ -172,7 +174,7 @@ TEST(Reflection, ForceWorksWithEachPlane) {
     options.reflection = ReflectionMode::Force;
     options.mirror_plane = plane;
     const FitResult fit = fitSimilarity(k.x, k.y, ones(6), options);
-    EXPECT_NEAR(fit.determinant, -1.0, 1e-12);
+    EXPECT_NEAR(fit.transform.determinant(), -1.0, 1e-12);
     ASSERT_TRUE(fit.mirror_plane.has_value());
     EXPECT_EQ(*fit.mirror_plane, plane);
     // Whichever plane is reflected, the remaining rotation absorbs the difference.
@@ -213,7 +215,7 @@ TEST(Weights, ZeroWeightIsTheSameAsRemovingTheLandmark) {
   EXPECT_LT(maxDiff(with_zero.transform.rotation, removed.transform.rotation), 1e-14);
   EXPECT_LT((with_zero.transform.translation - removed.transform.translation).norm(), 1e-11);
   EXPECT_NEAR(with_zero.rms, removed.rms, 1e-12);
-  EXPECT_EQ(with_zero.used_landmarks, 6);
+  EXPECT_EQ(with_zero.usedLandmarks(), 6);
   EXPECT_EQ(with_zero.landmarkCount(), 7);  // still reported, as a prediction
 }
 
@@ -287,7 +289,7 @@ TEST(Weights, NegativeZeroIsAMissingLandmarkNotAnError) {
   w(0) = -0.0;
   w(3) = -0.0;
   const FitResult fit = fitSimilarity(k.x, k.y, w);
-  EXPECT_EQ(fit.used_landmarks, 3);
+  EXPECT_EQ(fit.usedLandmarks(), 3);
   EXPECT_NEAR(fit.transform.scale, k.s, 1e-12);
 }
 
@@ -302,7 +304,7 @@ TEST(Weights, EqualWeightsOfAnyValueGiveTheUnweightedFit) {
     EXPECT_LT((fit.transform.rotation - ones_fit.transform.rotation).norm(), 1e-13) << w;
     EXPECT_LT((fit.residuals - ones_fit.residuals).norm(), 1e-10) << w;
     EXPECT_NEAR(fit.rms, ones_fit.rms, 1e-12 * ones_fit.rms) << w;  // RMS is normalised by W
-    EXPECT_NEAR(fit.total_weight, 11 * w * w, 1e-12 * 11 * w * w) << w;
+    EXPECT_NEAR(fit.moments.total_weight, 11 * w * w, 1e-12 * 11 * w * w) << w;
   }
 }
 
@@ -337,8 +339,8 @@ TEST(Result, InverseMapsTargetBackToSource) {
   FitOptions options;
   options.reflection = ReflectionMode::Allow;
   const FitResult fit = fitSimilarity(k.x, k.y, ones(8), options);
-  EXPECT_LT(maxDiff(fit.inverse.apply(k.y), k.x), 1e-10);
-  EXPECT_NEAR(fit.inverse.scale * fit.transform.scale, 1.0, 1e-15);
+  EXPECT_LT(maxDiff(fit.transform.inverse().apply(k.y), k.x), 1e-10);
+  EXPECT_NEAR(fit.transform.inverse().scale * fit.transform.scale, 1.0, 1e-15);
 }
 
 TEST(Result, ApplyToMatchesApplyAndWorksInPlace) {
@@ -394,17 +396,16 @@ TEST(Result, HelicalAnglesAreThoseOfTheProperPartInEveryModeAndSolver) {
     Known k = makeKnown(rng, 8, 100.0, 1.2, mirror);
     k.y += randomPoints(rng, 8, 1.0);
     for (const ReflectionMode reflection : {ReflectionMode::Forbid, ReflectionMode::Allow, ReflectionMode::Force}) {
-      for (const RotationSolver solver : {RotationSolver::Fast, RotationSolver::ReferenceSvd}) {
+      for (const auto solver : {detail::RotationSolver::Fast, detail::RotationSolver::ReferenceSvd}) {
         FitOptions options;
         options.reflection = reflection;
         options.mirror_plane = MirrorPlane::Y;
-        options.solver = solver;
-        const FitResult fit = fitSimilarity(k.x, k.y, ones(8), options);
+        const FitResult fit = detail::fitSimilarityWith(k.x, k.y, ones(8), options, {}, solver);
         const Eigen::Matrix3d proper =
             fit.mirrored ? Eigen::Matrix3d(fit.transform.rotation * reflectionMatrix(MirrorPlane::Y))
                          : fit.transform.rotation;
         EXPECT_EQ(fit.mirrored, reflection == ReflectionMode::Force || (reflection == ReflectionMode::Allow && mirror));
-        EXPECT_EQ(fit.used_svd, solver == RotationSolver::ReferenceSvd);
+        EXPECT_EQ(fit.used_svd, solver == detail::RotationSolver::ReferenceSvd);
         EXPECT_LT((fit.helical_angles_deg - helicalVector(proper) * 180.0 / M_PI).norm(), 1e-10)
             << "mirror " << mirror << ", mode " << reflectionModeName(reflection) << ", svd " << fit.used_svd;
         EXPECT_GT(fit.helical_angles_deg.norm(), 1.0);
@@ -496,7 +497,7 @@ TEST(Degenerate, ForbidWithCoplanarMirroredDataIsTheEq24Case) {
       0, 0, 0, 0, 0;
   const Eigen::Matrix3Xd y = reflectionMatrix(MirrorPlane::X) * x;
   const FitResult fit = fitSimilarity(x, y, ones(5));
-  EXPECT_NEAR(fit.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(fit.transform.determinant(), 1.0, 1e-12);
   EXPECT_LT(fit.rms, 1e-12);
 }
 
@@ -565,9 +566,9 @@ TEST(BundledSpecimens, Gait2392TibiaRecoversOpenSimsScaleFactor) {
   FitOptions options;
   options.reflection = ReflectionMode::Allow;
   const FitResult fit = fitSimilarity(matchLandmarks(generic, subject), options);
-  EXPECT_EQ(fit.used_landmarks, 21);
+  EXPECT_EQ(fit.usedLandmarks(), 21);
   EXPECT_NEAR(fit.transform.scale, 0.988523, 2e-6);
-  EXPECT_NEAR(fit.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(fit.transform.determinant(), 1.0, 1e-12);
   EXPECT_FALSE(fit.handedness->mirror_chosen);
   EXPECT_LT(fit.transform.translation.norm(), 1e-3);       // mm
   EXPECT_LT(fit.helical_angles_deg.norm(), 1e-4);          // degrees

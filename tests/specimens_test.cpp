@@ -79,14 +79,14 @@ TEST(Specimens, AllowPicksTheMirrorForTheLeftTibiaAndNotForTheRight) {
   const FitResult left = fitTibia("vhf-left/tibia_l.landmarks.csv", ReflectionMode::Allow);
   ASSERT_TRUE(left.handedness.has_value());
   EXPECT_TRUE(left.handedness->mirror_chosen);
-  EXPECT_NEAR(left.determinant, -1.0, 1e-12);
+  EXPECT_NEAR(left.transform.determinant(), -1.0, 1e-12);
   EXPECT_NEAR(left.rms, 12.03, 0.01);  // mm, the figure in the README
   EXPECT_GT(left.handedness->proper_rms, 2.0 * left.rms);
   EXPECT_NEAR(left.transform.scale, 0.884, 0.001);  // the VHF tibia is 335 mm long, gait2392's 387 mm
 
   const FitResult right = fitTibia("vhf-right/tibia_r.landmarks.csv", ReflectionMode::Allow);
   EXPECT_FALSE(right.handedness->mirror_chosen);
-  EXPECT_NEAR(right.determinant, 1.0, 1e-12);
+  EXPECT_NEAR(right.transform.determinant(), 1.0, 1e-12);
   EXPECT_NEAR(right.rms, 10.77, 0.01);
 }
 

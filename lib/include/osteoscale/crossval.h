@@ -64,11 +64,20 @@ struct CrossValidationResult {
   CrossValidationSummary summary;
 };
 
-/// Leave-one-out in O(n) by downdating the sums (notes/math.md). Points are first
-/// centred on the full-set centroid, so the subtraction keeps its precision.
+/// Leave-one-out in O(n) by downdating the sums (docs/math.md, "Leave-one-out"). Points
+/// are first centred on the full-set centroid, so the subtraction keeps its precision.
 /// @throws the input errors of fitSimilarity() (sizes, weights, non-finite coordinates)
 ///         and TooFewLandmarksError when fewer than 4 landmarks have weight > 0.
 CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidationOptions& options = {});
+
+/// The moments of all landmarks but one, from those of the full set in O(1) by
+/// subtracting its terms, about the full set's centroid (docs/math.md, "Leave-one-out").
+/// @param full  the moments of all landmarks (computeCheckedMoments())
+/// @param x, y  the landmark left out, relative to full.source_mean and full.target_mean
+/// @param w2    its w^2 (> 0)
+/// @return the others' moments, their means relative to the full set's.
+CentredMoments downdatedMoments(const CentredMoments& full, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
+                                double w2);
 
 /// The same by n full refits with fitSimilarity(): the reference for tests and benchmarks.
 CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossValidationOptions& options = {});

@@ -39,16 +39,6 @@ enum class ReflectionMode {
 /// A coordinate plane of the source frame: X is the plane x = 0 (x is negated), etc.
 enum class MirrorPlane { X, Y, Z };
 
-/// How the 3 x 3 step (the rotation from C) is solved.
-enum class RotationSolver {
-  /// Horn's quaternion eigenproblem by Halley's method on Theobald's QCP quartic where the
-  /// dominant eigenvalue is well separated, so the result is exact to rounding; the
-  /// SVD wherever it is not (near-collinear, near-coplanar in Allow mode, a small gap).
-  Fast,
-  /// Always the SVD of eq. (20): the reference the fast path is tested against.
-  ReferenceSvd,
-};
-
 /// Options of a fit.
 struct FitOptions {
   FitMode mode = FitMode::Similarity;
@@ -62,7 +52,6 @@ struct FitOptions {
   /// Allow mode: warn that handedness is weakly determined when the losing candidate's
   /// RMS residual is less than this multiple of the winner's.
   double handedness_warning_ratio = 2.0;
-  RotationSolver solver = RotationSolver::Fast;
 };
 
 /// y = s R x + v.
@@ -74,8 +63,8 @@ struct SimilarityTransform {
   Eigen::Vector3d apply(const Eigen::Vector3d& x) const { return scale * (rotation * x) + translation; }
   /// Maps every column of @p points.
   Eigen::Matrix3Xd apply(const Eigen::Matrix3Xd& points) const;
-  /// Maps every column of @p points into @p out (already of the same size; may be
-  /// @p points itself), without allocating: one streaming pass over the data.
+  /// Maps every column of @p points into @p out (resized if needed; may be @p points
+  /// itself): one pass over the data.
   void applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const;
   /// x = (1/s) R^T (y - v).
   SimilarityTransform inverse() const;
@@ -98,11 +87,10 @@ struct CentredMoments {
   Eigen::Matrix3d target_scatter = Eigen::Matrix3d::Zero();
 };
 
-/// Computes the moments in one fused pass about the first landmark with w > 0, then
-/// centres them (C = S/W - ybar' xbar'^T about that origin): the shift keeps full
-/// precision for coordinates far from the origin, since the sums are then of the
-/// spread, not of the offset. Columns with weight 0 are skipped entirely, so their
-/// coordinates may even be non-finite.
+/// Computes the moments in one pass about the first landmark with w > 0, then centres
+/// them (docs/math.md, "Moments"): the shift keeps full precision for coordinates far
+/// from the origin. Columns with weight 0 are skipped, so their coordinates may even be
+/// non-finite. Unchecked: see computeCheckedMoments().
 CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                               const Eigen::VectorXd& weights);
 
@@ -117,64 +105,6 @@ struct HandednessDecision {
   double ratio() const;
 };
 
-/// The transform and decisions that follow from the moments alone.
-struct MomentSolution {
-  SimilarityTransform transform;
-  bool used_svd = false;  ///< the SVD decided (RotationSolver::ReferenceSvd, or the fast path declined)
-  bool reflection_corrected = false;  ///< eq. 24 turned a det -1 optimum into det +1
-  bool mirrored = false;              ///< det R = -1
-  double rms_from_moments = 0.0;      ///< sqrt(E_min / W), mm
-  /// Helical vector theta n of R, of its proper part R_p = R M for a mirror (M across
-  /// FitOptions::mirror_plane), radians: from the fast solver's quaternion, or from R.
-  Eigen::Vector3d helical_vector = Eigen::Vector3d::Zero();
-  std::optional<HandednessDecision> handedness;  ///< Allow mode only
-  /// Allow mode: the best candidate of the other handedness.
-  std::optional<SimilarityTransform> rival;
-};
-
-/// Solves the fit from moments (eqs. 20, 24, 27 corrected, 28).
-/// @param context  describes the landmarks in error messages, e.g. "landmarks [a, b, c]".
-/// @param near     the solution for nearby moments (a leave-one-out fold's full set), to
-///                 start the fast solver's iteration from; the result does not depend on it
-///                 beyond rounding, only the number of iterations does.
-/// @throws TooFewLandmarksError, CoincidentPointsError, CollinearPointsError,
-///         RankDeficientError, HandednessUndecidableError
-MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context = "the landmarks", const MomentSolution* near = nullptr);
-
-/// Leave-one-out's folds (notes/math.md): the moments of all landmarks but one, from those
-/// of the full set in O(1) by subtracting its terms, about the full set's centroid (where
-/// the first sums vanish, so nothing cancels far from the origin).
-/// @param full  the moments of all landmarks (computeCheckedMoments())
-/// @param x, y  the landmark left out, relative to full.source_mean and full.target_mean
-/// @param w2    its w^2 (> 0)
-/// @return the others' moments, their means relative to the full set's.
-CentredMoments downdatedMoments(const CentredMoments& full, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
-                                double w2);
-
-/// What the fit to all landmarks but one says about the one left out.
-struct HeldOutPrediction {
-  /// false where the fast path declined (Allow mode, the reference solver, a near-degenerate
-  /// fold, no AVX2): solve that fold with solveFromMoments(downdatedMoments(...)), which
-  /// also names what is wrong. The other fields are then unspecified.
-  bool solved = false;
-  bool mirrored = false;
-  Eigen::Vector3d predicted = Eigen::Vector3d::Zero();  ///< the fold's s R x_j + v, target frame, mm
-  double rms = 0.0;            ///< RMS residual of the fold's fit, from its moments, mm
-  /// TRE predicted at x_j from the fold's landmarks and its RMS (predictTreFromFre()), mm
-  double predicted_tre = 0.0;
-};
-
-/// The leave-one-out folds of the landmarks at @p columns (each with w > 0): for each, what
-/// solveFromMoments(downdatedMoments(...), options, ..., &near) gives on its fast path, and
-/// its map of the left-out source point, four folds at a time on AVX2 lanes.
-/// @param full  computeCheckedMoments() of all landmarks
-/// @param near  the full set's solution (of @p full with zero means), Newton's warm start
-/// @param predictions  count entries, all overwritten.
-void predictHeldOut(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
-                    const CentredMoments& full, const MomentSolution& near, const FitOptions& options,
-                    const Eigen::Index* columns, std::size_t count, HeldOutPrediction* predictions);
-
 /// One landmark's residual after the fit: s R x + v - y (a view of FitResult's columns).
 struct LandmarkResidual {
   std::string name;
@@ -186,9 +116,7 @@ struct LandmarkResidual {
 /// Everything a fit reports.
 struct FitResult {
   FitOptions options;
-  SimilarityTransform transform;  ///< source -> target
-  SimilarityTransform inverse;    ///< target -> source
-  double determinant = 1.0;
+  SimilarityTransform transform;  ///< source -> target; its inverse() maps back
   bool reflection_corrected = false;
   bool mirrored = false;
   /// Force: the plane reflected across. Allow with a mirror chosen: the plane of the
@@ -205,10 +133,9 @@ struct FitResult {
   /// Helical vector theta n of R (of its proper part R_p for a mirror), degrees.
   Eigen::Vector3d helical_angles_deg = Eigen::Vector3d::Zero();
   std::optional<HandednessDecision> handedness;
-  Eigen::Index used_landmarks = 0;  ///< w > 0
-  double total_weight = 0.0;        ///< sum w_i^2
   std::vector<std::string> unmatched;  ///< names on one side only (filled by the LandmarkPairs overload)
-  CentredMoments moments;              ///< of the landmarks with w > 0, for error prediction
+  /// Of the landmarks with w > 0 (their count, W = sum w^2), for error prediction.
+  CentredMoments moments;
   std::vector<std::string> warnings;   ///< human-readable, each a full sentence
 
   /// Singular values of C, descending (eq. 20), by the SVD on request: the fast solver
@@ -216,6 +143,8 @@ struct FitResult {
   Eigen::Vector3d singularValues() const;
 
   Eigen::Index landmarkCount() const { return residuals.cols(); }
+  /// Landmarks with w > 0.
+  Eigen::Index usedLandmarks() const { return moments.count; }
   /// |residual| of landmark i, mm.
   double distance(Eigen::Index i) const { return residuals.col(i).norm(); }
   /// The name given, or "#i" (1-based) when the fit had none.
@@ -234,23 +163,21 @@ FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& 
                         const Eigen::VectorXd& weights, const FitOptions& options = {},
                         const std::vector<std::string>& names = {});
 
-/// The same fit into @p result, reusing its storage: refitting landmark sets of the same
-/// size (bootstrap, simulation, many subjects) allocates nothing. @p result is
-/// overwritten entirely, also when the fit throws (it is then unspecified).
-void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
-                   const FitOptions& options, const std::vector<std::string>& names, FitResult& result);
-
 /// Checks what fitSimilarity() checks before it fits: equal sizes, weights finite and
 /// >= 0, finite coordinates wherever w > 0.
 /// @throws InvalidArgumentError, InvalidWeightError, NonFiniteCoordinateError
 void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                        const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
 
-/// computeMoments() with the checks of validateFitInputs(), which ride on the one pass:
-/// a non-finite coordinate (w > 0) or weight makes the sums non-finite, and only then is
-/// the data searched again for the landmark to name.
+/// Checks only the sizes: @throws InvalidArgumentError naming them.
+void validateFitSizes(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                      const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
+
+/// computeMoments() with the checks of validateFitInputs(): a non-finite coordinate
+/// (w > 0) or weight makes the sums non-finite, and only then is the data searched for
+/// the landmark to name.
 /// @throws the errors of validateFitInputs(), and InvalidArgumentError when finite
-///         coordinates are too large to square.
+///         coordinates or weights are too large (or weights too small) to square.
 CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                                      const Eigen::VectorXd& weights, const std::vector<std::string>& names = {});
 

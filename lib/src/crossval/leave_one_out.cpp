@@ -1,8 +1,11 @@
 // Leave-one-out cross-validation (Challis 1995, Application 2 and Table 1), in O(n) by
-// downdating the moment sums (notes/math.md), and by naive refits for reference.
+// downdating the moment sums (docs/math.md, "Leave-one-out"), and by naive refits for
+// reference.
 
 #include "osteoscale/crossval.h"
 #include "osteoscale/error_prediction.h"
+
+#include "fit/moment_solver.h"
 
 #include <fmt/format.h>
 
@@ -35,60 +38,26 @@ void completeFold(CrossValidationFold& fold) {
   }
 }
 
-/// The quantities summarised over the folds, in the order of fold values below.
-constexpr int kQuantities = 8;  // distance, predicted TRE, relative difference x y z, |error| x y z
-
-/// The largest of n >= 1 values, with four partial maxima: one chain of n dependent
-/// comparisons costs more than the selection it follows.
-double maxOf(const double* values, std::size_t n) {
-  double max4[4] = {values[0], values[0], values[0], values[0]};
-  std::size_t i = 0;
-  for (; i + 4 <= n; i += 4) {
-    for (int k = 0; k < 4; ++k) max4[k] = values[i + k] > max4[k] ? values[i + k] : max4[k];
-  }
-  for (; i < n; ++i) max4[0] = values[i] > max4[0] ? values[i] : max4[0];
-  return std::max(std::max(max4[0], max4[1]), std::max(max4[2], max4[3]));
-}
-
-/// Mean, median, max and RMS of the finite ones of the n values at @p values, which are
-/// reordered: one pass moves the finite values to the front and sums them, their squares
-/// and their maximum (four partial results each, so that none is one serial chain), then
-/// the median is found by selection, O(n).
-FoldStatistics statisticsOf(double* values, std::size_t n) {
-  const double lowest = -std::numeric_limits<double>::infinity();
-  double sum4[4] = {0, 0, 0, 0}, squares4[4] = {0, 0, 0, 0}, max4[4] = {lowest, lowest, lowest, lowest};
-  std::size_t finite = 0;
-  const auto take = [&](double v, int k) {
-    const bool is_finite = std::isfinite(v);
-    values[finite] = v;
-    finite += is_finite ? 1 : 0;
-    const double u = is_finite ? v : 0.0;
-    sum4[k] += u;
-    squares4[k] += u * u;
-    max4[k] = is_finite && v > max4[k] ? v : max4[k];
-  };
-  std::size_t i = 0;
-  for (; i + 4 <= n; i += 4) {
-    for (int k = 0; k < 4; ++k) take(values[i + k], k);
-  }
-  for (; i < n; ++i) take(values[i], 0);
-  if (finite == 0) {
+/// Mean, median, max and RMS of the finite ones of @p values (reordered by the median's
+/// selection, O(n)).
+FoldStatistics statisticsOf(std::vector<double> values) {
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
+  if (values.empty()) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  const double sum = (sum4[0] + sum4[1]) + (sum4[2] + sum4[3]);
-  const double sum_squares = (squares4[0] + squares4[1]) + (squares4[2] + squares4[3]);
-  const double max = std::max(std::max(max4[0], max4[1]), std::max(max4[2], max4[3]));
-  double* middle = values + finite / 2;
-  std::nth_element(values, middle, values + finite);
-  double median = *middle;
-  // Even count: the other middle value is the largest of the lower half.
-  if (finite % 2 == 0) median = 0.5 * (median + maxOf(values, finite / 2));
+  const std::size_t n = values.size();
   FoldStatistics stats;
-  stats.mean = sum / static_cast<double>(finite);
-  stats.median = median;
-  stats.max = max;
-  stats.rms = std::sqrt(sum_squares / static_cast<double>(finite));
+  double sum = 0.0, squares = 0.0;
+  for (const double v : values) sum += v, squares += v * v;
+  stats.mean = sum / static_cast<double>(n);
+  stats.rms = std::sqrt(squares / static_cast<double>(n));
+  stats.max = *std::max_element(values.begin(), values.end());
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  stats.median = *middle;
+  // An even count: the other middle value is the largest of the lower half.
+  if (n % 2 == 0) stats.median = 0.5 * (stats.median + *std::max_element(values.begin(), middle));
   return stats;
 }
 
@@ -97,34 +66,22 @@ void summarize(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
   const std::vector<CrossValidationFold>& folds = result.folds;
   summary.folds = static_cast<Eigen::Index>(folds.size());
-  // One pass over the fold records gathers every quantity of the non-degenerate folds, by
-  // quantity (NaN for a degenerate fold); then each quantity's finite values are summarised
-  // in turn, in place.
-  const std::size_t n = folds.size();
-  std::vector<double> gathered(kQuantities * n);
-  for (std::size_t i = 0; i < n; ++i) {
-    const CrossValidationFold& fold = folds[i];
-    summary.degenerate_folds += fold.degenerate ? 1 : 0;
-    const double nan = std::numeric_limits<double>::quiet_NaN();
-    const double value[kQuantities] = {fold.distance,
-                                       fold.predicted_tre,
-                                       fold.relative_difference(0),
-                                       fold.relative_difference(1),
-                                       fold.relative_difference(2),
-                                       std::abs(fold.error(0)),
-                                       std::abs(fold.error(1)),
-                                       std::abs(fold.error(2))};
-    for (int q = 0; q < kQuantities; ++q) gathered[q * n + i] = fold.degenerate ? nan : value[q];
+  // Each quantity over the non-degenerate folds (NaN marks a degenerate one).
+  const auto over = [&](auto quantity) {
+    std::vector<double> values;
+    values.reserve(folds.size());
+    for (const CrossValidationFold& fold : folds) {
+      values.push_back(fold.degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(fold));
+    }
+    return statisticsOf(std::move(values));
+  };
+  for (const CrossValidationFold& fold : folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
+  summary.distance = over([](const CrossValidationFold& f) { return f.distance; });
+  summary.predicted_tre = over([](const CrossValidationFold& f) { return f.predicted_tre; });
+  for (int k = 0; k < 3; ++k) {
+    summary.relative_difference[k] = over([k](const CrossValidationFold& f) { return f.relative_difference(k); });
+    summary.absolute_error[k] = over([k](const CrossValidationFold& f) { return std::abs(f.error(k)); });
   }
-  FoldStatistics* statistics[kQuantities] = {&summary.distance,
-                                             &summary.predicted_tre,
-                                             &summary.relative_difference[0],
-                                             &summary.relative_difference[1],
-                                             &summary.relative_difference[2],
-                                             &summary.absolute_error[0],
-                                             &summary.absolute_error[1],
-                                             &summary.absolute_error[2]};
-  for (int q = 0; q < kQuantities; ++q) *statistics[q] = statisticsOf(gathered.data() + q * n, n);
   const double threshold =
       std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
   for (CrossValidationFold& fold : result.folds) {
@@ -159,73 +116,63 @@ void recordFold(CrossValidationFold& fold, const Eigen::Vector3d& predicted, dou
 
 }  // namespace
 
+CentredMoments downdatedMoments(const CentredMoments& full, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
+                                double w2) {
+  // About the full centroid the first sums vanish and the second sums are W times the
+  // centred moments, so xbar' = -w^2 x / W' and C' = (W/W') C - a y x^T with
+  // a = (w^2/W')(1 + w^2/W'); the same for both scatters (docs/math.md, "Leave-one-out").
+  CentredMoments m;
+  m.count = full.count - 1;
+  m.total_weight = full.total_weight - w2;
+  const double f = w2 / m.total_weight;
+  const double a = f * (1.0 + f);
+  const double scale = full.total_weight / m.total_weight;  // W / W'
+  m.source_mean = -f * x;
+  m.target_mean = -f * y;
+  m.cross_dispersion = scale * full.cross_dispersion - a * y * x.transpose();
+  m.source_scatter = scale * full.source_scatter - a * x * x.transpose();
+  m.target_scatter = scale * full.target_scatter - a * y * y.transpose();
+  return m;
+}
+
 CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidationOptions& options) {
   // One pass over the data, which also checks it.
   const CentredMoments full = requireFolds(pairs);
   const Eigen::Matrix3Xd& x = pairs.source;
   const Eigen::Matrix3Xd& y = pairs.target;
   const Eigen::VectorXd& w = pairs.weights;
-  const Eigen::Index n = x.cols();
 
-  // The full set's solution starts each fold's iteration: a fold's moments differ from
-  // it by O(1/n), so Newton starts within O(1/n^2) of the fold's root.
-  std::optional<MomentSolution> full_solution;
+  // The full set's solution, about its centroid, starts each fold's iteration: a fold's
+  // moments differ from it by O(1/n).
+  std::optional<detail::MomentSolution> full_solution;
   try {
     CentredMoments centred = full;
     centred.source_mean.setZero();
     centred.target_mean.setZero();
-    full_solution = solveFromMoments(centred, options.fit, "all landmarks");
+    full_solution = detail::solveFromMoments(centred, options.fit, "all landmarks");
   } catch (const FitError&) {
-    // No hint: every fold starts cold (and reports its own degeneracy).
+    // No start: every fold starts cold (and reports its own degeneracy).
   }
-  const MomentSolution* near = full_solution ? &*full_solution : nullptr;
+  const detail::MomentSolution* near = full_solution ? &*full_solution : nullptr;
 
   CrossValidationResult result;
   result.options = options;
   result.folds.reserve(static_cast<std::size_t>(full.count));
-  // The folds of a chunk of landmarks at once, each from the full set's moments less the
-  // landmark's terms (O(1), notes/math.md), four per AVX2 step where the CPU has them; a
-  // fold the batch declines is solved alone, which also names what makes it degenerate.
-  // Chunks keep the buffers small: no page faults from large temporaries on every call,
-  // and little to initialise.
-  constexpr std::size_t kChunk = 16;
-  const std::size_t chunk = std::min<std::size_t>(kChunk, static_cast<std::size_t>(full.count));
-  std::vector<Eigen::Index> fold_columns(chunk);
-  std::vector<HeldOutPrediction> batch(chunk);
-  std::size_t pending = 0;
-  const auto solveChunk = [&] {
-    if (near) {
-      predictHeldOut(x, y, w, full, *near, options.fit, fold_columns.data(), pending, batch.data());
-    } else {
-      for (std::size_t k = 0; k < pending; ++k) batch[k].solved = false;
-    }
-    for (std::size_t k = 0; k < pending; ++k) {
-      const Eigen::Index j = fold_columns[k];
-      CrossValidationFold& fold = result.folds.emplace_back();
-      fold.name = pairs.names[static_cast<std::size_t>(j)];
-      fold.measured = y.col(j);
-      const HeldOutPrediction& held_out = batch[k];
-      if (held_out.solved) {
-        recordFold(fold, held_out.predicted, held_out.rms, held_out.mirrored, held_out.predicted_tre);
-        continue;
-      }
-      runFold(fold, [&] {
-        const Eigen::Vector3d xj = x.col(j) - full.source_mean;
-        const CentredMoments m = downdatedMoments(full, xj, y.col(j) - full.target_mean, w(j) * w(j));
-        const MomentSolution alone = solveFromMoments(m, options.fit, "the remaining landmarks", near);
-        const double rms = alone.rms_from_moments;
-        recordFold(fold, alone.transform.apply(xj) + full.target_mean, rms, alone.mirrored,
-                   predictTreFromFre(m, xj, rms, options.fit.mode));
-      });
-    }
-    pending = 0;
-  };
-  for (Eigen::Index j = 0; j < n; ++j) {
+  for (Eigen::Index j = 0; j < x.cols(); ++j) {
     if (w(j) == 0.0) continue;  // a missing landmark is neither a fold nor used
-    fold_columns[pending++] = j;
-    if (pending == chunk) solveChunk();
+    CrossValidationFold& fold = result.folds.emplace_back();
+    fold.name = pairs.names[static_cast<std::size_t>(j)];
+    fold.measured = y.col(j);
+    runFold(fold, [&] {
+      // Each fold from the full set's moments less landmark j's terms: O(1).
+      const Eigen::Vector3d xj = x.col(j) - full.source_mean;
+      const CentredMoments m = downdatedMoments(full, xj, y.col(j) - full.target_mean, w(j) * w(j));
+      const detail::MomentSolution alone = detail::solveFromMoments(m, options.fit, "the remaining landmarks", near);
+      const double rms = alone.rms_from_moments;
+      recordFold(fold, alone.transform.apply(xj) + full.target_mean, rms, alone.mirrored,
+                 predictTreFromFre(m, xj, rms, options.fit.mode));
+    });
   }
-  solveChunk();
   summarize(result);
   return result;
 }

@@ -1,80 +1,27 @@
-// The similarity fit of Challis (1995), with the corrections of notes/math.md.
-// Equation numbers refer to the paper.
+// The similarity fit of Challis (1995), with the corrections of docs/math.md. Equation
+// numbers refer to the paper.
 
 #include "osteoscale/fit.h"
 #include "osteoscale/helical.h"
+#include "osteoscale/text_fields.h"
 
-#include "moments_internal.h"
+#include "moment_solver.h"
 #include "quaternion_solver.h"
-#include "sum_kernels.h"
 
 #include <Eigen/Eigenvalues>
 #include <Eigen/SVD>
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
-#if defined(__SSE2__)
-#include <emmintrin.h>
-#endif
-
 #include <algorithm>
-#include <cstdint>
-#include <cctype>
-#include <functional>
 #include <cmath>
+#include <functional>
 #include <limits>
 
 namespace osteoscale {
 
-namespace detail {
-
-namespace {
-
-/// The map A x + v of the vector loops for y = s R x + v: A = s R, row-major.
-ResidualMap affineMapOf(const SimilarityTransform& t) {
-  ResidualMap map;
-  for (int r = 0; r < 3; ++r) {
-    for (int c = 0; c < 3; ++c) map.A[3 * r + c] = t.scale * t.rotation(r, c);
-    map.v[r] = t.translation(r);
-  }
-  return map;
-}
-
-}  // namespace
-
-#if defined(__SSE2__)
-/// A mesh larger than the caches: the output is written with non-temporal stores, which
-/// skip the read-for-ownership of every output line, so the pass moves the bytes of a
-/// memcpy and no more. Two points (48 bytes, 16-byte aligned when the buffer is) per step.
-/// Returns how many leading columns it wrote (0: not a case for streaming).
-Eigen::Index transformPointsStreaming(const SimilarityTransform& t, const double* in, double* o, Eigen::Index n) {
-  constexpr Eigen::Index kStreamingPoints = 1 << 16;  // 1.5 MB each way: past the L2 cache
-  if (n < kStreamingPoints || (reinterpret_cast<std::uintptr_t>(o) % 16) != 0) return 0;
-  static const detail::StreamingTransformFn avx2 = detail::transformStreamingAvx2();
-  if (avx2) {
-    avx2(affineMapOf(t), in, o, n);
-    return n;
-  }
-  const Eigen::Matrix3d A = t.scale * t.rotation;
-  const double a00 = A(0, 0), a01 = A(0, 1), a02 = A(0, 2), a10 = A(1, 0), a11 = A(1, 1), a12 = A(1, 2),
-               a20 = A(2, 0), a21 = A(2, 1), a22 = A(2, 2);
-  const double v0 = t.translation(0), v1 = t.translation(1), v2 = t.translation(2);
-  Eigen::Index i = 0;
-  for (; i + 2 <= n; i += 2, in += 6, o += 6) {
-    // Both points read before anything is written: in place (o == in) stays correct.
-    const double x0 = in[0], y0 = in[1], z0 = in[2], x1 = in[3], y1 = in[4], z1 = in[5];
-    _mm_stream_pd(o, _mm_set_pd(a10 * x0 + a11 * y0 + a12 * z0 + v1, a00 * x0 + a01 * y0 + a02 * z0 + v0));
-    _mm_stream_pd(o + 2, _mm_set_pd(a00 * x1 + a01 * y1 + a02 * z1 + v0, a20 * x0 + a21 * y0 + a22 * z0 + v2));
-    _mm_stream_pd(o + 4, _mm_set_pd(a20 * x1 + a21 * y1 + a22 * z1 + v2, a10 * x1 + a11 * y1 + a12 * z1 + v1));
-  }
-  _mm_sfence();  // the streamed stores are visible before anyone reads the result
-  return i;      // an odd last column is left to the caller's loop
-}
-#else
-Eigen::Index transformPointsStreaming(const SimilarityTransform&, const double*, double*, Eigen::Index) { return 0; }
-#endif
-
-}  // namespace detail
+using detail::MomentSolution;
+using detail::RotationSolver;
 
 namespace {
 
@@ -91,17 +38,15 @@ Eigen::Vector3d principalVariances(const Eigen::Matrix3d& scatter) {
 
 /// True when the spread sqrt(sigma^2) is nothing but rounding of the mean's magnitude.
 bool coincident(double dispersion, const Eigen::Vector3d& mean) {
-  // Squared on both sides: no square roots on the path of every fit.
   const double tolerance = 64.0 * std::numeric_limits<double>::epsilon();
   return dispersion <= 0.0 || dispersion <= tolerance * tolerance * mean.squaredNorm();
 }
 
-/// Rejects the configurations whose fit is not unique (notes/math.md), naming the
-/// frame and the numbers.
-/// Names the landmarks in a message; called only when there is an error to report, so a
-/// fit of many landmarks does not format their names on every call.
+/// Names the landmarks in a message; called only when there is an error to report.
 using Context = std::function<std::string()>;
 
+/// Rejects the configurations whose fit is not unique (docs/math.md, "Degenerate cases"),
+/// naming the frame and the numbers.
 void checkGeometry(const CentredMoments& m, const Eigen::Vector3d& sigma, const FitOptions& options,
                    const Context& context) {
   const double tol = options.degeneracy_tolerance;
@@ -150,7 +95,7 @@ void checkGeometry(const CentredMoments& m, const Eigen::Vector3d& sigma, const 
   }
 }
 
-/// sqrt(E_min / W) for a candidate whose tr(R^T C) = trace_rc (notes/math.md).
+/// sqrt(E_min / W) for a candidate whose tr(R^T C) = trace_rc (docs/math.md, "Residual").
 double rmsFromMoments(const CentredMoments& m, double scale, double trace_rc) {
   const double sx2 = m.source_scatter.trace();
   const double sy2 = m.target_scatter.trace();
@@ -191,13 +136,12 @@ Eigen::Matrix3Xd SimilarityTransform::apply(const Eigen::Matrix3Xd& points) cons
 
 void SimilarityTransform::applyTo(const Eigen::Matrix3Xd& points, Eigen::Matrix3Xd& out) const {
   if (out.cols() != points.cols()) out.resize(3, points.cols());
-  const Eigen::Index streamed = detail::transformPointsStreaming(*this, points.data(), out.data(), points.cols());
   const Eigen::Matrix3d A = scale * rotation;
-  const double* in = points.data() + 3 * streamed;
-  double* o = out.data() + 3 * streamed;
+  const double* in = points.data();
+  double* o = out.data();
   // Column by column, each read once and written once; reading all three coordinates
   // first makes the in-place case (out aliasing points) safe.
-  for (Eigen::Index i = streamed; i < points.cols(); ++i, in += 3, o += 3) {
+  for (Eigen::Index i = 0; i < points.cols(); ++i, in += 3, o += 3) {
     const double x = in[0], y = in[1], z = in[2];
     o[0] = A(0, 0) * x + A(0, 1) * y + A(0, 2) * z + translation(0);
     o[1] = A(1, 0) * x + A(1, 1) * y + A(1, 2) * z + translation(1);
@@ -209,11 +153,7 @@ SimilarityTransform SimilarityTransform::inverse() const {
   SimilarityTransform inv;
   inv.scale = 1.0 / scale;
   inv.rotation = rotation.transpose();
-  // -(1/s) R^T v, entry by entry (no Eigen temporary read back with packed loads).
-  for (int r = 0; r < 3; ++r) {
-    inv.translation(r) = -inv.scale * (rotation(0, r) * translation(0) + rotation(1, r) * translation(1) +
-                                       rotation(2, r) * translation(2));
-  }
+  inv.translation = -inv.scale * (inv.rotation * translation);
   return inv;
 }
 
@@ -365,7 +305,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
 }
 
 MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context,
-                     const MomentSolution* near = nullptr) {
+                     const MomentSolution* near, RotationSolver solver) {
   if (moments.count < 3) {
     throw TooFewLandmarksError(
         fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
@@ -378,26 +318,102 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
   }
   const CentredMoments& m = *effective;
   MomentSolution solution;
-  if (options.solver == RotationSolver::Fast && solveFast(m, moments, options, near, solution)) return solution;
+  if (solver == RotationSolver::Fast && solveFast(m, moments, options, near, solution)) return solution;
   solution = solveBySvd(m, moments, options, context);
   return solution;
 }
-
-}  // namespace
-
-MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context, const MomentSolution* near) {
-  return solve(moments, options, [context] { return std::string(context); }, near);
-}
-
-namespace {
 
 std::string landmarkName(const std::vector<std::string>& names, Eigen::Index i) {
   return names.empty() ? "#" + std::to_string(i + 1) : names[static_cast<std::size_t>(i)];
 }
 
-void requireEqualSizes(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
-                       const std::vector<std::string>& names) {
+std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
+  std::vector<std::string> used;
+  std::vector<std::string> missing;
+  for (Eigen::Index i = 0; i < weights.size(); ++i) {
+    (weights(i) > 0.0 ? used : missing).push_back(landmarkName(names, i));
+  }
+  std::string text = fmt::format("landmarks [{}]", fmt::join(used, ", "));
+  if (!missing.empty()) text += fmt::format(" (weight 0, left out: [{}])", fmt::join(missing, ", "));
+  return text;
+}
+
+/// The residual pass: r_i = s R x_i + v - y_i for every landmark (NaN where a missing one
+/// has no coordinates), and sum w_i^2 |r_i|^2 over w > 0. Straight from the data, which is
+/// more accurate than the moment identity when the fit is nearly exact.
+double computeResiduals(const SimilarityTransform& t, const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                        const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
+  t.applyTo(source, residuals);
+  residuals -= target;
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < residuals.cols(); ++i) {
+    const double w2 = weights(i) * weights(i);
+    if (w2 != 0.0) sum += w2 * residuals.col(i).squaredNorm();
+  }
+  return sum;
+}
+
+FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+              const FitOptions& options, const std::vector<std::string>& names, RotationSolver solver) {
+  FitResult result;
+  result.moments = computeCheckedMoments(source, target, weights, names);
+  const MomentSolution solution =
+      solve(result.moments, options, [&] { return describeLandmarks(weights, names); }, nullptr, solver);
+  result.options = options;
+  result.transform = solution.transform;
+  result.reflection_corrected = solution.reflection_corrected;
+  result.mirrored = solution.mirrored;
+  result.used_svd = solution.used_svd;
+  result.handedness = solution.handedness;
+  result.names = names;
+  result.weights = weights;
+  const double total = result.moments.total_weight;
+  result.rms = std::sqrt(computeResiduals(solution.transform, source, target, weights, result.residuals) / total);
+  if (solution.rival) {
+    // Both candidates' RMS from the data, as the fit's own.
+    Eigen::Matrix3Xd scratch;
+    HandednessDecision& decision = *result.handedness;
+    const double rival_rms = std::sqrt(computeResiduals(*solution.rival, source, target, weights, scratch) / total);
+    (decision.mirror_chosen ? decision.mirror_rms : decision.proper_rms) = result.rms;
+    (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
+  }
+  if (solution.mirrored) result.mirror_plane = options.mirror_plane;  // R = R_p M across it
+  result.helical_angles_deg = kDegreesPerRadian * solution.helical_vector;
+
+  if (solution.reflection_corrected) {
+    result.warnings.push_back(fmt::format(
+        "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
+        "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
+        "force",
+        result.singularValues()(2)));
+  }
+  if (result.handedness && result.handedness->ratio() < options.handedness_warning_ratio) {
+    const HandednessDecision& h = *result.handedness;
+    result.warnings.push_back(fmt::format(
+        "handedness is weakly determined: the best {} fit has RMS {:.4g} mm and the best {} fit {:.4g} mm "
+        "(ratio {:.3g} < {:.3g}); consider --reflection force or forbid",
+        h.mirror_chosen ? "mirrored" : "proper", std::min(h.proper_rms, h.mirror_rms),
+        h.mirror_chosen ? "proper" : "mirrored", std::max(h.proper_rms, h.mirror_rms), h.ratio(),
+        options.handedness_warning_ratio));
+  }
+  return result;
+}
+
+}  // namespace
+
+MomentSolution detail::solveFromMoments(const CentredMoments& moments, const FitOptions& options,
+                                        std::string_view context, const MomentSolution* near, RotationSolver solver) {
+  return solve(moments, options, [context] { return std::string(context); }, near, solver);
+}
+
+FitResult detail::fitSimilarityWith(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                                    const Eigen::VectorXd& weights, const FitOptions& options,
+                                    const std::vector<std::string>& names, RotationSolver solver) {
+  return fit(source, target, weights, options, names, solver);
+}
+
+void validateFitSizes(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
+                      const std::vector<std::string>& names) {
   const Eigen::Index n = source.cols();
   if (target.cols() != n || weights.size() != n || (!names.empty() && static_cast<Eigen::Index>(names.size()) != n)) {
     throw InvalidArgumentError(fmt::format("fit inputs disagree in size: {} source points, {} target points, {} "
@@ -406,11 +422,9 @@ void requireEqualSizes(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& t
   }
 }
 
-}  // namespace
-
 void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
                        const std::vector<std::string>& names) {
-  requireEqualSizes(source, target, weights, names);
+  validateFitSizes(source, target, weights, names);
   for (Eigen::Index i = 0; i < source.cols(); ++i) {
     const double w = weights(i);
     if (!std::isfinite(w) || w < 0.0) {
@@ -430,163 +444,21 @@ void validateFitInputs(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& t
   }
 }
 
-namespace {
-
-bool allFinite(const CentredMoments& m) {
-  // x * 0 is +-0 for a finite x and NaN for an infinity or a NaN, so one sum of such
-  // products answers for all 34 values, without Eigen's allFinite() branch per entry
-  // (which was ~200 instructions of a 6-landmark fit).
-  const auto poison = [](const auto& values) { return (values.array() * 0.0).sum(); };
-  return m.total_weight * 0.0 + poison(m.source_mean) + poison(m.target_mean) + poison(m.cross_dispersion) +
-             poison(m.source_scatter) + poison(m.target_scatter) ==
-         0.0;
-}
-
-std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
-  std::vector<std::string> used;
-  std::vector<std::string> missing;
-  for (Eigen::Index i = 0; i < weights.size(); ++i) {
-    (weights(i) > 0.0 ? used : missing).push_back(landmarkName(names, i));
-  }
-  std::string text = fmt::format("landmarks [{}]", fmt::join(used, ", "));
-  if (!missing.empty()) text += fmt::format(" (weight 0, left out: [{}])", fmt::join(missing, ", "));
-  return text;
-}
-
-/// The residual pass: r_i = s R x_i + v - y_i and |r_i| for every landmark, and the
-/// weighted sums of |r|^2 over w > 0 of the fit and of its rival. Straight from the data,
-/// which is more accurate than the moment identity when the fit is nearly exact (that
-/// loses ~sqrt(eps) of the spread to cancellation).
-struct ResidualSums {
-  double fit = 0.0;
-  double rival = 0.0;
-};
-
-ResidualSums computeResiduals(const SimilarityTransform& fit, const SimilarityTransform* rival,
-                              const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights, bool equal_weights, Eigen::Matrix3Xd& residuals) {
-  const Eigen::Index n = source.cols();
-  // Equal weights w: the loop sums |r|^2 alone, and w^2 scales the sum once.
-  const double* w = equal_weights ? nullptr : weights.data();
-  const double scale = equal_weights ? weights(0) * weights(0) : 1.0;
-  ResidualSums sums;
-  sums.fit = scale * detail::computeResiduals()(detail::affineMapOf(fit), source.data(), target.data(), w, n,
-                                                residuals.data());
-  if (rival) {
-    // Into scratch columns: only the rival's sum is kept. Allow mode only.
-    Eigen::Matrix3Xd scratch(3, n);
-    sums.rival = scale * detail::computeResiduals()(detail::affineMapOf(*rival), source.data(), target.data(), w, n,
-                                                    scratch.data());
-  }
-  return sums;
-}
-
-}  // namespace
-
 Eigen::Vector3d FitResult::singularValues() const {
   // C M has the singular values of C: a reflection is orthogonal.
   return Eigen::JacobiSVD<Eigen::Matrix3d>(moments.cross_dispersion).singularValues();
 }
 
-void detail::computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                                   const Eigen::VectorXd& weights, const std::vector<std::string>& names,
-                                   MomentPassFacts& facts, CentredMoments& moments) {
-  requireEqualSizes(source, target, weights, names);
-  detail::computeMoments(source, target, weights, facts, moments);
-  // Weights before the first w != 0 are +-0; a negative one after it set a sign bit.
-  if (!allFinite(moments) || (facts.negative_sign_seen && !(weights.minCoeff() >= 0.0))) {
-    validateFitInputs(source, target, weights, names);
-    throw InvalidArgumentError(fmt::format(
-        "the fit's sums overflow: coordinates up to {:.3g} mm (source) and {:.3g} mm (target) are too large to "
-        "square in double precision",
-        source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
-  }
-}
-
-CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                                     const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
-  detail::MomentPassFacts facts;
-  CentredMoments moments;
-  detail::computeCheckedMoments(source, target, weights, names, facts, moments);
-  return moments;
-}
-
 std::string FitResult::landmarkName(Eigen::Index i) const { return osteoscale::landmarkName(names, i); }
 
 LandmarkResidual FitResult::landmark(Eigen::Index i) const {
-  LandmarkResidual r;
-  r.name = landmarkName(i);
-  r.weight = weights(i);
-  r.residual = residuals.col(i);
-  r.distance = distance(i);
-  return r;
-}
-
-void fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, const Eigen::VectorXd& weights,
-                   const FitOptions& options, const std::vector<std::string>& names, FitResult& result) {
-  const Eigen::Index n = source.cols();
-  detail::MomentPassFacts facts;
-  detail::computeCheckedMoments(source, target, weights, names, facts, result.moments);
-  const MomentSolution solution =
-      solve(result.moments, options, [&] { return describeLandmarks(weights, names); });
-
-  result.options = options;
-  result.transform = solution.transform;
-  result.inverse = solution.transform.inverse();
-  result.determinant = solution.transform.determinant();
-  result.reflection_corrected = solution.reflection_corrected;
-  result.mirrored = solution.mirrored;
-  result.used_svd = solution.used_svd;
-  result.handedness = solution.handedness;
-  result.used_landmarks = result.moments.count;
-  result.total_weight = result.moments.total_weight;
-  result.names = names;
-  result.weights = weights;
-  result.unmatched.clear();
-  result.warnings.clear();
-  result.mirror_plane.reset();
-
-  result.residuals.resize(3, n);
-  const SimilarityTransform* rival = solution.rival ? &*solution.rival : nullptr;
-  const ResidualSums sums = computeResiduals(solution.transform, rival, source, target, weights,
-                                             facts.equal_weights, result.residuals);
-  result.rms = std::sqrt(sums.fit / result.total_weight);
-  if (rival) {
-    HandednessDecision& decision = *result.handedness;
-    const double rival_rms = std::sqrt(sums.rival / result.total_weight);
-    (decision.mirror_chosen ? decision.mirror_rms : decision.proper_rms) = result.rms;
-    (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
-  }
-
-  if (solution.mirrored) result.mirror_plane = options.mirror_plane;  // R = R_p M across it
-  result.helical_angles_deg = kDegreesPerRadian * solution.helical_vector;
-
-  if (solution.reflection_corrected) {
-    result.warnings.push_back(fmt::format(
-        "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
-        "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
-        "force",
-        result.singularValues()(2)));
-  }
-  if (result.handedness) {
-    const HandednessDecision& h = *result.handedness;
-    if (h.ratio() < options.handedness_warning_ratio) {
-      result.warnings.push_back(fmt::format(
-          "handedness is weakly determined: the best {} fit has RMS {:.4g} mm and the best {} fit {:.4g} mm "
-          "(ratio {:.3g} < {:.3g}); consider --reflection force or forbid",
-          h.mirror_chosen ? "mirrored" : "proper", std::min(h.proper_rms, h.mirror_rms),
-          h.mirror_chosen ? "proper" : "mirrored", std::max(h.proper_rms, h.mirror_rms), h.ratio(),
-          options.handedness_warning_ratio));
-    }
-  }
+  return {landmarkName(i), weights(i), residuals.col(i), distance(i)};
 }
 
 FitResult fitSimilarity(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                         const Eigen::VectorXd& weights, const FitOptions& options,
                         const std::vector<std::string>& names) {
-  FitResult result;
-  fitSimilarity(source, target, weights, options, names, result);
-  return result;
+  return fit(source, target, weights, options, names, RotationSolver::Fast);
 }
 
 FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
@@ -596,17 +468,8 @@ FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
   return result;
 }
 
-namespace {
-std::string lower(std::string_view text) {
-  std::string out(text);
-  std::transform(out.begin(), out.end(), out.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return out;
-}
-}  // namespace
-
 ReflectionMode parseReflectionMode(std::string_view text) {
-  const std::string t = lower(text);
+  const std::string t = text::lowercase(text);
   if (t == "forbid") return ReflectionMode::Forbid;
   if (t == "allow") return ReflectionMode::Allow;
   if (t == "force") return ReflectionMode::Force;
@@ -614,7 +477,7 @@ ReflectionMode parseReflectionMode(std::string_view text) {
 }
 
 MirrorPlane parseMirrorPlane(std::string_view text) {
-  const std::string t = lower(text);
+  const std::string t = text::lowercase(text);
   if (t == "x") return MirrorPlane::X;
   if (t == "y") return MirrorPlane::Y;
   if (t == "z") return MirrorPlane::Z;
@@ -622,7 +485,7 @@ MirrorPlane parseMirrorPlane(std::string_view text) {
 }
 
 FitMode parseFitMode(std::string_view text) {
-  const std::string t = lower(text);
+  const std::string t = text::lowercase(text);
   if (t == "similarity") return FitMode::Similarity;
   if (t == "rigid") return FitMode::Rigid;
   throw InvalidArgumentError(fmt::format("unknown fit mode '{}' (use similarity or rigid)", text));

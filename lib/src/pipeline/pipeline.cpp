@@ -170,7 +170,7 @@ Scene overlayScene(const BoneWork& work) {
   scene.views = viewsFor(work.bone->subject, work.subject, 2);
   scene.legend = {
       fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
-                  fit.transform.scale, fit.determinant, fit.mirrored ? " (mirror)" : "", fit.rms, fit.used_landmarks),
+                  fit.transform.scale, fit.transform.determinant(), fit.mirrored ? " (mirror)" : "", fit.rms, fit.usedLandmarks()),
       "opaque: subject bone, red spheres: subject landmarks;  translucent blue: specimen bone mapped, blue cubes: "
       "specimen landmarks mapped;  black lines: residuals"};
   return scene;
@@ -303,7 +303,7 @@ Computation compute(const Study& study) {
   c.timings.emplace_back("fit", clock.lap());
 
   for (BoneWork& w : work) {
-    const Eigen::Index weighted = w.report.fit.used_landmarks;
+    const Eigen::Index weighted = w.report.fit.usedLandmarks();
     if (weighted < 4) {
       w.report.crossval_note = fmt::format("No cross-validation: {} landmarks, and leave-one-out needs 4.", weighted);
       continue;
@@ -433,7 +433,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   for (const BoneWork& w : work) {
     const FitResult& f = w.report.fit;
     summary += fmt::format("  {}: s = {:.4f}, det R = {:+.0f}{}, RMS {:.2f} mm over {} landmarks", w.bone->body,
-                           f.transform.scale, f.determinant, f.mirrored ? " (mirror)" : "", f.rms, f.used_landmarks);
+                           f.transform.scale, f.transform.determinant(), f.mirrored ? " (mirror)" : "", f.rms, f.usedLandmarks());
     if (w.report.crossval) {
       summary += fmt::format("; leave-one-out median {:.2f} mm, max {:.2f} mm", w.report.crossval->summary.distance.median,
                              w.report.crossval->summary.distance.max);

@@ -1,7 +1,7 @@
 // Off-screen OpenGL for VTK through OSMesa, with no X server and DISPLAY unset.
 //
 // Debian 12's VTK 9.1 is built for X11 only: it has no vtkOSOpenGLRenderWindow, and a
-// plain vtkRenderWindow wants a display. What works (notes/offscreen-rendering.md):
+// plain vtkRenderWindow wants a display. What works (docs/rendering.md):
 // create an OSMesa core-profile context ourselves, make it current on a buffer, and
 // hand it to a vtkGenericOpenGLRenderWindow that does not own its context.
 //

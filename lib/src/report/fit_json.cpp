@@ -33,15 +33,15 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
   j["scale"] = number(fit.transform.scale);
   j["rotation"] = matrix3(fit.transform.rotation);
   j["translation"] = vector3(fit.transform.translation);
-  j["determinant"] = number(fit.determinant);
+  j["determinant"] = number(fit.transform.determinant());
   j["mirrored"] = fit.mirrored;
   j["reflection_corrected"] = fit.reflection_corrected;
   j["mirror_plane"] = fit.mirror_plane ? nlohmann::json(mirrorPlaneName(*fit.mirror_plane)) : nlohmann::json(nullptr);
   j["singular_values"] = vector3(fit.singularValues());
   j["rms"] = number(fit.rms);
   j["helical_angles_deg"] = vector3(fit.helical_angles_deg);
-  j["used_landmarks"] = fit.used_landmarks;
-  j["inverse"] = transformJson(fit.inverse);
+  j["used_landmarks"] = fit.usedLandmarks();
+  j["inverse"] = transformJson(fit.transform.inverse());
   if (fit.handedness) {
     const HandednessDecision& h = *fit.handedness;
     j["handedness"] = {{"mirror_chosen", h.mirror_chosen},
@@ -68,7 +68,7 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
                       {"centroid", vector3(fiducials.centroid)},
                       {"axes", matrix3(fiducials.axes)},
                       {"variances", vector3(fiducials.variances)},
-                      {"fle", number(estimateFle(fit.rms, fit.used_landmarks, fit.options.mode))}};
+                      {"fle", number(estimateFle(fit.rms, fit.usedLandmarks(), fit.options.mode))}};
   j["warnings"] = fit.warnings;
   return j;
 }

@@ -13,7 +13,7 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
   if (!provenance.source_file.empty()) line(fmt::format("source   {}", provenance.source_file));
   if (!provenance.target_file.empty()) line(fmt::format("target   {}", provenance.target_file));
   line(fmt::format("fit      {} fit, reflection {}, {} landmarks with weight > 0 (all lengths in mm)",
-                   fitModeName(fit.options.mode), reflectionModeName(fit.options.reflection), fit.used_landmarks));
+                   fitModeName(fit.options.mode), reflectionModeName(fit.options.reflection), fit.usedLandmarks()));
   line(fmt::format("scale    s = {:.9g}", fit.transform.scale));
   const Eigen::Matrix3d& R = fit.transform.rotation;
   for (int r = 0; r < 3; ++r) {
@@ -22,7 +22,7 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
   }
   std::string kind = fit.mirrored ? "mirror" : "proper rotation";
   if (fit.mirror_plane) kind += fmt::format(", R = R_p M with M the reflection across {} = 0", mirrorPlaneName(*fit.mirror_plane));
-  line(fmt::format("det R    {:+.6f} ({})", fit.determinant, kind));
+  line(fmt::format("det R    {:+.6f} ({})", fit.transform.determinant(), kind));
   const Eigen::Vector3d& v = fit.transform.translation;
   line(fmt::format("v        ({:.6g}, {:.6g}, {:.6g}) mm", v.x(), v.y(), v.z()));
   const Eigen::Vector3d& h = fit.helical_angles_deg;

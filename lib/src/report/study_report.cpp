@@ -36,9 +36,9 @@ Table fitTable(const StudyReport& report) {
       handed = fmt::format("{} (proper {:.2f} mm, mirror {:.2f} mm)", f.handedness->mirror_chosen ? "mirror" : "proper",
                            f.handedness->proper_rms, f.handedness->mirror_rms);
     }
-    t.rows.push_back({bone.body, std::to_string(f.used_landmarks), std::string(fitModeName(f.options.mode)),
+    t.rows.push_back({bone.body, std::to_string(f.usedLandmarks()), std::string(fitModeName(f.options.mode)),
                       std::string(reflectionModeName(f.options.reflection)), fmt::format("{:.4f}", f.transform.scale),
-                      fmt::format("{:+.0f}", f.determinant), f.reflection_corrected ? "applied" : "–", handed,
+                      fmt::format("{:+.0f}", f.transform.determinant()), f.reflection_corrected ? "applied" : "–", handed,
                       cell(f.rms, 2), cell(f.helical_angles_deg.norm(), 1)});
     t.emphasised.push_back(false);
   }

@@ -20,7 +20,7 @@ BoneMapping BoneMapping::fromFit(const FitResult& fit) {
   mapping.mirrored = fit.mirrored;
   mapping.fiducials = FiducialConfiguration::fromSourceMoments(fit.moments);
   mapping.rms = fit.rms;
-  mapping.fle = estimateFle(fit.rms, fit.used_landmarks, fit.options.mode);
+  mapping.fle = estimateFle(fit.rms, fit.usedLandmarks(), fit.options.mode);
   return mapping;
 }
 

@@ -99,8 +99,7 @@ std::vector<AttitudeAccuracy> simulateAttitude(const AttitudeSimulationOptions& 
       r.corrections.assign(static_cast<std::size_t>(counts), 0);
       for (int k = options.min_markers; k <= options.max_markers; ++k) {
         const auto c = static_cast<std::size_t>(k - options.min_markers);
-        const MomentSolution fit = solveFromMoments(
-            computeMoments(x.leftCols(k), y.leftCols(k), Eigen::VectorXd::Ones(k)), rigid, "the cube's markers");
+        const FitResult fit = fitSimilarity(x.leftCols(k), y.leftCols(k), Eigen::VectorXd::Ones(k), rigid);
         const Eigen::Vector3d estimated = helicalVector(fit.transform.rotation);
         for (int a = 0; a < 3; ++a) {
           if (criterion(a) == 0.0) continue;
