@@ -24,31 +24,43 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
   // nothing (docs/math.md, "Precision far from the origin").
   const Eigen::Vector3d ox = source.col(first);
   const Eigen::Vector3d oy = target.col(first);
-  double total = 0.0;
-  Eigen::Vector3d sx = Eigen::Vector3d::Zero(), sy = Eigen::Vector3d::Zero();
-  Eigen::Matrix3d syx = Eigen::Matrix3d::Zero(), sxx = Eigen::Matrix3d::Zero(), syy = Eigen::Matrix3d::Zero();
+  // Plain scalars, so that the compiler keeps the 28 running sums in registers.
+  double total = 0.0, sx[3] = {0, 0, 0}, sy[3] = {0, 0, 0};
+  double syx[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}}, sxx[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}},
+         syy[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
+  const double* xs = source.data();
+  const double* ys = target.data();
   for (Eigen::Index i = first; i < n; ++i) {
     const double w2 = weights(i) * weights(i);
     if (w2 == 0.0) continue;  // a missing landmark: its coordinates may even be NaN
     ++m.count;
-    const Eigen::Vector3d dx = source.col(i) - ox;
-    const Eigen::Vector3d dy = target.col(i) - oy;
+    const double dx[3] = {xs[3 * i] - ox(0), xs[3 * i + 1] - ox(1), xs[3 * i + 2] - ox(2)};
+    const double dy[3] = {ys[3 * i] - oy(0), ys[3 * i + 1] - oy(1), ys[3 * i + 2] - oy(2)};
     total += w2;
-    sx += w2 * dx;
-    sy += w2 * dy;
-    syx.noalias() += (w2 * dy) * dx.transpose();
-    sxx.noalias() += (w2 * dx) * dx.transpose();
-    syy.noalias() += (w2 * dy) * dy.transpose();
+    for (int r = 0; r < 3; ++r) {
+      sx[r] += w2 * dx[r];
+      sy[r] += w2 * dy[r];
+      for (int c = 0; c < 3; ++c) {
+        syx[r][c] += w2 * dy[r] * dx[c];
+        if (c >= r) sxx[r][c] += w2 * dx[r] * dx[c], syy[r][c] += w2 * dy[r] * dy[c];
+      }
+    }
   }
   // Means (eqs. 30, 31) and the centred second moments (eq. 32 centred as eq. 19):
   // sum w^2 (y - ybar)(x - xbar)^T / W = S_yx / W - ybar' xbar'^T about the shifted origin.
-  const Eigen::Vector3d mx = sx / total, my = sy / total;
+  const Eigen::Vector3d mx(sx[0] / total, sx[1] / total, sx[2] / total);
+  const Eigen::Vector3d my(sy[0] / total, sy[1] / total, sy[2] / total);
   m.total_weight = total;
   m.source_mean = ox + mx;
   m.target_mean = oy + my;
-  m.cross_dispersion = syx / total - my * mx.transpose();
-  m.source_scatter = sxx / total - mx * mx.transpose();
-  m.target_scatter = syy / total - my * my.transpose();
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) {
+      m.cross_dispersion(r, c) = syx[r][c] / total - my(r) * mx(c);
+      const int lo = std::min(r, c), hi = std::max(r, c);  // the scatters' upper triangles
+      m.source_scatter(r, c) = sxx[lo][hi] / total - mx(r) * mx(c);
+      m.target_scatter(r, c) = syy[lo][hi] / total - my(r) * my(c);
+    }
+  }
   return m;
 }
 

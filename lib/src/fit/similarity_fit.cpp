@@ -343,10 +343,11 @@ std::string describeLandmarks(const Eigen::VectorXd& weights, const std::vector<
 /// more accurate than the moment identity when the fit is nearly exact.
 double computeResiduals(const SimilarityTransform& t, const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                         const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
-  t.applyTo(source, residuals);
-  residuals -= target;
+  residuals.resize(3, source.cols());
+  const Eigen::Matrix3d A = t.scale * t.rotation;
   double sum = 0.0;
-  for (Eigen::Index i = 0; i < residuals.cols(); ++i) {
+  for (Eigen::Index i = 0; i < source.cols(); ++i) {
+    residuals.col(i) = A * source.col(i) + t.translation - target.col(i);
     const double w2 = weights(i) * weights(i);
     if (w2 != 0.0) sum += w2 * residuals.col(i).squaredNorm();
   }
