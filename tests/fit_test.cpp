@@ -359,7 +359,7 @@ TEST(Result, ApplyToMatchesApplyAndWorksInPlace) {
 }
 
 TEST(Result, ResidualsAndRmsAgreeWithTheMomentIdentity) {
-  // E_min / W = sigma_y^2 - s^2 sigma_x^2 for a similarity fit (notes/math.md).
+  // E_min / W = sigma_y^2 - s^2 sigma_x^2 for a similarity fit (docs/math.md, "Residual").
   std::mt19937_64 rng(20);
   Known k = makeKnown(rng, 15, 100.0, 1.2);
   k.y += randomPoints(rng, 15, 6.0);

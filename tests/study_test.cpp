@@ -1,5 +1,5 @@
 #include "osteoscale/pipeline.h"
-#include "osteoscale/report.h"
+#include "osteoscale/study_report.h"
 #include "osteoscale/study.h"
 #include "test_support.h"
 

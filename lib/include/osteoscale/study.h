@@ -1,34 +1,8 @@
 #pragma once
 /// @file study.h
-/// Study files: what `osteoscale run` scales onto what. TOML or JSON (comments allowed):
-///
-///     name = "gait2392 right leg onto the VHF left leg"
-///     output = "../../out/study-a"          # relative to this file; --output overrides
-///     [atlas]
-///     table = "../gait2392-right/muscle_attachments.csv"
-///     units = "m"
-///     keep_unmapped = true                  # points on bones without a fit: copied, flagged
-///     only_fitted = true                    # leave out muscles on no fitted bone
-///     [specimen.tibia_r]                    # per atlas body: a derivation file, or mesh,
-///     derivation = "../gait2392-right/tibia_r.derive.toml"   # landmarks and units
-///     side = "right"
-///     [subject.tibia_r]
-///     mesh = "../vhf-left/VHF_Left_Bone_Tibia_smooth.stl"
-///     landmarks = "../vhf-left/tibia_l.landmarks.csv"
-///     units = "mm"
-///     side = "left"
-///     [fit.tibia_r]
-///     mode = "similarity"                   # or "rigid"
-///     reflection = "allow"                  # forbid | allow | force
-///     mirror_plane = "z"
-///     [crossval]
-///     flag_factor = 3
-///     flag_min = 1.0                        # mm
-///     [images]
-///     label_muscles = ["soleus_r", "tib_ant_r"]   # label these attachments only
-///
-/// Paths are relative to the study file. Unknown keys are errors, so a typo never passes
-/// silently.
+/// Study files: what `osteoscale run` scales onto what, in TOML or JSON. Every key, with
+/// an example, is in docs/study-format.md. Paths are relative to the study file; unknown
+/// keys are errors, so a typo never passes silently.
 
 #include "osteoscale/fit.h"
 #include "osteoscale/landmark_rules.h"

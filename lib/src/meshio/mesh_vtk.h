@@ -1,7 +1,6 @@
 #pragma once
-// TriangleMesh as VTK PolyData, shared by the two modules that hand meshes to VTK: this
-// one (the .vtp writer) and render. Kept out of the public headers so that VTK stays a
-// private dependency of both.
+// TriangleMesh as VTK PolyData, for the .vtp writer. Private to meshio, so that VTK stays
+// a private dependency (render builds its own, sharing the coordinates for drawing).
 
 #include "osteoscale/mesh.h"
 

@@ -8,7 +8,7 @@
 #include "osteoscale/crossval_report.h"
 #include "osteoscale/error.h"
 #include "osteoscale/mesh_io.h"
-#include "osteoscale/report.h"
+#include "osteoscale/study_report.h"
 #include "osteoscale/summary_scenes.h"
 
 #include "folder_swap.h"

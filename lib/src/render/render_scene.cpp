@@ -4,12 +4,15 @@
 
 #include "osmesa_context.h"
 #include "png_output.h"
-#include "../meshio/mesh_vtk.h"  // the meshio module's own mesh -> PolyData conversion
 
 #include "osteoscale/error.h"
 
 #include <fmt/format.h>
 #include <vtkActor.h>
+#include <vtkCellArray.h>
+#include <vtkDoubleArray.h>
+#include <vtkIdTypeArray.h>
+#include <vtkPoints.h>
 #include <vtkActor2D.h>
 #include <vtkCoordinate.h>
 #include <vtkPolyDataMapper2D.h>
@@ -96,8 +99,30 @@ ViewCamera cameraFor(const Scene& scene, ImageSize size, std::size_t view) {
   return camera;
 }
 
+/// The mesh of @p layer as VTK PolyData for drawing. The vertex coordinates are shared,
+/// not copied: the layer outlives the render (VTK is told not to free them).
+vtkSmartPointer<vtkPolyData> polyDataForDrawing(const MeshLayer& layer) {
+  const TriangleMesh& mesh = layer.mesh;
+  vtkNew<vtkDoubleArray> coordinates;
+  coordinates->SetNumberOfComponents(3);
+  coordinates->SetArray(const_cast<double*>(mesh.vertices.data()), 3 * mesh.vertexCount(), /*save=*/1);
+  vtkNew<vtkPoints> points;
+  points->SetData(coordinates);
+  vtkNew<vtkIdTypeArray> offsets, connectivity;
+  offsets->SetNumberOfValues(mesh.faceCount() + 1);
+  connectivity->SetNumberOfValues(3 * mesh.faceCount());
+  for (Eigen::Index f = 0; f <= mesh.faceCount(); ++f) offsets->SetValue(f, 3 * f);
+  for (Eigen::Index k = 0; k < 3 * mesh.faceCount(); ++k) connectivity->SetValue(k, mesh.faces.data()[k]);
+  vtkNew<vtkCellArray> triangles;
+  triangles->SetData(offsets, connectivity);
+  auto data = vtkSmartPointer<vtkPolyData>::New();
+  data->SetPoints(points);
+  data->SetPolys(triangles);
+  return data;
+}
+
 void addMesh(vtkRenderer* renderer, const MeshLayer& layer) {
-  const vtkSmartPointer<vtkPolyData> data = meshio_detail::toVtkPolyData(layer.mesh);
+  const vtkSmartPointer<vtkPolyData> data = polyDataForDrawing(layer);
   vtkNew<vtkPolyDataNormals> normals;  // smooth shading, creases kept at 60 degrees
   normals->SetInputData(data);
   normals->SetFeatureAngle(60.0);

@@ -1,7 +1,7 @@
 // Study reports: Markdown and a self-contained HTML page with the same tables.
 
 #include "osteoscale/crossval_report.h"
-#include "osteoscale/report.h"
+#include "osteoscale/study_report.h"
 
 #include "osteoscale/atomic_file.h"
 

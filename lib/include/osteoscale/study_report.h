@@ -1,0 +1,45 @@
+#pragma once
+/// @file study_report.h
+/// The report of a study run (`osteoscale run`): what it shows per bone, as Markdown and
+/// as one self-contained HTML page.
+
+#include "osteoscale/report.h"
+#include "osteoscale/crossval.h"
+
+#include <filesystem>
+#include <optional>
+#include <utility>
+#include <vector>
+
+namespace osteoscale {
+
+/// One bone of a study, for its report.
+struct BoneReport {
+  std::string body;
+  FitResult fit;
+  FitProvenance provenance;
+  std::optional<CrossValidationResult> crossval;
+  std::string crossval_note;  ///< why there is no cross-validation, when there is none
+  /// Captions and image files, relative to the report's folder.
+  std::vector<std::pair<std::string, std::filesystem::path>> images;
+};
+
+/// Everything a study report shows.
+struct StudyReport {
+  std::string name;
+  std::string description;
+  std::string study_file;
+  std::vector<BoneReport> bones;
+  const ScaledAtlas* atlas = nullptr;
+  std::vector<std::string> warnings;
+  std::vector<std::pair<std::string, double>> timings;  ///< stage, seconds
+};
+
+/// The report as Markdown; images are linked by their relative paths.
+std::string formatStudyMarkdown(const StudyReport& report);
+
+/// The report as one self-contained HTML file: images from @p folder are embedded as
+/// base64 data. @throws IoError when an image cannot be read
+std::string formatStudyHtml(const StudyReport& report, const std::filesystem::path& folder);
+
+}  // namespace osteoscale
