@@ -1,7 +1,6 @@
 # libFuzzer targets for every parser of user files. A project of its own, built with
 # clang (scripts/fuzz.sh): the parsers' sources are compiled here with
-# -fsanitize=fuzzer,address,undefined. (The fit's AVX2 loops are left out: the portable
-# ones are fuzzed.)
+# -fsanitize=fuzzer,address,undefined.
 cmake_minimum_required(VERSION 3.21)
 project(osteoscale_fuzz LANGUAGES CXX)
 set(CMAKE_CXX_STANDARD 17)
@@ -19,9 +18,8 @@ add_library(parsers STATIC
   ${LIB}/src/landmarks/landmark_set.cpp ${LIB}/src/landmarks/csv_fields.cpp ${LIB}/src/landmarks/csv.cpp
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
-  ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/sum_kernels.cpp ${LIB}/src/fit/quaternion_solver.cpp
-  ${LIB}/src/fit/fold_solver_avx2.cpp ${LIB}/src/fit/similarity_fit.cpp ${LIB}/src/fit/held_out.cpp ${LIB}/src/fit/helical.cpp
-  ${LIB}/src/fit/error_prediction.cpp
+  ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/quaternion_solver.cpp ${LIB}/src/fit/similarity_fit.cpp
+  ${LIB}/src/fit/helical.cpp ${LIB}/src/crossval/error_prediction.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
   ${LIB}/src/pipeline/study.cpp)

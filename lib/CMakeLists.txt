@@ -1,8 +1,11 @@
-# One library per concern. Dependencies point one way:
-#   core <- landmarks <- fit <- crossval, scaling, simulation <- report
-#                           fit <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
-# Every target has a namespaced alias, osteoscale::<module>, the same name it has
-# after find_package(osteoscale).
+# One library per concern; dependencies point one way (the README shows the same map):
+#   core <- landmarks <- fit <- crossval <- scaling
+#                            <- simulation
+#                            <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
+#   report (crossval, scaling); pipeline (everything: study files and `run`)
+# The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
+# to solve its folds. Every target has a namespaced alias, osteoscale::<module>, the same
+# name it has after find_package(osteoscale).
 
 set(OSTEOSCALE_MODULES "")
 

@@ -224,8 +224,9 @@ Study parseStudy(std::string_view text, const fs::path& path) {
   for (const auto& [body, specimen] : root["specimen"].items()) {
     StudyBone bone;
     bone.body = body;
-    parsed(doc, "specimen." + body, [&] {
-      checkFileNameComponent(body, "bone");
+    const std::string name = body;  // a structured binding cannot be captured in C++17
+    parsed(doc, "specimen." + name, [&] {
+      checkFileNameComponent(name, "bone");
       return 0;
     });
     bone.specimen = boneSource(doc, specimen, "specimen." + body, folder);
