@@ -8,7 +8,14 @@ function(run)
   message(STATUS "${out}")
 endfunction()
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix)
+# VTK, MPI and assimp hidden, as on a machine without them.
 run(${CMAKE_COMMAND} -S ${CONSUMER_SOURCE} -B ${WORK_DIR}/build -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix
-    -DCMAKE_BUILD_TYPE=Release)
+    -DCMAKE_BUILD_TYPE=Release -DCMAKE_DISABLE_FIND_PACKAGE_VTK=ON -DCMAKE_DISABLE_FIND_PACKAGE_MPI=ON
+    -DCMAKE_DISABLE_FIND_PACKAGE_assimp=ON)
 run(${CMAKE_COMMAND} --build ${WORK_DIR}/build)
 run(${WORK_DIR}/build/consumer)
+# And the whole package still loads for a consumer that wants every module.
+file(WRITE ${WORK_DIR}/all/CMakeLists.txt "cmake_minimum_required(VERSION 3.21)\nproject(all LANGUAGES CXX)\n"
+     "find_package(osteoscale 0.1 REQUIRED)\nif(NOT TARGET osteoscale::pipeline OR NOT TARGET osteoscale::render)\n"
+     "  message(FATAL_ERROR \"not every module was loaded\")\nendif()\n")
+run(${CMAKE_COMMAND} -S ${WORK_DIR}/all -B ${WORK_DIR}/all/build -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix)
