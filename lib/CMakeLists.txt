@@ -1,7 +1,8 @@
 # One library per concern; dependencies point one way (the README shows the same map):
 #   core <- landmarks <- fit <- crossval <- scaling
 #                            <- simulation
-#                            <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa)
+#                            <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa;
+#                                                                              also crossval, scaling)
 #   report (crossval, scaling); pipeline (everything: study files and `run`)
 # The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
 # to solve its folds. Every target has a namespaced alias, osteoscale::<module>, the same
@@ -101,7 +102,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 osteoscale_module(render
   SOURCES src/render/osmesa_context.cpp src/render/png_output.cpp src/render/render_scene.cpp src/render/bar_chart.cpp
           src/render/summary_scenes.cpp
-  PUBLIC_DEPS osteoscale::meshio
+  PUBLIC_DEPS osteoscale::meshio osteoscale::crossval osteoscale::scaling
   PRIVATE_DEPS ${OSMESA_LIBRARY} fmt::fmt VTK::CommonCore VTK::CommonDataModel VTK::RenderingCore VTK::RenderingOpenGL2
                VTK::RenderingFreeType VTK::FiltersSources VTK::FiltersCore VTK::IOImage VTK::ChartsCore
                VTK::ViewsContext2D VTK::RenderingContextOpenGL2 VTK::RenderingContext2D VTK::InteractionStyle)

@@ -104,150 +104,23 @@ LoadedSide loadSide(const BoneSource& source) {
   return side;
 }
 
-std::vector<ViewSpec> viewsFor(const BoneSource& source, const LoadedSide& side, std::size_t count) {
-  std::vector<ViewSpec> views;
-  if (source.frame && side.mesh) {
-    const AnatomicalFrame frame = source.align_long_axis ? alignToLongAxis(*side.mesh, *source.frame) : *source.frame;
-    views = anatomicalViews(frame);
-  } else {
-    views = {{"view along +x", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
-             {"view along +y", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()},
-             {"view along -x", -Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+/// One bone's results as its summary images take them.
+BoneImageData imageDataOf(const BoneWork& w) {
+  BoneImageData data;
+  data.body = w.bone->body;
+  data.specimen_landmarks = &w.specimen.landmarks;
+  data.subject_landmarks = &w.subject.landmarks;
+  data.specimen_mesh = w.specimen.mesh ? &*w.specimen.mesh : nullptr;
+  data.subject_mesh = w.subject.mesh ? &*w.subject.mesh : nullptr;
+  data.fit = &w.report.fit;
+  data.crossval = w.report.crossval ? &*w.report.crossval : nullptr;
+  std::optional<AnatomicalFrame> frame;
+  const BoneSource& subject = w.bone->subject;
+  if (subject.frame && w.subject.mesh) {
+    frame = subject.align_long_axis ? alignToLongAxis(*w.subject.mesh, *subject.frame) : *subject.frame;
   }
-  views.resize(std::min(count, views.size()));
-  return views;
-}
-
-MarkerLayer markersOf(const LandmarkSet& set, const SimilarityTransform* map, Rgb color, MarkerLayer::Shape shape,
-                      double radius, bool labels) {
-  MarkerLayer layer;
-  layer.color = color;
-  layer.shape = shape;
-  layer.radius = radius;
-  layer.show_labels = labels;
-  layer.points.resize(3, static_cast<Eigen::Index>(set.landmarks.size()));
-  for (std::size_t i = 0; i < set.landmarks.size(); ++i) {
-    const Eigen::Vector3d p = set.landmarks[i].position;
-    layer.points.col(static_cast<Eigen::Index>(i)) = map ? map->apply(p) : p;
-    layer.names.push_back(set.landmarks[i].name);
-  }
-  return layer;
-}
-
-double markerRadius(const LoadedSide& side) {
-  if (!side.mesh) return 3.0;
-  const Eigen::Vector3d extent = side.mesh->vertices.rowwise().maxCoeff() - side.mesh->vertices.rowwise().minCoeff();
-  return std::max(0.5, 0.01 * extent.maxCoeff());
-}
-
-Scene overlayScene(const BoneWork& work) {
-  const FitResult& fit = work.report.fit;
-  Scene scene;
-  scene.title = fmt::format("{}: specimen mapped onto subject", work.bone->body);
-  if (work.subject.mesh) scene.meshes.push_back({*work.subject.mesh, {0.89, 0.85, 0.79}, 1.0});
-  if (work.specimen.mesh) scene.meshes.push_back({transformMesh(*work.specimen.mesh, fit.transform), {0.25, 0.45, 0.9}, 0.35});
-  const double r = markerRadius(work.subject);
-  scene.markers.push_back(markersOf(work.subject.landmarks, nullptr, {0.85, 0.1, 0.1}, MarkerLayer::Shape::Sphere, r, true));
-  scene.markers.push_back(
-      markersOf(work.specimen.landmarks, &fit.transform, {0.1, 0.3, 0.95}, MarkerLayer::Shape::Cube, 0.8 * r, false));
-  SegmentLayer residuals;
-  residuals.color = {0.05, 0.05, 0.05};
-  residuals.width = 3.0;
-  std::vector<Eigen::Vector3d> from, to;
-  for (const Landmark& s : work.specimen.landmarks.landmarks) {
-    const Landmark* t = work.subject.landmarks.find(s.name);
-    if (t == nullptr || !s.position.allFinite() || !t->position.allFinite()) continue;
-    from.push_back(fit.transform.apply(s.position));
-    to.push_back(t->position);
-  }
-  residuals.from.resize(3, static_cast<Eigen::Index>(from.size()));
-  residuals.to.resize(3, static_cast<Eigen::Index>(to.size()));
-  for (std::size_t i = 0; i < from.size(); ++i) {
-    residuals.from.col(static_cast<Eigen::Index>(i)) = from[i];
-    residuals.to.col(static_cast<Eigen::Index>(i)) = to[i];
-  }
-  scene.segments.push_back(residuals);
-  scene.views = viewsFor(work.bone->subject, work.subject, 2);
-  scene.legend = {
-      fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
-                  fit.transform.scale, fit.transform.determinant(), fit.mirrored ? " (mirror)" : "", fit.rms, fit.usedLandmarks()),
-      "opaque: subject bone, red spheres: subject landmarks;  translucent blue: specimen bone mapped, blue cubes: "
-      "specimen landmarks mapped;  black lines: residuals"};
-  return scene;
-}
-
-/// @param label_muscles  the muscles to label (specimen or subject names); empty: all,
-///                       when there are at most 30 points
-Scene attachmentScene(const BoneWork& work, const ScaledAtlas& atlas, const std::vector<std::string>& label_muscles) {
-  Scene scene;
-  scene.title = fmt::format("{}: muscle attachments mapped onto the subject", work.bone->body);
-  if (work.subject.mesh) scene.meshes.push_back({*work.subject.mesh, {0.89, 0.85, 0.79}, 1.0});
-  MarkerLayer origins, insertions, vias;
-  const double r = markerRadius(work.subject);
-  origins.color = {0.9, 0.45, 0.0};
-  insertions.color = {0.45, 0.1, 0.75};
-  vias.color = {0.1, 0.55, 0.3};
-  for (MarkerLayer* layer : {&origins, &insertions, &vias}) layer->radius = r;
-  std::vector<std::pair<MarkerLayer*, std::pair<Eigen::Vector3d, std::string>>> entries;
-  SegmentLayer lines;
-  lines.color = {0.3, 0.3, 0.3};
-  std::vector<std::pair<Eigen::Vector3d, Eigen::Vector3d>> segments;
-  for (const ScaledMuscle& muscle : atlas.muscles) {
-    const ScaledPoint* previous = nullptr;
-    for (const ScaledPoint& p : muscle.points) {
-      if (p.mapped && p.specimen_body == work.bone->body) {
-        MarkerLayer* layer = p.role == "origin" ? &origins : (p.role == "insertion" ? &insertions : &vias);
-        const bool chosen = label_muscles.empty() ||
-                            std::find(label_muscles.begin(), label_muscles.end(), muscle.specimen_name) != label_muscles.end() ||
-                            std::find(label_muscles.begin(), label_muscles.end(), muscle.subject_name) != label_muscles.end();
-        entries.push_back({layer, {p.subject, chosen ? fmt::format("{} {}", muscle.subject_name, p.role) : std::string()}});
-        if (previous != nullptr && previous->mapped && previous->specimen_body == work.bone->body) {
-          segments.emplace_back(previous->subject, p.subject);
-        }
-      }
-      previous = &p;
-    }
-  }
-  for (MarkerLayer* layer : {&origins, &insertions, &vias}) {
-    std::vector<std::pair<Eigen::Vector3d, std::string>> mine;
-    for (const auto& [owner, entry] : entries) {
-      if (owner == layer) mine.push_back(entry);
-    }
-    layer->points.resize(3, static_cast<Eigen::Index>(mine.size()));
-    for (std::size_t i = 0; i < mine.size(); ++i) {
-      layer->points.col(static_cast<Eigen::Index>(i)) = mine[i].first;
-      layer->names.push_back(mine[i].second);
-    }
-    layer->show_labels = !label_muscles.empty() || entries.size() <= 30;
-    if (!mine.empty()) scene.markers.push_back(*layer);
-  }
-  lines.from.resize(3, static_cast<Eigen::Index>(segments.size()));
-  lines.to.resize(3, static_cast<Eigen::Index>(segments.size()));
-  for (std::size_t i = 0; i < segments.size(); ++i) {
-    lines.from.col(static_cast<Eigen::Index>(i)) = segments[i].first;
-    lines.to.col(static_cast<Eigen::Index>(i)) = segments[i].second;
-  }
-  if (!segments.empty()) scene.segments.push_back(lines);
-  scene.views = viewsFor(work.bone->subject, work.subject, 2);
-  scene.legend = {fmt::format("{} attachment points on this bone: orange = origins, purple = insertions, green = via "
-                              "points; grey lines join consecutive points of a muscle on this bone",
-                              entries.size()),
-                  "each muscle's other end lies on another bone; lengths in mm"};
-  return scene;
-}
-
-BarChart crossvalChart(const BoneWork& work) {
-  BarChart chart;
-  chart.title = fmt::format("{}: leave-one-out error per landmark (red: flagged)", work.bone->body);
-  chart.x_title = "landmark left out";
-  chart.y_title = "mm";
-  chart.bar_legend = "distance error";
-  chart.marker_legend = "predicted TRE";
-  for (const CrossValidationFold& fold : work.report.crossval->folds) {
-    chart.bars.push_back({fold.name, fold.degenerate ? 0.0 : fold.distance,
-                          fold.degenerate ? std::nan("") : fold.predicted_tre, fold.flagged});
-  }
-  return chart;
+  data.views = summaryViews(frame, 2);
+  return data;
 }
 
 /// Everything a study computes before anything is written.
@@ -342,11 +215,13 @@ const BoneWork& boneOf(const Computation& c, const std::string& body) {
 void renderImage(const BoneWork& w, const Computation& c, SummaryImage image, ImageSize size,
                  const std::vector<std::string>& label_muscles, const fs::path& png) {
   switch (image) {
-    case SummaryImage::Overlay: renderScene(overlayScene(w), size, png); return;
-    case SummaryImage::Attachments: renderScene(attachmentScene(w, *c.scaled, label_muscles), size, png); return;
+    case SummaryImage::Overlay: renderScene(overlayScene(imageDataOf(w)), size, png); return;
+    case SummaryImage::Attachments:
+      renderScene(attachmentScene(imageDataOf(w), *c.scaled, label_muscles), size, png);
+      return;
     case SummaryImage::CrossValidation:
       if (!w.report.crossval) throw InvalidArgumentError(fmt::format("{}: {}", w.bone->body, w.report.crossval_note));
-      renderBarChart(crossvalChart(w), {size.width, size.height * 2 / 3}, png);
+      renderBarChart(crossValidationChart(imageDataOf(w)), {size.width, size.height * 2 / 3}, png);
       return;
   }
 }
