@@ -43,28 +43,28 @@ FitOptions FitArguments::toOptions() const {
   return options;
 }
 
-namespace {
-std::optional<LengthUnit> unitOf(const std::string& specific, const std::string& both) {
-  if (!specific.empty()) return parseLengthUnit(specific);
-  if (!both.empty()) return parseLengthUnit(both);
-  return std::nullopt;
+std::optional<LengthUnit> optionalUnit(const std::string& text) {
+  return text.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(text));
 }
-}  // namespace
+
+std::optional<LandmarkFormat> optionalFormat(const std::string& text) {
+  return text.empty() ? std::nullopt : std::optional<LandmarkFormat>(parseLandmarkFormat(text));
+}
 
 namespace {
-std::optional<LandmarkFormat> formatOf(const std::string& specific, const std::string& both) {
-  if (!specific.empty()) return parseLandmarkFormat(specific);
-  if (!both.empty()) return parseLandmarkFormat(both);
-  return std::nullopt;
+/// The option for one file, else the one for both.
+const std::string& either(const std::string& specific, const std::string& both) {
+  return specific.empty() ? both : specific;
 }
 }  // namespace
 
 LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments) {
-  return matchLandmarks(readLandmarks(source, formatOf(arguments.source_format, arguments.format), arguments.sourceUnit()),
-                        readLandmarks(target, formatOf(arguments.target_format, arguments.format), arguments.targetUnit()));
+  return matchLandmarks(
+      readLandmarks(source, optionalFormat(either(arguments.source_format, arguments.format)), arguments.sourceUnit()),
+      readLandmarks(target, optionalFormat(either(arguments.target_format, arguments.format)), arguments.targetUnit()));
 }
 
-std::optional<LengthUnit> FitArguments::sourceUnit() const { return unitOf(source_units, units); }
-std::optional<LengthUnit> FitArguments::targetUnit() const { return unitOf(target_units, units); }
+std::optional<LengthUnit> FitArguments::sourceUnit() const { return optionalUnit(either(source_units, units)); }
+std::optional<LengthUnit> FitArguments::targetUnit() const { return optionalUnit(either(target_units, units)); }
 
 }  // namespace osteoscale::cli

@@ -1,6 +1,6 @@
 #pragma once
-// Command-line options shared by the subcommands that fit: the fit mode, reflection
-// handling and units. Parsing only; the meaning lives in the library.
+// Command-line options shared by the subcommands: the fit mode, reflection handling,
+// units and formats. Parsing only; the meaning lives in the library.
 
 #include "osteoscale/fit.h"
 #include "osteoscale/landmarks.h"
@@ -28,6 +28,12 @@ struct FitArguments {
   std::optional<LengthUnit> sourceUnit() const;
   std::optional<LengthUnit> targetUnit() const;
 };
+
+/// The unit an option names, or nothing when it was not given (empty).
+/// @throws InvalidArgumentError for an unknown unit
+std::optional<LengthUnit> optionalUnit(const std::string& text);
+/// The landmark format an option names, or nothing when it was not given (empty).
+std::optional<LandmarkFormat> optionalFormat(const std::string& text);
 
 /// Reads both landmark files with the declared formats and units and pairs them by name.
 LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments);

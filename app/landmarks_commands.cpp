@@ -1,4 +1,5 @@
 #include "commands.h"
+#include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/landmark_rules.h"
@@ -16,14 +17,6 @@
 namespace osteoscale::cli {
 
 namespace {
-
-std::optional<LengthUnit> optionalUnit(const std::string& text) {
-  return text.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(text));
-}
-
-std::optional<LandmarkFormat> optionalFormat(const std::string& text) {
-  return text.empty() ? std::nullopt : std::optional<LandmarkFormat>(parseLandmarkFormat(text));
-}
 
 struct CheckCommand {
   std::string mesh;
@@ -43,7 +36,6 @@ struct CheckCommand {
     for (const auto& d : distances) width = std::max(width, d.name.size());
     std::cout << fmt::format("surface distances of {} to {} (mm; warning beyond {:g} mm)\n", landmarks, mesh,
                              threshold);
-    std::size_t far = 0;
     for (const auto& d : distances) {
       if (!std::isfinite(d.distance)) {
         std::cout << fmt::format("  {:<{}}  missing (no position)\n", d.name, width);
@@ -51,7 +43,6 @@ struct CheckCommand {
       }
       std::cout << fmt::format("  {:<{}}  {:9.3f}{}\n", d.name, width, d.distance,
                                d.far ? "  far from the surface" : "");
-      if (d.far) ++far;
     }
     if (!snap.empty()) {
       const LandmarkSet snapped = snapLandmarks(surface, set);
@@ -65,7 +56,6 @@ struct CheckCommand {
                                  d.name, d.distance, mesh, threshold);
       }
     }
-    (void)far;
   }
 };
 

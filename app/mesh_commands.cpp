@@ -1,4 +1,5 @@
 #include "commands.h"
+#include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/mesh_io.h"
@@ -13,10 +14,6 @@
 namespace osteoscale::cli {
 
 namespace {
-
-std::optional<LengthUnit> optionalUnit(const std::string& text) {
-  return text.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(text));
-}
 
 struct MeshInfoCommand {
   std::string mesh;

@@ -1,4 +1,5 @@
 #include "commands.h"
+#include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
@@ -46,7 +47,7 @@ struct ScaleCommand {
     options.only_fitted = only_fitted;
     if (!side_labels.empty()) options.side_labels = SideLabels::parse(side_labels);
     const AtlasTable table =
-        readAtlasCsv(atlas, units.empty() ? std::nullopt : std::optional<LengthUnit>(parseLengthUnit(units)));
+        readAtlasCsv(atlas, optionalUnit(units));
     const ScaledAtlas scaled = scaleAtlas(table, bones, options);
     const LengthUnit unit = parseLengthUnit(output_units);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;  // all or nothing

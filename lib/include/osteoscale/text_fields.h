@@ -31,6 +31,24 @@ double parseNumber(const std::string& text, std::string_view column, const std::
 /// The lines of @p text without a UTF-8 BOM or CR line ends; line k is element k - 1.
 std::vector<std::string_view> splitLines(std::string_view text);
 
+/// The reading loop shared by the line-oriented formats (landmark CSV, .fcsv, atlas
+/// tables): the lines of @p text without a BOM or CR ends, blank ones skipped;
+/// @p on_comment(content, line_number) for a line whose trimmed content starts with '#',
+/// @p on_record(line, line_number) for every other (the untrimmed line, for splitRecord()).
+template <typename OnComment, typename OnRecord>
+void forEachLine(std::string_view text, OnComment on_comment, OnRecord on_record) {
+  const std::vector<std::string_view> lines = splitLines(text);
+  for (std::size_t index = 0; index < lines.size(); ++index) {
+    const std::string_view content = trim(lines[index]);
+    if (content.empty()) continue;
+    if (content.front() == '#') {
+      on_comment(content, index + 1);
+    } else {
+      on_record(lines[index], index + 1);
+    }
+  }
+}
+
 /// The 1-based line number of byte @p offset.
 std::size_t lineOfOffset(std::string_view text, std::size_t offset);
 

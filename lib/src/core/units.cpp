@@ -1,5 +1,7 @@
 #include "osteoscale/units.h"
 
+#include "osteoscale/text_fields.h"
+
 #include "osteoscale/error.h"
 
 #include <fmt/format.h>
@@ -28,9 +30,7 @@ std::string_view unitName(LengthUnit unit) noexcept {
 }
 
 LengthUnit parseLengthUnit(std::string_view text) {
-  std::string lower(text);
-  std::transform(lower.begin(), lower.end(), lower.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  const std::string lower = text::lowercase(text);
   if (lower == "mm" || lower == "millimeter" || lower == "millimeters" || lower == "millimetre" ||
       lower == "millimetres")
     return LengthUnit::Millimetre;

@@ -41,13 +41,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
   std::vector<std::string> header;
   std::unordered_map<std::string, std::size_t> line_of_name;
 
-  const std::vector<std::string_view> lines = splitLines(text);
-  for (std::size_t line_index = 0; line_index < lines.size(); ++line_index) {
-    const std::string_view line = lines[line_index];
-    const std::size_t line_number = line_index + 1;
-    const std::string_view content = trim(line);
-    if (content.empty()) continue;
-    if (content.front() == '#') {
+  const auto on_comment = [&](std::string_view content, std::size_t line_number) {
       if (const auto unit = unitDirective(content, origin, line_number)) {
         if (!set.landmarks.empty()) {
           throw ParseError(origin, line_number, "the unit line must come before the first landmark");
@@ -60,9 +54,8 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
         file_unit = unit;
         set.file_unit = *unit;
       }
-      continue;
-    }
-
+  };
+  const auto on_record = [&](std::string_view line, std::size_t line_number) {
     std::vector<std::string> fields = splitRecord(line, origin, line_number);
     if (!coordinate_columns) {
       header = fields;
@@ -81,13 +74,13 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
         if (found == index.end()) {
           throw ParseError(origin, line_number,
                            fmt::format("the header has no '{}' column; expected 'name,x,y,z[,weight]', got '{}'",
-                                       required[k], std::string(content)));
+                                       required[k], std::string(trim(line))));
         }
         columns[k] = found->second;
       }
       coordinate_columns = columns;
       if (const auto found = index.find("weight"); found != index.end()) weight_column = found->second;
-      continue;
+      return;
     }
 
     if (fields.size() != header.size()) {
@@ -123,7 +116,8 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
       if (!known) landmark.extra.emplace_back(header[c], fields[c]);
     }
     appendUnique(set, std::move(landmark), origin, line_number, line_of_name);
-  }
+  };
+  forEachLine(text, on_comment, on_record);
   if (!coordinate_columns) {
     throw ParseError(origin, 0, "no header line 'name,x,y,z[,weight]' (the file is empty or only comments)");
   }

@@ -45,12 +45,7 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
   std::unordered_map<std::string, std::size_t> seen;
   bool saw_version = false;
 
-  const std::vector<std::string_view> lines = splitLines(text);
-  for (std::size_t index = 0; index < lines.size(); ++index) {
-    const std::size_t line_number = index + 1;
-    const std::string_view content = trim(lines[index]);
-    if (content.empty()) continue;
-    if (content.front() == '#') {
+  const auto on_comment = [&](std::string_view content, std::size_t line_number) {
       if (headerValue(content, "Markups fiducial file version")) saw_version = true;
       if (const auto system = headerValue(content, "CoordinateSystem")) {
         if (*system == "LPS" || *system == "1") lps = true;
@@ -63,8 +58,8 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
       if (const auto list = headerValue(content, "columns")) {
         columns = splitRecord(*list, origin, line_number);
       }
-      continue;
-    }
+  };
+  const auto on_record = [&](std::string_view line, std::size_t line_number) {
     if (!saw_version) {
       throw ParseError(origin, line_number, "not a Slicer .fcsv file: no '# Markups fiducial file version' line");
     }
@@ -75,7 +70,7 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
       throw ParseError(origin, line_number, fmt::format("the columns line has no '{}' column", name));
     };
     const std::size_t cx = column_of("x"), cy = column_of("y"), cz = column_of("z"), cl = column_of("label");
-    const std::vector<std::string> fields = splitRecord(lines[index], origin, line_number);
+    const std::vector<std::string> fields = splitRecord(line, origin, line_number);
     const std::size_t needed = std::max({cx, cy, cz, cl}) + 1;
     if (fields.size() < needed) {  // more columns than declared are tolerated
       throw ParseError(origin, line_number,
@@ -101,7 +96,8 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
       }
     }
     appendUnique(set, std::move(landmark), origin, line_number, seen);
-  }
+  };
+  forEachLine(text, on_comment, on_record);
   if (!saw_version) throw ParseError(origin, 0, "not a Slicer .fcsv file: no '# Markups fiducial file version' line");
   return set;
 }

@@ -1,4 +1,5 @@
 #include "osteoscale/mesh_io.h"
+#include "osteoscale/text_fields.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
@@ -14,12 +15,7 @@ namespace osteoscale {
 
 namespace {
 
-std::string lowerExtension(const std::filesystem::path& path) {
-  std::string extension = path.extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return extension;
-}
+std::string lowerExtension(const std::filesystem::path& path) { return text::lowercase(path.extension().string()); }
 
 }  // namespace
 

@@ -93,6 +93,7 @@ struct LoadedSide {
 struct BoneWork {
   const StudyBone* bone = nullptr;
   LoadedSide specimen, subject;
+  LandmarkPairs pairs;  ///< the two sides matched by name, once
   BoneReport report;
   BoneMapping mapping;
 };
@@ -149,7 +150,8 @@ Computation compute(const Study& study) {
     const StudyBone& bone = *w.bone;
     w.report.body = bone.body;
     w.report.provenance = {bone.specimen.landmarks.string(), bone.subject.landmarks.string()};
-    w.report.fit = fitSimilarity(matchLandmarks(w.specimen.landmarks, w.subject.landmarks), bone.fit);
+    w.pairs = matchLandmarks(w.specimen.landmarks, w.subject.landmarks);
+    w.report.fit = fitSimilarity(w.pairs, bone.fit);
     w.mapping = BoneMapping::fromFit(w.report.fit);
     mappings[bone.body] = w.mapping;
     for (const std::string& warning : w.report.fit.warnings) c.warnings.push_back(bone.body + ": " + warning);
@@ -185,7 +187,7 @@ Computation compute(const Study& study) {
     cv.fit = w.bone->fit;
     cv.flag_factor = study.flag_factor;
     cv.flag_min_distance = study.flag_min_distance;
-    w.report.crossval = leaveOneOut(matchLandmarks(w.specimen.landmarks, w.subject.landmarks), cv);
+    w.report.crossval = leaveOneOut(w.pairs, cv);
     for (const CrossValidationFold& fold : w.report.crossval->folds) {
       if (fold.flagged) {
         c.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "

@@ -24,20 +24,15 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
   std::map<std::string, std::size_t> column;
   std::vector<std::size_t> extra_indices;
   std::map<std::string, std::size_t> line_of_muscle;
-  const std::vector<std::string_view> lines = splitLines(text);
-  for (std::size_t index = 0; index < lines.size(); ++index) {
-    const std::size_t line_number = index + 1;
-    const std::string_view content = trim(lines[index]);
-    if (content.empty()) continue;
-    if (content.front() == '#') {
+  const auto on_comment = [&](std::string_view content, std::size_t line_number) {
       if (const auto unit = unitDirective(content, origin, line_number)) {
         if (!table.muscles.empty()) throw ParseError(origin, line_number, "the unit line must come before the first muscle");
         resolveUnit(unit, declared_unit, origin, line_number);
         stated = unit;
       }
-      continue;
-    }
-    const std::vector<std::string> fields = splitRecord(lines[index], origin, line_number);
+  };
+  const auto on_record = [&](std::string_view line, std::size_t line_number) {
+    const std::vector<std::string> fields = splitRecord(line, origin, line_number);
     if (header.empty()) {
       header = fields;
       for (std::size_t c = 0; c < fields.size(); ++c) {
@@ -75,7 +70,7 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
         }
       }
       table.file_unit = resolveUnit(stated, declared_unit, origin, line_number);
-      continue;
+      return;
     }
     if (fields.size() != header.size()) {
       throw ParseError(origin, line_number,
@@ -116,7 +111,8 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
     muscle.points.push_back(point("insertion", "insertion_", "insertion_body"));
     for (std::size_t c : extra_indices) muscle.extra_values.push_back(fields[c]);
     table.muscles.push_back(std::move(muscle));
-  }
+  };
+  forEachLine(text, on_comment, on_record);
   if (header.empty()) throw ParseError(origin, 0, "no header line (the file is empty or only comments)");
   return table;
 }

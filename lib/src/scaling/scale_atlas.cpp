@@ -2,6 +2,7 @@
 
 #include "osteoscale/error.h"
 #include "osteoscale/scaling.h"
+#include "osteoscale/text_fields.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>
@@ -25,11 +26,6 @@ BoneMapping BoneMapping::fromFit(const FitResult& fit) {
 }
 
 namespace {
-
-std::string lower(std::string text) {
-  std::transform(text.begin(), text.end(), text.begin(), [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
-  return text;
-}
 
 /// @p replacement in the case pattern of @p original: all upper, capitalised, or lower.
 std::string matchCase(const std::string& original, const std::string& replacement) {
@@ -60,8 +56,8 @@ std::string SideLabels::swap(const std::string& name) const {
     const std::string token = name.substr(i, end - i);
     std::string replaced = token;
     for (const auto& [a, b] : pairs) {
-      if (lower(token) == lower(a)) replaced = matchCase(token, b);
-      else if (lower(token) == lower(b)) replaced = matchCase(token, a);
+      if (text::lowercase(token) == text::lowercase(a)) replaced = matchCase(token, b);
+      else if (text::lowercase(token) == text::lowercase(b)) replaced = matchCase(token, a);
       else continue;
       break;
     }
