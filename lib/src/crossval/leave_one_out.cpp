@@ -142,19 +142,6 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
   const Eigen::Matrix3Xd& y = pairs.target;
   const Eigen::VectorXd& w = pairs.weights;
 
-  // The full set's solution, about its centroid, starts each fold's iteration: a fold's
-  // moments differ from it by O(1/n).
-  std::optional<detail::MomentSolution> full_solution;
-  try {
-    CentredMoments centred = full;
-    centred.source_mean.setZero();
-    centred.target_mean.setZero();
-    full_solution = detail::solveFromMoments(centred, options.fit, "all landmarks");
-  } catch (const FitError&) {
-    // No start: every fold starts cold (and reports its own degeneracy).
-  }
-  const detail::MomentSolution* near = full_solution ? &*full_solution : nullptr;
-
   CrossValidationResult result;
   result.options = options;
   result.folds.reserve(static_cast<std::size_t>(full.count));
@@ -167,7 +154,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
       // Each fold from the full set's moments less landmark j's terms: O(1).
       const Eigen::Vector3d xj = x.col(j) - full.source_mean;
       const CentredMoments m = downdatedMoments(full, xj, y.col(j) - full.target_mean, w(j) * w(j));
-      const detail::MomentSolution alone = detail::solveFromMoments(m, options.fit, "the remaining landmarks", near);
+      const detail::MomentSolution alone = detail::solveFromMoments(m, options.fit, "the remaining landmarks");
       const double rms = alone.rms_from_moments;
       recordFold(fold, alone.transform.apply(xj) + full.target_mean, rms, alone.mirrored,
                  predictTreFromFre(m, xj, rms, options.fit.mode));

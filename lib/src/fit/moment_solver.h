@@ -34,12 +34,10 @@ struct MomentSolution {
 
 /// Solves the fit from moments (eqs. 20, 24, 27 corrected, 28).
 /// @param context  names the landmarks in error messages, e.g. "the remaining landmarks".
-/// @param near     the solution for nearby moments (a fold's full set): the fast solver's
-///                 start; the result does not depend on it beyond rounding.
 /// @throws TooFewLandmarksError, CoincidentPointsError, CollinearPointsError,
 ///         RankDeficientError, HandednessUndecidableError
 MomentSolution solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                std::string_view context = "the landmarks", const MomentSolution* near = nullptr,
+                                std::string_view context = "the landmarks",
                                 RotationSolver solver = RotationSolver::Fast);
 
 /// fitSimilarity() with a chosen 3 x 3 solver: the seam the tests hold the fast path to

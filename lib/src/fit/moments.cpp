@@ -66,13 +66,6 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
 
 namespace {
 
-/// The first landmark with w > 0, about which the sums are taken.
-Eigen::Vector3d momentsOrigin(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
-  Eigen::Index first = 0;
-  while (first < weights.size() && weights(first) == 0.0) ++first;
-  return points.col(first);
-}
-
 bool allFinite(const CentredMoments& m) {
   return std::isfinite(m.total_weight) && m.source_mean.allFinite() && m.target_mean.allFinite() &&
          m.cross_dispersion.allFinite() && m.source_scatter.allFinite() && m.target_scatter.allFinite();
@@ -110,19 +103,18 @@ CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen
         source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff()));
   }
   // A spread that underflows to 0 although the points differ is not a coincidence.
-  for (const auto& [frame, points, scatter] :
-       {std::tuple<const char*, const Eigen::Matrix3Xd*, double>{"source", &source, moments.source_scatter.trace()},
-        std::tuple<const char*, const Eigen::Matrix3Xd*, double>{"target", &target, moments.target_scatter.trace()}}) {
-    if (scatter != 0.0 || moments.count == 0) continue;
+  for (const auto& [frame, points, mean, scatter] :
+       {std::tuple{"source", &source, moments.source_mean, moments.source_scatter.trace()},
+        std::tuple{"target", &target, moments.target_mean, moments.target_scatter.trace()}}) {
     double spread = 0.0;
-    for (Eigen::Index i = 0; i < points->cols(); ++i) {
-      if (weights(i) != 0.0) spread = std::max(spread, (points->col(i) - momentsOrigin(*points, weights)).cwiseAbs().maxCoeff());
+    for (Eigen::Index i = 0; scatter == 0.0 && i < points->cols(); ++i) {
+      if (weights(i) != 0.0) spread = std::max(spread, (points->col(i) - mean).cwiseAbs().maxCoeff());
     }
     if (spread > 0.0) {
       throw InvalidArgumentError(fmt::format(
           "the {} points differ by at most {:.3g} mm, too little to square in double precision (the spread "
           "underflows to 0); check the units",
-          frame, spread));
+          frame, 2.0 * spread));
     }
   }
   return moments;

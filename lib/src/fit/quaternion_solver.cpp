@@ -6,8 +6,7 @@
 namespace osteoscale::detail {
 
 std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
-                                                 double upper_bound, double min_relative_gap,
-                                                 std::optional<double> near_trace) {
+                                                 double upper_bound, double min_relative_gap) {
   if (!(upper_bound > 0.0) || !std::isfinite(upper_bound)) return std::nullopt;
   // Halley's step multiplies up to ~ ||C||^7: beyond this range (coordinates outside
   // ~1e-20 to 1e20 mm) it could underflow or overflow, and the SVD decides instead.
@@ -35,39 +34,25 @@ std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const
   // lands between the root and the current point (with S_k = sum_j (l - l_j)^-k the step is
   // 2 S_1 / (S_1^2 + S_2), at least Newton's 1 / S_1 and at most l - l_1). It converges
   // cubically: from the Hoelder bound of a real landmark set (~1e-4 above the root), two
-  // steps instead of Newton's three. From a close lower bound (a nearby rotation's trace),
-  // the first step is Newton's, which lands just above the root; if the slope there is not
-  // positive, start again above.
-  const bool warm = near_trace && *near_trace > 0.0 && *near_trace < upper_bound;
-  double lambda = warm ? *near_trace : upper_bound;
+  // steps instead of Newton's three.
+  double lambda = upper_bound;
   bool converged = false;
   const double eps = std::numeric_limits<double>::epsilon();
   for (int iteration = 0; iteration < 64; ++iteration) {
     const double l2 = lambda * lambda;
     const double p = ((l2 + c2) * lambda + c1) * lambda + c0;
     const double slope = (4.0 * l2 + 2.0 * c2) * lambda + c1;
-    if (!(slope > 0.0)) {
-      if (warm && iteration == 0) return bestProperRotation(C, inv, upper_bound, min_relative_gap);
-      return std::nullopt;
-    }
-    // Each step's error bound, with gap = l1 - l2 >= P'/(16 l^2) (see below) and the sum of
-    // 1 / (l1 - l_j) over the three other roots at most 3 / gap: Newton's error after the
-    // step is at most 3 h^2 / gap, Halley's 9 h^3 / gap^2. Stop once that is below
-    // rounding, so no extra iteration is spent only to observe a negligible step.
-    double step = 0.0;
-    bool negligible_error = false;
-    if (warm && iteration == 0) {
-      step = p / slope;
-      negligible_error = 48.0 * step * step * lambda <= eps * slope;
-    } else {
-      const double curvature = 12.0 * l2 + 2.0 * c2;
-      step = 2.0 * p * slope / (2.0 * slope * slope - p * curvature);
-      // 9 (16 l^2)^2 h^3 <= eps l P'^2, in the scale-free ratios h / l and P' / l^3 (at most
-      // 8), which cannot overflow.
-      const double relative = step / lambda;
-      const double relative_slope = slope / (l2 * lambda);
-      negligible_error = 2304.0 * relative * relative * relative <= eps * relative_slope * relative_slope;
-    }
+    if (!(slope > 0.0)) return std::nullopt;
+    // The step's error bound, with gap = l1 - l2 >= P'/(16 l^2) (see below) and the sum of
+    // 1 / (l1 - l_j) over the three other roots at most 3 / gap: Halley's error after the
+    // step is at most 9 h^3 / gap^2. Stop once that is below rounding, so no iteration is
+    // spent only to observe a negligible step. In the scale-free ratios h / l and P' / l^3
+    // (at most 8), 9 (16 l^2)^2 h^3 <= eps l P'^2 cannot overflow.
+    const double curvature = 12.0 * l2 + 2.0 * c2;
+    const double step = 2.0 * p * slope / (2.0 * slope * slope - p * curvature);
+    const double relative = step / lambda;
+    const double relative_slope = slope / (l2 * lambda);
+    const bool negligible_error = 2304.0 * relative * relative * relative <= eps * relative_slope * relative_slope;
     lambda -= step;
     if (std::abs(step) <= 4.0 * eps * lambda || negligible_error) {
       converged = true;

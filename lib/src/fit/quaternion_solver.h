@@ -75,11 +75,7 @@ struct ProperRotation {
 /// the result could lose accuracy, and the SVD must decide.
 /// @param upper_bound  an upper bound on the dominant eigenvalue, e.g. sigma_x sigma_y
 ///                     (nuclear norm of C <= ||X||_F ||Y||_F), the start of the iteration.
-/// @param near_trace   optionally tr(G^T C) for a nearby rotation G: a lower bound within
-///                     second order of the root, a better start; the upper bound is the
-///                     fallback when Newton's first step cannot proceed from it.
 std::optional<ProperRotation> bestProperRotation(const Eigen::Matrix3d& C, const CrossInvariants& inv,
-                                                 double upper_bound, double min_relative_gap,
-                                                 std::optional<double> near_trace = std::nullopt);
+                                                 double upper_bound, double min_relative_gap);
 
 }  // namespace osteoscale::detail

@@ -14,6 +14,7 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -223,24 +224,11 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   return solution;
 }
 
-/// tr(T^T C) for the candidate of @p near with det T = @p det, if @p near has one: the warm
-/// start of that candidate's iteration (tr((R_p M)^T C) = tr(R_p^T C M) in Force mode).
-inline std::optional<double> nearTrace(const MomentSolution* near, double det, const Eigen::Matrix3d& C) {
-  if (!near) return std::nullopt;
-  const auto traceWith = [&](const SimilarityTransform& t) -> std::optional<double> {
-    if ((t.rotation.determinant() > 0.0) != (det > 0.0)) return std::nullopt;
-    return t.rotation.cwiseProduct(C).sum();
-  };
-  if (std::optional<double> t = traceWith(near->transform)) return t;
-  if (near->rival) return traceWith(*near->rival);
-  return std::nullopt;
-}
-
 /// The quaternion path into @p solution (default-constructed), or false when it cannot
 /// vouch for its accuracy (@p solution is then unspecified). @p m has the source already
 /// reflected in Force mode; @p moments is as measured.
 bool solveFast(const CentredMoments& m, const CentredMoments& moments, const FitOptions& options,
-               const MomentSolution* near, MomentSolution& solution) {
+               MomentSolution& solution) {
   const double min_ratio = std::max(detail::kFastPathMinRatio, 1e3 * options.degeneracy_tolerance);
   const double sx2 = m.source_scatter.trace();
   const double sy2 = m.target_scatter.trace();
@@ -255,7 +243,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   const double bound = std::sqrt(sx2 * sy2);
   const bool force = options.reflection == ReflectionMode::Force;
   const std::optional<detail::ProperRotation> proper = detail::bestProperRotation(
-      m.cross_dispersion, inv, bound, min_ratio, nearTrace(near, force ? -1.0 : 1.0, moments.cross_dispersion));
+      m.cross_dispersion, inv, bound, min_ratio);
   if (!proper) return false;
 
   const auto scaleOf = [&](double trace_rc) { return scaleFor(m, options.mode, trace_rc); };
@@ -272,8 +260,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
     detail::CrossInvariants mirrored_inv = inv;
     mirrored_inv.determinant = -inv.determinant;
     const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
-    reflected = detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio,
-                                           nearTrace(near, -1.0, moments.cross_dispersion));
+    reflected = detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio);
     if (!reflected) return false;
     const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
     HandednessDecision decision;
@@ -305,7 +292,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
 }
 
 MomentSolution solve(const CentredMoments& moments, const FitOptions& options, const Context& context,
-                     const MomentSolution* near, RotationSolver solver) {
+                     RotationSolver solver) {
   if (moments.count < 3) {
     throw TooFewLandmarksError(
         fmt::format("{}: {} landmark(s) with weight > 0, but a fit needs at least 3", context(), moments.count));
@@ -318,7 +305,7 @@ MomentSolution solve(const CentredMoments& moments, const FitOptions& options, c
   }
   const CentredMoments& m = *effective;
   MomentSolution solution;
-  if (solver == RotationSolver::Fast && solveFast(m, moments, options, near, solution)) return solution;
+  if (solver == RotationSolver::Fast && solveFast(m, moments, options, solution)) return solution;
   solution = solveBySvd(m, moments, options, context);
   return solution;
 }
@@ -359,7 +346,7 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
   FitResult result;
   result.moments = computeCheckedMoments(source, target, weights, names);
   const MomentSolution solution =
-      solve(result.moments, options, [&] { return describeLandmarks(weights, names); }, nullptr, solver);
+      solve(result.moments, options, [&] { return describeLandmarks(weights, names); }, solver);
   result.options = options;
   result.transform = solution.transform;
   result.reflection_corrected = solution.reflection_corrected;
@@ -403,8 +390,8 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
 }  // namespace
 
 MomentSolution detail::solveFromMoments(const CentredMoments& moments, const FitOptions& options,
-                                        std::string_view context, const MomentSolution* near, RotationSolver solver) {
-  return solve(moments, options, [context] { return std::string(context); }, near, solver);
+                                        std::string_view context, RotationSolver solver) {
+  return solve(moments, options, [context] { return std::string(context); }, solver);
 }
 
 FitResult detail::fitSimilarityWith(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
@@ -469,49 +456,43 @@ FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
   return result;
 }
 
-ReflectionMode parseReflectionMode(std::string_view text) {
-  const std::string t = text::lowercase(text);
-  if (t == "forbid") return ReflectionMode::Forbid;
-  if (t == "allow") return ReflectionMode::Allow;
-  if (t == "force") return ReflectionMode::Force;
-  throw InvalidArgumentError(fmt::format("unknown reflection mode '{}' (use forbid, allow or force)", text));
-}
+namespace {
 
-MirrorPlane parseMirrorPlane(std::string_view text) {
-  const std::string t = text::lowercase(text);
-  if (t == "x") return MirrorPlane::X;
-  if (t == "y") return MirrorPlane::Y;
-  if (t == "z") return MirrorPlane::Z;
-  throw InvalidArgumentError(fmt::format("unknown mirror plane '{}' (use x, y or z)", text));
-}
+/// The option names and their values, in the order the messages list them.
+constexpr std::array<std::pair<std::string_view, ReflectionMode>, 3> kReflectionNames{
+    {{"forbid", ReflectionMode::Forbid}, {"allow", ReflectionMode::Allow}, {"force", ReflectionMode::Force}}};
+constexpr std::array<std::pair<std::string_view, MirrorPlane>, 3> kPlaneNames{
+    {{"x", MirrorPlane::X}, {"y", MirrorPlane::Y}, {"z", MirrorPlane::Z}}};
+constexpr std::array<std::pair<std::string_view, FitMode>, 2> kModeNames{
+    {{"similarity", FitMode::Similarity}, {"rigid", FitMode::Rigid}}};
 
-FitMode parseFitMode(std::string_view text) {
-  const std::string t = text::lowercase(text);
-  if (t == "similarity") return FitMode::Similarity;
-  if (t == "rigid") return FitMode::Rigid;
-  throw InvalidArgumentError(fmt::format("unknown fit mode '{}' (use similarity or rigid)", text));
-}
-
-std::string_view reflectionModeName(ReflectionMode mode) noexcept {
-  switch (mode) {
-    case ReflectionMode::Forbid: return "forbid";
-    case ReflectionMode::Allow: return "allow";
-    case ReflectionMode::Force: return "force";
+template <typename Value, std::size_t N>
+Value parseName(std::string_view text, const std::array<std::pair<std::string_view, Value>, N>& names,
+                std::string_view what) {
+  const std::string lower = text::lowercase(text);
+  std::string known;  // "a, b or c"
+  for (std::size_t i = 0; i < N; ++i) {
+    if (lower == names[i].first) return names[i].second;
+    known += fmt::format("{}{}", i == 0 ? "" : (i + 1 == N ? " or " : ", "), names[i].first);
   }
-  return "forbid";
+  throw InvalidArgumentError(fmt::format("unknown {} '{}' (use {})", what, text, known));
 }
 
-std::string_view mirrorPlaneName(MirrorPlane plane) noexcept {
-  switch (plane) {
-    case MirrorPlane::X: return "x";
-    case MirrorPlane::Y: return "y";
-    case MirrorPlane::Z: return "z";
+template <typename Value, std::size_t N>
+std::string_view nameOf(Value value, const std::array<std::pair<std::string_view, Value>, N>& names) noexcept {
+  for (const auto& [name, v] : names) {
+    if (v == value) return name;
   }
-  return "x";
+  return names[0].first;
 }
 
-std::string_view fitModeName(FitMode mode) noexcept {
-  return mode == FitMode::Rigid ? "rigid" : "similarity";
-}
+}  // namespace
+
+ReflectionMode parseReflectionMode(std::string_view text) { return parseName(text, kReflectionNames, "reflection mode"); }
+MirrorPlane parseMirrorPlane(std::string_view text) { return parseName(text, kPlaneNames, "mirror plane"); }
+FitMode parseFitMode(std::string_view text) { return parseName(text, kModeNames, "fit mode"); }
+std::string_view reflectionModeName(ReflectionMode mode) noexcept { return nameOf(mode, kReflectionNames); }
+std::string_view mirrorPlaneName(MirrorPlane plane) noexcept { return nameOf(plane, kPlaneNames); }
+std::string_view fitModeName(FitMode mode) noexcept { return nameOf(mode, kModeNames); }
 
 }  // namespace osteoscale
