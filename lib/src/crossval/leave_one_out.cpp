@@ -38,23 +38,23 @@ void completeFold(CrossValidationFold& fold) {
   }
 }
 
-/// Mean, median, max and RMS of the finite ones of @p values (reordered by the median's
-/// selection, O(n)).
-FoldStatistics statisticsOf(std::vector<double> values) {
-  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
-  if (values.empty()) {
+/// Mean, median, max and RMS of the finite ones of @p values, which are reordered (the
+/// median by selection, O(n)).
+FoldStatistics statisticsOf(std::vector<double>& values) {
+  const auto end = std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); });
+  const auto n = static_cast<std::size_t>(end - values.begin());
+  if (n == 0) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
   }
-  const std::size_t n = values.size();
   FoldStatistics stats;
   double sum = 0.0, squares = 0.0;
-  for (const double v : values) sum += v, squares += v * v;
+  for (auto v = values.begin(); v != end; ++v) sum += *v, squares += *v * *v;
   stats.mean = sum / static_cast<double>(n);
   stats.rms = std::sqrt(squares / static_cast<double>(n));
-  stats.max = *std::max_element(values.begin(), values.end());
+  stats.max = *std::max_element(values.begin(), end);
   const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
-  std::nth_element(values.begin(), middle, values.end());
+  std::nth_element(values.begin(), middle, end);
   stats.median = *middle;
   // An even count: the other middle value is the largest of the lower half.
   if (n % 2 == 0) stats.median = 0.5 * (stats.median + *std::max_element(values.begin(), middle));
@@ -66,14 +66,13 @@ void summarize(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
   const std::vector<CrossValidationFold>& folds = result.folds;
   summary.folds = static_cast<Eigen::Index>(folds.size());
-  // Each quantity over the non-degenerate folds (NaN marks a degenerate one).
+  // Each quantity over the non-degenerate folds (NaN marks a degenerate one), in one buffer.
+  std::vector<double> values(folds.size());
   const auto over = [&](auto quantity) {
-    std::vector<double> values;
-    values.reserve(folds.size());
-    for (const CrossValidationFold& fold : folds) {
-      values.push_back(fold.degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(fold));
+    for (std::size_t i = 0; i < folds.size(); ++i) {
+      values[i] = folds[i].degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(folds[i]);
     }
-    return statisticsOf(std::move(values));
+    return statisticsOf(values);
   };
   for (const CrossValidationFold& fold : folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
   summary.distance = over([](const CrossValidationFold& f) { return f.distance; });

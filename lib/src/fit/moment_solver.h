@@ -26,8 +26,9 @@ struct MomentSolution {
   bool reflection_corrected = false;  ///< eq. 24 turned a det -1 optimum into det +1
   bool mirrored = false;              ///< det R = -1
   double rms_from_moments = 0.0;      ///< sqrt(E_min / W), mm (docs/math.md, "Residual")
-  /// Helical vector theta n of R, or of its proper part R_p = R M for a mirror, radians.
-  Eigen::Vector3d helical_vector = Eigen::Vector3d::Zero();
+  /// The fast path's quaternion of R, or of its proper part R_p = R M for a mirror (not
+  /// normalised); none from the SVD.
+  std::optional<Eigen::Quaterniond> proper_quaternion;
   std::optional<HandednessDecision> handedness;  ///< Allow mode only
   std::optional<SimilarityTransform> rival;      ///< Allow mode: the best of the other handedness
 };

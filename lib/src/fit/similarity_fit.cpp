@@ -218,7 +218,6 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   setTransform(solution.transform, moments, s, R);
   solution.mirrored = R.determinant() < 0.0;
   // R = R_p M for a mirror, and M^2 = I gives R_p = R M.
-  solution.helical_vector = helicalVector(solution.mirrored ? Eigen::Matrix3d(R * mirror) : R);
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   solution.used_svd = true;
   return solution;
@@ -286,7 +285,7 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   setTransform(solution.transform, moments, s, R);
   // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
   solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
-  solution.helical_vector = helicalVector(*proper_part);
+  solution.proper_quaternion = *proper_part;
   solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return true;
 }
@@ -366,7 +365,13 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
     (decision.mirror_chosen ? decision.proper_rms : decision.mirror_rms) = rival_rms;
   }
   if (solution.mirrored) result.mirror_plane = options.mirror_plane;  // R = R_p M across it
-  result.helical_angles_deg = kDegreesPerRadian * solution.helical_vector;
+  // Of R, or of its proper part R_p = R M for a mirror (M^2 = I): from the fast solver's
+  // quaternion where it has one, else from the matrix. Only a fit needs them, not a fold.
+  const Eigen::Matrix3d& R = solution.transform.rotation;
+  result.helical_angles_deg =
+      kDegreesPerRadian * (solution.proper_quaternion
+                               ? helicalVector(*solution.proper_quaternion)
+                               : helicalVector(solution.mirrored ? Eigen::Matrix3d(R * reflectionMatrix(options.mirror_plane)) : R));
 
   if (solution.reflection_corrected) {
     result.warnings.push_back(fmt::format(
