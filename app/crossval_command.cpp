@@ -51,11 +51,11 @@ Action addCrossValidationCommand(CLI::App& app) {
   addFitOptions(*sub, command->fit);
   sub->add_option("--flag-factor", command->flag_factor,
                   "Flag a landmark whose error exceeds this multiple of the median error")
-      ->check(CLI::PositiveNumber)
+      ->check(finiteNumber(0.0, false))
       ->default_str("3");
   sub->add_option("--flag-min", command->flag_min,
                   "... and exceeds this distance in mm (errors below picking precision are never flagged)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(finiteNumber(0.0))
       ->default_str("1");
   sub->add_option("--csv", command->csv, "Write one row per landmark as CSV");
   sub->add_option("--json", command->json, "Write the folds and summary as JSON");

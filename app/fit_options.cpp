@@ -1,5 +1,9 @@
 #include "fit_options.h"
 
+#include <cmath>
+
+#include <fmt/format.h>
+
 #include "osteoscale/error.h"
 
 namespace osteoscale::cli {
@@ -41,6 +45,20 @@ FitOptions FitArguments::toOptions() const {
     options.mirror_plane = parseMirrorPlane(mirror_plane);
   }
   return options;
+}
+
+CLI::Validator finiteNumber(double minimum, bool minimum_allowed) {
+  const std::string rule = fmt::format("a finite number {} {:g}", minimum_allowed ? ">=" : ">", minimum);
+  return CLI::Validator(
+      [=](std::string& text) -> std::string {
+        double value = 0.0;
+        if (!CLI::detail::lexical_cast(text, value) || !std::isfinite(value) ||
+            !(minimum_allowed ? value >= minimum : value > minimum)) {
+          return "'" + text + "' is not " + rule;
+        }
+        return {};
+      },
+      "NUMBER");
 }
 
 std::optional<LengthUnit> optionalUnit(const std::string& text) {

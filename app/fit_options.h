@@ -29,6 +29,11 @@ struct FitArguments {
   std::optional<LengthUnit> targetUnit() const;
 };
 
+/// A check for numeric options: a finite number >= @p minimum (> it unless
+/// @p minimum_allowed). NaN and infinities are refused, which CLI11's range checks let
+/// through (every comparison with NaN is false).
+CLI::Validator finiteNumber(double minimum, bool minimum_allowed = true);
+
 /// The unit an option names, or nothing when it was not given (empty).
 /// @throws InvalidArgumentError for an unknown unit
 std::optional<LengthUnit> optionalUnit(const std::string& text);

@@ -142,7 +142,7 @@ Action addLandmarksCommands(CLI::App& app) {
   check_cmd->add_option("--format", check->format, "Landmark file format (default: from the extension)")
       ->check(formats);
   check_cmd->add_option("--max-distance", check->threshold, "Warn about landmarks farther than this (mm)")
-      ->check(CLI::NonNegativeNumber)
+      ->check(finiteNumber(0.0))
       ->default_str("2");
   check_cmd->add_option("--snap", check->snap, "Write the landmarks moved onto the surface to this file");
 
@@ -166,7 +166,7 @@ Action addLandmarksCommands(CLI::App& app) {
   transform_cmd->add_option("--units", transform->units, "Unit of the input when it does not say (default mm)");
   transform_cmd->add_option("--output-units", transform->output_units, "Unit to write (default: the input's)");
   transform_cmd->add_option("--noise", transform->noise, "Gaussian noise, standard deviation per axis in mm")
-      ->check(CLI::NonNegativeNumber);
+      ->check(finiteNumber(0.0));
   transform_cmd->add_option("--seed", transform->seed, "Seed of the noise");
 
   auto derive = std::make_shared<DeriveCommand>();

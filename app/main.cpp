@@ -4,6 +4,7 @@
 #include "commands.h"
 
 #include "osteoscale/error.h"
+#include "osteoscale/text_fields.h"
 
 #include <CLI/CLI.hpp>
 
@@ -19,20 +20,7 @@ namespace {
 
 /// @p text with control characters escaped (\\xNN), so that no input can send escape
 /// sequences to the user's terminal.
-std::string printable(std::string_view text) {
-  std::string out;
-  for (const unsigned char c : text) {
-    if (c < 0x20 || c == 0x7f) {
-      static const char* hex = "0123456789abcdef";
-      out += "\\x";
-      out += hex[c >> 4];
-      out += hex[c & 15];
-    } else {
-      out += static_cast<char>(c);
-    }
-  }
-  return out;
-}
+std::string printable(std::string_view text) { return osteoscale::text::printable(text, text.size()); }
 
 }  // namespace
 

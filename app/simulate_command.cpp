@@ -1,4 +1,5 @@
 #include "commands.h"
+#include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/render.h"
@@ -92,7 +93,7 @@ Action addSimulateCommands(CLI::App& app) {
   sub->add_option("--markers", attitude->markers, "Range of marker counts, within 3-36")->default_str("3-36");
   sub->add_option("--trials", attitude->trials, "Random attitudes per marker count")->check(CLI::PositiveNumber)->default_str("100");
   sub->add_option("--noise", attitude->noise, "Noise standard deviation per coordinate, in metres")
-      ->check(CLI::NonNegativeNumber)
+      ->check(finiteNumber(0.0))
       ->default_str("0.0015");
   sub->add_option("--seed", attitude->seed, "Random seed: the same seed gives the same results")->default_str("1995");
   sub->add_option("--threads", attitude->threads, "Worker threads (default: all cores)")->check(CLI::NonNegativeNumber);

@@ -2,6 +2,7 @@
 # the peers (Eigen::umeyama, vtkLandmarkTransform, memcpy), in one binary on the same data.
 find_package(benchmark REQUIRED)
 find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonTransforms)
-add_executable(osteoscale_bench fit_bench.cpp)
-target_link_libraries(osteoscale_bench PRIVATE osteoscale::crossval osteoscale::fit benchmark::benchmark
+add_executable(osteoscale_bench fit_bench.cpp scale_bench.cpp)
+target_link_libraries(osteoscale_bench PRIVATE osteoscale::crossval osteoscale::fit osteoscale::meshio fmt::fmt
+                      benchmark::benchmark
                       VTK::CommonCore VTK::CommonTransforms Eigen3::Eigen)

@@ -92,7 +92,7 @@ osteoscale_module(report
 
 osteoscale_module(meshio
   SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtp.cpp
-          src/meshio/landmark_rules.cpp
+          src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML
                VTK::FiltersCore)

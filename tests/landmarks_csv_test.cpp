@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <random>
+
 #include <filesystem>
 
 namespace osteoscale {
@@ -155,7 +158,7 @@ TEST(LandmarkCsvErrors, UnreadableFile) {
   EXPECT_THROW_WITH(readLandmarksCsv("/nonexistent/landmarks.csv"), IoError, "cannot read '/nonexistent/landmarks.csv'");
 }
 
-LandmarkSet setOf(std::initializer_list<std::pair<const char*, double>> names_and_weights, const char* origin) {
+LandmarkSet setOf(const std::vector<std::pair<std::string, double>>& names_and_weights, const char* origin) {
   LandmarkSet set;
   set.origin = origin;
   double k = 0.0;
@@ -164,6 +167,14 @@ LandmarkSet setOf(std::initializer_list<std::pair<const char*, double>> names_an
     k += 1.0;
   }
   return set;
+}
+
+TEST(LandmarkNames, TheFirstRepeatInFileOrderIsReportedAndLongNamesAreRefused) {
+  EXPECT_THROW_WITH(parseLandmarksCsv("name,x,y,z\nb,0,0,0\na,1,0,0\nc,0,1,0\na,0,0,1\nb,1,1,1\n", "d.csv"), ParseError,
+                    "d.csv:5: duplicate landmark name 'a' (first on line 3)");
+  EXPECT_THROW_WITH(parseLandmarksCsv("name,x,y,z\n" + std::string(300, 'n') + ",0,0,0\n", "long.csv"), ParseError,
+                    "long.csv:2: landmark name 'nnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnnn...' is 300 bytes long; the limit is "
+                    "256 bytes");
 }
 
 TEST(Matching, PairsByNameNotByOrderAndMultipliesWeights) {
@@ -179,6 +190,31 @@ TEST(Matching, PairsByNameNotByOrderAndMultipliesWeights) {
   EXPECT_EQ(pairs.weights(2), 1.0);
   EXPECT_EQ(pairs.source_only, std::vector<std::string>{"only_src"});
   EXPECT_EQ(pairs.target_only, std::vector<std::string>{"only_tgt"});
+}
+
+TEST(Matching, AgreesWithALookupByNameOnLargeShuffledSets) {
+  // The brute-force twin: for every source landmark, LandmarkSet::find on the target.
+  std::mt19937_64 rng(7);
+  std::vector<std::pair<std::string, double>> a, b;
+  for (int i = 0; i < 3000; ++i) {
+    if (i % 7 != 0) a.emplace_back("m" + std::to_string(i), 1.0);
+    if (i % 11 != 0) b.emplace_back("m" + std::to_string(i), 0.5);
+  }
+  std::shuffle(b.begin(), b.end(), rng);
+  const LandmarkSet source = setOf(a, "s.csv"), target = setOf(b, "t.csv");
+  const LandmarkPairs pairs = matchLandmarks(source, target);
+  std::size_t k = 0;
+  for (const Landmark& landmark : source.landmarks) {
+    const Landmark* partner = target.find(landmark.name);
+    if (partner == nullptr) continue;
+    ASSERT_LT(k, pairs.names.size());
+    EXPECT_EQ(pairs.names[k], landmark.name);
+    EXPECT_EQ(pairs.target.col(static_cast<Eigen::Index>(k)), partner->position);
+    ++k;
+  }
+  EXPECT_EQ(k, pairs.names.size());
+  EXPECT_EQ(pairs.source_only.size() + k, source.landmarks.size());
+  EXPECT_EQ(pairs.target_only.size() + k, target.landmarks.size());
 }
 
 TEST(Matching, FewerThanThreeCommonNamesIsAnError) {

@@ -126,6 +126,26 @@ TEST(MeshGeometry, ClosestPointsOnASphereMatchTheRadius) {
   }
 }
 
+TEST(MeshGeometry, TheSurfaceIndexFindsWhatCheckingEveryFaceFinds) {
+  // Its brute-force twin: inside, outside, near and far, on a sphere and a cube.
+  std::mt19937_64 rng(53);
+  std::normal_distribution<double> normal;
+  for (const TriangleMesh& mesh : {makeSphere(30.0, 4), makeCube(10.0)}) {
+    const SurfaceIndex index(mesh);
+    for (int i = 0; i < 300; ++i) {
+      const Eigen::Vector3d query = (5.0 + 40.0 * (i % 7)) * Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+      const SurfacePoint fast = index.closest(query);
+      const SurfacePoint brute = closestSurfacePoint(mesh, query);
+      // The same distance to rounding; the point may be another face's where two are equally close.
+      EXPECT_NEAR(fast.distance, brute.distance, 1e-9 * (1.0 + brute.distance)) << i;
+      EXPECT_NEAR((fast.position - query).norm(), fast.distance, 1e-9 * (1.0 + brute.distance)) << i;
+      ASSERT_GE(fast.face, 0);
+    }
+  }
+  TriangleMesh empty;
+  EXPECT_THROW(SurfaceIndex{empty}, InvalidArgumentError);
+}
+
 TEST(MeshGeometry, ClosestPointOnTriangleBeatsDenseSampling) {
   std::mt19937_64 rng(53);
   for (int trial = 0; trial < 200; ++trial) {

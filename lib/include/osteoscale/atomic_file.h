@@ -4,6 +4,8 @@
 /// temporary file in the same folder, is flushed to disk, and is then renamed over
 /// the destination. A reader sees either the old file or the complete new one.
 
+#include "osteoscale/text_fields.h"
+
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -33,13 +35,10 @@ void writeFilesAtomically(const std::vector<std::pair<std::filesystem::path, std
 std::filesystem::path resolveOutputFile(const std::filesystem::path& path);
 
 /// Checks that @p name can be one component of a file name made from data (a bone or
-/// a muscle name): non-empty, at most kMaxNameBytes bytes, no '/' or '\\', not "." or
+/// a muscle name): non-empty, at most text::kMaxNameBytes bytes, no '/' or '\\', not "." or
 /// "..", no control characters. @p what says where it came from ("study.toml: bone").
 /// @throws InvalidArgumentError naming it (escaped) and the rule it breaks.
 void checkFileNameComponent(std::string_view name, std::string_view what);
-
-/// The longest name (landmark, bone, muscle) osteoscale accepts, in bytes.
-constexpr std::size_t kMaxNameBytes = 256;
 
 /// Reads a whole file.
 /// @throws IoError naming the path when it cannot be opened or read.

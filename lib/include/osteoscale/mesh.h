@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -61,8 +62,27 @@ struct SurfacePoint {
   Eigen::Index face = -1;
 };
 
-/// Exact closest point over all faces. @throws InvalidArgumentError for a mesh without faces.
+/// Exact closest point over all faces, by checking every face: O(F) a query, the
+/// reference SurfaceIndex is tested against. @throws InvalidArgumentError for a mesh
+/// without faces.
 SurfacePoint closestSurfacePoint(const TriangleMesh& mesh, const Eigen::Vector3d& point);
+
+/// Closest points on one mesh for many queries: VTK's vtkStaticCellLocator, built once in
+/// O(F log F), answers each query in about O(log F), exactly as closestSurfacePoint() does
+/// (1,000 landmarks on a 4-million-triangle mesh take well under 2 s; bench/).
+class SurfaceIndex {
+ public:
+  /// @throws InvalidArgumentError for a mesh without faces. @p mesh must outlive the index.
+  explicit SurfaceIndex(const TriangleMesh& mesh);
+  ~SurfaceIndex();
+  SurfaceIndex(const SurfaceIndex&) = delete;
+  SurfaceIndex& operator=(const SurfaceIndex&) = delete;
+  SurfacePoint closest(const Eigen::Vector3d& point) const;
+
+ private:
+  struct Locator;  // VTK stays out of this header
+  std::unique_ptr<Locator> locator_;
+};
 
 /// Each landmark's distance to the surface.
 struct LandmarkSurfaceDistance {

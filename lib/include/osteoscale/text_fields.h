@@ -14,6 +14,18 @@
 
 namespace osteoscale::text {
 
+/// The longest name (landmark, bone, muscle) osteoscale accepts, in bytes: names end up
+/// in file names, terminals and image labels, none of which has room for more.
+constexpr std::size_t kMaxNameBytes = 256;
+
+/// @p text with control characters escaped as \xNN and cut to @p limit bytes ("..."),
+/// for quoting untrusted text in a message.
+std::string printable(std::string_view text, std::size_t limit = 80);
+
+/// Refuses a @p what (e.g. "landmark name") longer than kMaxNameBytes.
+/// @throws ParseError naming origin, line, the length and the limit
+void checkNameLength(std::string_view name, std::string_view what, const std::string& origin, std::size_t line);
+
 /// Strips blanks and tabs at both ends.
 std::string_view trim(std::string_view text);
 

@@ -165,15 +165,11 @@ void writeFilesAtomically(const std::vector<std::pair<fs::path, std::string>>& f
 
 void checkFileNameComponent(std::string_view name, std::string_view what) {
   const auto refuse = [&](std::string_view rule) {
-    std::string shown;
-    for (const unsigned char c : name.substr(0, 80)) {
-      shown += (c < 0x20 || c == 0x7f) ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c));
-    }
-    if (name.size() > 80) shown += "...";
+    const std::string shown = text::printable(name);
     throw InvalidArgumentError(fmt::format("{} '{}' {}; it names output files, so it must be a plain name", what, shown, rule));
   };
   if (name.empty()) refuse("is empty");
-  if (name.size() > kMaxNameBytes) refuse(fmt::format("is {} bytes long (the limit is {})", name.size(), kMaxNameBytes));
+  if (name.size() > text::kMaxNameBytes) refuse(fmt::format("is {} bytes long (the limit is {})", name.size(), text::kMaxNameBytes));
   if (name == "." || name == "..") refuse("is a folder reference");
   for (const unsigned char c : name) {
     if (c == '/' || c == '\\') refuse("holds a path separator");

@@ -189,4 +189,19 @@ std::optional<LengthUnit> unitDirective(std::string_view comment, const std::str
   }
 }
 
+std::string printable(std::string_view text, std::size_t limit) {
+  std::string out;
+  for (const unsigned char c : text.substr(0, limit)) {
+    out += (c < 0x20 || c == 0x7f) ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c));
+  }
+  if (text.size() > limit) out += "...";
+  return out;
+}
+
+void checkNameLength(std::string_view name, std::string_view what, const std::string& origin, std::size_t line) {
+  if (name.size() <= kMaxNameBytes) return;
+  throw ParseError(origin, line, fmt::format("{} '{}' is {} bytes long; the limit is {} bytes", what,
+                                             printable(name, 40), name.size(), kMaxNameBytes));
+}
+
 }  // namespace osteoscale::text

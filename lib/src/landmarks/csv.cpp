@@ -39,7 +39,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
   std::optional<std::array<std::size_t, 4>> coordinate_columns;  // name, x, y, z
   std::optional<std::size_t> weight_column;
   std::vector<std::string> header;
-  std::unordered_map<std::string, std::size_t> line_of_name;
+  UniqueNames line_of_name;
 
   const auto on_comment = [&](std::string_view content, std::size_t line_number) {
       if (const auto unit = unitDirective(content, origin, line_number)) {
@@ -121,6 +121,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
   if (!coordinate_columns) {
     throw ParseError(origin, 0, "no header line 'name,x,y,z[,weight]' (the file is empty or only comments)");
   }
+  line_of_name.check(set, origin);
   return set;
 }
 

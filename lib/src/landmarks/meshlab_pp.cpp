@@ -35,7 +35,7 @@ LandmarkSet parseMeshLabPp(std::string_view text, const std::string& origin, std
   set.origin = origin;
   set.file_unit = resolveUnit(std::nullopt, declared_unit, origin, 0);
   const double to_mm = millimetresPer(set.file_unit);
-  std::unordered_map<std::string, std::size_t> seen;
+  UniqueNames seen;
   for (const pugi::xml_node point : root.children("point")) {
     const std::size_t line = lineOfOffset(text, static_cast<std::size_t>(point.offset_debug()));
     Landmark landmark;
@@ -58,6 +58,7 @@ LandmarkSet parseMeshLabPp(std::string_view text, const std::string& origin, std
     }
     appendUnique(set, std::move(landmark), origin, line, seen);
   }
+  seen.check(set, origin);
   return set;
 }
 

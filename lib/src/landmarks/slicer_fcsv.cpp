@@ -42,7 +42,7 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
   set.file_unit = resolveUnit(LengthUnit::Millimetre, declared_unit, origin, 0);
   bool lps = false;  // files before Slicer 4.11 without the line are RAS
   std::vector<std::string> columns = kDefaultColumns;
-  std::unordered_map<std::string, std::size_t> seen;
+  UniqueNames seen;
   bool saw_version = false;
 
   const auto on_comment = [&](std::string_view content, std::size_t line_number) {
@@ -99,6 +99,7 @@ LandmarkSet parseSlicerFcsv(std::string_view text, const std::string& origin, st
   };
   forEachLine(text, on_comment, on_record);
   if (!saw_version) throw ParseError(origin, 0, "not a Slicer .fcsv file: no '# Markups fiducial file version' line");
+  seen.check(set, origin);
   return set;
 }
 

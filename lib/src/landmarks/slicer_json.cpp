@@ -6,6 +6,7 @@
 #include "osteoscale/landmarks.h"
 
 #include "csv_fields.h"
+#include "osteoscale/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -40,14 +41,7 @@ std::string stringMember(const nlohmann::json& object, const char* key, const st
 }  // namespace
 
 LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, std::optional<LengthUnit> declared_unit) {
-  nlohmann::json root;
-  try {
-    root = nlohmann::json::parse(text.begin(), text.end());
-  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
-    const auto* located = dynamic_cast<const nlohmann::json::parse_error*>(&e);
-    const std::size_t byte = located != nullptr && located->byte > 0 ? located->byte - 1 : 0;
-    throw ParseError(origin, located != nullptr ? lineOfOffset(text, byte) : 0, fmt::format("not valid JSON: {}", e.what()));
-  }
+  const nlohmann::json root = parseJsonInput(text, origin);
   if (!root.is_object() || !root.contains("markups") || !root["markups"].is_array()) {
     throw ParseError(origin, 0, "not a Slicer markups file: no \"markups\" array at the top level");
   }
@@ -94,6 +88,7 @@ LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, st
       Landmark landmark;
       landmark.name = stringMember(point, "label", stringMember(point, "id", "", origin, at), origin, at);
       if (landmark.name.empty()) fail(origin, at, "has neither a label nor an id");
+      text::checkNameLength(landmark.name, "landmark name", origin, 0);
       at += fmt::format(" ('{}')", landmark.name);
       const std::string status = stringMember(point, "positionStatus", "defined", origin, at);
       if (status != "defined" && status != "preview" && status != "missing" && status != "undefined") {

@@ -113,13 +113,14 @@ SurfacePoint closestSurfacePoint(const TriangleMesh& mesh, const Eigen::Vector3d
 std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh& mesh, const LandmarkSet& set,
                                                               double threshold) {
   std::vector<LandmarkSurfaceDistance> distances;
+  const SurfaceIndex index(mesh);
   for (const Landmark& landmark : set.landmarks) {
     LandmarkSurfaceDistance d;
     d.name = landmark.name;
     d.weight = landmark.weight;
     d.position = landmark.position;
     if (landmark.position.allFinite()) {
-      const SurfacePoint surface = closestSurfacePoint(mesh, landmark.position);
+      const SurfacePoint surface = index.closest(landmark.position);
       d.surface_point = surface.position;
       d.distance = surface.distance;
       d.far = d.distance > threshold && expectedOnSurface(landmark);
@@ -134,8 +135,9 @@ std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh
 
 LandmarkSet snapLandmarks(const TriangleMesh& mesh, const LandmarkSet& set) {
   LandmarkSet snapped = set;
+  const SurfaceIndex index(mesh);
   for (Landmark& landmark : snapped.landmarks) {
-    if (landmark.position.allFinite()) landmark.position = closestSurfacePoint(mesh, landmark.position).position;
+    if (landmark.position.allFinite()) landmark.position = index.closest(landmark.position).position;
   }
   return snapped;
 }

@@ -25,6 +25,24 @@ namespace {
 /// zero-area triangles and edges shared by more than two triangles. Open meshes (edges
 /// used once) are allowed: a partial scan is still a surface.
 TriangleMesh validated(TriangleMesh mesh) {
+  // What no computation can use: a face naming a vertex the mesh does not have, and a
+  // vertex that is not a point. Checked first, as everything after indexes and measures.
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    for (int k = 0; k < 3; ++k) {
+      const int v = mesh.faces(k, f);
+      if (v < 0 || v >= mesh.vertexCount()) {
+        throw MeshError(fmt::format("mesh '{}': face {} refers to vertex {}, but the mesh has {} vertices (0 to {})",
+                                    mesh.origin, f, v, mesh.vertexCount(), mesh.vertexCount() - 1));
+      }
+    }
+  }
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+    if (!mesh.vertices.col(v).allFinite()) {
+      throw MeshError(fmt::format("mesh '{}': vertex {} is ({}, {}, {}), not a finite point; the file is corrupt or "
+                                  "was exported from a failed operation",
+                                  mesh.origin, v, mesh.vertices(0, v), mesh.vertices(1, v), mesh.vertices(2, v)));
+    }
+  }
   const MeshDiagnostics d = diagnoseMesh(mesh);
   if (d.degenerate_faces > 0) {
     throw MeshError(fmt::format("mesh '{}' has {} degenerate triangle(s) of zero area (of {}); remove them first, e.g. "

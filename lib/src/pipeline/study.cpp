@@ -5,6 +5,7 @@
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
+#include "osteoscale/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -57,11 +58,7 @@ Document load(std::string_view text, const fs::path& file) {
   Document doc;
   doc.origin = file.string();
   if (file.extension() == ".json") {
-    try {
-      doc.root = nlohmann::json::parse(text.begin(), text.end(), nullptr, true, /*ignore_comments=*/true);
-    } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
-      throw ParseError(doc.origin, 0, fmt::format("not valid JSON: {}", e.what()));
-    }
+    doc.root = parseJsonInput(text, doc.origin, /*comments=*/true);
   } else {
     try {
       doc.root = fromToml(toml::parse(text, std::string_view(doc.origin)), "", doc.lines);

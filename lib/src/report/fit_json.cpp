@@ -1,4 +1,5 @@
 #include "osteoscale/report.h"
+#include "osteoscale/json_input.h"
 
 #include "json_numbers.h"
 
@@ -100,6 +101,11 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
   SimilarityTransform t;
   t.scale = finiteNumber(member(fit, "scale", origin), origin, "scale");
   if (!(t.scale > 0.0)) throw ParseError(origin, 0, fmt::format("the fit's scale {} is not positive", t.scale));
+  // No bone scales by a million: such a scale is a corrupt file or a units mix-up, and
+  // mapping with it would overflow the outputs.
+  if (!(t.scale >= 1e-6 && t.scale <= 1e6)) {
+    throw ParseError(origin, 0, fmt::format("the fit's scale {:.6g} lies outside [1e-6, 1e6]: not a fit of bones", t.scale));
+  }
   const nlohmann::json& rotation = member(fit, "rotation", origin);
   const nlohmann::json& translation = member(fit, "translation", origin);
   if (!rotation.is_array() || rotation.size() != 3) {
@@ -118,6 +124,11 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
   for (int k = 0; k < 3; ++k) {
     t.translation(k) = finiteNumber(translation[static_cast<std::size_t>(k)], origin, fmt::format("translation[{}]", k));
   }
+  if (!(t.translation.cwiseAbs().maxCoeff() <= 1e9)) {
+    throw ParseError(origin, 0, fmt::format("the fit's translation ({:.6g}, {:.6g}, {:.6g}) mm reaches beyond 1000 km: "
+                                            "not a fit of bones",
+                                            t.translation(0), t.translation(1), t.translation(2)));
+  }
   const double orthogonality = (t.rotation.transpose() * t.rotation - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff();
   if (orthogonality > 1e-6) {
     throw ParseError(origin, 0,
@@ -129,12 +140,7 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
 namespace {
 
 nlohmann::json parseJsonFile(const std::string& path) {
-  const std::string text = readFile(path);
-  try {
-    return nlohmann::json::parse(text);
-  } catch (const nlohmann::json::exception& e) {  // parse_error, and out_of_range for huge numbers
-    throw ParseError(path, 0, fmt::format("not valid JSON: {}", e.what()));
-  }
+  return parseJsonInput(readFile(path), path);
 }
 
 Eigen::Vector3d vectorField(const nlohmann::json& object, const char* key, const std::string& origin) {
@@ -176,9 +182,10 @@ BoneMapping readBoneMapping(const std::string& path) {
   const nlohmann::json& axes = member(model, "axes", path);
   if (!axes.is_array() || axes.size() != 3) throw ParseError(path, 0, "error_model.axes must be 3 rows of 3 numbers");
   for (int r = 0; r < 3; ++r) {
+    const nlohmann::json& row = axes[static_cast<std::size_t>(r)];
+    if (!row.is_array() || row.size() != 3) throw ParseError(path, 0, "error_model.axes must be 3 rows of 3 numbers");
     for (int c = 0; c < 3; ++c) {
-      mapping.fiducials.axes(r, c) =
-          finiteNumber(axes[static_cast<std::size_t>(r)].at(static_cast<std::size_t>(c)), path, "error_model.axes");
+      mapping.fiducials.axes(r, c) = finiteNumber(row[static_cast<std::size_t>(c)], path, "error_model.axes");
     }
   }
   const nlohmann::json& fle = member(model, "fle", path);

@@ -1,0 +1,104 @@
+// Linear-time goals at sizes a user can meet (issue: hostile input): landmark tables of a
+// million rows matched by name and fitted, and a thousand landmarks measured against a
+// mesh of four million triangles. One iteration each is seconds, so they run once.
+
+#include "osteoscale/fit.h"
+#include "osteoscale/landmarks.h"
+#include "osteoscale/mesh.h"
+
+#include <benchmark/benchmark.h>
+#include <fmt/format.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+
+namespace {
+
+/// A landmark CSV of @p n rows named lm<i>, in shuffled order, the points under a known
+/// similarity when @p mapped.
+std::string landmarkTable(std::size_t n, bool mapped, std::uint64_t seed) {
+  std::mt19937_64 rng(seed);
+  std::uniform_real_distribution<double> coordinate(-100.0, 100.0);
+  std::vector<std::size_t> order(n);
+  for (std::size_t i = 0; i < n; ++i) order[i] = i;
+  std::shuffle(order.begin(), order.end(), rng);
+  std::string text = "name,x,y,z\n";
+  text.reserve(48 * n);
+  for (const std::size_t i : order) {
+    std::mt19937_64 point(i);  // the same point for row i in both tables
+    const double x = coordinate(point), y = coordinate(point), z = coordinate(point);
+    if (mapped) {
+      fmt::format_to(std::back_inserter(text), "lm{},{:.6f},{:.6f},{:.6f}\n", i, 1.1 * y + 5, -1.1 * x, 1.1 * z - 3);
+    } else {
+      fmt::format_to(std::back_inserter(text), "lm{},{:.6f},{:.6f},{:.6f}\n", i, x, y, z);
+    }
+  }
+  return text;
+}
+
+void BM_MatchAndFitMillionRows(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  const std::string source = landmarkTable(n, false, 1), target = landmarkTable(n, true, 2);
+  for (auto _ : state) {
+    const osteoscale::LandmarkSet a = osteoscale::parseLandmarksCsv(source, "source.csv");
+    const osteoscale::LandmarkSet b = osteoscale::parseLandmarksCsv(target, "target.csv");
+    const osteoscale::FitResult fit = osteoscale::fitSimilarity(osteoscale::matchLandmarks(a, b));
+    benchmark::DoNotOptimize(fit.transform.scale);
+  }
+}
+
+/// A closed UV sphere of radius 40 mm with about 2 rings x segments triangles.
+osteoscale::TriangleMesh uvSphere(int rings, int segments) {
+  osteoscale::TriangleMesh mesh;
+  mesh.origin = "uv sphere";
+  mesh.vertices.resize(3, static_cast<Eigen::Index>(rings - 1) * segments + 2);
+  Eigen::Index v = 0;
+  mesh.vertices.col(v++) = Eigen::Vector3d(0, 0, 40);
+  for (int r = 1; r < rings; ++r) {
+    const double theta = M_PI * r / rings;
+    for (int s = 0; s < segments; ++s) {
+      const double phi = 2.0 * M_PI * s / segments;
+      mesh.vertices.col(v++) = 40.0 * Eigen::Vector3d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi),
+                                                     std::cos(theta));
+    }
+  }
+  mesh.vertices.col(v) = Eigen::Vector3d(0, 0, -40);
+  const int bottom = static_cast<int>(v);
+  std::vector<Eigen::Vector3i> faces;
+  const auto at = [&](int r, int s) { return 1 + (r - 1) * segments + (s % segments); };
+  for (int s = 0; s < segments; ++s) faces.emplace_back(0, at(1, s), at(1, s + 1));
+  for (int r = 1; r < rings - 1; ++r) {
+    for (int s = 0; s < segments; ++s) {
+      faces.emplace_back(at(r, s), at(r + 1, s), at(r + 1, s + 1));
+      faces.emplace_back(at(r, s), at(r + 1, s + 1), at(r, s + 1));
+    }
+  }
+  for (int s = 0; s < segments; ++s) faces.emplace_back(bottom, at(rings - 1, s + 1), at(rings - 1, s));
+  mesh.faces.resize(3, static_cast<Eigen::Index>(faces.size()));
+  for (std::size_t f = 0; f < faces.size(); ++f) mesh.faces.col(static_cast<Eigen::Index>(f)) = faces[f];
+  return mesh;
+}
+
+void BM_CheckLandmarksOnLargeMesh(benchmark::State& state) {
+  const osteoscale::TriangleMesh mesh = uvSphere(1000, 2000);  // 4.0 million triangles
+  osteoscale::LandmarkSet set;
+  std::mt19937_64 rng(3);
+  std::normal_distribution<double> normal;
+  for (int i = 0; i < state.range(0); ++i) {
+    osteoscale::Landmark landmark;
+    landmark.name = fmt::format("lm{}", i);
+    landmark.position = 42.0 * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    set.landmarks.push_back(landmark);
+  }
+  for (auto _ : state) {
+    const auto distances = osteoscale::landmarkSurfaceDistances(mesh, set, 2.0);
+    benchmark::DoNotOptimize(distances.data());
+  }
+  state.counters["triangles"] = static_cast<double>(mesh.faceCount());
+}
+
+}  // namespace
+
+BENCHMARK(BM_MatchAndFitMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_CheckLandmarksOnLargeMesh)->Arg(1000)->Unit(benchmark::kSecond)->Iterations(1);
