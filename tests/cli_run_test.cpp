@@ -4,7 +4,13 @@
 
 #include <gtest/gtest.h>
 
+#include <fstream>
 #include <regex>
+
+#include <csignal>
+#include <fcntl.h>
+#include <sys/wait.h>
+#include <unistd.h>
 
 namespace osteoscale {
 namespace {
@@ -35,6 +41,53 @@ TEST(CliRun, AStudyErrorIsOneLineAndLeavesNoFolder) {
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("bad.toml:5: 'atlas.foo': unknown key"), std::string::npos) << run.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+TEST(CliRun, AKilledRunLeavesTheEarlierResultAndTheNextRunCleansUp) {
+  ScratchDir dir;
+  const auto out = dir / "study-c";
+  const std::string study = specimen("studies/c-known-truth.toml");
+  ASSERT_EQ(runTool({"run", study, "--output", out.string(), "--no-render"}, dir).exit_code, 0);
+  const std::string earlier = slurp(out / "run.json");
+  { std::ofstream(out / "earlier.txt") << "from the first run"; }
+  // A real run, killed with SIGKILL while it renders into its staging folder.
+  const pid_t child = ::fork();
+  ASSERT_GE(child, 0);
+  if (child == 0) {
+    ::unsetenv("DISPLAY");
+    const int null = ::open("/dev/null", O_WRONLY);
+    ::dup2(null, 1);
+    ::dup2(null, 2);
+    ::execl(OSTEOSCALE_EXE, OSTEOSCALE_EXE, "run", study.c_str(), "--output", out.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  const auto staging = [&] {
+    std::vector<std::filesystem::path> found;
+    for (const auto& entry : std::filesystem::directory_iterator(dir.path())) {
+      if (entry.path().filename().string().rfind(".study-c.tmp-", 0) == 0) found.push_back(entry.path());
+    }
+    return found;
+  };
+  // Wait for its staging folder to hold images (it is then rendering), at most 60 s.
+  for (int waited = 0; waited < 6000; ++waited) {
+    const auto found = staging();
+    if (!found.empty() && std::filesystem::exists(found.front() / "images") &&
+        !std::filesystem::is_empty(found.front() / "images")) {
+      break;
+    }
+    ::usleep(10000);
+  }
+  ::kill(child, SIGKILL);
+  int status = 0;
+  ::waitpid(child, &status, 0);
+  ASSERT_TRUE(WIFSIGNALED(status)) << "the run finished before it could be killed";
+  EXPECT_EQ(slurp(out / "run.json"), earlier) << "the earlier result must be intact";
+  EXPECT_TRUE(std::filesystem::exists(out / "earlier.txt"));
+  ASSERT_EQ(staging().size(), 1u) << "a killed run leaves its staging folder";
+  // The next run into the same place removes it, and replaces the earlier result.
+  ASSERT_EQ(runTool({"run", study, "--output", out.string(), "--no-render"}, dir).exit_code, 0);
+  EXPECT_TRUE(staging().empty());
+  EXPECT_FALSE(std::filesystem::exists(out / "earlier.txt")) << "the earlier result is replaced whole";
 }
 
 TEST(CliRender, OneStudyImageFromGivenInputs) {

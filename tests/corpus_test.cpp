@@ -9,6 +9,7 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
+#include <sys/stat.h>
 #include <map>
 #include <random>
 
@@ -50,6 +51,7 @@ void generateInputs(const std::filesystem::path& folder) {
   { std::ofstream(folder / "long_line.csv") << std::string(10 * 1024 * 1024, 'a'); }  // 10 MB, one line
   std::mt19937 rng(9);
   std::uniform_int_distribution<int> byte(0, 255);
+  ::mkfifo((folder / "fifo").c_str(), 0600);  // an output path that is no regular file
   for (const char* name : {"garbage.csv", "garbage.stl"}) {
     std::ofstream out(folder / name, std::ios::binary);
     for (int i = 0; i < 4096; ++i) out.put(static_cast<char>(byte(rng)));

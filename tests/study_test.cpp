@@ -8,6 +8,7 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -148,6 +149,18 @@ TEST_F(Pipeline, RefusesAnOutputFolderThatHoldsAnInput) {
   options.render = false;
   EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
                     "holds the input");
+}
+
+TEST_F(Pipeline, UnknownLabelledMusclesAreAWarningNotSilence) {
+  const fs::path study = variant("c-known-truth.toml", "[atlas]", "[images]\nlabel_muscles = [\"soleus_rr\"]\n[atlas]");
+  RunOptions options;
+  options.output = dir_ / "out";
+  options.render = false;
+  const RunResult result = runStudy(readStudy(study), options);
+  const bool warned = std::any_of(result.warnings.begin(), result.warnings.end(), [](const std::string& w) {
+    return w.find("label_muscles names 'soleus_rr', which is no muscle of the atlas") != std::string::npos;
+  });
+  EXPECT_TRUE(warned);
 }
 
 // The trial that deleted a home folder: `run --output ~` must refuse, and touch nothing.

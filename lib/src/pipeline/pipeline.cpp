@@ -10,6 +10,7 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/study_report.h"
 #include "osteoscale/summary_scenes.h"
+#include "osteoscale/text_fields.h"
 
 #include "folder_swap.h"
 
@@ -18,6 +19,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <algorithm>
 #include <chrono>
 #include <ctime>
 #include <map>
@@ -57,12 +59,14 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
     const auto bytes = fs::file_size(input, ec);
     record["inputs"].push_back({{"path", input.string()}, {"bytes", ec ? 0 : bytes}});
   }
-  record["outputs"] = nlohmann::json::array();
+  std::vector<std::string> outputs;
   for (const fs::directory_entry& entry : fs::recursive_directory_iterator(staged, ec)) {
     if (entry.is_regular_file(ec) && entry.path().filename().string()[0] != '.') {
-      record["outputs"].push_back(entry.path().lexically_relative(staged).string());
+      outputs.push_back(entry.path().lexically_relative(staged).string());
     }
   }
+  std::sort(outputs.begin(), outputs.end());
+  record["outputs"] = outputs;
   record["bones"] = nlohmann::json::object();
   for (const StudyBone& bone : study.bones) {
     record["bones"][bone.body] = {{"mode", fitModeName(bone.fit.mode)},
@@ -201,6 +205,16 @@ Computation compute(const Study& study) {
 
   c.scaled = scaleAtlas(atlas, mappings, study.scaling);
   for (const std::string& warning : c.scaled->warnings) c.warnings.push_back("atlas: " + warning);
+  for (const std::string& label : study.label_muscles) {
+    const bool known = std::any_of(c.scaled->muscles.begin(), c.scaled->muscles.end(), [&](const ScaledMuscle& m) {
+      return m.specimen_name == label || m.subject_name == label;
+    });
+    if (!known) {
+      c.warnings.push_back(fmt::format("images: label_muscles names '{}', which is no muscle of the atlas ({}); "
+                                       "check the spelling, or the side suffix on a mirror",
+                                       text::printable(label), study.atlas.string()));
+    }
+  }
   c.timings.emplace_back("scale", clock.lap());
   return c;
 }
