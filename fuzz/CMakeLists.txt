@@ -22,7 +22,9 @@ add_library(parsers STATIC
   ${LIB}/src/fit/helical.cpp ${LIB}/src/crossval/error_prediction.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
+  ${LIB}/src/report/fit_json.cpp ${LIB}/src/crossval/leave_one_out.cpp
   ${LIB}/src/pipeline/study.cpp)
+target_include_directories(parsers PRIVATE ${LIB}/src)
 target_include_directories(parsers PUBLIC ${LIB}/include)
 target_link_libraries(parsers PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml
                       tomlplusplus::tomlplusplus)
@@ -30,7 +32,7 @@ set(SANITIZE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=u
 target_compile_options(parsers PRIVATE ${SANITIZE})
 
 set(index 0)
-foreach(target landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json)
+foreach(target landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json fit_json)
   math(EXPR index "${index} + 1")
   add_executable(fuzz_${target} fuzz_parser.cpp)
   target_compile_definitions(fuzz_${target} PRIVATE OSTEOSCALE_FUZZ_PARSER=${index})

@@ -5,6 +5,7 @@
 
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
+#include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 #include "osteoscale/study.h"
 
@@ -30,8 +31,10 @@ void parse(std::string_view text) {
   (void)parseStudy(text, "/nonexistent/fuzz.toml");
 #elif OSTEOSCALE_FUZZ_PARSER == 7
   (void)parseStudy(text, "/nonexistent/fuzz.json");
+#elif OSTEOSCALE_FUZZ_PARSER == 8
+  (void)parseBoneMapping(text, "fuzz.json");
 #else
-#error "OSTEOSCALE_FUZZ_PARSER must name a parser (1..7)"
+#error "OSTEOSCALE_FUZZ_PARSER must name a parser (1..8)"
 #endif
 }
 

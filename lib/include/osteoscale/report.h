@@ -9,6 +9,7 @@
 #include <nlohmann/json.hpp>
 
 #include <string>
+#include <string_view>
 
 namespace osteoscale {
 
@@ -37,6 +38,9 @@ SimilarityTransform readFitJson(const std::string& path);
 /// The mapping of one bone from a fit JSON: its transform and its `error_model`
 /// (landmark configuration and FLE), for predicted TRE. @throws IoError, ParseError
 BoneMapping readBoneMapping(const std::string& path);
+
+/// readBoneMapping() of fit JSON text, as if read from @p origin. @throws ParseError
+BoneMapping parseBoneMapping(std::string_view text, const std::string& origin);
 
 /// The scaled atlas as CSV: the input's columns, names relabelled where a bone mirrors,
 /// coordinates in @p unit, and a final `mapping` column ("mapped", or which bones were not).

@@ -159,8 +159,10 @@ std::string formatJson(const nlohmann::json& json) {
 
 SimilarityTransform readFitJson(const std::string& path) { return transformFromFitJson(parseJsonFile(path), path); }
 
-BoneMapping readBoneMapping(const std::string& path) {
-  const nlohmann::json fit = parseJsonFile(path);
+BoneMapping readBoneMapping(const std::string& path) { return parseBoneMapping(readFile(path), path); }
+
+BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
+  const nlohmann::json fit = parseJsonInput(text, path);
   BoneMapping mapping;
   mapping.transform = transformFromFitJson(fit, path);
   mapping.mirrored = mapping.transform.determinant() < 0.0;
