@@ -193,6 +193,20 @@ TEST_F(Pipeline, NeverReplacesAFolderItDidNotWrite) {
                     "names no folder of its own");
 }
 
+TEST_F(Pipeline, AResultWrittenBeforeRunJsonExistedMayBeReplacedButNothingMore) {
+  RunOptions options;
+  options.output = dir_ / "old";
+  options.render = false;
+  runStudy(readStudy(kStudies / "c-known-truth.toml"), options);
+  fs::remove(dir_ / "old" / "run.json");  // as version 0.1 wrote it
+  EXPECT_NO_THROW(runStudy(readStudy(kStudies / "c-known-truth.toml"), options));
+  fs::remove(dir_ / "old" / "run.json");
+  std::ofstream(dir_ / "old" / "thesis.tex") << "not osteoscale's";  // one file more: refused
+  EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
+                    "was not written by osteoscale");
+  EXPECT_EQ(slurp(dir_ / "old" / "thesis.tex"), "not osteoscale's");
+}
+
 TEST_F(Pipeline, AnEmptyFolderATrailingSlashAndAbandonedStagingAreHandled) {
   const fs::path out = dir_ / "out";
   fs::create_directories(out);

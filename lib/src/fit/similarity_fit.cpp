@@ -331,11 +331,18 @@ double computeResiduals(const SimilarityTransform& t, const Eigen::Matrix3Xd& so
                         const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
   residuals.resize(3, source.cols());
   const Eigen::Matrix3d A = t.scale * t.rotation;
+  const Eigen::Vector3d& v = t.translation;
+  const double* x = source.data();
+  const double* y = target.data();
+  double* r = residuals.data();
   double sum = 0.0;
-  for (Eigen::Index i = 0; i < source.cols(); ++i) {
-    residuals.col(i) = A * source.col(i) + t.translation - target.col(i);
+  // On scalars, column by column: Eigen's 3-vector expressions here cost three times as much.
+  for (Eigen::Index i = 0; i < source.cols(); ++i, x += 3, y += 3, r += 3) {
+    r[0] = A(0, 0) * x[0] + A(0, 1) * x[1] + A(0, 2) * x[2] + v(0) - y[0];
+    r[1] = A(1, 0) * x[0] + A(1, 1) * x[1] + A(1, 2) * x[2] + v(1) - y[1];
+    r[2] = A(2, 0) * x[0] + A(2, 1) * x[1] + A(2, 2) * x[2] + v(2) - y[2];
     const double w2 = weights(i) * weights(i);
-    if (w2 != 0.0) sum += w2 * residuals.col(i).squaredNorm();
+    if (w2 != 0.0) sum += w2 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);  // a missing landmark's NaN stays out
   }
   return sum;
 }

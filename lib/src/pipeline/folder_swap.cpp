@@ -17,6 +17,8 @@
 #include <cstring>
 #include <fcntl.h>
 #include <random>
+#include <set>
+#include <string>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -70,6 +72,19 @@ fs::path normalisedOutputFolder(const fs::path& destination) {
 }
 
 bool isOsteoscaleOutput(const fs::path& folder) {
+  // Results written before run.json existed hold exactly the layout `run` writes and
+  // nothing else; such a folder can only lose osteoscale's own results.
+  static const std::set<std::string> kEarlierLayout{"report.html", "report.md", "summary.txt", "fits",
+                                                    "crossval",    "atlas",     "images",      "meshes"};
+  std::error_code ec;
+  if (!fs::exists(folder / kRunMarker, ec) && fs::exists(folder / "report.html", ec) &&
+      fs::exists(folder / "summary.txt", ec) && fs::is_directory(folder / "fits", ec)) {
+    bool only_ours = true;
+    for (const fs::directory_entry& entry : fs::directory_iterator(folder, ec)) {
+      only_ours = only_ours && kEarlierLayout.count(entry.path().filename().string()) != 0 && !entry.is_symlink(ec);
+    }
+    if (only_ours && !ec) return true;
+  }
   try {
     const nlohmann::json marker = nlohmann::json::parse(readFile(folder / kRunMarker));
     return marker.is_object() && marker.value("tool", "") == "osteoscale";
