@@ -56,7 +56,8 @@ struct SimulateAttitudeCommand {
       table += fmt::format("{},{:.6g},{:.6g},{},{}\n", a.markers, a.ardiff, a.rms_angle_error_deg,
                            a.reflection_corrections, a.trials);
     }
-    if (!csv.empty()) writeFileAtomically(csv, table);
+    std::vector<std::pair<std::filesystem::path, std::string>> outputs;  // all or nothing
+    if (!csv.empty()) outputs.emplace_back(csv, table);
     if (!plot.empty()) {
       LineChart chart;
       chart.title = fmt::format("Attitude accuracy vs markers ({} trials, noise {:g} m; cf. Challis 1995 Fig. 2)", trials,
@@ -70,8 +71,9 @@ struct SimulateAttitudeCommand {
         series.y.push_back(a.ardiff);
       }
       chart.series.push_back(series);
-      renderLineChart(chart, {1200, 800}, plot);
+      outputs.emplace_back(plot, lineChartPng(chart, {1200, 800}));
     }
+    writeFilesAtomically(outputs);
     std::cout << fmt::format("{:>7} {:>10} {:>12} {:>12}\n", "markers", "ARDIFF", "RMS err deg", "eq.24 fixes");
     for (const AttitudeAccuracy& a : results) {
       std::cout << fmt::format("{:>7} {:>10.5f} {:>12.4f} {:>12}\n", a.markers, a.ardiff, a.rms_angle_error_deg,

@@ -90,6 +90,37 @@ TEST(CliRun, AKilledRunLeavesTheEarlierResultAndTheNextRunCleansUp) {
   EXPECT_FALSE(std::filesystem::exists(out / "earlier.txt")) << "the earlier result is replaced whole";
 }
 
+// A full disk, for real: a tmpfs too small for the results, where this machine allows mount.
+TEST(CliOutputs, AFullDiskIsAClearErrorAndLosesNothing) {
+  ScratchDir dir;
+  const auto disk = dir / "small";
+  std::filesystem::create_directories(disk);
+  const std::string mount = "mount -t tmpfs -o size=96k tmpfs " + testing::shellQuote(disk.string()) + " 2>/dev/null";
+  if (std::system(mount.c_str()) != 0) GTEST_SKIP() << "cannot mount a tmpfs here (not root, or no CAP_SYS_ADMIN)";
+  struct Unmount {
+    std::string path;
+    ~Unmount() { (void)std::system(("umount " + testing::shellQuote(path)).c_str()); }
+  } unmount{disk.string()};
+  // A run whose results (~230 kB) do not fit: exit 1, a message naming the cause, no folder.
+  const auto run = runTool({"run", specimen("studies/c-known-truth.toml"), "--output", (disk / "out").string(),
+                            "--no-render"},
+                           dir);
+  EXPECT_EQ(run.exit_code, 1) << run.err;
+  EXPECT_NE(run.err.find("No space left on device"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(disk / "out"));
+  EXPECT_TRUE(std::filesystem::is_empty(disk)) << "no staging folder or temporary left";
+  // Two outputs where the second does not fit: the first keeps its earlier content.
+  { std::ofstream(disk / "a.csv") << "earlier"; }
+  { std::ofstream(disk / "filler") << std::string(90 * 1024, 'x'); }
+  const auto crossval = runTool({"crossval", specimen("known-truth/tibia_r.landmarks.csv"),
+                                 specimen("known-truth/tibia_r.landmarks.csv"), "--csv", (disk / "a.csv").string(),
+                                 "--json", (disk / "b.json").string()},
+                                dir);
+  EXPECT_EQ(crossval.exit_code, 1) << crossval.err;
+  EXPECT_EQ(slurp(disk / "a.csv"), "earlier");
+  EXPECT_FALSE(std::filesystem::exists(disk / "b.json"));
+}
+
 TEST(CliRender, OneStudyImageFromGivenInputs) {
   ScratchDir dir;
   for (const char* image : {"overlay", "attachments", "crossval"}) {

@@ -118,6 +118,10 @@ struct LineChart {
 /// Renders @p chart to a PNG file, atomically.
 void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png);
 
+/// The same chart as PNG bytes, for a command that writes it together with other outputs
+/// (writeFilesAtomically()).
+std::string lineChartPng(const LineChart& chart, ImageSize size);
+
 /// A decoded RGB image, rows from the top.
 struct RgbImage {
   int width = 0;

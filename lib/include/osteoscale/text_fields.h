@@ -22,9 +22,10 @@ constexpr std::size_t kMaxNameBytes = 256;
 /// for quoting untrusted text in a message.
 std::string printable(std::string_view text, std::size_t limit = 80);
 
-/// Refuses a @p what (e.g. "landmark name") longer than kMaxNameBytes.
-/// @throws ParseError naming origin, line, the length and the limit
-void checkNameLength(std::string_view name, std::string_view what, const std::string& origin, std::size_t line);
+/// Refuses a @p what (e.g. "landmark name") longer than kMaxNameBytes or holding a control
+/// character: names are printed, drawn and written into files.
+/// @throws ParseError naming origin, line, the name (escaped) and the rule
+void checkPlainName(std::string_view name, std::string_view what, const std::string& origin, std::size_t line);
 
 /// Strips blanks and tabs at both ends.
 std::string_view trim(std::string_view text);

@@ -198,10 +198,18 @@ std::string printable(std::string_view text, std::size_t limit) {
   return out;
 }
 
-void checkNameLength(std::string_view name, std::string_view what, const std::string& origin, std::size_t line) {
-  if (name.size() <= kMaxNameBytes) return;
-  throw ParseError(origin, line, fmt::format("{} '{}' is {} bytes long; the limit is {} bytes", what,
-                                             printable(name, 40), name.size(), kMaxNameBytes));
+void checkPlainName(std::string_view name, std::string_view what, const std::string& origin, std::size_t line) {
+  if (name.size() > kMaxNameBytes) {
+    throw ParseError(origin, line, fmt::format("{} '{}' is {} bytes long; the limit is {} bytes", what,
+                                               printable(name, 40), name.size(), kMaxNameBytes));
+  }
+  for (const unsigned char c : name) {
+    if (c < 0x20 || c == 0x7f) {
+      throw ParseError(origin, line, fmt::format("{} '{}' holds a control character; names are printed, drawn and "
+                                                 "written to files, so they must be plain text",
+                                                 what, printable(name)));
+    }
+  }
 }
 
 }  // namespace osteoscale::text

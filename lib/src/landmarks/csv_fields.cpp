@@ -45,15 +45,8 @@ void UniqueNames::check(const LandmarkSet& set, const std::string& origin) {
 void appendUnique(LandmarkSet& set, Landmark landmark, const std::string& origin, std::size_t line,
                   UniqueNames& names) {
   if (landmark.name.empty()) throw ParseError(origin, line, "empty landmark name");
-  text::checkNameLength(landmark.name, "landmark name", origin, line);
+  text::checkPlainName(landmark.name, "landmark name", origin, line);
   if (!isValidUtf8(landmark.name)) throw ParseError(origin, line, "landmark name is not valid UTF-8");
-  for (const unsigned char c : landmark.name) {
-    if (c < 0x20 || c == 0x7f) {
-      throw ParseError(origin, line, fmt::format("landmark name '{}' holds a control character; names are printed, "
-                                                 "drawn and written to files, so they must be plain text",
-                                                 text::printable(landmark.name)));
-    }
-  }
   names.add(landmark.name, line, set.landmarks.size());
   set.landmarks.push_back(std::move(landmark));
 }

@@ -88,7 +88,7 @@ LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, st
       Landmark landmark;
       landmark.name = stringMember(point, "label", stringMember(point, "id", "", origin, at), origin, at);
       if (landmark.name.empty()) fail(origin, at, "has neither a label nor an id");
-      text::checkNameLength(landmark.name, "landmark name", origin, 0);
+      text::checkPlainName(landmark.name, "landmark name", origin, 0);
       at += fmt::format(" ('{}')", landmark.name);
       const std::string status = stringMember(point, "positionStatus", "defined", origin, at);
       if (status != "defined" && status != "preview" && status != "missing" && status != "undefined") {

@@ -2,6 +2,7 @@
 // same OSMesa context as the 3-D scenes.
 
 #include "osteoscale/render.h"
+#include "osteoscale/atomic_file.h"
 
 #include "osmesa_context.h"
 #include "png_output.h"
@@ -132,6 +133,10 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
 }
 
 void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png) {
+  writeFileAtomically(png, lineChartPng(chart, size));
+}
+
+std::string lineChartPng(const LineChart& chart, ImageSize size) {
   if (chart.series.empty()) throw InvalidArgumentError("nothing to chart: no series");
   render_detail::OffscreenContext context(size.width, size.height);
   const int font_size = std::max(10, size.height / 40);
@@ -177,7 +182,7 @@ void renderLineChart(const LineChart& chart, ImageSize size, const std::filesyst
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
   context.window()->Render();
-  render_detail::writeWindowPng(context.window(), png);
+  return render_detail::encodeWindowPng(context.window());
 }
 
 }  // namespace osteoscale

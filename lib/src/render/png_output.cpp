@@ -19,7 +19,7 @@ namespace osteoscale {
 
 namespace render_detail {
 
-void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {
+std::string encodeWindowPng(vtkRenderWindow* window) {
   vtkNew<vtkWindowToImageFilter> grab;
   grab->SetInput(window);
   grab->SetInputBufferTypeToRGB();
@@ -30,11 +30,13 @@ void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {
   writer->WriteToMemoryOn();
   writer->Write();
   vtkUnsignedCharArray* bytes = writer->GetResult();
-  if (bytes == nullptr || bytes->GetNumberOfTuples() == 0) {
-    throw Error(fmt::format("cannot encode '{}' as PNG", png.string()));
-  }
-  writeFileAtomically(png, std::string_view(reinterpret_cast<const char*>(bytes->GetPointer(0)),
-                                            static_cast<std::size_t>(bytes->GetNumberOfTuples())));
+  if (bytes == nullptr || bytes->GetNumberOfTuples() == 0) throw Error("cannot encode the image as PNG");
+  return std::string(reinterpret_cast<const char*>(bytes->GetPointer(0)),
+                     static_cast<std::size_t>(bytes->GetNumberOfTuples()));
+}
+
+void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {
+  writeFileAtomically(png, encodeWindowPng(window));
 }
 
 }  // namespace render_detail

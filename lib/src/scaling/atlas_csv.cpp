@@ -80,7 +80,7 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
     muscle.line = line_number;
     muscle.name = fields[column["muscle"]];
     if (muscle.name.empty()) throw ParseError(origin, line_number, "empty muscle name");
-    checkNameLength(muscle.name, "muscle name", origin, line_number);
+    checkPlainName(muscle.name, "muscle name", origin, line_number);
     for (const std::string& field : fields) {
       if (!isValidUtf8(field)) throw ParseError(origin, line_number, fmt::format("muscle row holds text that is not valid UTF-8"));
     }
@@ -93,7 +93,7 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
       AtlasPoint p;
       p.role = role;
       p.body = fields[column[body_column]];
-      checkNameLength(p.body, "body name", origin, line_number);
+      checkPlainName(p.body, "body name", origin, line_number);
       if (p.body.empty()) {
         throw ParseError(origin, line_number, fmt::format("muscle '{}': {} has no body ('{}' is empty)", muscle.name, role,
                                                           header[column[body_column]]));
