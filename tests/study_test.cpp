@@ -151,6 +151,24 @@ TEST_F(Pipeline, RefusesAnOutputFolderThatHoldsAnInput) {
                     "holds the input");
 }
 
+TEST_F(Pipeline, DerivationAndRuleFilesAreInputsThatNoOutputMayReplace) {
+  const Study study = readStudy(kStudies / "a-gait2392-right-to-vhf-left.toml");
+  const fs::path derivation = study.bones.front().subject.derivation;
+  const fs::path rules = study.bones.front().subject.rules;
+  ASSERT_FALSE(derivation.empty());
+  ASSERT_FALSE(rules.empty());
+  const std::string before = slurp(derivation);
+  EXPECT_THROW_WITH(renderStudyImage(study, "tibia_r", SummaryImage::Overlay, {64, 64}, derivation),
+                    InvalidArgumentError, "is one of the inputs");
+  EXPECT_THROW_WITH(renderStudyImage(study, "tibia_r", SummaryImage::Overlay, {64, 64}, rules), InvalidArgumentError,
+                    "is one of the inputs");
+  EXPECT_EQ(slurp(derivation), before);
+  RunOptions options;
+  options.output = rules.parent_path();
+  options.render = false;
+  EXPECT_THROW_WITH(runStudy(study, options), InvalidArgumentError, "holds the input");
+}
+
 TEST_F(Pipeline, UnknownLabelledMusclesAreAWarningNotSilence) {
   const fs::path study = variant("c-known-truth.toml", "[atlas]", "[images]\nlabel_muscles = [\"soleus_rr\"]\n[atlas]");
   RunOptions options;
