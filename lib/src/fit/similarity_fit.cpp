@@ -174,12 +174,31 @@ Eigen::Matrix3d reflectionMatrix(MirrorPlane plane) {
 
 namespace {
 
+/// Allow mode: the best proper and the best mirrored candidate, of traces tr(R^T C)
+/// @p proper_trace and @p mirror_trace, compared by their RMS from the moments.
+HandednessDecision compareHandedness(const CentredMoments& m, FitMode mode, double proper_trace, double mirror_trace) {
+  HandednessDecision decision;
+  decision.mirror_chosen = mirror_trace > proper_trace;
+  decision.proper_rms = rmsFromMoments(m, scaleFor(m, mode, proper_trace), proper_trace);
+  decision.mirror_rms = rmsFromMoments(m, scaleFor(m, mode, mirror_trace), mirror_trace);
+  return decision;
+}
+
+/// The end both paths share: eqs. (27) and (28) for the chosen @p R (in Force mode its
+/// proper part R_p, as y = s R_p (M x) + v = s (R_p M) x + v), and the residual.
+void completeSolution(MomentSolution& solution, const CentredMoments& m, const CentredMoments& moments,
+                      const FitOptions& options, Eigen::Matrix3d R, double trace_rc) {
+  const double s = scaleFor(m, options.mode, trace_rc);
+  if (options.reflection == ReflectionMode::Force) R = R * reflectionMatrix(options.mirror_plane);
+  setTransform(solution.transform, moments, s, R);
+  solution.mirrored = R.determinant() < 0.0;
+  solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
+}
+
 /// The reference path: eq. (20), C = U W V^T, by Eigen's two-sided Jacobi SVD. @p m has
 /// the source already reflected in Force mode; @p moments is as measured.
 MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments, const FitOptions& options,
                           const Context& context) {
-  const bool force = options.reflection == ReflectionMode::Force;
-  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
   // Eq. (20): C = U W V^T.
   const Eigen::JacobiSVD<Eigen::Matrix3d> svd(m.cross_dispersion, Eigen::ComputeFullU | Eigen::ComputeFullV);
   const Eigen::Vector3d sigma = svd.singularValues();
@@ -187,38 +206,25 @@ MomentSolution solveBySvd(const CentredMoments& m, const CentredMoments& moments
   const Eigen::Matrix3d& U = svd.matrixU();
   const Eigen::Matrix3d& V = svd.matrixV();
   const double det_uv = U.determinant() * V.determinant() < 0.0 ? -1.0 : 1.0;
-
-  // Eq. (27) with tr(R^T C) = tr(D W).
-  const auto scaleOf = [&](double trace_rc) { return scaleFor(m, options.mode, trace_rc); };
-  const double trace_unconstrained = sigma(0) + sigma(1) + sigma(2);   // D = I: R = U V^T, eq. (23)
-  const double trace_flipped = sigma(0) + sigma(1) - sigma(2);         // D = diag(1, 1, -1)
+  // tr(R^T C) = tr(D W): D = I gives R = U V^T (eq. 23), of det U det V; D = diag(1, 1, -1)
+  // its rival of the other handedness.
+  const double trace_unconstrained = sigma(0) + sigma(1) + sigma(2);
+  const double trace_flipped = sigma(0) + sigma(1) - sigma(2);
+  const auto rotationWith = [&](double d) { return Eigen::Matrix3d(U * Eigen::Vector3d(1.0, 1.0, d).asDiagonal() * V.transpose()); };
 
   MomentSolution solution;
   double d = 1.0;
   if (options.reflection == ReflectionMode::Allow) {
-    // The unconstrained optimum U V^T has det = det U det V; its rival flips sigma3.
-    HandednessDecision decision;
-    const double rms_unconstrained = rmsFromMoments(m, scaleOf(trace_unconstrained), trace_unconstrained);
-    const double rms_flipped = rmsFromMoments(m, scaleOf(trace_flipped), trace_flipped);
-    decision.mirror_chosen = det_uv < 0.0;
-    decision.proper_rms = decision.mirror_chosen ? rms_flipped : rms_unconstrained;
-    decision.mirror_rms = decision.mirror_chosen ? rms_unconstrained : rms_flipped;
-    solution.handedness = decision;
-    setTransform(solution.rival.emplace(), moments, scaleOf(trace_flipped),
-                 U * Eigen::Vector3d(1.0, 1.0, -1.0).asDiagonal() * V.transpose());
+    const bool proper_unconstrained = det_uv > 0.0;
+    solution.handedness = compareHandedness(m, options.mode, proper_unconstrained ? trace_unconstrained : trace_flipped,
+                                            proper_unconstrained ? trace_flipped : trace_unconstrained);
+    setTransform(solution.rival.emplace(), moments, scaleFor(m, options.mode, trace_flipped), rotationWith(-1.0));
   } else {
     // Eq. (24): D = diag(1, 1, det U det V) keeps det R = +1.
     d = det_uv;
     solution.reflection_corrected = det_uv < 0.0;
   }
-  const double trace_rc = d > 0.0 ? trace_unconstrained : trace_flipped;
-  Eigen::Matrix3d R = U * Eigen::Vector3d(1.0, 1.0, d).asDiagonal() * V.transpose();
-  const double s = scaleOf(trace_rc);
-  if (force) R = R * mirror;  // y = s R_p (M x) + v = s (R_p M) x + v
-  setTransform(solution.transform, moments, s, R);
-  solution.mirrored = R.determinant() < 0.0;
-  // R = R_p M for a mirror, and M^2 = I gives R_p = R M.
-  solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
+  completeSolution(solution, m, moments, options, rotationWith(d), d > 0.0 ? trace_unconstrained : trace_flipped);
   solution.used_svd = true;
   return solution;
 }
@@ -240,13 +246,10 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   // tr(R^T C) <= ||C||_* <= sigma_x sigma_y (Hoelder): Halley starts at the root for an
   // exact similarity and a little above it otherwise.
   const double bound = std::sqrt(sx2 * sy2);
-  const bool force = options.reflection == ReflectionMode::Force;
   const std::optional<detail::ProperRotation> proper = detail::bestProperRotation(
       m.cross_dispersion, inv, bound, min_ratio);
   if (!proper) return false;
 
-  const auto scaleOf = [&](double trace_rc) { return scaleFor(m, options.mode, trace_rc); };
-  const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
   Eigen::Matrix3d R = proper->rotation;
   double trace_rc = proper->trace_rc;
   // The quaternion of R, or of R_p for a mirror; the mirror candidate is declared out here
@@ -256,37 +259,29 @@ bool solveFast(const CentredMoments& m, const CentredMoments& moments, const Fit
   if (allow) {
     // The best mirror R_p' M: R_p' is the best proper rotation for C M, and
     // tr((R_p' M)^T C) = tr(R_p'^T C M). C M has C's invariants with det negated.
+    const Eigen::Matrix3d mirror = reflectionMatrix(options.mirror_plane);
     detail::CrossInvariants mirrored_inv = inv;
     mirrored_inv.determinant = -inv.determinant;
-    const Eigen::Matrix3d CM = m.cross_dispersion * mirror;
-    reflected = detail::bestProperRotation(CM, mirrored_inv, bound, min_ratio);
+    reflected = detail::bestProperRotation(m.cross_dispersion * mirror, mirrored_inv, bound, min_ratio);
     if (!reflected) return false;
     const Eigen::Matrix3d R_mirror = reflected->rotation * mirror;
-    HandednessDecision decision;
-    decision.mirror_chosen = reflected->trace_rc > proper->trace_rc;
-    decision.proper_rms = rmsFromMoments(m, scaleOf(proper->trace_rc), proper->trace_rc);
-    decision.mirror_rms = rmsFromMoments(m, scaleOf(reflected->trace_rc), reflected->trace_rc);
-    solution.handedness = decision;
-    if (decision.mirror_chosen) {
-      setTransform(solution.rival.emplace(), moments, scaleOf(proper->trace_rc), proper->rotation);
+    solution.handedness = compareHandedness(m, options.mode, proper->trace_rc, reflected->trace_rc);
+    const bool mirror_chosen = solution.handedness->mirror_chosen;
+    setTransform(solution.rival.emplace(), moments,
+                 scaleFor(m, options.mode, mirror_chosen ? proper->trace_rc : reflected->trace_rc),
+                 mirror_chosen ? proper->rotation : R_mirror);
+    if (mirror_chosen) {
       R = R_mirror;
       trace_rc = reflected->trace_rc;
       proper_part = &reflected->quaternion;
-    } else {
-      setTransform(solution.rival.emplace(), moments, scaleOf(reflected->trace_rc), R_mirror);
     }
   } else {
     // Eq. (24): the unconstrained optimum U V^T has det U det V = sign(det C); the best
     // proper rotation differs from it exactly when that is negative.
     solution.reflection_corrected = inv.determinant < 0.0;
   }
-  const double s = scaleOf(trace_rc);
-  if (options.reflection == ReflectionMode::Force) R = R * mirror;  // y = s R_p (M x) + v
-  setTransform(solution.transform, moments, s, R);
-  // det R = -1 exactly when a mirror was chosen or forced: no determinant needed.
-  solution.mirrored = force || (solution.handedness && solution.handedness->mirror_chosen);
+  completeSolution(solution, m, moments, options, R, trace_rc);
   solution.proper_quaternion = *proper_part;
-  solution.rms_from_moments = rmsFromMoments(m, s, trace_rc);
   return true;
 }
 
@@ -331,18 +326,11 @@ double computeResiduals(const SimilarityTransform& t, const Eigen::Matrix3Xd& so
                         const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
   residuals.resize(3, source.cols());
   const Eigen::Matrix3d A = t.scale * t.rotation;
-  const Eigen::Vector3d& v = t.translation;
-  const double* x = source.data();
-  const double* y = target.data();
-  double* r = residuals.data();
   double sum = 0.0;
-  // On scalars, column by column: Eigen's 3-vector expressions here cost three times as much.
-  for (Eigen::Index i = 0; i < source.cols(); ++i, x += 3, y += 3, r += 3) {
-    r[0] = A(0, 0) * x[0] + A(0, 1) * x[1] + A(0, 2) * x[2] + v(0) - y[0];
-    r[1] = A(1, 0) * x[0] + A(1, 1) * x[1] + A(1, 2) * x[2] + v(1) - y[1];
-    r[2] = A(2, 0) * x[0] + A(2, 1) * x[1] + A(2, 2) * x[2] + v(2) - y[2];
+  for (Eigen::Index i = 0; i < source.cols(); ++i) {
+    residuals.col(i) = A * source.col(i) + t.translation - target.col(i);
     const double w2 = weights(i) * weights(i);
-    if (w2 != 0.0) sum += w2 * (r[0] * r[0] + r[1] * r[1] + r[2] * r[2]);  // a missing landmark's NaN stays out
+    if (w2 != 0.0) sum += w2 * residuals.col(i).squaredNorm();  // a missing landmark's NaN stays out
   }
   return sum;
 }
