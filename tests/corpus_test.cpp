@@ -78,7 +78,8 @@ TEST_P(Corpus, GivesASpecificErrorAndWritesNothing) {
     if (raw.find("{out}") != std::string::npos) outputs.emplace_back(arg);
     args.push_back(arg);
     const std::string path = arg.substr(arg.find('=') == std::string::npos ? 0 : arg.find('=') + 1);
-    if (std::filesystem::is_regular_file(path)) inputs[path] = slurp(path);
+    std::error_code ec;  // an argument may be no valid path at all (a name too long)
+    if (std::filesystem::is_regular_file(path, ec)) inputs[path] = slurp(path);
   }
   const auto run = runTool(args, dir);
   EXPECT_FALSE(run.signalled) << "died on a signal";
@@ -86,7 +87,10 @@ TEST_P(Corpus, GivesASpecificErrorAndWritesNothing) {
   EXPECT_EQ(run.err.rfind("error: ", 0), 0u) << run.err;
   EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
   EXPECT_NE(run.err.find(c.error), std::string::npos) << "stderr: " << run.err << "expected: " << c.error;
-  for (const auto& output : outputs) EXPECT_FALSE(std::filesystem::exists(output)) << "an output was written";
+  for (const auto& output : outputs) {
+    std::error_code ec;
+    EXPECT_FALSE(std::filesystem::exists(output, ec)) << "an output was written";
+  }
   for (const auto& [path, before] : inputs) EXPECT_EQ(slurp(path), before) << path << " was modified";
   for (const auto& entry : std::filesystem::directory_iterator(dir.path())) {
     const std::string name = entry.path().filename().string();
