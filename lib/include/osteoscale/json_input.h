@@ -11,6 +11,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -20,17 +21,16 @@ namespace osteoscale {
 /// Parses @p text (from @p origin, for messages). @p comments allows // and /* */ comments.
 /// @throws ParseError naming origin, the line where known, and a duplicate key
 inline nlohmann::json parseJsonInput(std::string_view text, const std::string& origin, bool comments = false) {
-  std::vector<std::vector<std::string>> keys;  // the keys seen so far in each open object
+  // The keys seen so far in each open object: a set, so that an object of many keys costs
+  // O(k log k), not O(k^2).
+  std::vector<std::set<std::string>> keys;
   std::string duplicate;
   const nlohmann::json::parser_callback_t check = [&](int, nlohmann::json::parse_event_t event, nlohmann::json& parsed) {
     if (event == nlohmann::json::parse_event_t::object_start) keys.emplace_back();
     if (event == nlohmann::json::parse_event_t::object_end && !keys.empty()) keys.pop_back();
-    if (event == nlohmann::json::parse_event_t::key && !keys.empty() && duplicate.empty()) {
-      const std::string key = parsed.get<std::string>();
-      for (const std::string& seen : keys.back()) {
-        if (seen == key) duplicate = key;
-      }
-      keys.back().push_back(key);
+    if (event == nlohmann::json::parse_event_t::key && !keys.empty() && duplicate.empty() &&
+        !keys.back().insert(parsed.get<std::string>()).second) {
+      duplicate = parsed.get<std::string>();
     }
     return true;
   };
