@@ -228,16 +228,15 @@ const BoneWork& boneOf(const Computation& c, const std::string& body) {
   throw InvalidArgumentError(fmt::format("the study has no bone '{}' (it fits: {})", body, known));
 }
 
-void renderImage(const BoneWork& w, const Computation& c, SummaryImage image, ImageSize size,
-                 const std::vector<std::string>& label_muscles, const fs::path& png) {
+/// @param bone  imageDataOf(w), computed once for all of the bone's images
+void renderImage(const BoneWork& w, const BoneImageData& bone, const Computation& c, SummaryImage image,
+                 ImageSize size, const std::vector<std::string>& label_muscles, const fs::path& png) {
   switch (image) {
-    case SummaryImage::Overlay: renderScene(overlayScene(imageDataOf(w)), size, png); return;
-    case SummaryImage::Attachments:
-      renderScene(attachmentScene(imageDataOf(w), *c.scaled, label_muscles), size, png);
-      return;
+    case SummaryImage::Overlay: renderScene(overlayScene(bone), size, png); return;
+    case SummaryImage::Attachments: renderScene(attachmentScene(bone, *c.scaled, label_muscles), size, png); return;
     case SummaryImage::CrossValidation:
       if (!w.report.crossval) throw InvalidArgumentError(fmt::format("{}: {}", w.bone->body, w.report.crossval_note));
-      renderBarChart(crossValidationChart(imageDataOf(w)), {size.width, size.height * 2 / 3}, png);
+      renderBarChart(crossValidationChart(bone), {size.width, size.height * 2 / 3}, png);
       return;
   }
 }
@@ -248,7 +247,8 @@ void renderStudyImage(const Study& study, const std::string& body, SummaryImage 
                       const fs::path& png) {
   checkOutputsAreNotInputs({png}, studyInputs(study));
   const Computation c = compute(study);
-  renderImage(boneOf(c, body), c, image, size, study.label_muscles, png);
+  const BoneWork& w = boneOf(c, body);
+  renderImage(w, imageDataOf(w), c, image, size, study.label_muscles, png);
 }
 
 RunResult runStudy(const Study& study, const RunOptions& options) {
@@ -296,10 +296,11 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
       const std::vector<std::pair<SummaryImage, std::string>> images{
           {SummaryImage::Overlay, "overlay"}, {SummaryImage::Attachments, "attachments"},
           {SummaryImage::CrossValidation, "crossval"}};
+      const BoneImageData bone = imageDataOf(w);
       for (const auto& [image, suffix] : images) {
         if (image == SummaryImage::CrossValidation && !w.report.crossval) continue;
         const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
-        renderImage(w, c, image, options.image_size, study.label_muscles, out / file);
+        renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file);
         const char* caption = image == SummaryImage::Overlay       ? "the specimen mapped onto the subject"
                               : image == SummaryImage::Attachments ? "mapped muscle attachments"
                                                                    : "leave-one-out errors and predicted TRE";
