@@ -5,10 +5,15 @@
 #include <CLI/CLI.hpp>
 
 #include <functional>
+#include <string>
+#include <vector>
 
 namespace osteoscale::cli {
 
 using Action = std::function<void()>;
+
+/// Prints each warning as one line `warning: ...` on stderr, control characters escaped.
+void printWarnings(const std::vector<std::string>& warnings);
 
 /// `osteoscale fit SOURCE TARGET ...`
 Action addFitCommand(CLI::App& app);

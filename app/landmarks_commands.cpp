@@ -30,6 +30,7 @@ struct CheckCommand {
   void run() const {
     checkOutputsAreNotInputs({snap}, {mesh, landmarks});
     const TriangleMesh surface = readMesh(mesh, optionalUnit(mesh_units));
+    printWarnings(surface.warnings);
     const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
     const auto distances = landmarkSurfaceDistances(surface, set, threshold);
     std::size_t width = 8;
@@ -50,8 +51,13 @@ struct CheckCommand {
       std::cout << fmt::format("wrote {}: each landmark moved onto the surface by the distance above (in {})\n", snap,
                                unitName(set.file_unit));
     }
+    std::vector<Eigen::Vector3d> positions;
+    for (const Landmark& landmark : set.landmarks) positions.push_back(landmark.position);
+    const std::string units =
+        farFromMeshWarning(surface, SurfaceIndex(surface), positions, "the landmarks of '" + landmarks + "'", set.file_unit);
+    if (!units.empty()) printWarnings({units});
     for (const auto& d : distances) {
-      if (d.far) {
+      if (d.far && units.empty()) {
         std::cerr << fmt::format("warning: landmark '{}' is {:.3f} mm from the surface of {} (threshold {:g} mm)\n",
                                  d.name, d.distance, mesh, threshold);
       }
@@ -115,6 +121,7 @@ struct DeriveCommand {
     const std::filesystem::path destination = output.empty() ? d.output : std::filesystem::path(output);
     checkOutputsAreNotInputs({destination}, {derivation, d.mesh, d.rules});
     const TriangleMesh mesh = readMesh(d.mesh, d.mesh_unit);
+    printWarnings(mesh.warnings);
     const LandmarkSet set = deriveLandmarks(mesh, derivationFrame(d, mesh), readLandmarkRules(d.rules));
     writeLandmarks(destination, set, std::nullopt, d.output_unit);
     std::cout << fmt::format("wrote {} ({} landmarks on {}, in {})\n", destination.string(), set.landmarks.size(),

@@ -24,6 +24,10 @@ std::string printable(std::string_view text) { return osteoscale::text::printabl
 
 }  // namespace
 
+void osteoscale::cli::printWarnings(const std::vector<std::string>& warnings) {
+  for (const std::string& warning : warnings) std::cerr << "warning: " << printable(warning) << "\n";
+}
+
 int main(int argc, char** argv) {
   CLI::App app{"osteoscale: osteometric scaling by least-squares similarity fits (Challis 1995)"};
   app.set_version_flag("--version", std::string("osteoscale ") + OSTEOSCALE_VERSION);

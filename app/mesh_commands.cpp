@@ -18,21 +18,30 @@ namespace {
 struct MeshInfoCommand {
   std::string mesh;
   std::string units;
+  std::string json;
 
   void run() const {
+    checkOutputsAreNotInputs({json}, {mesh});
     const TriangleMesh m = readMesh(mesh, optionalUnit(units));
     const MeshDiagnostics d = diagnoseMesh(m);
+    if (!json.empty()) writeFileAtomically(json, meshDiagnosticsJson(m, d));
     std::cout << fmt::format("mesh      {} (read as {})\n", mesh, unitName(m.file_unit));
     std::cout << fmt::format("vertices  {}\nfaces     {}\n", d.vertices, d.faces);
     std::cout << fmt::format("bounds    ({:.3f}, {:.3f}, {:.3f}) to ({:.3f}, {:.3f}, {:.3f}) mm\n", d.bounds_min.x(),
                              d.bounds_min.y(), d.bounds_min.z(), d.bounds_max.x(), d.bounds_max.y(), d.bounds_max.z());
     const Eigen::Vector3d size = d.bounds_max - d.bounds_min;
     std::cout << fmt::format("size      {:.3f} x {:.3f} x {:.3f} mm\n", size.x(), size.y(), size.z());
-    std::cout << fmt::format("volume    {:.6g} mm^3 (signed; > 0 means outward normals on a closed surface)\n",
-                             d.signed_volume);
-    std::cout << fmt::format("surface   {}: {} boundary edges, {} non-manifold edges, {} degenerate faces\n",
-                             d.closed() ? "closed" : "OPEN", d.boundary_edges, d.non_manifold_edges,
-                             d.degenerate_faces);
+    if (d.clean()) {
+      std::cout << fmt::format("volume    {:.6g} mm^3 (signed; > 0 means outward normals)\n", d.signed_volume);
+    } else {
+      std::cout << "volume    not defined: the surface is not closed and clean\n";
+    }
+    std::cout << fmt::format("surface   {}: {} boundary edges, {} non-manifold edges, {} duplicate faces, {} "
+                             "zero-area faces\n",
+                             d.clean() ? "closed" : (d.closed() ? "closed, with defects" : "OPEN"), d.boundary_edges,
+                             d.non_manifold_edges, d.duplicate_faces, d.degenerate_faces);
+    if (!json.empty()) std::cout << fmt::format("wrote {}\n", json);
+    printWarnings(m.warnings);
   }
 };
 
@@ -47,6 +56,7 @@ struct MeshTransformCommand {
     checkOutputsAreNotInputs({output}, {mesh, fit});
     const SimilarityTransform transform = readFitJson(fit);
     const TriangleMesh input = readMesh(mesh, optionalUnit(units));
+    printWarnings(input.warnings);
     const TriangleMesh mapped = transformMesh(input, transform);
     const LengthUnit unit = output_units.empty() ? input.file_unit : parseLengthUnit(output_units);
     writeMesh(output, mapped, unit);
@@ -67,7 +77,8 @@ Action addMeshCommands(CLI::App& app) {
   info_cmd->add_option("MESH", info->mesh, "Mesh file (.stl, .obj, .ply, .off, .gltf, .glb, .vtp)")
       ->required()
       ->check(CLI::ExistingFile);
-  info_cmd->add_option("--units", info->units, "Unit of the mesh file: mm (default), cm or m");
+  info_cmd->add_option("--units", info->units, "Unit of the mesh file: mm (default; .vtp: m), cm or m");
+  info_cmd->add_option("--json", info->json, "Also write the counts, bounds and defects as JSON");
 
   auto transform = std::make_shared<MeshTransformCommand>();
   CLI::App* transform_cmd = mesh->add_subcommand("transform", "Map a mesh with a fit written by `osteoscale fit --json`");
@@ -76,7 +87,7 @@ Action addMeshCommands(CLI::App& app) {
       ->check(CLI::ExistingFile);
   transform_cmd->add_option("--fit", transform->fit, "Fit JSON")->required()->check(CLI::ExistingFile);
   transform_cmd->add_option("-o,--output", transform->output, "Output mesh (.stl, .ply, .obj or .vtp)")->required();
-  transform_cmd->add_option("--units", transform->units, "Unit of the input mesh file: mm (default), cm or m");
+  transform_cmd->add_option("--units", transform->units, "Unit of the input mesh file: mm (default; .vtp: m), cm or m");
   transform_cmd->add_option("--output-units", transform->output_units, "Unit to write (default: the input's)");
 
   return [info_cmd, info, transform_cmd, transform]() {

@@ -27,6 +27,7 @@ struct RenderLandmarksCommand {
     const LandmarkDerivation d = readLandmarkDerivation(derivation);
     checkOutputsAreNotInputs({output}, {derivation, d.mesh, d.output});
     const TriangleMesh mesh = readMesh(d.mesh, d.mesh_unit);
+    printWarnings(mesh.warnings);
     const LandmarkSet landmarks = readLandmarks(d.output, std::nullopt, d.output_unit);
     const double low = part == "distal" ? 0.0 : (part == "proximal" ? 0.75 : 0.0);
     const double high = part == "proximal" ? 1.0 : (part == "distal" ? 0.25 : 1.0);

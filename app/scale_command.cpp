@@ -70,7 +70,7 @@ struct ScaleCommand {
     }
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
-    for (const std::string& warning : scaled.warnings) std::cerr << "warning: " << warning << "\n";
+    printWarnings(scaled.warnings);
   }
 };
 

@@ -92,9 +92,9 @@ osteoscale_module(report
 
 osteoscale_module(meshio
   SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtp.cpp
-          src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp
+          src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp src/meshio/mesh_report.cpp
   PUBLIC_DEPS osteoscale::fit
-  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML
                VTK::FiltersCore)
 vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::FiltersCore)
 

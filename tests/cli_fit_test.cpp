@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
 
 namespace osteoscale {
 namespace {
@@ -13,6 +14,7 @@ using testing::dataFile;
 using testing::runTool;
 using testing::ScratchDir;
 using testing::slurp;
+using testing::specimen;
 
 /// Exactly one line on stderr, starting with "error: ".
 void expectOneLineError(const testing::ToolRun& run, const std::string& fragment) {
@@ -176,6 +178,27 @@ TEST(CliFit, UnitsAreConvertedToMillimetres) {
                            dir);
   ASSERT_EQ(run.exit_code, 0) << run.err;
   EXPECT_NEAR(nlohmann::json::parse(slurp(json)).at("scale").get<double>(), 20.0, 1e-11);
+}
+
+TEST(CliFit, LandmarksInAnotherUnitThanTheyWereReadInAreAWarningNamingTheMixUp) {
+  ScratchDir dir;
+  // The gait2392 landmarks are in metres; without their `# unit: m` line they read as mm.
+  std::string text = slurp(specimen("gait2392-right/tibia_r.landmarks.csv"));
+  text.erase(0, text.find('\n') + 1);
+  { std::ofstream(dir / "no_unit.csv") << text; }
+  auto run = runTool({"fit", (dir / "no_unit.csv").string(), specimen("vhf-right/tibia_r.landmarks.csv")}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("warning: the landmarks of '" + (dir / "no_unit.csv").string() + "' span 0.3914 mm"),
+            std::string::npos)
+      << run.out;
+  EXPECT_NE(run.out.find("as between m and mm"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("--source-units"), std::string::npos) << run.out;
+  // Declared, the warning goes.
+  run = runTool({"fit", (dir / "no_unit.csv").string(), specimen("vhf-right/tibia_r.landmarks.csv"), "--source-units",
+                 "m"},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(run.out.find("warning"), std::string::npos) << run.out;
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <regex>
+#include <sstream>
 
 namespace osteoscale {
 namespace {
@@ -28,6 +29,68 @@ TEST(CliMesh, InfoReportsCountsAndClosedness) {
   EXPECT_NE(run.out.find("faces     286"), std::string::npos);
   EXPECT_NE(run.out.find("surface   closed"), std::string::npos);
   EXPECT_NEAR(numberAfter(run.out, "volume    "), 409275.0, 1.0);  // mm^3
+}
+
+/// An ASCII STL of a 60 mm cube with one facet repeated and a fin on one edge: the
+/// defects of real exported meshes.
+std::string dirtyCubeStl() {
+  const double h = 30.0;
+  const auto corner = [&](int i) {
+    std::ostringstream text;
+    text << (i & 1 ? h : -h) << ' ' << (i & 2 ? h : -h) << ' ' << (i & 4 ? h : -h);
+    return text.str();
+  };
+  const int faces[][3] = {{0, 2, 3}, {0, 3, 1}, {4, 5, 7}, {4, 7, 6}, {0, 1, 5}, {0, 5, 4},
+                          {2, 6, 7}, {2, 7, 3}, {0, 4, 6}, {0, 6, 2}, {1, 3, 7}, {1, 7, 5}, {0, 2, 3}};
+  std::string text = "solid dirty\n";
+  for (const auto& f : faces) {
+    text += " facet normal 0 0 0\n  outer loop\n";
+    for (int k : f) text += "   vertex " + corner(k) + "\n";
+    text += "  endloop\n endfacet\n";
+  }
+  // A fin: a triangle on the edge (0, 2) with a new vertex.
+  text += " facet normal 0 0 0\n  outer loop\n   vertex " + corner(0) + "\n   vertex " + corner(2) +
+          "\n   vertex -50 0 0\n  endloop\n endfacet\nendsolid dirty\n";
+  return text;
+}
+
+TEST(CliMesh, DirtyMeshesAreReadAndReportedNotRefused) {
+  ScratchDir dir;
+  { std::ofstream(dir / "dirty.stl") << dirtyCubeStl(); }
+  const auto json = dir / "info.json";
+  auto run = runTool({"mesh", "info", (dir / "dirty.stl").string(), "--json", json.string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto info = nlohmann::json::parse(slurp(json));
+  EXPECT_EQ(info.at("vertices"), 9);
+  EXPECT_EQ(info.at("faces"), 14);
+  EXPECT_EQ(info.at("duplicate_faces"), 1);
+  // The repeated facet's three edges have three faces, and so does the fin's edge (0, 2),
+  // counted once: it is also an edge of the repeated facet.
+  EXPECT_EQ(info.at("non_manifold_edges"), 3);
+  EXPECT_EQ(info.at("degenerate_faces"), 0);
+  EXPECT_EQ(info.at("closed"), false);
+  EXPECT_TRUE(info.at("volume_mm3").is_null());
+  EXPECT_EQ(info.at("extent_mm"), nlohmann::json::array({80.0, 60.0, 60.0}));
+  EXPECT_EQ(info.at("bounds_mm").at("min"), nlohmann::json::array({-50.0, -30.0, -30.0}));
+  EXPECT_NE(run.out.find("volume    not defined"), std::string::npos) << run.out;
+  EXPECT_NE(run.err.find("warning: mesh '"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("1 duplicate face(s)"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("Repair non Manifold Edges"), std::string::npos) << run.err;
+  // Mapping it works, and warns the same.
+  run = runTool({"mesh", "transform", (dir / "dirty.stl").string(), "--fit", (std::string(OSTEOSCALE_TEST_DATA) + "/../corpus/fit_identity.json"), "-o",
+                 (dir / "mapped.stl").string()},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.err.find("1 duplicate face(s)"), std::string::npos) << run.err;
+}
+
+TEST(CliMesh, OpenSimGeometryIsReadInMetres) {
+  ScratchDir dir;
+  const auto run = runTool({"mesh", "info", specimen("gait2392-right/tibia_r.vtp")}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("(read as m)"), std::string::npos) << run.out;
+  EXPECT_NE(run.out.find("size      70.351 x 386.749 x 67.992 mm"), std::string::npos) << run.out;
+  EXPECT_EQ(run.err, "");
 }
 
 TEST(CliMesh, UnreadableMeshIsAOneLineError) {

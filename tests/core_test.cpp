@@ -5,6 +5,8 @@
 
 #include <gtest/gtest.h>
 
+#include <limits>
+
 #include <filesystem>
 #include <fstream>
 #include <sys/stat.h>
@@ -104,6 +106,21 @@ TEST(Units, ConvertAndName) {
   EXPECT_EQ(millimetresPer(parseLengthUnit("Centimetres")), 10.0);
   EXPECT_EQ(unitName(parseLengthUnit("millimeters")), "mm");
   EXPECT_THROW_WITH(parseLengthUnit("inch"), InvalidArgumentError, "unknown length unit 'inch'");
+}
+
+TEST(Units, RatiosNameTheUnitMixUpThatExplainsThem) {
+  EXPECT_EQ(unitMixUp(1000.0), "m and mm");
+  EXPECT_EQ(unitMixUp(1.0 / 924.9), "m and mm");  // a MeshLab .pp in metres read as mm
+  EXPECT_EQ(unitMixUp(100.0), "m and cm");
+  EXPECT_EQ(unitMixUp(10.5), "cm and mm");
+  EXPECT_EQ(unitMixUp(25.4), "inches and mm");
+  EXPECT_EQ(unitMixUp(3.0), "");     // no unit pair: another cause
+  EXPECT_EQ(unitMixUp(1.0), "");
+  EXPECT_EQ(unitMixUp(std::numeric_limits<double>::quiet_NaN()), "");
+  EXPECT_EQ(unitMixUp(0.0), "");
+  EXPECT_EQ(unitMixUp(1730.0), "");  // the spread of a cluster of attachments, in m read as mm
+  EXPECT_EQ(unitMixUp(1730.0, 3.0), "m and mm");
+  EXPECT_EQ(unitMixUp(250.0, 3.0), "m and cm");
 }
 
 TEST(ParseErrors, CarryFileAndLine) {

@@ -8,7 +8,10 @@
 
 #include <filesystem>
 #include <fstream>
+#include <algorithm>
+#include <array>
 #include <map>
+#include <random>
 
 namespace osteoscale {
 namespace {
@@ -82,6 +85,83 @@ TEST(MeshGeometry, DiagnosesOpenAndDegenerateMeshes) {
   TriangleMesh degenerate = makeCube(10.0);
   degenerate.faces.col(0) = Eigen::Vector3i(1, 1, 2);
   EXPECT_EQ(diagnoseMesh(degenerate).degenerate_faces, 1);
+}
+
+/// The definition, written out with a tree of edges and a set of faces: the twin that
+/// diagnoseMesh()'s sorted keys are checked against.
+MeshDiagnostics diagnoseByDefinition(const TriangleMesh& mesh) {
+  MeshDiagnostics d;
+  std::map<std::pair<int, int>, int> edge_uses;
+  std::map<std::array<int, 3>, int> face_uses;
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    std::array<int, 3> face{mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
+    for (int k = 0; k < 3; ++k) {
+      const int u = face[k], v = face[(k + 1) % 3];
+      ++edge_uses[{std::min(u, v), std::max(u, v)}];
+    }
+    std::sort(face.begin(), face.end());
+    if (face_uses[face]++ > 0) ++d.duplicate_faces;
+  }
+  for (const auto& [edge, uses] : edge_uses) {
+    d.boundary_edges += uses == 1;
+    d.non_manifold_edges += uses > 2;
+  }
+  return d;
+}
+
+TEST(MeshGeometry, DefectCountsAgreeWithTheirDefinitionOnDirtyMeshes) {
+  std::mt19937_64 rng(17);
+  for (int trial = 0; trial < 20; ++trial) {
+    TriangleMesh mesh = makeSphere(30.0, 2);
+    std::uniform_int_distribution<Eigen::Index> face(0, mesh.faceCount() - 1);
+    std::uniform_int_distribution<int> vertex(0, static_cast<int>(mesh.vertexCount()) - 1);
+    const Eigen::Index extra = 25;
+    mesh.faces.conservativeResize(3, mesh.faceCount() + extra);
+    for (Eigen::Index k = 0; k < extra; ++k) {
+      const Eigen::Index copied = face(rng);
+      Eigen::Vector3i f = mesh.faces.col(copied);
+      if (k % 3 == 0) std::swap(f[0], f[1]);     // the same face, wound the other way
+      if (k % 3 == 1) f[2] = vertex(rng);        // a fin on an existing edge: non-manifold
+      mesh.faces.col(mesh.faceCount() - extra + k) = f;
+    }
+    const MeshDiagnostics fast = diagnoseMesh(mesh), slow = diagnoseByDefinition(mesh);
+    EXPECT_EQ(fast.duplicate_faces, slow.duplicate_faces) << trial;
+    EXPECT_EQ(fast.non_manifold_edges, slow.non_manifold_edges) << trial;
+    EXPECT_EQ(fast.boundary_edges, slow.boundary_edges) << trial;
+    EXPECT_GT(fast.duplicate_faces, 0);
+    EXPECT_GT(fast.non_manifold_edges, 0);
+    EXPECT_FALSE(fast.clean());
+  }
+}
+
+TEST(MeshGeometry, OnlyAVolumeNeedsACleanSurface) {
+  const TriangleMesh cube = makeCube(10.0);
+  EXPECT_NEAR(enclosedVolume(cube), 1000.0, 1e-9);
+  TriangleMesh doubled = cube;
+  doubled.faces.conservativeResize(3, 13);
+  doubled.faces.col(12) = cube.faces.col(0);
+  const MeshDiagnostics d = diagnoseMesh(doubled);
+  EXPECT_EQ(d.duplicate_faces, 1);
+  EXPECT_EQ(d.non_manifold_edges, 3);  // each edge of the doubled face has three faces
+  EXPECT_THROW_WITH(enclosedVolume(doubled), InvalidArgumentError, "1 duplicate face(s)");
+  EXPECT_THROW_WITH(enclosedVolume(doubled), InvalidArgumentError, "3 non-manifold edge(s)");
+  const auto warnings = meshDefectWarnings("cube", d);
+  ASSERT_EQ(warnings.size(), 2u);
+  EXPECT_NE(warnings[0].find("Remove Duplicate Faces"), std::string::npos) << warnings[0];
+  // Nearest points and mapping do not mind.
+  EXPECT_NEAR(closestSurfacePoint(doubled, Eigen::Vector3d(8, 0, 0)).distance, 3.0, 1e-12);
+  EXPECT_NEAR(SurfaceIndex(doubled).closest(Eigen::Vector3d(8, 0, 0)).distance, 3.0, 1e-12);
+}
+
+TEST(MeshGeometry, PointsFarFromTheirBoneNameTheUnitMixUp) {
+  const TriangleMesh bone = makeCube(300.0);  // mm
+  const SurfaceIndex index(bone);
+  std::vector<Eigen::Vector3d> near{{150, 0, 0}, {0, 149, 3}, {-151, 20, 20}}, in_metres;
+  for (const auto& p : near) in_metres.push_back(p / 1000.0 + Eigen::Vector3d(0, 0, 0.1));
+  EXPECT_EQ(farFromMeshWarning(bone, index, near, "near", LengthUnit::Millimetre), "");
+  const std::string warning = farFromMeshWarning(bone, index, in_metres, "the tibia's points", LengthUnit::Millimetre);
+  EXPECT_NE(warning.find("the tibia's points lie a median 149.8 mm"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("as between m and mm"), std::string::npos) << warning;
 }
 
 TEST(MeshGeometry, AMirrorKeepsNormalsOutward) {
@@ -210,6 +290,28 @@ TEST(MeshIo, UnitsAreConvertedToMillimetres) {
   EXPECT_NEAR(gltf.vertices.cwiseAbs().maxCoeff(), 10000.0, 1e-9);  // 10 m
   EXPECT_THROW_WITH(readMesh(std::string(OSTEOSCALE_TEST_DATA) + "/triangle.gltf", LengthUnit::Millimetre), ParseError,
                     "glTF files are in metres by specification");
+}
+
+TEST(MeshIo, VtpIsInMetresUnlessItStatesItsUnit) {
+  // OpenSim's geometry states no unit and is in metres.
+  const TriangleMesh opensim = readMesh(std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/tibia_r.vtp");
+  EXPECT_EQ(opensim.file_unit, LengthUnit::Metre);
+  EXPECT_NEAR((opensim.vertices.rowwise().maxCoeff() - opensim.vertices.rowwise().minCoeff()).maxCoeff(), 386.749, 1e-3);
+  EXPECT_TRUE(opensim.warnings.empty());
+  // Read as mm by mistake: a warning that says so.
+  const TriangleMesh as_mm = readMesh(std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/tibia_r.vtp",
+                                      LengthUnit::Millimetre);
+  ASSERT_EQ(as_mm.warnings.size(), 1u);
+  EXPECT_NE(as_mm.warnings[0].find("0.387 mm across, read as mm"), std::string::npos) << as_mm.warnings[0];
+  EXPECT_NE(as_mm.warnings[0].find("--units m"), std::string::npos);
+  // osteoscale's own .vtp states its unit, so a round trip in mm needs no declaration.
+  ScratchFolder dir;
+  writeMesh(dir / "mm.vtp", makeCube(100.0), LengthUnit::Millimetre);
+  const TriangleMesh back = readMesh(dir / "mm.vtp");
+  EXPECT_EQ(back.file_unit, LengthUnit::Millimetre);
+  EXPECT_NEAR(signedVolume(back), 1e6, 1e-6);
+  EXPECT_THROW_WITH(readMesh(dir / "mm.vtp", LengthUnit::Metre), ParseError,
+                    "the file states its unit is mm, but m was declared");
 }
 
 TEST(MeshIo, ReadsAsciiStlAndOffAndTriangulatesQuads) {

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 
 namespace osteoscale {
@@ -104,6 +105,24 @@ TEST(ScaleAtlas, EachPointFollowsItsOwnBone) {
   EXPECT_NEAR(scaled.muscles[2].subject_length / scaled.muscles[2].specimen_length, 0.7, 1e-12);
   EXPECT_TRUE(std::isnan(scaled.muscles[0].specimen_length));  // across the knee: posture-dependent
   EXPECT_FALSE(scaled.muscles[1].mapped);
+}
+
+TEST(ScaleAtlas, AnAtlasReadInTheWrongUnitIsAWarningNamingIt) {
+  const std::string metres = kAtlas;
+  const std::string no_unit = metres.substr(metres.find('\n') + 1);
+  const BoneMapping tibia = mappingOf(SimilarityTransform{});
+  ScalingOptions options;
+  options.keep_unmapped = true;
+  const ScaledAtlas right = scaleAtlas(parseAtlasCsv(kAtlas, "atlas.csv"), {{"tibia_r", tibia}}, options);
+  for (const std::string& warning : right.warnings) EXPECT_EQ(warning.find("spread"), std::string::npos) << warning;
+  const ScaledAtlas wrong =
+      scaleAtlas(parseAtlasCsv(no_unit, "atlas.csv", LengthUnit::Millimetre), {{"tibia_r", tibia}}, options);
+  const auto warning = std::find_if(wrong.warnings.begin(), wrong.warnings.end(),
+                                    [](const std::string& w) { return w.find("spread") != std::string::npos; });
+  ASSERT_NE(warning, wrong.warnings.end());
+  EXPECT_NE(warning->find("the 4 atlas points on 'tibia_r' spread 0.08698 mm"), std::string::npos) << *warning;
+  EXPECT_NE(warning->find("as between m and mm"), std::string::npos) << *warning;
+  EXPECT_NE(warning->find("--units"), std::string::npos) << *warning;
 }
 
 TEST(ScaleAtlas, AMissingBoneIsAnErrorListingTheMusclesThatNeedIt) {

@@ -138,6 +138,9 @@ struct LandmarkPairs {
   Eigen::VectorXd weights;
   std::vector<std::string> source_only;  ///< Names in the source set only, left out.
   std::vector<std::string> target_only;  ///< Names in the target set only, left out.
+  /// Suspicious but legal: the two sides' extents differ by more than 3x (a unit
+  /// mix-up, most likely; the sentence names the pair and the fix).
+  std::vector<std::string> warnings;
 };
 
 /// Pairs @p source and @p target landmarks by name, in source order.

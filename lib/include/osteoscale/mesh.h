@@ -22,6 +22,9 @@ struct TriangleMesh {
   LengthUnit file_unit = LengthUnit::Millimetre;  ///< the unit of the file it was read from
   Eigen::Matrix3Xd vertices;                      ///< 3 x V, mm
   Eigen::Matrix3Xi faces;                         ///< 3 x F vertex indices, counter-clockwise seen from outside
+  /// What reading found suspicious but usable (duplicate faces, non-manifold edges, zero
+  /// areas, an open surface, a unit that looks wrong), each a full sentence naming the fix.
+  std::vector<std::string> warnings;
 
   Eigen::Index vertexCount() const { return vertices.cols(); }
   Eigen::Index faceCount() const { return faces.cols(); }
@@ -34,17 +37,38 @@ struct MeshDiagnostics {
   Eigen::Index degenerate_faces = 0;       ///< zero area (repeated or collinear vertices)
   Eigen::Index boundary_edges = 0;         ///< used by one face: the surface is open there
   Eigen::Index non_manifold_edges = 0;     ///< used by more than two faces
+  Eigen::Index duplicate_faces = 0;        ///< faces on the same three vertices as an earlier face
   double signed_volume = 0.0;              ///< mm^3; > 0 for a closed mesh with outward normals
   Eigen::Vector3d bounds_min = Eigen::Vector3d::Zero();
   Eigen::Vector3d bounds_max = Eigen::Vector3d::Zero();
   bool closed() const { return boundary_edges == 0 && non_manifold_edges == 0; }
+  /// Closed, and no duplicate or zero-area faces: what a volume needs.
+  bool clean() const { return closed() && duplicate_faces == 0 && degenerate_faces == 0; }
 };
 
+/// Counts, bounds and the surface's defects, in O(F log F) (edges and faces are sorted,
+/// not looked up in a tree): 2 million triangles take about a second.
 MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh);
+
+/// One sentence per defect that @p d found, naming its count and a repair. Real meshes
+/// have them (OpenSim's Rajagopal tibia has non-manifold edges and duplicate faces) and
+/// drawing, nearest points and fits do not mind, so they are warnings, not errors.
+std::vector<std::string> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d);
 
 /// The volume enclosed by a closed mesh, by the divergence theorem: sum over faces of
 /// v0 . (v1 x v2) / 6. Positive when the faces wind counter-clockwise seen from outside.
+/// `mesh info --json`: vertices, faces, bounds_mm {min, max}, extent_mm [x, y, z],
+/// closed, clean, boundary_edges, non_manifold_edges, duplicate_faces,
+/// degenerate_faces, volume_mm3 (null unless clean), file_unit and warnings.
+std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics& d);
+
+/// Meaningful only for a clean mesh; see enclosedVolume().
 double signedVolume(const TriangleMesh& mesh);
+
+/// signedVolume() of a mesh that encloses one: @throws InvalidArgumentError naming the
+/// defect counts and the repair when the mesh is open, non-manifold, or has duplicate
+/// or zero-area faces, which make the sum count some volume twice or not at all.
+double enclosedVolume(const TriangleMesh& mesh);
 
 /// Maps every vertex by @p transform. A mirror (det R = -1) would turn the surface
 /// inside out, so the winding of every face is reversed to keep normals outward.
@@ -98,6 +122,15 @@ struct LandmarkSurfaceDistance {
 /// @p threshold (mm).
 std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh& mesh, const LandmarkSet& set,
                                                               double threshold);
+
+/// Points meant to lie on or near a bone (its landmarks, or an atlas's attachments on
+/// it) that lie, at the median, farther than 50 mm from its surface are in another unit
+/// or frame than the mesh: a sentence naming @p what, the distance, the unit pair their
+/// extents suggest, and the fix; empty when they are near. Points with non-finite
+/// coordinates are skipped.
+std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
+                               const std::vector<Eigen::Vector3d>& points, const std::string& what,
+                               LengthUnit points_unit);
 
 /// @p set with every landmark that has coordinates moved onto its closest surface point.
 LandmarkSet snapLandmarks(const TriangleMesh& mesh, const LandmarkSet& set);

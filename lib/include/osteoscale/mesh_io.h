@@ -18,11 +18,14 @@ class MeshError : public Error {
   using Error::Error;
 };
 
-/// Reads a mesh. glTF states its unit (metres, by its specification); the other formats
-/// do not, so @p declared_unit applies, and mm by default.
+/// Reads a mesh. glTF states its unit (metres, by its specification), and so do the .vtp
+/// files osteoscale writes; other .vtp files are in metres by OpenSim's convention. The
+/// other formats state none, so @p declared_unit applies, and mm by default.
+/// Duplicate faces, non-manifold edges, zero-area faces and a size no bone has in that
+/// unit are not errors: they are listed in the mesh's `warnings`.
 /// @throws IoError when the file cannot be read; MeshError carrying assimp's or VTK's
-///         own message when it cannot be parsed, when it holds no triangles, zero-area
-///         triangles or non-manifold edges (edges of more than two triangles);
+///         own message when it cannot be parsed, when it holds no triangles, a face
+///         naming a vertex it lacks, or a vertex that is not finite;
 ///         ParseError when a declared unit contradicts the file's.
 TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt);
 

@@ -21,4 +21,12 @@ std::string_view unitName(LengthUnit unit) noexcept;
 /// @throws InvalidArgumentError listing the accepted names.
 LengthUnit parseLengthUnit(std::string_view text);
 
+/// Two lengths that should be alike differ by @p ratio (either way round): the unit
+/// pair whose factor explains it, "m and mm" (1000), "m and cm" (100), "cm and mm" (10)
+/// or "inches and mm" (25.4), or empty when none lies within a factor of @p tolerance
+/// of it. 1.6 keeps all four apart; sizes that only roughly follow the unit (the spread
+/// of a cluster of points against a bone's) need more, and 3 still keeps m/mm and m/cm
+/// apart (the factors between cm/mm and inches/mm then overlap, and the first is named).
+std::string unitMixUp(double ratio, double tolerance = 1.6);
+
 }  // namespace osteoscale

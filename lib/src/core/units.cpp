@@ -8,6 +8,8 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <utility>
 
 namespace osteoscale {
 
@@ -40,6 +42,17 @@ LengthUnit parseLengthUnit(std::string_view text) {
   if (lower == "m" || lower == "meter" || lower == "meters" || lower == "metre" || lower == "metres")
     return LengthUnit::Metre;
   throw InvalidArgumentError(fmt::format("unknown length unit '{}' (use mm, cm or m)", text));
+}
+
+std::string unitMixUp(double ratio, double tolerance) {
+  if (!(ratio > 0.0) || !std::isfinite(ratio)) return {};
+  const double r = std::max(ratio, 1.0 / ratio);
+  constexpr std::pair<double, const char*> kFactors[] = {
+      {10.0, "cm and mm"}, {25.4, "inches and mm"}, {100.0, "m and cm"}, {1000.0, "m and mm"}};
+  for (const auto& [factor, pair] : kFactors) {
+    if (r > factor / tolerance && r < factor * tolerance) return pair;
+  }
+  return {};
 }
 
 }  // namespace osteoscale

@@ -453,6 +453,17 @@ FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
   FitResult result = fitSimilarity(pairs.source, pairs.target, pairs.weights, options, pairs.names);
   result.unmatched = pairs.source_only;
   result.unmatched.insert(result.unmatched.end(), pairs.target_only.begin(), pairs.target_only.end());
+  result.warnings.insert(result.warnings.end(), pairs.warnings.begin(), pairs.warnings.end());
+  // Bones of two adults differ in size by far less than 2x (docs/units.md); the extent
+  // check above names a unit mix-up when that is the cause.
+  const double s = result.transform.scale;
+  if (options.mode == FitMode::Similarity && (s < 0.5 || s > 2.0) && pairs.warnings.empty()) {
+    const std::string mix_up = unitMixUp(s);
+    result.warnings.push_back(fmt::format(
+        "the scale s = {:.4g} lies outside [0.5, 2]{}: check the units of both landmark files (--source-units / "
+        "--target-units, `units` in a study)",
+        s, mix_up.empty() ? "" : fmt::format(", as between {}", mix_up)));
+  }
   return result;
 }
 

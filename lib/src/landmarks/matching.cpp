@@ -6,12 +6,51 @@
 
 #include <algorithm>
 #include <functional>
+#include <limits>
 #include <string_view>
 #include <utility>
 #include <vector>
 
 
 namespace osteoscale {
+
+namespace {
+
+/// The bounding-box diagonal of the columns with weight > 0, mm.
+double extent(const Eigen::Matrix3Xd& points, const Eigen::VectorXd& weights) {
+  Eigen::Vector3d low = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  Eigen::Vector3d high = -low;
+  for (Eigen::Index i = 0; i < points.cols(); ++i) {
+    if (!(weights(i) > 0.0)) continue;
+    low = low.cwiseMin(points.col(i));
+    high = high.cwiseMax(points.col(i));
+  }
+  return (high - low).allFinite() ? (high - low).norm() : 0.0;
+}
+
+/// Landmarks of one bone on two people differ in size by far less than 3x; more is a
+/// unit mix-up unless the landmarks are wrong (the threshold of docs/units.md).
+constexpr double kExtentRatioWarning = 3.0;
+
+void checkExtents(LandmarkPairs& pairs, const LandmarkSet& source, const LandmarkSet& target) {
+  const double s = extent(pairs.source, pairs.weights), t = extent(pairs.target, pairs.weights);
+  if (!(s > 0.0) || !(t > 0.0)) return;
+  const double ratio = t / s;
+  if (ratio <= kExtentRatioWarning && ratio >= 1.0 / kExtentRatioWarning) return;
+  const std::string mix_up = unitMixUp(ratio);
+  const LandmarkSet& small = ratio > 1.0 ? source : target;
+  const LandmarkSet& large = ratio > 1.0 ? target : source;
+  pairs.warnings.push_back(fmt::format(
+      "the landmarks of '{}' span {:.4g} mm and those of '{}' {:.4g} mm (read as {} and {}), {:.3g} times as much{}: "
+      "declare the unit of the file that is wrong (--source-units / --target-units, `units` in a study, or a "
+      "`# unit:` line)",
+      small.origin, std::min(s, t), large.origin, std::max(s, t), unitName(small.file_unit),
+      unitName(large.file_unit), std::max(ratio, 1.0 / ratio),
+      mix_up.empty() ? "; the files may not hold the same bone's landmarks"
+                     : fmt::format(", as between {}; one file is likely in another unit than it was read in", mix_up)));
+}
+
+}  // namespace
 
 LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& target) {
   LandmarkPairs pairs;
@@ -81,6 +120,7 @@ LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& targe
     pairs.target.col(i) = t.position;
     pairs.weights(i) = s.weight * t.weight;
   }
+  checkExtents(pairs, source, target);
   return pairs;
 }
 

@@ -5,6 +5,7 @@
 #include "osteoscale/mesh.h"
 
 #include <filesystem>
+#include <optional>
 
 namespace osteoscale::meshio_detail {
 
@@ -12,7 +13,9 @@ TriangleMesh readWithAssimp(const std::filesystem::path& path, LengthUnit unit);
 void writeWithAssimp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit,
                      const char* format_id);
 
-TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit);
+/// The unit is the one the file states (osteoscale writes it), else @p declared_unit,
+/// else metres, as OpenSim's geometry is.
+TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit);
 void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit);
 
 }  // namespace osteoscale::meshio_detail

@@ -1,10 +1,15 @@
 #include "osteoscale/mesh.h"
 
+#include "osteoscale/error.h"
+
 #include <fmt/format.h>
+
+#include <algorithm>
+#include <array>
+#include <cstdint>
 
 #include <cmath>
 #include <limits>
-#include <map>
 #include <utility>
 
 namespace osteoscale {
@@ -28,25 +33,72 @@ MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh) {
     d.bounds_min = mesh.vertices.rowwise().minCoeff();
     d.bounds_max = mesh.vertices.rowwise().maxCoeff();
   }
-  // Edge use counts, undirected.
-  std::map<std::pair<int, int>, int> edge_uses;
-  for (Eigen::Index f = 0; f < mesh.faces.cols(); ++f) {
-    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, f));
-    const Eigen::Vector3d b = mesh.vertices.col(mesh.faces(1, f));
-    const Eigen::Vector3d c = mesh.vertices.col(mesh.faces(2, f));
+  // Undirected edges and vertex-sorted faces as sortable keys: runs of equal keys are
+  // the uses of one edge and the copies of one face.
+  const auto key = [](int a, int b) {
+    return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | static_cast<std::uint32_t>(std::max(a, b));
+  };
+  std::vector<std::uint64_t> edges;
+  edges.reserve(3 * static_cast<std::size_t>(d.faces));
+  std::vector<std::array<int, 3>> sorted_faces;
+  sorted_faces.reserve(static_cast<std::size_t>(d.faces));
+  for (Eigen::Index f = 0; f < d.faces; ++f) {
+    const Eigen::Vector3i face = mesh.faces.col(f);
+    const Eigen::Vector3d a = mesh.vertices.col(face[0]);
+    const Eigen::Vector3d b = mesh.vertices.col(face[1]);
+    const Eigen::Vector3d c = mesh.vertices.col(face[2]);
     if ((b - a).cross(c - a).norm() == 0.0) ++d.degenerate_faces;
-    for (int k = 0; k < 3; ++k) {
-      const int u = mesh.faces(k, f);
-      const int v = mesh.faces((k + 1) % 3, f);
-      ++edge_uses[{std::min(u, v), std::max(u, v)}];
-    }
+    for (int k = 0; k < 3; ++k) edges.push_back(key(face[k], face[(k + 1) % 3]));
+    std::array<int, 3> sorted{face[0], face[1], face[2]};
+    std::sort(sorted.begin(), sorted.end());
+    sorted_faces.push_back(sorted);
   }
-  for (const auto& [edge, uses] : edge_uses) {
-    if (uses == 1) ++d.boundary_edges;
-    if (uses > 2) ++d.non_manifold_edges;
+  std::sort(edges.begin(), edges.end());
+  for (std::size_t i = 0; i < edges.size();) {
+    std::size_t j = i;
+    while (j < edges.size() && edges[j] == edges[i]) ++j;
+    if (j - i == 1) ++d.boundary_edges;
+    if (j - i > 2) ++d.non_manifold_edges;
+    i = j;
+  }
+  std::sort(sorted_faces.begin(), sorted_faces.end());
+  for (std::size_t i = 1; i < sorted_faces.size(); ++i) {
+    if (sorted_faces[i] == sorted_faces[i - 1]) ++d.duplicate_faces;
   }
   d.signed_volume = signedVolume(mesh);
   return d;
+}
+
+std::vector<std::string> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d) {
+  std::vector<std::string> warnings;
+  if (d.duplicate_faces > 0) {
+    warnings.push_back(fmt::format("mesh '{}' has {} duplicate face(s) (the same three vertices as another face); "
+                                   "MeshLab's 'Remove Duplicate Faces' removes them",
+                                   origin, d.duplicate_faces));
+  }
+  if (d.non_manifold_edges > 0) {
+    warnings.push_back(fmt::format("mesh '{}' has {} non-manifold edge(s) shared by more than two faces; MeshLab's "
+                                   "'Repair non Manifold Edges' repairs them",
+                                   origin, d.non_manifold_edges));
+  }
+  if (d.degenerate_faces > 0) {
+    warnings.push_back(fmt::format("mesh '{}' has {} zero-area face(s) (of {}); MeshLab's 'Remove Zero Area Faces' "
+                                   "removes them",
+                                   origin, d.degenerate_faces, d.faces));
+  }
+  return warnings;
+}
+
+double enclosedVolume(const TriangleMesh& mesh) {
+  const MeshDiagnostics d = diagnoseMesh(mesh);
+  if (!d.clean()) {
+    throw InvalidArgumentError(fmt::format(
+        "mesh '{}' encloses no well-defined volume: {} boundary edge(s), {} non-manifold edge(s), {} duplicate face(s), "
+        "{} zero-area face(s); close and repair it first (MeshLab: 'Remove Duplicate Faces', 'Repair non Manifold "
+        "Edges', 'Remove Zero Area Faces', 'Close Holes')",
+        mesh.origin, d.boundary_edges, d.non_manifold_edges, d.duplicate_faces, d.degenerate_faces));
+  }
+  return d.signed_volume;
 }
 
 TriangleMesh transformMesh(const TriangleMesh& mesh, const SimilarityTransform& transform) {
@@ -131,6 +183,33 @@ std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh
     distances.push_back(d);
   }
   return distances;
+}
+
+std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
+                               const std::vector<Eigen::Vector3d>& points, const std::string& what,
+                               LengthUnit points_unit) {
+  constexpr double kFarMm = 50.0;  // farther than any attachment or landmark lies from its bone (docs/units.md)
+  std::vector<double> distances;
+  Eigen::Vector3d low = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), high = -low;
+  for (const Eigen::Vector3d& p : points) {
+    if (!p.allFinite()) continue;
+    distances.push_back(index.closest(p).distance);
+    low = low.cwiseMin(p);
+    high = high.cwiseMax(p);
+  }
+  if (distances.empty()) return {};
+  std::nth_element(distances.begin(), distances.begin() + distances.size() / 2, distances.end());
+  const double median = distances[distances.size() / 2];
+  if (!(median > kFarMm)) return {};
+  const Eigen::Vector3d mesh_extent = mesh.vertices.rowwise().maxCoeff() - mesh.vertices.rowwise().minCoeff();
+  const double ratio = distances.size() > 1 ? mesh_extent.norm() / (high - low).norm() : 1.0;
+  const std::string mix_up = unitMixUp(ratio, 3.0);
+  return fmt::format(
+      "{} lie a median {:.4g} mm from the surface of '{}' (points read as {}, mesh as {}){}; declare the unit that "
+      "is wrong (--units / --mesh-units, `units` in a study, or a `# unit:` line), or check that both are in the "
+      "same bone frame",
+      what, median, mesh.origin, unitName(points_unit), unitName(mesh.file_unit),
+      mix_up.empty() ? "" : fmt::format(": their extents differ {:.3g}-fold, as between {}", std::max(ratio, 1.0 / ratio), mix_up));
 }
 
 LandmarkSet snapLandmarks(const TriangleMesh& mesh, const LandmarkSet& set) {

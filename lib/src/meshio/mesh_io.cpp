@@ -21,12 +21,12 @@ std::string lowerExtension(const std::filesystem::path& path) { return text::low
 
 namespace {
 
-/// Refuses meshes whose geometry would make distances, volumes and winding meaningless:
-/// zero-area triangles and edges shared by more than two triangles. Open meshes (edges
-/// used once) are allowed: a partial scan is still a surface.
+/// Refuses what no computation can use, and warns of what is suspicious but usable:
+/// duplicate faces, non-manifold edges and zero-area faces are common in real meshes
+/// and harmless to reading, drawing, nearest points and fits (docs/meshes.md).
 TriangleMesh validated(TriangleMesh mesh) {
-  // What no computation can use: a face naming a vertex the mesh does not have, and a
-  // vertex that is not a point. Checked first, as everything after indexes and measures.
+  // A face naming a vertex the mesh does not have, and a vertex that is not a point.
+  // Checked first, as everything after indexes and measures.
   for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
     for (int k = 0; k < 3; ++k) {
       const int v = mesh.faces(k, f);
@@ -44,15 +44,17 @@ TriangleMesh validated(TriangleMesh mesh) {
     }
   }
   const MeshDiagnostics d = diagnoseMesh(mesh);
-  if (d.degenerate_faces > 0) {
-    throw MeshError(fmt::format("mesh '{}' has {} degenerate triangle(s) of zero area (of {}); remove them first, e.g. "
-                                "MeshLab's 'Remove Zero Area Faces'",
-                                mesh.origin, d.degenerate_faces, d.faces));
-  }
-  if (d.non_manifold_edges > 0) {
-    throw MeshError(fmt::format("mesh '{}' has {} non-manifold edge(s) shared by more than two triangles; repair it "
-                                "first, e.g. MeshLab's 'Repair non Manifold Edges'",
-                                mesh.origin, d.non_manifold_edges));
+  mesh.warnings = meshDefectWarnings(mesh.origin, d);
+  const double extent = (d.bounds_max - d.bounds_min).maxCoeff();
+  if (extent < 5.0) {
+    mesh.warnings.push_back(fmt::format(
+        "mesh '{}' is {:.3g} mm across, read as {}: no bone is that small; if the file is in metres (as OpenSim's "
+        "are), pass --units m",
+        mesh.origin, extent, unitName(mesh.file_unit)));
+  } else if (extent > 2000.0) {
+    mesh.warnings.push_back(fmt::format(
+        "mesh '{}' is {:.4g} mm across, read as {}: no bone is that large; if the file is in mm, pass --units mm",
+        mesh.origin, extent, unitName(mesh.file_unit)));
   }
   return mesh;
 }
@@ -63,7 +65,7 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
   const std::string extension = lowerExtension(path);
   readFile(path);  // IoError for a missing or unreadable file, before any parser sees it
   if (extension == ".vtp") {
-    return validated(meshio_detail::readVtp(path, declared_unit.value_or(LengthUnit::Millimetre)));
+    return validated(meshio_detail::readVtp(path, declared_unit));
   }
   // glTF 2.0 specifies metres; nothing else these formats hold states a unit.
   const bool gltf = extension == ".gltf" || extension == ".glb";

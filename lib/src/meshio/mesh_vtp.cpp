@@ -4,6 +4,7 @@
 // output window is replaced by one that collects the text for the MeshError message.
 
 #include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
 #include "osteoscale/mesh_io.h"
 
 #include "mesh_formats.h"
@@ -11,6 +12,8 @@
 
 #include <fmt/format.h>
 #include <vtkCellArray.h>
+#include <vtkFieldData.h>
+#include <vtkStringArray.h>
 #include <vtkLogger.h>
 #include <vtkOutputWindow.h>
 #include <vtkIdList.h>
@@ -22,6 +25,7 @@
 #include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
+#include <optional>
 #include <string>
 
 namespace osteoscale::meshio_detail {
@@ -72,7 +76,28 @@ class ScopedOutputCapture {
 
 }  // namespace
 
-TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit) {
+namespace {
+
+/// The name of the field-data string array in which osteoscale's .vtp files state their
+/// unit. OpenSim's own .vtp files state none and are in metres.
+constexpr const char* kUnitArray = "length_unit";
+
+/// The unit the file states, if any. @throws ParseError for one osteoscale cannot read.
+std::optional<LengthUnit> statedUnit(vtkPolyData* data, const std::filesystem::path& path) {
+  vtkFieldData* fields = data == nullptr ? nullptr : data->GetFieldData();
+  auto* array = fields == nullptr ? nullptr : vtkStringArray::SafeDownCast(fields->GetAbstractArray(kUnitArray));
+  if (array == nullptr || array->GetNumberOfValues() == 0) return std::nullopt;
+  const std::string text = array->GetValue(0);
+  try {
+    return parseLengthUnit(text);
+  } catch (const Error&) {
+    throw ParseError(path.string(), 0, fmt::format("field data '{}' says '{}', not mm, cm or m", kUnitArray, text));
+  }
+}
+
+}  // namespace
+
+TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
   readFile(path);  // a clear IoError for a missing or unreadable file
   const ScopedOutputCapture capture;
   vtkNew<vtkXMLPolyDataReader> reader;
@@ -94,6 +119,14 @@ TriangleMesh readVtp(const std::filesystem::path& path, LengthUnit unit) {
     throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
                                 data == nullptr ? 0 : data->GetNumberOfPoints()));
   }
+  const std::optional<LengthUnit> stated = statedUnit(reader->GetOutput(), path);
+  if (stated && declared_unit && *stated != *declared_unit) {
+    throw ParseError(path.string(), 0,
+                     fmt::format("the file states its unit is {}, but {} was declared", unitName(*stated),
+                                 unitName(*declared_unit)));
+  }
+  // OpenSim's convention: geometry files are in metres.
+  const LengthUnit unit = stated ? *stated : declared_unit.value_or(LengthUnit::Metre);
   TriangleMesh mesh;
   mesh.origin = path.string();
   mesh.file_unit = unit;
@@ -136,6 +169,10 @@ vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scal
 
 void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
   const vtkSmartPointer<vtkPolyData> data = toVtkPolyData(mesh, 1.0 / millimetresPer(unit));
+  vtkNew<vtkStringArray> stated_unit;
+  stated_unit->SetName(kUnitArray);
+  stated_unit->InsertNextValue(std::string(unitName(unit)));
+  data->GetFieldData()->AddArray(stated_unit);
   vtkNew<vtkXMLPolyDataWriter> writer;
   writer->SetInputData(data);
   writer->SetDataModeToAscii();

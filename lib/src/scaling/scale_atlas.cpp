@@ -41,6 +41,38 @@ std::string matchCase(const std::string& original, const std::string& replacemen
 
 bool isSeparator(char c) { return c == '_' || c == '.' || c == '-' || c == ' '; }
 
+/// An atlas read in the wrong unit keeps its shape but not its size: its points on a
+/// bone then span a tiny fraction (or many times) of what the bone's landmarks span.
+/// Attachments may cluster, so only a factor of 30 (m against mm or cm) is flagged,
+/// and a spread over 3x the landmarks' (docs/units.md).
+void checkAtlasSpread(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
+                      std::vector<std::string>& warnings) {
+  for (const auto& [body, mapping] : bones) {
+    std::vector<Eigen::Vector3d> points;
+    for (const AtlasMuscle& muscle : atlas.muscles) {
+      for (const AtlasPoint& point : muscle.points) {
+        if (point.body == body) points.push_back(point.position);
+      }
+    }
+    const double landmark_radius = std::sqrt(mapping.fiducials.variances.sum());
+    if (points.size() < 3 || !(landmark_radius > 0.0)) continue;
+    Eigen::Vector3d mean = Eigen::Vector3d::Zero();
+    for (const auto& p : points) mean += p / static_cast<double>(points.size());
+    double sum2 = 0.0;
+    for (const auto& p : points) sum2 += (p - mean).squaredNorm();
+    const double radius = std::sqrt(sum2 / static_cast<double>(points.size()));
+    const double ratio = landmark_radius / radius;
+    if (ratio < 30.0 && ratio > 1.0 / 3.0) continue;
+    const std::string mix_up = unitMixUp(ratio, 3.0);
+    warnings.push_back(fmt::format(
+        "the {} atlas points on '{}' spread {:.4g} mm (RMS about their centre, read as {}), the bone's landmarks "
+        "{:.4g} mm: {:.3g} times {}{}; if the atlas is in another unit, declare it (--units, `units` under [atlas], "
+        "or a `# unit:` line)",
+        points.size(), body, radius, unitName(atlas.file_unit), landmark_radius, std::max(ratio, 1.0 / ratio),
+        ratio > 1.0 ? "less" : "more", mix_up.empty() ? "" : fmt::format(", as between {}", mix_up)));
+  }
+}
+
 }  // namespace
 
 std::string SideLabels::swap(const std::string& name) const {
@@ -121,6 +153,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
 
   ScaledAtlas scaled;
   scaled.atlas = atlas;
+  checkAtlasSpread(atlas, bones, scaled.warnings);
   for (const AtlasMuscle& muscle : atlas.muscles) {
     ScaledMuscle out;
     out.specimen_name = muscle.name;

@@ -1,0 +1,35 @@
+// The machine-readable form of a mesh check, for `mesh info --json`.
+
+#include "osteoscale/mesh.h"
+
+#include <nlohmann/json.hpp>
+
+namespace osteoscale {
+
+namespace {
+
+nlohmann::json vector3(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
+
+}  // namespace
+
+std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics& d) {
+  nlohmann::json out;
+  out["mesh"] = mesh.origin;
+  out["file_unit"] = std::string(unitName(mesh.file_unit));
+  out["vertices"] = d.vertices;
+  out["faces"] = d.faces;
+  out["bounds_mm"] = {{"min", vector3(d.bounds_min)}, {"max", vector3(d.bounds_max)}};
+  out["extent_mm"] = vector3(d.bounds_max - d.bounds_min);
+  out["closed"] = d.closed();
+  out["clean"] = d.clean();
+  out["boundary_edges"] = d.boundary_edges;
+  out["non_manifold_edges"] = d.non_manifold_edges;
+  out["duplicate_faces"] = d.duplicate_faces;
+  out["degenerate_faces"] = d.degenerate_faces;
+  // The divergence-theorem sum counts defects' volume twice or not at all.
+  out["volume_mm3"] = d.clean() ? nlohmann::json(d.signed_volume) : nlohmann::json(nullptr);
+  out["warnings"] = mesh.warnings;
+  return out.dump(2) + "\n";
+}
+
+}  // namespace osteoscale
