@@ -3,6 +3,7 @@
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
+#include "osteoscale/opensim.h"
 #include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 
@@ -11,6 +12,7 @@
 #include <iostream>
 #include <map>
 #include <memory>
+#include <optional>
 
 namespace osteoscale::cli {
 
@@ -21,6 +23,7 @@ struct ScaleCommand {
   std::vector<std::string> fits;  // BODY=FIT.json
   std::string csv;
   std::string json;
+  std::string osim;
   std::string units;
   std::string output_units = "mm";
   std::string side_labels;
@@ -41,18 +44,32 @@ struct ScaleCommand {
       bones[body] = readBoneMapping(file);
       inputs.emplace_back(file);
     }
-    checkOutputsAreNotInputs({csv, json}, inputs);
+    checkOutputsAreNotInputs({csv, json, osim}, inputs);
+    if (!osim.empty() && !isOsimPath(atlas)) {
+      throw InvalidArgumentError(fmt::format("--osim needs an OpenSim model as the atlas, not '{}'", atlas));
+    }
     ScalingOptions options;
     options.keep_unmapped = keep_unmapped;
     options.only_fitted = only_fitted;
     if (!side_labels.empty()) options.side_labels = SideLabels::parse(side_labels);
-    const AtlasTable table =
-        readAtlasCsv(atlas, optionalUnit(units));
+    std::optional<OsimModel> model;
+    if (isOsimPath(atlas)) model = readOsimModel(atlas);
+    const AtlasTable table = model ? atlasFromModel(*model) : readAtlasCsv(atlas, optionalUnit(units));
+    if (model && !units.empty() && optionalUnit(units) != LengthUnit::Metre) {
+      throw InvalidArgumentError(fmt::format("--units {}: OpenSim models are in metres", units));
+    }
     const ScaledAtlas scaled = scaleAtlas(table, bones, options);
     const LengthUnit unit = parseLengthUnit(output_units);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;  // all or nothing
     if (!csv.empty()) outputs.emplace_back(csv, formatScaledAtlasCsv(scaled, unit));
     if (!json.empty()) outputs.emplace_back(json, formatJson(scaledAtlasToJson(scaled)));
+    std::optional<ScaledModel> scaled_model;
+    if (!osim.empty()) {
+      ScaledModelOptions model_options;
+      model_options.side_labels = options.side_labels;
+      scaled_model = scaleModel(*model, bones, model_options);
+      outputs.emplace_back(osim, scaled_model->text);
+    }
     writeFilesAtomically(outputs);
     std::size_t mapped_points = 0, points = 0;
     for (const ScaledMuscle& muscle : scaled.muscles) {
@@ -70,6 +87,11 @@ struct ScaleCommand {
     }
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
+    if (scaled_model) {
+      std::cout << fmt::format("wrote {} (in m: {} locations mapped, {} of them moving path points)\n", osim,
+                               scaled_model->mapped_points, scaled_model->moving_points);
+      for (const std::string& note : scaled_model->notes) std::cout << "  note: " << note << "\n";
+    }
     printWarnings(scaled.warnings);
   }
 };
@@ -80,13 +102,16 @@ Action addScaleCommand(CLI::App& app) {
   auto command = std::make_shared<ScaleCommand>();
   CLI::App* sub = app.add_subcommand("scale", "Map a muscle attachment atlas onto a subject, each point with its bone's fit");
   sub->add_option("ATLAS", command->atlas,
-                  "Atlas CSV: muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body")
+                  "Atlas: an OpenSim model (.osim), or a CSV of muscle,body,origin_x,origin_y,origin_z,insertion_x,"
+                  "insertion_y,insertion_z,insertion_body")
       ->required()
       ->check(CLI::ExistingFile);
   sub->add_option("--fit", command->fits, "BODY=FIT.json, a fit written by `osteoscale fit --json`, once per bone")
       ->required();
   sub->add_option("--csv", command->csv, "Write the scaled atlas as CSV (same columns, plus 'mapping')");
   sub->add_option("--json", command->json, "Write every mapped point with its predicted error as JSON");
+  sub->add_option("--osim", command->osim,
+                  "Write the scaled OpenSim model (the atlas must be one): every location on a fitted body mapped");
   sub->add_option("--units", command->units, "Unit of the atlas when it does not say: mm, cm or m");
   sub->add_option("--output-units", command->output_units, "Unit of the CSV output (default mm)");
   sub->add_flag("--keep-unmapped", command->keep_unmapped,

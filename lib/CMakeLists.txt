@@ -1,5 +1,5 @@
 # One library per concern; dependencies point one way (the README shows the same map):
-#   core <- landmarks <- fit <- crossval <- scaling
+#   core <- landmarks <- fit <- crossval <- scaling <- opensim (pugixml: .osim in and out)
 #                            <- simulation
 #                            <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa;
 #                                                                              also crossval, scaling)
@@ -79,6 +79,12 @@ osteoscale_module(scaling
   PUBLIC_DEPS osteoscale::crossval
   PRIVATE_DEPS fmt::fmt)
 
+# OpenSim models as atlases and the scaled model: pugixml for the element tree.
+osteoscale_module(opensim
+  SOURCES src/opensim/osim_model.cpp src/opensim/osim_functions.cpp src/opensim/osim_writer.cpp
+  PUBLIC_DEPS osteoscale::scaling
+  PRIVATE_DEPS fmt::fmt pugixml::pugixml)
+
 osteoscale_module(simulation
   SOURCES src/simulation/attitude.cpp
   PUBLIC_DEPS osteoscale::fit
@@ -114,6 +120,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
+              osteoscale::opensim
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 target_compile_definitions(osteoscale_pipeline PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 

@@ -1,0 +1,329 @@
+// Reading OpenSim models from their element tree (docs/opensim.md). OpenSim 4.x names a
+// point's frame by a component path in <socket_parent_frame>; 3.x names the body in
+// <body>. Both are read; everything else a model holds is kept untouched in the document.
+
+#include "osteoscale/opensim.h"
+
+#include "osteoscale/atomic_file.h"
+#include "osteoscale/error.h"
+#include "osteoscale/text_fields.h"
+
+#include <fmt/format.h>
+#include <pugixml.hpp>
+
+#include <algorithm>
+#include <cstring>
+#include <set>
+#include <sstream>
+
+namespace osteoscale {
+
+namespace {
+
+/// What every message needs: the file, and the text to turn offsets into lines.
+class Reader {
+ public:
+  Reader(std::string_view text, const std::string& origin) : text_(text), origin_(origin) {}
+
+  std::size_t lineOf(const pugi::xml_node& node) const {
+    const std::ptrdiff_t offset = node.offset_debug();
+    return offset < 0 ? 0 : text::lineOfOffset(text_, static_cast<std::size_t>(offset));
+  }
+  [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) const {
+    throw ParseError(origin_, lineOf(node), message);
+  }
+  const std::string& origin() const { return origin_; }
+
+  /// The whitespace-separated finite numbers of @p element's text.
+  std::vector<double> numbers(const pugi::xml_node& element, const std::string& what) const {
+    std::vector<double> values;
+    std::istringstream stream(element.child_value());
+    std::string token;
+    while (stream >> token) values.push_back(text::parseNumber(token, element.name(), what, origin_, lineOf(element)));
+    return values;
+  }
+
+  /// A child holding exactly @p count numbers.
+  std::vector<double> numbersOf(const pugi::xml_node& parent, const char* child, std::size_t count,
+                                const std::string& what) const {
+    const pugi::xml_node element = parent.child(child);
+    if (!element) fail(parent, fmt::format("{}: no <{}>", what, child));
+    std::vector<double> values = numbers(element, what);
+    if (values.size() != count) {
+      fail(element, fmt::format("{}: <{}> holds {} number(s), expected {}", what, child, values.size(), count));
+    }
+    return values;
+  }
+
+  Eigen::Vector3d vector3(const pugi::xml_node& parent, const char* child, const std::string& what) const {
+    const std::vector<double> v = numbersOf(parent, child, 3, what);
+    return {v[0], v[1], v[2]};
+  }
+
+ private:
+  std::string_view text_;
+  const std::string& origin_;
+};
+
+/// The last component of a component path ("/bodyset/tibia_r" -> "tibia_r").
+std::string lastComponent(std::string_view path) {
+  path = text::trim(path);
+  const std::size_t slash = path.find_last_of('/');
+  return std::string(slash == std::string_view::npos ? path : path.substr(slash + 1));
+}
+
+/// The body a point or marker is expressed in.
+std::string frameBody(const Reader& reader, const pugi::xml_node& node, const std::set<std::string>& bodies,
+                      const std::string& what) {
+  std::string body;
+  if (const pugi::xml_node socket = node.child("socket_parent_frame")) {
+    body = lastComponent(socket.child_value());
+  } else if (const pugi::xml_node old = node.child("body")) {  // OpenSim 3.x
+    body = std::string(text::trim(old.child_value()));
+  } else {
+    reader.fail(node, fmt::format("{}: no frame (<socket_parent_frame> or <body>)", what));
+  }
+  if (bodies.count(body) == 0) {
+    const pugi::xml_node at = node.child("socket_parent_frame") ? node.child("socket_parent_frame") : node.child("body");
+    reader.fail(at, fmt::format("{}: frame '{}' names no body of the model (a frame other than a body, such as an "
+                                "offset frame, is not supported)",
+                                what, text::printable(at.child_value())));
+  }
+  return body;
+}
+
+/// The coordinate a 4.x socket (a path) or a 3.x element (a name) names.
+std::string coordinateName(const pugi::xml_node& node, const char* socket, const char* old) {
+  if (const pugi::xml_node s = node.child(socket)) return lastComponent(s.child_value());
+  return std::string(text::trim(node.child(old).child_value()));
+}
+
+OsimFunction parseFunction(const Reader& reader, const pugi::xml_node& holder, const std::string& what) {
+  pugi::xml_node function = holder.first_child();
+  while (function && function.type() != pugi::node_element) function = function.next_sibling();
+  if (!function) reader.fail(holder, fmt::format("{}: <{}> holds no function", what, holder.name()));
+  OsimFunction f;
+  if (std::strcmp(function.name(), "MultiplierFunction") == 0) {
+    f.multiplier = reader.numbersOf(function, "scale", 1, what)[0];
+    const pugi::xml_node inner = function.child("function");
+    pugi::xml_node next = inner.first_child();
+    while (next && next.type() != pugi::node_element) next = next.next_sibling();
+    if (!next) reader.fail(function, fmt::format("{}: MultiplierFunction holds no <function>", what));
+    function = next;
+  }
+  f.type = function.name();
+  if (f.type == "Constant") {
+    f.y = reader.numbersOf(function, "value", 1, what);
+  } else if (f.type == "LinearFunction") {
+    f.y = reader.numbersOf(function, "coefficients", 2, what);
+  } else if (f.type == "SimmSpline" || f.type == "NaturalCubicSpline" || f.type == "PiecewiseLinearFunction") {
+    const pugi::xml_node x = function.child("x"), y = function.child("y");
+    if (!x || !y) reader.fail(function, fmt::format("{}: {} needs <x> and <y>", what, f.type));
+    f.x = reader.numbers(x, what);
+    f.y = reader.numbers(y, what);
+    if (f.x.size() != f.y.size() || f.x.empty()) {
+      reader.fail(function, fmt::format("{}: {} has {} knot(s) in <x> but {} value(s) in <y>", what, f.type,
+                                        f.x.size(), f.y.size()));
+    }
+    for (std::size_t i = 1; i < f.x.size(); ++i) {
+      if (!(f.x[i] > f.x[i - 1])) {
+        reader.fail(x, fmt::format("{}: {} knots must increase, but knot {} is {} after {}", what, f.type, i + 1,
+                                   f.x[i], f.x[i - 1]));
+      }
+    }
+  } else {
+    reader.fail(function, fmt::format("{}: function type '{}' is not supported (SimmSpline, NaturalCubicSpline, "
+                                      "PiecewiseLinearFunction, LinearFunction, Constant, MultiplierFunction)",
+                                      what, text::printable(f.type)));
+  }
+  return f;
+}
+
+OsimPathPoint parsePathPoint(const Reader& reader, const pugi::xml_node& node, const std::set<std::string>& bodies,
+                             const std::map<std::string, double>& defaults, const std::string& muscle) {
+  OsimPathPoint p;
+  p.type = node.name();
+  p.name = node.attribute("name").value();
+  p.line = reader.lineOf(node);
+  const std::string what = fmt::format("muscle '{}', {} '{}'", text::printable(muscle), p.type, text::printable(p.name));
+  p.body = frameBody(reader, node, bodies, what);
+  if (p.type == "PathPoint") {
+    p.location = reader.vector3(node, "location", what);
+  } else if (p.type == "ConditionalPathPoint") {
+    p.location = reader.vector3(node, "location", what);
+    p.coordinate = coordinateName(node, "socket_coordinate", "coordinate");
+    const std::vector<double> range = reader.numbersOf(node, "range", 2, what);
+    p.range = {range[0], range[1]};
+  } else if (p.type == "MovingPathPoint") {
+    const char* functions[] = {"x_location", "y_location", "z_location"};
+    const char* sockets[] = {"socket_x_coordinate", "socket_y_coordinate", "socket_z_coordinate"};
+    const char* olds[] = {"x_coordinate", "y_coordinate", "z_coordinate"};
+    for (int k = 0; k < 3; ++k) {
+      const pugi::xml_node holder = node.child(functions[k]);
+      if (!holder) reader.fail(node, fmt::format("{}: no <{}>", what, functions[k]));
+      p.moving[k] = parseFunction(reader, holder, what);
+      p.moving_coordinates[k] = coordinateName(node, sockets[k], olds[k]);
+      const auto q = defaults.find(p.moving_coordinates[k]);
+      p.location[k] = p.moving[k](q == defaults.end() ? 0.0 : q->second);
+    }
+  } else {
+    reader.fail(node, fmt::format("muscle '{}': path point type '{}' is not supported (PathPoint, "
+                                  "ConditionalPathPoint, MovingPathPoint)",
+                                  text::printable(muscle), text::printable(p.type)));
+  }
+  return p;
+}
+
+std::vector<OsimGeometry> parseGeometry(const Reader& reader, const pugi::xml_node& body) {
+  std::vector<OsimGeometry> geometry;
+  // 4.x: <attached_geometry><Mesh><mesh_file>
+  for (const pugi::xml_node mesh : body.child("attached_geometry").children("Mesh")) {
+    OsimGeometry g;
+    g.file = std::string(text::trim(mesh.child_value("mesh_file")));
+    if (mesh.child("scale_factors")) g.scale_factors = reader.vector3(mesh, "scale_factors", "mesh " + g.file);
+    if (!g.file.empty()) geometry.push_back(g);
+  }
+  // 3.x: <VisibleObject><geometry_files> (a list) or <GeometrySet> of <DisplayGeometry>.
+  const pugi::xml_node visible = body.child("VisibleObject");
+  std::istringstream files(visible.child_value("geometry_files"));
+  for (std::string file; files >> file;) geometry.push_back({file, Eigen::Vector3d::Ones()});
+  for (const pugi::xml_node display : visible.child("GeometrySet").child("objects").children("DisplayGeometry")) {
+    OsimGeometry g;
+    g.file = std::string(text::trim(display.child_value("geometry_file")));
+    if (display.child("scale_factors")) g.scale_factors = reader.vector3(display, "scale_factors", "mesh " + g.file);
+    if (!g.file.empty()) geometry.push_back(g);
+  }
+  return geometry;
+}
+
+}  // namespace
+
+const OsimBody* OsimModel::body(std::string_view body_name) const {
+  for (const OsimBody& b : bodies) {
+    if (b.name == body_name) return &b;
+  }
+  return nullptr;
+}
+
+OsimModel parseOsimModel(std::string_view text, const std::string& origin) {
+  auto document = std::make_shared<pugi::xml_document>();
+  // Comments and the whitespace between elements are kept: the scaled model is written
+  // from this tree and should differ from the input only in what was mapped.
+  const pugi::xml_parse_result parsed =
+      document->load_buffer(text.data(), text.size(), pugi::parse_full | pugi::parse_ws_pcdata);
+  if (!parsed) {
+    throw ParseError(origin, text::lineOfOffset(text, static_cast<std::size_t>(std::max<std::ptrdiff_t>(parsed.offset, 0))),
+                     fmt::format("not a well-formed OpenSim model: {}", parsed.description()));
+  }
+  const Reader reader(text, origin);
+  const pugi::xml_node root = document->child("OpenSimDocument");
+  const pugi::xml_node model_node = root.child("Model");
+  if (!root || !model_node) {
+    throw ParseError(origin, 1, "not an OpenSim model: no <OpenSimDocument> with a <Model>");
+  }
+  OsimModel model;
+  model.origin = origin;
+  model.version = root.attribute("Version").as_int(0);
+  model.name = model_node.attribute("name").value();
+
+  std::set<std::string> body_names{"ground"};
+  for (const pugi::xml_node body : model_node.child("BodySet").child("objects").children("Body")) {
+    OsimBody b;
+    b.name = body.attribute("name").value();
+    text::checkPlainName(b.name, "body name", origin, reader.lineOf(body));
+    if (!body_names.insert(b.name).second && b.name != "ground") {
+      reader.fail(body, fmt::format("body '{}' is defined twice", b.name));
+    }
+    b.geometry = parseGeometry(reader, body);
+    model.bodies.push_back(std::move(b));
+  }
+  if (const pugi::xml_node ground = model_node.child("Ground")) {
+    model.bodies.push_back({ground.attribute("name").value(), parseGeometry(reader, ground)});
+  }
+  for (const pugi::xpath_node coordinate : model_node.select_nodes(".//Coordinate[@name]")) {
+    const pugi::xml_node c = coordinate.node();
+    const std::string name = c.attribute("name").value();
+    model.coordinate_defaults[name] =
+        c.child("default_value") ? reader.numbersOf(c, "default_value", 1, "coordinate '" + name + "'")[0] : 0.0;
+  }
+
+  std::set<std::string> muscle_names;
+  for (const pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
+    const pugi::xml_node path = force.child("GeometryPath");
+    if (force.type() != pugi::node_element || !path) continue;
+    OsimMuscle muscle;
+    muscle.name = force.attribute("name").value();
+    muscle.type = force.name();
+    muscle.line = reader.lineOf(force);
+    text::checkPlainName(muscle.name, "muscle name", origin, muscle.line);
+    if (!muscle_names.insert(muscle.name).second) reader.fail(force, fmt::format("muscle '{}' is defined twice", muscle.name));
+    for (const pugi::xml_node point : path.child("PathPointSet").child("objects").children()) {
+      if (point.type() != pugi::node_element) continue;
+      muscle.points.push_back(parsePathPoint(reader, point, body_names, model.coordinate_defaults, muscle.name));
+    }
+    if (muscle.points.size() < 2) {
+      reader.fail(force, fmt::format("muscle '{}' has {} path point(s); a path needs an origin and an insertion",
+                                     muscle.name, muscle.points.size()));
+    }
+    model.muscles.push_back(std::move(muscle));
+  }
+  for (const pugi::xml_node marker : model_node.child("MarkerSet").child("objects").children("Marker")) {
+    OsimMarker m;
+    m.name = marker.attribute("name").value();
+    m.line = reader.lineOf(marker);
+    const std::string what = fmt::format("marker '{}'", text::printable(m.name));
+    m.body = frameBody(reader, marker, body_names, what);
+    m.location = reader.vector3(marker, "location", what);
+    model.markers.push_back(std::move(m));
+  }
+  model.document = std::move(document);
+  return model;
+}
+
+OsimModel readOsimModel(const std::filesystem::path& path) { return parseOsimModel(readFile(path), path.string()); }
+
+AtlasTable atlasFromModel(const OsimModel& model) {
+  AtlasTable atlas;
+  atlas.origin = model.origin;
+  atlas.file_unit = LengthUnit::Metre;  // OpenSim's lengths are metres
+  atlas.extra_columns = {"path_point_types"};
+  const double to_mm = millimetresPer(LengthUnit::Metre);
+  for (const OsimMuscle& muscle : model.muscles) {
+    AtlasMuscle m;
+    m.name = muscle.name;
+    m.line = muscle.line;
+    std::string types;
+    for (std::size_t i = 0; i < muscle.points.size(); ++i) {
+      const OsimPathPoint& p = muscle.points[i];
+      const bool last = i + 1 == muscle.points.size();
+      m.points.push_back({i == 0 ? "origin" : last ? "insertion" : fmt::format("via{}", i), p.body, to_mm * p.location});
+      types += (types.empty() ? "" : " ") + p.type;
+    }
+    atlas.via_points = std::max(atlas.via_points, muscle.points.size() - 2);
+    m.extra_values = {types};
+    atlas.muscles.push_back(std::move(m));
+  }
+  return atlas;
+}
+
+bool isOsimPath(const std::filesystem::path& path) { return text::lowercase(path.extension().string()) == ".osim"; }
+
+AtlasTable readAtlas(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
+  if (!isOsimPath(path)) return readAtlasCsv(path, declared_unit);
+  if (declared_unit && *declared_unit != LengthUnit::Metre) {
+    throw ParseError(path.string(), 0,
+                     fmt::format("OpenSim models are in metres, but {} was declared", unitName(*declared_unit)));
+  }
+  return atlasFromModel(readOsimModel(path));
+}
+
+std::filesystem::path findGeometryFile(const std::filesystem::path& model_path, const std::string& file) {
+  const std::filesystem::path folder = model_path.parent_path();
+  for (const std::filesystem::path& candidate : {folder / file, folder / "Geometry" / file}) {
+    std::error_code error;
+    if (std::filesystem::is_regular_file(candidate, error)) return candidate;
+  }
+  return {};
+}
+
+}  // namespace osteoscale

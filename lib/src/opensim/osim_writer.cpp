@@ -1,0 +1,239 @@
+// The scaled model: the input's element tree with the locations on fitted bodies mapped
+// (docs/opensim.md, "Writing").
+
+#include "osteoscale/error.h"
+#include "osteoscale/opensim.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+#include <pugixml.hpp>
+
+#include <algorithm>
+#include <cstring>
+#include <set>
+#include <sstream>
+
+namespace osteoscale {
+
+namespace {
+
+const double kMmPerMetre = millimetresPer(LengthUnit::Metre);
+
+/// OpenSim's metres through the fit, which works in mm.
+Eigen::Vector3d mapMetres(const BoneMapping& bone, const Eigen::Vector3d& metres) {
+  return bone.transform.apply(Eigen::Vector3d(kMmPerMetre * metres)) / kMmPerMetre;
+}
+
+std::string fullPrecision(const double* values, std::size_t count) {
+  std::string out;
+  for (std::size_t i = 0; i < count; ++i) out += fmt::format("{}{:.17g}", i == 0 ? "" : " ", values[i]);
+  return out;
+}
+
+void setText(pugi::xml_node element, const std::string& text) {
+  // Replace the element's text, keeping its attributes and any comment inside it.
+  for (pugi::xml_node child = element.first_child(); child;) {
+    const pugi::xml_node next = child.next_sibling();
+    if (child.type() == pugi::node_pcdata || child.type() == pugi::node_cdata) element.remove_child(child);
+    child = next;
+  }
+  element.prepend_child(pugi::node_pcdata).set_value(text.c_str());
+}
+
+pugi::xml_node firstElement(pugi::xml_node node) {
+  pugi::xml_node child = node.first_child();
+  while (child && child.type() != pugi::node_element) child = child.next_sibling();
+  return child;
+}
+
+/// The innermost function element of a location holder (through a MultiplierFunction).
+pugi::xml_node functionElement(pugi::xml_node holder) {
+  pugi::xml_node f = firstElement(holder);
+  if (f && std::strcmp(f.name(), "MultiplierFunction") == 0) f = firstElement(f.child("function"));
+  return f;
+}
+
+bool hasKnots(const OsimFunction& f) { return f.type != "Constant" && f.type != "LinearFunction"; }
+
+/// Maps a MovingPathPoint's three location functions. Mapped axis k mixes the input axes
+/// j with A_kj = s R_kj != 0, so it is sampled on the union of their knots (all three
+/// under a general rotation; its own alone under a scale, which so stays exact), mapped
+/// there and written back on those knots. A Constant stays one when no varying axis is
+/// mixed into it.
+void mapMovingPoint(pugi::xml_node point, const OsimPathPoint& parsed, const BoneMapping& bone,
+                    const std::string& what, std::vector<std::string>& notes) {
+  for (const OsimFunction& f : parsed.moving) {
+    if (f.type == "LinearFunction") {
+      throw InvalidArgumentError(fmt::format("{}: a LinearFunction location cannot be mapped on knots; give it as a "
+                                             "SimmSpline",
+                                             what));
+    }
+  }
+  const Eigen::Matrix3d A = bone.transform.scale * bone.transform.rotation;
+  const char* holders[] = {"x_location", "y_location", "z_location"};
+  for (int k = 0; k < 3; ++k) {
+    const OsimFunction& f = parsed.moving[k];
+    std::vector<double> knots;
+    for (int j = 0; j < 3; ++j) {
+      const OsimFunction& input = parsed.moving[j];
+      if (hasKnots(input) && (j == k || A(k, j) != 0.0)) knots.insert(knots.end(), input.x.begin(), input.x.end());
+    }
+    std::sort(knots.begin(), knots.end());
+    knots.erase(std::unique(knots.begin(), knots.end()), knots.end());
+    const bool constant = knots.empty();
+    if (constant) knots.push_back(0.0);  // only constants mixed in: one sample maps them
+    std::vector<double> values;
+    for (double q : knots) {
+      const Eigen::Vector3d p = mapMetres(bone, {parsed.moving[0](q), parsed.moving[1](q), parsed.moving[2](q)});
+      values.push_back(p[k] / f.multiplier);  // a MultiplierFunction keeps its scale
+    }
+    pugi::xml_node function = functionElement(point.child(holders[k]));
+    if (constant && !hasKnots(f)) {
+      setText(function.child("value"), fullPrecision(values.data(), 1));
+      continue;
+    }
+    if (!hasKnots(f)) {
+      // The fit rotates a varying axis into this constant one: it becomes a spline.
+      pugi::xml_node holder = function.parent();
+      pugi::xml_node spline = holder.insert_child_before("SimmSpline", function);
+      spline.append_attribute("name") = function.attribute("name").value();
+      spline.append_child("x");
+      spline.append_child("y");
+      holder.remove_child(function);
+      function = spline;
+      notes.push_back(fmt::format("{}: the {} Constant became a SimmSpline, as the fit rotates a varying axis into it",
+                                  what, holders[k]));
+    }
+    setText(function.child("x"), fullPrecision(knots.data(), knots.size()));
+    setText(function.child("y"), fullPrecision(values.data(), values.size()));
+  }
+}
+
+struct PathNodes {
+  const OsimMuscle* parsed = nullptr;
+  std::vector<pugi::xml_node> points;
+};
+
+}  // namespace
+
+ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                       const ScaledModelOptions& options) {
+  ScaledModel result;
+  pugi::xml_document document;
+  document.reset(*model.document);
+  pugi::xml_node model_node = document.child("OpenSimDocument").child("Model");
+
+  // The path point elements of every muscle, in the order the parser read them.
+  std::map<std::string, PathNodes> paths;
+  std::size_t next_muscle = 0;
+  for (pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
+    const pugi::xml_node path = force.child("GeometryPath");
+    if (force.type() != pugi::node_element || !path) continue;
+    PathNodes& nodes = paths[force.attribute("name").value()];
+    nodes.parsed = &model.muscles.at(next_muscle++);
+    for (pugi::xml_node point : path.child("PathPointSet").child("objects").children()) {
+      if (point.type() == pugi::node_element) nodes.points.push_back(point);
+    }
+  }
+  std::map<std::string, pugi::xml_node> markers;
+  std::size_t marker_index = 0;
+  for (pugi::xml_node marker : model_node.child("MarkerSet").child("objects").children("Marker")) {
+    markers[model.markers.at(marker_index++).name] = marker;
+  }
+
+  std::set<std::string> mirrored_bodies;
+  for (const OsimMuscle& muscle : model.muscles) {
+    for (std::size_t i = 0; i < muscle.points.size(); ++i) {
+      const OsimPathPoint& point = muscle.points[i];
+      const auto bone = bones.find(point.body);
+      if (bone == bones.end()) continue;
+      const BoneMapping& mapping = bone->second;
+      std::string target_muscle = muscle.name;
+      if (mapping.mirrored) {
+        // Written onto the counterpart: the same point of the other side's muscle.
+        target_muscle = options.side_labels.swap(muscle.name);
+        const std::string target_body = options.side_labels.swap(point.body);
+        const auto partner = paths.find(target_muscle);
+        if (target_muscle == muscle.name || partner == paths.end()) {
+          throw InvalidArgumentError(fmt::format(
+              "{}: body '{}' is mirrored, but the model has no counterpart muscle '{}' for '{}' to take its mapped "
+              "points; scale the model's other side, or give --side-labels",
+              model.origin, point.body, target_muscle, muscle.name));
+        }
+        const OsimMuscle& other = *partner->second.parsed;
+        if (other.points.size() != muscle.points.size() || other.points[i].body != target_body) {
+          throw InvalidArgumentError(fmt::format(
+              "{}: muscle '{}' (counterpart of '{}' on the mirrored body '{}') has another path: point {} is on '{}', "
+              "not '{}'",
+              model.origin, target_muscle, muscle.name, point.body, i + 1,
+              i < other.points.size() ? other.points[i].body : std::string("(none)"), target_body));
+        }
+        mirrored_bodies.insert(point.body);
+      }
+      pugi::xml_node node = paths.at(target_muscle).points[i];
+      const std::string what = fmt::format("{}: muscle '{}', point '{}'", model.origin, target_muscle,
+                                           node.attribute("name").value());
+      if (point.type == "MovingPathPoint") {
+        mapMovingPoint(node, point, mapping, what, result.notes);
+        ++result.moving_points;
+      } else {
+        const Eigen::Vector3d mapped = mapMetres(mapping, point.location);
+        setText(node.child("location"), fullPrecision(mapped.data(), 3));
+      }
+      ++result.mapped_points;
+    }
+  }
+  for (const OsimMarker& marker : model.markers) {
+    const auto bone = bones.find(marker.body);
+    if (bone == bones.end()) continue;
+    std::string target = marker.name;
+    if (bone->second.mirrored) {
+      target = options.side_labels.swap(marker.name);
+      if (target == marker.name || markers.count(target) == 0) continue;  // a marker without a counterpart stays
+    }
+    const Eigen::Vector3d mapped = mapMetres(bone->second, marker.location);
+    setText(markers.at(target).child("location"), fullPrecision(mapped.data(), 3));
+    ++result.mapped_points;
+  }
+
+  // Geometry: the fitted bodies (or their counterparts) name the mapped meshes.
+  for (const auto& [body, files] : options.geometry) {
+    const auto bone = bones.find(body);
+    const bool mirrored = bone != bones.end() && bone->second.mirrored;
+    const std::string target = mirrored ? options.side_labels.swap(body) : body;
+    pugi::xml_node body_node = model_node.child("BodySet").child("objects").find_child_by_attribute("Body", "name",
+                                                                                                  target.c_str());
+    if (!body_node) {
+      throw InvalidArgumentError(fmt::format("{}: no body '{}' to attach the mapped geometry of '{}' to", model.origin,
+                                             target, body));
+    }
+    std::vector<pugi::xml_node> file_nodes;
+    for (pugi::xml_node mesh : body_node.child("attached_geometry").children("Mesh")) {
+      file_nodes.push_back(mesh.child("mesh_file"));
+    }
+    for (pugi::xml_node display :
+         body_node.child("VisibleObject").child("GeometrySet").child("objects").children("DisplayGeometry")) {
+      file_nodes.push_back(display.child("geometry_file"));
+    }
+    if (file_nodes.empty() && body_node.child("VisibleObject").child("geometry_files")) {
+      setText(body_node.child("VisibleObject").child("geometry_files"), fmt::format("{}", fmt::join(files, " ")));
+      continue;
+    }
+    if (file_nodes.size() != files.size()) {
+      throw InvalidArgumentError(fmt::format("{}: body '{}' has {} mesh(es), but {} mapped mesh(es) were given",
+                                             model.origin, target, file_nodes.size(), files.size()));
+    }
+    for (std::size_t i = 0; i < files.size(); ++i) setText(file_nodes[i], files[i]);
+  }
+  for (const std::string& body : mirrored_bodies) {
+    result.notes.push_back(fmt::format("body '{}' is mirrored: its mapped points were written onto the muscles of "
+                                       "'{}', whose paths were replaced; '{}' itself is as it was",
+                                       body, options.side_labels.swap(body), body));
+  }
+  std::ostringstream out;
+  document.save(out, "", pugi::format_raw, pugi::encoding_utf8);
+  result.text = out.str();
+  return result;
+}
+
+}  // namespace osteoscale
