@@ -29,8 +29,8 @@ struct RunCommand {
     options.command = argv;
     const RunResult result = runStudy(readStudy(study), options);
     std::cout << result.summary;
-    std::cout << fmt::format("wrote {} (report.html, report.md, summary.txt, fits/, crossval/, atlas/, images/, meshes/)\n",
-                             result.output.lexically_normal().string());
+    std::cout << fmt::format("wrote {} (report.html, report.md, summary.txt, fits/, crossval/, atlas/, images/, meshes/{})\n",
+                             result.output.lexically_normal().string(), result.wrote_model ? ", model/" : "");
     if (timings) {
       double total = 0.0;
       for (const auto& [stage, seconds] : result.timings) {

@@ -284,7 +284,7 @@ TEST(ScaledModel, AMirrorWritesOntoTheOtherSidesMusclesAndSaysSo) {
   mirror.rotation = reflectionMatrix(MirrorPlane::Z);
   const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(mirror)}});
   ASSERT_EQ(scaled.notes.size(), 1u);
-  EXPECT_NE(scaled.notes[0].find("onto the muscles of 'tibia_l'"), std::string::npos) << scaled.notes[0];
+  EXPECT_NE(scaled.notes[0].find("onto the counterpart muscles' points on 'tibia_l'"), std::string::npos) << scaled.notes[0];
   const OsimModel back = parseOsimModel(scaled.text, "back");
   const OsimPathPoint& right = muscleOf(model, "tib_ant_r").points.front();
   EXPECT_EQ(muscleOf(back, "tib_ant_r").points.front().location, right.location);  // the right side as it was

@@ -1,3 +1,4 @@
+#include "osteoscale/opensim.h"
 #include "osteoscale/pipeline.h"
 #include "osteoscale/study_report.h"
 #include "osteoscale/study.h"
@@ -118,6 +119,65 @@ TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
   EXPECT_NE(result.summary.find("det R = -1 (mirror)"), std::string::npos);
   // The mirror relabels: the subject's muscles are left-side ones.
   EXPECT_NE(slurp(dir_ / "a" / "atlas" / "scaled.csv").find("\nsoleus_l,"), std::string::npos);
+}
+
+TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
+  RunOptions options;
+  options.output = dir_ / "a";
+  options.render = false;
+  const RunResult result = runStudy(readStudy(kStudies / "a-gait2392-right-to-vhf-left.toml"), options);
+  EXPECT_TRUE(result.wrote_model);
+  const fs::path model = dir_ / "a" / "model" / "scaled.osim";
+  ASSERT_TRUE(fs::exists(model));
+  const OsimModel scaled = readOsimModel(model);
+  const OsimModel input = readOsimModel(fs::path(OSTEOSCALE_SPECIMENS) / "gait2392-right/gait2392_millard2012muscle.osim");
+  // The mirror (right atlas, left subject): the tibia_l muscles hold the mapped points.
+  const nlohmann::json table = nlohmann::json::parse(slurp(dir_ / "a" / "atlas" / "scaled.json"));
+  std::size_t compared = 0;
+  for (const auto& point : table.at("points")) {
+    if (!point.at("mapped").get<bool>()) continue;
+    const std::string name = point.at("muscle");
+    const auto found = std::find_if(scaled.muscles.begin(), scaled.muscles.end(),
+                                    [&](const OsimMuscle& m) { return m.name == name; });
+    ASSERT_NE(found, scaled.muscles.end()) << name;
+    const std::string role = point.at("role");
+    const std::size_t i = role == "origin" ? 0 : role == "insertion" ? found->points.size() - 1 : std::stoul(role.substr(3));
+    EXPECT_EQ(found->points[i].body, "tibia_l") << name;
+    EXPECT_EQ(point.at("body"), "tibia_l") << name;
+    const Eigen::Vector3d subject(point.at("subject")[0], point.at("subject")[1], point.at("subject")[2]);
+    EXPECT_LT((1000.0 * found->points[i].location - subject).norm(), 1e-9) << name << " " << role;  // mm
+    ++compared;
+  }
+  EXPECT_EQ(compared, 42u);  // the 21 muscles' points on the tibia, via points included
+  // The right side stays the generic model's; the counterpart body names the mapped meshes.
+  EXPECT_EQ(scaled.muscles.front().points.front().location, input.muscles.front().points.front().location);
+  const OsimBody* left = scaled.body("tibia_l");
+  ASSERT_NE(left, nullptr);
+  ASSERT_EQ(left->geometry.size(), 2u);
+  for (const OsimGeometry& g : left->geometry) EXPECT_TRUE(fs::exists(model.parent_path() / g.file)) << g.file;
+  EXPECT_EQ(left->geometry[1].file, "fibula_mapped.vtp");
+  EXPECT_NE(std::find_if(result.warnings.begin(), result.warnings.end(),
+                         [](const std::string& w) { return w.find("model: body 'tibia_r' is mirrored") == 0; }),
+            result.warnings.end());
+}
+
+TEST_F(Pipeline, ABodyMayHaveSeveralMeshes) {
+  // The fibula given beside the tibia: drawn and measured with it as one surface.
+  const fs::path csv_study = variant("c-known-truth.toml", "mesh = \"../known-truth/tibia_r.stl\"",
+                                     "mesh = [\"../known-truth/tibia_r.stl\", \"../gait2392-right/fibula.vtp\"]");
+  const Study study = readStudy(csv_study);
+  ASSERT_FALSE(study.bones.empty());
+  const auto bone = std::find_if(study.bones.begin(), study.bones.end(),
+                                 [](const StudyBone& b) { return !b.subject.extra_meshes.empty(); });
+  ASSERT_NE(bone, study.bones.end());
+  EXPECT_EQ(bone->subject.extra_meshes.front().filename(), "fibula.vtp");
+  const std::vector<fs::path> inputs = studyInputs(study);
+  EXPECT_NE(std::find(inputs.begin(), inputs.end(), bone->subject.extra_meshes.front()), inputs.end());
+  // It runs, and the subject tibia is drawn and measured with its fibula.
+  RunOptions options;
+  options.output = dir_ / "c";
+  options.render = false;
+  EXPECT_NO_THROW(runStudy(study, options));
 }
 
 TEST_F(Pipeline, AFailedRunLeavesNoFolderAndEarlierResultsIntact) {
@@ -293,6 +353,21 @@ TEST(StudyFile, ErrorsNameTheOffendingKeyAndLine) {
   EXPECT_THROW_WITH(readStudy(write("labels2.toml", base + "[images]\nlabel_muscles = [3]\n")), ParseError,
                     "'images.label_muscles[0]': must be a string");
   EXPECT_THROW_WITH(readStudy(write("noatlas.toml", "name = \"t\"\noutput = \"o\"\n")), ParseError, "'atlas': missing");
+  const std::string with_model = base.substr(0, base.find("table")) + "model = \"m.osim\"\n" +
+                                 base.substr(base.find("[specimen"));
+  EXPECT_EQ(parseStudy(with_model, dir / "m.toml").atlas.filename(), "m.osim");
+  EXPECT_FALSE(parseStudy(with_model, dir / "m.toml").atlas_units.has_value());  // metres, by the file's kind
+  EXPECT_THROW_WITH(readStudy(write("both.toml", base.substr(0, base.find("[specimen")) + "model = \"m.osim\"\n" +
+                                                     base.substr(base.find("[specimen")))),
+                    ParseError, "give either table (an attachment CSV) or model (an OpenSim .osim), and only one");
+  EXPECT_THROW_WITH(parseStudy(with_model.substr(0, with_model.find("[specimen")) + "units = \"mm\"\n" +
+                                   with_model.substr(with_model.find("[specimen")),
+                               dir / "m.toml"),
+                    ParseError, "'atlas.units': OpenSim models are in metres");
+  EXPECT_THROW_WITH(parseStudy(base.substr(0, base.find("table")) + "model = \"m.csv\"\n" +
+                                   base.substr(base.find("[specimen")),
+                               dir / "m.toml"),
+                    ParseError, "'atlas.model': must name an OpenSim model (.osim)");
   EXPECT_THROW_WITH(readStudy(write("bad.toml", "name = \n")), ParseError, "bad.toml:1: not valid TOML");
   // JSON, with comments.
   EXPECT_NO_THROW(readStudy(write("ok.json",

@@ -70,6 +70,11 @@ double signedVolume(const TriangleMesh& mesh);
 /// or zero-area faces, which make the sum count some volume twice or not at all.
 double enclosedVolume(const TriangleMesh& mesh);
 
+/// Several meshes of one body (a tibia and its fibula) as one: vertices and faces
+/// concatenated, every part's warnings kept, origins joined with " + ". The unit is the
+/// first part's. @throws InvalidArgumentError for no parts
+TriangleMesh mergeMeshes(const std::vector<TriangleMesh>& parts);
+
 /// Maps every vertex by @p transform. A mirror (det R = -1) would turn the surface
 /// inside out, so the winding of every face is reversed to keep normals outward.
 TriangleMesh transformMesh(const TriangleMesh& mesh, const SimilarityTransform& transform);

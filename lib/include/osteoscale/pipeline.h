@@ -28,6 +28,7 @@ struct RunResult {
   std::string summary;                                   ///< what `run` prints
   std::vector<std::pair<std::string, double>> timings;   ///< stage, seconds
   std::vector<std::string> warnings;
+  bool wrote_model = false;  ///< model/scaled.osim, for an OpenSim atlas
 };
 
 /// The summary images of a bone.

@@ -22,6 +22,9 @@ struct BoneSource {
   std::filesystem::path derivation;
   std::filesystem::path rules;                 ///< the derivation's rule file, if any
   std::filesystem::path mesh;                  ///< may be empty: no mesh
+  /// Further meshes of the same body (`mesh = ["tibia.vtp", "fibula.vtp"]`), drawn and
+  /// measured with it as one surface. An .osim atlas adds its body's other geometry.
+  std::vector<std::filesystem::path> extra_meshes;
   std::filesystem::path landmarks;
   std::optional<LengthUnit> units;             ///< of both files, when they do not say
   std::string side;                            ///< "left", "right" or empty
@@ -41,7 +44,7 @@ struct Study {
   std::string name;
   std::string description;
   std::filesystem::path output;
-  std::filesystem::path atlas;
+  std::filesystem::path atlas;            ///< `[atlas] table` (CSV) or `model` (.osim)
   std::optional<LengthUnit> atlas_units;
   ScalingOptions scaling;
   double flag_factor = 3.0;

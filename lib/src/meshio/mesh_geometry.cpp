@@ -101,6 +101,30 @@ double enclosedVolume(const TriangleMesh& mesh) {
   return d.signed_volume;
 }
 
+TriangleMesh mergeMeshes(const std::vector<TriangleMesh>& parts) {
+  if (parts.empty()) throw InvalidArgumentError("no meshes to merge");
+  if (parts.size() == 1) return parts.front();
+  TriangleMesh merged;
+  merged.file_unit = parts.front().file_unit;
+  Eigen::Index vertices = 0, faces = 0;
+  for (const TriangleMesh& part : parts) {
+    vertices += part.vertexCount();
+    faces += part.faceCount();
+  }
+  merged.vertices.resize(3, vertices);
+  merged.faces.resize(3, faces);
+  Eigen::Index v = 0, f = 0;
+  for (const TriangleMesh& part : parts) {
+    merged.origin += (merged.origin.empty() ? "" : " + ") + part.origin;
+    merged.vertices.middleCols(v, part.vertexCount()) = part.vertices;
+    merged.faces.middleCols(f, part.faceCount()) = part.faces.array() + static_cast<int>(v);
+    merged.warnings.insert(merged.warnings.end(), part.warnings.begin(), part.warnings.end());
+    v += part.vertexCount();
+    f += part.faceCount();
+  }
+  return merged;
+}
+
 TriangleMesh transformMesh(const TriangleMesh& mesh, const SimilarityTransform& transform) {
   TriangleMesh out = mesh;
   out.vertices = transform.apply(mesh.vertices);

@@ -226,8 +226,8 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
     for (std::size_t i = 0; i < files.size(); ++i) setText(file_nodes[i], files[i]);
   }
   for (const std::string& body : mirrored_bodies) {
-    result.notes.push_back(fmt::format("body '{}' is mirrored: its mapped points were written onto the muscles of "
-                                       "'{}', whose paths were replaced; '{}' itself is as it was",
+    result.notes.push_back(fmt::format("body '{}' is mirrored: its mapped points were written onto the counterpart "
+                                       "muscles' points on '{}'; '{}' itself is as it was",
                                        body, options.side_labels.swap(body), body));
   }
   std::ostringstream out;

@@ -2,6 +2,7 @@
 // report, staged in a sibling folder and moved into place at the end.
 
 #include "osteoscale/pipeline.h"
+#include "osteoscale/opensim.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/crossval.h"
@@ -102,11 +103,44 @@ struct BoneWork {
   BoneMapping mapping;
 };
 
-LoadedSide loadSide(const BoneSource& source) {
+/// @param more_meshes  further parts of the body beyond the source's own (an .osim's geometry)
+LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_meshes = {}) {
   LoadedSide side;
   side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
-  if (!source.mesh.empty()) side.mesh = readMesh(source.mesh, source.units);
+  if (source.mesh.empty()) return side;
+  std::vector<TriangleMesh> parts{readMesh(source.mesh, source.units)};
+  for (const fs::path& extra : source.extra_meshes) parts.push_back(readMesh(extra, source.units));
+  for (const fs::path& extra : more_meshes) parts.push_back(readMesh(extra));  // .osim geometry: its own unit
+  side.mesh = mergeMeshes(parts);
   return side;
+}
+
+/// The files of an .osim body's geometry that the specimen side does not already name,
+/// found as OpenSim finds them; a missing one is a warning, since only drawing needs it.
+std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, const StudyBone& bone,
+                                    std::vector<std::string>& warnings) {
+  std::vector<fs::path> files;
+  const OsimBody* body = model.body(bone.body);
+  if (body == nullptr) return files;
+  const auto same = [](const fs::path& a, const fs::path& b) {
+    std::error_code error;
+    return !a.empty() && !b.empty() && fs::equivalent(a, b, error);
+  };
+  for (const OsimGeometry& geometry : body->geometry) {
+    const fs::path found = findGeometryFile(study.atlas, geometry.file);
+    if (found.empty()) {
+      warnings.push_back(fmt::format("{}: the model's geometry '{}' is neither beside {} nor in its Geometry/ folder; "
+                                     "the specimen is drawn without it",
+                                     bone.body, geometry.file, study.atlas.string()));
+      continue;
+    }
+    const BoneSource& specimen = bone.specimen;
+    const bool named = same(found, specimen.mesh) ||
+                       std::any_of(specimen.extra_meshes.begin(), specimen.extra_meshes.end(),
+                                   [&](const fs::path& p) { return same(found, p); });
+    if (!named) files.push_back(found);
+  }
+  return files;
 }
 
 /// One bone's results as its summary images take them.
@@ -130,6 +164,7 @@ BoneImageData imageDataOf(const BoneWork& w) {
 
 /// Everything a study computes before anything is written.
 struct Computation {
+  std::optional<OsimModel> model;  ///< when the atlas is an OpenSim model
   std::vector<BoneWork> work;
   std::optional<ScaledAtlas> scaled;
   std::vector<std::string> warnings;
@@ -140,13 +175,16 @@ Computation compute(const Study& study) {
   Computation c;
   Stopwatch clock;
   std::vector<BoneWork>& work = c.work;
+  if (isOsimPath(study.atlas)) c.model = readOsimModel(study.atlas);
   work.resize(study.bones.size());
   for (std::size_t i = 0; i < study.bones.size(); ++i) {
     work[i].bone = &study.bones[i];
-    work[i].specimen = loadSide(study.bones[i].specimen);
+    const std::vector<fs::path> geometry =
+        c.model ? modelGeometry(*c.model, study, study.bones[i], c.warnings) : std::vector<fs::path>{};
+    work[i].specimen = loadSide(study.bones[i].specimen, geometry);
     work[i].subject = loadSide(study.bones[i].subject);
   }
-  const AtlasTable atlas = readAtlasCsv(study.atlas, study.atlas_units);
+  const AtlasTable atlas = c.model ? atlasFromModel(*c.model) : readAtlasCsv(study.atlas, study.atlas_units);
   c.timings.emplace_back("load", clock.lap());
 
   std::map<std::string, BoneMapping> mappings;
@@ -264,6 +302,41 @@ void renderImage(const BoneWork& w, const BoneImageData& bone, const Computation
   }
 }
 
+/// model/scaled.osim, and beside it each fitted body's geometry mapped by its fit (in
+/// metres, as OpenSim reads .vtp), which the model's mesh_file entries then name.
+void writeScaledModel(const OsimModel& model, const Study& study, const Computation& c, const fs::path& folder,
+                      std::vector<std::string>& warnings) {
+  fs::create_directories(folder);
+  std::map<std::string, BoneMapping> mappings;
+  ScaledModelOptions options;
+  options.side_labels = study.scaling.side_labels;
+  for (const BoneWork& w : c.work) {
+    mappings[w.bone->body] = w.mapping;
+    const OsimBody* body = model.body(w.bone->body);
+    if (body == nullptr || body->geometry.empty()) continue;
+    std::vector<std::pair<fs::path, TriangleMesh>> mapped;
+    for (const OsimGeometry& geometry : body->geometry) {
+      const fs::path found = findGeometryFile(study.atlas, geometry.file);
+      if (found.empty()) break;
+      const std::string name = fs::path(geometry.file).stem().string() + "_mapped.vtp";
+      mapped.emplace_back(name, transformMesh(readMesh(found), w.mapping.transform));
+    }
+    if (mapped.size() != body->geometry.size()) {
+      warnings.push_back(fmt::format("model: body '{}' keeps its geometry names, as not all of its meshes were found",
+                                     body->name));
+      continue;
+    }
+    std::vector<std::string>& names = options.geometry[w.bone->body];
+    for (const auto& [name, mesh] : mapped) {
+      writeMesh(folder / name, mesh, LengthUnit::Metre);
+      names.push_back(name.string());
+    }
+  }
+  const ScaledModel scaled = scaleModel(model, mappings, options);
+  writeFileAtomically(folder / "scaled.osim", scaled.text);
+  for (const std::string& note : scaled.notes) warnings.push_back("model: " + note);
+}
+
 }  // namespace
 
 void renderStudyImage(const Study& study, const std::string& body, SummaryImage image, ImageSize size,
@@ -311,6 +384,8 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
   writeFileAtomically(out / "atlas" / "scaled.csv", formatScaledAtlasCsv(scaled, atlas_unit));
   writeFileAtomically(out / "atlas" / "scaled.json", formatJson(scaledAtlasToJson(scaled)));
+  if (c.model) writeScaledModel(*c.model, study, c, out / "model", result.warnings);
+  result.wrote_model = c.model.has_value();
   clock.lap();  // the writes above count as the report's
 
   if (options.render) {

@@ -2,6 +2,7 @@
 // one JSON document, keeping TOML's line numbers by key path, and checked once.
 
 #include "osteoscale/study.h"
+#include "osteoscale/opensim.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
@@ -128,8 +129,20 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
     source.derivation = resolved(folder, stringAt(doc, object, path, "derivation", true));
   } else {
     source.landmarks = resolved(folder, stringAt(doc, object, path, "landmarks", true));
-    const std::string mesh = stringAt(doc, object, path, "mesh", false);
-    if (!mesh.empty()) source.mesh = resolved(folder, mesh);
+    if (object.contains("mesh") && object["mesh"].is_array()) {
+      // Several meshes of one body: the first is the bone, the others drawn with it.
+      const nlohmann::json& list = object["mesh"];
+      if (list.empty()) doc.fail(path + ".mesh", "an empty list; give at least one mesh, or leave the key out");
+      for (std::size_t i = 0; i < list.size(); ++i) {
+        if (!list[i].is_string()) doc.fail(fmt::format("{}.mesh[{}]", path, i), "must be a string");
+        const fs::path mesh = resolved(folder, list[i].get<std::string>());
+        if (i == 0) source.mesh = mesh;
+        else source.extra_meshes.push_back(mesh);
+      }
+    } else {
+      const std::string mesh = stringAt(doc, object, path, "mesh", false);
+      if (!mesh.empty()) source.mesh = resolved(folder, mesh);
+    }
   }
   const std::string units = stringAt(doc, object, path, "units", false);
   if (!units.empty()) source.units = parsed(doc, path + ".units", [&] { return parseLengthUnit(units); });
@@ -177,6 +190,7 @@ std::vector<fs::path> studyInputs(const Study& study) {
       for (const fs::path* p : {&source->mesh, &source->landmarks, &source->derivation, &source->rules}) {
         if (!p->empty()) inputs.push_back(*p);
       }
+      inputs.insert(inputs.end(), source->extra_meshes.begin(), source->extra_meshes.end());
     }
   }
   return inputs;
@@ -204,10 +218,21 @@ Study parseStudy(std::string_view text, const fs::path& path) {
 
   if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
   const nlohmann::json& atlas = root["atlas"];
-  allowOnly(doc, atlas, "atlas", {"table", "units", "keep_unmapped", "only_fitted", "side_labels"});
-  study.atlas = resolved(folder, stringAt(doc, atlas, "atlas", "table", true));
+  allowOnly(doc, atlas, "atlas", {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels"});
+  if (atlas.contains("table") == atlas.contains("model")) {
+    doc.fail("atlas", "give either table (an attachment CSV) or model (an OpenSim .osim), and only one");
+  }
+  const bool model = atlas.contains("model");
+  study.atlas = resolved(folder, stringAt(doc, atlas, "atlas", model ? "model" : "table", true));
+  if (model != isOsimPath(study.atlas)) {
+    doc.fail(model ? "atlas.model" : "atlas.table",
+             model ? "must name an OpenSim model (.osim)" : "names an OpenSim model: give it as model = \"...\"");
+  }
   const std::string atlas_units = stringAt(doc, atlas, "atlas", "units", false);
   if (!atlas_units.empty()) study.atlas_units = parsed(doc, "atlas.units", [&] { return parseLengthUnit(atlas_units); });
+  if (model && study.atlas_units && *study.atlas_units != LengthUnit::Metre) {
+    doc.fail("atlas.units", "OpenSim models are in metres");
+  }
   study.scaling.keep_unmapped = boolAt(doc, atlas, "atlas", "keep_unmapped");
   study.scaling.only_fitted = boolAt(doc, atlas, "atlas", "only_fitted");
   const std::string labels = stringAt(doc, atlas, "atlas", "side_labels", false);
