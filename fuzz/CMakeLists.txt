@@ -21,6 +21,7 @@ add_library(parsers STATIC
   ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/quaternion_solver.cpp ${LIB}/src/fit/similarity_fit.cpp
   ${LIB}/src/fit/helical.cpp ${LIB}/src/crossval/error_prediction.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
+  ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_writer.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
   ${LIB}/src/report/fit_json.cpp ${LIB}/src/crossval/leave_one_out.cpp
   ${LIB}/src/pipeline/study.cpp)
@@ -32,7 +33,7 @@ set(SANITIZE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=u
 target_compile_options(parsers PRIVATE ${SANITIZE})
 
 set(index 0)
-foreach(target landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json fit_json)
+foreach(target landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json fit_json osim)
   math(EXPR index "${index} + 1")
   add_executable(fuzz_${target} fuzz_parser.cpp)
   target_compile_definitions(fuzz_${target} PRIVATE OSTEOSCALE_FUZZ_PARSER=${index})

@@ -5,12 +5,15 @@
 
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
+#include "osteoscale/opensim.h"
 #include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 #include "osteoscale/study.h"
 
 #include <cstddef>
 #include <cstdint>
+#include <map>
+#include <string>
 #include <string_view>
 
 namespace {
@@ -33,8 +36,19 @@ void parse(std::string_view text) {
   (void)parseStudy(text, "/nonexistent/fuzz.json");
 #elif OSTEOSCALE_FUZZ_PARSER == 8
   (void)parseBoneMapping(text, "fuzz.json");
+#elif OSTEOSCALE_FUZZ_PARSER == 9
+  // The model, its atlas, and the scaled model under a scale on every body: the writer
+  // walks the same tree the reader accepted.
+  const OsimModel model = parseOsimModel(text, "fuzz.osim");
+  (void)atlasFromModel(model);
+  std::map<std::string, BoneMapping> bones;
+  for (const OsimBody& body : model.bodies) {
+    BoneMapping& mapping = bones[body.name];
+    mapping.transform.scale = 1.5;
+  }
+  (void)parseOsimModel(scaleModel(model, bones).text, "fuzz-scaled.osim");
 #else
-#error "OSTEOSCALE_FUZZ_PARSER must name a parser (1..8)"
+#error "OSTEOSCALE_FUZZ_PARSER must name a parser (1..9)"
 #endif
 }
 

@@ -9,7 +9,7 @@ bash scripts/install-deps.sh
 CC=clang CXX=clang++ cmake -S fuzz -B build-fuzz -DCMAKE_BUILD_TYPE=RelWithDebInfo > /dev/null
 cmake --build build-fuzz --parallel "$(nproc)"
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
-for target in landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json fit_json; do
+for target in landmark_csv slicer_json slicer_fcsv meshlab_pp atlas_csv study_toml study_json fit_json osim; do
   work=$(mktemp -d)
   cp fuzz/corpus/$target/* "$work"/
   echo "fuzz_$target: ${seconds} s"
