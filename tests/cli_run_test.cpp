@@ -167,10 +167,11 @@ TEST(CliScale, MapsAnAtlasWithFitJsons) {
   run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
                  "tibia_r=" + fit.string(), "--csv", csv.string(), "--json", json.string()},
                 dir);
-  EXPECT_EQ(run.exit_code, 1);  // bones without a fit
-  EXPECT_NE(run.err.find("no fit for"), std::string::npos);
+  ASSERT_EQ(run.exit_code, 0) << run.err;  // bones without a fit: their points are left out, and counted
+  EXPECT_NE(run.err.find("warning: no fit for bone 'femur_r': its 26 point(s) of 26 muscle(s)"), std::string::npos)
+      << run.err;
   EXPECT_NE(run.err.find("--keep-unmapped"), std::string::npos);
-  EXPECT_FALSE(std::filesystem::exists(csv));
+  EXPECT_NE(slurp(csv).find(",omitted,"), std::string::npos);
   run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
                  "tibia_r=" + fit.string(), "--keep-unmapped", "--only-fitted", "--csv", csv.string(), "--json",
                  json.string()},

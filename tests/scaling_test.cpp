@@ -3,6 +3,7 @@
 #include "test_support.h"
 
 #include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cmath>
@@ -125,14 +126,53 @@ TEST(ScaleAtlas, AnAtlasReadInTheWrongUnitIsAWarningNamingIt) {
   EXPECT_NE(warning->find("--units"), std::string::npos) << *warning;
 }
 
-TEST(ScaleAtlas, AMissingBoneIsAnErrorListingTheMusclesThatNeedIt) {
+TEST(ScaleAtlas, PointsOnABoneWithoutAFitAreLeftOutOrKeptAndTheWarningCountsThem) {
   const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
-  EXPECT_THROW_WITH(scaleAtlas(table, {{"tibia_r", mappingOf({})}}), InvalidArgumentError,
-                    "calcn_r (1 muscles: soleus_r); femur_r (1 muscles: vas_lat_r)");
+  const ScaledAtlas omitted = scaleAtlas(table, {{"tibia_r", mappingOf({})}});
+  ASSERT_EQ(omitted.warnings.size(), 2u);
+  EXPECT_EQ(omitted.warnings[0], "no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s) (soleus_r) are left out; fit "
+                                 "that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)");
+  EXPECT_NE(omitted.warnings[1].find("'femur_r': its 1 point(s) of 1 muscle(s) (vas_lat_r)"), std::string::npos);
+  const ScaledPoint& origin = omitted.muscles[0].points.front();  // vas_lat_r's, on the femur
+  EXPECT_TRUE(origin.omitted);
+  EXPECT_EQ(origin.frame(), "omitted");
+  EXPECT_EQ(omitted.muscles[0].points.back().frame(), "subject");  // its tibia insertion is mapped
+  const std::string csv = formatScaledAtlasCsv(omitted, LengthUnit::Millimetre);
+  EXPECT_NE(csv.find("\nvas_lat_r,,,,femur_r,omitted,"), std::string::npos) << csv;
+
+  ScalingOptions keep;
+  keep.keep_unmapped = true;
+  const ScaledAtlas kept = scaleAtlas(table, {{"tibia_r", mappingOf({})}}, keep);
+  EXPECT_EQ(kept.muscles[0].points.front().frame(), "atlas femur_r");
+  EXPECT_NE(kept.warnings[1].find("kept unmapped, in the atlas frame of that bone"), std::string::npos);
+  EXPECT_NE(formatScaledAtlasCsv(kept, LengthUnit::Millimetre).find("\nvas_lat_r,4.8,-185.4,34.9,femur_r,atlas femur_r,"),
+            std::string::npos);
+  const nlohmann::json json = scaledAtlasToJson(kept);
+  EXPECT_EQ(json.at("points")[0].at("frame"), "atlas femur_r");
+  EXPECT_TRUE(json.at("points")[0].at("subject").is_null());
+  EXPECT_EQ(json.at("points")[1].at("frame"), "subject");
+
   ScalingOptions only;
   only.only_fitted = true;
-  only.keep_unmapped = true;
   EXPECT_EQ(scaleAtlas(table, {{"femur_r", mappingOf({})}}, only).muscles.size(), 1u);
+}
+
+TEST(ScaleAtlas, TheScaledTableReadsAgainAsAnAtlas) {
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  SimilarityTransform t;
+  t.scale = 1.1;
+  t.translation = Eigen::Vector3d(1, 2, 3);
+  ScalingOptions keep;
+  keep.keep_unmapped = true;
+  const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", mappingOf(t)}}, keep);
+  const AtlasTable again = parseAtlasCsv(formatScaledAtlasCsv(scaled, LengthUnit::Millimetre), "again.csv");
+  ASSERT_EQ(again.muscles.size(), table.muscles.size());
+  for (std::size_t m = 0; m < table.muscles.size(); ++m) {
+    for (std::size_t p = 0; p < table.muscles[m].points.size(); ++p) {
+      EXPECT_LT((again.muscles[m].points[p].position - scaled.muscles[m].points[p].subject).norm(), 1e-6);
+      EXPECT_EQ(again.muscles[m].points[p].body, scaled.muscles[m].points[p].subject_body);
+    }
+  }
 }
 
 TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
@@ -147,10 +187,13 @@ TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
   EXPECT_EQ(scaled.muscles[2].subject_name, "tib_post_l");
   // soleus_r: the tibia mirrors, calcn_r is unmapped: all mapped bones mirror, so it is relabelled.
   EXPECT_EQ(scaled.muscles[1].subject_name, "soleus_l");
-  EXPECT_EQ(scaled.muscles[1].points[1].subject_body, "calcn_r");  // unmapped: kept
+  // Its unmapped calcaneus point follows the muscle's side; its frame says whose coordinates it has.
+  EXPECT_EQ(scaled.muscles[1].points[1].subject_body, "calcn_l");
+  EXPECT_EQ(scaled.muscles[1].points[1].frame(), "atlas calcn_r");
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
-  EXPECT_NE(csv.find("\nvas_lat_l,femur_l,"), std::string::npos) << csv;
-  EXPECT_NE(csv.find(",unmapped: no fit for calcn_r\n"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",femur_l,subject,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find("\nvas_lat_l,"), std::string::npos) << csv;
+  EXPECT_NE(csv.find(",calcn_l,atlas calcn_r"), std::string::npos) << csv;
 }
 
 TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {

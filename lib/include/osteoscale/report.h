@@ -42,12 +42,14 @@ BoneMapping readBoneMapping(const std::string& path);
 /// readBoneMapping() of fit JSON text, as if read from @p origin. @throws ParseError
 BoneMapping parseBoneMapping(std::string_view text, const std::string& origin);
 
-/// The scaled atlas as CSV: the input's columns, names relabelled where a bone mirrors,
-/// coordinates in @p unit, and a final `mapping` column ("mapped", or which bones were not).
+/// The scaled atlas as CSV, one row per muscle: per point (origin, insertion, via<k>) its
+/// coordinates in @p unit, its body and its frame (ScaledPoint::frame(): subject, atlas
+/// <body>, or omitted, whose coordinates are empty), names relabelled where a bone
+/// mirrors, then the input's further columns. It reads again as an atlas table.
 std::string formatScaledAtlasCsv(const ScaledAtlas& atlas, LengthUnit unit);
 
-/// The scaled atlas as JSON: `points` [{muscle, role, body, specimen, subject,
-/// predicted_tre, mapped}], `muscles` [{muscle, subject_name, specimen_length,
+/// The scaled atlas as JSON: `points` [{muscle, role, body, specimen, subject (null
+/// unless mapped), frame, predicted_tre, mapped}], `muscles` [{muscle, subject_name, specimen_length,
 /// subject_length, length_change}], `warnings`, `unit` ("mm").
 nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas);
 

@@ -79,7 +79,9 @@ struct SideLabels {
 };
 
 struct ScalingOptions {
-  bool keep_unmapped = false;  ///< copy muscles on bones without a fit through, flagged, instead of failing
+  /// Points on bones without a fit: left out (false; a warning lists and counts them), or
+  /// kept in their atlas body's frame, marked so (true).
+  bool keep_unmapped = false;
   /// Leave out the muscles with no point on a fitted bone (an atlas of both legs scaled
   /// onto one bone keeps only the muscles of that bone).
   bool only_fitted = false;
@@ -90,11 +92,18 @@ struct ScalingOptions {
 struct ScaledPoint {
   std::string role;
   std::string specimen_body;
-  std::string subject_body;  ///< relabelled when the bone's fit mirrors
+  /// The body it lies on for the subject: relabelled when the bone's fit mirrors, and for
+  /// an unmapped point when its muscle is relabelled (so that a row names one side).
+  std::string subject_body;
   Eigen::Vector3d specimen = Eigen::Vector3d::Zero();
-  Eigen::Vector3d subject = Eigen::Vector3d::Zero();  ///< mm; the specimen position when unmapped
+  Eigen::Vector3d subject = Eigen::Vector3d::Zero();  ///< mm; the specimen position when kept unmapped
   double predicted_tre = 0.0;  ///< mm; NaN when unmapped
   bool mapped = false;
+  bool omitted = false;  ///< unmapped and left out (not ScalingOptions::keep_unmapped)
+
+  /// The frame its coordinates are in: "subject", "atlas <specimen body>" when kept
+  /// unmapped, or "omitted".
+  std::string frame() const;
 };
 
 struct ScaledMuscle {
@@ -115,9 +124,9 @@ struct ScaledAtlas {
   std::vector<std::string> warnings;
 };
 
-/// Maps every point of @p atlas with the mapping of its bone.
-/// @throws InvalidArgumentError listing the bones without a mapping and the muscles that
-///         need them, unless options.keep_unmapped.
+/// Maps every point of @p atlas with the mapping of its bone. Points on bones without a
+/// mapping are left out or kept (ScalingOptions::keep_unmapped); either way a warning
+/// lists those bones and counts their points and muscles.
 ScaledAtlas scaleAtlas(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
                        const ScalingOptions& options = {});
 

@@ -18,41 +18,38 @@ using report_detail::vector3;
 std::string formatScaledAtlasCsv(const ScaledAtlas& atlas, LengthUnit unit) {
   const double per_mm = 1.0 / millimetresPer(unit);
   const std::size_t vias = atlas.atlas.via_points;
-  std::string out = fmt::format("# unit: {}\n# scaled by osteoscale: each point mapped with the fit of its own bone\n",
-                                unitName(unit));
-  std::vector<std::string> header{"muscle", "body", "origin_x", "origin_y", "origin_z", "insertion_x", "insertion_y",
-                                  "insertion_z", "insertion_body"};
-  for (std::size_t k = 1; k <= vias; ++k) {
-    for (const char* suffix : {"_x", "_y", "_z", "_body"}) header.push_back(fmt::format("via{}{}", k, suffix));
+  std::string out = fmt::format(
+      "# unit: {}\n# scaled by osteoscale: each point mapped with the fit of its own bone; <point>_frame says where "
+      "its coordinates are: subject, atlas <body> (no fit for that bone; kept as the atlas has it), or omitted\n",
+      unitName(unit));
+  std::vector<std::string> roles{"origin", "insertion"};
+  for (std::size_t k = 1; k <= vias; ++k) roles.push_back(fmt::format("via{}", k));
+  std::vector<std::string> header{"muscle"};
+  for (const std::string& role : roles) {
+    // The first two groups keep the gait2392 table's names: body, origin_*, insertion_*, insertion_body.
+    const std::string body = role == "origin" ? "body" : role + "_body";
+    for (const std::string& column : {role + "_x", role + "_y", role + "_z", body, role + "_frame"}) header.push_back(column);
   }
   for (const std::string& column : atlas.atlas.extra_columns) header.push_back(column);
-  header.push_back("mapping");
   std::vector<std::string> quoted;
   for (const std::string& h : header) quoted.push_back(text::quoteIfNeeded(h));
   out += fmt::format("{}\n", fmt::join(quoted, ","));
   const auto coordinate = [&](double value) { return fmt::format("{:.9g}", value * per_mm); };
   for (const ScaledMuscle& muscle : atlas.muscles) {
-    const ScaledPoint& origin = muscle.points.front();
-    const ScaledPoint& insertion = muscle.points.back();
-    std::vector<std::string> row{muscle.subject_name, origin.subject_body};
-    for (int k = 0; k < 3; ++k) row.push_back(coordinate(origin.subject(k)));
-    for (int k = 0; k < 3; ++k) row.push_back(coordinate(insertion.subject(k)));
-    row.push_back(insertion.subject_body);
-    for (std::size_t k = 1; k <= vias; ++k) {
-      const ScaledPoint* via = nullptr;
+    std::vector<std::string> row{muscle.subject_name};
+    for (const std::string& role : roles) {
+      const ScaledPoint* point = role == "origin"      ? &muscle.points.front()
+                                 : role == "insertion" ? &muscle.points.back()
+                                                       : nullptr;
       for (const ScaledPoint& p : muscle.points) {
-        if (p.role == fmt::format("via{}", k)) via = &p;
+        if (point == nullptr && p.role == role) point = &p;
       }
-      for (int c = 0; c < 3; ++c) row.push_back(via ? coordinate(via->subject(c)) : std::string());
-      row.push_back(via ? via->subject_body : std::string());
+      const bool coordinates = point != nullptr && !point->omitted;
+      for (int c = 0; c < 3; ++c) row.push_back(coordinates ? coordinate(point->subject(c)) : std::string());
+      row.push_back(point ? point->subject_body : std::string());
+      row.push_back(point ? point->frame() : std::string());
     }
     for (const std::string& value : muscle.extra_values) row.push_back(value);
-    std::set<std::string> unmapped;
-    for (const ScaledPoint& p : muscle.points) {
-      if (!p.mapped) unmapped.insert(p.specimen_body);
-    }
-    row.push_back(unmapped.empty() ? std::string("mapped")
-                                   : fmt::format("unmapped: no fit for {}", fmt::join(unmapped, " and ")));
     for (std::string& value : row) value = text::quoteIfNeeded(value);
     out += fmt::format("{}\n", fmt::join(row, ","));
   }
@@ -71,6 +68,7 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
                         {"specimen_body", p.specimen_body},
                         {"specimen", vector3(p.specimen)},
                         {"subject", p.mapped ? vector3(p.subject) : nlohmann::json(nullptr)},
+                        {"frame", p.frame()},
                         {"predicted_tre", number(p.predicted_tre)},
                         {"mapped", p.mapped}});
     }

@@ -25,6 +25,11 @@ BoneMapping BoneMapping::fromFit(const FitResult& fit) {
   return mapping;
 }
 
+std::string ScaledPoint::frame() const {
+  if (mapped) return "subject";
+  return omitted ? "omitted" : "atlas " + specimen_body;
+}
+
 namespace {
 
 /// @p replacement in the case pattern of @p original: all upper, capitalised, or lower.
@@ -138,19 +143,6 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
       }
     }
   }
-  if (!missing.empty() && !options.keep_unmapped) {
-    std::string detail;
-    for (const auto& [body, muscles] : missing) {
-      detail += fmt::format("{}{} ({} muscles: {})", detail.empty() ? "" : "; ", body, muscles.size(), fmt::join(muscles, ", "));
-    }
-    std::vector<std::string> fitted;
-    for (const auto& [body, mapping] : bones) fitted.push_back(body);
-    throw InvalidArgumentError(fmt::format(
-        "{}: no fit for {} bone(s) that the atlas uses: {}. Fitted bones: [{}]. Fit those bones too, or use "
-        "--keep-unmapped to copy their points through unmapped",
-        atlas.origin, missing.size(), detail, fmt::join(fitted, ", ")));
-  }
-
   ScaledAtlas scaled;
   scaled.atlas = atlas;
   checkAtlasSpread(atlas, bones, scaled.warnings);
@@ -169,6 +161,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
       if (bone == bones.end()) {
         p.subject = point.position;
         p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
+        p.omitted = !options.keep_unmapped;
         out.mapped = false;
       } else {
         const BoneMapping& m = bone->second;
@@ -184,8 +177,16 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
     }
     // Relabel the muscle only when every mapped bone of it mirrors; a muscle across a
     // mirrored and an unmirrored bone keeps its name and is reported.
-    if (mirror_states.size() == 1 && *mirror_states.begin()) out.subject_name = options.side_labels.swap(muscle.name);
-    else out.subject_name = muscle.name;
+    if (mirror_states.size() == 1 && *mirror_states.begin()) {
+      out.subject_name = options.side_labels.swap(muscle.name);
+      // Its unmapped points follow, so that the row names one side throughout; their
+      // frame still says which atlas body the coordinates are in.
+      for (ScaledPoint& p : out.points) {
+        if (!p.mapped) p.subject_body = options.side_labels.swap(p.specimen_body);
+      }
+    } else {
+      out.subject_name = muscle.name;
+    }
     if (mirror_states.size() == 2) {
       scaled.warnings.push_back(fmt::format("muscle '{}' spans a mirrored and an unmirrored bone; its name is kept",
                                             muscle.name));
@@ -208,8 +209,16 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
     }
   }
   for (const auto& [body, muscles] : missing) {
-    scaled.warnings.push_back(fmt::format("no fit for bone '{}': the points of {} muscle(s) on it are copied unmapped",
-                                          body, muscles.size()));
+    std::size_t points = 0;
+    for (const ScaledMuscle& m : scaled.muscles) {
+      for (const ScaledPoint& p : m.points) points += !p.mapped && p.specimen_body == body;
+    }
+    scaled.warnings.push_back(fmt::format(
+        "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
+        fmt::format("{}{}", fmt::join(muscles.begin(), muscles.begin() + std::min<std::ptrdiff_t>(muscles.size(), 8), ", "),
+                    muscles.size() > 8 ? ", ..." : ""),
+        options.keep_unmapped ? "kept unmapped, in the atlas frame of that bone"
+                              : "left out; fit that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)"));
   }
   return scaled;
 }
