@@ -29,7 +29,7 @@ struct RunCommand {
     options.command = argv;
     const RunResult result = runStudy(readStudy(study), options);
     std::cout << result.summary;
-    std::cout << fmt::format("wrote {} (report.html, report.md, summary.txt, fits/, crossval/, atlas/, images/, meshes/{})\n",
+    std::cout << fmt::format("wrote {} (report.html, report.md, summary.txt, fits/, crossval/, atlas/, images/, exports/{})\n",
                              result.output.lexically_normal().string(), result.wrote_model ? ", model/" : "");
     if (timings) {
       double total = 0.0;

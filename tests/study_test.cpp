@@ -1,3 +1,4 @@
+#include "osteoscale/mesh_io.h"
 #include "osteoscale/opensim.h"
 #include "osteoscale/pipeline.h"
 #include "osteoscale/study_report.h"
@@ -98,7 +99,10 @@ TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
   for (const char* file : {"report.html", "report.md", "summary.txt", "fits/tibia_r.json", "fits/tibia_r.txt",
                            "crossval/tibia_r.csv", "crossval/tibia_r.json", "crossval/tibia_r.md", "atlas/scaled.csv",
                            "atlas/scaled.json", "images/tibia_r_overlay.png", "images/tibia_r_attachments.png",
-                           "images/tibia_r_crossval.png", "meshes/tibia_r_specimen_mapped.stl"}) {
+                           "images/tibia_r_crossval.png", "exports/tibia_r_specimen_mapped.stl",
+                           "exports/tibia_r_specimen_mapped.vtp", "exports/tibia_r_attachments.mrk.json",
+                           "exports/tibia_r_attachments.vtp", "exports/tibia_r_subject_landmarks.mrk.json",
+                           "exports/tibia_r_specimen_landmarks_mapped.mrk.json", "model/scaled.osim"}) {
     EXPECT_TRUE(fs::exists(dir_ / "a" / file)) << file;
   }
   const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "a" / "fits" / "tibia_r.json"));
@@ -149,6 +153,28 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
     ++compared;
   }
   EXPECT_EQ(compared, 42u);  // the 21 muscles' points on the tibia, via points included
+  // The Slicer export holds the same points, each with its predicted error; it reads back.
+  const fs::path exports = dir_ / "a" / "exports";
+  const LandmarkSet markups = readLandmarks(exports / "tibia_r_attachments.mrk.json");
+  ASSERT_EQ(markups.landmarks.size(), 42u);
+  for (const auto& point : table.at("points")) {
+    if (!point.at("mapped").get<bool>()) continue;
+    const Landmark* exported = markups.find(point.at("muscle").get<std::string>() + "." + point.at("role").get<std::string>());
+    ASSERT_NE(exported, nullptr);
+    const Eigen::Vector3d subject(point.at("subject")[0], point.at("subject")[1], point.at("subject")[2]);
+    EXPECT_LT((exported->position - subject).norm(), 1e-9);
+  }
+  const nlohmann::json slicer = nlohmann::json::parse(slurp(exports / "tibia_r_attachments.mrk.json"));
+  EXPECT_NE(slicer.at("markups")[0].at("controlPoints")[0].at("description").get<std::string>().find("predicted TRE"),
+            std::string::npos);
+  const std::string landmarks = slurp(exports / "tibia_r_subject_landmarks.mrk.json");
+  EXPECT_NE(landmarks.find("leave-one-out distance"), std::string::npos);
+  const std::string vtp = slurp(exports / "tibia_r_attachments.vtp");
+  EXPECT_NE(vtp.find("NumberOfPoints=\"42\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"predicted_tre_mm\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"muscle\""), std::string::npos);
+  EXPECT_EQ(readMesh(exports / "tibia_r_specimen_mapped.vtp").faceCount(),
+            readMesh(exports / "tibia_r_specimen_mapped.stl").faceCount());
   // The right side stays the generic model's; the counterpart body names the mapped meshes.
   EXPECT_EQ(scaled.muscles.front().points.front().location, input.muscles.front().points.front().location);
   const OsimBody* left = scaled.body("tibia_l");
@@ -276,9 +302,12 @@ TEST_F(Pipeline, AResultWrittenBeforeRunJsonExistedMayBeReplacedButNothingMore) 
   options.output = dir_ / "old";
   options.render = false;
   runStudy(readStudy(kStudies / "c-known-truth.toml"), options);
-  fs::remove(dir_ / "old" / "run.json");  // as version 0.1 wrote it
+  // As version 0.1 wrote it: no run.json, no exports/, its meshes in meshes/.
+  fs::remove(dir_ / "old" / "run.json");
+  fs::rename(dir_ / "old" / "exports", dir_ / "old" / "meshes");
   EXPECT_NO_THROW(runStudy(readStudy(kStudies / "c-known-truth.toml"), options));
   fs::remove(dir_ / "old" / "run.json");
+  fs::rename(dir_ / "old" / "exports", dir_ / "old" / "meshes");
   std::ofstream(dir_ / "old" / "thesis.tex") << "not osteoscale's";  // one file more: refused
   EXPECT_THROW_WITH(runStudy(readStudy(kStudies / "c-known-truth.toml"), options), InvalidArgumentError,
                     "was not written by osteoscale");

@@ -9,6 +9,9 @@
 
 #include <filesystem>
 #include <optional>
+#include <string>
+#include <utility>
+#include <vector>
 
 namespace osteoscale {
 
@@ -32,5 +35,19 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
 /// Writes @p mesh in the format of the extension (.stl binary, .ply binary, .obj, .vtp),
 /// in @p unit, atomically. @throws MeshError, IoError
 void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit = LengthUnit::Millimetre);
+
+/// Points with named per-point arrays, for ParaView: mapped attachments with their
+/// predicted error, muscle and role.
+struct PointCloud {
+  std::vector<Eigen::Vector3d> points;                                      ///< mm
+  std::vector<std::pair<std::string, std::vector<double>>> numbers;         ///< one value per point
+  std::vector<std::pair<std::string, std::vector<std::string>>> labels;     ///< one string per point
+};
+
+/// Writes @p cloud as VTK XML PolyData (.vtp): one vertex cell per point, each array as
+/// point data, the unit stated as mesh .vtp files state it, atomically.
+/// @throws InvalidArgumentError for an array of another length; MeshError, IoError
+void writePointCloudVtp(const std::filesystem::path& path, const PointCloud& cloud,
+                        LengthUnit unit = LengthUnit::Millimetre);
 
 }  // namespace osteoscale

@@ -12,6 +12,8 @@
 
 #include <fmt/format.h>
 #include <vtkCellArray.h>
+#include <vtkDoubleArray.h>
+#include <vtkPointData.h>
 #include <vtkFieldData.h>
 #include <vtkStringArray.h>
 #include <vtkLogger.h>
@@ -76,11 +78,11 @@ class ScopedOutputCapture {
 
 }  // namespace
 
-namespace {
-
 /// The name of the field-data string array in which osteoscale's .vtp files state their
 /// unit. OpenSim's own .vtp files state none and are in metres.
 constexpr const char* kUnitArray = "length_unit";
+
+namespace {
 
 /// The unit the file states, if any. @throws ParseError for one osteoscale cannot read.
 std::optional<LengthUnit> statedUnit(vtkPolyData* data, const std::filesystem::path& path) {
@@ -184,3 +186,54 @@ void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, Lengt
 }
 
 }  // namespace osteoscale::meshio_detail
+
+namespace osteoscale {
+
+void writePointCloudVtp(const std::filesystem::path& path, const PointCloud& cloud, LengthUnit unit) {
+  const std::size_t n = cloud.points.size();
+  const double scale = 1.0 / millimetresPer(unit);
+  vtkNew<vtkPoints> points;
+  points->SetDataTypeToDouble();
+  vtkNew<vtkCellArray> vertices;
+  for (std::size_t i = 0; i < n; ++i) {
+    const Eigen::Vector3d p = scale * cloud.points[i];
+    const vtkIdType id = points->InsertNextPoint(p.x(), p.y(), p.z());
+    vertices->InsertNextCell(1, &id);
+  }
+  vtkNew<vtkPolyData> data;
+  data->SetPoints(points);
+  data->SetVerts(vertices);
+  const auto check = [&](const std::string& name, std::size_t size) {
+    if (size != n) {
+      throw InvalidArgumentError(fmt::format("point array '{}' has {} values for {} points", name, size, n));
+    }
+  };
+  for (const auto& [name, values] : cloud.numbers) {
+    check(name, values.size());
+    vtkNew<vtkDoubleArray> array;
+    array->SetName(name.c_str());
+    for (double v : values) array->InsertNextValue(v);
+    data->GetPointData()->AddArray(array);
+  }
+  for (const auto& [name, values] : cloud.labels) {
+    check(name, values.size());
+    vtkNew<vtkStringArray> array;
+    array->SetName(name.c_str());
+    for (const std::string& v : values) array->InsertNextValue(v);
+    data->GetPointData()->AddArray(array);
+  }
+  vtkNew<vtkStringArray> stated_unit;
+  stated_unit->SetName(meshio_detail::kUnitArray);
+  stated_unit->InsertNextValue(std::string(unitName(unit)));
+  data->GetFieldData()->AddArray(stated_unit);
+  vtkNew<vtkXMLPolyDataWriter> writer;
+  writer->SetInputData(data);
+  writer->SetDataModeToAscii();
+  writer->WriteToOutputStringOn();
+  if (writer->Write() == 0) {
+    throw MeshError(fmt::format("cannot write points '{}': VTK's writer failed", path.string()));
+  }
+  writeFileAtomically(path, writer->GetOutputString());
+}
+
+}  // namespace osteoscale

@@ -13,6 +13,7 @@
 #include "osteoscale/summary_scenes.h"
 #include "osteoscale/text_fields.h"
 
+#include "exports.h"
 #include "folder_swap.h"
 
 #include <fmt/format.h>
@@ -356,7 +357,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
   detail::StagingFolder staging(destination);
   const fs::path out = staging.path();
-  for (const char* sub : {"fits", "crossval", "atlas", "images", "meshes"}) fs::create_directories(out / sub);
+  for (const char* sub : {"fits", "crossval", "atlas", "images", "exports"}) fs::create_directories(out / sub);
 
   RunResult result;
   result.timings = c.timings;
@@ -370,10 +371,6 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     subject_units.insert(w.subject.landmarks.file_unit);
     writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fitToJson(w.report.fit, w.report.provenance)));
     writeFileAtomically(out / "fits" / (body + ".txt"), formatFitSummary(w.report.fit, w.report.provenance));
-    if (w.specimen.mesh) {
-      writeMesh(out / "meshes" / (body + "_specimen_mapped.stl"), transformMesh(*w.specimen.mesh, w.report.fit.transform),
-                w.subject.landmarks.file_unit);
-    }
     if (w.report.crossval) {
       const std::string stem = (out / "crossval" / body).string();
       writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
@@ -384,6 +381,13 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
   writeFileAtomically(out / "atlas" / "scaled.csv", formatScaledAtlasCsv(scaled, atlas_unit));
   writeFileAtomically(out / "atlas" / "scaled.json", formatJson(scaledAtlasToJson(scaled)));
+  std::vector<detail::BoneExport> exports;
+  for (const BoneWork& w : work) {
+    exports.push_back({w.bone->body, &w.specimen.landmarks, &w.subject.landmarks, &w.report.fit,
+                       w.report.crossval ? &*w.report.crossval : nullptr, w.specimen.mesh ? &*w.specimen.mesh : nullptr,
+                       w.subject.landmarks.file_unit});
+  }
+  detail::writeExports(out / "exports", exports, scaled);
   if (c.model) writeScaledModel(*c.model, study, c, out / "model", result.warnings);
   result.wrote_model = c.model.has_value();
   clock.lap();  // the writes above count as the report's
