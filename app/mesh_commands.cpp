@@ -22,8 +22,8 @@ struct MeshInfoCommand {
 
   void run() const {
     checkOutputsAreNotInputs({json}, {mesh});
-    const TriangleMesh m = readMesh(mesh, optionalUnit(units));
-    const MeshDiagnostics d = diagnoseMesh(m);
+    MeshDiagnostics d;
+    const TriangleMesh m = readMesh(mesh, optionalUnit(units), &d);
     if (!json.empty()) writeFileAtomically(json, meshDiagnosticsJson(m, d));
     std::cout << fmt::format("mesh      {} (read as {})\n", mesh, unitName(m.file_unit));
     std::cout << fmt::format("vertices  {}\nfaces     {}\n", d.vertices, d.faces);

@@ -5,8 +5,16 @@
 #include "osteoscale/fit.h"
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh.h"
+#include "osteoscale/mesh_io.h"
 
 #include <benchmark/benchmark.h>
+#include <vtkNew.h>
+#include <vtkPolyData.h>
+#include <vtkSTLReader.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <unistd.h>
 #include <fmt/format.h>
 
 #include <cmath>
@@ -98,7 +106,46 @@ void BM_CheckLandmarksOnLargeMesh(benchmark::State& state) {
   state.counters["triangles"] = static_cast<double>(mesh.faceCount());
 }
 
+/// A 2-million-triangle binary STL (97 MB, the size of a CT segmentation), written once.
+const std::string& largeStl() {
+  static const std::string path = [] {
+    const std::string file = (std::filesystem::temp_directory_path() /
+                              ("osteoscale-bench-" + std::to_string(::getpid()) + ".stl")).string();
+    osteoscale::writeMesh(file, uvSphere(708, 1413));  // 1.998 million triangles
+    std::atexit([] { std::filesystem::remove(largeStl()); });
+    return file;
+  }();
+  return path;
+}
+
+// Reading and welding a large STL: osteoscale's reader (assimp, then the weld of repeated
+// vertices) against VTK's vtkSTLReader, which merges points as it reads.
+void BM_ReadLargeStl(benchmark::State& state) {
+  const std::string& file = largeStl();
+  for (auto _ : state) {
+    const osteoscale::TriangleMesh mesh = osteoscale::readMesh(file);
+    benchmark::DoNotOptimize(mesh.vertices.data());
+    state.counters["triangles"] = static_cast<double>(mesh.faceCount());
+    state.counters["vertices"] = static_cast<double>(mesh.vertexCount());
+  }
+}
+
+void BM_VtkStlReader(benchmark::State& state) {
+  const std::string& file = largeStl();
+  for (auto _ : state) {
+    vtkNew<vtkSTLReader> reader;
+    reader->SetFileName(file.c_str());
+    reader->MergingOn();
+    reader->Update();
+    benchmark::DoNotOptimize(reader->GetOutput());
+    state.counters["triangles"] = static_cast<double>(reader->GetOutput()->GetNumberOfCells());
+    state.counters["vertices"] = static_cast<double>(reader->GetOutput()->GetNumberOfPoints());
+  }
+}
+
 }  // namespace
 
+BENCHMARK(BM_ReadLargeStl)->Unit(benchmark::kSecond)->Iterations(3);
+BENCHMARK(BM_VtkStlReader)->Unit(benchmark::kSecond)->Iterations(3);
 BENCHMARK(BM_MatchAndFitMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_CheckLandmarksOnLargeMesh)->Arg(1000)->Unit(benchmark::kSecond)->Iterations(1);

@@ -97,12 +97,12 @@ osteoscale_module(report
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(meshio
-  SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtp.cpp
+  SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtk.cpp
           src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp src/meshio/mesh_report.cpp
   PUBLIC_DEPS osteoscale::fit
-  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
                VTK::FiltersCore)
-vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::FiltersCore)
+vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::IOGeometry VTK::FiltersCore)
 
 # OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).
 osteoscale_module(render

@@ -6,6 +6,7 @@
 
 #include "osteoscale/text_fields.h"
 
+#include <cstdint>
 #include <filesystem>
 #include <string>
 #include <string_view>
@@ -39,6 +40,10 @@ std::filesystem::path resolveOutputFile(const std::filesystem::path& path);
 /// "..", no control characters. @p what says where it came from ("study.toml: bone").
 /// @throws InvalidArgumentError naming it (escaped) and the rule it breaks.
 void checkFileNameComponent(std::string_view name, std::string_view what);
+
+/// The size of a file that can be opened for reading, without reading it.
+/// @throws IoError naming the path when it is a folder or cannot be opened.
+std::uintmax_t checkReadable(const std::filesystem::path& path);
 
 /// Reads a whole file.
 /// @throws IoError naming the path when it cannot be opened or read.

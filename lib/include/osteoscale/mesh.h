@@ -46,8 +46,8 @@ struct MeshDiagnostics {
   bool clean() const { return closed() && duplicate_faces == 0 && degenerate_faces == 0; }
 };
 
-/// Counts, bounds and the surface's defects, in O(F log F) (edges and faces are sorted,
-/// not looked up in a tree): 2 million triangles take about a second.
+/// Counts, bounds and the surface's defects in O(F): edges and faces are grouped by their
+/// smallest vertex with a counting sort, and only each small group is sorted.
 MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh);
 
 /// One sentence per defect that @p d found, naming its count and a repair. Real meshes

@@ -30,7 +30,10 @@ class MeshError : public Error {
 ///         own message when it cannot be parsed, when it holds no triangles, a face
 ///         naming a vertex it lacks, or a vertex that is not finite;
 ///         ParseError when a declared unit contradicts the file's.
-TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt);
+/// @param diagnostics  when given, receives diagnoseMesh() of the mesh as read, which
+///                     reading computes anyway (for `mesh info`, which shows it).
+TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt,
+                      MeshDiagnostics* diagnostics = nullptr);
 
 /// Writes @p mesh in the format of the extension (.stl binary, .ply binary, .obj, .vtp),
 /// in @p unit, atomically. @throws MeshError, IoError

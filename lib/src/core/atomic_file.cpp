@@ -177,6 +177,19 @@ void checkFileNameComponent(std::string_view name, std::string_view what) {
   }
 }
 
+std::uintmax_t checkReadable(const fs::path& path) {
+  std::error_code ec;
+  if (fs::is_directory(path, ec)) {
+    throw IoError(fmt::format("cannot read '{}': it is a folder", path.string()));
+  }
+  std::ifstream in(path, std::ios::binary);
+  if (!in) {
+    throw IoError(fmt::format("cannot read '{}': {}", path.string(), systemReason()));
+  }
+  const std::uintmax_t size = fs::file_size(path, ec);
+  return ec ? 0 : size;
+}
+
 std::string readFile(const fs::path& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) {

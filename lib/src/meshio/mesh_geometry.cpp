@@ -7,6 +7,7 @@
 #include <algorithm>
 #include <array>
 #include <cstdint>
+#include <thread>
 
 #include <cmath>
 #include <limits>
@@ -25,6 +26,45 @@ double signedVolume(const TriangleMesh& mesh) {
   return six_volume / 6.0;
 }
 
+namespace {
+
+/// Items grouped by their smallest vertex (a counting sort: one pass to count, one to
+/// place), each group then sorted on its own. A vertex has a handful of edges and faces,
+/// so this is O(F) with small sorts, and far more cache-friendly than sorting all keys.
+template <typename Item>
+struct ByVertex {
+  std::vector<std::size_t> start;  ///< group v is items[start[v] .. start[v + 1])
+  std::vector<Item> items;
+
+  /// Calls @p f(v, item) for every item of the mesh, twice: to count, then to place.
+  template <typename ForEach>
+  ByVertex(Eigen::Index vertices, ForEach for_each) : start(static_cast<std::size_t>(vertices) + 1, 0) {
+    for_each([&](std::size_t v, const Item&) { ++start[v + 1]; });
+    for (std::size_t v = 1; v < start.size(); ++v) start[v] += start[v - 1];
+    items.resize(start.back());
+    std::vector<std::size_t> next(start.begin(), start.end() - 1);
+    for_each([&](std::size_t v, const Item& item) { items[next[v]++] = item; });
+  }
+
+  /// Sorts each group, then calls @p run(count) for every run of equal items.
+  template <typename OnRun>
+  void runs(OnRun on_run) {
+    for (std::size_t v = 0; v + 1 < start.size(); ++v) {
+      const auto begin = items.begin() + static_cast<std::ptrdiff_t>(start[v]);
+      const auto end = items.begin() + static_cast<std::ptrdiff_t>(start[v + 1]);
+      std::sort(begin, end);
+      for (auto i = begin; i != end;) {
+        auto j = i;
+        while (j != end && *j == *i) ++j;
+        on_run(static_cast<std::size_t>(j - i));
+        i = j;
+      }
+    }
+  }
+};
+
+}  // namespace
+
 MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh) {
   MeshDiagnostics d;
   d.vertices = mesh.vertexCount();
@@ -33,38 +73,41 @@ MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh) {
     d.bounds_min = mesh.vertices.rowwise().minCoeff();
     d.bounds_max = mesh.vertices.rowwise().maxCoeff();
   }
-  // Undirected edges and vertex-sorted faces as sortable keys: runs of equal keys are
-  // the uses of one edge and the copies of one face.
-  const auto key = [](int a, int b) {
-    return (static_cast<std::uint64_t>(std::min(a, b)) << 32) | static_cast<std::uint32_t>(std::max(a, b));
-  };
-  std::vector<std::uint64_t> edges;
-  edges.reserve(3 * static_cast<std::size_t>(d.faces));
-  std::vector<std::array<int, 3>> sorted_faces;
-  sorted_faces.reserve(static_cast<std::size_t>(d.faces));
   for (Eigen::Index f = 0; f < d.faces; ++f) {
-    const Eigen::Vector3i face = mesh.faces.col(f);
-    const Eigen::Vector3d a = mesh.vertices.col(face[0]);
-    const Eigen::Vector3d b = mesh.vertices.col(face[1]);
-    const Eigen::Vector3d c = mesh.vertices.col(face[2]);
-    if ((b - a).cross(c - a).norm() == 0.0) ++d.degenerate_faces;
-    for (int k = 0; k < 3; ++k) edges.push_back(key(face[k], face[(k + 1) % 3]));
-    std::array<int, 3> sorted{face[0], face[1], face[2]};
-    std::sort(sorted.begin(), sorted.end());
-    sorted_faces.push_back(sorted);
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, f));
+    const Eigen::Vector3d b = mesh.vertices.col(mesh.faces(1, f));
+    const Eigen::Vector3d c = mesh.vertices.col(mesh.faces(2, f));
+    if ((b - a).cross(c - a).squaredNorm() == 0.0) ++d.degenerate_faces;
   }
-  std::sort(edges.begin(), edges.end());
-  for (std::size_t i = 0; i < edges.size();) {
-    std::size_t j = i;
-    while (j < edges.size() && edges[j] == edges[i]) ++j;
-    if (j - i == 1) ++d.boundary_edges;
-    if (j - i > 2) ++d.non_manifold_edges;
-    i = j;
-  }
-  std::sort(sorted_faces.begin(), sorted_faces.end());
-  for (std::size_t i = 1; i < sorted_faces.size(); ++i) {
-    if (sorted_faces[i] == sorted_faces[i - 1]) ++d.duplicate_faces;
-  }
+  // An undirected edge is its larger vertex in the group of its smaller; a face is its
+  // two larger vertices in the group of its smallest. Equal items are uses of one edge,
+  // copies of one face. The faces are counted on a second core meanwhile.
+  std::thread faces([&] {
+    ByVertex<std::uint64_t> by_vertex(d.vertices, [&](auto&& emit) {
+      for (Eigen::Index f = 0; f < d.faces; ++f) {
+        std::array<int, 3> v{mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
+        std::sort(v.begin(), v.end());
+        emit(static_cast<std::size_t>(v[0]), (static_cast<std::uint64_t>(v[1]) << 32) | static_cast<std::uint32_t>(v[2]));
+      }
+    });
+    by_vertex.runs([&](std::size_t copies) { d.duplicate_faces += static_cast<Eigen::Index>(copies - 1); });
+  });
+  ByVertex<int> edges(d.vertices, [&](auto&& emit) {
+    for (Eigen::Index f = 0; f < d.faces; ++f) {
+      for (int k = 0; k < 3; ++k) {
+        const int u = mesh.faces(k, f), v = mesh.faces((k + 1) % 3, f);
+        emit(static_cast<std::size_t>(std::min(u, v)), std::max(u, v));
+      }
+    }
+  });
+  Eigen::Index boundary = 0, non_manifold = 0;
+  edges.runs([&](std::size_t uses) {
+    boundary += uses == 1;
+    non_manifold += uses > 2;
+  });
+  faces.join();
+  d.boundary_edges = boundary;
+  d.non_manifold_edges = non_manifold;
   d.signed_volume = signedVolume(mesh);
   return d;
 }

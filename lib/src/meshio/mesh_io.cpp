@@ -10,6 +10,9 @@
 
 #include <algorithm>
 #include <cctype>
+#include <cstdint>
+#include <fstream>
+#include <optional>
 
 namespace osteoscale {
 
@@ -24,7 +27,7 @@ namespace {
 /// Refuses what no computation can use, and warns of what is suspicious but usable:
 /// duplicate faces, non-manifold edges and zero-area faces are common in real meshes
 /// and harmless to reading, drawing, nearest points and fits (docs/meshes.md).
-TriangleMesh validated(TriangleMesh mesh) {
+TriangleMesh validated(TriangleMesh mesh, MeshDiagnostics* diagnostics) {
   // A face naming a vertex the mesh does not have, and a vertex that is not a point.
   // Checked first, as everything after indexes and measures.
   for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
@@ -44,6 +47,7 @@ TriangleMesh validated(TriangleMesh mesh) {
     }
   }
   const MeshDiagnostics d = diagnoseMesh(mesh);
+  if (diagnostics != nullptr) *diagnostics = d;
   mesh.warnings = meshDefectWarnings(mesh.origin, d);
   const double extent = (d.bounds_max - d.bounds_min).maxCoeff();
   if (extent < 5.0) {
@@ -59,13 +63,30 @@ TriangleMesh validated(TriangleMesh mesh) {
   return mesh;
 }
 
+/// The facet count a binary STL's header states, when the file's size agrees with it
+/// (80 bytes of header, a 4-byte count, 50 bytes a facet); nothing for ASCII STL.
+std::optional<std::uint32_t> binaryStlFacets(const std::filesystem::path& path, std::uintmax_t size) {
+  if (size < 84) return std::nullopt;
+  std::ifstream in(path, std::ios::binary);
+  unsigned char header[84];
+  if (!in.read(reinterpret_cast<char*>(header), sizeof header)) return std::nullopt;
+  const std::uint32_t count = static_cast<std::uint32_t>(header[80]) | (static_cast<std::uint32_t>(header[81]) << 8) |
+                              (static_cast<std::uint32_t>(header[82]) << 16) |
+                              (static_cast<std::uint32_t>(header[83]) << 24);
+  if (size != 84 + 50 * static_cast<std::uintmax_t>(count)) return std::nullopt;
+  return count;
+}
+
 }  // namespace
 
-TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
+TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit,
+                      MeshDiagnostics* diagnostics) {
   const std::string extension = lowerExtension(path);
-  readFile(path);  // IoError for a missing or unreadable file, before any parser sees it
+  // IoError for a missing or unreadable file, before any parser sees it; the file is not
+  // read here, as a segmentation's STL is 100 MB.
+  const std::uintmax_t size = checkReadable(path);
   if (extension == ".vtp") {
-    return validated(meshio_detail::readVtp(path, declared_unit));
+    return validated(meshio_detail::readVtp(path, declared_unit), diagnostics);
   }
   // glTF 2.0 specifies metres; nothing else these formats hold states a unit.
   const bool gltf = extension == ".gltf" || extension == ".glb";
@@ -75,7 +96,18 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
                                  unitName(*declared_unit)));
   }
   const LengthUnit unit = gltf ? LengthUnit::Metre : declared_unit.value_or(LengthUnit::Millimetre);
-  return validated(meshio_detail::readWithAssimp(path, unit));
+  if (extension == ".stl") {
+    if (const std::optional<std::uint32_t> facets = binaryStlFacets(path, size)) {
+      TriangleMesh mesh = validated(meshio_detail::readStl(path, unit), diagnostics);
+      if (const auto dropped = static_cast<Eigen::Index>(*facets) - mesh.faceCount(); dropped > 0) {
+        mesh.warnings.push_back(fmt::format("mesh '{}': {} of its {} facets have corners that coincide and were "
+                                            "dropped as zero-area",
+                                            mesh.origin, dropped, *facets));
+      }
+      return mesh;
+    }
+  }
+  return validated(meshio_detail::readWithAssimp(path, unit), diagnostics);
 }
 
 void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {

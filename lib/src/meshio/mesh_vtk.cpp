@@ -1,5 +1,5 @@
-// VTK XML PolyData (.vtp), OpenSim's geometry format, through VTK's own reader and
-// writer. VTK reports problems through its output window rather than by exceptions
+// The VTK back end of mesh I/O: XML PolyData (.vtp), OpenSim's geometry format, and
+// binary STL, through VTK's own readers and writer. VTK reports problems through its output window rather than by exceptions
 // (its XML parser even from objects nobody can observe), so while a file is read the
 // output window is replaced by one that collects the text for the MeshError message.
 
@@ -12,6 +12,7 @@
 
 #include <fmt/format.h>
 #include <vtkCellArray.h>
+#include <vtkCellArrayIterator.h>
 #include <vtkDoubleArray.h>
 #include <vtkPointData.h>
 #include <vtkFieldData.h>
@@ -24,6 +25,7 @@
 #include <vtkPolyData.h>
 #include <vtkSmartPointer.h>
 #include <vtkTriangleFilter.h>
+#include <vtkSTLReader.h>
 #include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
@@ -99,8 +101,38 @@ std::optional<LengthUnit> statedUnit(vtkPolyData* data, const std::filesystem::p
 
 }  // namespace
 
+namespace {
+
+/// The triangles of @p data as a TriangleMesh in mm.
+TriangleMesh fromPolyData(vtkPolyData* data, const std::string& origin, LengthUnit unit) {
+  TriangleMesh mesh;
+  mesh.origin = origin;
+  mesh.file_unit = unit;
+  const double to_mm = millimetresPer(unit);
+  mesh.vertices.resize(3, data->GetNumberOfPoints());
+  for (vtkIdType i = 0; i < data->GetNumberOfPoints(); ++i) {
+    double p[3];
+    data->GetPoint(i, p);
+    mesh.vertices.col(i) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  vtkCellArray* polys = data->GetPolys();
+  mesh.faces.resize(3, polys->GetNumberOfCells());
+  Eigen::Index f = 0;
+  const auto iterator = vtk::TakeSmartPointer(polys->NewIterator());
+  for (iterator->GoToFirstCell(); !iterator->IsDoneWithTraversal(); iterator->GoToNextCell()) {
+    vtkIdType size = 0;
+    const vtkIdType* ids = nullptr;
+    iterator->GetCurrentCell(size, ids);
+    if (size != 3) continue;
+    mesh.faces.col(f++) = Eigen::Vector3i(static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2]));
+  }
+  mesh.faces.conservativeResize(3, f);
+  return mesh;
+}
+
+}  // namespace
+
 TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit) {
-  readFile(path);  // a clear IoError for a missing or unreadable file
   const ScopedOutputCapture capture;
   vtkNew<vtkXMLPolyDataReader> reader;
   reader->SetFileName(path.c_str());
@@ -129,27 +161,24 @@ TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit
   }
   // OpenSim's convention: geometry files are in metres.
   const LengthUnit unit = stated ? *stated : declared_unit.value_or(LengthUnit::Metre);
-  TriangleMesh mesh;
-  mesh.origin = path.string();
-  mesh.file_unit = unit;
-  const double to_mm = millimetresPer(unit);
-  mesh.vertices.resize(3, data->GetNumberOfPoints());
-  for (vtkIdType i = 0; i < data->GetNumberOfPoints(); ++i) {
-    double p[3];
-    data->GetPoint(i, p);
-    mesh.vertices.col(i) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
+  return fromPolyData(data, path.string(), unit);
+}
+
+TriangleMesh readStl(const std::filesystem::path& path, LengthUnit unit) {
+  const ScopedOutputCapture capture;
+  vtkNew<vtkSTLReader> reader;
+  reader->SetFileName(path.c_str());
+  reader->MergingOn();  // welds repeated vertices exactly, as it reads
+  reader->Update();
+  if (!capture.messages().empty()) {
+    throw MeshError(fmt::format("cannot read mesh '{}': {}", path.string(), capture.messages()));
   }
-  vtkCellArray* polys = data->GetPolys();
-  mesh.faces.resize(3, polys->GetNumberOfCells());
-  vtkNew<vtkIdList> cell;
-  Eigen::Index f = 0;
-  for (polys->InitTraversal(); polys->GetNextCell(cell) != 0;) {
-    if (cell->GetNumberOfIds() != 3) continue;
-    mesh.faces.col(f++) = Eigen::Vector3i(static_cast<int>(cell->GetId(0)), static_cast<int>(cell->GetId(1)),
-                                          static_cast<int>(cell->GetId(2)));
+  vtkPolyData* data = reader->GetOutput();
+  if (data == nullptr || data->GetNumberOfPolys() == 0) {
+    throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
+                                data == nullptr ? 0 : data->GetNumberOfPoints()));
   }
-  mesh.faces.conservativeResize(3, f);
-  return mesh;
+  return fromPolyData(data, path.string(), unit);
 }
 
 vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scale) {
