@@ -4,7 +4,8 @@
 #   out/study-b  gait2392 right tibia and femur onto the VHF right leg
 #   out/study-c  known truth: the gait2392 leg under a stated similarity, 1 mm noise
 # Each folder holds report.html (self-contained), report.md, summary.txt, fits/,
-# crossval/, atlas/ (the scaled atlas), images/ and meshes/. The summary images the
+# crossval/, atlas/ (the scaled atlas), images/, exports/ (Slicer, ParaView) and, for
+# an OpenSim atlas, model/scaled.osim. The summary images the
 # README shows are copied to renders/.
 set -euo pipefail
 cd "$(dirname "$0")/.."
