@@ -177,7 +177,10 @@ void checkFileNameComponent(std::string_view name, std::string_view what) {
   }
 }
 
-std::uintmax_t checkReadable(const fs::path& path) {
+namespace {
+
+/// @p path opened for reading. @throws IoError for a folder or a file that cannot be opened
+std::ifstream openForReading(const fs::path& path) {
   std::error_code ec;
   if (fs::is_directory(path, ec)) {
     throw IoError(fmt::format("cannot read '{}': it is a folder", path.string()));
@@ -186,19 +189,20 @@ std::uintmax_t checkReadable(const fs::path& path) {
   if (!in) {
     throw IoError(fmt::format("cannot read '{}': {}", path.string(), systemReason()));
   }
+  return in;
+}
+
+}  // namespace
+
+std::uintmax_t checkReadable(const fs::path& path) {
+  openForReading(path);
+  std::error_code ec;
   const std::uintmax_t size = fs::file_size(path, ec);
   return ec ? 0 : size;
 }
 
 std::string readFile(const fs::path& path) {
-  std::error_code ec;
-  if (fs::is_directory(path, ec)) {
-    throw IoError(fmt::format("cannot read '{}': it is a folder", path.string()));
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) {
-    throw IoError(fmt::format("cannot read '{}': {}", path.string(), systemReason()));
-  }
+  std::ifstream in = openForReading(path);
   std::ostringstream buffer;
   buffer << in.rdbuf();
   if (in.bad()) {

@@ -198,8 +198,7 @@ vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scal
   return data;
 }
 
-void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
-  const vtkSmartPointer<vtkPolyData> data = toVtkPolyData(mesh, 1.0 / millimetresPer(unit));
+void writePolyData(const std::filesystem::path& path, vtkPolyData* data, LengthUnit unit) {
   vtkNew<vtkStringArray> stated_unit;
   stated_unit->SetName(kUnitArray);
   stated_unit->InsertNextValue(std::string(unitName(unit)));
@@ -209,9 +208,13 @@ void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, Lengt
   writer->SetDataModeToAscii();
   writer->WriteToOutputStringOn();
   if (writer->Write() == 0) {
-    throw MeshError(fmt::format("cannot write mesh '{}': VTK's writer failed", path.string()));
+    throw MeshError(fmt::format("cannot write '{}': VTK's writer failed", path.string()));
   }
   writeFileAtomically(path, writer->GetOutputString());
+}
+
+void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
+  writePolyData(path, toVtkPolyData(mesh, 1.0 / millimetresPer(unit)), unit);
 }
 
 }  // namespace osteoscale::meshio_detail
@@ -251,18 +254,7 @@ void writePointCloudVtp(const std::filesystem::path& path, const PointCloud& clo
     for (const std::string& v : values) array->InsertNextValue(v);
     data->GetPointData()->AddArray(array);
   }
-  vtkNew<vtkStringArray> stated_unit;
-  stated_unit->SetName(meshio_detail::kUnitArray);
-  stated_unit->InsertNextValue(std::string(unitName(unit)));
-  data->GetFieldData()->AddArray(stated_unit);
-  vtkNew<vtkXMLPolyDataWriter> writer;
-  writer->SetInputData(data);
-  writer->SetDataModeToAscii();
-  writer->WriteToOutputStringOn();
-  if (writer->Write() == 0) {
-    throw MeshError(fmt::format("cannot write points '{}': VTK's writer failed", path.string()));
-  }
-  writeFileAtomically(path, writer->GetOutputString());
+  meshio_detail::writePolyData(path, data, unit);
 }
 
 }  // namespace osteoscale

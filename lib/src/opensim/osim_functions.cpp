@@ -18,18 +18,25 @@ struct Cubic {
   std::vector<double> b, c, d;
 };
 
+/// Zero coefficients for @p n knots; for fewer than three, the line through them (both
+/// spline kinds agree there), and @p done says so.
+Cubic startCubic(const std::vector<double>& x, const std::vector<double>& y, bool& done) {
+  const std::size_t n = x.size();
+  Cubic s{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
+  done = n < 3;
+  if (done) std::fill(s.b.begin(), s.b.end(), n == 2 ? (y[1] - y[0]) / (x[1] - x[0]) : 0.0);
+  return s;
+}
+
 /// Forsythe, Malcolm and Moler (1977), Computer Methods for Mathematical Computations,
 /// routine SPLINE: the interpolating cubic spline whose end third derivatives match
 /// those of the cubics through the first and the last four knots (for n > 3). It is
 /// the spline of SIMM, and OpenSim's SimmSpline. Two knots give a line.
 Cubic fmmSpline(const std::vector<double>& x, const std::vector<double>& y) {
   const std::size_t n = x.size();
-  Cubic s{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
-  if (n < 3) {
-    const double slope = n == 2 ? (y[1] - y[0]) / (x[1] - x[0]) : 0.0;
-    std::fill(s.b.begin(), s.b.end(), slope);
-    return s;
-  }
+  bool done = false;
+  Cubic s = startCubic(x, y, done);
+  if (done) return s;
   std::vector<double>& diagonal = s.b;  // the tridiagonal system, then the coefficients
   std::vector<double>& rhs = s.c;
   std::vector<double>& step = s.d;      // h_k = x_k+1 - x_k, the off-diagonal
@@ -76,12 +83,9 @@ Cubic fmmSpline(const std::vector<double>& x, const std::vector<double>& y) {
 /// NaturalCubicSpline. Two knots give a line.
 Cubic naturalSpline(const std::vector<double>& x, const std::vector<double>& y) {
   const std::size_t n = x.size();
-  Cubic s{std::vector<double>(n, 0.0), std::vector<double>(n, 0.0), std::vector<double>(n, 0.0)};
-  if (n < 3) {
-    const double slope = n == 2 ? (y[1] - y[0]) / (x[1] - x[0]) : 0.0;
-    std::fill(s.b.begin(), s.b.end(), slope);
-    return s;
-  }
+  bool done = false;
+  Cubic s = startCubic(x, y, done);
+  if (done) return s;
   // Second derivatives M_k / 2 = c_k solve the tridiagonal system with c_0 = c_n-1 = 0.
   std::vector<double> h(n - 1), diagonal(n, 1.0), upper(n, 0.0), rhs(n, 0.0);
   for (std::size_t i = 0; i + 1 < n; ++i) h[i] = x[i + 1] - x[i];
