@@ -26,6 +26,7 @@ find_package(nlohmann_json 3.9 REQUIRED)
 find_package(pugixml REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
 find_package(assimp REQUIRED)
+find_package(nanoflann REQUIRED)
 # Debian's VTK package config needs MPI's C target before it will load (its VTK::mpi
 # link interface names MPI::MPI_C), hence the C language above.
 find_package(MPI REQUIRED COMPONENTS C)

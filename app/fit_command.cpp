@@ -4,6 +4,8 @@
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
+#include "osteoscale/mesh_io.h"
+#include "osteoscale/registration.h"
 #include "osteoscale/report.h"
 
 #include <iostream>
@@ -18,14 +20,39 @@ struct FitCommand {
   std::string target;
   std::string json;
   FitArguments fit;
+  std::string source_mesh;
+  std::string target_mesh;
+  std::string refine;  // "" or "surface"
+  SurfaceRefinementOptions refinement;
 
   void run() const {
-    checkOutputsAreNotInputs({json}, {source, target});
+    checkOutputsAreNotInputs({json}, {source, target, source_mesh, target_mesh});
     const FitOptions options = fit.toOptions();
-    const FitResult result = fitSimilarity(loadLandmarkPairs(source, target, fit), options);
+    const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
     const FitProvenance provenance{source, target};
-    if (!json.empty()) writeFileAtomically(json, formatJson(fitToJson(result, provenance)));
-    std::cout << formatFitSummary(result, provenance);
+    if (refine.empty()) {
+      if (!source_mesh.empty() || !target_mesh.empty()) {
+        throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
+      }
+      const FitResult result = fitSimilarity(pairs, options);
+      if (!json.empty()) writeFileAtomically(json, formatJson(fitToJson(result, provenance)));
+      std::cout << formatFitSummary(result, provenance);
+      if (!json.empty()) std::cout << "wrote " << json << "\n";
+      return;
+    }
+    if (source_mesh.empty() || target_mesh.empty()) {
+      throw InvalidArgumentError("--refine surface needs both meshes: --source-mesh and --target-mesh");
+    }
+    const TriangleMesh specimen = readMesh(source_mesh, fit.sourceUnit());
+    const TriangleMesh subject = readMesh(target_mesh, fit.targetUnit());
+    printWarnings(specimen.warnings);
+    printWarnings(subject.warnings);
+    const SurfaceRefinement refined = refineBySurface(pairs, specimen, subject, options, refinement);
+    nlohmann::json out = fitToJson(refined.fit, provenance);
+    addSurfaceRefinement(out, refined);
+    if (!json.empty()) writeFileAtomically(json, formatJson(out));
+    std::cout << formatFitSummary(refined.fit, provenance) << formatSurfaceRefinement(refined);
+    for (const std::string& warning : refined.warnings) std::cout << "warning: " << warning << "\n";
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }
 };
@@ -41,6 +68,17 @@ Action addFitCommand(CLI::App& app) {
   sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);
   addFitOptions(*sub, command->fit);
   sub->add_option("--json", command->json, "Write the fit as JSON to this file (atomically)");
+  sub->add_option("--refine", command->refine, "Refine the landmark fit by the bone surfaces: surface")
+      ->check(CLI::IsMember({"surface"}));
+  sub->add_option("--source-mesh", command->source_mesh, "Specimen mesh, in the source landmarks' frame and unit")
+      ->check(CLI::ExistingFile);
+  sub->add_option("--target-mesh", command->target_mesh, "Subject mesh, in the target landmarks' frame and unit")
+      ->check(CLI::ExistingFile);
+  sub->add_option("--trim", command->refinement.trim, "Fraction of closest-point pairs kept, the nearest (default 0.9)")
+      ->check(finiteNumber(0.0, false));
+  sub->add_option("--landmark-weight", command->refinement.landmark_weight,
+                  "The landmarks' share of the refinement's objective (default 0.001)")
+      ->check(finiteNumber(0.0));
   return [sub, command]() {
     if (sub->parsed()) command->run();
   };

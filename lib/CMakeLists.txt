@@ -1,7 +1,8 @@
 # One library per concern; dependencies point one way (the README shows the same map):
 #   core <- landmarks <- fit <- crossval <- scaling <- opensim (pugixml: .osim in and out)
 #                            <- simulation
-#                            <- meshio (assimp; VTK's XML reader for .vtp) <- render (VTK, OSMesa;
+#                            <- meshio (assimp; VTK's XML reader for .vtp) <- registration (nanoflann: ICP)
+#                                                                          <- render (VTK, OSMesa;
 #                                                                              also crossval, scaling)
 #   report (crossval, scaling); pipeline (everything: study files and `run`)
 # The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
@@ -103,6 +104,12 @@ osteoscale_module(meshio
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
                VTK::FiltersCore)
 vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::IOGeometry VTK::FiltersCore)
+
+# Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
+osteoscale_module(registration
+  SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp
+  PUBLIC_DEPS osteoscale::meshio osteoscale::fit nlohmann_json::nlohmann_json
+  PRIVATE_DEPS fmt::fmt nanoflann::nanoflann)
 
 # OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).
 osteoscale_module(render

@@ -16,7 +16,8 @@ packages=(
   nlohmann-json3-dev     # JSON (landmarks, fits, reports)
   libfmt-dev             # formatting
   libtomlplusplus-dev    # study files and landmark rules
-  libpugixml-dev         # MeshLab .pp landmark files (XML)
+  libpugixml-dev         # MeshLab .pp landmark files and OpenSim models (XML)
+  libnanoflann-dev       # KD-tree of the surface refinement (registration)
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
 )
 

@@ -26,6 +26,7 @@ osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)
+osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration)
 
 if(TARGET osteoscale)
   osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)

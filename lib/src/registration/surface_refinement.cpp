@@ -1,0 +1,336 @@
+// Surface refinement of a landmark fit (docs/registration.md): trimmed symmetric ICP
+// whose every step is the weighted least-squares similarity of fit/ (Challis 1995, with
+// the weights of eq. 30-32), on closest-point pairs in both directions plus the landmarks.
+
+#include "osteoscale/registration.h"
+
+#include "osteoscale/error.h"
+#include "osteoscale/helical.h"
+
+#include "nearest_surface.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+
+namespace osteoscale {
+
+namespace {
+
+using registration_detail::NearestSurface;
+
+constexpr double kDegreesPerRadian = 180.0 / M_PI;
+
+/// Every k-th vertex, so that about @p count are taken: deterministic, and spread over
+/// the surface as the vertex order is.
+std::vector<Eigen::Index> strideSample(Eigen::Index vertices, std::size_t count) {
+  std::vector<Eigen::Index> picked;
+  const auto stride = std::max<Eigen::Index>(1, vertices / static_cast<Eigen::Index>(std::max<std::size_t>(count, 1)));
+  for (Eigen::Index v = 0; v < vertices; v += stride) picked.push_back(v);
+  return picked;
+}
+
+double median(std::vector<double> values) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
+  std::nth_element(values.begin(), middle, values.end());
+  return *middle;
+}
+
+/// @p fit with @p transform in place of its own, and everything the transform decides
+/// (residuals, RMS, helical angles) recomputed on its landmarks.
+FitResult withTransform(const FitResult& fit, const SimilarityTransform& transform, const LandmarkPairs& pairs) {
+  FitResult out = fit;
+  out.transform = transform;
+  double sum = 0.0;
+  for (Eigen::Index i = 0; i < pairs.source.cols(); ++i) {
+    out.residuals.col(i) = transform.apply(Eigen::Vector3d(pairs.source.col(i))) - pairs.target.col(i);
+    const double w2 = pairs.weights(i) * pairs.weights(i);
+    if (w2 > 0.0) sum += w2 * out.residuals.col(i).squaredNorm();
+  }
+  out.rms = std::sqrt(sum / out.moments.total_weight);
+  const Eigen::Matrix3d proper =
+      transform.determinant() < 0.0 ? Eigen::Matrix3d(transform.rotation * reflectionMatrix(fit.options.mirror_plane))
+                                    : transform.rotation;
+  out.helical_angles_deg = kDegreesPerRadian * helicalVector(proper);
+  return out;
+}
+
+struct Candidate {
+  SimilarityTransform transform;
+  int iterations = 0;
+  bool converged = false;
+  double inlier_fraction = 0.0;
+};
+
+/// ICP from @p start with its handedness fixed by @p options (Forbid: proper; Force: the
+/// mirror across options.mirror_plane).
+Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
+                          const NearestSurface& source_surface, const NearestSurface& target_surface,
+                          const SimilarityTransform& start, const FitOptions& options,
+                          const SurfaceRefinementOptions& refine) {
+  Candidate c;
+  c.transform = start;
+  const Eigen::Index landmarks = pairs.source.cols();
+  double landmark_weight_sum = 0.0;
+  for (Eigen::Index i = 0; i < landmarks; ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
+  for (const std::size_t samples : {refine.samples / 16, refine.samples / 4, refine.samples}) {
+    const std::vector<Eigen::Index> from_source = strideSample(source.vertexCount(), samples);
+    const std::vector<Eigen::Index> from_target = strideSample(target.vertexCount(), samples);
+    const auto n = static_cast<Eigen::Index>(from_source.size() + from_target.size());
+    Eigen::Matrix3Xd x(3, n + landmarks), y(3, n + landmarks);
+    Eigen::VectorXd weights(n + landmarks);
+    std::vector<double> distances(static_cast<std::size_t>(n));
+    double previous = std::numeric_limits<double>::infinity();
+    for (int iteration = 0; iteration < refine.max_iterations; ++iteration) {
+      const SimilarityTransform inverse = c.transform.inverse();
+      Eigen::Index k = 0;
+      for (const Eigen::Index v : from_source) {  // specimen -> subject
+        x.col(k) = source.vertices.col(v);
+        y.col(k) = target_surface.closest(c.transform.apply(Eigen::Vector3d(x.col(k))));
+        ++k;
+      }
+      for (const Eigen::Index v : from_target) {  // subject -> specimen
+        y.col(k) = target.vertices.col(v);
+        x.col(k) = source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
+        ++k;
+      }
+      for (Eigen::Index i = 0; i < n; ++i) {
+        distances[static_cast<std::size_t>(i)] = (c.transform.apply(Eigen::Vector3d(x.col(i))) - y.col(i)).norm();
+      }
+      // Trimmed: only the nearest fraction of the pairs count.
+      std::vector<double> sorted = distances;
+      const auto keep = std::max<std::size_t>(3, static_cast<std::size_t>(refine.trim * static_cast<double>(n)));
+      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(keep - 1), sorted.end());
+      const double bound = sorted[keep - 1];
+      double kept = 0.0, sum2 = 0.0;
+      for (Eigen::Index i = 0; i < n; ++i) {
+        const double d = distances[static_cast<std::size_t>(i)];
+        const bool inlier = d <= bound;
+        weights(i) = inlier ? 1.0 : 0.0;
+        kept += inlier;
+        sum2 += inlier ? d * d : 0.0;
+      }
+      // Weights are squared in the objective (eq. 30): the surface pairs together weigh
+      // 1, the landmarks together landmark_weight.
+      for (Eigen::Index i = 0; i < n; ++i) weights(i) *= std::sqrt(1.0 / kept);
+      for (Eigen::Index i = 0; i < landmarks; ++i) {
+        x.col(n + i) = pairs.source.col(i);
+        y.col(n + i) = pairs.target.col(i);
+        weights(n + i) = landmark_weight_sum > 0.0
+                             ? pairs.weights(i) * std::sqrt(refine.landmark_weight / landmark_weight_sum)
+                             : 0.0;
+      }
+      const double rms = std::sqrt(sum2 / kept);
+      c.inlier_fraction = kept / static_cast<double>(n);
+      ++c.iterations;
+      if (std::abs(previous - rms) <= refine.tolerance * rms) {
+        c.converged = true;
+        break;
+      }
+      previous = rms;
+      c.transform = fitSimilarity(x, y, weights, options).transform;
+      if (!(c.transform.scale > 0.5 * start.scale && c.transform.scale < 2.0 * start.scale)) {
+        throw InvalidArgumentError(fmt::format(
+            "the surface refinement diverged: its scale ran from {:.4g} (the landmark fit's) to {:.4g}; the meshes may "
+            "not be of the same bone, or the landmark fit may be far off",
+            start.scale, c.transform.scale));
+      }
+    }
+  }
+  return c;
+}
+
+/// The symmetric mean distance under @p transform, by the refinement's own closest
+/// points (each an upper bound of the exact one, and within a fraction of the vertex
+/// spacing of it): enough to compare the handedness candidates, at a tenth of the cost
+/// of symmetricSurfaceDistance().
+double approximateMeanDistance(const TriangleMesh& source, const TriangleMesh& target,
+                               const NearestSurface& source_surface, const NearestSurface& target_surface,
+                               const SimilarityTransform& transform) {
+  const SimilarityTransform inverse = transform.inverse();
+  double forward = 0.0, backward = 0.0;
+  for (Eigen::Index v = 0; v < source.vertexCount(); ++v) {
+    const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source.vertices.col(v)));
+    forward += (target_surface.closest(p) - p).norm();
+  }
+  for (Eigen::Index v = 0; v < target.vertexCount(); ++v) {
+    const Eigen::Vector3d y = target.vertices.col(v);
+    backward += (transform.apply(source_surface.closest(inverse.apply(y))) - y).norm();
+  }
+  return 0.5 * (forward / static_cast<double>(source.vertexCount()) + backward / static_cast<double>(target.vertexCount()));
+}
+
+}  // namespace
+
+SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b) {
+  const SurfaceIndex index_a(a), index_b(b);
+  std::vector<double> all;
+  SurfaceDistance d;
+  for (const auto& [from, to] : {std::pair{&a, &index_b}, std::pair{&b, &index_a}}) {
+    double sum = 0.0, sum2 = 0.0;
+    for (Eigen::Index v = 0; v < from->vertexCount(); ++v) {
+      const double distance = to->closest(from->vertices.col(v)).distance;
+      sum += distance;
+      sum2 += distance * distance;
+      all.push_back(distance);
+    }
+    const auto count = static_cast<double>(std::max<Eigen::Index>(1, from->vertexCount()));
+    d.mean += 0.5 * sum / count;
+    d.rms += 0.5 * std::sqrt(sum2 / count);
+  }
+  std::sort(all.begin(), all.end());
+  if (!all.empty()) {
+    d.p95 = all[std::min(all.size() - 1, static_cast<std::size_t>(0.95 * static_cast<double>(all.size())))];
+    d.max = all.back();
+  }
+  return d;
+}
+
+SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
+                                  const FitOptions& fit_options, const SurfaceRefinementOptions& options) {
+  for (const TriangleMesh* mesh : {&source, &target}) {
+    if (mesh->faceCount() == 0 || mesh->vertexCount() < 3) {
+      throw InvalidArgumentError(fmt::format("mesh '{}' has no faces to refine a fit on", mesh->origin));
+    }
+  }
+  if (!(options.trim > 0.0 && options.trim <= 1.0)) {
+    throw InvalidArgumentError(fmt::format("trim {} must lie in (0, 1]", options.trim));
+  }
+  if (!(options.landmark_weight >= 0.0) || !std::isfinite(options.landmark_weight)) {
+    throw InvalidArgumentError(fmt::format("landmark weight {} must be finite and not negative", options.landmark_weight));
+  }
+  SurfaceRefinement result;
+  result.landmark_fit = fitSimilarity(pairs, fit_options);
+  const FitResult& start = result.landmark_fit;
+  const NearestSurface source_surface(source), target_surface(target);
+  // After the landmark fit the bones should lie on each other; if most of the subject is
+  // far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
+  const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
+  const double start_mean = approximateMeanDistance(source, target, source_surface, target_surface, start.transform);
+  if (start_mean > 0.2 * extent.norm()) {
+    throw InvalidArgumentError(fmt::format(
+        "the meshes do not overlap after the landmark fit: their mean distance is {:.1f} mm, {:.0f} % of the subject "
+        "mesh's {:.0f} mm extent; check that '{}' and '{}' are the bones the landmarks were picked on, in one unit",
+        start_mean, 100.0 * start_mean / extent.norm(), extent.norm(), source.origin, target.origin));
+  }
+  result.before = symmetricSurfaceDistance(transformMesh(source, start.transform), target);
+  // Each handedness the fit allows, refined from its own landmark fit.
+  std::vector<std::pair<FitOptions, SimilarityTransform>> starts;
+  FitOptions proper = fit_options, mirror = fit_options;
+  proper.reflection = ReflectionMode::Forbid;
+  mirror.reflection = ReflectionMode::Force;
+  if (fit_options.reflection == ReflectionMode::Allow) {
+    starts.emplace_back(proper, fitSimilarity(pairs, proper).transform);
+    starts.emplace_back(mirror, fitSimilarity(pairs, mirror).transform);
+  } else {
+    starts.emplace_back(fit_options.reflection == ReflectionMode::Force ? mirror : proper, start.transform);
+  }
+  double best = std::numeric_limits<double>::infinity();
+  Candidate kept;
+  for (const auto& [candidate_options, candidate_start] : starts) {
+    const Candidate c = refineCandidate(pairs, source, target, source_surface, target_surface, candidate_start,
+                                        candidate_options, options);
+    const double mean = approximateMeanDistance(source, target, source_surface, target_surface, c.transform);
+    if (starts.size() == 2) {
+      (candidate_options.reflection == ReflectionMode::Force ? result.mirror_mean_distance
+                                                             : result.proper_mean_distance) = mean;
+    }
+    if (mean < best) {
+      best = mean;
+      kept = c;
+    }
+  }
+  result.iterations = kept.iterations;
+  result.converged = kept.converged;
+  result.inlier_fraction = kept.inlier_fraction;
+  const SurfaceDistance after = symmetricSurfaceDistance(transformMesh(source, kept.transform), target);
+  if (after.mean < result.before.mean) {
+    result.fit = withTransform(start, kept.transform, pairs);
+    result.fit.mirrored = kept.transform.determinant() < 0.0;
+    result.after = after;
+  } else {
+    result.fit = start;
+    result.after = result.before;
+    result.converged = false;
+    result.warnings.push_back(fmt::format(
+        "the surface refinement did not bring the meshes closer than the landmark fit ({:.3f} mm); the landmark fit is "
+        "kept",
+        result.before.mean));
+  }
+  // Which landmarks the surfaces disagree with.
+  std::vector<double> used;
+  for (Eigen::Index i = 0; i < pairs.source.cols(); ++i) {
+    const bool weighted = pairs.weights(i) > 0.0;
+    result.discrepancy.push_back(weighted ? result.fit.residuals.col(i).norm()
+                                          : std::numeric_limits<double>::quiet_NaN());
+    if (weighted) used.push_back(result.discrepancy.back());
+  }
+  const double threshold = std::max(options.inconsistent_factor * median(used), options.inconsistent_min);
+  for (std::size_t i = 0; i < result.discrepancy.size(); ++i) {
+    const bool inconsistent = result.discrepancy[i] > threshold;
+    result.inconsistent.push_back(inconsistent);
+    if (inconsistent) {
+      result.warnings.push_back(fmt::format(
+          "landmark '{}' lies {:.1f} mm from where the surface fit puts it (> {:.1f} mm, {:g} x the median): re-pick "
+          "it, or give it weight 0",
+          pairs.names[i], result.discrepancy[i], threshold, options.inconsistent_factor));
+    }
+  }
+  return result;
+}
+
+}  // namespace osteoscale
+
+namespace osteoscale {
+
+namespace {
+
+nlohmann::json distanceJson(const SurfaceDistance& d) {
+  return {{"mean", d.mean}, {"rms", d.rms}, {"p95", d.p95}, {"max", d.max}};
+}
+
+nlohmann::json finiteOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr); }
+
+}  // namespace
+
+void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& refinement) {
+  nlohmann::json surface = {{"before", distanceJson(refinement.before)},
+                            {"after", distanceJson(refinement.after)},
+                            {"iterations", refinement.iterations},
+                            {"converged", refinement.converged},
+                            {"inlier_fraction", refinement.inlier_fraction},
+                            {"landmark_fit",
+                             {{"scale", refinement.landmark_fit.transform.scale}, {"rms", refinement.landmark_fit.rms}}}};
+  if (refinement.proper_mean_distance) surface["proper_mean"] = *refinement.proper_mean_distance;
+  if (refinement.mirror_mean_distance) surface["mirror_mean"] = *refinement.mirror_mean_distance;
+  fit_json["surface"] = surface;
+  if (!fit_json.contains("landmarks")) return;
+  nlohmann::json& landmarks = fit_json["landmarks"];
+  for (std::size_t i = 0; i < landmarks.size() && i < refinement.discrepancy.size(); ++i) {
+    landmarks[i]["surface_discrepancy"] = finiteOrNull(refinement.discrepancy[i]);
+    landmarks[i]["inconsistent"] = static_cast<bool>(refinement.inconsistent[i]);
+  }
+}
+
+std::string formatSurfaceRefinement(const SurfaceRefinement& r) {
+  std::string out = fmt::format(
+      "surface  refined: symmetric distance mean {:.3f} mm (rms {:.3f}, p95 {:.3f}, max {:.3f}) after, {:.3f} mm "
+      "(rms {:.3f}, p95 {:.3f}, max {:.3f}) from the landmarks alone\n",
+      r.after.mean, r.after.rms, r.after.p95, r.after.max, r.before.mean, r.before.rms, r.before.p95, r.before.max);
+  out += fmt::format("         {} iterations, {}, {:.0f} % of the closest-point pairs kept\n", r.iterations,
+                     r.converged ? "converged" : "not converged", 100.0 * r.inlier_fraction);
+  if (r.proper_mean_distance && r.mirror_mean_distance) {
+    out += fmt::format("         handedness by the surfaces: proper {:.3f} mm, mirror {:.3f} mm: {} kept\n",
+                       *r.proper_mean_distance, *r.mirror_mean_distance, r.fit.mirrored ? "mirror" : "proper");
+  }
+  for (std::size_t i = 0; i < r.discrepancy.size(); ++i) {
+    out += fmt::format("         {:<24} {:8.3f} mm from the refined fit{}\n", r.fit.landmarkName(static_cast<Eigen::Index>(i)),
+                       r.discrepancy[i], r.inconsistent[i] ? "  INCONSISTENT: re-pick it, or give it weight 0" : "");
+  }
+  return out;
+}
+
+}  // namespace osteoscale

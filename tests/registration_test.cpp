@@ -1,0 +1,162 @@
+#include "osteoscale/mesh_io.h"
+#include "osteoscale/registration.h"
+#include "test_support.h"
+
+#include <Eigen/Geometry>
+#include <gtest/gtest.h>
+
+#include <random>
+
+namespace osteoscale {
+namespace {
+
+const std::string kSpecimens = OSTEOSCALE_SPECIMENS;
+
+const TriangleMesh& rightTibia() {
+  static const TriangleMesh mesh = readMesh(kSpecimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  return mesh;
+}
+
+const LandmarkSet& rightTibiaLandmarks() {
+  static const LandmarkSet set = readLandmarks(kSpecimens + "/vhf-right/tibia_r.landmarks.csv");
+  return set;
+}
+
+SimilarityTransform knownTransform(bool mirror) {
+  SimilarityTransform t;
+  t.scale = 1.07;
+  t.rotation = Eigen::AngleAxisd(0.35, Eigen::Vector3d(0.3, -0.8, 0.5).normalized()).toRotationMatrix();
+  if (mirror) t.rotation = t.rotation * reflectionMatrix(MirrorPlane::X);
+  t.translation = Eigen::Vector3d(-120.0, 45.0, 310.0);
+  return t;
+}
+
+/// The tibia under @p truth, with Gaussian noise of @p sigma mm on every vertex and the
+/// faces whose centroid lies in the lowest @p cut fraction of its long (z) extent removed:
+/// a scan of a cut shaft.
+TriangleMesh subjectOf(const TriangleMesh& specimen, const SimilarityTransform& truth, double sigma, double cut,
+                       std::uint64_t seed) {
+  TriangleMesh cut_mesh = specimen;
+  const double low = specimen.vertices.row(2).minCoeff(), high = specimen.vertices.row(2).maxCoeff();
+  const double threshold = low + cut * (high - low);
+  Eigen::Index kept = 0;
+  for (Eigen::Index f = 0; f < specimen.faceCount(); ++f) {
+    double z = 0.0;
+    for (int k = 0; k < 3; ++k) z += specimen.vertices(2, specimen.faces(k, f)) / 3.0;
+    if (z >= threshold) cut_mesh.faces.col(kept++) = specimen.faces.col(f);
+  }
+  cut_mesh.faces.conservativeResize(3, kept);
+  TriangleMesh subject = transformMesh(cut_mesh, truth);
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> noise(0.0, sigma);
+  for (Eigen::Index v = 0; v < subject.vertexCount(); ++v) {
+    subject.vertices.col(v) += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+  }
+  subject.origin = "subject";
+  return subject;
+}
+
+/// The landmark pairs: the specimen's landmarks, and the same under @p truth with
+/// @p sigma mm of picking noise.
+LandmarkPairs pairsOf(const SimilarityTransform& truth, double sigma, std::uint64_t seed) {
+  LandmarkSet target = rightTibiaLandmarks();
+  for (Landmark& l : target.landmarks) l.position = truth.apply(l.position);
+  target = addNoise(target, sigma, seed);
+  return matchLandmarks(rightTibiaLandmarks(), target);
+}
+
+double rotationErrorDegrees(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
+  return Eigen::AngleAxisd(a.transpose() * b).angle() * 180.0 / M_PI;
+}
+
+// A real tibia under a known similarity, 0.2 mm of vertex noise, 30 % of its length cut
+// away on the subject side and 3 mm of landmark picking noise: the surfaces recover what
+// the landmarks alone cannot. With these seeds the landmark fit is off by 0.74 % in scale
+// and 0.77 degrees. The refined fit, with 12,000 pairs of 0.2 mm noise, is off by 0.008 %,
+// 0.03 degrees and 0.016 mm at the centroid. Its noise floor, 0.2 mm / sqrt(12,000) over
+// the bone's 40 mm radius, is 0.003 degrees. The bounds allow about 5x the errors seen,
+// still 10x inside the landmark fit's.
+TEST(SurfaceRefinement, RecoversAKnownSimilarityFromANoisyCutScan) {
+  const SimilarityTransform truth = knownTransform(false);
+  const TriangleMesh subject = subjectOf(rightTibia(), truth, 0.2, 0.3, 7);
+  FitOptions options;
+  const SurfaceRefinement r = refineBySurface(pairsOf(truth, 3.0, 11), rightTibia(), subject, options);
+  EXPECT_LT(r.after.mean, r.before.mean);
+  EXPECT_LT(std::abs(r.fit.transform.scale / truth.scale - 1.0), 5e-4);
+  EXPECT_LT(rotationErrorDegrees(r.fit.transform.rotation, truth.rotation), 0.15);
+  // The translation, measured where it matters: at the bone's centroid.
+  const Eigen::Vector3d centre = rightTibia().vertices.rowwise().mean();
+  EXPECT_LT((r.fit.transform.apply(centre) - truth.apply(centre)).norm(), 0.1);
+  // And better than the landmarks alone, on every count.
+  EXPECT_GT(std::abs(r.landmark_fit.transform.scale / truth.scale - 1.0), std::abs(r.fit.transform.scale / truth.scale - 1.0));
+  EXPECT_GT((r.landmark_fit.transform.apply(centre) - truth.apply(centre)).norm(),
+            (r.fit.transform.apply(centre) - truth.apply(centre)).norm());
+}
+
+TEST(SurfaceRefinement, AKnownMirrorIsRecoveredAndBothHandednessesAreReported) {
+  const SimilarityTransform truth = knownTransform(true);
+  const TriangleMesh subject = subjectOf(rightTibia(), truth, 0.2, 0.0, 5);
+  FitOptions options;
+  options.reflection = ReflectionMode::Allow;
+  options.mirror_plane = MirrorPlane::X;
+  const SurfaceRefinement r = refineBySurface(pairsOf(truth, 2.0, 3), rightTibia(), subject, options);
+  EXPECT_TRUE(r.fit.mirrored);
+  EXPECT_LT(r.fit.transform.determinant(), 0.0);
+  ASSERT_TRUE(r.proper_mean_distance && r.mirror_mean_distance);
+  EXPECT_LT(*r.mirror_mean_distance, *r.proper_mean_distance);
+  EXPECT_LT(rotationErrorDegrees(r.fit.transform.rotation * reflectionMatrix(MirrorPlane::X),
+                                 truth.rotation * reflectionMatrix(MirrorPlane::X)),
+            0.15);
+  EXPECT_LT(r.after.mean, 0.3);  // the vertex noise, 0.2 mm per axis, and no cut
+}
+
+TEST(SurfaceRefinement, ADisplacedLandmarkIsTheOneMarkedInconsistent) {
+  const SimilarityTransform truth = knownTransform(false);
+  const TriangleMesh subject = subjectOf(rightTibia(), truth, 0.2, 0.0, 9);
+  LandmarkPairs pairs = pairsOf(truth, 1.0, 13);
+  const std::size_t moved = 3;
+  pairs.target.col(static_cast<Eigen::Index>(moved)) += Eigen::Vector3d(15.0, 0.0, 0.0);
+  const SurfaceRefinement r = refineBySurface(pairs, rightTibia(), subject, FitOptions{});
+  for (std::size_t i = 0; i < r.inconsistent.size(); ++i) {
+    EXPECT_EQ(r.inconsistent[i], i == moved) << pairs.names[i] << " " << r.discrepancy[i];
+  }
+  EXPECT_NEAR(r.discrepancy[moved], 15.0, 1.5);  // the surfaces put it back where it was
+  ASSERT_FALSE(r.warnings.empty());
+  EXPECT_NE(r.warnings.back().find("re-pick it, or give it weight 0"), std::string::npos);
+}
+
+TEST(SurfaceRefinement, NeverRaisesTheSurfaceDistance) {
+  // Already exact: nothing to gain, and the result may not be worse than the start.
+  const SimilarityTransform truth = knownTransform(false);
+  const TriangleMesh subject = transformMesh(rightTibia(), truth);
+  const SurfaceRefinement r = refineBySurface(pairsOf(truth, 0.0, 1), rightTibia(), subject, FitOptions{});
+  EXPECT_LE(r.after.mean, r.before.mean);
+  EXPECT_LT(r.before.mean, 1e-6);
+}
+
+TEST(SurfaceRefinement, MeshesThatDoNotOverlapAreAClearError) {
+  const SimilarityTransform truth = knownTransform(false);
+  TriangleMesh elsewhere = transformMesh(rightTibia(), truth);
+  elsewhere.vertices.colwise() += Eigen::Vector3d(0.0, 900.0, 0.0);  // another bone's place
+  EXPECT_THROW_WITH(refineBySurface(pairsOf(truth, 0.0, 1), rightTibia(), elsewhere, FitOptions{}),
+                    InvalidArgumentError, "the meshes do not overlap after the landmark fit");
+  TriangleMesh empty;
+  empty.origin = "empty";
+  EXPECT_THROW_WITH(refineBySurface(pairsOf(truth, 0.0, 1), rightTibia(), empty, FitOptions{}), InvalidArgumentError,
+                    "mesh 'empty' has no faces");
+}
+
+TEST(SymmetricSurfaceDistance, IsZeroForAMeshAndItselfAndSymmetric) {
+  const TriangleMesh& a = rightTibia();
+  EXPECT_LT(symmetricSurfaceDistance(a, a).max, 1e-9);
+  SimilarityTransform shift;
+  shift.translation = Eigen::Vector3d(0.5, 0.0, 0.0);
+  const TriangleMesh b = transformMesh(a, shift);
+  const SurfaceDistance ab = symmetricSurfaceDistance(a, b), ba = symmetricSurfaceDistance(b, a);
+  EXPECT_NEAR(ab.mean, ba.mean, 1e-12);
+  EXPECT_GT(ab.mean, 0.0);
+  EXPECT_LE(ab.max, 0.5 + 1e-9);  // no vertex is farther than the shift from the other surface
+}
+
+}  // namespace
+}  // namespace osteoscale
