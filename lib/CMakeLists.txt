@@ -127,7 +127,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
-              osteoscale::opensim
+              osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
 target_compile_definitions(osteoscale_pipeline PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 

@@ -201,5 +201,38 @@ TEST(CliFit, LandmarksInAnotherUnitThanTheyWereReadInAreAWarningNamingTheMixUp) 
   EXPECT_EQ(run.out.find("warning"), std::string::npos) << run.out;
 }
 
+TEST(CliFit, SurfaceRefinementOnTheVisibleHumanPairMarksTheTuberosity) {
+  ScratchDir dir;
+  const auto json = dir / "fit.json";
+  const std::vector<std::string> base{"fit", specimen("vhf-right/tibia_r.landmarks.csv"),
+                                      specimen("vhf-left/tibia_l.landmarks.csv"), "--reflection", "allow"};
+  auto args = base;
+  args.insert(args.end(), {"--source-mesh", specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), "--target-mesh",
+                            specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl"), "--refine", "surface", "--json",
+                            json.string()});
+  auto run = runTool(args, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const auto fit = nlohmann::json::parse(slurp(json));
+  const auto& surface = fit.at("surface");
+  // The same person's two tibiae: the surfaces agree to about a millimetre (docs/registration.md).
+  EXPECT_LT(surface.at("after").at("mean").get<double>(), 1.1);
+  EXPECT_GT(surface.at("before").at("mean").get<double>(), 2.0);
+  EXPECT_LT(surface.at("mirror_mean").get<double>(), surface.at("proper_mean").get<double>());
+  EXPECT_LT(fit.at("determinant").get<double>(), 0.0);
+  for (const auto& landmark : fit.at("landmarks")) {
+    EXPECT_EQ(landmark.at("inconsistent").get<bool>(), landmark.at("name") == "tibial_tuberosity") << landmark;
+  }
+  EXPECT_NE(run.out.find("tibial_tuberosity"), std::string::npos);
+  EXPECT_NE(run.out.find("INCONSISTENT: re-pick it, or give it weight 0"), std::string::npos) << run.out;
+  // Without both meshes, or with a mesh but no --refine: a clear error, and nothing written.
+  std::filesystem::remove(json);
+  args = base;
+  args.insert(args.end(), {"--refine", "surface", "--json", json.string()});
+  run = runTool(args, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("--refine surface needs both meshes"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(json));
+}
+
 }  // namespace
 }  // namespace osteoscale

@@ -52,6 +52,15 @@ TEST(AtomicFile, SamePathSeesThroughSpellings) {
   fs::remove_all(dir);
 }
 
+TEST(AtomicFile, AnInputNotGivenIsNoInput) {
+  // An optional input left empty must not match an output the system cannot resolve.
+  const std::string long_name = "/tmp/" + std::string(300, 'a') + ".json";
+  EXPECT_FALSE(samePath(long_name, ""));
+  EXPECT_FALSE(samePath("", ""));
+  EXPECT_NO_THROW(checkOutputsAreNotInputs({long_name}, {"", "b.csv"}));
+  EXPECT_TRUE(samePath(long_name, long_name));
+}
+
 TEST(AtomicFile, RefusesDevicesFifosAndSocketsAndWritesThroughLinks) {
   const fs::path dir = scratch("special");
   EXPECT_THROW_WITH(writeFileAtomically("/dev/null", "x"), IoError,

@@ -153,6 +153,11 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
     ++compared;
   }
   EXPECT_EQ(compared, 42u);  // the 21 muscles' points on the tibia, via points included
+  // refine = "surface": the fit JSON says how far the surfaces came, and never worse.
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "a" / "fits" / "tibia_r.json"));
+  EXPECT_LT(fit.at("surface").at("after").at("mean").get<double>(),
+            fit.at("surface").at("before").at("mean").get<double>());
+  EXPECT_EQ(nlohmann::json::parse(slurp(dir_ / "a" / "run.json")).at("bones").at("tibia_r").at("refine"), "surface");
   // The Slicer export holds the same points, each with its predicted error; it reads back.
   const fs::path exports = dir_ / "a" / "exports";
   const LandmarkSet markups = readLandmarks(exports / "tibia_r_attachments.mrk.json");
@@ -377,6 +382,9 @@ TEST(StudyFile, ErrorsNameTheOffendingKeyAndLine) {
                     "'specimen.femur_r': missing");
   EXPECT_THROW_WITH(readStudy(write("units.toml", base + "[fit.tibia_r]\n" "mode = 3\n")), ParseError,
                     "'fit.tibia_r.mode': must be a string");
+  EXPECT_THROW_WITH(readStudy(write("refine.toml", base + "[fit.tibia_r]\nrefine = \"icp\"\n")), ParseError,
+                    "'fit.tibia_r.refine': 'icp' is neither surface nor none");
+  EXPECT_TRUE(readStudy(write("refine2.toml", base + "[fit.tibia_r]\nrefine = \"surface\"\n")).bones[0].refine_surface);
   EXPECT_EQ(readStudy(write("labels.toml", base + "[images]\nlabel_muscles = [\"soleus_r\"]\n")).label_muscles,
             std::vector<std::string>{"soleus_r"});
   EXPECT_THROW_WITH(readStudy(write("labels2.toml", base + "[images]\nlabel_muscles = [3]\n")), ParseError,

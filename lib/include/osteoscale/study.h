@@ -37,6 +37,9 @@ struct StudyBone {
   BoneSource specimen;
   BoneSource subject;
   FitOptions fit;
+  /// `refine = "surface"`: the landmark fit refined by the two bones' meshes
+  /// (docs/registration.md); both sides need a mesh.
+  bool refine_surface = false;
 };
 
 struct Study {

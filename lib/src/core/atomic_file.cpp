@@ -212,9 +212,14 @@ std::string readFile(const fs::path& path) {
 }
 
 bool samePath(const fs::path& a, const fs::path& b) {
+  if (a.empty() || b.empty()) return false;  // "not given" names no file
   std::error_code ec;
   if (fs::exists(a, ec) && fs::exists(b, ec)) return fs::equivalent(a, b, ec);
-  return fs::weakly_canonical(a, ec) == fs::weakly_canonical(b, ec);
+  // A path the system cannot resolve (a name too long, say) is compared as written.
+  std::error_code ec_a, ec_b;
+  const fs::path ca = fs::weakly_canonical(a, ec_a), cb = fs::weakly_canonical(b, ec_b);
+  if (ec_a || ec_b) return fs::absolute(a, ec_a).lexically_normal() == fs::absolute(b, ec_b).lexically_normal();
+  return ca == cb;
 }
 
 void checkOutputsAreNotInputs(const std::vector<fs::path>& outputs, const std::vector<fs::path>& inputs) {

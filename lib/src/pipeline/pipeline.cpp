@@ -3,6 +3,7 @@
 
 #include "osteoscale/pipeline.h"
 #include "osteoscale/opensim.h"
+#include "osteoscale/registration.h"
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/crossval.h"
@@ -73,7 +74,8 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
   for (const StudyBone& bone : study.bones) {
     record["bones"][bone.body] = {{"mode", fitModeName(bone.fit.mode)},
                                   {"reflection", reflectionModeName(bone.fit.reflection)},
-                                  {"mirror_plane", mirrorPlaneName(bone.fit.mirror_plane)}};
+                                  {"mirror_plane", mirrorPlaneName(bone.fit.mirror_plane)},
+                                  {"refine", bone.refine_surface ? "surface" : "none"}};
   }
   return record;
 }
@@ -93,13 +95,15 @@ class Stopwatch {
 
 struct LoadedSide {
   LandmarkSet landmarks;
-  std::optional<TriangleMesh> mesh;
+  std::optional<TriangleMesh> mesh;   ///< every part of the body, as one
+  std::optional<TriangleMesh> bone;   ///< the bone itself, the first part: what surface refinement fits
 };
 
 struct BoneWork {
   const StudyBone* bone = nullptr;
   LoadedSide specimen, subject;
   LandmarkPairs pairs;  ///< the two sides matched by name, once
+  std::optional<SurfaceRefinement> refinement;
   BoneReport report;
   BoneMapping mapping;
 };
@@ -110,6 +114,7 @@ LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_
   side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
   if (source.mesh.empty()) return side;
   std::vector<TriangleMesh> parts{readMesh(source.mesh, source.units)};
+  side.bone = parts.front();
   for (const fs::path& extra : source.extra_meshes) parts.push_back(readMesh(extra, source.units));
   for (const fs::path& extra : more_meshes) parts.push_back(readMesh(extra));  // .osim geometry: its own unit
   side.mesh = mergeMeshes(parts);
@@ -194,7 +199,17 @@ Computation compute(const Study& study) {
     w.report.body = bone.body;
     w.report.provenance = {bone.specimen.landmarks.string(), bone.subject.landmarks.string()};
     w.pairs = matchLandmarks(w.specimen.landmarks, w.subject.landmarks);
-    w.report.fit = fitSimilarity(w.pairs, bone.fit);
+    if (bone.refine_surface) {
+      if (!w.specimen.bone || !w.subject.bone) {
+        throw InvalidArgumentError(fmt::format("fit.{}.refine = \"surface\" needs a mesh on both sides; the {} has none",
+                                               bone.body, w.specimen.bone ? "subject" : "specimen"));
+      }
+      w.refinement = refineBySurface(w.pairs, *w.specimen.bone, *w.subject.bone, bone.fit);
+      w.report.fit = w.refinement->fit;
+      for (const std::string& warning : w.refinement->warnings) c.warnings.push_back(bone.body + ": " + warning);
+    } else {
+      w.report.fit = fitSimilarity(w.pairs, bone.fit);
+    }
     w.mapping = BoneMapping::fromFit(w.report.fit);
     mappings[bone.body] = w.mapping;
     for (const std::string& warning : w.report.fit.warnings) c.warnings.push_back(bone.body + ": " + warning);
@@ -369,8 +384,12 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   for (const BoneWork& w : work) {
     const std::string& body = w.bone->body;
     subject_units.insert(w.subject.landmarks.file_unit);
-    writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fitToJson(w.report.fit, w.report.provenance)));
-    writeFileAtomically(out / "fits" / (body + ".txt"), formatFitSummary(w.report.fit, w.report.provenance));
+    nlohmann::json fit_json = fitToJson(w.report.fit, w.report.provenance);
+    if (w.refinement) addSurfaceRefinement(fit_json, *w.refinement);
+    writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fit_json));
+    writeFileAtomically(out / "fits" / (body + ".txt"),
+                        formatFitSummary(w.report.fit, w.report.provenance) +
+                            (w.refinement ? formatSurfaceRefinement(*w.refinement) : std::string()));
     if (w.report.crossval) {
       const std::string stem = (out / "crossval" / body).string();
       writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));

@@ -258,7 +258,12 @@ Study parseStudy(std::string_view text, const fs::path& path) {
       const std::string fit_path = "fit." + body;
       const nlohmann::json& fit = root["fit"][body];
       if (!fit.is_object()) doc.fail(fit_path, "must be a table");
-      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane"});
+      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine"});
+      const std::string refine = stringAt(doc, fit, fit_path, "refine", false, "none");
+      if (refine != "none" && refine != "surface") {
+        doc.fail(fit_path + ".refine", fmt::format("'{}' is neither surface nor none", refine));
+      }
+      bone.refine_surface = refine == "surface";
       const std::string mode = stringAt(doc, fit, fit_path, "mode", false, "similarity");
       const std::string reflection = stringAt(doc, fit, fit_path, "reflection", false, "forbid");
       const std::string plane = stringAt(doc, fit, fit_path, "mirror_plane", false, "x");

@@ -228,25 +228,27 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   } else {
     starts.emplace_back(fit_options.reflection == ReflectionMode::Force ? mirror : proper, start.transform);
   }
-  double best = std::numeric_limits<double>::infinity();
   Candidate kept;
+  SurfaceDistance after;
+  after.mean = std::numeric_limits<double>::infinity();
   for (const auto& [candidate_options, candidate_start] : starts) {
     const Candidate c = refineCandidate(pairs, source, target, source_surface, target_surface, candidate_start,
                                         candidate_options, options);
-    const double mean = approximateMeanDistance(source, target, source_surface, target_surface, c.transform);
+    // Exact distances decide and are reported: on a coarse mesh (a few hundred vertices)
+    // the refinement's closest points are only upper bounds.
+    const SurfaceDistance distance = symmetricSurfaceDistance(transformMesh(source, c.transform), target);
     if (starts.size() == 2) {
       (candidate_options.reflection == ReflectionMode::Force ? result.mirror_mean_distance
-                                                             : result.proper_mean_distance) = mean;
+                                                             : result.proper_mean_distance) = distance.mean;
     }
-    if (mean < best) {
-      best = mean;
+    if (distance.mean < after.mean) {
+      after = distance;
       kept = c;
     }
   }
   result.iterations = kept.iterations;
   result.converged = kept.converged;
   result.inlier_fraction = kept.inlier_fraction;
-  const SurfaceDistance after = symmetricSurfaceDistance(transformMesh(source, kept.transform), target);
   if (after.mean < result.before.mean) {
     result.fit = withTransform(start, kept.transform, pairs);
     result.fit.mirrored = kept.transform.determinant() < 0.0;
