@@ -21,6 +21,7 @@ struct CrossValidationCommand {
   std::string markdown;
   double flag_factor = 3.0;
   double flag_min = 1.0;
+  double fle = 0.0;  // 0: measured by leave-one-out
   FitArguments fit;
 
   void run() const {
@@ -29,6 +30,7 @@ struct CrossValidationCommand {
     options.fit = fit.toOptions();
     options.flag_factor = flag_factor;
     options.flag_min_distance = flag_min;
+    if (fle > 0.0) options.fle = fle;
     const CrossValidationResult result = leaveOneOut(loadLandmarkPairs(source, target, fit), options);
     // Everything is computed first, then written all or nothing.
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;
@@ -48,6 +50,9 @@ Action addCrossValidationCommand(CLI::App& app) {
       "crossval", "Leave-one-out cross-validation: predict each landmark from a fit to the others");
   sub->add_option("SOURCE", command->source, "Source (specimen) landmark file")->required()->check(CLI::ExistingFile);
   sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);
+  sub->add_option("--fle", command->fle,
+                  "RMS landmark picking error, mm, if known; otherwise the folds' own distances measure it")
+      ->check(finiteNumber(0.0, false));
   addFitOptions(*sub, command->fit);
   sub->add_option("--flag-factor", command->flag_factor,
                   "Flag a landmark whose error exceeds this multiple of the median error")

@@ -2,6 +2,8 @@
 #include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh_io.h"
@@ -24,6 +26,21 @@ struct FitCommand {
   std::string target_mesh;
   std::string refine;  // "" or "surface"
   SurfaceRefinementOptions refinement;
+  double fle = 0.0;  // 0: measured by leave-one-out
+
+  /// The FLE of the predicted error, into the fit JSON: the user's, or leave-one-out's
+  /// when the landmarks allow one (docs/math.md, "Predicted error").
+  void addErrorFle(nlohmann::json& out, const LandmarkPairs& pairs, const FitOptions& options) const {
+    if (fle > 0.0) return addPredictionFle(out, fle, "given");
+    CrossValidationOptions cv;
+    cv.fit = options;
+    try {
+      const CrossValidationResult result = leaveOneOut(pairs, cv);
+      addPredictionFle(out, result.fle, result.fle_source);
+    } catch (const Error&) {
+      // Fewer than 4 landmarks, or a degenerate fold: no measured FLE; scale says so.
+    }
+  }
 
   void run() const {
     checkOutputsAreNotInputs({json}, {source, target, source_mesh, target_mesh});
@@ -35,7 +52,9 @@ struct FitCommand {
         throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
       }
       const FitResult result = fitSimilarity(pairs, options);
-      if (!json.empty()) writeFileAtomically(json, formatJson(fitToJson(result, provenance)));
+      nlohmann::json out = fitToJson(result, provenance);
+      addErrorFle(out, pairs, options);
+      if (!json.empty()) writeFileAtomically(json, formatJson(out));
       std::cout << formatFitSummary(result, provenance);
       if (!json.empty()) std::cout << "wrote " << json << "\n";
       return;
@@ -50,6 +69,7 @@ struct FitCommand {
     const SurfaceRefinement refined = refineBySurface(pairs, specimen, subject, options, refinement);
     nlohmann::json out = fitToJson(refined.fit, provenance);
     addSurfaceRefinement(out, refined);
+    addErrorFle(out, pairs, options);
     if (!json.empty()) writeFileAtomically(json, formatJson(out));
     std::cout << formatFitSummary(refined.fit, provenance) << formatSurfaceRefinement(refined);
     for (const std::string& warning : refined.warnings) std::cout << "warning: " << warning << "\n";
@@ -68,6 +88,10 @@ Action addFitCommand(CLI::App& app) {
   sub->add_option("TARGET", command->target, "Target (subject) landmark file")->required()->check(CLI::ExistingFile);
   addFitOptions(*sub, command->fit);
   sub->add_option("--json", command->json, "Write the fit as JSON to this file (atomically)");
+  sub->add_option("--fle", command->fle,
+                  "RMS landmark picking error, mm, for the predicted errors of `scale`; default: measured by "
+                  "leave-one-out")
+      ->check(finiteNumber(0.0, false));
   sub->add_option("--refine", command->refine, "Refine the landmark fit by the bone surfaces: surface")
       ->check(CLI::IsMember({"surface"}));
   sub->add_option("--source-mesh", command->source_mesh, "Specimen mesh, in the source landmarks' frame and unit")

@@ -8,6 +8,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <random>
 
 namespace osteoscale {
 namespace {
@@ -143,6 +144,51 @@ TEST(LeaveOneOut, FastAndNaiveAgreeWhenFoldsPickDifferentEigenvectorColumns) {
     const Eigen::Matrix3Xd y = (0.9 * R * x).colwise() + Eigen::Vector3d(5.0, 6.0, 7.0) + randomPoints(rng, n, 8.0);
     const LandmarkPairs pairs = makePairs(x, y);
     expectFoldsAgree(leaveOneOut(pairs), leaveOneOutNaive(pairs));
+  }
+}
+
+// The predicted error is what a fold's distance should be, RMS: over many draws of
+// Gaussian landmark noise, the mean of distance^2 / predicted_error^2 is 1, and the median
+// of distance / predicted_error is that of a 3D Gaussian's length over its RMS, 0.888
+// (sqrt(2.366 / 3)); 0.889 here. The old predicted TRE leaves out the held-out landmark's
+// own noise and falls short of both: the distances are a median 1.83 x it.
+TEST(PredictedError, LeaveOneOutConfirmsItOnGaussianTruth) {
+  std::mt19937_64 rng(2024);
+  std::normal_distribution<double> gaussian(0.0, 1.0);  // mm per axis
+  std::vector<double> ratios, squares, tre_ratios;
+  for (int draw = 0; draw < 400; ++draw) {
+    const Eigen::Matrix3d R = randomRotation(rng);
+    const Eigen::Matrix3Xd x = randomPoints(rng, 8, 120.0, Eigen::Vector3d(300.0, -50.0, 800.0));
+    Eigen::Matrix3Xd y = (1.1 * R * x).colwise() + Eigen::Vector3d(-40.0, 10.0, 5.0);
+    for (Eigen::Index i = 0; i < y.cols(); ++i) y.col(i) += Eigen::Vector3d(gaussian(rng), gaussian(rng), gaussian(rng));
+    const CrossValidationResult cv = leaveOneOut(makePairs(x, y));
+    EXPECT_EQ(cv.fle_source, "leave-one-out");
+    for (const CrossValidationFold& f : cv.folds) {
+      ratios.push_back(f.distance / f.predicted_error);
+      squares.push_back(ratios.back() * ratios.back());
+      tre_ratios.push_back(f.distance / f.predicted_tre);
+    }
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  double mean_square = 0.0;
+  for (double q : squares) mean_square += q / static_cast<double>(squares.size());
+  EXPECT_NEAR(median(ratios), 0.888, 0.06);
+  EXPECT_NEAR(mean_square, 1.0, 0.15);  // 1.09 here: the median of 7 other folds runs a little low
+  EXPECT_GT(median(tre_ratios), 1.3);  // the old prediction is optimistic
+}
+
+TEST(PredictedError, AGivenFleIsUsedAsIs) {
+  std::mt19937_64 rng(5);
+  CrossValidationOptions options;
+  options.fle = 2.0;
+  const CrossValidationResult cv = leaveOneOut(noisyPairs(rng, 10, 1.0, false), options);
+  EXPECT_EQ(cv.fle_source, "given");
+  EXPECT_DOUBLE_EQ(cv.fle, 2.0);
+  for (const CrossValidationFold& f : cv.folds) {
+    EXPECT_NEAR(f.predicted_error, 2.0 * std::sqrt(1.0 + f.tre_factor2), 1e-12);
   }
 }
 

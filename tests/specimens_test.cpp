@@ -8,7 +8,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <string>
+#include <vector>
 
 namespace osteoscale {
 namespace {
@@ -88,6 +90,45 @@ TEST(Specimens, AllowPicksTheMirrorForTheLeftTibiaAndNotForTheRight) {
   EXPECT_FALSE(right.handedness->mirror_chosen);
   EXPECT_NEAR(right.transform.determinant(), 1.0, 1e-12);
   EXPECT_NEAR(right.rms, 10.77, 0.01);
+}
+
+// The criterion of the predicted error, on every real pair of bones bundled: the median of
+// leave-one-out distance / predicted error lies in [0.75, 1.33], and at most 10 % of the
+// unflagged folds exceed 2.5 x their predicted error.
+TEST(Specimens, PredictedErrorsHoldOnTheRealPairs) {
+  struct Pair {
+    const char* source;
+    const char* target;
+    MirrorPlane plane;
+  };
+  const Pair pairs[] = {{"gait2392-right/tibia_r.landmarks.csv", "vhf-left/tibia_l.landmarks.csv", MirrorPlane::Z},
+                        {"gait2392-right/tibia_r.landmarks.csv", "vhf-right/tibia_r.landmarks.csv", MirrorPlane::Z},
+                        {"gait2392-right/femur_r.landmarks.csv", "vhf-right/femur_r.landmarks.csv", MirrorPlane::Z},
+                        {"vhf-right/tibia_r.landmarks.csv", "vhf-left/tibia_l.landmarks.csv", MirrorPlane::X}};
+  for (const Pair& p : pairs) {
+    const std::string specimens = OSTEOSCALE_SPECIMENS;
+    CrossValidationOptions options;
+    options.fit.reflection = ReflectionMode::Allow;
+    options.fit.mirror_plane = p.plane;
+    const CrossValidationResult cv = leaveOneOut(
+        matchLandmarks(readLandmarks(specimens + "/" + p.source), readLandmarks(specimens + "/" + p.target)), options);
+    std::vector<double> ratios;
+    int unflagged = 0, over = 0;
+    for (const CrossValidationFold& f : cv.folds) {
+      ASSERT_FALSE(f.degenerate);
+      ratios.push_back(f.distance / f.predicted_error);
+      if (!f.flagged) {
+        ++unflagged;
+        over += ratios.back() > 2.5;
+      }
+    }
+    std::nth_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2), ratios.end());
+    const double median = 0.5 * (ratios[ratios.size() / 2] +
+                                 *std::max_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2)));
+    EXPECT_GE(median, 0.75) << p.source << " -> " << p.target;
+    EXPECT_LE(median, 1.33) << p.source << " -> " << p.target;
+    EXPECT_LE(over, unflagged / 10) << p.source << " -> " << p.target;
+  }
 }
 
 }  // namespace

@@ -170,13 +170,13 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
     EXPECT_LT((exported->position - subject).norm(), 1e-9);
   }
   const nlohmann::json slicer = nlohmann::json::parse(slurp(exports / "tibia_r_attachments.mrk.json"));
-  EXPECT_NE(slicer.at("markups")[0].at("controlPoints")[0].at("description").get<std::string>().find("predicted TRE"),
+  EXPECT_NE(slicer.at("markups")[0].at("controlPoints")[0].at("description").get<std::string>().find("predicted error"),
             std::string::npos);
   const std::string landmarks = slurp(exports / "tibia_r_subject_landmarks.mrk.json");
   EXPECT_NE(landmarks.find("leave-one-out distance"), std::string::npos);
   const std::string vtp = slurp(exports / "tibia_r_attachments.vtp");
   EXPECT_NE(vtp.find("NumberOfPoints=\"42\""), std::string::npos);
-  EXPECT_NE(vtp.find("Name=\"predicted_tre_mm\""), std::string::npos);
+  EXPECT_NE(vtp.find("Name=\"predicted_error_mm\""), std::string::npos);
   EXPECT_NE(vtp.find("Name=\"muscle\""), std::string::npos);
   EXPECT_EQ(readMesh(exports / "tibia_r_specimen_mapped.vtp").faceCount(),
             readMesh(exports / "tibia_r_specimen_mapped.stl").faceCount());

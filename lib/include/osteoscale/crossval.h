@@ -10,6 +10,7 @@
 
 #include <Eigen/Core>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -21,6 +22,9 @@ struct CrossValidationOptions {
   /// ... and this many mm: errors below landmark-picking precision are never called
   /// misplaced, however small the median.
   double flag_min_distance = 1.0;
+  /// The user's RMS discrepancy per point, mm (`--fle`), when known; otherwise it is
+  /// measured from the folds themselves (crossValidatedFle()).
+  std::optional<double> fle;
 };
 
 /// One fold: landmark @c name left out and predicted.
@@ -32,7 +36,12 @@ struct CrossValidationFold {
   /// |(y - y^)/y| per axis, as in Table 1; NaN where y is 0. Depends on the origin.
   Eigen::Vector3d relative_difference = Eigen::Vector3d::Zero();
   double distance = 0.0;       ///< |y^_j - y_j|, mm; does not depend on the origin
-  double predicted_tre = 0.0;  ///< TRE predicted at x_j from the remaining configuration, mm
+  double predicted_tre = 0.0;  ///< TRE predicted at x_j from the remaining configuration, mm (FWM, FLE from the fold's residual)
+  double tre_factor2 = 0.0;    ///< (TRE / FLE)^2 at x_j for the remaining configuration
+  /// The distance this fold should show, RMS, mm: FLE sqrt(1 + tre_factor2), with the FLE
+  /// from the other folds' distances (or the user's): what leave-one-out confirms
+  /// (docs/math.md, "Predicted error").
+  double predicted_error = 0.0;
   double fold_rms = 0.0;       ///< RMS residual of the fold's own fit, mm
   bool mirrored = false;       ///< the fold's fit has det R = -1
   bool flagged = false;  ///< distance > max(flag_factor x median, flag_min_distance): likely misplaced or mislabelled
@@ -54,12 +63,17 @@ struct CrossValidationSummary {
   Eigen::Index flagged_folds = 0;
   FoldStatistics distance;
   FoldStatistics predicted_tre;
+  FoldStatistics predicted_error;
   FoldStatistics relative_difference[3];  ///< x, y, z; the mean is Table 1's "Mean" row
   FoldStatistics absolute_error[3];       ///< |y^ - y| per axis, mm
 };
 
 struct CrossValidationResult {
   CrossValidationOptions options;
+  /// The FLE that predicted errors of this fit use, mm, and where it came from:
+  /// "leave-one-out" (from all folds) or "given".
+  double fle = 0.0;
+  std::string fle_source;
   std::vector<CrossValidationFold> folds;  ///< one per landmark with weight > 0, in input order
   CrossValidationSummary summary;
 };

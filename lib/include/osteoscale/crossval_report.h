@@ -29,4 +29,9 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
 /// A fixed-width table for the terminal.
 std::string formatCrossValidationSummary(const CrossValidationResult& result);
 
+/// Adds to a fit's JSON (fitToJson()) the FLE that predicted errors use and where it came
+/// from: error_model.prediction_fle (mm) and error_model.prediction_fle_source
+/// ("leave-one-out" or "given"), which readBoneMapping() reads back.
+void addPredictionFle(nlohmann::json& fit_json, double fle, const std::string& source);
+
 }  // namespace osteoscale

@@ -14,6 +14,8 @@
 
 #include <Eigen/Core>
 
+#include <vector>
+
 namespace osteoscale {
 
 /// The principal axes of a (weighted) fiducial configuration, from its moments.
@@ -53,5 +55,22 @@ double treFactorPerFre2(Eigen::Index n, FitMode mode);
 /// similarity fit has 7, so FRE^2 = (1 - p/(3N)) FLE^2 with p = 6 or 7.
 /// Returns NaN when the fit has no residual degrees of freedom.
 double estimateFle(double fre, Eigen::Index n, FitMode mode);
+
+/// (TRE / FLE)^2 at @p point: (1/N)(1 + sum_k d_k^2 / f_k^2 / 3), FWM eq. 46.
+double treFactor2(const CentredMoments& moments, const Eigen::Vector3d& point);
+
+/// The expected squared discrepancy of a point predicted through a fit, over FLE^2:
+/// 1 + treFactor2. The point's own discrepancy (a picking error, or how the two bones'
+/// shapes differ there) adds to the transform's error at it (docs/math.md, "Predicted
+/// error").
+inline double predictionFactor2(double tre_factor2) { return 1.0 + tre_factor2; }
+
+/// The "FLE" that leave-one-out measures, mm: how far a point predicted through the fit
+/// lies from its partner, per unit of sqrt(predictionFactor2). From folds' distances d_j
+/// and their treFactor2 q_j: median_j(d_j^2 / (1 + q_j^2)) / m3, where m3 = 0.7887 is the
+/// median of a chi-square of 3 degrees of freedom over its mean, so that for Gaussian
+/// discrepancies the estimate is unbiased in its square and robust to one mis-picked
+/// landmark. Non-finite entries are skipped; NaN when none is left.
+double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s);
 
 }  // namespace osteoscale

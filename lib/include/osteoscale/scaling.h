@@ -17,6 +17,7 @@
 #include <Eigen/Core>
 
 #include <filesystem>
+#include <limits>
 #include <map>
 #include <optional>
 #include <string>
@@ -62,6 +63,10 @@ struct BoneMapping {
   bool mirrored = false;
   FiducialConfiguration fiducials;
   double fle = 0.0;  ///< RMS fiducial localisation error, mm (estimated from the fit residual)
+  /// The FLE of the predicted error, mm (docs/math.md, "Predicted error"): measured by
+  /// leave-one-out, or given; NaN when neither is known.
+  double error_fle = std::numeric_limits<double>::quiet_NaN();
+  std::string error_fle_source;  ///< "leave-one-out" or "given"
   double rms = 0.0;  ///< the fit's RMS residual, mm
 
   /// From a fit: its transform, and its landmarks' configuration and residual.
@@ -97,7 +102,11 @@ struct ScaledPoint {
   std::string subject_body;
   Eigen::Vector3d specimen = Eigen::Vector3d::Zero();
   Eigen::Vector3d subject = Eigen::Vector3d::Zero();  ///< mm; the specimen position when kept unmapped
-  double predicted_tre = 0.0;  ///< mm; NaN when unmapped
+  double predicted_tre = 0.0;  ///< mm; NaN when unmapped. FWM's TRE, FLE from the fit residual
+  /// mm, RMS: how far the true attachment may lie from the mapped one, error_fle
+  /// sqrt(1 + (TRE/FLE)^2), the model that leave-one-out confirms on real bones. NaN
+  /// when unmapped or without an error FLE.
+  double predicted_error = 0.0;
   bool mapped = false;
   bool omitted = false;  ///< unmapped and left out (not ScalingOptions::keep_unmapped)
 

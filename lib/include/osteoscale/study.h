@@ -52,6 +52,8 @@ struct Study {
   ScalingOptions scaling;
   double flag_factor = 3.0;
   double flag_min_distance = 1.0;       ///< mm
+  /// `[crossval] fle`: the RMS picking error the user knows, mm; else leave-one-out measures it.
+  std::optional<double> fle;
   double surface_warning_distance = 2.0;  ///< mm: landmarks farther from their mesh are a warning
   /// `[images] label_muscles = [...]`: the muscles whose attachments are labelled (all when empty).
   std::vector<std::string> label_muscles;

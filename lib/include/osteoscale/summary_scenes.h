@@ -47,7 +47,7 @@ Scene overlayScene(const BoneImageData& bone);
 ///                       when there are at most 30 points
 Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const std::vector<std::string>& label_muscles);
 
-/// Leave-one-out errors per landmark as bars, the predicted TRE beside them.
+/// Leave-one-out errors per landmark as bars, the predicted error beside them.
 /// Needs bone.crossval.
 BarChart crossValidationChart(const BoneImageData& bone);
 

@@ -2,6 +2,7 @@
 
 #include <Eigen/Eigenvalues>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 
@@ -78,6 +79,26 @@ double estimateFle(double fre, Eigen::Index n, FitMode mode) {
   const double factor = freFactor(n, mode);
   if (!(factor > 0.0)) return std::numeric_limits<double>::quiet_NaN();
   return fre / std::sqrt(factor);
+}
+
+double treFactor2(const CentredMoments& moments, const Eigen::Vector3d& point) {
+  return (1.0 + axisRatioSum(moments, point) / 3.0) / static_cast<double>(moments.count);
+}
+
+double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s) {
+  // The median of chi-square(3) over its mean, 3: 2.36597 / 3.
+  constexpr double kChi3MedianOverMean = 0.788657;
+  std::vector<double> scaled;
+  for (std::size_t i = 0; i < distances.size() && i < tre_factor2s.size(); ++i) {
+    const double v = distances[i] * distances[i] / predictionFactor2(tre_factor2s[i]);
+    if (std::isfinite(v)) scaled.push_back(v);
+  }
+  if (scaled.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const auto middle = scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2);
+  std::nth_element(scaled.begin(), middle, scaled.end());
+  double median = *middle;
+  if (scaled.size() % 2 == 0) median = 0.5 * (median + *std::max_element(scaled.begin(), middle));
+  return std::sqrt(median / kChi3MedianOverMean);
 }
 
 }  // namespace osteoscale

@@ -12,6 +12,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 namespace osteoscale {
 
@@ -77,6 +78,29 @@ void summarize(CrossValidationResult& result) {
   for (const CrossValidationFold& fold : folds) summary.degenerate_folds += fold.degenerate ? 1 : 0;
   summary.distance = over([](const CrossValidationFold& f) { return f.distance; });
   summary.predicted_tre = over([](const CrossValidationFold& f) { return f.predicted_tre; });
+  // Each fold's predicted error from the other folds only: its own distance must not
+  // predict itself (docs/math.md, "Predicted error").
+  std::vector<double> distances, factors;
+  for (const CrossValidationFold& f : folds) {
+    distances.push_back(f.degenerate ? std::numeric_limits<double>::quiet_NaN() : f.distance);
+    factors.push_back(f.tre_factor2);
+  }
+  const std::optional<double> given = result.options.fle;
+  result.fle = given ? *given : crossValidatedFle(distances, factors);
+  result.fle_source = given ? "given" : "leave-one-out";
+  for (std::size_t j = 0; j < result.folds.size(); ++j) {
+    CrossValidationFold& f = result.folds[j];
+    double fle = result.fle;
+    if (!given) {
+      const double own = distances[j];
+      distances[j] = std::numeric_limits<double>::quiet_NaN();
+      fle = crossValidatedFle(distances, factors);
+      distances[j] = own;
+    }
+    f.predicted_error = f.degenerate ? std::numeric_limits<double>::quiet_NaN()
+                                     : fle * std::sqrt(predictionFactor2(f.tre_factor2));
+  }
+  summary.predicted_error = over([](const CrossValidationFold& f) { return f.predicted_error; });
   for (int k = 0; k < 3; ++k) {
     summary.relative_difference[k] = over([k](const CrossValidationFold& f) { return f.relative_difference(k); });
     summary.absolute_error[k] = over([k](const CrossValidationFold& f) { return std::abs(f.error(k)); });
@@ -105,11 +129,12 @@ void runFold(CrossValidationFold& fold, Solve solve) {
 /// A fold's record from what its fit predicts for the left-out landmark: its position,
 /// the fit's RMS residual, its handedness and the TRE predicted there; then what follows.
 void recordFold(CrossValidationFold& fold, const Eigen::Vector3d& predicted, double fold_rms, bool mirrored,
-                double predicted_tre) {
+                double predicted_tre, double tre_factor2) {
   fold.predicted = predicted;
   fold.fold_rms = fold_rms;
   fold.mirrored = mirrored;
   fold.predicted_tre = predicted_tre;
+  fold.tre_factor2 = tre_factor2;
   completeFold(fold);
 }
 
@@ -156,7 +181,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
       const detail::MomentSolution alone = detail::solveFromMoments(m, options.fit, "the remaining landmarks");
       const double rms = alone.rms_from_moments;
       recordFold(fold, alone.transform.apply(xj) + full.target_mean, rms, alone.mirrored,
-                 predictTreFromFre(m, xj, rms, options.fit.mode));
+                 predictTreFromFre(m, xj, rms, options.fit.mode), treFactor2(m, xj));
     });
   }
   summarize(result);
@@ -180,7 +205,7 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
       const FitResult fit = fitSimilarity(pairs.source, pairs.target, weights, options.fit, pairs.names);
       const Eigen::Vector3d xj = pairs.source.col(j);
       recordFold(fold, fit.transform.apply(xj), fit.rms, fit.mirrored,
-                 predictTreFromFre(fit.moments, xj, fit.rms, options.fit.mode));
+                 predictTreFromFre(fit.moments, xj, fit.rms, options.fit.mode), treFactor2(fit.moments, xj));
     });
     result.folds.push_back(std::move(fold));
   }

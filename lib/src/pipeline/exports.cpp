@@ -38,8 +38,8 @@ std::string landmarkErrors(const BoneExport& bone, const std::string& name) {
   if (bone.crossval != nullptr) {
     for (const CrossValidationFold& fold : bone.crossval->folds) {
       if (fold.name != name || fold.degenerate) continue;
-      text += fmt::format("{}leave-one-out distance {}, predicted TRE {}{}", text.empty() ? "" : "; ",
-                          millimetres(fold.distance), millimetres(fold.predicted_tre), fold.flagged ? " (flagged)" : "");
+      text += fmt::format("{}leave-one-out distance {}, predicted error {}{}", text.empty() ? "" : "; ",
+                          millimetres(fold.distance), millimetres(fold.predicted_error), fold.flagged ? " (flagged)" : "");
     }
   }
   return text.empty() ? "not fitted" : text;
@@ -78,18 +78,18 @@ std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<Bon
         Landmark landmark;
         landmark.name = muscle.subject_name + "." + point.role;
         landmark.position = point.subject;
-        landmark.extra = {{"description", fmt::format("{} {} on {}: predicted TRE {} (RMS); {}", muscle.subject_name,
-                                                      point.role, point.subject_body, millimetres(point.predicted_tre),
+        landmark.extra = {{"description", fmt::format("{} {} on {}: predicted error {} (RMS); {}", muscle.subject_name,
+                                                      point.role, point.subject_body, millimetres(point.predicted_error),
                                                       context)}};
         attachments.landmarks.push_back(landmark);
         cloud.points.push_back(point.subject);
-        predicted.push_back(point.predicted_tre);
+        predicted.push_back(point.predicted_error);
         muscles.push_back(muscle.subject_name);
         roles.push_back(point.role);
         bodies.push_back(point.subject_body);
       }
     }
-    cloud.numbers = {{"predicted_tre_mm", predicted}};
+    cloud.numbers = {{"predicted_error_mm", predicted}};
     cloud.labels = {{"muscle", muscles}, {"role", roles}, {"body", bodies}};
     write(bone.body + "_attachments.mrk.json", formatSlicerJson(attachments, LengthUnit::Millimetre));
     writePointCloudVtp(folder / (bone.body + "_attachments.vtp"), cloud, LengthUnit::Millimetre);

@@ -268,7 +268,12 @@ Computation compute(const Study& study) {
     cv.fit = w.bone->fit;
     cv.flag_factor = study.flag_factor;
     cv.flag_min_distance = study.flag_min_distance;
+    cv.fle = study.fle;
     w.report.crossval = leaveOneOut(w.pairs, cv);
+    // The attachments' predicted errors take the FLE that leave-one-out measured.
+    w.mapping.error_fle = w.report.crossval->fle;
+    w.mapping.error_fle_source = w.report.crossval->fle_source;
+    mappings[w.bone->body] = w.mapping;
     for (const CrossValidationFold& fold : w.report.crossval->folds) {
       if (fold.flagged) {
         c.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
@@ -386,6 +391,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     subject_units.insert(w.subject.landmarks.file_unit);
     nlohmann::json fit_json = fitToJson(w.report.fit, w.report.provenance);
     if (w.refinement) addSurfaceRefinement(fit_json, *w.refinement);
+    if (w.report.crossval) addPredictionFle(fit_json, w.report.crossval->fle, w.report.crossval->fle_source);
     writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fit_json));
     writeFileAtomically(out / "fits" / (body + ".txt"),
                         formatFitSummary(w.report.fit, w.report.provenance) +

@@ -12,6 +12,7 @@
 #include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
+#include <cmath>
 #include <map>
 #include <set>
 
@@ -283,7 +284,11 @@ Study parseStudy(std::string_view text, const fs::path& path) {
   }
   if (root.contains("crossval")) {
     const nlohmann::json& crossval = root["crossval"];
-    allowOnly(doc, crossval, "crossval", {"flag_factor", "flag_min"});
+    allowOnly(doc, crossval, "crossval", {"flag_factor", "flag_min", "fle"});
+    if (crossval.contains("fle")) {
+      study.fle = numberAt(doc, crossval, "crossval", "fle", 0.0);
+      if (!(*study.fle > 0.0) || !std::isfinite(*study.fle)) doc.fail("crossval.fle", "must be a positive number of mm");
+    }
     study.flag_factor = numberAt(doc, crossval, "crossval", "flag_factor", 3.0);
     study.flag_min_distance = numberAt(doc, crossval, "crossval", "flag_min", 1.0);
     if (!(study.flag_factor > 0.0)) doc.fail("crossval.flag_factor", "must be positive");

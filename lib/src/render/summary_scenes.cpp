@@ -192,10 +192,10 @@ BarChart crossValidationChart(const BoneImageData& bone) {
   chart.x_title = "landmark left out";
   chart.y_title = "mm";
   chart.bar_legend = "distance error";
-  chart.marker_legend = "predicted TRE";
+  chart.marker_legend = "predicted error";
   for (const CrossValidationFold& fold : bone.crossval->folds) {
     chart.bars.push_back({fold.name, fold.degenerate ? 0.0 : fold.distance,
-                          fold.degenerate ? std::nan("") : fold.predicted_tre, fold.flagged});
+                          fold.degenerate ? std::nan("") : fold.predicted_error, fold.flagged});
   }
   return chart;
 }

@@ -23,6 +23,7 @@ nlohmann::json statisticJson(const CrossValidationSummary& s, double FoldStatist
   }
   return {{"distance", number(s.distance.*field)},
           {"predicted_tre", number(s.predicted_tre.*field)},
+          {"predicted_error", number(s.predicted_error.*field)},
           {"relative_difference", relative},
           {"absolute_error", absolute}};
 }
@@ -54,6 +55,7 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
                      {"distance", ok ? number(f.distance) : nlohmann::json(nullptr)},
                      {"relative_difference", ok ? vector3(f.relative_difference) : nlohmann::json(nullptr)},
                      {"predicted_tre", ok ? number(f.predicted_tre) : nlohmann::json(nullptr)},
+                     {"predicted_error", ok ? number(f.predicted_error) : nlohmann::json(nullptr)},
                      {"fold_rms", ok ? number(f.fold_rms) : nlohmann::json(nullptr)},
                      {"mirrored", f.mirrored},
                      {"flagged", f.flagged},
@@ -66,6 +68,8 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
           {"reflection", reflectionModeName(result.options.fit.reflection)},
           {"flag_factor", number(result.options.flag_factor)},
           {"flag_min_distance", number(result.options.flag_min_distance)},
+          {"fle", number(result.fle)},
+          {"fle_source", result.fle_source},
           {"folds", folds},
           {"summary",
            {{"folds", s.folds},
@@ -81,17 +85,17 @@ std::string formatCrossValidationCsv(const CrossValidationResult& result) {
   std::string out =
       "# leave-one-out cross-validation; lengths in mm\n"
       "name,measured_x,measured_y,measured_z,predicted_x,predicted_y,predicted_z,error_x,error_y,error_z,distance,"
-      "relative_difference_x,relative_difference_y,relative_difference_z,predicted_tre,fold_rms,mirrored,flagged,"
-      "degenerate\n";
+      "relative_difference_x,relative_difference_y,relative_difference_z,predicted_tre,predicted_error,fold_rms,"
+      "mirrored,flagged,degenerate\n";
   for (const CrossValidationFold& f : result.folds) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     const auto value = [&](double v) { return csvNumber(f.degenerate ? nan : v); };
-    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csvText(f.name),
+    out += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", csvText(f.name),
                        csvNumber(f.measured.x()), csvNumber(f.measured.y()), csvNumber(f.measured.z()),
                        value(f.predicted.x()), value(f.predicted.y()), value(f.predicted.z()), value(f.error.x()),
                        value(f.error.y()), value(f.error.z()), value(f.distance), value(f.relative_difference.x()),
                        value(f.relative_difference.y()), value(f.relative_difference.z()), value(f.predicted_tre),
-                       value(f.fold_rms), f.mirrored ? 1 : 0, f.flagged ? 1 : 0, f.degenerate ? 1 : 0);
+                       value(f.predicted_error), value(f.fold_rms), f.mirrored ? 1 : 0, f.flagged ? 1 : 0, f.degenerate ? 1 : 0);
   }
   return out;
 }
@@ -103,24 +107,24 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
       "Leave-one-out cross-validation: each landmark is left out in turn and predicted by a {} fit "
       "(reflection {}) to the others. Lengths in mm.\n\n",
       fitModeName(result.options.fit.mode), reflectionModeName(result.options.fit.reflection));
-  out += "| Point excluded/predicted | x | y | z | distance (mm) | predicted TRE (mm) |\n";
-  out += "|---|---:|---:|---:|---:|---:|\n";
+  out += "| Point excluded/predicted | x | y | z | distance (mm) | predicted TRE (mm) | predicted error (mm) |\n";
+  out += "|---|---:|---:|---:|---:|---:|---:|\n";
   int index = 1;
   for (const CrossValidationFold& f : result.folds) {
     std::string label = fmt::format("{} {}", index++, f.name);
     if (f.degenerate) {
-      out += fmt::format("| {} | degenerate | | | | |\n", label);
+      out += fmt::format("| {} | degenerate | | | | | |\n", label);
       continue;
     }
     if (f.flagged) label = fmt::format("**{}** (flagged)", label);
-    out += fmt::format("| {} | {} | {} | {} | {} | {} |\n", label, cell(f.relative_difference.x(), 3),
+    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", label, cell(f.relative_difference.x(), 3),
                        cell(f.relative_difference.y(), 3), cell(f.relative_difference.z(), 3), cell(f.distance, 2),
-                       cell(f.predicted_tre, 2));
+                       cell(f.predicted_tre, 2), cell(f.predicted_error, 2));
   }
   const auto row = [&](const char* name, double FoldStatistics::*field) {
-    out += fmt::format("| {} | {} | {} | {} | {} | {} |\n", name, cell(s.relative_difference[0].*field, 3),
+    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", name, cell(s.relative_difference[0].*field, 3),
                        cell(s.relative_difference[1].*field, 3), cell(s.relative_difference[2].*field, 3),
-                       cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2));
+                       cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2), cell(s.predicted_error.*field, 2));
   };
   row("Mean", &FoldStatistics::mean);
   row("Median", &FoldStatistics::median);
@@ -131,6 +135,11 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
       "where the coordinate origin is, the distance does not. Flagged: distance > {:g} × the median and > {:g} mm. ",
       result.options.flag_factor, result.options.flag_min_distance);
   out += fmt::format("{} folds, {} degenerate, {} flagged.\n", s.folds, s.degenerate_folds, s.flagged_folds);
+  out += fmt::format(
+      "\nPredicted TRE: Fitzpatrick, West and Maurer's, with the FLE from the fold's own fit residual. Predicted error: "
+      "what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the FLE ({} mm, {}) measured from the "
+      "other folds' distances; it covers mis-picks and shape differences as they show at landmarks (docs/math.md).\n",
+      cell(result.fle, 2), result.fle_source);
   for (const CrossValidationFold& f : result.folds) {
     if (f.degenerate) out += fmt::format("\n- {}: degenerate fold: {}\n", f.name, f.degenerate_reason);
   }
@@ -143,26 +152,36 @@ std::string formatCrossValidationSummary(const CrossValidationResult& result) {
   std::string out = fmt::format("leave-one-out: {} fit, reflection {}, {} folds (lengths in mm)\n",
                                 fitModeName(result.options.fit.mode),
                                 reflectionModeName(result.options.fit.reflection), result.summary.folds);
-  out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10}\n", "landmark", width, "rel x", "rel y", "rel z",
-                     "distance", "pred. TRE");
+  out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}\n", "landmark", width, "rel x", "rel y",
+                     "rel z", "distance", "pred. TRE", "pred. err");
   for (const CrossValidationFold& f : result.folds) {
     if (f.degenerate) {
       out += fmt::format("  {:<{}} degenerate: {}\n", f.name, width, f.degenerate_reason);
       continue;
     }
-    out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10}{}\n", f.name, width, cell(f.relative_difference.x(), 3),
-                       cell(f.relative_difference.y(), 3), cell(f.relative_difference.z(), 3), cell(f.distance, 3),
-                       cell(f.predicted_tre, 3), f.flagged ? "  FLAGGED: likely misplaced or mislabelled" : "");
+    out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}{}\n", f.name, width,
+                       cell(f.relative_difference.x(), 3), cell(f.relative_difference.y(), 3),
+                       cell(f.relative_difference.z(), 3), cell(f.distance, 3), cell(f.predicted_tre, 3),
+                       cell(f.predicted_error, 3), f.flagged ? "  FLAGGED: likely misplaced or mislabelled" : "");
   }
   const CrossValidationSummary& s = result.summary;
-  out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10}\n", "mean", width, cell(s.relative_difference[0].mean, 3),
-                     cell(s.relative_difference[1].mean, 3), cell(s.relative_difference[2].mean, 3),
-                     cell(s.distance.mean, 3), cell(s.predicted_tre.mean, 3));
+  out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}\n", "mean", width,
+                     cell(s.relative_difference[0].mean, 3), cell(s.relative_difference[1].mean, 3),
+                     cell(s.relative_difference[2].mean, 3), cell(s.distance.mean, 3), cell(s.predicted_tre.mean, 3),
+                     cell(s.predicted_error.mean, 3));
+  out += fmt::format("  predicted error: FLE {} mm ({}) x sqrt(1 + (TRE/FLE)^2) (docs/math.md)\n", cell(result.fle, 3),
+                     result.fle_source);
   out += fmt::format("  distance median {} mm, max {} mm, RMS {} mm; {} flagged (> {:g} x median and > {:g} mm), {} "
                      "degenerate\n",
                      cell(s.distance.median, 3), cell(s.distance.max, 3), cell(s.distance.rms, 3), s.flagged_folds,
                      result.options.flag_factor, result.options.flag_min_distance, s.degenerate_folds);
   return out;
+}
+
+void addPredictionFle(nlohmann::json& fit_json, double fle, const std::string& source) {
+  if (!fit_json.contains("error_model") || !fit_json["error_model"].is_object()) return;
+  fit_json["error_model"]["prediction_fle"] = number(fle);
+  fit_json["error_model"]["prediction_fle_source"] = source;
 }
 
 }  // namespace osteoscale

@@ -192,6 +192,13 @@ BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
   }
   const nlohmann::json& fle = member(model, "fle", path);
   mapping.fle = fle.is_null() ? std::numeric_limits<double>::quiet_NaN() : finiteNumber(fle, path, "error_model.fle");
+  if (model.contains("prediction_fle") && !model["prediction_fle"].is_null()) {
+    mapping.error_fle = finiteNumber(model["prediction_fle"], path, "error_model.prediction_fle");
+    if (!(mapping.error_fle >= 0.0)) throw ParseError(path, 0, "error_model.prediction_fle must not be negative");
+    mapping.error_fle_source = model.contains("prediction_fle_source") && model["prediction_fle_source"].is_string()
+                                   ? model["prediction_fle_source"].get<std::string>()
+                                   : std::string("given");
+  }
   return mapping;
 }
 

@@ -70,6 +70,7 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
                         {"subject", p.mapped ? vector3(p.subject) : nlohmann::json(nullptr)},
                         {"frame", p.frame()},
                         {"predicted_tre", number(p.predicted_tre)},
+                        {"predicted_error", number(p.predicted_error)},
                         {"mapped", p.mapped}});
     }
     const double change = muscle.subject_length - muscle.specimen_length;

@@ -59,22 +59,24 @@ Table residualTable(const BoneReport& bone) {
 
 Table crossvalTable(const CrossValidationResult& cv) {
   Table t;
-  t.header = {"Point excluded/predicted", "x", "y", "z", "distance (mm)", "predicted TRE (mm)"};
+  t.header = {"Point excluded/predicted", "x", "y", "z", "distance (mm)", "predicted TRE (mm)", "predicted error (mm)"};
   int index = 1;
   for (const CrossValidationFold& f : cv.folds) {
     const std::string label = fmt::format("{} {}{}", index++, f.name, f.flagged ? " (flagged)" : "");
     if (f.degenerate) {
-      t.rows.push_back({label, "degenerate", "", "", "", ""});
+      t.rows.push_back({label, "degenerate", "", "", "", "", ""});
     } else {
       t.rows.push_back({label, cell(f.relative_difference.x(), 3), cell(f.relative_difference.y(), 3),
-                        cell(f.relative_difference.z(), 3), cell(f.distance, 2), cell(f.predicted_tre, 2)});
+                        cell(f.relative_difference.z(), 3), cell(f.distance, 2), cell(f.predicted_tre, 2),
+                        cell(f.predicted_error, 2)});
     }
     t.emphasised.push_back(f.flagged);
   }
   const CrossValidationSummary& s = cv.summary;
   const auto row = [&](const char* name, double FoldStatistics::*field) {
     t.rows.push_back({name, cell(s.relative_difference[0].*field, 3), cell(s.relative_difference[1].*field, 3),
-                      cell(s.relative_difference[2].*field, 3), cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2)});
+                      cell(s.relative_difference[2].*field, 3), cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2),
+                      cell(s.predicted_error.*field, 2)});
     t.emphasised.push_back(false);
   };
   row("Mean", &FoldStatistics::mean);
@@ -86,12 +88,13 @@ Table crossvalTable(const CrossValidationResult& cv) {
 
 Table atlasTable(const ScaledAtlas& atlas) {
   Table t;
-  t.header = {"muscle", "point", "bone", "subject x (mm)", "subject y (mm)", "subject z (mm)", "predicted TRE (mm)"};
+  t.header = {"muscle", "point", "bone", "subject x (mm)", "subject y (mm)", "subject z (mm)", "predicted TRE (mm)",
+              "predicted error (mm)"};
   for (const ScaledMuscle& m : atlas.muscles) {
     for (const ScaledPoint& p : m.points) {
       if (!p.mapped) continue;
       t.rows.push_back({m.subject_name, p.role, p.subject_body, cell(p.subject.x(), 2), cell(p.subject.y(), 2),
-                        cell(p.subject.z(), 2), cell(p.predicted_tre, 2)});
+                        cell(p.subject.z(), 2), cell(p.predicted_tre, 2), cell(p.predicted_error, 2)});
       t.emphasised.push_back(false);
     }
   }
@@ -189,7 +192,11 @@ void walk(const StudyReport& report, const Writer& w) {
       w.paragraph("Each landmark left out in turn and predicted from a fit to the others, laid out like Challis "
                   "(1995) Table 1: x, y, z are the absolute relative differences |(y − ŷ)/y|, which depend on where "
                   "the coordinate origin is; the distance does not. The predicted TRE (Fitzpatrick et al. 1998) is "
-                  "what the remaining landmarks lead one to expect.");
+                  "what the remaining landmarks' own residual leads one to expect, and is optimistic on real bones. "
+                  "The predicted error is what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the "
+                  "FLE measured from the other folds' distances. It covers mis-picks and shape differences as they "
+                  "show at the landmarks; it does not cover a shape difference that no landmark samples. The mapped "
+                  "attachments carry the same predicted error (docs/math.md).");
       w.table(crossvalTable(*bone.crossval));
     } else {
       w.paragraph(bone.crossval_note);

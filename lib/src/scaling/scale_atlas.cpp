@@ -161,6 +161,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
       if (bone == bones.end()) {
         p.subject = point.position;
         p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
+        p.predicted_error = std::numeric_limits<double>::quiet_NaN();
         p.omitted = !options.keep_unmapped;
         out.mapped = false;
       } else {
@@ -169,6 +170,8 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
         // FLE is measured in the subject frame; the configuration's shape ratio d/f is
         // the same in either frame, so the prediction is made at the specimen point.
         p.predicted_tre = m.fiducials.predictTre(point.position, m.fle);
+        const double factor = m.fiducials.predictTre(point.position, 1.0);  // TRE / FLE
+        p.predicted_error = m.error_fle * std::sqrt(1.0 + factor * factor);
         p.mapped = true;
         if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
         mirror_states.insert(m.mirrored);
