@@ -31,6 +31,7 @@ find_package(nanoflann REQUIRED)
 # link interface names MPI::MPI_C), hence the C language above.
 find_package(MPI REQUIRED COMPONENTS C)
 find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel CommonExecutionModel IOXML IOGeometry FiltersCore
+  FiltersGeneral
   FiltersSources IOImage RenderingCore RenderingOpenGL2 RenderingFreeType InteractionStyle ChartsCore ViewsContext2D
   RenderingContextOpenGL2 RenderingContext2D)
 find_library(OSMESA_LIBRARY OSMesa REQUIRED)

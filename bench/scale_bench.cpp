@@ -6,9 +6,15 @@
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh.h"
 #include "osteoscale/mesh_io.h"
+#include "osteoscale/registration.h"
 
 #include <benchmark/benchmark.h>
+#include <vtkIterativeClosestPointTransform.h>
+#include <vtkLandmarkTransform.h>
+#include <vtkMatrix4x4.h>
 #include <vtkNew.h>
+#include <vtkPoints.h>
+#include <vtkSmartPointer.h>
 #include <vtkPolyData.h>
 #include <vtkSTLReader.h>
 
@@ -143,8 +149,88 @@ void BM_VtkStlReader(benchmark::State& state) {
   }
 }
 
+// Surface refinement on the Visible Human pair (right tibia onto left, the mirror fixed,
+// 29,730 and 29,730 vertices), against VTK's vtkIterativeClosestPointTransform in
+// similarity mode from the same start (the landmark fit), for as many iterations as ours
+// took and as many source points as ours samples. The counters give both final symmetric
+// mean distances, by the same exact measure.
+struct VhfPair {
+  osteoscale::TriangleMesh right = osteoscale::readMesh(std::string(OSTEOSCALE_SPECIMENS) +
+                                                        "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  osteoscale::TriangleMesh left = osteoscale::readMesh(std::string(OSTEOSCALE_SPECIMENS) +
+                                                       "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl");
+  osteoscale::LandmarkPairs pairs = osteoscale::matchLandmarks(
+      osteoscale::readLandmarks(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/tibia_r.landmarks.csv"),
+      osteoscale::readLandmarks(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-left/tibia_l.landmarks.csv"));
+  osteoscale::FitOptions options = [] {
+    osteoscale::FitOptions o;
+    o.reflection = osteoscale::ReflectionMode::Force;
+    o.mirror_plane = osteoscale::MirrorPlane::X;
+    return o;
+  }();
+};
+
+const VhfPair& vhfPair() {
+  static const VhfPair pair;
+  return pair;
+}
+
+int refinementIterations = 0;
+
+void BM_RefineSurface(benchmark::State& state) {
+  const VhfPair& p = vhfPair();
+  for (auto _ : state) {
+    const osteoscale::SurfaceRefinement r = osteoscale::refineBySurface(p.pairs, p.right, p.left, p.options);
+    refinementIterations = r.iterations;
+    state.counters["iterations"] = r.iterations;
+    state.counters["mean_before_mm"] = r.before.mean;
+    state.counters["mean_after_mm"] = r.after.mean;
+  }
+}
+
+void BM_VtkIcp(benchmark::State& state) {
+  const VhfPair& p = vhfPair();
+  const osteoscale::FitResult start = osteoscale::fitSimilarity(p.pairs, p.options);
+  const osteoscale::TriangleMesh started = osteoscale::transformMesh(p.right, start.transform);
+  const auto cloud = [](const osteoscale::TriangleMesh& mesh) {
+    vtkNew<vtkPoints> points;
+    for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+      points->InsertNextPoint(mesh.vertices(0, v), mesh.vertices(1, v), mesh.vertices(2, v));
+    }
+    auto data = vtkSmartPointer<vtkPolyData>::New();
+    data->SetPoints(points);
+    return data;
+  };
+  const vtkSmartPointer<vtkPolyData> source = cloud(started), target = cloud(p.left);
+  const int iterations = refinementIterations > 0 ? refinementIterations : 80;
+  for (auto _ : state) {
+    vtkNew<vtkIterativeClosestPointTransform> icp;
+    icp->SetSource(source);
+    icp->SetTarget(target);
+    icp->GetLandmarkTransform()->SetModeToSimilarity();
+    icp->SetMaximumNumberOfIterations(iterations);
+    icp->SetMaximumNumberOfLandmarks(6000);
+    icp->CheckMeanDistanceOff();
+    icp->Update();
+    benchmark::DoNotOptimize(icp->GetMatrix());
+    state.PauseTiming();
+    osteoscale::TriangleMesh mapped = started;
+    vtkMatrix4x4* m = icp->GetMatrix();
+    for (Eigen::Index v = 0; v < mapped.vertexCount(); ++v) {
+      double in[4] = {started.vertices(0, v), started.vertices(1, v), started.vertices(2, v), 1.0}, out[4];
+      m->MultiplyPoint(in, out);
+      mapped.vertices.col(v) = Eigen::Vector3d(out[0], out[1], out[2]);
+    }
+    state.counters["iterations"] = iterations;
+    state.counters["mean_after_mm"] = osteoscale::symmetricSurfaceDistance(mapped, p.left).mean;
+    state.ResumeTiming();
+  }
+}
+
 }  // namespace
 
+BENCHMARK(BM_RefineSurface)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_VtkIcp)->Unit(benchmark::kSecond)->Iterations(1);
 BENCHMARK(BM_ReadLargeStl)->Unit(benchmark::kSecond)->Iterations(3);
 BENCHMARK(BM_VtkStlReader)->Unit(benchmark::kSecond)->Iterations(3);
 BENCHMARK(BM_MatchAndFitMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(1);

@@ -26,7 +26,10 @@ osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)
-osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration)
+osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration nanoflann::nanoflann)
+# The exact closest points are held to the brute force through the module's private
+# header (src/registration/nearest_surface.h).
+target_include_directories(registration_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/registration)
 
 if(TARGET osteoscale)
   osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)

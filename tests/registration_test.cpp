@@ -2,6 +2,8 @@
 #include "osteoscale/registration.h"
 #include "test_support.h"
 
+#include "nearest_surface.h"
+
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
@@ -144,6 +146,30 @@ TEST(SurfaceRefinement, MeshesThatDoNotOverlapAreAClearError) {
   empty.origin = "empty";
   EXPECT_THROW_WITH(refineBySurface(pairsOf(truth, 0.0, 1), rightTibia(), empty, FitOptions{}), InvalidArgumentError,
                     "mesh 'empty' has no faces");
+}
+
+TEST(SymmetricSurfaceDistance, ItsClosestPointsAreThoseOfCheckingEveryFace) {
+  // The KD-tree's exact closest points against the brute-force twin, on a coarse mesh
+  // (gait2392's 286 triangles, long edges) and a dense one, for points on, near and far
+  // from them.
+  const TriangleMesh coarse = readMesh(kSpecimens + "/gait2392-right/tibia_r.vtp");
+  std::mt19937_64 rng(21);
+  std::normal_distribution<double> offset(0.0, 8.0);
+  for (const TriangleMesh* mesh : {&coarse, &rightTibia()}) {
+    const registration_detail::NearestSurface surface(*mesh);
+    int fast_path_worse = 0;
+    for (int i = 0; i < 300; ++i) {
+      const Eigen::Index v = (static_cast<Eigen::Index>(i) * 7919) % mesh->vertexCount();
+      const Eigen::Vector3d p = mesh->vertices.col(v) + Eigen::Vector3d(offset(rng), offset(rng), offset(rng)) +
+                                (i % 10 == 0 ? Eigen::Vector3d(200.0, 0.0, 0.0) : Eigen::Vector3d::Zero());
+      const double exact = closestSurfacePoint(*mesh, p).distance;
+      EXPECT_NEAR((surface.exactClosest(p) - p).norm(), exact, 1e-9) << mesh->origin << " " << i;
+      const double fast = (surface.closest(p) - p).norm();
+      EXPECT_GE(fast, exact - 1e-9);  // the refinement's own closest points: upper bounds
+      fast_path_worse += fast > exact + 1e-9;
+    }
+    RecordProperty(mesh->origin + " approximate points above exact", fast_path_worse);
+  }
 }
 
 TEST(SymmetricSurfaceDistance, IsZeroForAMeshAndItselfAndSymmetric) {

@@ -21,6 +21,11 @@ class NearestSurface {
   explicit NearestSurface(const TriangleMesh& mesh);
   /// The closest point to @p p on the faces around the vertex nearest to it.
   Eigen::Vector3d closest(const Eigen::Vector3d& p) const;
+  /// The closest point to @p p on the whole surface, exactly: it lies within r of p (r
+  /// the nearest vertex's distance), and a triangle holding such a point has a vertex
+  /// within r + the longest edge, so the faces around the vertices in that radius are
+  /// all the candidates. Cheap where edges are short, as on segmented bones.
+  Eigen::Vector3d exactClosest(const Eigen::Vector3d& p) const;
 
  private:
   struct Cloud {
@@ -36,7 +41,11 @@ class NearestSurface {
   };
   using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3, std::uint32_t>;
 
+  Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
+                                double& best2) const;
+
   const TriangleMesh& mesh_;
+  double longest_edge_ = 0.0;
   Cloud cloud_;
   std::unique_ptr<Tree> tree_;
   std::vector<std::uint32_t> ring_start_;  ///< the faces around vertex v: ring_faces_[ring_start_[v] ..]

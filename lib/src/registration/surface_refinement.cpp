@@ -166,13 +166,14 @@ double approximateMeanDistance(const TriangleMesh& source, const TriangleMesh& t
 }  // namespace
 
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b) {
-  const SurfaceIndex index_a(a), index_b(b);
+  const NearestSurface surface_a(a), surface_b(b);
   std::vector<double> all;
   SurfaceDistance d;
-  for (const auto& [from, to] : {std::pair{&a, &index_b}, std::pair{&b, &index_a}}) {
+  for (const auto& [from, to] : {std::pair{&a, &surface_b}, std::pair{&b, &surface_a}}) {
     double sum = 0.0, sum2 = 0.0;
     for (Eigen::Index v = 0; v < from->vertexCount(); ++v) {
-      const double distance = to->closest(from->vertices.col(v)).distance;
+      const Eigen::Vector3d p = from->vertices.col(v);
+      const double distance = (to->exactClosest(p) - p).norm();
       sum += distance;
       sum2 += distance * distance;
       all.push_back(distance);
