@@ -32,7 +32,7 @@ find_package(nanoflann REQUIRED)
 find_package(MPI REQUIRED COMPONENTS C)
 find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel CommonExecutionModel IOXML IOGeometry FiltersCore
   FiltersGeneral
-  FiltersSources IOImage RenderingCore RenderingOpenGL2 RenderingFreeType InteractionStyle ChartsCore ViewsContext2D
+  FiltersSources IOImage RenderingCore RenderingOpenGL2 RenderingFreeType RenderingAnnotation InteractionStyle ChartsCore ViewsContext2D
   RenderingContextOpenGL2 RenderingContext2D)
 find_library(OSMESA_LIBRARY OSMesa REQUIRED)
 find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)

@@ -117,7 +117,7 @@ osteoscale_module(render
           src/render/summary_scenes.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::crossval osteoscale::scaling
   PRIVATE_DEPS ${OSMESA_LIBRARY} fmt::fmt VTK::CommonCore VTK::CommonDataModel VTK::RenderingCore VTK::RenderingOpenGL2
-               VTK::RenderingFreeType VTK::FiltersSources VTK::FiltersCore VTK::IOImage VTK::ChartsCore
+               VTK::RenderingFreeType VTK::RenderingAnnotation VTK::FiltersSources VTK::FiltersCore VTK::IOImage VTK::ChartsCore
                VTK::ViewsContext2D VTK::RenderingContextOpenGL2 VTK::RenderingContext2D VTK::InteractionStyle)
 target_include_directories(osteoscale_render PRIVATE ${OSMESA_INCLUDE_DIR})
 vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK::RenderingFreeType

@@ -48,7 +48,7 @@ PixelCounts count(const RgbImage& image) {
 TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
   Scene scene;
   scene.title = "test";
-  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
   scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
                  {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
   const ImageSize size{640, 360};
@@ -64,7 +64,7 @@ TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
 
 TEST_F(Render, AProjectedLandmarkHasTheLandmarksColour) {
   Scene scene;
-  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0});
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
   MarkerLayer marker;
   marker.points.resize(3, 2);
   marker.points.col(0) = Eigen::Vector3d(50.0, 20.0, -30.0);  // on the +x face
@@ -90,6 +90,35 @@ TEST_F(Render, AProjectedLandmarkHasTheLandmarksColour) {
   const Rgb bone = image.at(static_cast<int>(face.x()), static_cast<int>(face.y()));
   EXPECT_GT(bone.r, 0.4);
   EXPECT_GT(bone.r, bone.b);
+}
+
+TEST_F(Render, VertexValuesAreDrawnThroughTheColourBarsMap) {
+  // A cube whose vertices with z > 0 carry the bar's maximum and the others its minimum:
+  // seen from the front, the top of its +x face is red and the bottom blue.
+  Scene scene;
+  MeshLayer cube{testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}};
+  for (Eigen::Index v = 0; v < cube.mesh.vertexCount(); ++v) cube.vertex_values.push_back(cube.mesh.vertices(2, v) > 0 ? 4.0 : 0.0);
+  scene.meshes.push_back(cube);
+  scene.color_bar = ColorBar{"distance (mm)", 0.0, 4.0};
+  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+  const ImageSize size{800, 450};
+  renderScene(scene, size, dir_ / "values.png");
+  const RgbImage image = readPng(dir_ / "values.png");
+  const Eigen::Vector2d top = projectToPixel(scene, size, 0, Eigen::Vector3d(50.0, 0.0, 45.0));
+  const Eigen::Vector2d bottom = projectToPixel(scene, size, 0, Eigen::Vector3d(50.0, 0.0, -45.0));
+  const Rgb high = image.at(static_cast<int>(top.x()), static_cast<int>(top.y()));
+  const Rgb low = image.at(static_cast<int>(bottom.x()), static_cast<int>(bottom.y()));
+  EXPECT_GT(high.r, high.b + 0.2) << high.r << " " << high.g << " " << high.b;
+  EXPECT_GT(low.b, low.r + 0.2) << low.r << " " << low.g << " " << low.b;
+  // The bar itself: a red pixel near its top at the right of the image.
+  bool bar_red = false;
+  for (int y = 0; y < size.height / 2; ++y) {
+    for (int x = static_cast<int>(0.93 * size.width); x < size.width; ++x) {
+      const Rgb p = image.at(x, y);
+      bar_red = bar_red || (p.r > 0.6 && p.b < 0.3 && p.g < 0.3);
+    }
+  }
+  EXPECT_TRUE(bar_red);
 }
 
 TEST_F(Render, LandmarkSceneDrawsLabels) {
@@ -137,7 +166,7 @@ TEST_F(Render, BadInputsAreErrors) {
   empty.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
   EXPECT_THROW_WITH(renderScene(empty, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "nothing to render");
   Scene scene;
-  scene.meshes.push_back({testing::makeCube(1.0), {}, 1.0});
+  scene.meshes.push_back({testing::makeCube(1.0), {}, 1.0, {}});
   EXPECT_THROW_WITH(renderScene(scene, {100, 100}, dir_ / "x.png"), InvalidArgumentError, "no views");
   scene.views = empty.views;
   EXPECT_THROW_WITH(renderScene(scene, {4, 100}, dir_ / "x.png"), InvalidArgumentError, "image size 4 x 100");

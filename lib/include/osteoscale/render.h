@@ -10,6 +10,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -25,6 +26,17 @@ struct MeshLayer {
   TriangleMesh mesh;
   Rgb color{0.89, 0.85, 0.79};
   double opacity = 1.0;
+  /// One value per vertex, drawn through Scene::color_bar's map instead of `color`;
+  /// empty: the flat colour.
+  std::vector<double> vertex_values;
+};
+
+/// The colour map of the meshes' vertex values, shown as a bar with its title: from
+/// blue at `min` through white to red at `max` (values beyond are clamped).
+struct ColorBar {
+  std::string title;
+  double min = 0.0;
+  double max = 1.0;
 };
 
 /// Points drawn as spheres or cubes, optionally labelled.
@@ -61,6 +73,7 @@ struct Scene {
   std::vector<SegmentLayer> segments;
   std::vector<ViewSpec> views;
   std::vector<std::string> legend;  ///< lines of text at the bottom left
+  std::optional<ColorBar> color_bar;  ///< drawn at the right when a mesh has vertex values
   /// Points the cameras must frame; empty: everything drawn. A close-up lists only the
   /// points of the part to show.
   Eigen::Matrix3Xd focus;

@@ -24,7 +24,11 @@
 #include <vtkNew.h>
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
+#include <vtkLookupTable.h>
+#include <vtkPointData.h>
 #include <vtkPolyDataMapper.h>
+#include <vtkScalarBarActor.h>
+#include <vtkTextProperty.h>
 #include <vtkPolyDataNormals.h>
 #include <vtkProperty.h>
 #include <vtkRenderer.h>
@@ -121,14 +125,50 @@ vtkSmartPointer<vtkPolyData> polyDataForDrawing(const MeshLayer& layer) {
   return data;
 }
 
-void addMesh(vtkRenderer* renderer, const MeshLayer& layer) {
+/// Blue (low) through white to red (high), for distances: white is neither.
+vtkSmartPointer<vtkLookupTable> divergingMap(const ColorBar& bar) {
+  auto table = vtkSmartPointer<vtkLookupTable>::New();
+  const int n = 256;
+  table->SetNumberOfTableValues(n);
+  table->SetTableRange(bar.min, bar.max);
+  for (int i = 0; i < n; ++i) {
+    const double t = static_cast<double>(i) / (n - 1);
+    const double r = t < 0.5 ? 0.23 + 0.77 * (t / 0.5) : 1.0 - 0.30 * ((t - 0.5) / 0.5);
+    const double g = t < 0.5 ? 0.30 + 0.70 * (t / 0.5) : 1.0 - 0.85 * ((t - 0.5) / 0.5);
+    const double b = t < 0.5 ? 0.75 + 0.25 * (t / 0.5) : 1.0 - 0.85 * ((t - 0.5) / 0.5);
+    table->SetTableValue(i, r, g, b, 1.0);
+  }
+  table->SetBelowRangeColor(0.23, 0.30, 0.75, 1.0);
+  table->SetAboveRangeColor(0.70, 0.15, 0.15, 1.0);
+  table->UseBelowRangeColorOn();
+  table->UseAboveRangeColorOn();
+  table->Build();
+  return table;
+}
+
+void addMesh(vtkRenderer* renderer, const MeshLayer& layer, const std::optional<ColorBar>& bar) {
   const vtkSmartPointer<vtkPolyData> data = polyDataForDrawing(layer);
+  const bool mapped = bar && static_cast<Eigen::Index>(layer.vertex_values.size()) == layer.mesh.vertexCount();
+  if (mapped) {
+    vtkNew<vtkDoubleArray> values;
+    values->SetName("value");
+    for (double v : layer.vertex_values) values->InsertNextValue(v);
+    data->GetPointData()->SetScalars(values);
+  }
   vtkNew<vtkPolyDataNormals> normals;  // smooth shading, creases kept at 60 degrees
   normals->SetInputData(data);
   normals->SetFeatureAngle(60.0);
   normals->ConsistencyOn();
   vtkNew<vtkPolyDataMapper> mapper;
   mapper->SetInputConnection(normals->GetOutputPort());
+  if (mapped) {
+    mapper->SetLookupTable(divergingMap(*bar));
+    mapper->SetScalarRange(bar->min, bar->max);
+    mapper->ScalarVisibilityOn();
+    mapper->SetColorModeToMapScalars();
+  } else {
+    mapper->ScalarVisibilityOff();
+  }
   vtkNew<vtkActor> actor;
   actor->SetMapper(mapper);
   actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
@@ -302,6 +342,27 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
     overlay->AddActor2D(text(line, 0.01, y, font_size, false));
     y -= 0.032;
   }
+  if (scene.color_bar) {
+    vtkNew<vtkScalarBarActor> bar;
+    bar->SetLookupTable(divergingMap(*scene.color_bar));
+    bar->SetTitle(scene.color_bar->title.c_str());
+    bar->SetNumberOfLabels(static_cast<int>(std::min(11.0, scene.color_bar->max - scene.color_bar->min + 1.0)));
+    bar->SetLabelFormat("%.0f");
+    bar->SetOrientationToVertical();
+    bar->GetPositionCoordinate()->SetCoordinateSystemToNormalizedViewport();
+    bar->GetPositionCoordinate()->SetValue(0.935, kViewBottom + 0.05);
+    bar->SetWidth(0.05);
+    bar->SetHeight(kViewTop - kViewBottom - 0.1);
+    bar->SetUnconstrainedFontSize(true);
+    for (vtkTextProperty* property : {bar->GetTitleTextProperty(), bar->GetLabelTextProperty()}) {
+      property->SetColor(0.1, 0.1, 0.1);
+      property->SetFontSize(font_size);
+      property->BoldOff();
+      property->ItalicOff();
+      property->ShadowOff();
+    }
+    overlay->AddActor2D(bar);
+  }
   window->SetNumberOfLayers(3);
   window->AddRenderer(overlay);
 
@@ -313,7 +374,7 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
     renderer->SetBackground(1.0, 1.0, 1.0);
     renderer->SetUseDepthPeeling(1);
     renderer->SetMaximumNumberOfPeels(8);
-    for (const MeshLayer& layer : scene.meshes) addMesh(renderer, layer);
+    for (const MeshLayer& layer : scene.meshes) addMesh(renderer, layer, scene.color_bar);
     for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
     // Labels go on a layer of their own, drawn over the surfaces with the same camera,
     // so that the bone never hides a landmark's name.

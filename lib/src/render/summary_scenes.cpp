@@ -2,6 +2,8 @@
 
 #include <fmt/format.h>
 
+#include <optional>
+
 #include <algorithm>
 #include <cmath>
 
@@ -45,7 +47,7 @@ Scene landmarkScene(const TriangleMesh& mesh, const LandmarkSet& landmarks, cons
                     const std::string& title, double superior_low, double superior_high) {
   Scene scene;
   scene.title = title;
-  scene.meshes.push_back({mesh, kBone, 1.0});
+  scene.meshes.push_back({mesh, kBone, 1.0, {}});
   MarkerLayer markers;
   markers.color = kLandmark;
   markers.radius = markerRadius(mesh, 0.012);
@@ -94,8 +96,26 @@ Scene overlayScene(const BoneImageData& bone) {
   const FitResult& fit = *bone.fit;
   Scene scene;
   scene.title = fmt::format("{}: specimen mapped onto subject", bone.body);
-  if (bone.subject_mesh) scene.meshes.push_back({*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0});
-  if (bone.specimen_mesh) scene.meshes.push_back({transformMesh(*bone.specimen_mesh, fit.transform), {0.25, 0.45, 0.9}, 0.35});
+  std::optional<TriangleMesh> mapped;
+  if (bone.specimen_mesh) mapped = transformMesh(*bone.specimen_mesh, fit.transform);
+  if (bone.subject_mesh) {
+    MeshLayer subject{*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0, {}};
+    if (mapped) {
+      // The subject's surface coloured by its distance to the mapped specimen: where the
+      // fit holds and where the bones differ, at a glance.
+      const SurfaceIndex index(*mapped);
+      subject.vertex_values.reserve(static_cast<std::size_t>(subject.mesh.vertexCount()));
+      for (Eigen::Index v = 0; v < subject.mesh.vertexCount(); ++v) {
+        subject.vertex_values.push_back(index.closest(subject.mesh.vertices.col(v)).distance);
+      }
+      std::vector<double> sorted = subject.vertex_values;
+      const auto p95 = sorted.begin() + static_cast<std::ptrdiff_t>(0.95 * static_cast<double>(sorted.size() - 1));
+      std::nth_element(sorted.begin(), p95, sorted.end());
+      scene.color_bar = ColorBar{"distance (mm)", 0.0, std::max(1.0, std::ceil(*p95))};
+    }
+    scene.meshes.push_back(subject);
+  }
+  if (mapped) scene.meshes.push_back({*mapped, {0.55, 0.55, 0.6}, 0.25, {}});
   const double r = (bone.subject_mesh ? markerRadius(*bone.subject_mesh) : 3.0);
   scene.markers.push_back(markersOf(*bone.subject_landmarks, nullptr, {0.85, 0.1, 0.1}, MarkerLayer::Shape::Sphere, r, true));
   scene.markers.push_back(
@@ -121,8 +141,11 @@ Scene overlayScene(const BoneImageData& bone) {
   scene.legend = {
       fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
                   fit.transform.scale, fit.transform.determinant(), fit.mirrored ? " (mirror)" : "", fit.rms, fit.usedLandmarks()),
-      "opaque: subject bone, red spheres: subject landmarks;  translucent blue: specimen bone mapped, blue cubes: "
-      "specimen landmarks mapped;  black lines: residuals"};
+      bone.specimen_mesh && bone.subject_mesh
+          ? "subject bone coloured by its distance to the specimen bone mapped (translucent grey); red spheres: subject "
+            "landmarks, blue cubes: specimen landmarks mapped; black lines: residuals"
+          : "opaque: subject bone, red spheres: subject landmarks;  translucent: specimen bone mapped, blue cubes: "
+            "specimen landmarks mapped;  black lines: residuals"};
   return scene;
 }
 
@@ -131,7 +154,7 @@ Scene overlayScene(const BoneImageData& bone) {
 Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const std::vector<std::string>& label_muscles) {
   Scene scene;
   scene.title = fmt::format("{}: muscle attachments mapped onto the subject", bone.body);
-  if (bone.subject_mesh) scene.meshes.push_back({*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0});
+  if (bone.subject_mesh) scene.meshes.push_back({*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0, {}});
   MarkerLayer origins, insertions, vias;
   const double r = (bone.subject_mesh ? markerRadius(*bone.subject_mesh) : 3.0);
   origins.color = {0.9, 0.45, 0.0};
