@@ -31,7 +31,8 @@ struct CrossValidationCommand {
     options.flag_factor = flag_factor;
     options.flag_min_distance = flag_min;
     if (fle > 0.0) options.fle = fle;
-    const CrossValidationResult result = leaveOneOut(loadLandmarkPairs(source, target, fit), options);
+    const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
+    const CrossValidationResult result = leaveOneOut(pairs, options);
     // Everything is computed first, then written all or nothing.
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;
     if (!csv.empty()) outputs.emplace_back(csv, formatCrossValidationCsv(result));
@@ -39,6 +40,7 @@ struct CrossValidationCommand {
     if (!markdown.empty()) outputs.emplace_back(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
     writeFilesAtomically(outputs);
     std::cout << formatCrossValidationSummary(result);
+    printWarnings(pairs.warnings);  // a unit mix-up, say
   }
 };
 

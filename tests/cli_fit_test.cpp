@@ -193,6 +193,11 @@ TEST(CliFit, LandmarksInAnotherUnitThanTheyWereReadInAreAWarningNamingTheMixUp) 
       << run.out;
   EXPECT_NE(run.out.find("as between m and mm"), std::string::npos) << run.out;
   EXPECT_NE(run.out.find("--source-units"), std::string::npos) << run.out;
+  // Cross-validation says the same.
+  run = runTool({"crossval", (dir / "no_unit.csv").string(), specimen("vhf-right/tibia_r.landmarks.csv")}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.err.find("warning: the landmarks of"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("as between m and mm"), std::string::npos) << run.err;
   // Declared, the warning goes.
   run = runTool({"fit", (dir / "no_unit.csv").string(), specimen("vhf-right/tibia_r.landmarks.csv"), "--source-units",
                  "m"},
