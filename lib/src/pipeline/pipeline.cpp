@@ -430,7 +430,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
         renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file);
         const char* caption = image == SummaryImage::Overlay       ? "the specimen mapped onto the subject"
                               : image == SummaryImage::Attachments ? "mapped muscle attachments"
-                                                                   : "leave-one-out errors and predicted TRE";
+                                                                   : "leave-one-out errors and predicted errors";
         w.report.images.emplace_back(fmt::format("{}: {}", body, caption), file);
       }
     }
