@@ -103,6 +103,19 @@ std::optional<LengthUnit> statedUnit(vtkPolyData* data, const std::filesystem::p
 
 namespace {
 
+/// A reader's output, once VTK has said nothing and it holds triangles.
+/// @throws MeshError with VTK's messages, or naming the empty file
+vtkPolyData* checkedOutput(const ScopedOutputCapture& capture, vtkPolyData* data, const std::filesystem::path& path) {
+  if (!capture.messages().empty()) {
+    throw MeshError(fmt::format("cannot read mesh '{}': {}", path.string(), capture.messages()));
+  }
+  if (data == nullptr || data->GetNumberOfPolys() == 0) {
+    throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
+                                data == nullptr ? 0 : data->GetNumberOfPoints()));
+  }
+  return data;
+}
+
 /// The triangles of @p data as a TriangleMesh in mm.
 TriangleMesh fromPolyData(vtkPolyData* data, const std::string& origin, LengthUnit unit) {
   TriangleMesh mesh;
@@ -145,14 +158,7 @@ TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit
   triangles->PassVertsOff();
   triangles->PassLinesOff();
   triangles->Update();
-  if (!capture.messages().empty()) {
-    throw MeshError(fmt::format("cannot read mesh '{}': {}", path.string(), capture.messages()));
-  }
-  vtkPolyData* data = triangles->GetOutput();
-  if (data == nullptr || data->GetNumberOfPolys() == 0) {
-    throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
-                                data == nullptr ? 0 : data->GetNumberOfPoints()));
-  }
+  vtkPolyData* data = checkedOutput(capture, triangles->GetOutput(), path);
   const std::optional<LengthUnit> stated = statedUnit(reader->GetOutput(), path);
   if (stated && declared_unit && *stated != *declared_unit) {
     throw ParseError(path.string(), 0,
@@ -170,15 +176,7 @@ TriangleMesh readStl(const std::filesystem::path& path, LengthUnit unit) {
   reader->SetFileName(path.c_str());
   reader->MergingOn();  // welds repeated vertices exactly, as it reads
   reader->Update();
-  if (!capture.messages().empty()) {
-    throw MeshError(fmt::format("cannot read mesh '{}': {}", path.string(), capture.messages()));
-  }
-  vtkPolyData* data = reader->GetOutput();
-  if (data == nullptr || data->GetNumberOfPolys() == 0) {
-    throw MeshError(fmt::format("mesh '{}' holds no triangles ({} points)", path.string(),
-                                data == nullptr ? 0 : data->GetNumberOfPoints()));
-  }
-  return fromPolyData(data, path.string(), unit);
+  return fromPolyData(checkedOutput(capture, reader->GetOutput(), path), path.string(), unit);
 }
 
 vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scale) {

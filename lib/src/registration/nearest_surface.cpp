@@ -28,22 +28,24 @@ NearestSurface::NearestSurface(const TriangleMesh& mesh) : mesh_(mesh) {
   }
 }
 
-Eigen::Vector3d NearestSurface::closest(const Eigen::Vector3d& p) const {
+std::uint32_t NearestSurface::nearestVertex(const Eigen::Vector3d& p, double& distance2) const {
   std::uint32_t nearest = 0;
-  double distance2 = 0.0;
   nanoflann::KNNResultSet<double, std::uint32_t> result(1);
   result.init(&nearest, &distance2);
   tree_->findNeighbors(result, p.data(), nanoflann::SearchParams());
+  return nearest;
+}
+
+Eigen::Vector3d NearestSurface::closest(const Eigen::Vector3d& p) const {
+  double distance2 = 0.0;
+  const std::uint32_t nearest = nearestVertex(p, distance2);
   double best2 = std::numeric_limits<double>::infinity();
   return closestAround(p, nearest, mesh_.vertices.col(nearest), best2);
 }
 
 Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p) const {
-  std::uint32_t nearest = 0;
   double distance2 = 0.0;
-  nanoflann::KNNResultSet<double, std::uint32_t> result(1);
-  result.init(&nearest, &distance2);
-  tree_->findNeighbors(result, p.data(), nanoflann::SearchParams());
+  const std::uint32_t nearest = nearestVertex(p, distance2);
   const double radius = std::sqrt(distance2) + longest_edge_;
   std::vector<std::pair<std::uint32_t, double>> within;
   tree_->radiusSearch(p.data(), radius * radius, within, nanoflann::SearchParams(32, 0.0f, false));

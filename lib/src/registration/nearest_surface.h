@@ -41,6 +41,8 @@ class NearestSurface {
   };
   using Tree = nanoflann::KDTreeSingleIndexAdaptor<nanoflann::L2_Simple_Adaptor<double, Cloud>, Cloud, 3, std::uint32_t>;
 
+  /// The vertex nearest to @p p, and its squared distance.
+  std::uint32_t nearestVertex(const Eigen::Vector3d& p, double& distance2) const;
   Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
                                 double& best2) const;
 
