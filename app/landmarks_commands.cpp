@@ -32,7 +32,8 @@ struct CheckCommand {
     const TriangleMesh surface = readMesh(mesh, optionalUnit(mesh_units));
     printWarnings(surface.warnings);
     const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
-    const auto distances = landmarkSurfaceDistances(surface, set, threshold);
+    const SurfaceIndex index(surface);
+    const auto distances = landmarkSurfaceDistances(index, set, threshold);
     std::size_t width = 8;
     for (const auto& d : distances) width = std::max(width, d.name.size());
     std::cout << fmt::format("surface distances of {} to {} (mm; warning beyond {:g} mm)\n", landmarks, mesh,
@@ -54,7 +55,7 @@ struct CheckCommand {
     std::vector<Eigen::Vector3d> positions;
     for (const Landmark& landmark : set.landmarks) positions.push_back(landmark.position);
     const std::string units =
-        farFromMeshWarning(surface, SurfaceIndex(surface), positions, "the landmarks of '" + landmarks + "'", set.file_unit);
+        farFromMeshWarning(surface, index, positions, "the landmarks of '" + landmarks + "'", set.file_unit);
     if (!units.empty()) printWarnings({units});
     for (const auto& d : distances) {
       if (d.far && units.empty()) {

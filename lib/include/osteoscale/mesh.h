@@ -127,6 +127,9 @@ struct LandmarkSurfaceDistance {
 /// @p threshold (mm).
 std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh& mesh, const LandmarkSet& set,
                                                               double threshold);
+/// The same through an index already built on the mesh.
+std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const SurfaceIndex& index, const LandmarkSet& set,
+                                                              double threshold);
 
 /// Points meant to lie on or near a bone (its landmarks, or an atlas's attachments on
 /// it) that lie, at the median, farther than 50 mm from its surface are in another unit

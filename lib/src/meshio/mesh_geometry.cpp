@@ -231,8 +231,12 @@ SurfacePoint closestSurfacePoint(const TriangleMesh& mesh, const Eigen::Vector3d
 
 std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const TriangleMesh& mesh, const LandmarkSet& set,
                                                               double threshold) {
+  return landmarkSurfaceDistances(SurfaceIndex(mesh), set, threshold);
+}
+
+std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const SurfaceIndex& index, const LandmarkSet& set,
+                                                              double threshold) {
   std::vector<LandmarkSurfaceDistance> distances;
-  const SurfaceIndex index(mesh);
   for (const Landmark& landmark : set.landmarks) {
     LandmarkSurfaceDistance d;
     d.name = landmark.name;

@@ -226,7 +226,19 @@ Computation compute(const Study& study) {
     for (const auto* side : {&w.specimen, &w.subject}) {
       if (!side->mesh) continue;
       for (const std::string& warning : side->mesh->warnings) c.warnings.push_back(bone.body + ": " + warning);
-      const SurfaceIndex index(*side->mesh);
+      const SurfaceIndex index(*side->mesh);  // once for the three checks of this mesh
+      if (side == &w.specimen) {
+        std::vector<Eigen::Vector3d> attachments;
+        for (const AtlasMuscle& muscle : atlas.muscles) {
+          for (const AtlasPoint& point : muscle.points) {
+            if (point.body == bone.body) attachments.push_back(point.position);
+          }
+        }
+        const std::string units =
+            farFromMeshWarning(*side->mesh, index, attachments,
+                               fmt::format("the atlas points on '{}' of '{}'", bone.body, atlas.origin), atlas.file_unit);
+        if (!units.empty()) c.warnings.push_back("atlas: " + units);
+      }
       std::vector<Eigen::Vector3d> positions;
       for (const Landmark& landmark : side->landmarks.landmarks) positions.push_back(landmark.position);
       const std::string units = farFromMeshWarning(*side->mesh, index, positions,
@@ -236,24 +248,12 @@ Computation compute(const Study& study) {
         c.warnings.push_back(bone.body + ": " + units);
         continue;  // one warning for the set, not one per landmark
       }
-      for (const auto& d : landmarkSurfaceDistances(*side->mesh, side->landmarks, study.surface_warning_distance)) {
+      for (const auto& d : landmarkSurfaceDistances(index, side->landmarks, study.surface_warning_distance)) {
         if (d.far) {
           c.warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", bone.body,
                                            d.name, side->landmarks.origin, d.distance));
         }
       }
-    }
-    if (w.specimen.mesh) {
-      std::vector<Eigen::Vector3d> attachments;
-      for (const AtlasMuscle& muscle : atlas.muscles) {
-        for (const AtlasPoint& point : muscle.points) {
-          if (point.body == bone.body) attachments.push_back(point.position);
-        }
-      }
-      const std::string units =
-          farFromMeshWarning(*w.specimen.mesh, SurfaceIndex(*w.specimen.mesh), attachments,
-                             fmt::format("the atlas points on '{}' of '{}'", bone.body, atlas.origin), atlas.file_unit);
-      if (!units.empty()) c.warnings.push_back("atlas: " + units);
     }
   }
   c.timings.emplace_back("fit", clock.lap());
