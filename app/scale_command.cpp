@@ -115,7 +115,7 @@ Action addScaleCommand(CLI::App& app) {
   sub->add_option("--units", command->units, "Unit of the atlas when it does not say: mm, cm or m");
   sub->add_option("--output-units", command->output_units, "Unit of the CSV output (default mm)");
   sub->add_flag("--keep-unmapped", command->keep_unmapped,
-                "Copy muscles on bones without a fit through, flagged, instead of failing");
+                "Copy the points on bones without a fit through, in their atlas frame, instead of leaving them out");
   sub->add_flag("--only-fitted", command->only_fitted, "Leave out the muscles with no point on a fitted bone");
   sub->add_option("--side-labels", command->side_labels,
                   "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");

@@ -13,6 +13,7 @@
 #include <vtkLandmarkTransform.h>
 #include <vtkMatrix4x4.h>
 #include <vtkNew.h>
+#include <vtkCellArray.h>
 #include <vtkPoints.h>
 #include <vtkSmartPointer.h>
 #include <vtkPolyData.h>
@@ -192,16 +193,24 @@ void BM_VtkIcp(benchmark::State& state) {
   const VhfPair& p = vhfPair();
   const osteoscale::FitResult start = osteoscale::fitSimilarity(p.pairs, p.options);
   const osteoscale::TriangleMesh started = osteoscale::transformMesh(p.right, start.transform);
-  const auto cloud = [](const osteoscale::TriangleMesh& mesh) {
+  // The meshes with their triangles: VTK's ICP finds closest points on the target's
+  // cells (vtkCellLocator), so a bare point cloud would leave it nothing to match.
+  const auto polyData = [](const osteoscale::TriangleMesh& mesh) {
     vtkNew<vtkPoints> points;
     for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
       points->InsertNextPoint(mesh.vertices(0, v), mesh.vertices(1, v), mesh.vertices(2, v));
     }
+    vtkNew<vtkCellArray> triangles;
+    for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+      const vtkIdType corners[3] = {mesh.faces(0, f), mesh.faces(1, f), mesh.faces(2, f)};
+      triangles->InsertNextCell(3, corners);
+    }
     auto data = vtkSmartPointer<vtkPolyData>::New();
     data->SetPoints(points);
+    data->SetPolys(triangles);
     return data;
   };
-  const vtkSmartPointer<vtkPolyData> source = cloud(started), target = cloud(p.left);
+  const vtkSmartPointer<vtkPolyData> source = polyData(started), target = polyData(p.left);
   const int iterations = refinementIterations > 0 ? refinementIterations : 80;
   for (auto _ : state) {
     vtkNew<vtkIterativeClosestPointTransform> icp;

@@ -109,7 +109,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 osteoscale_module(registration
   SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::fit nlohmann_json::nlohmann_json
-  PRIVATE_DEPS fmt::fmt nanoflann::nanoflann)
+  PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 
 # OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).
 osteoscale_module(render

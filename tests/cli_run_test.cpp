@@ -238,7 +238,16 @@ TEST(CliOutputs, HoldNoNanOrInfAcrossAllCommands) {
     if (!entry.is_regular_file()) continue;
     const std::string extension = entry.path().extension().string();
     if (extension == ".png" || extension == ".stl") continue;  // binary
-    const std::string text = slurp(entry.path());
+    // Embedded images are base64, whose alphabet spells "/INf/" by chance: not text. (A
+    // std::regex over megabytes of it overflows the stack, so the runs are cut by hand.)
+    std::string text = slurp(entry.path());
+    for (std::size_t at = text.find(";base64,"); at != std::string::npos; at = text.find(";base64,", at)) {
+      const std::size_t begin = at + 8;
+      const std::size_t end = text.find_first_not_of(
+          "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", begin);
+      text.erase(begin, (end == std::string::npos ? text.size() : end) - begin);
+      at = begin;
+    }
     ++files;
     std::smatch match;
     EXPECT_FALSE(std::regex_search(text, match, bad)) << entry.path() << " holds '" << match.str() << "'";

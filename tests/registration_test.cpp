@@ -95,6 +95,42 @@ TEST(SurfaceRefinement, RecoversAKnownSimilarityFromANoisyCutScan) {
             (r.fit.transform.apply(centre) - truth.apply(centre)).norm());
 }
 
+// Noise-free: the subject is the specimen mesh itself under the truth, so every pair is
+// exact at the solution. From a landmark fit 3 mm off (landmark weight 0, so the surfaces
+// alone decide), the point-to-plane steps and the point-to-point polish reach the truth
+// to round-off (seen: 1e-15 in scale, 1e-13 degrees, 1e-12 mm, in 15 iterations). The
+// bounds are 1e4 times that and more, and far below the 1.8 mm the start is off.
+TEST(SurfaceRefinement, RecoversAnExactCopyFromAStartMillimetresOff) {
+  const SimilarityTransform truth = knownTransform(false);
+  const TriangleMesh subject = transformMesh(rightTibia(), truth);
+  SurfaceRefinementOptions refine;
+  refine.landmark_weight = 0.0;
+  const SurfaceRefinement r = refineBySurface(pairsOf(truth, 3.0, 17), rightTibia(), subject, FitOptions{}, refine);
+  const Eigen::Vector3d centre = rightTibia().vertices.rowwise().mean();
+  EXPECT_GT((r.landmark_fit.transform.apply(centre) - truth.apply(centre)).norm(), 0.5);
+  EXPECT_LT(std::abs(r.fit.transform.scale / truth.scale - 1.0), 1e-10);
+  EXPECT_LT(rotationErrorDegrees(r.fit.transform.rotation, truth.rotation), 1e-8);
+  EXPECT_LT((r.fit.transform.apply(centre) - truth.apply(centre)).norm(), 1e-8);
+  EXPECT_LT(r.after.mean, 1e-8);
+  EXPECT_TRUE(r.converged);
+}
+
+// --rigid: the scale stays exactly 1 through every step, and a rigid truth is recovered
+// as the similarity one is (0.2 mm vertex noise, 3 mm landmark noise).
+TEST(SurfaceRefinement, RigidKeepsTheScaleAtOneAndRecoversARigidTruth) {
+  SimilarityTransform truth = knownTransform(false);
+  truth.scale = 1.0;
+  const TriangleMesh subject = subjectOf(rightTibia(), truth, 0.2, 0.0, 23);
+  FitOptions options;
+  options.mode = FitMode::Rigid;
+  const SurfaceRefinement r = refineBySurface(pairsOf(truth, 3.0, 29), rightTibia(), subject, options);
+  EXPECT_EQ(r.fit.transform.scale, 1.0);
+  EXPECT_LT(rotationErrorDegrees(r.fit.transform.rotation, truth.rotation), 0.15);
+  const Eigen::Vector3d centre = rightTibia().vertices.rowwise().mean();
+  EXPECT_LT((r.fit.transform.apply(centre) - truth.apply(centre)).norm(), 0.1);
+  EXPECT_LT(r.after.mean, r.before.mean);
+}
+
 TEST(SurfaceRefinement, AKnownMirrorIsRecoveredAndBothHandednessesAreReported) {
   const SimilarityTransform truth = knownTransform(true);
   const TriangleMesh subject = subjectOf(rightTibia(), truth, 0.2, 0.0, 5);

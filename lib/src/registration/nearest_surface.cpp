@@ -14,12 +14,32 @@ NearestSurface::NearestSurface(const TriangleMesh& mesh) : mesh_(mesh) {
   const auto vertices = static_cast<std::size_t>(mesh.vertexCount());
   ring_start_.assign(vertices + 1, 0);
   for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
-    for (int k = 0; k < 3; ++k) {
-      ++ring_start_[static_cast<std::size_t>(mesh.faces(k, f)) + 1];
-      const double edge = (mesh.vertices.col(mesh.faces(k, f)) - mesh.vertices.col(mesh.faces((k + 1) % 3, f))).norm();
-      longest_edge_ = std::max(longest_edge_, edge);
-    }
+    for (int k = 0; k < 3; ++k) ++ring_start_[static_cast<std::size_t>(mesh.faces(k, f)) + 1];
   }
+  vertex_normals_ = Eigen::Matrix3Xd::Zero(3, mesh.vertexCount());
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, f));
+    const Eigen::Vector3d area_normal = (mesh.vertices.col(mesh.faces(1, f)) - a).cross(mesh.vertices.col(mesh.faces(2, f)) - a);
+    for (int k = 0; k < 3; ++k) vertex_normals_.col(mesh.faces(k, f)) += area_normal;
+  }
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) {
+    const double length = vertex_normals_.col(v).norm();
+    if (length > 0.0) vertex_normals_.col(v) /= length;
+  }
+  face_centres_.resize(3, mesh.faceCount());
+  face_radii_.resize(mesh.faceCount());
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const Eigen::Vector3d centre = (mesh.vertices.col(mesh.faces(0, f)) + mesh.vertices.col(mesh.faces(1, f)) +
+                                    mesh.vertices.col(mesh.faces(2, f))) / 3.0;
+    double radius = 0.0;
+    for (int k = 0; k < 3; ++k) radius = std::max(radius, (mesh.vertices.col(mesh.faces(k, f)) - centre).norm());
+    face_centres_.col(f) = centre;
+    face_radii_(f) = radius;
+    largest_face_radius_ = std::max(largest_face_radius_, radius);
+  }
+  face_cloud_.vertices = &face_centres_;
+  face_tree_ = std::make_unique<Tree>(3, face_cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  face_tree_->buildIndex();
   for (std::size_t v = 1; v <= vertices; ++v) ring_start_[v] += ring_start_[v - 1];
   ring_faces_.resize(ring_start_.back());
   std::vector<std::uint32_t> next(ring_start_.begin(), ring_start_.end() - 1);
@@ -36,31 +56,52 @@ std::uint32_t NearestSurface::nearestVertex(const Eigen::Vector3d& p, double& di
   return nearest;
 }
 
-Eigen::Vector3d NearestSurface::closest(const Eigen::Vector3d& p) const {
+Eigen::Vector3d NearestSurface::closest(const Eigen::Vector3d& p, Eigen::Index* face) const {
   double distance2 = 0.0;
   const std::uint32_t nearest = nearestVertex(p, distance2);
   double best2 = std::numeric_limits<double>::infinity();
-  return closestAround(p, nearest, mesh_.vertices.col(nearest), best2);
+  if (face != nullptr) *face = -1;
+  return closestAround(p, nearest, mesh_.vertices.col(nearest), best2, face);
+}
+
+Eigen::Vector3d NearestSurface::faceNormal(Eigen::Index face) const {
+  const Eigen::Vector3d a = mesh_.vertices.col(mesh_.faces(0, face));
+  const Eigen::Vector3d n = (mesh_.vertices.col(mesh_.faces(1, face)) - a).cross(mesh_.vertices.col(mesh_.faces(2, face)) - a);
+  const double length = n.norm();
+  return length > 0.0 ? Eigen::Vector3d(n / length) : Eigen::Vector3d::Zero();
 }
 
 Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p) const {
   double distance2 = 0.0;
   const std::uint32_t nearest = nearestVertex(p, distance2);
-  const double radius = std::sqrt(distance2) + longest_edge_;
-  std::vector<std::pair<std::uint32_t, double>> within;
-  tree_->radiusSearch(p.data(), radius * radius, within, nanoflann::SearchParams(32, 0.0f, false));
-  Eigen::Vector3d best = mesh_.vertices.col(nearest);
   double best2 = distance2;
-  for (const auto& [vertex, d2] : within) best = closestAround(p, vertex, best, best2);
+  Eigen::Vector3d best = closestAround(p, nearest, mesh_.vertices.col(nearest), best2);
+  const double radius = std::sqrt(best2) + largest_face_radius_;
+  std::vector<std::pair<std::uint32_t, double>> within;
+  face_tree_->radiusSearch(p.data(), radius * radius, within, nanoflann::SearchParams(32, 0.0f, false));
+  for (const auto& [face, d2] : within) {
+    const double to_ball = std::sqrt(d2) - face_radii_(face);
+    if (to_ball > 0.0 && to_ball * to_ball >= best2) continue;
+    const Eigen::Vector3d q = closestPointOnTriangle(p, mesh_.vertices.col(mesh_.faces(0, face)),
+                                                     mesh_.vertices.col(mesh_.faces(1, face)),
+                                                     mesh_.vertices.col(mesh_.faces(2, face)));
+    const double q2 = (q - p).squaredNorm();
+    if (q2 < best2) {
+      best2 = q2;
+      best = q;
+    }
+  }
   return best;
 }
 
 Eigen::Vector3d NearestSurface::closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
-                                              double& best2) const {
+                                              double& best2, Eigen::Index* best_face) const {
   best2 = std::min(best2, (best - p).squaredNorm());
   const std::uint32_t nearest = vertex;
   for (std::uint32_t i = ring_start_[nearest]; i < ring_start_[nearest + 1]; ++i) {
     const Eigen::Index f = ring_faces_[i];
+    const double to_ball = (face_centres_.col(f) - p).norm() - face_radii_(f);
+    if (to_ball > 0.0 && to_ball * to_ball >= best2) continue;  // the face lies outside the best distance
     const Eigen::Vector3d q = closestPointOnTriangle(p, mesh_.vertices.col(mesh_.faces(0, f)),
                                                      mesh_.vertices.col(mesh_.faces(1, f)),
                                                      mesh_.vertices.col(mesh_.faces(2, f)));
@@ -68,6 +109,7 @@ Eigen::Vector3d NearestSurface::closestAround(const Eigen::Vector3d& p, std::uin
     if (d2 < best2) {
       best2 = d2;
       best = q;
+      if (best_face != nullptr) *best_face = f;
     }
   }
   return best;

@@ -19,13 +19,21 @@ class NearestSurface {
  public:
   /// @p mesh must outlive this.
   explicit NearestSurface(const TriangleMesh& mesh);
-  /// The closest point to @p p on the faces around the vertex nearest to it.
-  Eigen::Vector3d closest(const Eigen::Vector3d& p) const;
-  /// The closest point to @p p on the whole surface, exactly: it lies within r of p (r
-  /// the nearest vertex's distance), and a triangle holding such a point has a vertex
-  /// within r + the longest edge, so the faces around the vertices in that radius are
-  /// all the candidates. Cheap where edges are short, as on segmented bones.
+  /// The closest point to @p p on the faces around the vertex nearest to it, and in
+  /// @p face (when given) the face it lies on (-1 for a vertex without faces).
+  Eigen::Vector3d closest(const Eigen::Vector3d& p, Eigen::Index* face = nullptr) const;
+  /// The unit normal of @p face (zero for a degenerate face).
+  Eigen::Vector3d faceNormal(Eigen::Index face) const;
+  /// The area-weighted mean of the normals of the faces around @p vertex, unit length.
+  Eigen::Vector3d vertexNormal(Eigen::Index vertex) const { return vertex_normals_.col(vertex); }
+  /// The closest point to @p p on the whole surface, exactly. It lies within d of p (d
+  /// the distance to the closest point around the nearest vertex). Each face lies in a
+  /// ball about the centre of its corners; a face can hold a closer point only if its
+  /// ball reaches within d of p, so its centre lies within d + the largest ball radius.
+  /// A second KD-tree, of the face centres, gives those faces, each checked once. Cheap
+  /// where faces are small, as on segmented bones.
   Eigen::Vector3d exactClosest(const Eigen::Vector3d& p) const;
+  const TriangleMesh& mesh() const { return mesh_; }
 
  private:
   struct Cloud {
@@ -44,14 +52,22 @@ class NearestSurface {
   /// The vertex nearest to @p p, and its squared distance.
   std::uint32_t nearestVertex(const Eigen::Vector3d& p, double& distance2) const;
   Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
-                                double& best2) const;
+                                double& best2, Eigen::Index* best_face = nullptr) const;
 
   const TriangleMesh& mesh_;
-  double longest_edge_ = 0.0;
   Cloud cloud_;
   std::unique_ptr<Tree> tree_;
   std::vector<std::uint32_t> ring_start_;  ///< the faces around vertex v: ring_faces_[ring_start_[v] ..]
   std::vector<std::uint32_t> ring_faces_;
+  /// Per face: the centre of its corners and the radius of the ball about it that holds
+  /// the face, so that a face whose ball is farther than the best point so far is
+  /// skipped without computing its closest point.
+  Eigen::Matrix3Xd vertex_normals_;
+  Eigen::Matrix3Xd face_centres_;
+  Eigen::VectorXd face_radii_;
+  double largest_face_radius_ = 0.0;
+  Cloud face_cloud_;
+  std::unique_ptr<Tree> face_tree_;
 };
 
 }  // namespace osteoscale::registration_detail

@@ -9,11 +9,17 @@
 
 #include "nearest_surface.h"
 
+#include <Eigen/Eigenvalues>
+#include <Eigen/Geometry>
+
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
+#include <string>
+#include <thread>
 
 namespace osteoscale {
 
@@ -58,11 +64,74 @@ FitResult withTransform(const FitResult& fit, const SimilarityTransform& transfo
   return out;
 }
 
+/// One Gauss-Newton step of the point-to-plane objective (docs/registration.md): each
+/// surface pair k counts its distance along the subject's normal n_k, n_k . (T(x_k) - y_k),
+/// and each landmark its full residual. The step A(p) = c + e^sigma Exp(omega) (p - c) + t
+/// is linearised about the weighted centre c of the mapped points, where scale, rotation
+/// and translation are least coupled. Its handedness is T's: Exp(omega) is a rotation.
+/// std::nullopt when the 7 x 7 normal equations are singular (a plane, a sphere without
+/// landmarks), so that the caller falls back on the closed-form point-to-point fit.
+std::optional<SimilarityTransform> pointToPlaneStep(const SimilarityTransform& t, const Eigen::Matrix3Xd& x,
+                                                    const Eigen::Matrix3Xd& y, const Eigen::Matrix3Xd& normals,
+                                                    const Eigen::VectorXd& weights, Eigen::Index surface_pairs,
+                                                    bool with_scale) {
+  const Eigen::Matrix3Xd mapped = t.apply(x);
+  Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+  double total = 0.0;
+  for (Eigen::Index k = 0; k < mapped.cols(); ++k) {
+    centre += weights(k) * weights(k) * mapped.col(k);
+    total += weights(k) * weights(k);
+  }
+  if (!(total > 0.0)) return std::nullopt;
+  centre /= total;
+  using Vector7d = Eigen::Matrix<double, 7, 1>;
+  Eigen::Matrix<double, 7, 7> normal_matrix = Eigen::Matrix<double, 7, 7>::Zero();
+  Vector7d gradient = Vector7d::Zero();
+  const auto add = [&](const Eigen::Vector3d& d, const Eigen::Vector3d& direction, double residual, double w2) {
+    Vector7d row;  // the derivative of direction . A(p) by (omega, sigma, t) at zero
+    row << d.cross(direction), direction.dot(d), direction;
+    normal_matrix.noalias() += w2 * row * row.transpose();
+    gradient.noalias() += w2 * residual * row;
+  };
+  for (Eigen::Index k = 0; k < mapped.cols(); ++k) {
+    const double w2 = weights(k) * weights(k);
+    if (w2 == 0.0) continue;
+    const Eigen::Vector3d d = mapped.col(k) - centre;
+    const Eigen::Vector3d residual = mapped.col(k) - y.col(k);
+    if (k < surface_pairs) {
+      add(d, normals.col(k), normals.col(k).dot(residual), w2);
+    } else {
+      for (int axis = 0; axis < 3; ++axis) add(d, Eigen::Vector3d::Unit(axis), residual(axis), w2);
+    }
+  }
+  if (!with_scale) {  // rigid: sigma stays 0
+    normal_matrix.row(3).setZero();
+    normal_matrix.col(3).setZero();
+    normal_matrix(3, 3) = 1.0;
+    gradient(3) = 0.0;
+  }
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 7, 7>> eigen(normal_matrix);
+  const double largest = eigen.eigenvalues().cwiseAbs().maxCoeff();
+  if (!(eigen.eigenvalues().minCoeff() > 1e-12 * largest)) return std::nullopt;
+  const Vector7d delta = -normal_matrix.ldlt().solve(gradient);
+  const Eigen::Vector3d omega = delta.head<3>();
+  const double angle = omega.norm();
+  const Eigen::Matrix3d rotation =
+      angle > 0.0 ? Eigen::AngleAxisd(angle, omega / angle).toRotationMatrix() : Eigen::Matrix3d::Identity();
+  const double scale = std::exp(delta(3));
+  SimilarityTransform out;
+  out.scale = scale * t.scale;
+  out.rotation = rotation * t.rotation;
+  out.translation = scale * (rotation * (t.translation - centre)) + centre + delta.tail<3>();
+  return out;
+}
+
 struct Candidate {
   SimilarityTransform transform;
   int iterations = 0;
   bool converged = false;
   double inlier_fraction = 0.0;
+  std::string diverged;  ///< why the refinement ran away, when it did
 };
 
 /// ICP from @p start with its handedness fixed by @p options (Forbid: proper; Force: the
@@ -76,27 +145,40 @@ Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source
   const Eigen::Index landmarks = pairs.source.cols();
   double landmark_weight_sum = 0.0;
   for (Eigen::Index i = 0; i < landmarks; ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
-  for (const std::size_t samples : {refine.samples / 16, refine.samples / 4, refine.samples}) {
+  const double round_off =
+      1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+  struct Level {
+    std::size_t samples;
+    bool point_to_plane;
+  };
+  for (const auto& [samples, point_to_plane] : {Level{refine.samples / 16, true}, Level{refine.samples / 4, true},
+                                                Level{refine.samples, true}, Level{refine.samples, false}}) {
+    c.converged = false;
     const std::vector<Eigen::Index> from_source = strideSample(source.vertexCount(), samples);
     const std::vector<Eigen::Index> from_target = strideSample(target.vertexCount(), samples);
     const auto n = static_cast<Eigen::Index>(from_source.size() + from_target.size());
-    Eigen::Matrix3Xd x(3, n + landmarks), y(3, n + landmarks);
+    Eigen::Matrix3Xd x(3, n + landmarks), y(3, n + landmarks), normals(3, n);
     Eigen::VectorXd weights(n + landmarks);
     std::vector<double> distances(static_cast<std::size_t>(n));
     double previous = std::numeric_limits<double>::infinity();
     for (int iteration = 0; iteration < refine.max_iterations; ++iteration) {
       const SimilarityTransform inverse = c.transform.inverse();
-      Eigen::Index k = 0;
-      for (const Eigen::Index v : from_source) {  // specimen -> subject
-        x.col(k) = source.vertices.col(v);
-        y.col(k) = target_surface.closest(c.transform.apply(Eigen::Vector3d(x.col(k))));
-        ++k;
+      const auto forward_pairs = static_cast<Eigen::Index>(from_source.size());
+      std::thread second_core([&] {  // subject -> specimen, into the columns after the forward pairs
+        for (std::size_t j = 0; j < from_target.size(); ++j) {
+          const Eigen::Index k = forward_pairs + static_cast<Eigen::Index>(j);
+          y.col(k) = target.vertices.col(from_target[j]);
+          x.col(k) = source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
+          normals.col(k) = target_surface.vertexNormal(from_target[j]);
+        }
+      });
+      for (Eigen::Index k = 0; k < forward_pairs; ++k) {  // specimen -> subject
+        x.col(k) = source.vertices.col(from_source[static_cast<std::size_t>(k)]);
+        Eigen::Index face = -1;
+        y.col(k) = target_surface.closest(c.transform.apply(Eigen::Vector3d(x.col(k))), &face);
+        normals.col(k) = face >= 0 ? target_surface.faceNormal(face) : Eigen::Vector3d::Zero();
       }
-      for (const Eigen::Index v : from_target) {  // subject -> specimen
-        y.col(k) = target.vertices.col(v);
-        x.col(k) = source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
-        ++k;
-      }
+      second_core.join();
       for (Eigen::Index i = 0; i < n; ++i) {
         distances[static_cast<std::size_t>(i)] = (c.transform.apply(Eigen::Vector3d(x.col(i))) - y.col(i)).norm();
       }
@@ -126,68 +208,82 @@ Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source
       const double rms = std::sqrt(sum2 / kept);
       c.inlier_fraction = kept / static_cast<double>(n);
       ++c.iterations;
-      if (std::abs(previous - rms) <= refine.tolerance * rms) {
+      // Relative, and absolute at round-off, where an exact copy's RMS only jitters.
+      if (std::abs(previous - rms) <= refine.tolerance * rms + round_off) {
         c.converged = true;
         break;
       }
       previous = rms;
-      c.transform = fitSimilarity(x, y, weights, options).transform;
+      const std::optional<SimilarityTransform> step =
+          point_to_plane ? pointToPlaneStep(c.transform, x, y, normals, weights, n, options.mode != FitMode::Rigid)
+                         : std::nullopt;
+      c.transform = step ? *step : fitSimilarity(x, y, weights, options).transform;
       if (!(c.transform.scale > 0.5 * start.scale && c.transform.scale < 2.0 * start.scale)) {
-        throw InvalidArgumentError(fmt::format(
+        c.diverged = fmt::format(
             "the surface refinement diverged: its scale ran from {:.4g} (the landmark fit's) to {:.4g}; the meshes may "
             "not be of the same bone, or the landmark fit may be far off",
-            start.scale, c.transform.scale));
+            start.scale, c.transform.scale);
+        return c;
       }
     }
   }
   return c;
 }
 
-/// The symmetric mean distance under @p transform, by the refinement's own closest
-/// points (each an upper bound of the exact one, and within a fraction of the vertex
-/// spacing of it): enough to compare the handedness candidates, at a tenth of the cost
-/// of symmetricSurfaceDistance().
-double approximateMeanDistance(const TriangleMesh& source, const TriangleMesh& target,
-                               const NearestSurface& source_surface, const NearestSurface& target_surface,
-                               const SimilarityTransform& transform) {
+}  // namespace
+
+namespace {
+
+/// The exact symmetric distance between @p transform applied to the source surface and
+/// the target surface, without mapping the source mesh: a similarity maps closest points
+/// to closest points, so a target vertex y's distance to T(source) is s times the
+/// distance of T^-1(y) to the source. Each direction's KD-tree is built once for all the
+/// calls of a refinement, and the two directions run on two cores.
+SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const NearestSurface& target,
+                                      const SimilarityTransform& transform) {
   const SimilarityTransform inverse = transform.inverse();
-  double forward = 0.0, backward = 0.0;
-  for (Eigen::Index v = 0; v < source.vertexCount(); ++v) {
-    const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source.vertices.col(v)));
-    forward += (target_surface.closest(p) - p).norm();
+  const Eigen::Matrix3Xd& source_vertices = source.mesh().vertices;
+  const Eigen::Matrix3Xd& target_vertices = target.mesh().vertices;
+  std::vector<double> forward(static_cast<std::size_t>(source_vertices.cols()));
+  std::vector<double> backward(static_cast<std::size_t>(target_vertices.cols()));
+  std::thread second_core([&] {
+    for (Eigen::Index v = 0; v < target_vertices.cols(); ++v) {
+      const Eigen::Vector3d q = inverse.apply(Eigen::Vector3d(target_vertices.col(v)));
+      backward[static_cast<std::size_t>(v)] = transform.scale * (source.exactClosest(q) - q).norm();
+    }
+  });
+  for (Eigen::Index v = 0; v < source_vertices.cols(); ++v) {
+    const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source_vertices.col(v)));
+    forward[static_cast<std::size_t>(v)] = (target.exactClosest(p) - p).norm();
   }
-  for (Eigen::Index v = 0; v < target.vertexCount(); ++v) {
-    const Eigen::Vector3d y = target.vertices.col(v);
-    backward += (transform.apply(source_surface.closest(inverse.apply(y))) - y).norm();
+  second_core.join();
+  SurfaceDistance d;
+  for (const std::vector<double>* direction : {&forward, &backward}) {
+    double sum = 0.0, sum2 = 0.0;
+    for (const double distance : *direction) {
+      sum += distance;
+      sum2 += distance * distance;
+    }
+    const auto count = static_cast<double>(std::max<std::size_t>(1, direction->size()));
+    d.mean += 0.5 * sum / count;
+    d.rms += 0.5 * std::sqrt(sum2 / count);
   }
-  return 0.5 * (forward / static_cast<double>(source.vertexCount()) + backward / static_cast<double>(target.vertexCount()));
+  std::vector<double> all = std::move(forward);
+  all.insert(all.end(), backward.begin(), backward.end());
+  if (!all.empty()) {
+    const auto p95 = all.begin() + static_cast<std::ptrdiff_t>(
+                                       std::min(all.size() - 1, static_cast<std::size_t>(0.95 * static_cast<double>(all.size()))));
+    std::nth_element(all.begin(), p95, all.end());
+    d.p95 = *p95;
+    d.max = *std::max_element(p95, all.end());
+  }
+  return d;
 }
 
 }  // namespace
 
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b) {
-  const NearestSurface surface_a(a), surface_b(b);
-  std::vector<double> all;
-  SurfaceDistance d;
-  for (const auto& [from, to] : {std::pair{&a, &surface_b}, std::pair{&b, &surface_a}}) {
-    double sum = 0.0, sum2 = 0.0;
-    for (Eigen::Index v = 0; v < from->vertexCount(); ++v) {
-      const Eigen::Vector3d p = from->vertices.col(v);
-      const double distance = (to->exactClosest(p) - p).norm();
-      sum += distance;
-      sum2 += distance * distance;
-      all.push_back(distance);
-    }
-    const auto count = static_cast<double>(std::max<Eigen::Index>(1, from->vertexCount()));
-    d.mean += 0.5 * sum / count;
-    d.rms += 0.5 * std::sqrt(sum2 / count);
-  }
-  std::sort(all.begin(), all.end());
-  if (!all.empty()) {
-    d.p95 = all[std::min(all.size() - 1, static_cast<std::size_t>(0.95 * static_cast<double>(all.size())))];
-    d.max = all.back();
-  }
-  return d;
+  return mappedSurfaceDistance(NearestSurface(a), NearestSurface(b), SimilarityTransform{});
 }
 
 SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
@@ -210,14 +306,14 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   // After the landmark fit the bones should lie on each other; if most of the subject is
   // far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
   const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
-  const double start_mean = approximateMeanDistance(source, target, source_surface, target_surface, start.transform);
+  result.before = mappedSurfaceDistance(source_surface, target_surface, start.transform);
+  const double start_mean = result.before.mean;
   if (start_mean > 0.2 * extent.norm()) {
     throw InvalidArgumentError(fmt::format(
         "the meshes do not overlap after the landmark fit: their mean distance is {:.1f} mm, {:.0f} % of the subject "
         "mesh's {:.0f} mm extent; check that '{}' and '{}' are the bones the landmarks were picked on, in one unit",
         start_mean, 100.0 * start_mean / extent.norm(), extent.norm(), source.origin, target.origin));
   }
-  result.before = symmetricSurfaceDistance(transformMesh(source, start.transform), target);
   // Each handedness the fit allows, refined from its own landmark fit.
   std::vector<std::pair<FitOptions, SimilarityTransform>> starts;
   FitOptions proper = fit_options, mirror = fit_options;
@@ -230,17 +326,27 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
     starts.emplace_back(fit_options.reflection == ReflectionMode::Force ? mirror : proper, start.transform);
   }
   Candidate kept;
+  std::string diverged;
   SurfaceDistance after;
   after.mean = std::numeric_limits<double>::infinity();
   for (const auto& [candidate_options, candidate_start] : starts) {
     const Candidate c = refineCandidate(pairs, source, target, source_surface, target_surface, candidate_start,
                                         candidate_options, options);
+    const char* handedness = candidate_options.reflection == ReflectionMode::Force ? "mirror" : "proper";
+    if (!c.diverged.empty()) {
+      // In allow mode the wrong handedness may well run away; only when every candidate
+      // does is there no refinement.
+      if (starts.size() == 1 || !diverged.empty()) throw InvalidArgumentError(c.diverged);
+      diverged = c.diverged;
+      result.warnings.push_back(fmt::format("the {} candidate was dropped: {}", handedness, c.diverged));
+      continue;
+    }
     // Exact distances decide and are reported: on a coarse mesh (a few hundred vertices)
     // the refinement's closest points are only upper bounds.
-    const SurfaceDistance distance = symmetricSurfaceDistance(transformMesh(source, c.transform), target);
+    const SurfaceDistance distance = mappedSurfaceDistance(source_surface, target_surface, c.transform);
     if (starts.size() == 2) {
-      (candidate_options.reflection == ReflectionMode::Force ? result.mirror_mean_distance
-                                                             : result.proper_mean_distance) = distance.mean;
+      (std::string_view(handedness) == "mirror" ? result.mirror_mean_distance : result.proper_mean_distance) =
+          distance.mean;
     }
     if (distance.mean < after.mean) {
       after = distance;
