@@ -175,6 +175,29 @@ TEST(ScaleAtlas, TheScaledTableReadsAgainAsAnAtlas) {
   }
 }
 
+// A table that left points out, read again: those points stay omitted through a second
+// scaling (study d's atlas is such a table), and the frame columns are written afresh,
+// not passed through as extra columns.
+TEST(ScaleAtlas, OmittedPointsOfAScaledTableStayOmittedWhenItIsScaledAgain) {
+  const ScaledAtlas first = scaleAtlas(parseAtlasCsv(kAtlas, "atlas.csv"), {{"tibia_r", mappingOf({})}});
+  const AtlasTable again = parseAtlasCsv(formatScaledAtlasCsv(first, LengthUnit::Millimetre), "again.csv");
+  EXPECT_TRUE(again.muscles[0].points.front().omitted);  // vas_lat_r's femoral origin
+  EXPECT_FALSE(again.muscles[0].points.back().omitted);
+  EXPECT_EQ(std::count(again.extra_columns.begin(), again.extra_columns.end(), "origin_frame"), 0);
+  SimilarityTransform t;
+  t.scale = 0.9;
+  const ScaledAtlas second = scaleAtlas(again, {{"tibia_r", mappingOf(t)}});
+  EXPECT_TRUE(second.muscles[0].points.front().omitted);
+  EXPECT_FALSE(second.muscles[0].points.front().mapped);
+  EXPECT_LT((second.muscles[0].points.back().subject - 0.9 * first.muscles[0].points.back().subject).norm(), 1e-5);
+  // No warning counts them again: the first scaling did.
+  for (const std::string& warning : second.warnings) EXPECT_EQ(warning.find("femur_r"), std::string::npos) << warning;
+  const std::string csv = formatScaledAtlasCsv(second, LengthUnit::Millimetre);
+  EXPECT_NE(csv.find("\nvas_lat_r,,,,femur_r,omitted,"), std::string::npos) << csv;
+  const std::string header = csv.substr(csv.find("muscle,"), csv.find('\n', csv.find("muscle,")) - csv.find("muscle,"));
+  EXPECT_EQ(header.find("origin_frame"), header.rfind("origin_frame")) << header;
+}
+
 TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
   SimilarityTransform mirror;
   mirror.rotation = reflectionMatrix(MirrorPlane::Z);

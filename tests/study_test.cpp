@@ -1,6 +1,7 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/opensim.h"
 #include "osteoscale/pipeline.h"
+#include "osteoscale/scaling.h"
 #include "osteoscale/study_report.h"
 #include "osteoscale/study.h"
 #include "test_support.h"
@@ -14,6 +15,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <map>
 #include <sstream>
 
 namespace osteoscale {
@@ -89,6 +91,63 @@ TEST_F(Pipeline, KnownTruthAttachmentErrorsLieWithinThePredictedTreEnvelope) {
   const nlohmann::json tibia = nlohmann::json::parse(slurp(dir_ / "c" / "fits" / "tibia_r.json"));
   EXPECT_NEAR(tibia.at("scale").get<double>(), 1.08, 0.01);
   EXPECT_NE(result.summary.find("tibia_r: s = 1.07"), std::string::npos) << result.summary;
+}
+
+// Study d: the same person's right tibia mirrored onto her left. The goal is a
+// symmetric mean surface distance of at most 1.1 mm after refinement (0.836 mm seen), and
+// the tibial tuberosity, 29 mm from where the surfaces put it, is the one landmark marked
+// inconsistent.
+TEST_F(Pipeline, StudyDMirrorsTheVhfRightTibiaOntoTheLeftWithinAMillimetre) {
+  RunOptions options;
+  options.output = dir_ / "d";
+  options.render = false;
+  const RunResult result = runStudy(readStudy(kStudies / "d-vhf-right-to-vhf-left.toml"), options);
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "d" / "fits" / "tibia_r.json"));
+  EXPECT_LT(fit.at("determinant").get<double>(), 0.0);
+  EXPECT_LE(fit.at("surface").at("after").at("mean").get<double>(), 1.1);
+  EXPECT_GT(fit.at("surface").at("before").at("mean").get<double>(), 2.0);  // the landmarks alone: 2.4 mm
+  for (const auto& landmark : fit.at("landmarks")) {
+    EXPECT_EQ(landmark.at("inconsistent").get<bool>(), landmark.at("name") == "tibial_tuberosity") << landmark;
+  }
+  // The atlas's 42 tibial points, mapped and relabelled to the left side.
+  const std::string table = slurp(dir_ / "d" / "atlas" / "scaled.csv");
+  EXPECT_NE(table.find("\ntib_ant_l,"), std::string::npos);
+  EXPECT_NE(result.summary.find("42 points mapped"), std::string::npos) << result.summary;
+}
+
+// Study d's atlas is derived: gait2392's tibial attachments as study b maps them onto the
+// VHF right tibia (specimens/vhf-right/PROVENANCE.md gives the commands). If study b's
+// fit changes, the bundled table is stale; this says so, to the table's 9 digits.
+TEST_F(Pipeline, StudyDsAtlasIsWhatStudyBMapsOntoTheRightTibia) {
+  RunOptions options;
+  options.output = dir_ / "b";
+  options.render = false;
+  runStudy(readStudy(kStudies / "b-gait2392-right-to-vhf-right.toml"), options);
+  const AtlasTable from_b = readAtlasCsv(dir_ / "b" / "atlas" / "scaled.csv");
+  const AtlasTable bundled = readAtlasCsv(fs::path(OSTEOSCALE_SPECIMENS) / "vhf-right" / "tibia_r_attachments.csv");
+  std::map<std::string, Eigen::Vector3d> expected;
+  for (const AtlasMuscle& muscle : from_b.muscles) {
+    for (const AtlasPoint& point : muscle.points) {
+      if (point.body == "tibia_r") expected[muscle.name + " " + point.role] = point.position;
+    }
+  }
+  std::size_t compared = 0;
+  for (const AtlasMuscle& muscle : bundled.muscles) {
+    for (const AtlasPoint& point : muscle.points) {
+      if (point.body != "tibia_r") {
+        EXPECT_TRUE(point.omitted) << muscle.name << " " << point.role;  // only the tibia was fitted
+        continue;
+      }
+      const auto found = expected.find(muscle.name + " " + point.role);
+      ASSERT_NE(found, expected.end()) << muscle.name << " " << point.role;
+      EXPECT_LT((point.position - found->second).norm(), 1e-5)
+          << muscle.name << " " << point.role << ": regenerate specimens/vhf-right/tibia_r_attachments.csv as its "
+          << "PROVENANCE.md says";
+      ++compared;
+    }
+  }
+  EXPECT_EQ(compared, expected.size());
+  EXPECT_EQ(compared, 42u);
 }
 
 TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {

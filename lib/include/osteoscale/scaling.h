@@ -31,6 +31,9 @@ struct AtlasPoint {
   std::string role;   ///< "origin", "insertion" or "via<k>"
   std::string body;   ///< the bone it lies on
   Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< mm, in that bone's frame
+  /// A point a scaled table left out (its `<role>_frame` says "omitted" and its
+  /// coordinates are empty): carried through as omitted, never mapped.
+  bool omitted = false;
 };
 
 /// One muscle: its points in path order (origin, vias, insertion) and the other columns.

@@ -231,7 +231,7 @@ Computation compute(const Study& study) {
         std::vector<Eigen::Vector3d> attachments;
         for (const AtlasMuscle& muscle : atlas.muscles) {
           for (const AtlasPoint& point : muscle.points) {
-            if (point.body == bone.body) attachments.push_back(point.position);
+            if (point.body == bone.body && !point.omitted) attachments.push_back(point.position);
           }
         }
         const std::string units =

@@ -8,6 +8,7 @@
 
 #include <fmt/format.h>
 
+#include <limits>
 #include <map>
 #include <set>
 
@@ -63,6 +64,15 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
       for (std::size_t k = 1; k <= table.via_points; ++k) {
         for (const char* suffix : {"_x", "_y", "_z", "_body"}) known.insert(fmt::format("via{}{}", k, suffix));
       }
+      // A scaled table read back: its frame columns say where each point is, and are
+      // written afresh by the next scaling, so they are not passed through.
+      for (const auto& [key, index] : column) {
+        const bool frame = key.size() > 6 && key.compare(key.size() - 6, 6, "_frame") == 0;
+        if (frame && (key == "origin_frame" || key == "insertion_frame" ||
+                      known.count(key.substr(0, key.size() - 6) + "_x") != 0)) {
+          known.insert(key);
+        }
+      }
       for (std::size_t c = 0; c < header.size(); ++c) {
         if (known.count(lowercase(header[c])) == 0) {
           table.extra_columns.push_back(header[c]);
@@ -97,6 +107,21 @@ AtlasTable parseAtlasCsv(std::string_view text, const std::string& origin, std::
       if (p.body.empty()) {
         throw ParseError(origin, line_number, fmt::format("muscle '{}': {} has no body ('{}' is empty)", muscle.name, role,
                                                           header[column[body_column]]));
+      }
+      const auto frame = column.find(prefix + "frame");
+      if (frame != column.end() && trim(fields[frame->second]) == "omitted") {
+        for (int k = 0; k < 3; ++k) {
+          const std::size_t c = column[prefix + static_cast<char>('x' + k)];
+          if (!trim(fields[c]).empty()) {
+            throw ParseError(origin, line_number,
+                             fmt::format("muscle '{}': {} is 'omitted' but {} holds '{}'; an omitted point has no "
+                                         "coordinates",
+                                         muscle.name, header[frame->second], header[c], text::printable(fields[c])));
+          }
+        }
+        p.omitted = true;
+        p.position.setConstant(std::numeric_limits<double>::quiet_NaN());
+        return p;
       }
       for (int k = 0; k < 3; ++k) {
         const std::string key = prefix + static_cast<char>('x' + k);

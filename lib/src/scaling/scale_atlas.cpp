@@ -56,7 +56,7 @@ void checkAtlasSpread(const AtlasTable& atlas, const std::map<std::string, BoneM
     std::vector<Eigen::Vector3d> points;
     for (const AtlasMuscle& muscle : atlas.muscles) {
       for (const AtlasPoint& point : muscle.points) {
-        if (point.body == body) points.push_back(point.position);
+        if (point.body == body && !point.omitted) points.push_back(point.position);
       }
     }
     const double landmark_radius = std::sqrt(mapping.fiducials.variances.sum());
@@ -127,7 +127,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
   if (options.only_fitted) {
     const auto touches_fit = [&](const AtlasMuscle& muscle) {
       return std::any_of(muscle.points.begin(), muscle.points.end(),
-                         [&](const AtlasPoint& p) { return bones.count(p.body) != 0; });
+                         [&](const AtlasPoint& p) { return !p.omitted && bones.count(p.body) != 0; });
     };
     atlas.muscles.erase(std::remove_if(atlas.muscles.begin(), atlas.muscles.end(),
                                        [&](const AtlasMuscle& m) { return !touches_fit(m); }),
@@ -137,7 +137,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
   std::map<std::string, std::vector<std::string>> missing;
   for (const AtlasMuscle& muscle : atlas.muscles) {
     for (const AtlasPoint& point : muscle.points) {
-      if (bones.count(point.body) == 0) {
+      if (bones.count(point.body) == 0 && !point.omitted) {
         auto& list = missing[point.body];
         if (list.empty() || list.back() != muscle.name) list.push_back(muscle.name);
       }
@@ -157,8 +157,13 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
       p.specimen_body = point.body;
       p.subject_body = point.body;
       p.specimen = point.position;
-      const auto bone = bones.find(point.body);
-      if (bone == bones.end()) {
+      const auto bone = point.omitted ? bones.end() : bones.find(point.body);
+      if (point.omitted) {  // left out by the scaling that wrote the table
+        p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
+        p.predicted_error = std::numeric_limits<double>::quiet_NaN();
+        p.omitted = true;
+        out.mapped = false;
+      } else if (bone == bones.end()) {
         p.subject = point.position;
         p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
         p.predicted_error = std::numeric_limits<double>::quiet_NaN();
