@@ -1,5 +1,5 @@
 # One library per concern; dependencies point one way (the README shows the same map):
-#   core <- landmarks <- fit <- crossval <- scaling <- opensim (pugixml: .osim in and out)
+#   core <- landmarks <- fit <- crossval <- models (affine, TPS, auto) <- scaling <- opensim (pugixml)
 #                            <- simulation
 #                            <- meshio (assimp; VTK's XML reader for .vtp) <- registration (nanoflann: ICP)
 #                                                                          <- render (VTK, OSMesa;
@@ -75,9 +75,19 @@ osteoscale_module(crossval
   PRIVATE_DEPS fmt::fmt)
 target_include_directories(osteoscale_crossval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
 
+# The models of the specimen -> subject map beyond the similarity: affine, thin-plate
+# splines, and the choice among them by leave-one-out (docs/models.md).
+osteoscale_module(models
+  SOURCES src/models/point_model.cpp src/models/linear_smoothers.cpp src/models/model_selection.cpp
+  PUBLIC_DEPS osteoscale::crossval nlohmann_json::nlohmann_json
+  PRIVATE_DEPS fmt::fmt Threads::Threads)
+# OpenMP's simd pragma only (no runtime): the spline's kernel sum is a reduction the
+# compiler may then spread over vector lanes.
+target_compile_options(osteoscale_models PRIVATE $<$<CXX_COMPILER_ID:GNU,Clang>:-fopenmp-simd>)
+
 osteoscale_module(scaling
   SOURCES src/scaling/atlas_csv.cpp src/scaling/scale_atlas.cpp
-  PUBLIC_DEPS osteoscale::crossval
+  PUBLIC_DEPS osteoscale::models
   PRIVATE_DEPS fmt::fmt)
 
 # OpenSim models as atlases and the scaled model: pugixml for the element tree.

@@ -93,6 +93,15 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
 CentredMoments downdatedMoments(const CentredMoments& full, const Eigen::Vector3d& x, const Eigen::Vector3d& y,
                                 double w2);
 
+/// Fills a fold's error, distance and relative differences from its measured and
+/// predicted positions: for folds of other models (models.h).
+void completeFold(CrossValidationFold& fold);
+
+/// Completes a result whose folds hold their predictions and tre_factor2: each fold's
+/// predicted error from the other folds' distances (or the given FLE), the flags, and the
+/// summary. What leaveOneOut() does after its folds, for the other models (models.h).
+void summarizeFolds(CrossValidationResult& result);
+
 /// The same by n full refits with fitSimilarity(): the reference for tests and benchmarks.
 CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossValidationOptions& options = {});
 

@@ -29,7 +29,8 @@ CentredMoments requireFolds(const LandmarkPairs& pairs) {
   return moments;
 }
 
-/// Fills the fold's derived numbers from its prediction.
+}  // namespace
+
 void completeFold(CrossValidationFold& fold) {
   fold.error = fold.predicted - fold.measured;
   fold.distance = fold.error.norm();
@@ -38,6 +39,8 @@ void completeFold(CrossValidationFold& fold) {
                                                            : std::numeric_limits<double>::quiet_NaN();
   }
 }
+
+namespace {
 
 /// Mean, median, max and RMS of the finite ones of @p values, which are reordered (the
 /// median by selection, O(n)).
@@ -62,8 +65,9 @@ FoldStatistics statisticsOf(std::vector<double>& values) {
   return stats;
 }
 
-/// Flags outliers and fills the summary.
-void summarize(CrossValidationResult& result) {
+}  // namespace
+
+void summarizeFolds(CrossValidationResult& result) {
   CrossValidationSummary& summary = result.summary;
   const std::vector<CrossValidationFold>& folds = result.folds;
   summary.folds = static_cast<Eigen::Index>(folds.size());
@@ -112,6 +116,8 @@ void summarize(CrossValidationResult& result) {
     if (fold.flagged) ++summary.flagged_folds;
   }
 }
+
+namespace {
 
 /// Runs one fold's solve; a degenerate remaining configuration marks the fold instead of
 /// ending the cross-validation.
@@ -184,7 +190,7 @@ CrossValidationResult leaveOneOut(const LandmarkPairs& pairs, const CrossValidat
                  predictTreFromFre(m, xj, rms, options.fit.mode), treFactor2(m, xj));
     });
   }
-  summarize(result);
+  summarizeFolds(result);
   return result;
 }
 
@@ -209,7 +215,7 @@ CrossValidationResult leaveOneOutNaive(const LandmarkPairs& pairs, const CrossVa
     });
     result.folds.push_back(std::move(fold));
   }
-  summarize(result);
+  summarizeFolds(result);
   return result;
 }
 
