@@ -3,6 +3,8 @@
 
 #include "osteoscale/atomic_file.h"
 #include "osteoscale/crossval.h"
+#include "osteoscale/error.h"
+#include "osteoscale/models.h"
 #include "osteoscale/crossval_report.h"
 #include "osteoscale/report.h"
 
@@ -22,6 +24,7 @@ struct CrossValidationCommand {
   double flag_factor = 3.0;
   double flag_min = 1.0;
   double fle = 0.0;  // 0: measured by leave-one-out
+  std::string model = "similarity";
   FitArguments fit;
 
   void run() const {
@@ -32,7 +35,12 @@ struct CrossValidationCommand {
     options.flag_min_distance = flag_min;
     if (fle > 0.0) options.fle = fle;
     const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
-    const CrossValidationResult result = leaveOneOut(pairs, options);
+    const ModelKind kind = parseModelKind(model);
+    if (kind == ModelKind::TpsSurface) {
+      throw InvalidArgumentError("crossval has no meshes for tps-surface: use `fit --model tps-surface --refine surface`, "
+                                 "which cross-validates every model it fits");
+    }
+    const CrossValidationResult result = leaveOneOutModel(pairs, kind, options);
     // Everything is computed first, then written all or nothing.
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;
     if (!csv.empty()) outputs.emplace_back(csv, formatCrossValidationCsv(result));
@@ -64,6 +72,8 @@ Action addCrossValidationCommand(CLI::App& app) {
                   "... and exceeds this distance in mm (errors below picking precision are never flagged)")
       ->check(finiteNumber(0.0))
       ->default_str("1");
+  sub->add_option("--model", command->model, "The model each fold fits: similarity, affine or tps (docs/models.md)")
+      ->check(CLI::IsMember({"similarity", "affine", "tps"}));
   sub->add_option("--csv", command->csv, "Write one row per landmark as CSV");
   sub->add_option("--json", command->json, "Write the folds and summary as JSON");
   sub->add_option("--markdown", command->markdown, "Write a Markdown table laid out like Challis (1995) Table 1");

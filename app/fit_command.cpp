@@ -7,11 +7,13 @@
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh_io.h"
+#include "osteoscale/models.h"
 #include "osteoscale/registration.h"
 #include "osteoscale/report.h"
 
 #include <iostream>
 #include <memory>
+#include <optional>
 
 namespace osteoscale::cli {
 
@@ -27,6 +29,7 @@ struct FitCommand {
   std::string refine;  // "" or "surface"
   SurfaceRefinementOptions refinement;
   double fle = 0.0;  // 0: measured by leave-one-out
+  std::string model = "similarity";
 
   /// The FLE of the predicted error, into the fit JSON: the user's, or leave-one-out's
   /// when the landmarks allow one (docs/math.md, "Predicted error").
@@ -47,32 +50,48 @@ struct FitCommand {
     const FitOptions options = fit.toOptions();
     const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
     const FitProvenance provenance{source, target};
-    if (refine.empty()) {
-      if (!source_mesh.empty() || !target_mesh.empty()) {
-        throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
-      }
-      const FitResult result = fitSimilarity(pairs, options);
-      nlohmann::json out = fitToJson(result, provenance);
-      addErrorFle(out, pairs, options);
-      if (!json.empty()) writeFileAtomically(json, formatJson(out));
-      std::cout << formatFitSummary(result, provenance);
-      if (!json.empty()) std::cout << "wrote " << json << "\n";
-      return;
+    if (refine.empty() && (!source_mesh.empty() || !target_mesh.empty())) {
+      throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
     }
-    if (source_mesh.empty() || target_mesh.empty()) {
+    if (!refine.empty() && (source_mesh.empty() || target_mesh.empty())) {
       throw InvalidArgumentError("--refine surface needs both meshes: --source-mesh and --target-mesh");
     }
-    const TriangleMesh specimen = readMesh(source_mesh, fit.sourceUnit());
-    const TriangleMesh subject = readMesh(target_mesh, fit.targetUnit());
-    printWarnings(specimen.warnings);
-    printWarnings(subject.warnings);
-    const SurfaceRefinement refined = refineBySurface(pairs, specimen, subject, options, refinement);
-    nlohmann::json out = fitToJson(refined.fit, provenance);
-    addSurfaceRefinement(out, refined);
+    const std::optional<ModelKind> kind = model == "auto" ? std::nullopt : std::optional(parseModelKind(model));
+    if (kind == ModelKind::TpsSurface && refine.empty()) {
+      throw InvalidArgumentError("--model tps-surface is driven by the surface refinement: give --refine surface and both meshes");
+    }
+    std::optional<TriangleMesh> specimen, subject;
+    std::optional<SurfaceRefinement> refined;
+    if (!refine.empty()) {
+      specimen = readMesh(source_mesh, fit.sourceUnit());
+      subject = readMesh(target_mesh, fit.targetUnit());
+      printWarnings(specimen->warnings);
+      printWarnings(subject->warnings);
+      refined = refineBySurface(pairs, *specimen, *subject, options, refinement);
+    }
+    const FitResult result = refined ? refined->fit : fitSimilarity(pairs, options);
+    nlohmann::json out = fitToJson(result, provenance);
+    if (refined) addSurfaceRefinement(out, *refined);
     addErrorFle(out, pairs, options);
+    std::optional<ModelSelection> models;
+    if (kind != ModelKind::Similarity) {
+      ModelSelectionOptions select;
+      select.model = kind;
+      select.crossval.fit = options;
+      if (fle > 0.0) select.crossval.fle = fle;
+      std::optional<LandmarkPairs> surface;
+      if (refined) surface = surfaceCorrespondences(*refined, *specimen, *subject);
+      select.surface_pairs = surface ? &*surface : nullptr;
+      models = selectModel(pairs, result, select);
+      addModelSelection(out, *models);
+    }
     if (!json.empty()) writeFileAtomically(json, formatJson(out));
-    std::cout << formatFitSummary(refined.fit, provenance) << formatSurfaceRefinement(refined);
-    for (const std::string& warning : refined.warnings) std::cout << "warning: " << warning << "\n";
+    std::cout << formatFitSummary(result, provenance);
+    if (refined) std::cout << formatSurfaceRefinement(*refined);
+    if (models) std::cout << formatModelSelection(*models);
+    if (refined) {
+      for (const std::string& warning : refined->warnings) std::cout << "warning: " << warning << "\n";
+    }
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }
 };
@@ -92,6 +111,10 @@ Action addFitCommand(CLI::App& app) {
                   "RMS landmark picking error, mm, for the predicted errors of `scale`; default: measured by "
                   "leave-one-out")
       ->check(finiteNumber(0.0, false));
+  sub->add_option("--model", command->model,
+                  "The map: similarity (default), affine, tps, tps-surface (with --refine surface), or auto: the "
+                  "model leave-one-out finds best, a simpler one unless the gain is clear (docs/models.md)")
+      ->check(CLI::IsMember({"similarity", "affine", "tps", "tps-surface", "auto"}));
   sub->add_option("--refine", command->refine, "Refine the landmark fit by the bone surfaces: surface")
       ->check(CLI::IsMember({"surface"}));
   sub->add_option("--source-mesh", command->source_mesh, "Specimen mesh, in the source landmarks' frame and unit")

@@ -98,15 +98,16 @@ struct TransformCommand {
 
   void run() const {
     checkOutputsAreNotInputs({output}, {input, fit});
-    const SimilarityTransform transform = readFitJson(fit);
+    const PointModel model = readPointModel(fit);
     LandmarkSet set = readLandmarks(input, std::nullopt, optionalUnit(units));
     for (Landmark& landmark : set.landmarks) {
-      if (landmark.position.allFinite()) landmark.position = transform.apply(landmark.position);
+      if (landmark.position.allFinite()) landmark.position = model.apply(landmark.position);
     }
     if (noise > 0.0) set = addNoise(set, noise, seed);
     const LengthUnit unit = output_units.empty() ? set.file_unit : parseLengthUnit(output_units);
     writeLandmarks(output, set, std::nullopt, unit);
-    std::cout << fmt::format("wrote {} ({} landmarks mapped by {}{}, in {})\n", output, set.landmarks.size(), fit,
+    std::cout << fmt::format("wrote {} ({} landmarks mapped by {} ({}){}, in {})\n", output, set.landmarks.size(), fit,
+                             modelKindName(model.kind),
                              noise > 0.0 ? fmt::format(", Gaussian noise sigma {:g} mm per axis, seed {}", noise, seed)
                                          : std::string(),
                              unitName(unit));

@@ -54,15 +54,16 @@ struct MeshTransformCommand {
 
   void run() const {
     checkOutputsAreNotInputs({output}, {mesh, fit});
-    const SimilarityTransform transform = readFitJson(fit);
+    const PointModel model = readPointModel(fit);
     const TriangleMesh input = readMesh(mesh, optionalUnit(units));
     printWarnings(input.warnings);
-    const TriangleMesh mapped = transformMesh(input, transform);
+    const TriangleMesh mapped =
+        mapMesh(input, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored());
     const LengthUnit unit = output_units.empty() ? input.file_unit : parseLengthUnit(output_units);
     writeMesh(output, mapped, unit);
-    std::cout << fmt::format("wrote {} ({} vertices, {} faces, in {}; det R = {:+.0f}{})\n", output,
-                             mapped.vertexCount(), mapped.faceCount(), unitName(unit), transform.determinant(),
-                             transform.determinant() < 0.0 ? ", winding reversed to keep normals outward" : "");
+    std::cout << fmt::format("wrote {} ({} vertices, {} faces, in {}; {} model, det of its linear part {:+.4g}{})\n",
+                             output, mapped.vertexCount(), mapped.faceCount(), unitName(unit), modelKindName(model.kind),
+                             model.determinant(), model.mirrored() ? ", winding reversed to keep normals outward" : "");
   }
 };
 

@@ -81,9 +81,15 @@ struct ScaleCommand {
     std::cout << fmt::format("scaled {} muscles of {}: {} of {} points mapped with {} bone fit(s)\n",
                              scaled.muscles.size(), atlas, mapped_points, points, bones.size());
     for (const auto& [body, mapping] : bones) {
-      std::cout << fmt::format("  {}: s = {:.6f}, det R = {:+.0f}{}, fit RMS {:.3f} mm, FLE {:.3f} mm\n", body,
-                               mapping.transform.scale, mapping.transform.determinant(),
-                               mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.rms, mapping.fle);
+      if (mapping.model.kind == ModelKind::Similarity) {
+        std::cout << fmt::format("  {}: s = {:.6f}, det R = {:+.0f}{}, fit RMS {:.3f} mm, FLE {:.3f} mm\n", body,
+                                 mapping.transform.scale, mapping.transform.determinant(),
+                                 mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.rms, mapping.fle);
+      } else {
+        std::cout << fmt::format("  {}: {} model, det of its linear part {:+.4f}{}, predicted-error FLE {:.3f} mm\n", body,
+                                 modelKindName(mapping.model.kind), mapping.model.determinant(),
+                                 mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.error_fle);
+      }
     }
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);

@@ -11,6 +11,7 @@
 #include <Eigen/Core>
 
 #include <memory>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -78,6 +79,11 @@ TriangleMesh mergeMeshes(const std::vector<TriangleMesh>& parts);
 /// Maps every vertex by @p transform. A mirror (det R = -1) would turn the surface
 /// inside out, so the winding of every face is reversed to keep normals outward.
 TriangleMesh transformMesh(const TriangleMesh& mesh, const SimilarityTransform& transform);
+
+/// Maps every vertex by @p map (any model's apply: an affine map, a thin-plate spline),
+/// and reverses the winding when @p mirrored, as transformMesh() does.
+TriangleMesh mapMesh(const TriangleMesh& mesh, const std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>& map,
+                     bool mirrored);
 
 /// The closest point on triangle (a, b, c) to p (Ericson 2005, Real-Time Collision
 /// Detection, section 5.1.5).

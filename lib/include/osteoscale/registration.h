@@ -76,6 +76,14 @@ struct SurfaceRefinement {
 SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
                                   const FitOptions& fit_options, const SurfaceRefinementOptions& options = {});
 
+/// Dense correspondences for a surface-driven thin-plate spline (models.h, tps-surface):
+/// about @p count specimen vertices, taken by a fixed stride, each paired with its exact
+/// closest point on the subject surface under the refined fit. The farthest 10 % are
+/// left out, as the refinement trims them: a cut shaft or a scan's hole has no partner.
+/// The pairs' names are "surface<k>"; all weigh 1.
+LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
+                                     const TriangleMesh& target, std::size_t count = 200);
+
 /// Adds the refinement to a fit's JSON (fitToJson() of refinement.fit): `surface`
 /// {before, after: {mean, rms, p95, max}, iterations, converged, inlier_fraction,
 /// proper_mean, mirror_mean (Allow mode), landmark_fit: {scale, rms}}, and to every entry

@@ -35,6 +35,10 @@ SimilarityTransform transformFromFitJson(const nlohmann::json& fit, const std::s
 /// Reads a fit JSON file; see transformFromFitJson(). @throws IoError, ParseError
 SimilarityTransform readFitJson(const std::string& path);
 
+/// The model a fit JSON names (`model`: similarity when absent, affine, tps,
+/// tps-surface), for `mesh transform` and `landmarks transform`. @throws IoError, ParseError
+PointModel readPointModel(const std::string& path);
+
 /// The mapping of one bone from a fit JSON: its transform and its `error_model`
 /// (landmark configuration and FLE), for predicted TRE. @throws IoError, ParseError
 BoneMapping readBoneMapping(const std::string& path);

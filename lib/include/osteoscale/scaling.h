@@ -11,6 +11,7 @@
 /// they are. The unit is stated by a `# unit: m` line or declared.
 
 #include "osteoscale/error_prediction.h"
+#include "osteoscale/models.h"
 #include "osteoscale/fit.h"
 #include "osteoscale/units.h"
 
@@ -62,8 +63,11 @@ AtlasTable readAtlasCsv(const std::filesystem::path& path, std::optional<LengthU
 /// What the mapping of one bone needs: its transform, whether it mirrors, and the error
 /// model for predicted TRE (the source-side fiducial configuration and an FLE estimate).
 struct BoneMapping {
-  SimilarityTransform transform;  ///< specimen bone frame -> subject bone frame
-  bool mirrored = false;
+  SimilarityTransform transform;  ///< the similarity fit, specimen bone frame -> subject bone frame
+  /// The map the points go through: the similarity above, or the model a fit chose
+  /// (models.h: affine, thin-plate spline).
+  PointModel model;
+  bool mirrored = false;  ///< the model's linear part has det < 0
   FiducialConfiguration fiducials;
   double fle = 0.0;  ///< RMS fiducial localisation error, mm (estimated from the fit residual)
   /// The FLE of the predicted error, mm (docs/math.md, "Predicted error"): measured by
@@ -74,6 +78,14 @@ struct BoneMapping {
 
   /// From a fit: its transform, and its landmarks' configuration and residual.
   static BoneMapping fromFit(const FitResult& fit);
+
+  /// @p x through the bone's map: the similarity `transform` (with the FWM error of
+  /// `fiducials`), or `model` when it is another kind.
+  Eigen::Vector3d apply(const Eigen::Vector3d& x) const;
+  /// (TRE / FLE)^2 at specimen point @p x (PointModel::treFactor2()).
+  double treFactor2(const Eigen::Vector3d& x) const;
+  /// The map's linear part: s R, or the model's.
+  Eigen::Matrix3d linearPart() const;
 };
 
 /// Side-marker relabelling applied to names on a mirror: whole tokens (separated by

@@ -5,6 +5,7 @@
 /// keys are errors, so a typo never passes silently.
 
 #include "osteoscale/fit.h"
+#include "osteoscale/models.h"
 #include "osteoscale/landmark_rules.h"
 #include "osteoscale/scaling.h"
 
@@ -40,6 +41,9 @@ struct StudyBone {
   /// `refine = "surface"`: the landmark fit refined by the two bones' meshes
   /// (docs/registration.md); both sides need a mesh.
   bool refine_surface = false;
+  /// `model = ...` (docs/models.md): similarity (the default), affine, tps, tps-surface
+  /// (needs refine = "surface"), or auto (std::nullopt: chosen by leave-one-out).
+  std::optional<ModelKind> model = ModelKind::Similarity;
 };
 
 struct Study {

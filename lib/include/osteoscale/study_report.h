@@ -5,6 +5,7 @@
 
 #include "osteoscale/report.h"
 #include "osteoscale/crossval.h"
+#include "osteoscale/models.h"
 
 #include <filesystem>
 #include <optional>
@@ -18,8 +19,11 @@ struct BoneReport {
   std::string body;
   FitResult fit;
   FitProvenance provenance;
-  std::optional<CrossValidationResult> crossval;
+  std::optional<CrossValidationResult> crossval;  ///< the chosen model's
   std::string crossval_note;  ///< why there is no cross-validation, when there is none
+  /// When the study asks for another model than the similarity, or auto: every model's
+  /// leave-one-out and the choice (models.h).
+  std::optional<ModelSelection> models;
   /// Captions and image files, relative to the report's folder.
   std::vector<std::pair<std::string, std::filesystem::path>> images;
 };

@@ -35,6 +35,9 @@ struct BoneImageData {
   const TriangleMesh* specimen_mesh = nullptr;  ///< may be null: no mesh
   const TriangleMesh* subject_mesh = nullptr;   ///< may be null: no mesh
   const FitResult* fit = nullptr;
+  /// The map the specimen goes through: the fit's similarity when null, else the model
+  /// the fit chose (affine, thin-plate spline).
+  const PointModel* model = nullptr;
   const CrossValidationResult* crossval = nullptr;  ///< may be null: too few landmarks
   std::vector<ViewSpec> views;                      ///< the panels, e.g. summaryViews()
 };

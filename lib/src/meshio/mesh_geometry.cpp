@@ -169,9 +169,14 @@ TriangleMesh mergeMeshes(const std::vector<TriangleMesh>& parts) {
 }
 
 TriangleMesh transformMesh(const TriangleMesh& mesh, const SimilarityTransform& transform) {
+  return mapMesh(mesh, [&](const Eigen::Matrix3Xd& v) { return transform.apply(v); }, transform.determinant() < 0.0);
+}
+
+TriangleMesh mapMesh(const TriangleMesh& mesh, const std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>& map,
+                     bool mirrored) {
   TriangleMesh out = mesh;
-  out.vertices = transform.apply(mesh.vertices);
-  if (transform.determinant() < 0.0) out.faces.row(1).swap(out.faces.row(2));  // keep normals outward
+  out.vertices = map(mesh.vertices);
+  if (mirrored) out.faces.row(1).swap(out.faces.row(2));  // keep normals outward
   return out;
 }
 

@@ -21,7 +21,7 @@ const double kMmPerMetre = millimetresPer(LengthUnit::Metre);
 
 /// OpenSim's metres through the fit, which works in mm.
 Eigen::Vector3d mapMetres(const BoneMapping& bone, const Eigen::Vector3d& metres) {
-  return bone.transform.apply(Eigen::Vector3d(kMmPerMetre * metres)) / kMmPerMetre;
+  return bone.apply(Eigen::Vector3d(kMmPerMetre * metres)) / kMmPerMetre;
 }
 
 std::string fullPrecision(const double* values, std::size_t count) {
@@ -69,7 +69,9 @@ void mapMovingPoint(pugi::xml_node point, const OsimPathPoint& parsed, const Bon
                                              what));
     }
   }
-  const Eigen::Matrix3d A = bone.transform.scale * bone.transform.rotation;
+  // The model's linear part: a spline mixes the axes as its affine part does (and more,
+  // between knots, where the mapped samples are interpolated as the input's are).
+  const Eigen::Matrix3d A = bone.linearPart();
   const char* holders[] = {"x_location", "y_location", "z_location"};
   for (int k = 0; k < 3; ++k) {
     const OsimFunction& f = parsed.moving[k];

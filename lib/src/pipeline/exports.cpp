@@ -45,7 +45,7 @@ std::string landmarkErrors(const BoneExport& bone, const std::string& name) {
   return text.empty() ? "not fitted" : text;
 }
 
-LandmarkSet withErrors(const BoneExport& bone, const LandmarkSet& set, const SimilarityTransform* map) {
+LandmarkSet withErrors(const BoneExport& bone, const LandmarkSet& set, const PointModel* map) {
   LandmarkSet out = set;
   for (Landmark& landmark : out.landmarks) {
     if (map != nullptr && landmark.position.allFinite()) landmark.position = map->apply(landmark.position);
@@ -97,9 +97,11 @@ std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<Bon
     write(bone.body + "_subject_landmarks.mrk.json",
           formatSlicerJson(withErrors(bone, *bone.subject_landmarks, nullptr), LengthUnit::Millimetre));
     write(bone.body + "_specimen_landmarks_mapped.mrk.json",
-          formatSlicerJson(withErrors(bone, *bone.specimen_landmarks, &bone.fit->transform), LengthUnit::Millimetre));
+          formatSlicerJson(withErrors(bone, *bone.specimen_landmarks, bone.model), LengthUnit::Millimetre));
     if (bone.specimen_mesh != nullptr) {
-      const TriangleMesh mapped = transformMesh(*bone.specimen_mesh, bone.fit->transform);
+      const PointModel& model = *bone.model;
+      const TriangleMesh mapped =
+          mapMesh(*bone.specimen_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored());
       for (const char* extension : {".vtp", ".stl"}) {
         const fs::path name = bone.body + "_specimen_mapped" + extension;
         writeMesh(folder / name, mapped, bone.subject_unit);

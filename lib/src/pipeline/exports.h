@@ -18,6 +18,7 @@ struct BoneExport {
   const LandmarkSet* specimen_landmarks = nullptr;
   const LandmarkSet* subject_landmarks = nullptr;
   const FitResult* fit = nullptr;
+  const PointModel* model = nullptr;                ///< the map the specimen goes through
   const CrossValidationResult* crossval = nullptr;  ///< may be null
   const TriangleMesh* specimen_mesh = nullptr;      ///< may be null
   LengthUnit subject_unit = LengthUnit::Millimetre;

@@ -104,6 +104,7 @@ struct BoneWork {
   LoadedSide specimen, subject;
   LandmarkPairs pairs;  ///< the two sides matched by name, once
   std::optional<SurfaceRefinement> refinement;
+  std::optional<ModelSelection> models;  ///< when the study asks for another model than the similarity, or auto
   BoneReport report;
   BoneMapping mapping;
 };
@@ -158,6 +159,7 @@ BoneImageData imageDataOf(const BoneWork& w) {
   data.specimen_mesh = w.specimen.mesh ? &*w.specimen.mesh : nullptr;
   data.subject_mesh = w.subject.mesh ? &*w.subject.mesh : nullptr;
   data.fit = &w.report.fit;
+  data.model = &w.mapping.model;
   data.crossval = w.report.crossval ? &*w.report.crossval : nullptr;
   std::optional<AnatomicalFrame> frame;
   const BoneSource& subject = w.bone->subject;
@@ -273,6 +275,31 @@ Computation compute(const Study& study) {
     // The attachments' predicted errors take the FLE that leave-one-out measured.
     w.mapping.error_fle = w.report.crossval->fle;
     w.mapping.error_fle_source = w.report.crossval->fle_source;
+    if (w.bone->model != ModelKind::Similarity) {
+      // Another model, or auto: each model's leave-one-out, and the choice (docs/models.md).
+      std::optional<LandmarkPairs> surface;
+      if (w.refinement) surface = surfaceCorrespondences(*w.refinement, *w.specimen.bone, *w.subject.bone);
+      ModelSelectionOptions options;
+      options.model = w.bone->model;
+      options.crossval = cv;
+      options.surface_pairs = surface ? &*surface : nullptr;
+      w.models = selectModel(w.pairs, w.report.fit, options);
+      const ModelCandidate& chosen = w.models->choice();
+      w.mapping.model = chosen.model;
+      w.mapping.mirrored = chosen.model.mirrored();
+      w.mapping.model.fiducials = w.mapping.fiducials;
+      if (chosen.kind != ModelKind::Similarity) {
+        w.report.crossval = chosen.crossval;  // the report's folds are the chosen model's
+        w.mapping.error_fle = chosen.crossval.fle;
+        w.mapping.error_fle_source = chosen.crossval.fle_source;
+        if (chosen.model.mirrored() != w.report.fit.mirrored) {
+          c.warnings.push_back(fmt::format("{}: the {} model {} while the similarity {}", w.bone->body,
+                                           modelKindName(chosen.kind), chosen.model.mirrored() ? "mirrors" : "does not mirror",
+                                           w.report.fit.mirrored ? "does" : "does not"));
+        }
+      }
+      w.report.models = w.models;
+    }
     mappings[w.bone->body] = w.mapping;
     for (const CrossValidationFold& fold : w.report.crossval->folds) {
       if (fold.flagged) {
@@ -340,7 +367,9 @@ void writeScaledModel(const OsimModel& model, const Study& study, const Computat
       const fs::path found = findGeometryFile(study.atlas, geometry.file);
       if (found.empty()) break;
       const std::string name = fs::path(geometry.file).stem().string() + "_mapped.vtp";
-      mapped.emplace_back(name, transformMesh(readMesh(found), w.mapping.transform));
+      const PointModel& model = w.mapping.model;
+      mapped.emplace_back(name, mapMesh(readMesh(found), [&](const Eigen::Matrix3Xd& v) { return model.apply(v); },
+                                        model.mirrored()));
     }
     if (mapped.size() != body->geometry.size()) {
       warnings.push_back(fmt::format("model: body '{}' keeps its geometry names, as not all of its meshes were found",
@@ -392,10 +421,21 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     nlohmann::json fit_json = fitToJson(w.report.fit, w.report.provenance);
     if (w.refinement) addSurfaceRefinement(fit_json, *w.refinement);
     if (w.report.crossval) addPredictionFle(fit_json, w.report.crossval->fle, w.report.crossval->fle_source);
+    if (w.models) addModelSelection(fit_json, *w.models);
     writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fit_json));
     writeFileAtomically(out / "fits" / (body + ".txt"),
                         formatFitSummary(w.report.fit, w.report.provenance) +
-                            (w.refinement ? formatSurfaceRefinement(*w.refinement) : std::string()));
+                            (w.refinement ? formatSurfaceRefinement(*w.refinement) : std::string()) +
+                            (w.models ? formatModelSelection(*w.models) : std::string()));
+    if (w.models) {
+      // Every model's folds beside the chosen one's (crossval/<bone>.*).
+      for (const ModelCandidate& candidate : w.models->candidates) {
+        if (!candidate.available || candidate.crossval.folds.empty()) continue;
+        const std::string stem = (out / "crossval" / (body + "." + std::string(modelKindName(candidate.kind)))).string();
+        writeFileAtomically(stem + ".json", formatJson(crossValidationToJson(candidate.crossval)));
+        writeFileAtomically(stem + ".csv", formatCrossValidationCsv(candidate.crossval));
+      }
+    }
     if (w.report.crossval) {
       const std::string stem = (out / "crossval" / body).string();
       writeFileAtomically(stem + ".csv", formatCrossValidationCsv(*w.report.crossval));
@@ -408,7 +448,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   writeFileAtomically(out / "atlas" / "scaled.json", formatJson(scaledAtlasToJson(scaled)));
   std::vector<detail::BoneExport> exports;
   for (const BoneWork& w : work) {
-    exports.push_back({w.bone->body, &w.specimen.landmarks, &w.subject.landmarks, &w.report.fit,
+    exports.push_back({w.bone->body, &w.specimen.landmarks, &w.subject.landmarks, &w.report.fit, &w.mapping.model,
                        w.report.crossval ? &*w.report.crossval : nullptr, w.specimen.mesh ? &*w.specimen.mesh : nullptr,
                        w.subject.landmarks.file_unit});
   }
@@ -453,6 +493,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     const FitResult& f = w.report.fit;
     summary += fmt::format("  {}: s = {:.4f}, det R = {:+.0f}{}, RMS {:.2f} mm over {} landmarks", w.bone->body,
                            f.transform.scale, f.transform.determinant(), f.mirrored ? " (mirror)" : "", f.rms, f.usedLandmarks());
+    if (w.models) summary += fmt::format("; model {}", modelKindName(w.models->choice().kind));
     if (w.report.crossval) {
       summary += fmt::format("; leave-one-out median {:.2f} mm, max {:.2f} mm", w.report.crossval->summary.distance.median,
                              w.report.crossval->summary.distance.max);

@@ -259,7 +259,10 @@ Study parseStudy(std::string_view text, const fs::path& path) {
       const std::string fit_path = "fit." + body;
       const nlohmann::json& fit = root["fit"][body];
       if (!fit.is_object()) doc.fail(fit_path, "must be a table");
-      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine"});
+      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine", "model"});
+      const std::string model = stringAt(doc, fit, fit_path, "model", false, "similarity");
+      bone.model = model == "auto" ? std::nullopt
+                                   : std::optional<ModelKind>(parsed(doc, fit_path + ".model", [&] { return parseModelKind(model); }));
       const std::string refine = stringAt(doc, fit, fit_path, "refine", false, "none");
       if (refine != "none" && refine != "surface") {
         doc.fail(fit_path + ".refine", fmt::format("'{}' is neither surface nor none", refine));
@@ -271,6 +274,9 @@ Study parseStudy(std::string_view text, const fs::path& path) {
       bone.fit.mode = parsed(doc, fit_path + ".mode", [&] { return parseFitMode(mode); });
       bone.fit.reflection = parsed(doc, fit_path + ".reflection", [&] { return parseReflectionMode(reflection); });
       bone.fit.mirror_plane = parsed(doc, fit_path + ".mirror_plane", [&] { return parseMirrorPlane(plane); });
+      if (bone.model == ModelKind::TpsSurface && !bone.refine_surface) {
+        doc.fail(fit_path + ".model", "tps-surface is driven by the surface refinement's correspondences: add refine = \"surface\"");
+      }
     }
     study.bones.push_back(bone);
   }

@@ -391,6 +391,35 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   return result;
 }
 
+LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
+                                     const TriangleMesh& target, std::size_t count) {
+  const NearestSurface target_surface(target);
+  const SimilarityTransform& t = refinement.fit.transform;
+  const std::vector<Eigen::Index> picked = strideSample(source.vertexCount(), count);
+  std::vector<std::pair<double, Eigen::Index>> by_distance;
+  Eigen::Matrix3Xd closest(3, static_cast<Eigen::Index>(picked.size()));
+  for (std::size_t k = 0; k < picked.size(); ++k) {
+    const Eigen::Vector3d p = t.apply(Eigen::Vector3d(source.vertices.col(picked[k])));
+    closest.col(static_cast<Eigen::Index>(k)) = target_surface.exactClosest(p);
+    by_distance.emplace_back((closest.col(static_cast<Eigen::Index>(k)) - p).norm(), static_cast<Eigen::Index>(k));
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  by_distance.resize(static_cast<std::size_t>(0.9 * static_cast<double>(by_distance.size())));
+  std::sort(by_distance.begin(), by_distance.end(), [](const auto& a, const auto& b) { return a.second < b.second; });
+  LandmarkPairs pairs;
+  const auto n = static_cast<Eigen::Index>(by_distance.size());
+  pairs.source.resize(3, n);
+  pairs.target.resize(3, n);
+  pairs.weights = Eigen::VectorXd::Ones(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const Eigen::Index k = by_distance[static_cast<std::size_t>(i)].second;
+    pairs.source.col(i) = source.vertices.col(picked[static_cast<std::size_t>(k)]);
+    pairs.target.col(i) = closest.col(k);
+    pairs.names.push_back(fmt::format("surface{}", i + 1));
+  }
+  return pairs;
+}
+
 }  // namespace osteoscale
 
 namespace osteoscale {

@@ -19,7 +19,7 @@ double markerRadius(const TriangleMesh& mesh, double fraction = 0.01) {
   return std::max(0.5, fraction * extent.maxCoeff());
 }
 
-MarkerLayer markersOf(const LandmarkSet& set, const SimilarityTransform* map, Rgb color, MarkerLayer::Shape shape,
+MarkerLayer markersOf(const LandmarkSet& set, const PointModel* map, Rgb color, MarkerLayer::Shape shape,
                       double radius, bool labels) {
   MarkerLayer layer;
   layer.color = color;
@@ -94,10 +94,14 @@ std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, 
 
 Scene overlayScene(const BoneImageData& bone) {
   const FitResult& fit = *bone.fit;
+  const PointModel model = bone.model ? *bone.model : PointModel::fromSimilarity(fit);
   Scene scene;
-  scene.title = fmt::format("{}: specimen mapped onto subject", bone.body);
+  scene.title = fmt::format("{}: specimen mapped onto subject{}", bone.body,
+                            model.kind == ModelKind::Similarity ? "" : fmt::format(" ({})", modelKindName(model.kind)));
   std::optional<TriangleMesh> mapped;
-  if (bone.specimen_mesh) mapped = transformMesh(*bone.specimen_mesh, fit.transform);
+  if (bone.specimen_mesh) {
+    mapped = mapMesh(*bone.specimen_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored());
+  }
   if (bone.subject_mesh) {
     MeshLayer subject{*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0, {}};
     if (mapped) {
@@ -119,7 +123,7 @@ Scene overlayScene(const BoneImageData& bone) {
   const double r = (bone.subject_mesh ? markerRadius(*bone.subject_mesh) : 3.0);
   scene.markers.push_back(markersOf(*bone.subject_landmarks, nullptr, {0.85, 0.1, 0.1}, MarkerLayer::Shape::Sphere, r, true));
   scene.markers.push_back(
-      markersOf(*bone.specimen_landmarks, &fit.transform, {0.1, 0.3, 0.95}, MarkerLayer::Shape::Cube, 0.8 * r, false));
+      markersOf(*bone.specimen_landmarks, &model, {0.1, 0.3, 0.95}, MarkerLayer::Shape::Cube, 0.8 * r, false));
   SegmentLayer residuals;
   residuals.color = {0.05, 0.05, 0.05};
   residuals.width = 3.0;
@@ -127,7 +131,7 @@ Scene overlayScene(const BoneImageData& bone) {
   for (const Landmark& s : bone.specimen_landmarks->landmarks) {
     const Landmark* t = bone.subject_landmarks->find(s.name);
     if (t == nullptr || !s.position.allFinite() || !t->position.allFinite()) continue;
-    from.push_back(fit.transform.apply(s.position));
+    from.push_back(model.apply(s.position));
     to.push_back(t->position);
   }
   residuals.from.resize(3, static_cast<Eigen::Index>(from.size()));

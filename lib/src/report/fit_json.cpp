@@ -165,12 +165,14 @@ BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
   const nlohmann::json fit = parseJsonInput(text, path);
   BoneMapping mapping;
   mapping.transform = transformFromFitJson(fit, path);
-  mapping.mirrored = mapping.transform.determinant() < 0.0;
+  mapping.model = pointModelFromFitJson(fit, mapping.transform, path);
+  mapping.mirrored = mapping.model.mirrored();
   mapping.rms = fit.contains("rms") ? finiteNumber(fit["rms"], path, "rms") : std::numeric_limits<double>::quiet_NaN();
   if (!fit.contains("error_model") || fit["error_model"].is_null()) {
     // A transform without landmarks behind it (e.g. a known truth): no error prediction.
     mapping.fle = std::numeric_limits<double>::quiet_NaN();
     mapping.fiducials.count = 1;
+    mapping.model.fiducials = mapping.fiducials;
     return mapping;
   }
   const nlohmann::json& model = member(fit, "error_model", path);
@@ -199,7 +201,13 @@ BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
                                    ? model["prediction_fle_source"].get<std::string>()
                                    : std::string("given");
   }
+  mapping.model.fiducials = mapping.fiducials;
   return mapping;
+}
+
+PointModel readPointModel(const std::string& path) {
+  const nlohmann::json fit = parseJsonFile(path);
+  return pointModelFromFitJson(fit, transformFromFitJson(fit, path), path);
 }
 
 }  // namespace osteoscale

@@ -45,6 +45,21 @@ Table fitTable(const StudyReport& report) {
   return t;
 }
 
+Table modelTable(const ModelSelection& selection) {
+  Table t;
+  t.header = {"model", "leave-one-out median (mm)", "mean (mm)", "max (mm)", "chosen"};
+  for (const ModelCandidate& c : selection.candidates) {
+    if (!c.available) {
+      t.rows.push_back({std::string(modelKindName(c.kind)), "not available: " + c.reason, "", "", ""});
+    } else {
+      t.rows.push_back({std::string(modelKindName(c.kind)), cell(c.loo_median, 2), cell(c.loo_mean, 2),
+                        cell(c.loo_max, 2), c.chosen ? "chosen" : ""});
+    }
+    t.emphasised.push_back(c.chosen);
+  }
+  return t;
+}
+
 Table residualTable(const BoneReport& bone) {
   Table t;
   t.header = {"landmark", "weight", "dx (mm)", "dy (mm)", "dz (mm)", "distance (mm)"};
@@ -174,7 +189,8 @@ void walk(const StudyReport& report, const Writer& w) {
   w.heading(1, report.name);
   if (!report.description.empty()) w.paragraph(report.description);
   w.paragraph(fmt::format("Study file `{}`. All lengths in mm. Each muscle point is mapped with the least-squares "
-                          "similarity fit (Challis 1995) of the bone it lies on.",
+                          "similarity fit (Challis 1995) of the bone it lies on, or with the model its bone's fit "
+                          "names (affine, thin-plate spline).",
                           report.study_file));
   w.heading(2, "Warnings");
   w.list(report.warnings.empty() ? std::vector<std::string>{"none"} : report.warnings);
@@ -187,6 +203,19 @@ void walk(const StudyReport& report, const Writer& w) {
     for (const auto& [caption, path] : bone.images) w.image(caption, path);
     w.heading(3, "Residuals after the fit");
     w.table(residualTable(bone));
+    if (bone.models) {
+      const PointModel& chosen = bone.models->choice().model;
+      w.heading(3, "Model");
+      w.paragraph(fmt::format(
+          "The attachments are mapped with the {} model. Each model's leave-one-out distances below; {}.{} "
+          "(docs/models.md)",
+          modelKindName(chosen.kind), bone.models->rule,
+          chosen.kind == ModelKind::Tps || chosen.kind == ModelKind::TpsSurface
+              ? fmt::format(" Its thin-plate spline has {} centres and lambda {:.4g} mm, chosen by leave-one-out.",
+                            chosen.centres.cols(), chosen.lambda)
+              : std::string()));
+      w.table(modelTable(*bone.models));
+    }
     w.heading(3, "Leave-one-out cross-validation");
     if (bone.crossval) {
       w.paragraph("Each landmark left out in turn and predicted from a fit to the others, laid out like Challis "

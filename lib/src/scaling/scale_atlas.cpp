@@ -18,11 +18,26 @@ namespace osteoscale {
 BoneMapping BoneMapping::fromFit(const FitResult& fit) {
   BoneMapping mapping;
   mapping.transform = fit.transform;
+  mapping.model = PointModel::fromSimilarity(fit);
   mapping.mirrored = fit.mirrored;
   mapping.fiducials = FiducialConfiguration::fromSourceMoments(fit.moments);
   mapping.rms = fit.rms;
   mapping.fle = estimateFle(fit.rms, fit.usedLandmarks(), fit.options.mode);
   return mapping;
+}
+
+Eigen::Vector3d BoneMapping::apply(const Eigen::Vector3d& x) const {
+  return model.kind == ModelKind::Similarity ? transform.apply(x) : model.apply(x);
+}
+
+double BoneMapping::treFactor2(const Eigen::Vector3d& x) const {
+  if (model.kind != ModelKind::Similarity) return model.treFactor2(x);
+  const double factor = fiducials.predictTre(x, 1.0);
+  return factor * factor;
+}
+
+Eigen::Matrix3d BoneMapping::linearPart() const {
+  return model.kind == ModelKind::Similarity ? Eigen::Matrix3d(transform.scale * transform.rotation) : model.linearPart();
 }
 
 std::string ScaledPoint::frame() const {
@@ -171,12 +186,13 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
         out.mapped = false;
       } else {
         const BoneMapping& m = bone->second;
-        p.subject = m.transform.apply(point.position);
+        p.subject = m.apply(point.position);
         // FLE is measured in the subject frame; the configuration's shape ratio d/f is
         // the same in either frame, so the prediction is made at the specimen point.
-        p.predicted_tre = m.fiducials.predictTre(point.position, m.fle);
-        const double factor = m.fiducials.predictTre(point.position, 1.0);  // TRE / FLE
-        p.predicted_error = m.error_fle * std::sqrt(1.0 + factor * factor);
+        const double factor2 = m.treFactor2(point.position);  // (TRE / FLE)^2
+        const double tre_fle = m.model.kind == ModelKind::Similarity ? m.fle : m.error_fle;
+        p.predicted_tre = tre_fle * std::sqrt(factor2);
+        p.predicted_error = m.error_fle * std::sqrt(1.0 + factor2);
         p.mapped = true;
         if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
         mirror_states.insert(m.mirrored);
