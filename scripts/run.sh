@@ -4,6 +4,7 @@
 #   out/study-b  gait2392 right tibia and femur onto the VHF right leg
 #   out/study-c  known truth: the gait2392 leg under a stated similarity, 1 mm noise
 #   out/study-d  the VHF right tibia mirrored onto her own left tibia, surface-refined
+#   out/study-e  known truth beyond the similarity: a scaled, sheared and bent tibia
 # Each folder holds report.html (self-contained), report.md, summary.txt, fits/,
 # crossval/, atlas/ (the scaled atlas), images/, exports/ (Slicer, ParaView) and, for
 # an OpenSim atlas, model/scaled.osim. The summary images the
@@ -12,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
 tool=build/app/osteoscale
-for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-truth d-vhf-right-to-vhf-left; do
+for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-truth d-vhf-right-to-vhf-left e-known-truth-bent; do
   letter=${study%%-*}
   "$tool" run "specimens/studies/$study.toml" --output "out/study-$letter" --timings
   echo
@@ -26,4 +27,4 @@ cp out/study-a/images/tibia_r_crossval.png renders/study-a_tibia_crossval.png
 cp out/study-b/images/femur_r_overlay.png renders/study-b_femur_overlay.png
 cp out/study-b/images/femur_r_crossval.png renders/study-b_femur_crossval.png
 cp out/study-d/images/tibia_r_overlay.png renders/study-d_tibia_overlay.png
-echo "reports: out/study-a/report.html, out/study-b/report.html, out/study-c/report.html, out/study-d/report.html; images: renders/"
+echo "reports: out/study-a/report.html, out/study-b/report.html, out/study-c/report.html, out/study-d/report.html, out/study-e/report.html; images: renders/"

@@ -239,5 +239,50 @@ TEST(CliFit, SurfaceRefinementOnTheVisibleHumanPairMarksTheTuberosity) {
   EXPECT_FALSE(std::filesystem::exists(json));
 }
 
+// A spline fit, end to end: fit --model tps writes the model, and mesh transform, landmarks
+// transform and scale map through it. Study e's bent tibia: the spline puts the
+// specimen's landmarks where the subject's are (it interpolates at lambda 0).
+TEST(CliFit, ASplineFitMapsMeshesLandmarksAndTheAtlas) {
+  ScratchDir dir;
+  const auto json = dir / "tps.json";
+  const std::string source = specimen("known-truth-bent/tibia_r.specimen-landmarks.csv");
+  const std::string target = specimen("known-truth-bent/tibia_r.landmarks.csv");
+  auto run = runTool({"fit", source, target, "--model", "auto", "--json", json.string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("<- chosen"), std::string::npos) << run.out;
+  const auto fit = nlohmann::json::parse(slurp(json));
+  EXPECT_EQ(fit.at("model"), "tps");
+  EXPECT_EQ(fit.at("models").size(), 4u);
+  EXPECT_EQ(fit.at("tps").at("centres").size(), 12u);
+  EXPECT_EQ(fit.at("error_model").at("prediction_model"), "tps");
+
+  run = runTool({"landmarks", "transform", source, "--fit", json.string(), "-o", (dir / "mapped.csv").string()}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("(tps)"), std::string::npos) << run.out;
+  run = runTool({"mesh", "transform", specimen("gait2392-right/tibia_r.vtp"), "--units", "m", "--fit", json.string(),
+                 "-o", (dir / "mapped.stl").string()},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("tps model"), std::string::npos) << run.out;
+  run = runTool({"scale", specimen("gait2392-right/muscle_attachments.csv"), "--units", "m", "--fit",
+                 "tibia_r=" + json.string(), "--only-fitted", "--json", (dir / "scaled.json").string()},
+                dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_NE(run.out.find("tibia_r: tps model"), std::string::npos) << run.out;
+  const auto scaled = nlohmann::json::parse(slurp(dir / "scaled.json"));
+  int mapped = 0;
+  for (const auto& point : scaled.at("points")) {
+    if (!point.at("mapped").get<bool>()) continue;
+    ++mapped;
+    EXPECT_GT(point.at("predicted_error").get<double>(), 0.0);  // the spline's own error model
+  }
+  EXPECT_EQ(mapped, 21);
+  // The similarity-only commands refuse what they cannot do, and say how.
+  run = runTool({"fit", source, target, "--model", "tps-surface"}, dir);
+  expectOneLineError(run, "--model tps-surface is driven by the surface refinement");
+  run = runTool({"crossval", source, target, "--model", "affine"}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+}
+
 }  // namespace
 }  // namespace osteoscale

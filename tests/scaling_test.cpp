@@ -1,3 +1,4 @@
+#include "osteoscale/models.h"
 #include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 #include "test_support.h"
@@ -196,6 +197,36 @@ TEST(ScaleAtlas, OmittedPointsOfAScaledTableStayOmittedWhenItIsScaledAgain) {
   EXPECT_NE(csv.find("\nvas_lat_r,,,,femur_r,omitted,"), std::string::npos) << csv;
   const std::string header = csv.substr(csv.find("muscle,"), csv.find('\n', csv.find("muscle,")) - csv.find("muscle,"));
   EXPECT_EQ(header.find("origin_frame"), header.rfind("origin_frame")) << header;
+}
+
+// An affine model whose linear part mirrors (det < 0) relabels as a mirrored similarity
+// does, and its points go through the affine map, not the similarity beside it.
+TEST(ScaleAtlas, AMirroringAffineModelRelabelsAndMapsThroughItself) {
+  const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
+  Eigen::Matrix3Xd x(3, 6);
+  x << 0, 40, 0, 0, 25, 10,  //
+      0, 0, 30, 0, 10, 20,   //
+      0, 0, 0, 300, 150, 60;
+  Eigen::Matrix<double, 3, 4> truth;
+  truth << -1.1, 0.05, 0, 10,  //
+      0, 0.9, 0, -5,           //
+      0, 0.1, 1.05, 2;
+  LandmarkPairs pairs;
+  pairs.source = x;
+  pairs.target = (truth.leftCols<3>() * x).colwise() + truth.col(3);
+  pairs.weights = Eigen::VectorXd::Ones(6);
+  pairs.names = {"a", "b", "c", "d", "e", "f"};
+  BoneMapping m = mappingOf({});  // a proper similarity beside it
+  m.model = fitAffine(pairs, ReflectionMode::Allow);
+  m.mirrored = m.model.mirrored();
+  ASSERT_TRUE(m.mirrored);
+  const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", m}});
+  const ScaledMuscle& soleus = scaled.muscles[1];
+  EXPECT_EQ(soleus.subject_name, "soleus_l");
+  const ScaledPoint& origin = soleus.points.front();
+  EXPECT_EQ(origin.subject_body, "tibia_l");
+  const Eigen::Vector3d expected = truth.leftCols<3>() * origin.specimen + truth.col(3);
+  EXPECT_LT((origin.subject - expected).norm(), 1e-9);
 }
 
 TEST(ScaleAtlas, AMirrorSwapsSideLabels) {

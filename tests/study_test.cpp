@@ -1,6 +1,7 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/opensim.h"
 #include "osteoscale/pipeline.h"
+#include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 #include "osteoscale/study_report.h"
 #include "osteoscale/study.h"
@@ -15,6 +16,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
+#include <functional>
 #include <map>
 #include <sstream>
 
@@ -148,6 +150,84 @@ TEST_F(Pipeline, StudyDsAtlasIsWhatStudyBMapsOntoTheRightTibia) {
   }
   EXPECT_EQ(compared, expected.size());
   EXPECT_EQ(compared, 42u);
+}
+
+/// Study e's truth (specimens/known-truth-bent/truth.json): y = L x + t, then the bend.
+Eigen::Vector3d bentTruth(const nlohmann::json& truth, const Eigen::Vector3d& p) {
+  Eigen::Vector3d q;
+  for (int r = 0; r < 3; ++r) {
+    q(r) = truth["translation"][r].get<double>();
+    for (int c = 0; c < 3; ++c) q(r) += truth["linear"][r][c].get<double>() * p(c);
+  }
+  const double t = (p.y() - truth["bend_centre_y"].get<double>()) / truth["bend_half_length"].get<double>();
+  q.x() += truth["bend_x"].get<double>() * t * t;
+  q.z() += truth["bend_z"].get<double>() * t * t * t;
+  return q;
+}
+
+/// The median over the mapped points of @p scaled of |mapped - truth|, and of the same
+/// through the fit's similarity (`scale`, `rotation`, `translation` of @p fit).
+std::pair<double, double> medianErrors(const nlohmann::json& scaled, const nlohmann::json& fit,
+                                       const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& truth) {
+  const SimilarityTransform similarity = transformFromFitJson(fit, "fit");
+  std::vector<double> model, plain;
+  for (const auto& point : scaled.at("points")) {
+    if (!point.at("mapped").get<bool>()) continue;
+    const Eigen::Vector3d specimen(point["specimen"][0], point["specimen"][1], point["specimen"][2]);
+    const Eigen::Vector3d subject(point["subject"][0], point["subject"][1], point["subject"][2]);
+    model.push_back((subject - truth(specimen)).norm());
+    plain.push_back((similarity.apply(specimen) - truth(specimen)).norm());
+  }
+  const auto median = [](std::vector<double> v) {
+    std::nth_element(v.begin(), v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2), v.end());
+    return v[v.size() / 2];
+  };
+  return {median(model), median(plain)};
+}
+
+// Study e: a truth no similarity can follow. The goals: auto does not pick the
+// similarity, and the chosen model's attachments lie a median at most half as far from
+// the truth as the similarity's (seen: tps, 0.75 mm against 6.17 mm).
+TEST_F(Pipeline, StudyEsBentTruthIsMappedByASplineAtLessThanHalfTheSimilaritysError) {
+  RunOptions options;
+  options.output = dir_ / "e";
+  options.render = false;
+  runStudy(readStudy(kStudies / "e-known-truth-bent.toml"), options);
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "e" / "fits" / "tibia_r.json"));
+  EXPECT_NE(fit.at("model"), "similarity") << fit.at("model_rule");
+  const nlohmann::json truth =
+      nlohmann::json::parse(slurp(fs::path(OSTEOSCALE_SPECIMENS) / "known-truth-bent" / "truth.json"));
+  const auto [model, similarity] =
+      medianErrors(nlohmann::json::parse(slurp(dir_ / "e" / "atlas" / "scaled.json")), fit,
+                   [&](const Eigen::Vector3d& p) { return bentTruth(truth, p); });
+  EXPECT_LT(model, 0.5 * similarity) << model << " mm against " << similarity << " mm";
+  EXPECT_GT(similarity, 3.0);  // the truth is far from any similarity: this test can fail
+  // Every model's folds are written beside the chosen one's.
+  for (const char* name : {"similarity", "affine", "tps"}) {
+    EXPECT_TRUE(fs::exists(dir_ / "e" / "crossval" / (std::string("tibia_r.") + name + ".json"))) << name;
+  }
+  EXPECT_NE(slurp(dir_ / "e" / "report.md").find("| **tps** | 1."), std::string::npos);  // the model table, the choice emphasised
+}
+
+// Study c with model = "auto": a similarity truth. auto must keep the similarity, or
+// lose no more than 10 % against it at the attachments.
+TEST_F(Pipeline, AutoOnStudyCsSimilarityTruthLosesAtMostTenPercent) {
+  const fs::path study = variant("c-known-truth.toml", "[fit.tibia_r]\nreflection = \"allow\"",
+                                 "[fit.tibia_r]\nreflection = \"allow\"\nmodel = \"auto\"");
+  RunOptions options;
+  options.output = dir_ / "c";
+  options.render = false;
+  runStudy(readStudy(study), options);
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "c" / "fits" / "tibia_r.json"));
+  ASSERT_TRUE(fit.contains("models"));
+  const SimilarityTransform truth = readFitJson((fs::path(OSTEOSCALE_SPECIMENS) / "known-truth" / "truth.json").string());
+  const nlohmann::json scaled = nlohmann::json::parse(slurp(dir_ / "c" / "atlas" / "scaled.json"));
+  nlohmann::json tibia_only = {{"points", nlohmann::json::array()}};
+  for (const auto& point : scaled.at("points")) {
+    if (point.at("specimen_body") == "tibia_r") tibia_only["points"].push_back(point);
+  }
+  const auto [model, similarity] = medianErrors(tibia_only, fit, [&](const Eigen::Vector3d& p) { return truth.apply(p); });
+  EXPECT_LE(model, 1.1 * similarity) << fit.at("model") << ": " << model << " mm against " << similarity << " mm";
 }
 
 TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {

@@ -130,9 +130,9 @@ struct ModelSelectionOptions {
 
 /// Fits the requested model, or in `auto` every model the landmarks allow, with the
 /// leave-one-out of each. @p similarity is the similarity fit to use (the landmark fit,
-/// or its surface refinement). `auto` takes the model with the lowest median
-/// leave-one-out distance, unless a simpler model is within one standard error of it on
-/// the paired fold differences (docs/models.md, "Choosing a model").
+/// or its surface refinement). `auto` starts from the simplest model and moves to a more
+/// complex one only when that one's paired leave-one-out distances are lower by more than
+/// 3 standard errors (docs/models.md, "Choosing a model").
 /// @throws the errors of the requested model's fit, when one is requested.
 ModelSelection selectModel(const LandmarkPairs& pairs, const FitResult& similarity, const ModelSelectionOptions& options);
 

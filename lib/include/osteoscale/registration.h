@@ -49,6 +49,9 @@ struct SurfaceDistance {
 
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b);
 
+/// {mean, rms, p95, max} of a distance, as the fit JSON's `surface` entries give it.
+nlohmann::json surfaceDistanceJson(const SurfaceDistance& distance);
+
 struct SurfaceRefinement {
   FitResult fit;               ///< the refined fit; its residuals are the landmarks' after refinement
   FitResult landmark_fit;      ///< the start

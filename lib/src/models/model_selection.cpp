@@ -27,10 +27,11 @@ constexpr Eigen::Index kNestedLambdaLimit = 60;
 
 /// How clear a gain must be: the mean paired fold difference over this many standard
 /// errors. Leave-one-out folds share all but two landmarks, so their differences are
-/// correlated and the naive standard error is too small; on a similarity truth (10
-/// landmarks, 1 mm noise, 5 x 100 draws) one standard error let auto cost the
-/// attachments 8.6 % on average, two up to 14 % (3 wrong picks in 100, each far worse),
-/// three none (docs/models.md, "Choosing a model").
+/// correlated and the naive standard error is too small. On a similarity truth (10
+/// landmarks, 1 mm noise, 6 x 100 draws) one standard error let auto cost the
+/// attachments 1-14 % on average (1-3 wrong picks in 100, each far worse), two 0-14 %,
+/// three nothing, while the bent truth of the tests was still never left to the
+/// similarity (docs/models.md, "Choosing a model").
 constexpr double kStandardErrors = 3.0;
 
 CrossValidationFold foldFor(const DrivingSet& set, Eigen::Index i) {
@@ -263,43 +264,40 @@ ModelSelection selectModel(const LandmarkPairs& pairs, const FitResult& similari
     selection.rule = fmt::format("model {} as requested", modelKindName(*options.model));
     return selection;
   }
-  // The lowest median, then the simplest model whose paired fold differences from it are
-  // within kStandardErrors standard errors: with 8-12 landmarks the medians are noisy,
-  // and a simpler model is kept unless the gain is clear.
-  std::size_t best = selection.candidates.size();
+  // From the simplest model up: a more complex one replaces the current choice only when
+  // it is clearly better than it, its paired fold distances lower on average by more
+  // than kStandardErrors standard errors. With 8-12 landmarks the medians are noisy, so
+  // a lower median alone does not move the choice.
+  std::size_t current = selection.candidates.size();
   for (std::size_t i = 0; i < selection.candidates.size(); ++i) {
     const ModelCandidate& c = selection.candidates[i];
     if (!c.available || !std::isfinite(c.loo_median)) continue;
-    if (best == selection.candidates.size() || c.loo_median < selection.candidates[best].loo_median) best = i;
-  }
-  if (best == selection.candidates.size()) {
-    throw InvalidArgumentError("no model can be fitted and cross-validated on these landmarks: " +
-                               selection.candidates.front().reason);
-  }
-  selection.chosen = best;
-  const ModelCandidate& top = selection.candidates[best];
-  selection.rule = fmt::format("auto: {} has the lowest leave-one-out median ({:.2f} mm)", modelKindName(top.kind),
-                               top.loo_median);
-  for (std::size_t i = 0; i < best; ++i) {
-    const ModelCandidate& simpler = selection.candidates[i];
-    if (!simpler.available || !std::isfinite(simpler.loo_median)) continue;
-    const std::vector<double> d = pairedDifferences(simpler.crossval, top.crossval);
+    if (current == selection.candidates.size()) {
+      current = i;
+      selection.rule = fmt::format("auto: from {} (leave-one-out median {:.2f} mm)", modelKindName(c.kind), c.loo_median);
+      continue;
+    }
+    const ModelCandidate& held = selection.candidates[current];
+    const std::vector<double> d = pairedDifferences(held.crossval, c.crossval);  // > 0 where c is better
     if (d.size() < 2) continue;
     double mean = 0.0, square = 0.0;
     for (const double v : d) mean += v / static_cast<double>(d.size());
     for (const double v : d) square += (v - mean) * (v - mean);
     const double se = std::sqrt(square / static_cast<double>(d.size() - 1) / static_cast<double>(d.size()));
-    if (mean <= kStandardErrors * se) {
-      selection.rule += fmt::format(
-          "; the simpler {} is within 3 standard errors of it on the paired folds (mean difference {:.2f} mm, "
-          "SE {:.2f} mm), so {} is kept",
-          modelKindName(simpler.kind), mean, se, modelKindName(simpler.kind));
-      selection.chosen = i;
-      break;
-    }
-    selection.rule += fmt::format("; {} is clearly worse (mean paired difference {:.2f} mm > 3 x SE {:.2f} mm)",
-                                  modelKindName(simpler.kind), mean, se);
+    const bool clearly = mean > kStandardErrors * se;
+    selection.rule += fmt::format("; {} (median {:.2f} mm) {} {}: its folds {:.2f} mm {} on average ({} 3 x SE "
+                                  "{:.2f} mm)",
+                                  modelKindName(c.kind), c.loo_median, clearly ? "replaces" : "does not clearly beat",
+                                  modelKindName(held.kind), std::abs(mean), mean >= 0.0 ? "lower" : "higher",
+                                  clearly ? ">" : "not >", se);
+    if (clearly) current = i;
   }
+  if (current == selection.candidates.size()) {
+    throw InvalidArgumentError("no model can be fitted and cross-validated on these landmarks: " +
+                               selection.candidates.front().reason);
+  }
+  selection.chosen = current;
+  selection.rule += fmt::format("; {} is chosen", modelKindName(selection.candidates[current].kind));
   selection.candidates[selection.chosen].chosen = true;
   return selection;
 }

@@ -422,6 +422,13 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     if (w.refinement) addSurfaceRefinement(fit_json, *w.refinement);
     if (w.report.crossval) addPredictionFle(fit_json, w.report.crossval->fle, w.report.crossval->fle_source);
     if (w.models) addModelSelection(fit_json, *w.models);
+    if (w.models && w.refinement && w.models->choice().kind != ModelKind::Similarity) {
+      // How far the chosen model brings the specimen's surface, beside the refined similarity.
+      const PointModel& model = w.models->choice().model;
+      fit_json["surface"]["model_after"] = surfaceDistanceJson(symmetricSurfaceDistance(
+          mapMesh(*w.specimen.bone, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored()),
+          *w.subject.bone));
+    }
     writeFileAtomically(out / "fits" / (body + ".json"), formatJson(fit_json));
     writeFileAtomically(out / "fits" / (body + ".txt"),
                         formatFitSummary(w.report.fit, w.report.provenance) +

@@ -426,17 +426,21 @@ namespace osteoscale {
 
 namespace {
 
-nlohmann::json distanceJson(const SurfaceDistance& d) {
+}  // namespace
+
+nlohmann::json surfaceDistanceJson(const SurfaceDistance& d) {
   return {{"mean", d.mean}, {"rms", d.rms}, {"p95", d.p95}, {"max", d.max}};
 }
+
+namespace {
 
 nlohmann::json finiteOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr); }
 
 }  // namespace
 
 void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& refinement) {
-  nlohmann::json surface = {{"before", distanceJson(refinement.before)},
-                            {"after", distanceJson(refinement.after)},
+  nlohmann::json surface = {{"before", surfaceDistanceJson(refinement.before)},
+                            {"after", surfaceDistanceJson(refinement.after)},
                             {"iterations", refinement.iterations},
                             {"converged", refinement.converged},
                             {"inlier_fraction", refinement.inlier_fraction},

@@ -142,9 +142,23 @@ Scene overlayScene(const BoneImageData& bone) {
   }
   scene.segments.push_back(residuals);
   scene.views = bone.views;
+  double model_rms = 0.0;
+  for (std::size_t i = 0; i < from.size(); ++i) model_rms += (from[i] - to[i]).squaredNorm() / static_cast<double>(from.size());
+  const std::string fit_line =
+      model.kind == ModelKind::Similarity
+          ? fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
+                        fit.transform.scale, fit.transform.determinant(), fit.mirrored ? " (mirror)" : "", fit.rms,
+                        fit.usedLandmarks())
+          : fmt::format("{} model{}   det of its linear part {:+.3f}{}   RMS residual = {:.2f} mm   ({} landmarks; the "
+                        "similarity's s = {:.4f}; lengths in mm)",
+                        modelKindName(model.kind),
+                        model.kind == ModelKind::Affine ? std::string()
+                                                        : fmt::format(" ({} centres, lambda {:.3g} mm)", model.centres.cols(),
+                                                                      model.lambda),
+                        model.determinant(), model.mirrored() ? " (mirror)" : "", std::sqrt(model_rms), from.size(),
+                        fit.transform.scale);
   scene.legend = {
-      fmt::format("s = {:.4f}   det R = {:+.0f}{}   RMS residual = {:.2f} mm   ({} landmarks; lengths in mm)",
-                  fit.transform.scale, fit.transform.determinant(), fit.mirrored ? " (mirror)" : "", fit.rms, fit.usedLandmarks()),
+      fit_line,
       bone.specimen_mesh && bone.subject_mesh
           ? "subject bone coloured by its distance to the specimen bone mapped (translucent grey); red spheres: subject "
             "landmarks, blue cubes: specimen landmarks mapped; black lines: residuals"
