@@ -28,7 +28,7 @@ struct Table {
 Table fitTable(const StudyReport& report) {
   Table t;
   t.header = {"bone", "landmarks", "mode", "reflection", "s", "det R", "eq. 24", "handedness", "RMS (mm)",
-              "helical angle (deg)"};
+              "helical angle (deg)", "model"};
   for (const BoneReport& bone : report.bones) {
     const FitResult& f = bone.fit;
     std::string handed = "–";
@@ -39,7 +39,10 @@ Table fitTable(const StudyReport& report) {
     t.rows.push_back({bone.body, std::to_string(f.usedLandmarks()), std::string(fitModeName(f.options.mode)),
                       std::string(reflectionModeName(f.options.reflection)), fmt::format("{:.4f}", f.transform.scale),
                       fmt::format("{:+.0f}", f.transform.determinant()), f.reflection_corrected ? "applied" : "–", handed,
-                      cell(f.rms, 2), cell(f.helical_angles_deg.norm(), 1)});
+                      cell(f.rms, 2), cell(f.helical_angles_deg.norm(), 1),
+                      bone.models ? std::string(modelKindName(bone.models->choice().kind)) +
+                                        (bone.models->automatic ? " (auto)" : "")
+                                  : std::string("similarity")});
     t.emphasised.push_back(false);
   }
   return t;
@@ -201,7 +204,8 @@ void walk(const StudyReport& report, const Writer& w) {
     w.paragraph(fmt::format("Specimen landmarks `{}`, subject landmarks `{}`.", bone.provenance.source_file,
                             bone.provenance.target_file));
     for (const auto& [caption, path] : bone.images) w.image(caption, path);
-    w.heading(3, "Residuals after the fit");
+    w.heading(3, bone.models && bone.models->choice().kind != ModelKind::Similarity ? "Residuals after the similarity fit"
+                                                                                    : "Residuals after the fit");
     w.table(residualTable(bone));
     if (bone.models) {
       const PointModel& chosen = bone.models->choice().model;
