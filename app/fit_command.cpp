@@ -2,9 +2,8 @@
 #include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
-#include "osteoscale/crossval.h"
-#include "osteoscale/crossval_report.h"
 #include "osteoscale/error.h"
+#include "osteoscale/fit_workflow.h"
 #include "osteoscale/landmarks.h"
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/models.h"
@@ -31,67 +30,34 @@ struct FitCommand {
   double fle = 0.0;  // 0: measured by leave-one-out
   std::string model = "similarity";
 
-  /// The FLE of the predicted error, into the fit JSON: the user's, or leave-one-out's
-  /// when the landmarks allow one (docs/math.md, "Predicted error").
-  void addErrorFle(nlohmann::json& out, const LandmarkPairs& pairs, const FitOptions& options) const {
-    if (fle > 0.0) return addPredictionFle(out, fle, "given");
-    CrossValidationOptions cv;
-    cv.fit = options;
-    try {
-      const CrossValidationResult result = leaveOneOut(pairs, cv);
-      addPredictionFle(out, result.fle, result.fle_source);
-    } catch (const Error&) {
-      // Fewer than 4 landmarks, or a degenerate fold: no measured FLE; scale says so.
-    }
-  }
-
   void run() const {
     checkOutputsAreNotInputs({json}, {source, target, source_mesh, target_mesh});
-    const FitOptions options = fit.toOptions();
-    const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
-    const FitProvenance provenance{source, target};
     if (refine.empty() && (!source_mesh.empty() || !target_mesh.empty())) {
       throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
     }
     if (!refine.empty() && (source_mesh.empty() || target_mesh.empty())) {
       throw InvalidArgumentError("--refine surface needs both meshes: --source-mesh and --target-mesh");
     }
-    const std::optional<ModelKind> kind = model == "auto" ? std::nullopt : std::optional(parseModelKind(model));
-    if (kind == ModelKind::TpsSurface && refine.empty()) {
-      throw InvalidArgumentError("--model tps-surface is driven by the surface refinement: give --refine surface and both meshes");
-    }
+    FitRequest request;
+    request.fit = fit.toOptions();
+    request.model = model == "auto" ? std::nullopt : std::optional(parseModelKind(model));
+    if (fle > 0.0) request.fle = fle;
+    request.refinement = refinement;
+    request.provenance = {source, target};
+    const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
     std::optional<TriangleMesh> specimen, subject;
-    std::optional<SurfaceRefinement> refined;
     if (!refine.empty()) {
       specimen = readMesh(source_mesh, fit.sourceUnit());
       subject = readMesh(target_mesh, fit.targetUnit());
       printWarnings(specimen->warnings);
       printWarnings(subject->warnings);
-      refined = refineBySurface(pairs, *specimen, *subject, options, refinement);
+      request.source_mesh = &*specimen;
+      request.target_mesh = &*subject;
     }
-    const FitResult result = refined ? refined->fit : fitSimilarity(pairs, options);
-    nlohmann::json out = fitToJson(result, provenance);
-    if (refined) addSurfaceRefinement(out, *refined);
-    addErrorFle(out, pairs, options);
-    std::optional<ModelSelection> models;
-    if (kind != ModelKind::Similarity) {
-      ModelSelectionOptions select;
-      select.model = kind;
-      select.crossval.fit = options;
-      if (fle > 0.0) select.crossval.fle = fle;
-      std::optional<LandmarkPairs> surface;
-      if (refined) surface = surfaceCorrespondences(*refined, *specimen, *subject);
-      select.surface_pairs = surface ? &*surface : nullptr;
-      models = selectModel(pairs, result, select);
-      addModelSelection(out, *models);
-    }
-    if (!json.empty()) writeFileAtomically(json, formatJson(out));
-    std::cout << formatFitSummary(result, provenance);
-    if (refined) std::cout << formatSurfaceRefinement(*refined);
-    if (models) std::cout << formatModelSelection(*models);
-    if (refined) {
-      for (const std::string& warning : refined->warnings) std::cout << "warning: " << warning << "\n";
-    }
+    const FitOutcome outcome = fitLandmarkPairs(pairs, request);
+    if (!json.empty()) writeFileAtomically(json, formatJson(outcome.json));
+    std::cout << outcome.text;
+    for (const std::string& warning : outcome.warnings) std::cout << "warning: " << warning << "\n";
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }
 };

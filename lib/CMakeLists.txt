@@ -136,6 +136,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 # The study pipeline: the one module that depends on every other.
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
+          src/pipeline/fit_workflow.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)

@@ -1,0 +1,62 @@
+// `osteoscale fit` as one call (fit_workflow.h): the command line and the Python module
+// both parse their arguments and call this.
+
+#include "osteoscale/fit_workflow.h"
+
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
+#include "osteoscale/error.h"
+
+namespace osteoscale {
+
+FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& request) {
+  if ((request.source_mesh == nullptr) != (request.target_mesh == nullptr)) {
+    throw InvalidArgumentError("surface refinement needs both meshes: the specimen's and the subject's");
+  }
+  const bool refine = request.source_mesh != nullptr;
+  if (request.model == ModelKind::TpsSurface && !refine) {
+    throw InvalidArgumentError(
+        "--model tps-surface is driven by the surface refinement: give --refine surface and both meshes");
+  }
+  FitOutcome out;
+  if (refine) {
+    out.refinement = refineBySurface(pairs, *request.source_mesh, *request.target_mesh, request.fit, request.refinement);
+    out.fit = out.refinement->fit;
+    out.warnings.insert(out.warnings.end(), out.refinement->warnings.begin(), out.refinement->warnings.end());
+  } else {
+    out.fit = fitSimilarity(pairs, request.fit);
+  }
+  out.json = fitToJson(out.fit, request.provenance);
+  if (out.refinement) addSurfaceRefinement(out.json, *out.refinement);
+  // The FLE of the predicted error: the user's, or leave-one-out's when the landmarks
+  // allow one (docs/math.md, "Predicted error").
+  CrossValidationOptions cv;
+  cv.fit = request.fit;
+  cv.fle = request.fle;
+  if (request.fle) {
+    addPredictionFle(out.json, *request.fle, "given");
+  } else {
+    try {
+      const CrossValidationResult result = leaveOneOut(pairs, cv);
+      addPredictionFle(out.json, result.fle, result.fle_source);
+    } catch (const Error&) {
+      // Fewer than 4 landmarks, or a degenerate fold: no measured FLE; scale says so.
+    }
+  }
+  if (request.model != ModelKind::Similarity) {
+    ModelSelectionOptions select;
+    select.model = request.model;
+    select.crossval = cv;
+    std::optional<LandmarkPairs> surface;
+    if (out.refinement) surface = surfaceCorrespondences(*out.refinement, *request.source_mesh, *request.target_mesh);
+    select.surface_pairs = surface ? &*surface : nullptr;
+    out.models = selectModel(pairs, out.fit, select);
+    addModelSelection(out.json, *out.models);
+  }
+  out.text = formatFitSummary(out.fit, request.provenance);
+  if (out.refinement) out.text += formatSurfaceRefinement(*out.refinement);
+  if (out.models) out.text += formatModelSelection(*out.models);
+  return out;
+}
+
+}  // namespace osteoscale
