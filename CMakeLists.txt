@@ -18,6 +18,7 @@ option(OSTEOSCALE_BUILD_TESTS "Build the tests" ${PROJECT_IS_TOP_LEVEL})
 option(OSTEOSCALE_BUILD_APP "Build the osteoscale command-line tool" ON)
 option(OSTEOSCALE_INSTALL "Generate install rules" ${PROJECT_IS_TOP_LEVEL})
 option(OSTEOSCALE_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL})
+option(OSTEOSCALE_BUILD_PYTHON "Build the Python module (pybind11; app/python)" ON)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -42,6 +43,16 @@ add_subdirectory(lib)
 if(OSTEOSCALE_BUILD_APP)
   find_package(CLI11 REQUIRED)
   add_subdirectory(app)
+endif()
+
+if(OSTEOSCALE_BUILD_PYTHON)
+  # Debian's python3, for which Debian's pybind11 and numpy are installed, unless told
+  # otherwise: an interpreter earlier on PATH (a pyenv, a venv) may have neither.
+  if(NOT DEFINED Python_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python_EXECUTABLE /usr/bin/python3)
+  endif()
+  find_package(Python 3.9 REQUIRED COMPONENTS Interpreter Development.Module)
+  add_subdirectory(app/python)
 endif()
 
 if(OSTEOSCALE_BUILD_TESTS)

@@ -39,6 +39,14 @@ if(TARGET osteoscale)
   add_dependencies(cli_tests osteoscale)
 endif()
 
+# The Python module's tests (pytest), through ctest, so that the README's test command
+# runs them with the C++ ones.
+if(TARGET _osteoscale AND TARGET osteoscale)
+  add_test(NAME python_tests COMMAND ${Python_EXECUTABLE} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python)
+  set_tests_properties(python_tests PROPERTIES TIMEOUT 900 ENVIRONMENT
+    "PYTHONPATH=${PROJECT_BINARY_DIR}/python;OSTEOSCALE_SPECIMENS=${PROJECT_SOURCE_DIR}/specimens;OSTEOSCALE_EXE=$<TARGET_FILE:osteoscale>")
+endif()
+
 # find_package(osteoscale) works after install: install into a scratch prefix, then
 # configure, build and run a small consumer project against it.
 if(OSTEOSCALE_INSTALL)
@@ -47,6 +55,7 @@ if(OSTEOSCALE_INSTALL)
       -DBUILD_DIR=${PROJECT_BINARY_DIR}
       -DCONSUMER_SOURCE=${CMAKE_CURRENT_SOURCE_DIR}/consumer
       -DWORK_DIR=${CMAKE_CURRENT_BINARY_DIR}/consumer-check
+      -DPYTHON=$<$<TARGET_EXISTS:_osteoscale>:${Python_EXECUTABLE}>
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
   set_tests_properties(install_and_consume PROPERTIES TIMEOUT 600)
 endif()

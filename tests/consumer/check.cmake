@@ -8,6 +8,11 @@ function(run)
   message(STATUS "${out}")
 endfunction()
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix)
+# The Python module went into the prefix's site-packages, and imports from there.
+if(PYTHON)
+  run(${CMAKE_COMMAND} -E env PYTHONPATH=${WORK_DIR}/prefix/lib/python3/dist-packages ${PYTHON} -c
+      "import osteoscale, numpy; f = osteoscale.fit(numpy.eye(4, 3) * 10, numpy.eye(4, 3) * 20); assert abs(f.scale - 2) < 1e-12")
+endif()
 # VTK, MPI and assimp hidden, as on a machine without them.
 run(${CMAKE_COMMAND} -S ${CONSUMER_SOURCE} -B ${WORK_DIR}/build -DCMAKE_PREFIX_PATH=${WORK_DIR}/prefix
     -DCMAKE_BUILD_TYPE=Release -DCMAKE_DISABLE_FIND_PACKAGE_VTK=ON -DCMAKE_DISABLE_FIND_PACKAGE_MPI=ON

@@ -128,6 +128,14 @@ bool expectedOnSurface(const Landmark& landmark);
 /// For known-truth studies and simulations.
 LandmarkSet addNoise(const LandmarkSet& set, double sigma, std::uint64_t seed);
 
+/// A set from arrays (the Python module's): @p names and @p positions (mm) in order, and
+/// the weights (empty: all 1). The checks of a file's: each name present, printable and
+/// used once; every coordinate finite; every weight finite and >= 0. Messages name
+/// @p origin as a file would be named, with the landmark's index as its line.
+/// @throws ParseError, InvalidArgumentError (mismatched lengths)
+LandmarkSet landmarksFromArrays(const std::vector<std::string>& names, const Eigen::Matrix3Xd& positions,
+                                const std::vector<double>& weights, const std::string& origin);
+
 /// Landmarks present in both sets, paired by name, as 3 x N matrices (the layout of
 /// Eigen::umeyama). Column i of source and target is landmark names[i].
 struct LandmarkPairs {

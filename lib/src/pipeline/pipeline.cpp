@@ -367,9 +367,9 @@ void writeScaledModel(const OsimModel& model, const Study& study, const Computat
       const fs::path found = findGeometryFile(study.atlas, geometry.file);
       if (found.empty()) break;
       const std::string name = fs::path(geometry.file).stem().string() + "_mapped.vtp";
-      const PointModel& model = w.mapping.model;
-      mapped.emplace_back(name, mapMesh(readMesh(found), [&](const Eigen::Matrix3Xd& v) { return model.apply(v); },
-                                        model.mirrored()));
+      const PointModel& bone_model = w.mapping.model;
+      mapped.emplace_back(name, mapMesh(readMesh(found), [&](const Eigen::Matrix3Xd& v) { return bone_model.apply(v); },
+                                        bone_model.mirrored()));
     }
     if (mapped.size() != body->geometry.size()) {
       warnings.push_back(fmt::format("model: body '{}' keeps its geometry names, as not all of its meshes were found",

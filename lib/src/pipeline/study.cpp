@@ -260,9 +260,9 @@ Study parseStudy(std::string_view text, const fs::path& path) {
       const nlohmann::json& fit = root["fit"][body];
       if (!fit.is_object()) doc.fail(fit_path, "must be a table");
       allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine", "model"});
-      const std::string model = stringAt(doc, fit, fit_path, "model", false, "similarity");
-      bone.model = model == "auto" ? std::nullopt
-                                   : std::optional<ModelKind>(parsed(doc, fit_path + ".model", [&] { return parseModelKind(model); }));
+      const std::string model_name = stringAt(doc, fit, fit_path, "model", false, "similarity");
+      bone.model = model_name == "auto" ? std::nullopt
+                                   : std::optional<ModelKind>(parsed(doc, fit_path + ".model", [&] { return parseModelKind(model_name); }));
       const std::string refine = stringAt(doc, fit, fit_path, "refine", false, "none");
       if (refine != "none" && refine != "surface") {
         doc.fail(fit_path + ".refine", fmt::format("'{}' is neither surface nor none", refine));

@@ -1,0 +1,22 @@
+# The Python module (pybind11): <build>/python/osteoscale/, importable with
+# PYTHONPATH=<build>/python; `cmake --install` puts it into site-packages.
+find_package(pybind11 2.6 CONFIG REQUIRED)
+pybind11_add_module(_osteoscale MODULE osteoscale_python.cpp)
+target_link_libraries(_osteoscale PRIVATE osteoscale::pipeline fmt::fmt)
+target_compile_definitions(_osteoscale PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
+set(OSTEOSCALE_PYTHON_PACKAGE ${CMAKE_BINARY_DIR}/python/osteoscale)
+set_target_properties(_osteoscale PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${OSTEOSCALE_PYTHON_PACKAGE})
+set(python_files __init__.py __init__.pyi py.typed)
+foreach(file IN LISTS python_files)
+  configure_file(osteoscale/${file} ${OSTEOSCALE_PYTHON_PACKAGE}/${file} COPYONLY)
+endforeach()
+if(OSTEOSCALE_INSTALL)
+  # Relative to the prefix: Debian's python3 reads <prefix>/lib/python3/dist-packages
+  # for /usr/local, the default prefix.
+  set(OSTEOSCALE_PYTHON_INSTALL_DIR "lib/python3/dist-packages" CACHE PATH
+      "Where `cmake --install` puts the osteoscale Python package, relative to the prefix")
+  install(TARGETS _osteoscale LIBRARY DESTINATION ${OSTEOSCALE_PYTHON_INSTALL_DIR}/osteoscale)
+  foreach(file IN LISTS python_files)
+    install(FILES osteoscale/${file} DESTINATION ${OSTEOSCALE_PYTHON_INSTALL_DIR}/osteoscale)
+  endforeach()
+endif()

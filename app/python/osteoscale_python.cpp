@@ -1,0 +1,251 @@
+// The Python module's native part (`osteoscale._osteoscale`): the library's calls on
+// numpy arrays. It converts and calls, as the command line does; the Python layer
+// (osteoscale/__init__.py) checks shapes and dtypes and turns the JSON into arrays.
+
+#include "osteoscale/crossval.h"
+#include "osteoscale/crossval_report.h"
+#include "osteoscale/error.h"
+#include "osteoscale/json_input.h"
+#include "osteoscale/fit_workflow.h"
+#include "osteoscale/landmarks.h"
+#include "osteoscale/mesh.h"
+#include "osteoscale/mesh_io.h"
+#include "osteoscale/models.h"
+#include "osteoscale/opensim.h"
+#include "osteoscale/pipeline.h"
+#include "osteoscale/report.h"
+#include "osteoscale/scaling.h"
+#include "osteoscale/study.h"
+
+#include <fmt/format.h>
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+#include <pybind11/stl.h>
+#include <pybind11/stl/filesystem.h>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace py = pybind11;
+
+namespace osteoscale::python {
+
+namespace {
+
+using Points = py::array_t<double, py::array::c_style | py::array::forcecast>;
+
+/// An (n, 3) C-ordered float64 array is a 3 x n column-major matrix: no copy.
+Eigen::Map<const Eigen::Matrix3Xd> mapPoints(const Points& points) {
+  if (points.ndim() != 2 || points.shape(1) != 3) {
+    throw InvalidArgumentError("points must be an array of shape (n, 3)");
+  }
+  return {points.data(), 3, static_cast<Eigen::Index>(points.shape(0))};
+}
+
+py::array_t<double> toNumpy(const Eigen::Matrix3Xd& m) {
+  py::array_t<double> out({static_cast<py::ssize_t>(m.cols()), static_cast<py::ssize_t>(3)});
+  std::copy(m.data(), m.data() + m.size(), out.mutable_data());
+  return out;
+}
+
+LandmarkSet landmarkSet(const std::vector<std::string>& names, const Points& points, const std::optional<Points>& weights,
+                        const std::string& origin) {
+  std::vector<double> w;
+  if (weights) {
+    if (weights->ndim() != 1) throw InvalidArgumentError(fmt::format("{}: weights must be a 1-D array", origin));
+    w.assign(weights->data(), weights->data() + weights->shape(0));
+  }
+  return landmarksFromArrays(names, Eigen::Matrix3Xd(mapPoints(points)), w, origin);
+}
+
+FitOptions fitOptions(bool rigid, const std::string& reflection, const std::string& mirror_plane) {
+  FitOptions o;
+  o.mode = rigid ? FitMode::Rigid : FitMode::Similarity;
+  o.reflection = parseReflectionMode(reflection);
+  o.mirror_plane = parseMirrorPlane(mirror_plane);
+  return o;
+}
+
+std::optional<ModelKind> modelOf(const std::string& model) {
+  if (model == "auto") return std::nullopt;
+  return parseModelKind(model);
+}
+
+}  // namespace
+
+}  // namespace osteoscale::python
+
+PYBIND11_MODULE(_osteoscale, m) {
+  using namespace osteoscale;
+  using namespace osteoscale::python;
+  m.doc() = "The native part of osteoscale: the library's calls on numpy arrays (see the osteoscale package).";
+  py::register_exception<Error>(m, "Error", PyExc_ValueError);
+  m.attr("__version__") = OSTEOSCALE_VERSION;
+
+  py::class_<LandmarkSet>(m, "LandmarkSet")
+      .def_property_readonly("names",
+                             [](const LandmarkSet& s) {
+                               std::vector<std::string> out;
+                               for (const Landmark& l : s.landmarks) out.push_back(l.name);
+                               return out;
+                             })
+      .def_property_readonly("points",
+                             [](const LandmarkSet& s) {
+                               Eigen::Matrix3Xd p(3, static_cast<Eigen::Index>(s.landmarks.size()));
+                               for (std::size_t i = 0; i < s.landmarks.size(); ++i) p.col(static_cast<Eigen::Index>(i)) = s.landmarks[i].position;
+                               return toNumpy(p);
+                             })
+      .def_property_readonly("weights",
+                             [](const LandmarkSet& s) {
+                               py::array_t<double> w(static_cast<py::ssize_t>(s.landmarks.size()));
+                               for (std::size_t i = 0; i < s.landmarks.size(); ++i) w.mutable_at(static_cast<py::ssize_t>(i)) = s.landmarks[i].weight;
+                               return w;
+                             })
+      .def_property_readonly("unit", [](const LandmarkSet& s) { return std::string(unitName(s.file_unit)); })
+      .def_readonly("origin", &LandmarkSet::origin);
+
+  m.def(
+      "read_landmarks",
+      [](const std::filesystem::path& path, const std::optional<std::string>& units) {
+        return readLandmarks(path, std::nullopt, units ? std::optional(parseLengthUnit(*units)) : std::nullopt);
+      },
+      py::arg("path"), py::arg("units") = py::none());
+  m.def(
+      "make_landmarks",
+      [](const std::vector<std::string>& names, const Points& points, const std::optional<Points>& weights,
+         const std::string& origin) { return landmarkSet(names, points, weights, origin); },
+      py::arg("names"), py::arg("points"), py::arg("weights") = py::none(), py::arg("origin") = "array");
+  m.def(
+      "write_landmarks",
+      [](const std::filesystem::path& path, const LandmarkSet& set, const std::string& unit) {
+        writeLandmarks(path, set, std::nullopt, parseLengthUnit(unit));
+      },
+      py::arg("path"), py::arg("landmarks"), py::arg("unit") = "mm");
+
+  py::class_<TriangleMesh>(m, "TriangleMesh")
+      .def_property_readonly("vertices", [](const TriangleMesh& mesh) { return toNumpy(mesh.vertices); })
+      .def_property_readonly("faces",
+                             [](const TriangleMesh& mesh) {
+                               py::array_t<std::int64_t> f({static_cast<py::ssize_t>(mesh.faceCount()), static_cast<py::ssize_t>(3)});
+                               for (Eigen::Index i = 0; i < mesh.faceCount(); ++i) {
+                                 for (int k = 0; k < 3; ++k) f.mutable_at(i, k) = mesh.faces(k, i);
+                               }
+                               return f;
+                             })
+      .def_property_readonly("unit", [](const TriangleMesh& mesh) { return std::string(unitName(mesh.file_unit)); })
+      .def_readonly("origin", &TriangleMesh::origin)
+      .def_readonly("warnings", &TriangleMesh::warnings);
+  m.def(
+      "read_mesh",
+      [](const std::filesystem::path& path, const std::optional<std::string>& units) {
+        return readMesh(path, units ? std::optional(parseLengthUnit(*units)) : std::nullopt);
+      },
+      py::arg("path"), py::arg("units") = py::none());
+
+  py::class_<PointModel>(m, "PointModel")
+      .def(py::init([](const std::string& fit_json, const std::string& origin) {
+             const nlohmann::json fit = parseJsonInput(fit_json, origin);
+             return pointModelFromFitJson(fit, transformFromFitJson(fit, origin), origin);
+           }),
+           py::arg("fit_json"), py::arg("origin") = "fit")
+      .def("apply",
+           [](const PointModel& model, const Points& points) {
+             const auto x = mapPoints(points);
+             Eigen::Matrix3Xd y;
+             {
+               py::gil_scoped_release release;  // a spline over a mesh takes a while
+               y = model.apply(Eigen::Matrix3Xd(x));
+             }
+             return toNumpy(y);
+           })
+      .def_property_readonly("kind", [](const PointModel& model) { return std::string(modelKindName(model.kind)); })
+      .def_property_readonly("mirrored", &PointModel::mirrored);
+
+  m.def(
+      "fit",
+      [](const LandmarkSet& source, const LandmarkSet& target, bool rigid, const std::string& reflection,
+         const std::string& mirror_plane, const std::string& model, std::optional<double> fle,
+         const TriangleMesh* source_mesh, const TriangleMesh* target_mesh, double trim, double landmark_weight) {
+        FitRequest request;
+        request.fit = fitOptions(rigid, reflection, mirror_plane);
+        request.model = modelOf(model);
+        request.fle = fle;
+        request.source_mesh = source_mesh;
+        request.target_mesh = target_mesh;
+        request.refinement.trim = trim;
+        request.refinement.landmark_weight = landmark_weight;
+        request.provenance = {source.origin, target.origin};
+        FitOutcome outcome;
+        {
+          py::gil_scoped_release release;
+          outcome = fitLandmarkPairs(matchLandmarks(source, target), request);
+        }
+        return py::make_tuple(formatJson(outcome.json), outcome.text, outcome.warnings);
+      },
+      py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
+      py::arg("model"), py::arg("fle"), py::arg("source_mesh"), py::arg("target_mesh"), py::arg("trim"),
+      py::arg("landmark_weight"));
+
+  m.def(
+      "leave_one_out",
+      [](const LandmarkSet& source, const LandmarkSet& target, bool rigid, const std::string& reflection,
+         const std::string& mirror_plane, const std::string& model, std::optional<double> fle, double flag_factor,
+         double flag_min) {
+        CrossValidationOptions options;
+        options.fit = fitOptions(rigid, reflection, mirror_plane);
+        options.fle = fle;
+        options.flag_factor = flag_factor;
+        options.flag_min_distance = flag_min;
+        const ModelKind kind = parseModelKind(model);
+        if (kind == ModelKind::TpsSurface) {
+          throw InvalidArgumentError("leave_one_out has no meshes for tps-surface: use fit(..., model=\"tps-surface\", "
+                                     "refine=\"surface\"), which cross-validates every model it fits");
+        }
+        const LandmarkPairs pairs = matchLandmarks(source, target);
+        return formatJson(crossValidationToJson(leaveOneOutModel(pairs, kind, options)));
+      },
+      py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
+      py::arg("model"), py::arg("fle"), py::arg("flag_factor"), py::arg("flag_min"));
+
+  m.def(
+      "scale_atlas",
+      [](const std::filesystem::path& atlas_path, const std::map<std::string, std::string>& fit_jsons,
+         const std::optional<std::string>& units, bool keep_unmapped, bool only_fitted,
+         const std::optional<std::string>& side_labels) {
+        std::map<std::string, BoneMapping> bones;
+        for (const auto& [body, text] : fit_jsons) bones[body] = parseBoneMapping(text, "fit of " + body);
+        ScalingOptions options;
+        options.keep_unmapped = keep_unmapped;
+        options.only_fitted = only_fitted;
+        if (side_labels) options.side_labels = SideLabels::parse(*side_labels);
+        const AtlasTable atlas = readAtlas(atlas_path, units ? std::optional(parseLengthUnit(*units)) : std::nullopt);
+        const ScaledAtlas scaled = scaleAtlas(atlas, bones, options);
+        return py::make_tuple(formatJson(scaledAtlasToJson(scaled)),
+                              formatScaledAtlasCsv(scaled, LengthUnit::Millimetre), scaled.warnings);
+      },
+      py::arg("atlas"), py::arg("fits"), py::arg("units"), py::arg("keep_unmapped"), py::arg("only_fitted"),
+      py::arg("side_labels"));
+
+  m.def(
+      "run_study",
+      [](const std::filesystem::path& path, const std::optional<std::filesystem::path>& output, bool render) {
+        Study study = readStudy(path);
+        RunOptions options;
+        options.output = output;
+        options.render = render;
+        options.command = {"python", "osteoscale.run_study", path.string()};
+        RunResult result;
+        {
+          py::gil_scoped_release release;
+          result = runStudy(study, options);
+        }
+        py::dict out;
+        out["output"] = result.output;
+        out["summary"] = result.summary;
+        out["warnings"] = result.warnings;
+        out["wrote_model"] = result.wrote_model;
+        return out;
+      },
+      py::arg("path"), py::arg("output"), py::arg("render"));
+}
