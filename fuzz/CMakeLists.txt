@@ -11,6 +11,7 @@ find_package(fmt REQUIRED)
 find_package(nlohmann_json 3.9 REQUIRED)
 find_package(pugixml REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
+find_package(Threads REQUIRED)
 
 set(LIB ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_library(parsers STATIC
@@ -20,6 +21,7 @@ add_library(parsers STATIC
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
   ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/quaternion_solver.cpp ${LIB}/src/fit/similarity_fit.cpp
   ${LIB}/src/fit/helical.cpp ${LIB}/src/crossval/error_prediction.cpp
+  ${LIB}/src/models/point_model.cpp ${LIB}/src/models/linear_smoothers.cpp ${LIB}/src/models/model_selection.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_writer.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
@@ -28,7 +30,7 @@ add_library(parsers STATIC
 target_include_directories(parsers PRIVATE ${LIB}/src)
 target_include_directories(parsers PUBLIC ${LIB}/include)
 target_link_libraries(parsers PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml
-                      tomlplusplus::tomlplusplus)
+                      tomlplusplus::tomlplusplus Threads::Threads)
 set(SANITIZE -fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined -fno-omit-frame-pointer -g -O1)
 target_compile_options(parsers PRIVATE ${SANITIZE})
 
