@@ -159,6 +159,18 @@ TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {
   }
   EXPECT_GT(red, 200);
   EXPECT_GT(blue, 200);
+  // The legend, top right, where no bar reaches: its swatch is the bars' blue (it was
+  // drawn black while the bars took their colours from a lookup table).
+  int legend_blue = 0, legend_dark = 0;
+  for (int row = 0; row < image.height / 8; ++row) {
+    for (int column = 4 * image.width / 5; column < image.width; ++column) {
+      const Rgb p = image.at(column, row);
+      if (p.b > 0.6 && p.r < 0.4 && p.g < 0.6) ++legend_blue;
+      if (p.r < 0.15 && p.g < 0.15 && p.b < 0.15) ++legend_dark;
+    }
+  }
+  EXPECT_GT(legend_blue, 30);
+  RecordProperty("legend dark pixels (text, border, the marker)", legend_dark);
 }
 
 TEST_F(Render, BadInputsAreErrors) {

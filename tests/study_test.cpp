@@ -230,6 +230,18 @@ TEST_F(Pipeline, AutoOnStudyCsSimilarityTruthLosesAtMostTenPercent) {
   EXPECT_LE(model, 1.1 * similarity) << fit.at("model") << ": " << model << " mm against " << similarity << " mm";
 }
 
+TEST(StudyBone, TitlesNameTheSubjectsSideAndTheAtlasBody) {
+  StudyBone bone;
+  bone.body = "tibia_r";
+  bone.subject.side = "left";
+  EXPECT_EQ(boneTitle(bone, true), "subject left tibia; atlas tibia_r, mirrored");
+  bone.body = "Femur-Right";
+  bone.subject.side = "";
+  EXPECT_EQ(boneTitle(bone, false), "subject Femur; atlas Femur-Right");
+  bone.body = "r";
+  EXPECT_EQ(boneTitle(bone, false), "subject r; atlas r");  // nothing left but a side: the name itself
+}
+
 TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
   RunOptions options;
   options.output = dir_ / "a";

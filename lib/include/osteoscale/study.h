@@ -75,6 +75,10 @@ Study readStudy(const std::filesystem::path& path);
 /// they must be plain names (checkFileNameComponent()). @throws ParseError
 Study parseStudy(std::string_view text, const std::filesystem::path& path);
 
+/// How the images name a bone: "subject left tibia; atlas tibia_r, mirrored", its kind
+/// being the atlas body's name without its side tokens (r, l, right, left).
+std::string boneTitle(const StudyBone& bone, bool mirrored);
+
 /// Reads the derivation file of every bone side that names one, and fills in its mesh,
 /// landmarks, rules, units and anatomical frame. @throws ParseError, IoError
 void loadDerivations(Study& study);

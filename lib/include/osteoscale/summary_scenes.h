@@ -30,6 +30,9 @@ std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, 
 /// outlive the images.
 struct BoneImageData {
   std::string body;
+  /// How the images' titles name the bone, e.g. "subject left tibia; atlas tibia_r,
+  /// mirrored"; empty: the atlas body's name.
+  std::string title;
   const LandmarkSet* specimen_landmarks = nullptr;
   const LandmarkSet* subject_landmarks = nullptr;
   const TriangleMesh* specimen_mesh = nullptr;  ///< may be null: no mesh

@@ -23,6 +23,7 @@
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
+#include <cctype>
 #include <chrono>
 #include <ctime>
 #include <map>
@@ -160,6 +161,7 @@ BoneImageData imageDataOf(const BoneWork& w) {
   data.subject_mesh = w.subject.mesh ? &*w.subject.mesh : nullptr;
   data.fit = &w.report.fit;
   data.model = &w.mapping.model;
+  data.title = boneTitle(*w.bone, w.mapping.mirrored);
   data.crossval = w.report.crossval ? &*w.report.crossval : nullptr;
   std::optional<AnatomicalFrame> frame;
   const BoneSource& subject = w.bone->subject;
@@ -524,5 +526,26 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   result.summary = summary;
   return result;
 }
+
+// "subject left tibia; atlas tibia_r, mirrored": the subject's bone by its side, the
+// atlas body it came from, and whether the map mirrors. The bone's kind is the atlas
+// body's name without its side tokens (r, l, right, left).
+std::string boneTitle(const StudyBone& bone, bool mirrored) {
+  std::string kind;
+  for (std::size_t begin = 0; begin <= bone.body.size();) {
+    const std::size_t end = std::min(bone.body.find_first_of("_.- ", begin), bone.body.size());
+    const std::string token = bone.body.substr(begin, end - begin);
+    std::string lower = token;
+    std::transform(lower.begin(), lower.end(), lower.begin(), [](unsigned char ch) { return std::tolower(ch); });
+    if (!token.empty() && lower != "r" && lower != "l" && lower != "right" && lower != "left") {
+      kind += (kind.empty() ? "" : " ") + token;
+    }
+    begin = end + 1;
+  }
+  const std::string& side = bone.subject.side;
+  return fmt::format("subject {}{}; atlas {}{}", side.empty() ? "" : side + " ", kind.empty() ? bone.body : kind,
+                     bone.body, mirrored ? ", mirrored" : "");
+}
+
 
 }  // namespace osteoscale

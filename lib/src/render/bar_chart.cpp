@@ -106,6 +106,9 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   bars->SetLookupTable(colours);
   bars->SelectColorArray("highlight");
   bars->ScalarVisibilityOn();
+  // The legend's swatch takes the plot's own colour, not the lookup table's: the blue of
+  // an unflagged bar, or it is drawn black.
+  bars->SetColor(70, 120, 190, 255);
   vtkPlotPoints* markers = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));
   markers->SetInputData(table, 3, 4);
   markers->SetMarkerStyle(vtkPlotPoints::DIAMOND);

@@ -96,7 +96,7 @@ Scene overlayScene(const BoneImageData& bone) {
   const FitResult& fit = *bone.fit;
   const PointModel model = bone.model ? *bone.model : PointModel::fromSimilarity(fit);
   Scene scene;
-  scene.title = fmt::format("{}: specimen mapped onto subject{}", bone.body,
+  scene.title = fmt::format("{}: specimen mapped onto subject{}", bone.title.empty() ? bone.body : bone.title,
                             model.kind == ModelKind::Similarity ? "" : fmt::format(" ({})", modelKindName(model.kind)));
   std::optional<TriangleMesh> mapped;
   if (bone.specimen_mesh) {
@@ -171,7 +171,7 @@ Scene overlayScene(const BoneImageData& bone) {
 ///                       when there are at most 30 points
 Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const std::vector<std::string>& label_muscles) {
   Scene scene;
-  scene.title = fmt::format("{}: muscle attachments mapped onto the subject", bone.body);
+  scene.title = fmt::format("{}: muscle attachments mapped onto the subject", bone.title.empty() ? bone.body : bone.title);
   if (bone.subject_mesh) scene.meshes.push_back({*bone.subject_mesh, {0.89, 0.85, 0.79}, 1.0, {}});
   MarkerLayer origins, insertions, vias;
   const double r = (bone.subject_mesh ? markerRadius(*bone.subject_mesh) : 3.0);
@@ -229,7 +229,12 @@ Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const
 
 BarChart crossValidationChart(const BoneImageData& bone) {
   BarChart chart;
-  chart.title = fmt::format("{}: leave-one-out error per landmark (red: flagged)", bone.body);
+  const auto flagged = std::count_if(bone.crossval->folds.begin(), bone.crossval->folds.end(),
+                                     [](const CrossValidationFold& f) { return f.flagged; });
+  // "flagged" only when something is: a red that nothing shows would only puzzle.
+  chart.title = fmt::format("{}: leave-one-out error per landmark{}", bone.title.empty() ? bone.body : bone.title,
+                            flagged == 0 ? std::string(" (none flagged)")
+                                         : fmt::format(" (red: flagged, {} of {})", flagged, bone.crossval->folds.size()));
   chart.x_title = "landmark left out";
   chart.y_title = "mm";
   chart.bar_legend = "distance error";
