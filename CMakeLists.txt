@@ -28,6 +28,7 @@ find_package(pugixml REQUIRED)
 find_package(tomlplusplus 3 REQUIRED)
 find_package(assimp REQUIRED)
 find_package(nanoflann REQUIRED)
+find_package(OpenSSL REQUIRED COMPONENTS Crypto)  # SHA-256 of run.json's inputs and outputs
 # Debian's VTK package config needs MPI's C target before it will load (its VTK::mpi
 # link interface names MPI::MPI_C), hence the C language above.
 find_package(MPI REQUIRED COMPONENTS C)

@@ -3,6 +3,7 @@
 
 #include "commands.h"
 
+#include "osteoscale/version.h"
 #include "osteoscale/error.h"
 #include "osteoscale/text_fields.h"
 
@@ -30,7 +31,7 @@ void osteoscale::cli::printWarnings(const std::vector<std::string>& warnings) {
 
 int main(int argc, char** argv) {
   CLI::App app{"osteoscale: osteometric scaling by least-squares similarity fits (Challis 1995)"};
-  app.set_version_flag("--version", std::string("osteoscale ") + OSTEOSCALE_VERSION);
+  app.set_version_flag("--version", "osteoscale " + osteoscale::version());
   app.require_subcommand(1);
   app.failure_message([](const CLI::App*, const CLI::Error& e) { return std::string("error: ") + e.what() + "\n"; });
 

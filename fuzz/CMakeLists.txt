@@ -16,6 +16,7 @@ find_package(Threads REQUIRED)
 set(LIB ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_library(parsers STATIC
   ${LIB}/src/core/error.cpp ${LIB}/src/core/atomic_file.cpp ${LIB}/src/core/units.cpp ${LIB}/src/core/text_fields.cpp
+  ${LIB}/src/core/version.cpp
   ${LIB}/src/landmarks/landmark_set.cpp ${LIB}/src/landmarks/csv_fields.cpp ${LIB}/src/landmarks/csv.cpp
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
@@ -28,6 +29,8 @@ add_library(parsers STATIC
   ${LIB}/src/report/fit_json.cpp ${LIB}/src/crossval/leave_one_out.cpp
   ${LIB}/src/pipeline/study.cpp)
 target_include_directories(parsers PRIVATE ${LIB}/src)
+set_source_files_properties(${LIB}/src/core/version.cpp PROPERTIES COMPILE_DEFINITIONS
+  "OSTEOSCALE_VERSION=\"fuzz\";OSTEOSCALE_GIT_DESCRIBE=\"\"")
 target_include_directories(parsers PUBLIC ${LIB}/include)
 target_link_libraries(parsers PUBLIC Eigen3::Eigen fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml
                       tomlplusplus::tomlplusplus Threads::Threads)

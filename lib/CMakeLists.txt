@@ -52,8 +52,17 @@ endfunction()
 include(GNUInstallDirs)
 
 osteoscale_module(core
-  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp src/core/text_fields.cpp
+  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp src/core/text_fields.cpp src/core/version.cpp
   PRIVATE_DEPS fmt::fmt)
+# The version every output records: the project's, and the source's git describe when
+# there is one (read at configure time).
+execute_process(COMMAND git describe --always --dirty WORKING_DIRECTORY ${PROJECT_SOURCE_DIR}
+                OUTPUT_VARIABLE OSTEOSCALE_GIT_DESCRIBE OUTPUT_STRIP_TRAILING_WHITESPACE ERROR_QUIET RESULT_VARIABLE git_rc)
+if(NOT git_rc EQUAL 0)
+  set(OSTEOSCALE_GIT_DESCRIBE "")
+endif()
+set_source_files_properties(src/core/version.cpp PROPERTIES COMPILE_DEFINITIONS
+  "OSTEOSCALE_VERSION=\"${PROJECT_VERSION}\";OSTEOSCALE_GIT_DESCRIBE=\"${OSTEOSCALE_GIT_DESCRIBE}\"")
 
 osteoscale_module(landmarks
   SOURCES src/landmarks/landmark_set.cpp src/landmarks/csv_fields.cpp src/landmarks/csv.cpp
@@ -136,10 +145,9 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 # The study pipeline: the one module that depends on every other.
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
-          src/pipeline/fit_workflow.cpp
+          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
-  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus)
-target_compile_definitions(osteoscale_pipeline PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

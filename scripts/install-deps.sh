@@ -18,6 +18,7 @@ packages=(
   libtomlplusplus-dev    # study files and landmark rules
   libpugixml-dev         # MeshLab .pp landmark files and OpenSim models (XML)
   libnanoflann-dev       # KD-tree of the surface refinement (registration)
+  libssl-dev             # SHA-256 of every run's inputs and outputs (run.json)
   pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module (app/python) and its tests
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
 )

@@ -160,7 +160,8 @@ TEST(CliFit, VersionAndHelp) {
   ScratchDir dir;
   auto run = runTool({"--version"}, dir);
   EXPECT_EQ(run.exit_code, 0);
-  EXPECT_EQ(run.out, std::string("osteoscale ") + OSTEOSCALE_VERSION + "\n");
+  // The project version, then the source's git describe where the build saw one.
+  EXPECT_EQ(run.out.rfind(std::string("osteoscale ") + OSTEOSCALE_VERSION, 0), 0u) << run.out;
   run = runTool({"fit", "--help"}, dir);
   EXPECT_EQ(run.exit_code, 0);
   EXPECT_NE(run.out.find("--reflection"), std::string::npos);

@@ -16,6 +16,7 @@
 #include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
 #include "osteoscale/study.h"
+#include "osteoscale/version.h"
 
 #include <fmt/format.h>
 #include <pybind11/numpy.h>
@@ -82,6 +83,7 @@ PYBIND11_MODULE(_osteoscale, m) {
   m.doc() = "The native part of osteoscale: the library's calls on numpy arrays (see the osteoscale package).";
   py::register_exception<Error>(m, "Error", PyExc_ValueError);
   m.attr("__version__") = OSTEOSCALE_VERSION;
+  m.attr("version") = version();  // with the git describe, as every JSON output gives it
 
   py::class_<LandmarkSet>(m, "LandmarkSet")
       .def_property_readonly("names",

@@ -316,3 +316,24 @@ def test_the_example_runs(tmp_path):
     assert run.returncode == 0, run.stderr
     assert "scaled: 42 attachment points mapped" in run.stdout
     assert "tibial_tuberosity" in run.stdout
+
+
+def test_run_json_records_every_input_and_output_by_sha256(tmp_path):
+    # Python's hashlib is an independent implementation of the digest run.json gives.
+    import hashlib
+    study = os.path.join(SPECIMENS, "studies", "c-known-truth.toml")
+    osteoscale.run_study(study, output=tmp_path / "c", render=False)
+    record = json.loads((tmp_path / "c" / "run.json").read_text())
+    assert record["version"].startswith(osteoscale.__version__)
+    assert record["host"]
+    assert len(record["inputs"]) >= 5
+    for entry in record["inputs"]:
+        with open(entry["path"], "rb") as f:
+            assert entry["sha256"] == hashlib.sha256(f.read()).hexdigest(), entry["path"]
+    for entry in record["outputs"]:
+        with open(tmp_path / "c" / entry["path"], "rb") as f:
+            assert entry["sha256"] == hashlib.sha256(f.read()).hexdigest(), entry["path"]
+    fit = json.loads((tmp_path / "c" / "fits" / "tibia_r.json").read_text())
+    assert fit["version"] == record["version"]  # one version in every output
+    report = (tmp_path / "c" / "report.md").read_text()
+    assert f"Made by osteoscale {record['version']}" in report

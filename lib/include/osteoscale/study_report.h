@@ -37,6 +37,9 @@ struct StudyReport {
   const ScaledAtlas* atlas = nullptr;
   std::vector<std::string> warnings;
   std::vector<std::pair<std::string, double>> timings;  ///< stage, seconds
+  /// The footer: which version made the report, when, and by what command (run.json has
+  /// the rest: every input and output by its SHA-256).
+  std::string provenance;
 };
 
 /// The report as Markdown; images are linked by their relative paths.

@@ -1,5 +1,6 @@
 // The machine-readable form of a mesh check, for `mesh info --json`.
 
+#include "osteoscale/version.h"
 #include "osteoscale/mesh.h"
 
 #include <nlohmann/json.hpp>
@@ -14,6 +15,7 @@ nlohmann::json vector3(const Eigen::Vector3d& v) { return nlohmann::json::array(
 
 std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics& d) {
   nlohmann::json out;
+  out["version"] = version();
   out["mesh"] = mesh.origin;
   out["file_unit"] = std::string(unitName(mesh.file_unit));
   out["vertices"] = d.vertices;

@@ -1,6 +1,7 @@
 // osteoscale run: load -> fit per bone -> cross-validation -> scaled atlas -> images ->
 // report, staged in a sibling folder and moved into place at the end.
 
+#include "osteoscale/version.h"
 #include "osteoscale/pipeline.h"
 #include "osteoscale/opensim.h"
 #include "osteoscale/registration.h"
@@ -15,6 +16,7 @@
 #include "osteoscale/text_fields.h"
 
 #include "exports.h"
+#include "provenance.h"
 #include "folder_swap.h"
 
 #include <fmt/format.h>
@@ -52,16 +54,19 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
                          const fs::path& staged, const std::string& started) {
   nlohmann::json record;
   record["tool"] = "osteoscale";
-  record["version"] = OSTEOSCALE_VERSION;
+  record["version"] = version();
   record["command"] = options.command;
   record["study"] = study.file.string();
   record["started"] = started;
   record["finished"] = isoTimeNow();
+  record["host"] = detail::hostSystem();
+  // Every file read and written, by its SHA-256, so that a figure can be traced back to
+  // exactly the data that made it.
   record["inputs"] = nlohmann::json::array();
   std::error_code ec;
   for (const fs::path& input : inputs) {
     const auto bytes = fs::file_size(input, ec);
-    record["inputs"].push_back({{"path", input.string()}, {"bytes", ec ? 0 : bytes}});
+    record["inputs"].push_back({{"path", input.string()}, {"bytes", ec ? 0 : bytes}, {"sha256", detail::sha256Hex(input)}});
   }
   std::vector<std::string> outputs;
   for (const fs::directory_entry& entry : fs::recursive_directory_iterator(staged, ec)) {
@@ -70,7 +75,10 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
     }
   }
   std::sort(outputs.begin(), outputs.end());
-  record["outputs"] = outputs;
+  record["outputs"] = nlohmann::json::array();
+  for (const std::string& output : outputs) {
+    record["outputs"].push_back({{"path", output}, {"sha256", detail::sha256Hex(staged / output)}});
+  }
   record["bones"] = nlohmann::json::object();
   for (const StudyBone& bone : study.bones) {
     record["bones"][bone.body] = {{"mode", fitModeName(bone.fit.mode)},
@@ -494,6 +502,10 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   report.atlas = &scaled;
   report.warnings = result.warnings;
   report.timings = result.timings;
+  report.provenance = fmt::format("Made by osteoscale {} on {} ({}), by the command `{}`. run.json lists every input "
+                                  "and output with its SHA-256.",
+                                  version(), started, detail::hostSystem(),
+                                  options.command.empty() ? std::string("(none recorded)") : fmt::format("{}", fmt::join(options.command, " ")));
   writeFileAtomically(out / "report.md", formatStudyMarkdown(report));
   writeFileAtomically(out / "report.html", formatStudyHtml(report, out));
 

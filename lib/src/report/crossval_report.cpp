@@ -1,3 +1,4 @@
+#include "osteoscale/version.h"
 #include "osteoscale/crossval_report.h"
 
 #include "json_numbers.h"
@@ -64,6 +65,7 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
   }
   const CrossValidationSummary& s = result.summary;
   return {{"unit", "mm"},
+          {"version", version()},
           {"mode", fitModeName(result.options.fit.mode)},
           {"reflection", reflectionModeName(result.options.fit.reflection)},
           {"flag_factor", number(result.options.flag_factor)},

@@ -1,3 +1,4 @@
+#include "osteoscale/version.h"
 #include "osteoscale/report.h"
 #include "osteoscale/json_input.h"
 
@@ -27,6 +28,7 @@ nlohmann::json transformJson(const SimilarityTransform& t) {
 nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) {
   nlohmann::json j;
   j["unit"] = "mm";
+  j["version"] = version();
   j["source"] = provenance.source_file;
   j["target"] = provenance.target_file;
   j["mode"] = fitModeName(fit.options.mode);

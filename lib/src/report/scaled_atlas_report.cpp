@@ -1,3 +1,4 @@
+#include "osteoscale/version.h"
 #include "osteoscale/report.h"
 
 #include "json_numbers.h"
@@ -89,7 +90,7 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
     }
     muscles.push_back(entry);
   }
-  return {{"unit", "mm"}, {"points", points}, {"muscles", muscles}, {"warnings", atlas.warnings}};
+  return {{"unit", "mm"}, {"version", version()}, {"points", points}, {"muscles", muscles}, {"warnings", atlas.warnings}};
 }
 
 }  // namespace osteoscale

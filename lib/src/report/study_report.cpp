@@ -259,6 +259,10 @@ void walk(const StudyReport& report, const Writer& w) {
     w.heading(2, "Timings");
     w.table(t);
   }
+  if (!report.provenance.empty()) {
+    w.heading(2, "Provenance");
+    w.paragraph(report.provenance);
+  }
 }
 
 }  // namespace
