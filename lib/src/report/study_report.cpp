@@ -230,6 +230,12 @@ void walk(const StudyReport& report, const Writer& w) {
                   "FLE measured from the other folds' distances. It covers mis-picks and shape differences as they "
                   "show at the landmarks; it does not cover a shape difference that no landmark samples. The mapped "
                   "attachments carry the same predicted error (docs/math.md).");
+      if (bone.models && bone.models->choice().kind != ModelKind::Similarity) {
+        w.paragraph(fmt::format("These folds are the {} model's, each fitted without its landmark. Its predicted TRE is "
+                                "the part of the predicted error that the model's own noise accounts for "
+                                "(docs/models.md, \"Predicted error\").",
+                                modelKindName(bone.models->choice().kind)));
+      }
       w.table(crossvalTable(*bone.crossval));
     } else {
       w.paragraph(bone.crossval_note);
