@@ -11,9 +11,9 @@ foreach(file IN LISTS python_files)
   configure_file(osteoscale/${file} ${OSTEOSCALE_PYTHON_PACKAGE}/${file} COPYONLY)
 endforeach()
 if(OSTEOSCALE_INSTALL)
-  # Relative to the prefix: Debian's python3 reads <prefix>/lib/python3/dist-packages
-  # for /usr/local, the default prefix.
-  set(OSTEOSCALE_PYTHON_INSTALL_DIR "lib/python3/dist-packages" CACHE PATH
+  # Relative to the prefix: Debian's python3.X reads <prefix>/lib/python3.X/dist-packages
+  # for /usr/local (the default prefix) and for /usr.
+  set(OSTEOSCALE_PYTHON_INSTALL_DIR "lib/python${Python_VERSION_MAJOR}.${Python_VERSION_MINOR}/dist-packages" CACHE PATH
       "Where `cmake --install` puts the osteoscale Python package, relative to the prefix")
   install(TARGETS _osteoscale LIBRARY DESTINATION ${OSTEOSCALE_PYTHON_INSTALL_DIR}/osteoscale)
   foreach(file IN LISTS python_files)

@@ -10,7 +10,8 @@ endfunction()
 run(${CMAKE_COMMAND} --install ${BUILD_DIR} --prefix ${WORK_DIR}/prefix)
 # The Python module went into the prefix's site-packages, and imports from there.
 if(PYTHON)
-  run(${CMAKE_COMMAND} -E env PYTHONPATH=${WORK_DIR}/prefix/lib/python3/dist-packages ${PYTHON} -c
+  file(GLOB site ${WORK_DIR}/prefix/lib/python3.*/dist-packages)
+  run(${CMAKE_COMMAND} -E env PYTHONPATH=${site} ${PYTHON} -c
       "import osteoscale, numpy; f = osteoscale.fit(numpy.eye(4, 3) * 10, numpy.eye(4, 3) * 20); assert abs(f.scale - 2) < 1e-12")
 endif()
 # VTK, MPI and assimp hidden, as on a machine without them.
