@@ -79,18 +79,7 @@ Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p) const {
   const double radius = std::sqrt(best2) + largest_face_radius_;
   std::vector<std::pair<std::uint32_t, double>> within;
   face_tree_->radiusSearch(p.data(), radius * radius, within, nanoflann::SearchParams(32, 0.0f, false));
-  for (const auto& [face, d2] : within) {
-    const double to_ball = std::sqrt(d2) - face_radii_(face);
-    if (to_ball > 0.0 && to_ball * to_ball >= best2) continue;
-    const Eigen::Vector3d q = closestPointOnTriangle(p, mesh_.vertices.col(mesh_.faces(0, face)),
-                                                     mesh_.vertices.col(mesh_.faces(1, face)),
-                                                     mesh_.vertices.col(mesh_.faces(2, face)));
-    const double q2 = (q - p).squaredNorm();
-    if (q2 < best2) {
-      best2 = q2;
-      best = q;
-    }
-  }
+  for (const auto& [face, d2] : within) tryFace(p, face, std::sqrt(d2), best, best2);
   return best;
 }
 
@@ -100,19 +89,23 @@ Eigen::Vector3d NearestSurface::closestAround(const Eigen::Vector3d& p, std::uin
   const std::uint32_t nearest = vertex;
   for (std::uint32_t i = ring_start_[nearest]; i < ring_start_[nearest + 1]; ++i) {
     const Eigen::Index f = ring_faces_[i];
-    const double to_ball = (face_centres_.col(f) - p).norm() - face_radii_(f);
-    if (to_ball > 0.0 && to_ball * to_ball >= best2) continue;  // the face lies outside the best distance
-    const Eigen::Vector3d q = closestPointOnTriangle(p, mesh_.vertices.col(mesh_.faces(0, f)),
-                                                     mesh_.vertices.col(mesh_.faces(1, f)),
-                                                     mesh_.vertices.col(mesh_.faces(2, f)));
-    const double d2 = (q - p).squaredNorm();
-    if (d2 < best2) {
-      best2 = d2;
-      best = q;
-      if (best_face != nullptr) *best_face = f;
-    }
+    if (tryFace(p, f, (face_centres_.col(f) - p).norm(), best, best2) && best_face != nullptr) *best_face = f;
   }
   return best;
+}
+
+bool NearestSurface::tryFace(const Eigen::Vector3d& p, Eigen::Index face, double to_centre, Eigen::Vector3d& best,
+                             double& best2) const {
+  const double to_ball = to_centre - face_radii_(face);
+  if (to_ball > 0.0 && to_ball * to_ball >= best2) return false;  // the face lies outside the best distance
+  const Eigen::Vector3d q = closestPointOnTriangle(p, mesh_.vertices.col(mesh_.faces(0, face)),
+                                                   mesh_.vertices.col(mesh_.faces(1, face)),
+                                                   mesh_.vertices.col(mesh_.faces(2, face)));
+  const double q2 = (q - p).squaredNorm();
+  if (!(q2 < best2)) return false;
+  best2 = q2;
+  best = q;
+  return true;
 }
 
 }  // namespace osteoscale::registration_detail

@@ -53,6 +53,11 @@ class NearestSurface {
   std::uint32_t nearestVertex(const Eigen::Vector3d& p, double& distance2) const;
   Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
                                 double& best2, Eigen::Index* best_face = nullptr) const;
+  /// Whether @p face holds a point closer to @p p than @p best (at squared distance
+  /// @p best2), which it then takes; @p to_centre is |p - the face's centre|, and a face
+  /// whose ball lies beyond the best distance is skipped unmeasured.
+  bool tryFace(const Eigen::Vector3d& p, Eigen::Index face, double to_centre, Eigen::Vector3d& best,
+               double& best2) const;
 
   const TriangleMesh& mesh_;
   Cloud cloud_;
