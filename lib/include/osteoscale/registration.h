@@ -63,6 +63,9 @@ struct SurfaceRefinement {
   /// distance of each, and which was kept (the smaller).
   std::optional<double> proper_mean_distance;
   std::optional<double> mirror_mean_distance;
+  /// "proper" or "mirror" when that candidate was decisively worse after the coarse levels
+  /// and not refined further (its mean distance is then at that point); empty otherwise.
+  std::string stopped_coarse;
   /// Per landmark of fit: |T(x_i) - y_i| after refinement, mm (NaN for weight 0).
   std::vector<double> discrepancy;
   std::vector<bool> inconsistent;

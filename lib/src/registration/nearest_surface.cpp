@@ -38,7 +38,7 @@ NearestSurface::NearestSurface(const TriangleMesh& mesh) : mesh_(mesh) {
     largest_face_radius_ = std::max(largest_face_radius_, radius);
   }
   face_cloud_.vertices = &face_centres_;
-  face_tree_ = std::make_unique<Tree>(3, face_cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(16));
+  face_tree_ = std::make_unique<Tree>(3, face_cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(32));
   face_tree_->buildIndex();
   for (std::size_t v = 1; v <= vertices; ++v) ring_start_[v] += ring_start_[v - 1];
   ring_faces_.resize(ring_start_.back());
@@ -71,15 +71,52 @@ Eigen::Vector3d NearestSurface::faceNormal(Eigen::Index face) const {
   return length > 0.0 ? Eigen::Vector3d(n / length) : Eigen::Vector3d::Zero();
 }
 
+namespace {
+
+/// A nanoflann result set that measures each face as the search reaches its centre and
+/// narrows the search as the best point improves: one walk of the face-centre tree, from
+/// the leaf holding p outwards, instead of a nearest-vertex search and then a radius
+/// search at a first bound.
+template <typename TryFace>
+class ClosestFaceSearch {
+ public:
+  using DistanceType = double;
+  using IndexType = std::uint32_t;
+  ClosestFaceSearch(double largest_face_radius, TryFace try_face)
+      : largest_face_radius_(largest_face_radius), try_face_(try_face) {}
+  std::size_t size() const { return 1; }
+  bool full() const { return true; }
+  bool addPoint(double to_centre2, std::uint32_t face) {
+    if (try_face_(face, std::sqrt(to_centre2), best2_)) {
+      const double reach = std::sqrt(best2_) + largest_face_radius_;
+      worst_ = reach * reach;
+    }
+    return true;
+  }
+  /// A face centre farther than the best distance plus the largest face's ball radius
+  /// cannot hold a closer point.
+  double worstDist() const { return worst_; }
+
+ private:
+  double largest_face_radius_;
+  TryFace try_face_;
+  double best2_ = std::numeric_limits<double>::infinity();
+  double worst_ = std::numeric_limits<double>::infinity();
+};
+
+}  // namespace
+
 Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p) const {
-  double distance2 = 0.0;
-  const std::uint32_t nearest = nearestVertex(p, distance2);
-  double best2 = distance2;
-  Eigen::Vector3d best = closestAround(p, nearest, mesh_.vertices.col(nearest), best2);
-  const double radius = std::sqrt(best2) + largest_face_radius_;
-  std::vector<std::pair<std::uint32_t, double>> within;
-  face_tree_->radiusSearch(p.data(), radius * radius, within, nanoflann::SearchParams(32, 0.0f, false));
-  for (const auto& [face, d2] : within) tryFace(p, face, std::sqrt(d2), best, best2);
+  if (mesh_.faceCount() == 0) {
+    double distance2 = 0.0;
+    return mesh_.vertices.col(nearestVertex(p, distance2));
+  }
+  Eigen::Vector3d best = mesh_.vertices.col(mesh_.faces(0, 0));
+  const auto try_face = [&](std::uint32_t face, double to_centre, double& best2) {
+    return tryFace(p, face, to_centre, best, best2);
+  };
+  ClosestFaceSearch<decltype(try_face)> search(largest_face_radius_, try_face);
+  face_tree_->findNeighbors(search, p.data(), nanoflann::SearchParams());
   return best;
 }
 

@@ -26,12 +26,12 @@ class NearestSurface {
   Eigen::Vector3d faceNormal(Eigen::Index face) const;
   /// The area-weighted mean of the normals of the faces around @p vertex, unit length.
   Eigen::Vector3d vertexNormal(Eigen::Index vertex) const { return vertex_normals_.col(vertex); }
-  /// The closest point to @p p on the whole surface, exactly. It lies within d of p (d
-  /// the distance to the closest point around the nearest vertex). Each face lies in a
-  /// ball about the centre of its corners; a face can hold a closer point only if its
-  /// ball reaches within d of p, so its centre lies within d + the largest ball radius.
-  /// A second KD-tree, of the face centres, gives those faces, each checked once. Cheap
-  /// where faces are small, as on segmented bones.
+  /// The closest point to @p p on the whole surface, exactly (the nearest vertex for a
+  /// mesh without faces). Each face lies in a ball about the centre of its corners; a face
+  /// can hold a point closer than the best so far, at d, only if its ball reaches within d
+  /// of p, so its centre lies within d + the largest ball radius. One walk of a KD-tree of
+  /// the face centres, nearest leaves first, measures the faces within that shrinking
+  /// bound, each once. Cheap where faces are small, as on segmented bones.
   Eigen::Vector3d exactClosest(const Eigen::Vector3d& p) const;
   const TriangleMesh& mesh() const { return mesh_; }
 

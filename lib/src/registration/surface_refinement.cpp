@@ -15,6 +15,7 @@
 #include <fmt/format.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -131,17 +132,23 @@ struct Candidate {
   int iterations = 0;
   bool converged = false;
   double inlier_fraction = 0.0;
+  double trimmed_rms = 0.0;  ///< at the last iteration
+  bool stopped_coarse = false;  ///< settled by the coarse levels (see refineBySurface)
   std::string diverged;  ///< why the refinement ran away, when it did
 };
 
-/// ICP from @p start with its handedness fixed by @p options (Forbid: proper; Force: the
-/// mirror across options.mirror_plane).
-Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
-                          const NearestSurface& source_surface, const NearestSurface& target_surface,
-                          const SimilarityTransform& start, const FitOptions& options,
-                          const SurfaceRefinementOptions& refine) {
-  Candidate c;
-  c.transform = start;
+/// The coarse-to-fine levels (docs/registration.md): the first kCoarseLevels use 1/16 and
+/// 1/4 of the samples.
+constexpr int kLevels = 4;
+constexpr int kCoarseLevels = 2;
+
+/// ICP on @p c, started from @p start, through levels [@p first_level, @p end_level), with
+/// its handedness fixed by @p options (Forbid: proper; Force: the mirror across
+/// options.mirror_plane).
+void refineCandidate(Candidate& c, int first_level, int end_level, const LandmarkPairs& pairs,
+                     const TriangleMesh& source, const TriangleMesh& target, const NearestSurface& source_surface,
+                     const NearestSurface& target_surface, const SimilarityTransform& start,
+                     const FitOptions& options, const SurfaceRefinementOptions& refine) {
   const Eigen::Index landmarks = pairs.source.cols();
   double landmark_weight_sum = 0.0;
   for (Eigen::Index i = 0; i < landmarks; ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
@@ -151,8 +158,10 @@ Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source
     std::size_t samples;
     bool point_to_plane;
   };
-  for (const auto& [samples, point_to_plane] : {Level{refine.samples / 16, true}, Level{refine.samples / 4, true},
-                                                Level{refine.samples, true}, Level{refine.samples, false}}) {
+  const std::array<Level, kLevels> levels = {Level{refine.samples / 16, true}, Level{refine.samples / 4, true},
+                                              Level{refine.samples, true}, Level{refine.samples, false}};
+  for (int level = first_level; level < end_level; ++level) {
+    const auto& [samples, point_to_plane] = levels[static_cast<std::size_t>(level)];
     c.converged = false;
     const std::vector<Eigen::Index> from_source = strideSample(source.vertexCount(), samples);
     const std::vector<Eigen::Index> from_target = strideSample(target.vertexCount(), samples);
@@ -206,6 +215,7 @@ Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source
                              : 0.0;
       }
       const double rms = std::sqrt(sum2 / kept);
+      c.trimmed_rms = rms;
       c.inlier_fraction = kept / static_cast<double>(n);
       ++c.iterations;
       // Relative, and absolute at round-off, where an exact copy's RMS only jitters.
@@ -223,11 +233,10 @@ Candidate refineCandidate(const LandmarkPairs& pairs, const TriangleMesh& source
             "the surface refinement diverged: its scale ran from {:.4g} (the landmark fit's) to {:.4g}; the meshes may "
             "not be of the same bone, or the landmark fit may be far off",
             start.scale, c.transform.scale);
-        return c;
+        return;
       }
     }
   }
-  return c;
 }
 
 }  // namespace
@@ -302,7 +311,12 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   SurfaceRefinement result;
   result.landmark_fit = fitSimilarity(pairs, fit_options);
   const FitResult& start = result.landmark_fit;
-  const NearestSurface source_surface(source), target_surface(target);
+  // The two meshes' search structures are built on two cores.
+  std::optional<NearestSurface> target_built;
+  std::thread second_core([&] { target_built.emplace(target); });
+  const NearestSurface source_surface(source);
+  second_core.join();
+  const NearestSurface& target_surface = *target_built;
   // After the landmark fit the bones should lie on each other; if most of the subject is
   // far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
   const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
@@ -325,13 +339,35 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   } else {
     starts.emplace_back(fit_options.reflection == ReflectionMode::Force ? mirror : proper, start.transform);
   }
+  // Both handednesses through the coarse levels. When one is then decisively worse (its
+  // trimmed RMS, over the same samples, above kDecisiveRatio times the other's), it is not
+  // refined further: the finer levels only polish, and would not close such a gap. It
+  // still gets its exact distance below. On the Visible Human pair this saves the proper
+  // candidate's 0.3 s of fine levels.
+  constexpr double kDecisiveRatio = 1.5;
+  std::vector<Candidate> candidates(starts.size());
+  for (std::size_t k = 0; k < starts.size(); ++k) {
+    candidates[k].transform = starts[k].second;
+    refineCandidate(candidates[k], 0, kCoarseLevels, pairs, source, target, source_surface, target_surface,
+                    starts[k].second, starts[k].first, options);
+  }
+  if (candidates.size() == 2 && candidates[0].diverged.empty() && candidates[1].diverged.empty()) {
+    Candidate& worse = candidates[0].trimmed_rms > candidates[1].trimmed_rms ? candidates[0] : candidates[1];
+    const Candidate& better = &worse == &candidates[0] ? candidates[1] : candidates[0];
+    worse.stopped_coarse = worse.trimmed_rms > kDecisiveRatio * better.trimmed_rms;
+  }
   Candidate kept;
+  std::size_t kept_start = 0;
   std::string diverged;
   SurfaceDistance after;
   after.mean = std::numeric_limits<double>::infinity();
-  for (const auto& [candidate_options, candidate_start] : starts) {
-    const Candidate c = refineCandidate(pairs, source, target, source_surface, target_surface, candidate_start,
-                                        candidate_options, options);
+  for (std::size_t k = 0; k < starts.size(); ++k) {
+    Candidate& c = candidates[k];
+    const FitOptions& candidate_options = starts[k].first;
+    if (c.diverged.empty() && !c.stopped_coarse) {
+      refineCandidate(c, kCoarseLevels, kLevels, pairs, source, target, source_surface, target_surface,
+                      starts[k].second, candidate_options, options);
+    }
     const char* handedness = candidate_options.reflection == ReflectionMode::Force ? "mirror" : "proper";
     if (!c.diverged.empty()) {
       // In allow mode the wrong handedness may well run away; only when every candidate
@@ -347,11 +383,24 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
     if (starts.size() == 2) {
       (std::string_view(handedness) == "mirror" ? result.mirror_mean_distance : result.proper_mean_distance) =
           distance.mean;
+      if (c.stopped_coarse) result.stopped_coarse = handedness;
     }
     if (distance.mean < after.mean) {
       after = distance;
       kept = c;
+      kept_start = k;
     }
+  }
+  if (kept.stopped_coarse) {
+    // The coarse levels misjudged it after all (its exact distance is the smaller): it is
+    // refined in full, as when no candidate is stopped.
+    refineCandidate(kept, kCoarseLevels, kLevels, pairs, source, target, source_surface, target_surface,
+                    starts[kept_start].second, starts[kept_start].first, options);
+    if (kept.diverged.empty()) {
+      after = mappedSurfaceDistance(source_surface, target_surface, kept.transform);
+      (kept.transform.determinant() < 0.0 ? result.mirror_mean_distance : result.proper_mean_distance) = after.mean;
+    }
+    result.stopped_coarse.clear();
   }
   result.iterations = kept.iterations;
   result.converged = kept.converged;
@@ -448,6 +497,7 @@ void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& ref
                              {{"scale", refinement.landmark_fit.transform.scale}, {"rms", refinement.landmark_fit.rms}}}};
   if (refinement.proper_mean_distance) surface["proper_mean"] = *refinement.proper_mean_distance;
   if (refinement.mirror_mean_distance) surface["mirror_mean"] = *refinement.mirror_mean_distance;
+  if (!refinement.stopped_coarse.empty()) surface["stopped_coarse"] = refinement.stopped_coarse;
   fit_json["surface"] = surface;
   if (!fit_json.contains("landmarks")) return;
   nlohmann::json& landmarks = fit_json["landmarks"];
@@ -467,6 +517,11 @@ std::string formatSurfaceRefinement(const SurfaceRefinement& r) {
   if (r.proper_mean_distance && r.mirror_mean_distance) {
     out += fmt::format("         handedness by the surfaces: proper {:.3f} mm, mirror {:.3f} mm: {} kept\n",
                        *r.proper_mean_distance, *r.mirror_mean_distance, r.fit.mirrored ? "mirror" : "proper");
+    if (!r.stopped_coarse.empty()) {
+      out += fmt::format("         (the {} candidate was not refined past the coarse levels: its trimmed RMS there was "
+                         "over 1.5 x the other's)\n",
+                         r.stopped_coarse);
+    }
   }
   for (std::size_t i = 0; i < r.discrepancy.size(); ++i) {
     out += fmt::format("         {:<24} {:8.3f} mm from the refined fit{}\n", r.fit.landmarkName(static_cast<Eigen::Index>(i)),
