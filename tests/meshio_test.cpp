@@ -344,3 +344,56 @@ TEST(MeshIo, ErrorsCarryTheReadersMessage) {
 
 }  // namespace
 }  // namespace osteoscale
+
+namespace osteoscale {
+namespace {
+
+TEST(DecimateForDisplay, KeepsTheBoundAndStaysOnTheSurface) {
+  // The Visible Human tibia, 60,362 triangles with edges of about 1.3 mm, to a third: each
+  // kept vertex stays within a fifth of an edge of the surface, and the volume within half
+  // a percent.
+  const TriangleMesh tibia = readMesh(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  const TriangleMesh shown = decimateForDisplay(tibia, 20000);
+  EXPECT_LE(shown.faceCount(), 20000);
+  EXPECT_GT(shown.faceCount(), 18000);  // not far below what was asked
+  const SurfaceIndex index(tibia);
+  double worst = 0.0;
+  for (Eigen::Index v = 0; v < shown.vertexCount(); ++v) {
+    worst = std::max(worst, index.closest(shown.vertices.col(v)).distance);
+  }
+  EXPECT_LT(worst, 0.25);  // a fifth of an edge (0.085 mm measured)
+  RecordProperty("worst_mm", std::to_string(worst));
+  EXPECT_NEAR(signedVolume(shown), signedVolume(tibia), 0.005 * signedVolume(tibia));
+  const TriangleMesh small = makeSphere(10.0, 1);
+  const TriangleMesh same = decimateForDisplay(small, 20000);
+  EXPECT_EQ(same.vertices, small.vertices);
+  EXPECT_EQ(same.faces, small.faces);
+}
+
+TEST(EncodeGlb, ReadsBackAsTheMeshesInMillimetres) {
+  ScratchFolder dir;
+  const TriangleMesh sphere = makeSphere(25.0, 2);
+  TriangleMesh moved = makeSphere(10.0, 1);
+  moved.vertices.colwise() += Eigen::Vector3d(100.0, -20.0, 5.0);
+  const std::string glb = encodeGlb({{"subject", &sphere}, {"mapped_specimen", &moved}});
+  ASSERT_GE(glb.size(), 12u);
+  EXPECT_EQ(glb.substr(0, 4), "glTF");  // the binary glTF magic
+  {
+    std::ofstream out(dir / "scene.glb", std::ios::binary);
+    out << glb;
+  }
+  // readMesh() welds the two into one mesh, in mm (glTF is in metres): every vertex of
+  // both comes back, to float precision.
+  const TriangleMesh back = readMesh(dir / "scene.glb");
+  EXPECT_EQ(back.faceCount(), sphere.faceCount() + moved.faceCount());
+  const SurfaceIndex index(back);
+  for (const TriangleMesh* mesh : {&sphere, static_cast<const TriangleMesh*>(&moved)}) {
+    for (Eigen::Index v = 0; v < mesh->vertexCount(); ++v) {
+      EXPECT_LT(index.closest(mesh->vertices.col(v)).distance, 1e-4) << v;
+    }
+  }
+  EXPECT_NEAR(signedVolume(back), signedVolume(sphere) + signedVolume(moved), 1e-5 * signedVolume(sphere));
+}
+
+}  // namespace
+}  // namespace osteoscale

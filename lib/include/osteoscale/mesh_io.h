@@ -39,6 +39,23 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
 /// in @p unit, atomically. @throws MeshError, IoError
 void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit = LengthUnit::Millimetre);
 
+/// @p mesh with at most @p max_faces triangles, for display (the report's 3D view): VTK's
+/// quadric-error decimation, which keeps the shape where it matters most to the eye. A
+/// mesh already within the bound is returned as it is.
+TriangleMesh decimateForDisplay(const TriangleMesh& mesh, Eigen::Index max_faces);
+
+/// A mesh of a glTF scene and the name of its node.
+struct SceneMesh {
+  std::string name;
+  const TriangleMesh* mesh = nullptr;
+};
+
+/// The meshes as one binary glTF 2.0 file (assimp's "glb2" exporter), in metres as glTF
+/// requires (readMesh() reads it back in mm), each its own
+/// node and material, with area-weighted vertex normals. @throws MeshError when assimp
+/// cannot export
+std::string encodeGlb(const std::vector<SceneMesh>& meshes);
+
 /// Points with named per-point arrays, for ParaView: mapped attachments with their
 /// predicted error, muscle and role.
 struct PointCloud {

@@ -24,6 +24,7 @@
 #include <vtkPoints.h>
 #include <vtkPolyData.h>
 #include <vtkSmartPointer.h>
+#include <vtkQuadricDecimation.h>
 #include <vtkTriangleFilter.h>
 #include <vtkSTLReader.h>
 #include <vtkXMLPolyDataReader.h>
@@ -218,6 +219,18 @@ void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, Lengt
 }  // namespace osteoscale::meshio_detail
 
 namespace osteoscale {
+
+TriangleMesh decimateForDisplay(const TriangleMesh& mesh, Eigen::Index max_faces) {
+  if (max_faces <= 0 || mesh.faceCount() <= max_faces) return mesh;
+  vtkNew<vtkQuadricDecimation> decimation;
+  decimation->SetInputData(meshio_detail::toVtkPolyData(mesh, 1.0));
+  decimation->SetTargetReduction(1.0 - static_cast<double>(max_faces) / static_cast<double>(mesh.faceCount()));
+  decimation->VolumePreservationOn();
+  decimation->Update();
+  TriangleMesh out = meshio_detail::fromPolyData(decimation->GetOutput(), mesh.origin, LengthUnit::Millimetre);
+  out.file_unit = mesh.file_unit;
+  return out;
+}
 
 void writePointCloudVtp(const std::filesystem::path& path, const PointCloud& cloud, LengthUnit unit) {
   const std::size_t n = cloud.points.size();
