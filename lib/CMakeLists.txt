@@ -110,9 +110,31 @@ osteoscale_module(simulation
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt Threads::Threads)
 
+# The report's interactive 3D view (docs/report-viewer.md): esbuild bundles
+# src/report/viewer/viewer.js with three.js, both pinned in third_party/three and installed
+# there by scripts/install-deps.sh (npm ci), into one script that the library embeds and
+# every report.html inlines.
+set(OSTEOSCALE_THREE_DIR ${PROJECT_SOURCE_DIR}/third_party/three)
+set(OSTEOSCALE_ESBUILD ${OSTEOSCALE_THREE_DIR}/node_modules/.bin/esbuild)
+if(NOT EXISTS ${OSTEOSCALE_ESBUILD} OR NOT EXISTS ${OSTEOSCALE_THREE_DIR}/node_modules/three/package.json)
+  message(FATAL_ERROR "third_party/three/node_modules is missing: run scripts/install-deps.sh (it runs npm ci there)")
+endif()
+set(viewer_bundle ${CMAKE_CURRENT_BINARY_DIR}/report_viewer/viewer.bundle.js)
+set(viewer_source ${CMAKE_CURRENT_BINARY_DIR}/report_viewer/viewer_script.cpp)
+add_custom_command(OUTPUT ${viewer_bundle}
+  COMMAND ${CMAKE_COMMAND} -E env NODE_PATH=${OSTEOSCALE_THREE_DIR}/node_modules
+          ${OSTEOSCALE_ESBUILD} ${CMAKE_CURRENT_SOURCE_DIR}/src/report/viewer/viewer.js --bundle --minify
+          --format=iife --target=es2020 --legal-comments=eof --log-level=warning --outfile=${viewer_bundle}
+  DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/src/report/viewer/viewer.js ${OSTEOSCALE_THREE_DIR}/package-lock.json
+  COMMENT "Bundling the report's 3D viewer with three.js")
+add_custom_command(OUTPUT ${viewer_source}
+  COMMAND ${CMAKE_COMMAND} -DINPUT=${viewer_bundle} -DOUTPUT=${viewer_source} -DNAME=viewerScript
+          -DNAMESPACE=osteoscale::report_detail -P ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake
+  DEPENDS ${viewer_bundle} ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake)
+
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
-          src/report/scaled_atlas_report.cpp src/report/study_report.cpp
+          src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
@@ -145,7 +167,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 # The study pipeline: the one module that depends on every other.
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
-          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp
+          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp src/pipeline/viewer_scene.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto)

@@ -1,7 +1,10 @@
 #!/usr/bin/env bash
-# Installs every build and test dependency of osteoscale from Debian 12's packages.
-# Idempotent: packages already installed are skipped, and apt is not touched at all
-# when nothing is missing, so a second run takes well under a second.
+# Installs every build and test dependency of osteoscale: Debian 12's packages through
+# apt-get, then the pinned npm packages of the report's 3D viewer (third_party/three:
+# three.js and esbuild) and of its browser test (tests/browser: playwright-core, which
+# drives Debian's Chromium), each by `npm ci` from its package-lock.json.
+# Idempotent: packages already installed are skipped, apt is not touched at all when
+# nothing is missing, and npm runs only when a lock file is newer than its install.
 set -euo pipefail
 
 packages=(
@@ -21,7 +24,10 @@ packages=(
   libssl-dev             # SHA-256 of every run's inputs and outputs (run.json)
   pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module (app/python) and its tests
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
+  chromium               # the report's 3D view, tested headless (tests/browser)
 )
+# Node.js and npm, from Debian unless the machine already has them (e.g. from NodeSource).
+if ! command -v npm > /dev/null; then packages+=(nodejs npm); fi
 
 missing=()
 for p in "${packages[@]}"; do
@@ -32,12 +38,22 @@ done
 
 if [ ${#missing[@]} -eq 0 ]; then
   echo "install-deps: all ${#packages[@]} packages already installed"
-  exit 0
+else
+  echo "install-deps: installing ${missing[*]}"
+  sudo_cmd=()
+  if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
+  export DEBIAN_FRONTEND=noninteractive
+  "${sudo_cmd[@]}" apt-get update -qq
+  "${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
 fi
 
-echo "install-deps: installing ${missing[*]}"
-sudo_cmd=()
-if [ "$(id -u)" -ne 0 ]; then sudo_cmd=(sudo); fi
-export DEBIAN_FRONTEND=noninteractive
-"${sudo_cmd[@]}" apt-get update -qq
-"${sudo_cmd[@]}" apt-get install -y -qq --no-install-recommends "${missing[@]}"
+root="$(cd "$(dirname "$0")/.." && pwd)"
+for dir in third_party/three tests/browser; do
+  stamp="$root/$dir/node_modules/.package-lock.json"
+  if [ -f "$stamp" ] && [ "$stamp" -nt "$root/$dir/package-lock.json" ]; then
+    echo "install-deps: $dir: npm packages already installed"
+    continue
+  fi
+  echo "install-deps: $dir: npm ci"
+  (cd "$root/$dir" && npm ci --no-audit --no-fund --loglevel=error)
+done

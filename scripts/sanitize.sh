@@ -15,5 +15,7 @@ export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1:strict_string_checks=1
 export LSAN_OPTIONS=suppressions=$PWD/scripts/lsan.supp:print_suppressions=0
 export UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 # The consumer test builds an uninstrumented project against the instrumented libraries,
-# which cannot link; it runs in the ordinary build.
-ctest --test-dir build-sanitize --output-on-failure --parallel "$(nproc)" -E install_and_consume
+# which cannot link; it runs in the ordinary build. The browser tests check the page's
+# JavaScript, which no sanitizer sees; the C++ behind their reports runs here through the
+# CLI's run tests.
+ctest --test-dir build-sanitize --output-on-failure --parallel "$(nproc)" -E "install_and_consume|browser_"

@@ -39,6 +39,27 @@ if(TARGET osteoscale)
   add_dependencies(cli_tests osteoscale)
 endif()
 
+# The report's 3D view in a real browser (tests/browser/view_reports.mjs): the bundled
+# studies are run into browser-reports/, then every report.html is opened in Debian's
+# Chromium, headless, with WebGL through SwiftShader. browser-viewer.png is the README's
+# screenshot of the report in a browser (renders/report_viewer.png).
+if(TARGET osteoscale)
+  find_program(OSTEOSCALE_NODE node REQUIRED)
+  set(browser_reports ${CMAKE_CURRENT_BINARY_DIR}/browser-reports)
+  file(GLOB bundled_studies ${PROJECT_SOURCE_DIR}/specimens/studies/*.toml)
+  set(report_files "")
+  foreach(study IN LISTS bundled_studies)
+    get_filename_component(stem ${study} NAME_WE)
+    add_test(NAME browser_report_${stem} COMMAND osteoscale run ${study} --output ${browser_reports}/${stem})
+    set_tests_properties(browser_report_${stem} PROPERTIES FIXTURES_SETUP browser_reports TIMEOUT 600)
+    list(APPEND report_files ${browser_reports}/${stem}/report.html)
+  endforeach()
+  add_test(NAME browser_viewer
+    COMMAND ${OSTEOSCALE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/view_reports.mjs
+            --screenshot ${CMAKE_CURRENT_BINARY_DIR}/browser-viewer.png ${report_files})
+  set_tests_properties(browser_viewer PROPERTIES FIXTURES_REQUIRED browser_reports TIMEOUT 300)
+endif()
+
 # The Python module's tests (pytest), through ctest, so that the README's test command
 # runs them with the C++ ones.
 if(TARGET _osteoscale AND TARGET osteoscale)

@@ -240,13 +240,19 @@ TEST(CliOutputs, HoldNoNanOrInfAcrossAllCommands) {
     if (extension == ".png" || extension == ".stl") continue;  // binary
     // Embedded images are base64, whose alphabet spells "/INf/" by chance: not text. (A
     // std::regex over megabytes of it overflows the stack, so the runs are cut by hand.)
+    // The 3D view's glTF is base64 too; its script is three.js's code, not numbers.
     std::string text = slurp(entry.path());
-    for (std::size_t at = text.find(";base64,"); at != std::string::npos; at = text.find(";base64,", at)) {
-      const std::size_t begin = at + 8;
-      const std::size_t end = text.find_first_not_of(
-          "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", begin);
-      text.erase(begin, (end == std::string::npos ? text.size() : end) - begin);
-      at = begin;
+    for (const std::string marker : {";base64,", "\"glb\":\""}) {
+      for (std::size_t at = text.find(marker); at != std::string::npos; at = text.find(marker, at)) {
+        const std::size_t begin = at + marker.size();
+        const std::size_t end = text.find_first_not_of(
+            "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/=", begin);
+        text.erase(begin, (end == std::string::npos ? text.size() : end) - begin);
+        at = begin;
+      }
+    }
+    if (const std::size_t script = text.find("<script>\n"); script != std::string::npos) {
+      text.erase(script, text.find("</script>", script) - script);
     }
     ++files;
     std::smatch match;

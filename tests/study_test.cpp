@@ -276,6 +276,48 @@ TEST_F(Pipeline, WritesTheReportWithTheSameNumbersAsTheJson) {
   EXPECT_NE(slurp(dir_ / "a" / "atlas" / "scaled.csv").find("\nsoleus_l,"), std::string::npos);
 }
 
+TEST_F(Pipeline, TheReportsThreeDViewShowsTheNumbersOfTheAtlasAndTheFit) {
+  // The view's scene (docs/report-viewer.md) against the run's own JSON: every mapped
+  // attachment of the bone at its scaled position with its predicted error, and every
+  // landmark with its fit residual (study a's tibia keeps the similarity).
+  RunOptions options;
+  options.output = dir_ / "a";
+  options.image_size = {640, 360};
+  runStudy(readStudy(kStudies / "a-gait2392-right-to-vhf-left.toml"), options);
+  const std::string html = slurp(dir_ / "a" / "report.html");
+  const std::string open = "<script type=\"application/json\">";
+  const std::size_t begin = html.find(open);
+  ASSERT_NE(begin, std::string::npos);
+  EXPECT_EQ(html.find(open, begin + 1), std::string::npos);  // one bone, one view
+  const std::size_t end = html.find("</script>", begin);
+  const nlohmann::json scene = nlohmann::json::parse(html.substr(begin + open.size(), end - begin - open.size()));
+  EXPECT_EQ(scene.at("glb").get<std::string>().substr(0, 6), "Z2xURg");  // base64 of the glTF magic
+  const nlohmann::json atlas = nlohmann::json::parse(slurp(dir_ / "a" / "atlas" / "scaled.json"));
+  std::size_t on_bone = 0;
+  for (const nlohmann::json& p : atlas.at("points")) {
+    if (!p.at("mapped").get<bool>() || p.at("specimen_body") != "tibia_r") continue;
+    const nlohmann::json& shown = scene.at("attachments").at(on_bone++);
+    EXPECT_EQ(shown.at("muscle"), p.at("muscle"));
+    EXPECT_EQ(shown.at("role"), p.at("role"));
+    for (int k = 0; k < 3; ++k) EXPECT_DOUBLE_EQ(shown.at("position").at(k), p.at("subject").at(k));
+    EXPECT_DOUBLE_EQ(shown.at("predicted_error_mm").get<double>(), p.at("predicted_error").get<double>());
+  }
+  EXPECT_GT(on_bone, 10u);
+  EXPECT_EQ(scene.at("attachments").size(), on_bone);
+  const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "a" / "fits" / "tibia_r.json"));
+  ASSERT_EQ(fit.at("model"), "similarity");
+  std::size_t landmarks = 0;
+  for (const nlohmann::json& l : fit.at("landmarks")) {
+    if (l.at("weight").get<double>() <= 0.0) continue;
+    const nlohmann::json& shown = scene.at("landmarks").at(landmarks++);
+    EXPECT_EQ(shown.at("name"), l.at("name"));
+    EXPECT_NEAR(shown.at("residual_mm").get<double>(), l.at("distance").get<double>(), 1e-9);
+  }
+  EXPECT_EQ(scene.at("landmarks").size(), landmarks);
+  EXPECT_NE(html.find("data-viewer=\"loading\""), std::string::npos);
+  EXPECT_EQ(html.find("</script>", end + 1), html.rfind("</script>"));  // the viewer script, once
+}
+
 TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
   RunOptions options;
   options.output = dir_ / "a";

@@ -7,12 +7,27 @@
 #include "osteoscale/crossval.h"
 #include "osteoscale/models.h"
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <optional>
 #include <utility>
 #include <vector>
 
 namespace osteoscale {
+
+/// A bone's interactive 3D view in report.html (docs/report-viewer.md).
+struct BoneViewer {
+  /// As the images' titles name the bone: "subject left tibia; atlas tibia_r, mirrored".
+  std::string title;
+  /// Binary glTF 2.0: the nodes "subject" and "mapped_specimen", in the subject's frame, in
+  /// metres as glTF requires (the viewer scales it to mm).
+  std::string glb;
+  /// The rest of the scene, in the same frame: `landmarks` [{name, subject, mapped,
+  /// residual_mm}], `attachments` [{muscle, role, position, predicted_error_mm}],
+  /// `toward_camera` and `up` (the first view of the images), `marker_radius_mm`.
+  nlohmann::json scene;
+};
 
 /// One bone of a study, for its report.
 struct BoneReport {
@@ -26,6 +41,7 @@ struct BoneReport {
   std::optional<ModelSelection> models;
   /// Captions and image files, relative to the report's folder.
   std::vector<std::pair<std::string, std::filesystem::path>> images;
+  std::optional<BoneViewer> viewer;
 };
 
 /// Everything a study report shows.

@@ -17,6 +17,7 @@
 
 #include "exports.h"
 #include "provenance.h"
+#include "viewer_scene.h"
 #include "folder_swap.h"
 
 #include <fmt/format.h>
@@ -490,6 +491,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
                                                                    : "leave-one-out errors and predicted errors";
         w.report.images.emplace_back(fmt::format("{}: {}", body, caption), file);
       }
+      if (w.subject.mesh) w.report.viewer = detail::boneViewer(bone, scaled);
     }
   }
   result.timings.emplace_back("render", clock.lap());

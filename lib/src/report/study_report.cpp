@@ -3,6 +3,8 @@
 #include "osteoscale/crossval_report.h"
 #include "osteoscale/study_report.h"
 
+#include "viewer_html.h"
+
 #include "osteoscale/atomic_file.h"
 
 #include <fmt/format.h>
@@ -161,24 +163,6 @@ std::string htmlTable(const Table& t) {
   return out + "</table>\n";
 }
 
-/// RFC 4648 base64, for embedding PNG files in the HTML page.
-std::string base64(const std::string& bytes) {
-  static const char* alphabet = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  std::string out;
-  out.reserve((bytes.size() + 2) / 3 * 4);
-  for (std::size_t i = 0; i < bytes.size(); i += 3) {
-    const std::size_t n = std::min<std::size_t>(3, bytes.size() - i);
-    std::uint32_t chunk = 0;
-    for (std::size_t k = 0; k < 3; ++k) {
-      chunk = (chunk << 8) | (k < n ? static_cast<unsigned char>(bytes[i + k]) : 0u);
-    }
-    for (std::size_t k = 0; k < 4; ++k) {
-      out += k <= n ? alphabet[(chunk >> (18 - 6 * k)) & 0x3f] : '=';
-    }
-  }
-  return out;
-}
-
 /// Walks the report once; the Markdown and HTML writers supply how each piece looks.
 struct Writer {
   std::function<void(int, const std::string&)> heading;
@@ -186,6 +170,7 @@ struct Writer {
   std::function<void(const Table&)> table;
   std::function<void(const std::string&, const std::filesystem::path&)> image;
   std::function<void(const std::vector<std::string>&)> list;
+  std::function<void(const BoneReport&)> viewer;  ///< the bone's interactive 3D view, when it has one
 };
 
 void walk(const StudyReport& report, const Writer& w) {
@@ -204,6 +189,7 @@ void walk(const StudyReport& report, const Writer& w) {
     w.paragraph(fmt::format("Specimen landmarks `{}`, subject landmarks `{}`.", bone.provenance.source_file,
                             bone.provenance.target_file));
     for (const auto& [caption, path] : bone.images) w.image(caption, path);
+    if (bone.viewer) w.viewer(bone);
     w.heading(3, bone.models && bone.models->choice().kind != ModelKind::Similarity ? "Residuals after the similarity fit"
                                                                                     : "Residuals after the fit");
     w.table(residualTable(bone));
@@ -286,6 +272,9 @@ std::string formatStudyMarkdown(const StudyReport& report) {
     for (const std::string& item : items) out += "- " + item + "\n";
     out += "\n";
   };
+  w.viewer = [&](const BoneReport& bone) {
+    out += fmt::format("*{}: an interactive 3D view is in report.html.*\n\n", bone.viewer->title);
+  };
   walk(report, w);
   return out;
 }
@@ -298,7 +287,12 @@ std::string formatStudyHtml(const StudyReport& report, const std::filesystem::pa
   w.table = [&](const Table& t) { body += htmlTable(t); };
   w.image = [&](const std::string& caption, const std::filesystem::path& path) {
     body += fmt::format("<figure><img alt=\"{0}\" src=\"data:image/png;base64,{1}\"><figcaption>{0}</figcaption></figure>\n",
-                        escapeHtml(caption), base64(readFile(folder / path)));
+                        escapeHtml(caption), report_detail::base64(readFile(folder / path)));
+  };
+  bool viewers = false;
+  w.viewer = [&](const BoneReport& bone) {
+    body += report_detail::viewerContainer(*bone.viewer, escapeHtml(bone.viewer->title + ": interactive 3D view"));
+    viewers = true;
   };
   w.list = [&](const std::vector<std::string>& items) {
     body += "<ul>\n";
@@ -306,6 +300,8 @@ std::string formatStudyHtml(const StudyReport& report, const std::filesystem::pa
     body += "</ul>\n";
   };
   walk(report, w);
+  // One copy of the viewer script for all the bones' views, after them.
+  if (viewers) body += "<script>\n" + report_detail::viewerScript() + "\n</script>\n";
   return fmt::format(
       "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>\n"
       "body {{ font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }}\n"
@@ -315,6 +311,11 @@ std::string formatStudyHtml(const StudyReport& report, const std::filesystem::pa
       "tr.flagged td {{ background: #fbdcdc; font-weight: bold; }}\n"
       "img {{ max-width: 100%; border: 1px solid #ddd; }}\n"
       "figcaption {{ font-style: italic; color: #555; }}\n"
+      ".viewer [data-viewer] {{ position: relative; border: 1px solid #ddd; min-height: 120px; }}\n"
+      ".viewer-controls {{ padding: 0.3em 0.5em; font-size: 0.9em; display: flex; flex-wrap: wrap; gap: 1em; }}\n"
+      ".viewer-swatch {{ display: inline-block; width: 0.8em; height: 0.8em; border-radius: 50%; margin-left: 0.6em; }}\n"
+      ".viewer-tooltip {{ position: absolute; right: 0.5em; bottom: 0.5em; background: rgba(255,255,255,0.9); "
+      "padding: 0.2em 0.5em; font-size: 0.9em; }}\n"
       "</style>\n</head>\n<body>\n{}</body>\n</html>\n",
       escapeHtml(report.name), body);
 }
