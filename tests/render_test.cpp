@@ -1,3 +1,4 @@
+#include "osteoscale/mesh_io.h"
 #include "osteoscale/render.h"
 #include "osteoscale/summary_scenes.h"
 #include "mesh_shapes.h"
@@ -5,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <cstdlib>
 #include <filesystem>
 
@@ -126,11 +129,182 @@ TEST_F(Render, LandmarkSceneDrawsLabels) {
   set.origin = "points";
   set.landmarks.push_back({"corner_landmark", Eigen::Vector3d(50, 50, 50), 1.0, {}});
   const Scene scene = landmarkScene(testing::makeCube(100.0), set, AnatomicalFrame{}, "labels");
-  ASSERT_EQ(scene.views.size(), 3u);
+  ASSERT_EQ(scene.views.size(), 4u);  // anterior, lateral, posterior, medial
   renderScene(scene, {900, 400}, dir_ / "labels.png");
   const RgbImage image = readPng(dir_ / "labels.png");
   EXPECT_EQ(image.width, 900);
   EXPECT_LT(count(image).background, 0.97);
+}
+
+/// The palette colour nearest to @p pixel.
+std::size_t nearest(const Rgb& pixel, const std::vector<Rgb>& palette) {
+  std::size_t best = 0;
+  double best2 = 1e9;
+  for (std::size_t k = 0; k < palette.size(); ++k) {
+    const double d2 = std::pow(pixel.r - palette[k].r, 2) + std::pow(pixel.g - palette[k].g, 2) +
+                      std::pow(pixel.b - palette[k].b, 2);
+    if (d2 < best2) {
+      best2 = d2;
+      best = k;
+    }
+  }
+  return best;
+}
+
+/// A point @p depth inside @p mesh below vertex @p v (or the next vertex where the bone is
+/// thick enough): along the inward normal of the face there, checked to lie inside and at
+/// least 0.8 @p depth from every face.
+Eigen::Vector3d sunk(const TriangleMesh& mesh, Eigen::Index v, double depth) {
+  for (Eigen::Index k = v;; k = (k + 97) % mesh.vertexCount()) {
+    const Eigen::Vector3d p = mesh.vertices.col(k);
+    const SurfacePoint at = closestSurfacePoint(mesh, p);
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, at.face));
+    const Eigen::Vector3d n = (mesh.vertices.col(mesh.faces(1, at.face)) - a)
+                                  .cross(mesh.vertices.col(mesh.faces(2, at.face)) - a)
+                                  .normalized();
+    const Eigen::Vector3d inside = p - depth * n;
+    const SurfacePoint surface = closestSurfacePoint(mesh, inside);
+    const Eigen::Vector3d b = mesh.vertices.col(mesh.faces(0, surface.face));
+    const Eigen::Vector3d m = (mesh.vertices.col(mesh.faces(1, surface.face)) - b)
+                                  .cross(mesh.vertices.col(mesh.faces(2, surface.face)) - b);
+    if (surface.distance > 0.8 * depth && (surface.position - inside).dot(m) > 0.0) return inside;
+  }
+}
+
+TEST_F(Render, EveryAttachmentShowsItsColourInItsPanelAndNoLabelLeavesItsPanel) {
+  // The attachment image's rules (MarkerLayer::faint_when_hidden) on a real bone: 48 points
+  // all round the Visible Human tibia, as origins, insertions and via points, with names
+  // as long as gait2392's, some sunk 6.4 mm into the bone (hidden from every side), in the four panels round
+  // its long axis. In the panel that labels each point, the pixel at its centre has its
+  // colour (its faint colour when every panel hides it), unless a marker nearer the camera
+  // covers it there; and every label box lies inside its panel.
+  const TriangleMesh tibia = readMesh(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  Scene scene;
+  scene.meshes.push_back({tibia, {0.89, 0.85, 0.79}, 1.0, {}});
+  scene.views = summaryViews(std::nullopt, 4, &tibia);
+  const std::vector<Rgb> colours{{0.9, 0.45, 0.0}, {0.45, 0.1, 0.75}, {0.1, 0.55, 0.3}};
+  const double radius = 4.0;
+  for (std::size_t l = 0; l < colours.size(); ++l) {
+    MarkerLayer layer;
+    layer.color = colours[l];
+    layer.radius = radius;
+    layer.faint_when_hidden = true;
+    const Eigen::Index count = 16;
+    layer.points.resize(3, count);
+    for (Eigen::Index i = 0; i < count; ++i) {
+      const Eigen::Index v = (static_cast<Eigen::Index>(l) * 4099 + i * 1871) % tibia.vertexCount();
+      Eigen::Vector3d p = tibia.vertices.col(v);
+      if (i % 8 == 7) p = sunk(tibia, v, 1.6 * radius);
+      layer.points.col(i) = p;
+      layer.names.push_back("muscle_" + std::to_string(l * count + i) + (l == 0 ? "_r origin" : l == 1 ? "_r insertion" : "_r via2"));
+    }
+    scene.markers.push_back(layer);
+  }
+  const ImageSize size{1600, 900};
+  const RenderLayout layout = renderScene(scene, size, dir_ / "attachments.png");
+  const RgbImage image = readPng(dir_ / "attachments.png");
+  std::vector<Rgb> palette = colours;
+  for (const Rgb& c : colours) palette.push_back(faintColor(c));
+  palette.push_back({0.89, 0.85, 0.79});  // the bone, lit
+  palette.push_back({1.0, 1.0, 1.0});     // the background
+  ASSERT_EQ(layout.markers.size(), 48u);
+  // A marker's radius in pixels: the projection of a radius-long step along the view's up.
+  // Each marker's pixel in every view, and a marker's radius in pixels per view (a
+  // radius-long step along the view's up), computed once: projectToPixel() frames the
+  // whole scene at each call.
+  std::vector<double> radius_px;
+  std::vector<std::vector<std::vector<Eigen::Vector2d>>> pixel_of(scene.views.size());  // [view][layer][point]
+  for (std::size_t view = 0; view < scene.views.size(); ++view) {
+    radius_px.push_back((projectToPixel(scene, size, view, Eigen::Vector3d::Zero()) -
+                         projectToPixel(scene, size, view, radius * scene.views[view].up.normalized()))
+                            .norm());
+    for (const MarkerLayer& layer : scene.markers) {
+      pixel_of[view].emplace_back();
+      for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
+        pixel_of[view].back().push_back(projectToPixel(scene, size, view, layer.points.col(i)));
+      }
+    }
+  }
+  int checked = 0, covered = 0, hidden_everywhere = 0;
+  for (const RenderLayout::Marker& m : layout.markers) {
+    const Eigen::Vector3d p = scene.markers[m.layer].points.col(static_cast<Eigen::Index>(m.index));
+    const Eigen::Vector3d toward = scene.views[m.view].toward_camera.normalized();
+    hidden_everywhere += m.hidden;
+    EXPECT_EQ(m.hidden, m.index % 8 == 7) << "marker " << m.layer << "/" << m.index;  // only the sunk ones
+    // Another marker nearer the camera whose disc covers this one's centre wins there.
+    const bool other_on_top = std::any_of(layout.markers.begin(), layout.markers.end(), [&](const RenderLayout::Marker& o) {
+      if (&o == &m) return false;
+      const Eigen::Vector3d q = scene.markers[o.layer].points.col(static_cast<Eigen::Index>(o.index));
+      return (pixel_of[m.view][o.layer][o.index] - m.pixel).norm() < radius_px[m.view] + 1.0 &&
+             q.dot(toward) > p.dot(toward);
+    });
+    if (other_on_top) {
+      ++covered;
+      continue;
+    }
+    ++checked;
+    const Rgb pixel = image.at(static_cast<int>(m.pixel.x()), static_cast<int>(m.pixel.y()));
+    const std::size_t expected = m.hidden ? 3 + m.layer : m.layer;
+    EXPECT_EQ(nearest(pixel, palette), expected)
+        << "marker " << m.layer << "/" << m.index << " in view " << m.view << " at " << m.pixel.transpose()
+        << ": pixel " << pixel.r << " " << pixel.g << " " << pixel.b;
+  }
+  EXPECT_EQ(hidden_everywhere, 6);  // the sunk ones, two per layer
+  EXPECT_GE(checked, 40) << covered << " covered by nearer markers";
+  ASSERT_EQ(layout.labels.size(), 48u);  // each point named once
+  for (const RenderLayout::Label& label : layout.labels) {
+    const auto& panel = layout.views[label.view];
+    EXPECT_GE(label.x0, panel[0]) << label.text;
+    EXPECT_LE(label.x1, panel[2]) << label.text;
+    EXPECT_GE(label.y0, panel[1]) << label.text;
+    EXPECT_LE(label.y1, panel[3]) << label.text;
+    EXPECT_GE(label.x0, 0.0);
+    EXPECT_LE(label.x1, size.width);
+  }
+  // The boxes are where the text is: every pixel of a label's text colour (0.7 of its
+  // layer's, drawn bold) lies in some label box, away from the marker discs whose shading
+  // can reach that colour too.
+  std::vector<std::pair<Eigen::Vector2d, double>> discs;  // every marker in every view
+  for (std::size_t view = 0; view < scene.views.size(); ++view) {
+    for (const auto& layer : pixel_of[view]) {
+      for (const Eigen::Vector2d& at : layer) discs.emplace_back(at, radius_px[view] + 2.0);
+    }
+  }
+  int text_pixels = 0, stray = 0;
+  for (int row = 0; row < image.height; ++row) {
+    for (int column = 0; column < image.width; ++column) {
+      const Rgb pixel = image.at(column, row);
+      const bool text_colour = std::any_of(colours.begin(), colours.end(), [&](const Rgb& c) {
+        return std::abs(pixel.r - 0.7 * c.r) < 0.02 && std::abs(pixel.g - 0.7 * c.g) < 0.02 &&
+               std::abs(pixel.b - 0.7 * c.b) < 0.02;
+      });
+      if (!text_colour) continue;
+      const Eigen::Vector2d at(column, row);
+      if (std::any_of(discs.begin(), discs.end(), [&](const auto& d) { return (d.first - at).norm() < d.second; })) continue;
+      ++text_pixels;
+      const bool boxed = std::any_of(layout.labels.begin(), layout.labels.end(), [&](const RenderLayout::Label& l) {
+        return column >= l.x0 - 1 && column <= l.x1 + 1 && row >= l.y0 - 1 && row <= l.y1 + 1;
+      });
+      stray += !boxed;
+    }
+  }
+  EXPECT_GT(text_pixels, 48 * 20);  // the labels are drawn
+  EXPECT_EQ(stray, 0) << "text pixels outside every label box";
+  // No two labels overlap, and no label covers a marker's centre in the panel it is drawn in.
+  for (std::size_t a = 0; a < layout.labels.size(); ++a) {
+    for (std::size_t b = a + 1; b < layout.labels.size(); ++b) {
+      const RenderLayout::Label &p = layout.labels[a], &q = layout.labels[b];
+      EXPECT_FALSE(p.view == q.view && p.x0 < q.x1 && q.x0 < p.x1 && p.y0 < q.y1 && q.y0 < p.y1)
+          << p.text << " overlaps " << q.text;
+    }
+  }
+  for (const RenderLayout::Label& label : layout.labels) {
+    for (const RenderLayout::Marker& m : layout.markers) {
+      if (m.view != label.view) continue;
+      EXPECT_FALSE(m.pixel.x() > label.x0 && m.pixel.x() < label.x1 && m.pixel.y() > label.y0 && m.pixel.y() < label.y1)
+          << label.text << " covers marker " << m.layer << "/" << m.index;
+    }
+  }
 }
 
 TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {

@@ -8,6 +8,7 @@
 
 #include <Eigen/Core>
 
+#include <array>
 #include <cstdint>
 #include <filesystem>
 #include <optional>
@@ -48,6 +49,11 @@ struct MarkerLayer {
   Shape shape = Shape::Sphere;
   double radius = 3.0;             ///< mm
   bool show_labels = true;
+  /// Per view, a marker that the scene's opaque meshes hide (its sphere's front point lies
+  /// behind a surface, seen from that view) is drawn faintly over the surfaces and not
+  /// labelled, and each marker is labelled once, in the first view that shows it: with
+  /// views all round a bone, every point on it shows somewhere (docs/rendering.md).
+  bool faint_when_hidden = false;
 };
 
 /// Straight segments from[i] -> to[i].
@@ -84,10 +90,38 @@ struct ImageSize {
   int height = 900;
 };
 
-/// Renders @p scene to a PNG file, atomically.
+/// Where renderScene() put what a reader looks for, in pixels (column from the left, row
+/// from the top): for tests, and for a caller that wants to know what shows.
+struct RenderLayout {
+  struct Marker {
+    std::size_t layer = 0, index = 0;  ///< Scene::markers[layer], point index
+    /// The view that shows it and labels it: the first in which it is not hidden; when
+    /// every view hides it, the first view, where it is drawn faintly.
+    std::size_t view = 0;
+    bool hidden = false;     ///< hidden in `view` too: drawn faintly there
+    Eigen::Vector2d pixel;   ///< its centre in `view`
+    Rgb color;               ///< as drawn at its centre when lit head-on (faint: the faint colour)
+    double depth = 0.0;      ///< toward the camera of `view`, mm: larger is nearer
+  };
+  struct Label {
+    std::string text;
+    std::size_t view = 0;
+    double x0 = 0, y0 = 0, x1 = 0, y1 = 0;  ///< its box, as the text renderer measures it
+  };
+  std::vector<Marker> markers;  ///< every finite point of every layer
+  std::vector<Label> labels;
+  /// Each view's rectangle in the image, {x0, y0, x1, y1}.
+  std::vector<std::array<double, 4>> views;
+};
+
+/// The faint colour of a hidden marker of colour @p color (RenderLayout::Marker::color).
+Rgb faintColor(const Rgb& color);
+
+/// Renders @p scene to a PNG file, atomically, and says where its markers and labels went.
+/// Labels are kept inside their view's panel and off the markers' centres.
 /// @throws InvalidArgumentError for an empty scene or a bad size; Error when no
 ///         OpenGL context can be created; IoError when the file cannot be written.
-void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png);
+RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png);
 
 /// Where @p point appears in view @p view of the image renderScene() draws: pixel
 /// column from the left and row from the top.

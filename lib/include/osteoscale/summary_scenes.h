@@ -13,7 +13,8 @@
 
 namespace osteoscale {
 
-/// Views along the anatomical axes of @p frame: anterior, lateral and posterior, superior up.
+/// Views along the anatomical axes of @p frame, all round the bone: anterior, lateral,
+/// posterior and medial, superior up.
 std::vector<ViewSpec> anatomicalViews(const AnatomicalFrame& frame);
 
 /// A bone mesh with its landmarks as labelled spheres, for checking where they lie.
@@ -23,8 +24,10 @@ Scene landmarkScene(const TriangleMesh& mesh, const LandmarkSet& landmarks, cons
                     const std::string& title, double superior_low = 0.0, double superior_high = 1.0);
 
 /// Up to @p count views along the axes of @p frame (anatomicalViews()), or, without a
-/// frame, along the coordinate axes.
-std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, std::size_t count);
+/// frame, along the coordinate axes round the one along which @p mesh is longest (z when
+/// there is no mesh): for z, +x, +y, -x, -y.
+std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, std::size_t count,
+                                   const TriangleMesh* mesh = nullptr);
 
 /// One bone's results, as its summary images show them. Pointers, not copies: the data
 /// outlive the images.

@@ -177,7 +177,7 @@ BoneImageData imageDataOf(const BoneWork& w) {
   if (subject.frame && w.subject.mesh) {
     frame = subject.align_long_axis ? alignToLongAxis(*w.subject.mesh, *subject.frame) : *subject.frame;
   }
-  data.views = summaryViews(frame, 2);
+  data.views = summaryViews(frame, 4, data.subject_mesh);  // the overlay takes the first two
   return data;
 }
 

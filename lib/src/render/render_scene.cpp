@@ -35,9 +35,13 @@
 #include <vtkSphereSource.h>
 #include <vtkTextActor.h>
 #include <vtkTextProperty.h>
+#include <vtkTextRenderer.h>
+#include <vtkStaticCellLocator.h>
+#include <vtkAppendPolyData.h>
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 
 namespace osteoscale {
 
@@ -101,6 +105,18 @@ ViewCamera cameraFor(const Scene& scene, ImageSize size, std::size_t view) {
                         ((camera.viewport[3] - camera.viewport[1]) * size.height);
   camera.parallel_scale = 1.2 * std::max(half_height, half_width / aspect);  // a margin for labels
   return camera;
+}
+
+/// Where @p point appears through @p camera: pixel column from the left, row from the top.
+Eigen::Vector2d pixelOf(const ViewCamera& camera, ImageSize size, const Eigen::Vector3d& point) {
+  const double x0 = camera.viewport[0] * size.width, x1 = camera.viewport[2] * size.width;
+  const double y0 = camera.viewport[1] * size.height, y1 = camera.viewport[3] * size.height;
+  const double aspect = (x1 - x0) / (y1 - y0);
+  const double u = (point - camera.focal).dot(camera.right) / (camera.parallel_scale * aspect);
+  const double v = (point - camera.focal).dot(camera.up) / camera.parallel_scale;
+  const double column = x0 + 0.5 * (1.0 + u) * (x1 - x0);
+  const double row_from_bottom = y0 + 0.5 * (1.0 + v) * (y1 - y0);
+  return {column, size.height - row_from_bottom};
 }
 
 /// The mesh of @p layer as VTK PolyData for drawing. The vertex coordinates are shared,
@@ -177,33 +193,77 @@ void addMesh(vtkRenderer* renderer, const MeshLayer& layer, const std::optional<
   renderer->AddActor(actor);
 }
 
-void addMarkers(vtkRenderer* renderer, const MarkerLayer& layer) {
+/// Draws the points of @p layer whose @p drawn flag is set: as the layer says, or, when
+/// @p faint, smaller, unlit and in faintColor(), for points that a surface hides.
+void addMarkers(vtkRenderer* renderer, const MarkerLayer& layer, const std::vector<bool>& drawn, bool faint) {
+  const Rgb color = faint ? faintColor(layer.color) : layer.color;
+  const double radius = faint ? 0.8 * layer.radius : layer.radius;
   for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
     const Eigen::Vector3d p = layer.points.col(i);
-    if (!p.allFinite()) continue;
+    if (!p.allFinite() || !drawn[static_cast<std::size_t>(i)]) continue;
     vtkNew<vtkPolyDataMapper> mapper;
     if (layer.shape == MarkerLayer::Shape::Sphere) {
       vtkNew<vtkSphereSource> sphere;
       sphere->SetCenter(p.x(), p.y(), p.z());
-      sphere->SetRadius(layer.radius);
+      sphere->SetRadius(radius);
       sphere->SetThetaResolution(24);
       sphere->SetPhiResolution(16);
       mapper->SetInputConnection(sphere->GetOutputPort());
     } else {
       vtkNew<vtkCubeSource> cube;
       cube->SetCenter(p.x(), p.y(), p.z());
-      cube->SetXLength(1.6 * layer.radius);
-      cube->SetYLength(1.6 * layer.radius);
-      cube->SetZLength(1.6 * layer.radius);
+      cube->SetXLength(1.6 * radius);
+      cube->SetYLength(1.6 * radius);
+      cube->SetZLength(1.6 * radius);
       mapper->SetInputConnection(cube->GetOutputPort());
     }
     vtkNew<vtkActor> actor;
     actor->SetMapper(mapper);
-    actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
-    actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
+    actor->GetProperty()->SetColor(color.r, color.g, color.b);
+    if (faint) {
+      actor->GetProperty()->SetAmbient(1.0);
+      actor->GetProperty()->SetDiffuse(0.0);
+      actor->GetProperty()->SetSpecular(0.0);
+    } else {
+      actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
+    }
     renderer->AddActor(actor);
   }
 }
+
+/// Which markers the opaque surfaces hide from a view: a marker is hidden when the front
+/// point of its sphere, seen along the view, lies behind a surface, so that the pixel at
+/// its centre would show the surface. VTK's static cell locator answers the ray queries.
+class Occlusion {
+ public:
+  explicit Occlusion(const Scene& scene) {
+    vtkNew<vtkAppendPolyData> opaque;
+    for (const MeshLayer& layer : scene.meshes) {
+      if (layer.opacity >= 0.99 && layer.mesh.faceCount() > 0) opaque->AddInputData(polyDataForDrawing(layer));
+    }
+    if (opaque->GetNumberOfInputConnections(0) == 0) return;
+    opaque->Update();
+    surfaces_ = opaque->GetOutput();
+    locator_->SetDataSet(surfaces_);
+    locator_->BuildLocator();
+    double bounds[6];
+    surfaces_->GetBounds(bounds);
+    reach_ = 2.0 * std::sqrt(std::pow(bounds[1] - bounds[0], 2) + std::pow(bounds[3] - bounds[2], 2) +
+                             std::pow(bounds[5] - bounds[4], 2));
+  }
+  bool hidden(const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& toward_camera) const {
+    if (surfaces_ == nullptr) return false;
+    Eigen::Vector3d front = centre + radius * toward_camera, far = centre + (radius + reach_) * toward_camera;
+    double t = 0.0, x[3], pcoords[3];
+    int sub = 0;
+    return locator_->IntersectWithLine(front.data(), far.data(), 0.0, t, x, pcoords, sub) != 0;
+  }
+
+ private:
+  vtkSmartPointer<vtkPolyData> surfaces_;
+  vtkNew<vtkStaticCellLocator> locator_;
+  double reach_ = 0.0;
+};
 
 /// A label to place: the marker's pixel (column, row from the top) and its text.
 struct PendingLabel {
@@ -212,46 +272,81 @@ struct PendingLabel {
   Rgb color;
 };
 
-/// Places labels beside their markers, nudging each down or up until it overlaps no
-/// label placed before it, and draws a leader line where a label had to move. Text is
-/// drawn on its own layer, over the surfaces.
-void placeLabels(vtkRenderer* labels, std::vector<PendingLabel> pending, int font_size, ImageSize size) {
+/// A box in pixels, rows from the top.
+struct PixelBox {
+  double x0, y0, x1, y1;
+  bool overlaps(const PixelBox& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
+};
+
+/// Places labels beside their markers inside @p panel, trying the right side and then the
+/// left, each nudged down and up, until a label overlaps no label placed before it and no
+/// marker's centre (@p obstacles); a leader line joins a label that had to move to its
+/// marker. Each box is the text renderer's own measure of the text, so that nothing is
+/// clipped at the panel's edge. Text is drawn in @p labels, over the surfaces and markers;
+/// the leader lines in @p leaders, over the surfaces but under the markers.
+std::vector<RenderLayout::Label> placeLabels(vtkRenderer* labels, vtkRenderer* leaders, std::vector<PendingLabel> pending, int font_size,
+                                             ImageSize size, const PixelBox& panel, const std::vector<PixelBox>& obstacles,
+                                             int dpi) {
   std::sort(pending.begin(), pending.end(),
             [](const PendingLabel& a, const PendingLabel& b) { return a.anchor.y() < b.anchor.y(); });
-  struct Box {
-    double x0, y0, x1, y1;
-    bool overlaps(const Box& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
-  };
-  std::vector<Box> placed;
+  std::vector<PixelBox> placed;
+  std::vector<RenderLayout::Label> layout;
   vtkNew<vtkPoints> leader_points;
   vtkNew<vtkCellArray> leader_lines;
-  const double height = 1.3 * font_size;
+  vtkTextRenderer* measure = vtkTextRenderer::GetInstance();
+  constexpr double kMargin = 3.0;  // pixels kept clear inside the panel's edge
   for (const PendingLabel& label : pending) {
-    const double width = 0.62 * font_size * static_cast<double>(label.text.size()) + 6.0;
-    double x = label.anchor.x() + 0.9 * font_size;
-    if (x + width > size.width - 4.0) x = label.anchor.x() - 0.9 * font_size - width;  // keep it in the window
-    const double y_natural = label.anchor.y() - 0.5 * height;
-    Box box{x, y_natural, x + width, y_natural + height};
-    for (int attempt = 1; attempt < 40; ++attempt) {
-      const bool clash = std::any_of(placed.begin(), placed.end(), [&](const Box& b) { return b.overlaps(box); });
-      if (!clash) break;
-      const double shift = 0.55 * height * ((attempt + 1) / 2) * (attempt % 2 == 1 ? 1.0 : -1.0);
-      box.y0 = y_natural + shift;
-      box.y1 = box.y0 + height;
-    }
-    placed.push_back(box);
     vtkNew<vtkTextActor> actor;
     actor->SetInput(label.text.c_str());
-    actor->SetDisplayPosition(static_cast<int>(box.x0), static_cast<int>(size.height - box.y1));
-    actor->GetTextProperty()->SetFontSize(font_size);
-    actor->GetTextProperty()->SetColor(label.color.r * 0.7, label.color.g * 0.7, label.color.b * 0.7);
-    actor->GetTextProperty()->SetBackgroundColor(1.0, 1.0, 1.0);
-    actor->GetTextProperty()->SetBackgroundOpacity(0.75);
-    actor->GetTextProperty()->BoldOn();
+    vtkTextProperty* property = actor->GetTextProperty();
+    property->SetFontSize(font_size);
+    property->SetColor(label.color.r * 0.7, label.color.g * 0.7, label.color.b * 0.7);
+    property->SetBackgroundColor(1.0, 1.0, 1.0);
+    property->SetBackgroundOpacity(0.75);
+    property->BoldOn();
+    int extent[4] = {0, 0, 0, 0};  // xmin, xmax, ymin, ymax about the anchor, pixels
+    if (measure == nullptr || !measure->GetBoundingBox(property, label.text, extent, dpi)) {
+      extent[1] = static_cast<int>(0.62 * font_size * static_cast<double>(label.text.size()));
+      extent[3] = static_cast<int>(1.3 * font_size);
+    }
+    const double width = extent[1] - extent[0] + 1.0, height = extent[3] - extent[2] + 1.0;
+    const auto clamp_into_panel = [&](double x, double y) {
+      x = std::clamp(x, panel.x0 + kMargin, std::max(panel.x0 + kMargin, panel.x1 - kMargin - width));
+      y = std::clamp(y, panel.y0 + kMargin, std::max(panel.y0 + kMargin, panel.y1 - kMargin - height));
+      return PixelBox{x, y, x + width, y + height};
+    };
+    const double y_natural = label.anchor.y() - 0.5 * height;
+    const double x_right = label.anchor.x() + 0.9 * font_size, x_left = label.anchor.x() - 0.9 * font_size - width;
+    // A candidate's cost: the markers it would cover, then the labels it would overlap.
+    // The first free one wins; in a crowd, the least bad, a marker never covered while
+    // some candidate covers none.
+    const auto cost = [&](const PixelBox& b) {
+      const auto markers = std::count_if(obstacles.begin(), obstacles.end(), [&](const PixelBox& o) { return o.overlaps(b); });
+      const auto others = std::count_if(placed.begin(), placed.end(), [&](const PixelBox& o) { return o.overlaps(b); });
+      return std::pair{markers, others};
+    };
+    PixelBox box = clamp_into_panel(x_right, y_natural);
+    auto box_cost = cost(box);
+    for (int attempt = 0; attempt < 160 && box_cost != std::pair<std::ptrdiff_t, std::ptrdiff_t>{0, 0}; ++attempt) {
+      const double x = attempt % 2 == 0 ? x_right : x_left;
+      const int step = attempt / 2;
+      const double shift = 0.55 * height * ((step + 1) / 2) * (step % 2 == 1 ? 1.0 : -1.0);
+      const PixelBox candidate = clamp_into_panel(x, y_natural + shift);
+      const auto candidate_cost = cost(candidate);
+      if (candidate_cost < box_cost) {
+        box = candidate;
+        box_cost = candidate_cost;
+      }
+    }
+    placed.push_back(box);
+    actor->SetDisplayPosition(static_cast<int>(std::lround(box.x0)) - extent[0],
+                              size.height - static_cast<int>(std::lround(box.y1)) - extent[2]);
     labels->AddActor2D(actor);
-    if (std::abs(box.y0 - y_natural) > 0.25 * height) {
+    layout.push_back({label.text, 0, box.x0, box.y0, box.x1, box.y1});
+    const double box_x = box.x0 > label.anchor.x() ? box.x0 : box.x1;
+    if (std::abs(box.y0 - y_natural) > 0.25 * height || std::abs(box_x - label.anchor.x()) > 1.5 * font_size) {
       const vtkIdType a = leader_points->InsertNextPoint(label.anchor.x(), size.height - label.anchor.y(), 0.0);
-      const vtkIdType b = leader_points->InsertNextPoint(box.x0, size.height - 0.5 * (box.y0 + box.y1), 0.0);
+      const vtkIdType b = leader_points->InsertNextPoint(box_x, size.height - 0.5 * (box.y0 + box.y1), 0.0);
       const vtkIdType ids[2] = {a, b};
       leader_lines->InsertNextCell(2, ids);
     }
@@ -268,8 +363,9 @@ void placeLabels(vtkRenderer* labels, std::vector<PendingLabel> pending, int fon
     vtkNew<vtkActor2D> actor;
     actor->SetMapper(mapper);
     actor->GetProperty()->SetColor(0.35, 0.35, 0.35);
-    labels->AddActor2D(actor);
+    leaders->AddActor2D(actor);
   }
+  return layout;
 }
 
 void addSegments(vtkRenderer* renderer, const SegmentLayer& layer) {
@@ -309,22 +405,65 @@ vtkNew<vtkTextActor> text(const std::string& content, double x, double y, int fo
 }  // namespace
 
 Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point) {
-  const ViewCamera camera = cameraFor(scene, size, view);
-  const double x0 = camera.viewport[0] * size.width, x1 = camera.viewport[2] * size.width;
-  const double y0 = camera.viewport[1] * size.height, y1 = camera.viewport[3] * size.height;
-  const double aspect = (x1 - x0) / (y1 - y0);
-  const double u = (point - camera.focal).dot(camera.right) / (camera.parallel_scale * aspect);
-  const double v = (point - camera.focal).dot(camera.up) / camera.parallel_scale;
-  const double column = x0 + 0.5 * (1.0 + u) * (x1 - x0);
-  const double row_from_bottom = y0 + 0.5 * (1.0 + v) * (y1 - y0);
-  return {column, size.height - row_from_bottom};
+  return pixelOf(cameraFor(scene, size, view), size, point);
 }
 
-void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
+Rgb faintColor(const Rgb& color) {
+  // Most of the way to white: a hidden point reads as "behind", and its role's hue stays.
+  return {0.4 * color.r + 0.6, 0.4 * color.g + 0.6, 0.4 * color.b + 0.6};
+}
+
+RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
   if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
   render_detail::OffscreenContext context(size.width, size.height);
   vtkGenericOpenGLRenderWindow* window = context.window();
   const int font_size = std::max(10, size.height / 60);
+
+  // Which view shows and labels each marker (RenderLayout::Marker), before any drawing.
+  RenderLayout layout;
+  std::vector<ViewCamera> cameras;
+  for (std::size_t k = 0; k < scene.views.size(); ++k) {
+    cameras.push_back(cameraFor(scene, size, k));
+    const double* v = cameras.back().viewport;
+    layout.views.push_back({v[0] * size.width, (1.0 - v[3]) * size.height, v[2] * size.width, (1.0 - v[1]) * size.height});
+  }
+  const Occlusion occlusion(scene);
+  // hidden[layer][view][point]
+  std::vector<std::vector<std::vector<bool>>> hidden(scene.markers.size());
+  for (std::size_t l = 0; l < scene.markers.size(); ++l) {
+    const MarkerLayer& layer = scene.markers[l];
+    const auto n = static_cast<std::size_t>(layer.points.cols());
+    hidden[l].assign(scene.views.size(), std::vector<bool>(n, false));
+    for (std::size_t i = 0; i < n; ++i) {
+      const Eigen::Vector3d p = layer.points.col(static_cast<Eigen::Index>(i));
+      if (!p.allFinite()) continue;
+      RenderLayout::Marker marker;
+      marker.layer = l;
+      marker.index = i;
+      if (layer.faint_when_hidden) {
+        for (std::size_t k = 0; k < scene.views.size(); ++k) {
+          hidden[l][k][i] = occlusion.hidden(p, layer.radius, cameras[k].toward);
+        }
+        // Of the views that show it, the one it faces most: where it lies farthest in
+        // front of the scene's centre (an anterior point, in the anterior view).
+        marker.view = scene.views.size();
+        double best_front = -std::numeric_limits<double>::infinity();
+        for (std::size_t k = 0; k < scene.views.size(); ++k) {
+          const double front = (p - cameras[k].focal).dot(cameras[k].toward);
+          if (!hidden[l][k][i] && front > best_front) {
+            best_front = front;
+            marker.view = k;
+          }
+        }
+        marker.hidden = marker.view == scene.views.size();
+        if (marker.hidden) marker.view = 0;
+      }
+      marker.pixel = pixelOf(cameras[marker.view], size, p);
+      marker.color = marker.hidden ? faintColor(layer.color) : layer.color;
+      marker.depth = (p - cameras[marker.view].focal).dot(cameras[marker.view].toward);
+      layout.markers.push_back(marker);
+    }
+  }
 
   // A full-window background renderer for the titles and legend.
   vtkNew<vtkRenderer> overlay;
@@ -367,7 +506,7 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
   window->AddRenderer(overlay);
 
   for (std::size_t k = 0; k < scene.views.size(); ++k) {
-    const ViewCamera camera = cameraFor(scene, size, k);
+    const ViewCamera& camera = cameras[k];
     vtkNew<vtkRenderer> renderer;
     renderer->SetLayer(1);
     renderer->SetViewport(camera.viewport);
@@ -376,24 +515,52 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
     renderer->SetMaximumNumberOfPeels(8);
     for (const MeshLayer& layer : scene.meshes) addMesh(renderer, layer, scene.color_bar);
     for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
-    // Labels go on a layer of their own, drawn over the surfaces with the same camera,
-    // so that the bone never hides a landmark's name.
+    // Labels, and the faint markers that surfaces hide, go on a layer of their own, drawn
+    // over the surfaces with the same camera, so that the bone never hides a name.
     vtkNew<vtkRenderer> labels;
     labels->SetLayer(2);
     labels->SetViewport(camera.viewport);
     labels->SetActiveCamera(renderer->GetActiveCamera());
     labels->InteractiveOff();
     std::vector<PendingLabel> pending;
-    for (const MarkerLayer& layer : scene.markers) {
-      addMarkers(renderer, layer);
-      if (!layer.show_labels) continue;
-      for (Eigen::Index i = 0; i < layer.points.cols() && static_cast<std::size_t>(i) < layer.names.size(); ++i) {
-        if (!layer.points.col(i).allFinite() || layer.names[static_cast<std::size_t>(i)].empty()) continue;
-        pending.push_back({projectToPixel(scene, size, k, layer.points.col(i)), layer.names[static_cast<std::size_t>(i)],
-                           layer.color});
+    std::vector<PixelBox> obstacles;
+    for (std::size_t l = 0; l < scene.markers.size(); ++l) {
+      const MarkerLayer& layer = scene.markers[l];
+      const std::vector<bool>& hidden_here = hidden[l][k];
+      std::vector<bool> shown(hidden_here.size());
+      for (std::size_t i = 0; i < shown.size(); ++i) shown[i] = !hidden_here[i];
+      addMarkers(renderer, layer, shown, false);
+      if (layer.faint_when_hidden) {
+        // The faint ones over the surfaces, and the shown ones again with them, so that
+        // where a faint marker behind the bone and a shown one in front share pixels,
+        // depth keeps the shown one on top.
+        addMarkers(labels, layer, hidden_here, true);
+        addMarkers(labels, layer, shown, false);
+      }
+      const double radius_px = layer.radius / camera.parallel_scale * 0.5 * (layout.views[k][3] - layout.views[k][1]);
+      const double half = std::max(2.0, 0.6 * radius_px);
+      for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
+        if (!layer.points.col(i).allFinite()) continue;
+        const Eigen::Vector2d at = pixelOf(camera, size, layer.points.col(i));
+        obstacles.push_back({at.x() - half, at.y() - half, at.x() + half, at.y() + half});
       }
     }
-    placeLabels(labels, pending, font_size, size);
+    for (const RenderLayout::Marker& marker : layout.markers) {
+      const MarkerLayer& layer = scene.markers[marker.layer];
+      const std::string& name = marker.index < layer.names.size() ? layer.names[marker.index] : std::string();
+      // A layer that hides markers labels each once, where it shows; the others label
+      // every view.
+      if (!layer.show_labels || name.empty() || (layer.faint_when_hidden && marker.view != k)) continue;
+      pending.push_back({pixelOf(camera, size, layer.points.col(static_cast<Eigen::Index>(marker.index))), name,
+                         layer.color});
+    }
+    const auto& rect = layout.views[k];
+    for (RenderLayout::Label& label :
+         placeLabels(labels, renderer, pending, font_size, size, PixelBox{rect[0], rect[1], rect[2], rect[3]}, obstacles,
+                     window->GetDPI())) {
+      label.view = k;
+      layout.labels.push_back(label);
+    }
     vtkCamera* vtk_camera = renderer->GetActiveCamera();
     vtk_camera->ParallelProjectionOn();
     const Eigen::Vector3d position = camera.focal + 10.0 * camera.parallel_scale * camera.toward;
@@ -409,6 +576,7 @@ void renderScene(const Scene& scene, ImageSize size, const std::filesystem::path
   window->SetMultiSamples(0);
   window->Render();
   render_detail::writeWindowPng(window, png);
+  return layout;
 }
 
 }  // namespace osteoscale

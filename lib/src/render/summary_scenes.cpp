@@ -40,7 +40,8 @@ MarkerLayer markersOf(const LandmarkSet& set, const PointModel* map, Rgb color, 
 std::vector<ViewSpec> anatomicalViews(const AnatomicalFrame& frame) {
   return {{"anterior view", frame.anterior, frame.superior},
           {"lateral view", frame.lateral, frame.superior},
-          {"posterior view", -frame.anterior, frame.superior}};
+          {"posterior view", -frame.anterior, frame.superior},
+          {"medial view", -frame.lateral, frame.superior}};
 }
 
 Scene landmarkScene(const TriangleMesh& mesh, const LandmarkSet& landmarks, const AnatomicalFrame& frame,
@@ -79,14 +80,26 @@ Scene landmarkScene(const TriangleMesh& mesh, const LandmarkSet& landmarks, cons
   return scene;
 }
 
-std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, std::size_t count) {
+std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, std::size_t count,
+                                   const TriangleMesh* mesh) {
   std::vector<ViewSpec> views;
   if (frame) {
     views = anatomicalViews(*frame);
   } else {
-    views = {{"view along +x", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
-             {"view along +y", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()},
-             {"view along -x", -Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+    // Round the coordinate axis along which the bone is longest (z for an ISB-style frame,
+    // y for OpenSim's), as the anatomical views go round the superior axis.
+    int up = 2;
+    if (mesh != nullptr && mesh->vertexCount() > 0) {
+      (mesh->vertices.rowwise().maxCoeff() - mesh->vertices.rowwise().minCoeff()).maxCoeff(&up);
+    }
+    const int first = (up + 1) % 3, second = (up + 2) % 3;
+    const char* names = "xyz";
+    const Eigen::Vector3d up_axis = Eigen::Vector3d::Unit(up);
+    for (const auto& [axis, sign] : {std::pair{first, 1.0}, std::pair{second, 1.0}, std::pair{first, -1.0},
+                                     std::pair{second, -1.0}}) {
+      views.push_back({fmt::format("view along {}{}", sign > 0 ? '+' : '-', names[axis]),
+                       sign * Eigen::Vector3d::Unit(axis), up_axis});
+    }
   }
   views.resize(std::min(count, views.size()));
   return views;
@@ -141,7 +154,9 @@ Scene overlayScene(const BoneImageData& bone) {
     residuals.to.col(static_cast<Eigen::Index>(i)) = to[i];
   }
   scene.segments.push_back(residuals);
-  scene.views = bone.views;
+  // Two views: the distance colours cover the whole surface, and the front and side show
+  // where the bones differ; the attachment image goes all round.
+  scene.views.assign(bone.views.begin(), bone.views.begin() + static_cast<std::ptrdiff_t>(std::min<std::size_t>(2, bone.views.size())));
   double model_rms = 0.0;
   for (std::size_t i = 0; i < from.size(); ++i) model_rms += (from[i] - to[i]).squaredNorm() / static_cast<double>(from.size());
   const std::string fit_line =
@@ -209,7 +224,10 @@ Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const
       layer->points.col(static_cast<Eigen::Index>(i)) = mine[i].first;
       layer->names.push_back(mine[i].second);
     }
-    layer->show_labels = !label_muscles.empty() || entries.size() <= 30;
+    // Each point is labelled once, in the first panel that shows it, so that four panels
+    // carry as many labels as one did.
+    layer->show_labels = !label_muscles.empty() || entries.size() <= 60;
+    layer->faint_when_hidden = true;
     if (!mine.empty()) scene.markers.push_back(*layer);
   }
   lines.from.resize(3, static_cast<Eigen::Index>(segments.size()));
@@ -223,7 +241,8 @@ Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const
   scene.legend = {fmt::format("{} attachment points on this bone: orange = origins, purple = insertions, green = via "
                               "points; grey lines join consecutive points of a muscle on this bone",
                               entries.size()),
-                  "each muscle's other end lies on another bone; lengths in mm"};
+                  "pale: a point the bone hides in that panel; each point is named in the first panel that shows it; "
+                  "each muscle's other end lies on another bone"};
   return scene;
 }
 
