@@ -1,3 +1,7 @@
+#include "osteoscale/landmark_rules.h"
+#include "osteoscale/scaling.h"
+#include "osteoscale/fit.h"
+#include "osteoscale/landmarks.h"
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/render.h"
 #include "osteoscale/summary_scenes.h"
@@ -194,7 +198,7 @@ TEST_F(Render, EveryAttachmentShowsItsColourInItsPanelAndNoLabelLeavesItsPanel) 
     for (Eigen::Index i = 0; i < count; ++i) {
       const Eigen::Index v = (static_cast<Eigen::Index>(l) * 4099 + i * 1871) % tibia.vertexCount();
       Eigen::Vector3d p = tibia.vertices.col(v);
-      if (i % 8 == 7) p = sunk(tibia, v, 1.6 * radius);
+      if (i % 8 == 7) p = sunk(tibia, v, 12.0);  // deeper than the 5 mm a point may lie under the surface and show
       layer.points.col(i) = p;
       layer.names.push_back("muscle_" + std::to_string(l * count + i) + (l == 0 ? "_r origin" : l == 1 ? "_r insertion" : "_r via2"));
     }
@@ -231,12 +235,13 @@ TEST_F(Render, EveryAttachmentShowsItsColourInItsPanelAndNoLabelLeavesItsPanel) 
     const Eigen::Vector3d toward = scene.views[m.view].toward_camera.normalized();
     hidden_everywhere += m.hidden;
     EXPECT_EQ(m.hidden, m.index % 8 == 7) << "marker " << m.layer << "/" << m.index;  // only the sunk ones
-    // Another marker nearer the camera whose disc covers this one's centre wins there.
+    // Another marker whose disc covers this one's centre and whose sphere may reach nearer
+    // the camera there (its centre less than a radius behind) may win that pixel.
     const bool other_on_top = std::any_of(layout.markers.begin(), layout.markers.end(), [&](const RenderLayout::Marker& o) {
       if (&o == &m) return false;
       const Eigen::Vector3d q = scene.markers[o.layer].points.col(static_cast<Eigen::Index>(o.index));
       return (pixel_of[m.view][o.layer][o.index] - m.pixel).norm() < radius_px[m.view] + 1.0 &&
-             q.dot(toward) > p.dot(toward);
+             q.dot(toward) > p.dot(toward) - radius;
     });
     if (other_on_top) {
       ++covered;
@@ -305,6 +310,68 @@ TEST_F(Render, EveryAttachmentShowsItsColourInItsPanelAndNoLabelLeavesItsPanel) 
           << label.text << " covers marker " << m.layer << "/" << m.index;
     }
   }
+}
+
+TEST_F(Render, TheFemursAttachmentsEachShowInAPanelWithTheirLabelsInside) {
+  // The image that had most femoral attachments hidden: gait2392's femur attachments
+  // mapped onto the BMFToolkit right femur by the landmark similarity, in the four panels
+  // of the subject's anatomical frame (its derivation). Every attachment shows in some
+  // panel, with its colour at its pixel there unless a nearer marker covers it, and every
+  // label box lies inside its panel.
+  const std::string specimens = OSTEOSCALE_SPECIMENS;
+  const LandmarkDerivation derivation = readLandmarkDerivation(specimens + "/vhf-right/femur_r.derive.toml");
+  const TriangleMesh femur = readMesh(derivation.mesh, derivation.mesh_unit);
+  const LandmarkSet subject = readLandmarks(specimens + "/vhf-right/femur_r.landmarks.csv");
+  const LandmarkSet specimen = readLandmarks(specimens + "/gait2392-right/femur_r.landmarks.csv");
+  const FitResult fit = fitSimilarity(matchLandmarks(specimen, subject));
+  const ScaledAtlas atlas =
+      scaleAtlas(readAtlasCsv(specimens + "/gait2392-right/muscle_attachments.csv", LengthUnit::Metre),
+                 {{"femur_r", BoneMapping::fromFit(fit)}});
+  BoneImageData bone;
+  bone.body = "femur_r";
+  bone.subject_mesh = &femur;
+  bone.subject_landmarks = &subject;
+  bone.specimen_landmarks = &specimen;
+  bone.fit = &fit;
+  bone.views = summaryViews(derivationFrame(derivation, femur), 4);
+  const Scene scene = attachmentScene(bone, atlas, {});
+  ASSERT_EQ(scene.views.size(), 4u);
+  ASSERT_FALSE(scene.views[2].title.find("posterior") == std::string::npos);
+  const ImageSize size{1600, 900};
+  const RenderLayout layout = renderScene(scene, size, dir_ / "femur.png");
+  const RgbImage image = readPng(dir_ / "femur.png");
+  std::vector<Rgb> palette;
+  for (const MarkerLayer& layer : scene.markers) palette.push_back(layer.color);
+  for (const MarkerLayer& layer : scene.markers) palette.push_back(faintColor(layer.color));
+  palette.push_back({0.89, 0.85, 0.79});
+  palette.push_back({1.0, 1.0, 1.0});
+  ASSERT_GT(layout.markers.size(), 20u);  // 26 points on the femur
+  int hidden_everywhere = 0, checked = 0;
+  for (const RenderLayout::Marker& m : layout.markers) {
+    hidden_everywhere += m.hidden;
+    const Eigen::Vector3d p = scene.markers[m.layer].points.col(static_cast<Eigen::Index>(m.index));
+    const Eigen::Vector3d toward = scene.views[m.view].toward_camera.normalized();
+    const double radius_px = (projectToPixel(scene, size, m.view, p) -
+                              projectToPixel(scene, size, m.view, p + scene.markers[m.layer].radius * scene.views[m.view].up.normalized()))
+                                 .norm();
+    const bool covered = std::any_of(layout.markers.begin(), layout.markers.end(), [&](const RenderLayout::Marker& o) {
+      const Eigen::Vector3d q = scene.markers[o.layer].points.col(static_cast<Eigen::Index>(o.index));
+      return &o != &m && (projectToPixel(scene, size, m.view, q) - m.pixel).norm() < radius_px + 1.0 && q.dot(toward) > p.dot(toward) - scene.markers[o.layer].radius;
+    });
+    if (covered) continue;
+    ++checked;
+    const Rgb pixel = image.at(static_cast<int>(m.pixel.x()), static_cast<int>(m.pixel.y()));
+    EXPECT_EQ(nearest(pixel, palette), m.hidden ? scene.markers.size() + m.layer : m.layer)
+        << scene.markers[m.layer].names[m.index] << " in view " << m.view;
+  }
+  RecordProperty("hidden_everywhere", hidden_everywhere);
+  EXPECT_LE(hidden_everywhere, 5);  // deeper than 5 mm under the subject's surface: drawn pale, named
+  EXPECT_GE(checked, static_cast<int>(layout.markers.size()) / 2);  // the rest share pixels with a neighbour
+  for (const RenderLayout::Label& label : layout.labels) {
+    const auto& panel = layout.views[label.view];
+    EXPECT_TRUE(label.x0 >= panel[0] && label.x1 <= panel[2] && label.y0 >= panel[1] && label.y1 <= panel[3]) << label.text;
+  }
+  EXPECT_EQ(layout.labels.size(), layout.markers.size());  // each named once
 }
 
 TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {

@@ -42,6 +42,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 
 namespace osteoscale {
 
@@ -231,9 +232,19 @@ void addMarkers(vtkRenderer* renderer, const MarkerLayer& layer, const std::vect
   }
 }
 
-/// Which markers the opaque surfaces hide from a view: a marker is hidden when the front
-/// point of its sphere, seen along the view, lies behind a surface, so that the pixel at
-/// its centre would show the surface. VTK's static cell locator answers the ray queries.
+/// How a view sees a marker (docs/rendering.md, "Panels, hidden points and labels").
+enum class Sight {
+  Shown,      ///< nothing opaque between its sphere's front point and the camera
+  AtSurface,  ///< under the surface that faces the view, by at most kSurfaceDepth, and nothing else in front
+  Hidden,     ///< behind the bone: drawn faintly
+};
+
+/// An atlas point mapped onto a subject rarely lies exactly on the subject's surface; one
+/// at most this far under the surface that faces a view is drawn there as on it.
+constexpr double kSurfaceDepth = 5.0;  // mm
+
+/// Which markers the opaque surfaces hide from a view, by rays from the marker towards
+/// the camera, cast against the scene's opaque meshes with VTK's static cell locator.
 class Occlusion {
  public:
   explicit Occlusion(const Scene& scene) {
@@ -251,15 +262,28 @@ class Occlusion {
     reach_ = 2.0 * std::sqrt(std::pow(bounds[1] - bounds[0], 2) + std::pow(bounds[3] - bounds[2], 2) +
                              std::pow(bounds[5] - bounds[4], 2));
   }
-  bool hidden(const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& toward_camera) const {
-    if (surfaces_ == nullptr) return false;
-    Eigen::Vector3d front = centre + radius * toward_camera, far = centre + (radius + reach_) * toward_camera;
-    double t = 0.0, x[3], pcoords[3];
-    int sub = 0;
-    return locator_->IntersectWithLine(front.data(), far.data(), 0.0, t, x, pcoords, sub) != 0;
+
+  Sight sight(const Eigen::Vector3d& centre, double radius, const Eigen::Vector3d& toward_camera) const {
+    if (surfaces_ == nullptr || !hit(centre + radius * toward_camera, toward_camera)) return Sight::Shown;
+    // The first surface the ray from the centre crosses, and whether any lies beyond it.
+    const std::optional<Eigen::Vector3d> first = hit(centre, toward_camera);
+    if (first && (*first - centre).norm() <= kSurfaceDepth + radius &&
+        !hit(*first + 1e-3 * reach_ * toward_camera, toward_camera)) {
+      return Sight::AtSurface;
+    }
+    return Sight::Hidden;
   }
 
  private:
+  /// The first crossing of the ray from @p from along @p direction with the surfaces.
+  std::optional<Eigen::Vector3d> hit(const Eigen::Vector3d& from, const Eigen::Vector3d& direction) const {
+    Eigen::Vector3d start = from, end = from + reach_ * direction, at;
+    double t = 0.0, pcoords[3];
+    int sub = 0;
+    if (locator_->IntersectWithLine(start.data(), end.data(), 0.0, t, at.data(), pcoords, sub) == 0) return std::nullopt;
+    return at;
+  }
+
   vtkSmartPointer<vtkPolyData> surfaces_;
   vtkNew<vtkStaticCellLocator> locator_;
   double reach_ = 0.0;
@@ -428,7 +452,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     layout.views.push_back({v[0] * size.width, (1.0 - v[3]) * size.height, v[2] * size.width, (1.0 - v[1]) * size.height});
   }
   const Occlusion occlusion(scene);
-  // hidden[layer][view][point]
+  // hidden[layer][view][point]; a point just under the surface is shown (Sight::AtSurface)
   std::vector<std::vector<std::vector<bool>>> hidden(scene.markers.size());
   for (std::size_t l = 0; l < scene.markers.size(); ++l) {
     const MarkerLayer& layer = scene.markers[l];
@@ -442,7 +466,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
       marker.index = i;
       if (layer.faint_when_hidden) {
         for (std::size_t k = 0; k < scene.views.size(); ++k) {
-          hidden[l][k][i] = occlusion.hidden(p, layer.radius, cameras[k].toward);
+          hidden[l][k][i] = occlusion.sight(p, layer.radius, cameras[k].toward) == Sight::Hidden;
         }
         // Of the views that show it, the one it faces most: where it lies farthest in
         // front of the scene's centre (an anterior point, in the anterior view).
@@ -531,9 +555,9 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
       for (std::size_t i = 0; i < shown.size(); ++i) shown[i] = !hidden_here[i];
       addMarkers(renderer, layer, shown, false);
       if (layer.faint_when_hidden) {
-        // The faint ones over the surfaces, and the shown ones again with them, so that
-        // where a faint marker behind the bone and a shown one in front share pixels,
-        // depth keeps the shown one on top.
+        // The faint ones over the surfaces, and the shown ones again with them (those just
+        // under the surface too), so that where a faint marker behind the bone and a shown
+        // one in front share pixels, depth keeps the shown one on top.
         addMarkers(labels, layer, hidden_here, true);
         addMarkers(labels, layer, shown, false);
       }

@@ -241,7 +241,7 @@ Scene attachmentScene(const BoneImageData& bone, const ScaledAtlas& atlas, const
   scene.legend = {fmt::format("{} attachment points on this bone: orange = origins, purple = insertions, green = via "
                               "points; grey lines join consecutive points of a muscle on this bone",
                               entries.size()),
-                  "pale: a point the bone hides in that panel; each point is named in the first panel that shows it; "
+                  "pale: a point the bone hides in that panel; each point is named once, in the panel it faces most; "
                   "each muscle's other end lies on another bone"};
   return scene;
 }
