@@ -27,6 +27,9 @@ Action addScaleCommand(CLI::App& app);
 /// `osteoscale run STUDY ...`
 Action addRunCommand(CLI::App& app);
 
+/// `batch`: a study template per manifest row (batch.h).
+Action addBatchCommand(CLI::App& app);
+
 /// `osteoscale simulate attitude ...`
 Action addSimulateCommands(CLI::App& app);
 

@@ -39,6 +39,7 @@ int main(int argc, char** argv) {
                                                      osteoscale::cli::addCrossValidationCommand(app),
                                                      osteoscale::cli::addScaleCommand(app),
                                                      osteoscale::cli::addRunCommand(app),
+                                                     osteoscale::cli::addBatchCommand(app),
                                                      osteoscale::cli::addSimulateCommands(app),
                                                      osteoscale::cli::addMeshCommands(app),
                                                      osteoscale::cli::addLandmarksCommands(app),

@@ -33,7 +33,7 @@ osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale
 target_include_directories(registration_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/registration)
 
 if(TARGET osteoscale)
-  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)
+  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp cli_batch_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(cli_tests PRIVATE
     OSTEOSCALE_EXE="$<TARGET_FILE:osteoscale>" OSTEOSCALE_VERSION="${PROJECT_VERSION}")
   add_dependencies(cli_tests osteoscale)

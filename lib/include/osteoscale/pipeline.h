@@ -8,6 +8,8 @@
 #include "osteoscale/render.h"
 #include "osteoscale/study.h"
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
 #include <optional>
 #include <string>
@@ -21,6 +23,9 @@ struct RunOptions {
   bool render = true;                           ///< draw the summary images
   ImageSize image_size{1600, 900};
   std::vector<std::string> command;  ///< the command line, recorded in run.json
+  /// When `batch` runs the study: its template and manifest row, recorded in run.json as
+  /// "batch", by which a rerun knows an unchanged subject (batch.h).
+  nlohmann::json batch;
 };
 
 struct RunResult {

@@ -21,6 +21,7 @@
 #include "folder_swap.h"
 
 #include <fmt/format.h>
+#include <mutex>
 #include <fmt/ranges.h>
 
 #include <nlohmann/json.hpp>
@@ -80,6 +81,7 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
   for (const std::string& output : outputs) {
     record["outputs"].push_back({{"path", output}, {"sha256", detail::sha256Hex(staged / output)}});
   }
+  if (!options.batch.is_null()) record["batch"] = options.batch;
   record["bones"] = nlohmann::json::object();
   for (const StudyBone& bone : study.bones) {
     record["bones"][bone.body] = {{"mode", fitModeName(bone.fit.mode)},
@@ -476,6 +478,10 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   clock.lap();  // the writes above count as the report's
 
   if (options.render) {
+    // VTK's rendering and its text renderer keep global state: a batch running subjects
+    // on several threads draws one study at a time.
+    static std::mutex render_mutex;
+    const std::lock_guard<std::mutex> one_at_a_time(render_mutex);
     for (BoneWork& w : work) {
       const std::string body = w.bone->body;
       const std::vector<std::pair<SummaryImage, std::string>> images{
