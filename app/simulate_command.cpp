@@ -1,4 +1,6 @@
 #include "commands.h"
+
+#include "osteoscale/batch.h"
 #include "fit_options.h"
 
 #include "osteoscale/atomic_file.h"
@@ -101,8 +103,28 @@ Action addSimulateCommands(CLI::App& app) {
   sub->add_option("--threads", attitude->threads, "Worker threads (default: all cores)")->check(CLI::NonNegativeNumber);
   sub->add_option("--csv", attitude->csv, "Write markers,ardiff,rms_angle_error_deg,reflection_corrections,trials");
   sub->add_option("--plot", attitude->plot, "Draw ARDIFF against the number of markers (PNG)");
-  return [sub, attitude]() {
+  auto cohort = std::make_shared<CohortSimulation>();
+  CLI::App* cohort_sub = group->add_subcommand(
+      "cohort", "A cohort with a known truth for `batch`: gait2392's tibia and femur under random similarities and bends");
+  cohort_sub->add_option("--subjects", cohort->subjects, "Subjects")->check(CLI::Range(1, 100000))->default_str("20");
+  cohort_sub->add_option("--seed", cohort->seed, "Random seed: the same seed gives the same cohort")->default_str("1");
+  cohort_sub->add_option("--noise", cohort->landmark_noise, "Landmark noise per axis, mm")
+      ->check(finiteNumber(0.0))
+      ->default_str("1");
+  cohort_sub->add_option("--bow", cohort->max_bow, "Largest bend of every other subject's bones, as a fraction of length")
+      ->check(CLI::Range(0.0, 0.2))
+      ->default_str("0.03");
+  cohort_sub->add_option("--specimens", cohort->specimens, "The bundled specimens folder")->default_str("specimens");
+  cohort_sub->add_option("-o,--output", cohort->output, "Output folder: manifest.csv, template.toml, truth.json, subjects/")
+      ->required();
+  return [sub, attitude, cohort_sub, cohort]() {
     if (sub->parsed()) attitude->run();
+    if (cohort_sub->parsed()) {
+      simulateCohort(*cohort);
+      std::cout << fmt::format("wrote {}: {} subjects (manifest.csv, template.toml, truth.json, subjects/); run: osteoscale "
+                               "batch {}/template.toml {}/manifest.csv --output OUT\n",
+                               cohort->output.string(), cohort->subjects, cohort->output.string(), cohort->output.string());
+    }
   };
 }
 

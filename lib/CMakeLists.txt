@@ -168,7 +168,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
           src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp src/pipeline/viewer_scene.cpp
-          src/pipeline/batch.cpp src/pipeline/cohort_summary.cpp
+          src/pipeline/batch.cpp src/pipeline/cohort_summary.cpp src/pipeline/cohort_simulation.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto)

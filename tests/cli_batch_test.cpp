@@ -5,7 +5,11 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <Eigen/Core>
+
 #include <chrono>
+#include <map>
+#include <sstream>
 #include <csignal>
 #include <filesystem>
 #include <fstream>
@@ -148,6 +152,78 @@ TEST(CliBatch, ShardsTogetherGiveTheWholeCohort) {
   const auto bad = runTool({"batch", templ.string(), manifest.string(), "--output", (dir / "x").string(), "--shard", "3/2"}, dir);
   EXPECT_EQ(bad.exit_code, 1);
   EXPECT_NE(bad.err.find("--shard '3/2'"), std::string::npos) << bad.err;
+}
+
+TEST(CliBatch, ASimulatedKnownTruthCohortIsRecoveredWithinItsNoise) {
+  // simulate cohort, then batch: every subject's fitted scale against its true one, within
+  // 4 standard errors of the landmark noise (sigma / sqrt(sum |x_i - centroid|^2), from the
+  // specimen's landmarks; a bent subject's bend, a fraction of its length, added), and the
+  // straight subjects' attachments against their true positions, against their predicted
+  // errors.
+  ScratchDir dir;
+  const auto simulated = runTool({"simulate", "cohort", "--subjects", "8", "--seed", "11", "--noise", "1",
+                                  "--specimens", specimen(""), "--output", (dir / "cohort").string()},
+                                 dir);
+  ASSERT_EQ(simulated.exit_code, 0) << simulated.err;
+  const auto run = runTool({"batch", (dir / "cohort" / "template.toml").string(), (dir / "cohort" / "manifest.csv").string(),
+                            "--output", (dir / "out").string(), "--no-render", "--jobs", "2"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const nlohmann::json truth = nlohmann::json::parse(slurp(dir / "cohort" / "truth.json"));
+  const nlohmann::json cohort = nlohmann::json::parse(slurp(dir / "out" / "cohort.json"));
+  std::map<std::string, double> spread2;  // sum |x_i - centroid|^2 of each specimen bone's landmarks, mm^2
+  for (const char* bone : {"tibia_r", "femur_r"}) {
+    std::vector<Eigen::Vector3d> points;
+    std::ifstream in(specimen(std::string("gait2392-right/") + bone + ".landmarks.csv"));
+    std::string line;
+    while (std::getline(in, line)) {
+      if (line.empty() || line[0] == '#' || line.rfind("name,", 0) == 0) continue;
+      std::stringstream fields(line);
+      std::string name, x, y, z;
+      std::getline(fields, name, ',');
+      std::getline(fields, x, ',');
+      std::getline(fields, y, ',');
+      std::getline(fields, z, ',');
+      points.emplace_back(1000.0 * std::stod(x), 1000.0 * std::stod(y), 1000.0 * std::stod(z));  // the file is in m
+    }
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+    for (const auto& p : points) centroid += p / static_cast<double>(points.size());
+    for (const auto& p : points) spread2[bone] += (p - centroid).squaredNorm();
+  }
+  ASSERT_EQ(cohort.at("rows").size(), 16u);
+  int within = 0, attachments = 0;
+  std::vector<double> ratios;  // |mapped - true| / predicted error
+  for (const nlohmann::json& row : cohort.at("rows")) {
+    const std::string subject = row.at("subject"), bone = row.at("bone");
+    const nlohmann::json& true_bone = truth.at(subject).at("bones").at(bone);
+    const double se = 1.0 / std::sqrt(spread2.at(bone));
+    const double bow = true_bone.at("bow").get<double>();
+    EXPECT_NEAR(row.at("scale").get<double>(), true_bone.at("scale").get<double>(), 4.0 * se + bow)
+        << subject << " " << bone << " (bow " << bow << ")";
+    if (bow != 0.0) continue;
+    const nlohmann::json scaled = nlohmann::json::parse(slurp(dir / "out" / subject / "atlas" / "scaled.json"));
+    for (const nlohmann::json& t : true_bone.at("attachments")) {
+      for (const nlohmann::json& p : scaled.at("points")) {
+        if (p.at("specimen_muscle") != t.at("muscle") || p.at("role") != t.at("role") || !p.at("mapped").get<bool>()) continue;
+        const Eigen::Vector3d mapped(p.at("subject").at(0), p.at("subject").at(1), p.at("subject").at(2));
+        const Eigen::Vector3d real(t.at("subject").at(0), t.at("subject").at(1), t.at("subject").at(2));
+        ++attachments;
+        ratios.push_back((mapped - real).norm() / p.at("predicted_error").get<double>());
+        within += ratios.back() <= 2.0;
+      }
+    }
+  }
+  ASSERT_GT(attachments, 50);
+  RecordProperty("attachments_within_2x_predicted", std::to_string(within) + " of " + std::to_string(attachments));
+  EXPECT_GE(within, 0.9 * attachments) << within << " of " << attachments;
+  // On a pure similarity with landmark noise alone the bound is conservative: it carries
+  // the landmarks' own localisation error (its FLE term), which on real bones stands for
+  // the shape differences that reach the attachments too, while here the attachments are
+  // exact (median ratio 0.37 at seed 11).
+  std::nth_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2), ratios.end());
+  const double median_ratio = ratios[ratios.size() / 2];
+  RecordProperty("median_error_over_predicted", std::to_string(median_ratio));
+  EXPECT_LT(median_ratio, 1.0);
 }
 
 TEST(CliBatch, AKilledRunLeavesOnlyWholeSubjectsAndTheRerunFinishesExactlyTheRest) {

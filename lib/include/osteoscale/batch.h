@@ -10,6 +10,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cstddef>
+#include <cstdint>
 #include <filesystem>
 #include <functional>
 #include <string>
@@ -92,5 +93,24 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
 void writeCohortSummary(const Manifest& manifest, const std::filesystem::path& output);
 
 const char* subjectStatusName(SubjectOutcome::Status status);
+
+/// A cohort with a known truth (`osteoscale simulate cohort`): gait2392's right tibia and
+/// femur, from the bundled specimens, under a random similarity per subject (s in
+/// [0.85, 1.15], up to 29 degrees, translations of 100 mm), every other subject's bones
+/// also bent along their long axis, and Gaussian noise on the landmarks.
+struct CohortSimulation {
+  std::size_t subjects = 20;
+  std::uint64_t seed = 1;
+  double landmark_noise = 1.0;  ///< mm per axis
+  double max_bow = 0.03;        ///< of a bone's length, at its middle (drawn uniformly up to it)
+  std::filesystem::path specimens = "specimens";
+  std::filesystem::path output;
+};
+
+/// Writes <output>/manifest.csv, template.toml (a batch template over it), truth.json, and
+/// per subject subjects/<subject>/{tibia_r,femur_r}.stl and .landmarks.csv and truth.json:
+/// the true map of each bone and the true position of each of its atlas attachments.
+/// @throws IoError when the bundled bones are not found
+void simulateCohort(const CohortSimulation& options);
 
 }  // namespace osteoscale

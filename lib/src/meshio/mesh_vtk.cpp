@@ -11,6 +11,7 @@
 #include "mesh_vtk.h"
 
 #include <fmt/format.h>
+#include <mutex>
 #include <vtkCellArray.h>
 #include <vtkCellArrayIterator.h>
 #include <vtkDoubleArray.h>
@@ -59,9 +60,10 @@ class CollectingOutputWindow : public vtkOutputWindow {
 /// Installs a CollectingOutputWindow for its lifetime.
 class ScopedOutputCapture {
  public:
-  // VTK 9 also logs errors to stderr through vtkLogger; that is silenced meanwhile.
+  // VTK 9 also logs errors to stderr through vtkLogger; that is silenced meanwhile. Both
+  // are process-wide, so one reader at a time holds them (a batch reads on several threads).
   ScopedOutputCapture()
-      : previous_(vtkOutputWindow::GetInstance()), previous_verbosity_(vtkLogger::GetCurrentVerbosityCutoff()) {
+      : lock_(mutex()), previous_(vtkOutputWindow::GetInstance()), previous_verbosity_(vtkLogger::GetCurrentVerbosityCutoff()) {
     vtkOutputWindow::SetInstance(window_);
     vtkLogger::SetStderrVerbosity(vtkLogger::VERBOSITY_OFF);
   }
@@ -74,6 +76,11 @@ class ScopedOutputCapture {
   const std::string& messages() const { return window_->messages; }
 
  private:
+  static std::mutex& mutex() {
+    static std::mutex m;
+    return m;
+  }
+  std::lock_guard<std::mutex> lock_;
   vtkSmartPointer<vtkOutputWindow> previous_;
   int previous_verbosity_;
   vtkNew<CollectingOutputWindow> window_;
