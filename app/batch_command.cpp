@@ -27,6 +27,9 @@ struct BatchCommand {
   std::string shard = "1/1";
   bool no_render = false;
   bool force = false;
+  std::vector<std::string> subjects;
+  bool no_summary = false;
+  bool summary_only = false;
   std::vector<std::string> argv;
 
   void run() const {
@@ -35,6 +38,8 @@ struct BatchCommand {
     options.jobs = jobs;
     options.render = !no_render;
     options.force = force;
+    options.subjects = subjects;
+    options.summary = !no_summary;
     options.command = argv;
     std::size_t index = 0, count = 0;
     char slash = 0;
@@ -59,6 +64,13 @@ struct BatchCommand {
     };
     const StudyTemplate templ(study_template);
     const Manifest rows = readManifest(manifest);
+    if (summary_only) {
+      templ.check(rows);
+      writeCohortSummary(rows, output);
+      std::cout << fmt::format("wrote {}/cohort.csv, cohort.json, cohort.html from {} subjects' folders\n", output,
+                               rows.rows.size());
+      return;
+    }
     const BatchResult result = runBatch(templ, rows, options);
     std::size_t done = 0, skipped = 0;
     for (const SubjectOutcome& s : result.subjects) {
@@ -96,6 +108,9 @@ Action addBatchCommand(CLI::App& app) {
   sub->add_option("--shard", command->shard, "I/N: every N-th subject from the I-th, for a job array");
   sub->add_flag("--no-render", command->no_render, "Skip the images and the reports' 3D views");
   sub->add_flag("--force", command->force, "Recompute every subject, also those whose inputs are unchanged");
+  sub->add_option("--subject", command->subjects, "Run only this subject (repeatable): one job of a workflow engine");
+  sub->add_flag("--no-summary", command->no_summary, "Do not rebuild cohort.csv/json/html (a workflow's last job does)");
+  sub->add_flag("--summary-only", command->summary_only, "Only rebuild cohort.csv/json/html from the subject folders");
   return [sub, command]() {
     if (!sub->parsed()) return;
     command->argv = {"osteoscale", "batch", command->study_template, command->manifest, "--output", command->output};

@@ -25,6 +25,7 @@ packages=(
   pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module (app/python) and its tests
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
   chromium               # the report's 3D view, tested headless (tests/browser)
+  snakemake              # workflows/Snakefile, and its test against osteoscale batch
 )
 # Node.js and npm, from Debian unless the machine already has them (e.g. from NodeSource).
 if ! command -v npm > /dev/null; then packages+=(nodejs npm); fi

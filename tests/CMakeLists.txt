@@ -60,6 +60,16 @@ if(TARGET osteoscale)
   set_tests_properties(browser_viewer PROPERTIES FIXTURES_REQUIRED browser_reports TIMEOUT 300)
 endif()
 
+# workflows/Snakefile against `osteoscale batch` on a simulated cohort (Debian's snakemake,
+# which scripts/install-deps.sh installs).
+if(TARGET osteoscale)
+  find_program(OSTEOSCALE_SNAKEMAKE snakemake REQUIRED)
+  add_test(NAME snakemake_equivalence
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/snakemake_equivalence.sh $<TARGET_FILE:osteoscale>
+            ${PROJECT_SOURCE_DIR}/specimens ${PROJECT_SOURCE_DIR}/workflows/Snakefile ${CMAKE_CURRENT_BINARY_DIR}/snakemake-check)
+  set_tests_properties(snakemake_equivalence PROPERTIES TIMEOUT 300)
+endif()
+
 # The Python module's tests (pytest), through ctest, so that the README's test command
 # runs them with the C++ ones.
 if(TARGET _osteoscale AND TARGET osteoscale)

@@ -62,8 +62,11 @@ struct BatchOptions {
   /// Of the manifest's rows, those with index % shard_count == shard_index (0-based): the
   /// shards of a job array together are the whole cohort.
   std::size_t shard_index = 0, shard_count = 1;
+  /// Only these subjects of the shard (all when empty): a workflow engine's one job.
+  std::vector<std::string> subjects;
   bool render = true;
   bool force = false;  ///< recompute every subject, unchanged or not
+  bool summary = true;  ///< rebuild the cohort summary at the end
   std::vector<std::string> command;
   /// Called after each subject (from one thread at a time).
   std::function<void(const BatchProgress&)> progress;

@@ -208,8 +208,20 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
   }
   study_template.check(manifest);
   fs::create_directories(options.output);
+  for (const std::string& subject : options.subjects) {
+    bool found = false;
+    for (std::size_t r = 0; r < manifest.rows.size() && !found; ++r) found = manifest.subject(r) == subject;
+    if (!found) {
+      throw InvalidArgumentError(fmt::format("subject '{}' is not in manifest '{}'", subject, manifest.origin.string()));
+    }
+  }
   std::vector<std::size_t> rows;
-  for (std::size_t r = options.shard_index; r < manifest.rows.size(); r += options.shard_count) rows.push_back(r);
+  for (std::size_t r = options.shard_index; r < manifest.rows.size(); r += options.shard_count) {
+    if (options.subjects.empty() ||
+        std::find(options.subjects.begin(), options.subjects.end(), manifest.subject(r)) != options.subjects.end()) {
+      rows.push_back(r);
+    }
+  }
   const std::string template_sha = detail::sha256Hex(study_template.path());
 
   BatchResult result;
@@ -266,7 +278,7 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
   for (unsigned j = 1; j < jobs; ++j) workers.emplace_back(work);
   work();
   for (std::thread& worker : workers) worker.join();
-  writeCohortSummary(manifest, options.output);
+  if (options.summary) writeCohortSummary(manifest, options.output);
   return result;
 }
 

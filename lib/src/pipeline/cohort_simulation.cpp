@@ -79,7 +79,8 @@ void simulateCohort(const CohortSimulation& options) {
   nlohmann::json truth_all = nlohmann::json::object();
   for (std::size_t s = 0; s < options.subjects; ++s) {
     const std::string subject = fmt::format("sim{:04}", s + 1);
-    const fs::path folder = options.output / "subjects" / subject;
+    // Absolute: the template anchors relative paths at its own folder, not here.
+    const fs::path folder = fs::absolute(options.output / "subjects" / subject).lexically_normal();
     fs::create_directories(folder);
     // One similarity per subject (both bones: one body), a bow per bone.
     TrueMap map;
