@@ -163,21 +163,29 @@ vtkSmartPointer<vtkLookupTable> divergingMap(const ColorBar& bar) {
   return table;
 }
 
-void addMesh(vtkRenderer* renderer, const MeshLayer& layer, const std::optional<ColorBar>& bar) {
+/// @p layer ready to draw: its vertex values as scalars when the bar maps them, and smooth
+/// normals (creases kept at 60 degrees). Computed once per image and shared by its views:
+/// the normals of a 60k-triangle bone are most of what a view would otherwise redo.
+vtkSmartPointer<vtkPolyData> shadedMesh(const MeshLayer& layer, const std::optional<ColorBar>& bar) {
   const vtkSmartPointer<vtkPolyData> data = polyDataForDrawing(layer);
-  const bool mapped = bar && static_cast<Eigen::Index>(layer.vertex_values.size()) == layer.mesh.vertexCount();
-  if (mapped) {
+  if (bar && static_cast<Eigen::Index>(layer.vertex_values.size()) == layer.mesh.vertexCount()) {
     vtkNew<vtkDoubleArray> values;
     values->SetName("value");
     for (double v : layer.vertex_values) values->InsertNextValue(v);
     data->GetPointData()->SetScalars(values);
   }
-  vtkNew<vtkPolyDataNormals> normals;  // smooth shading, creases kept at 60 degrees
+  vtkNew<vtkPolyDataNormals> normals;
   normals->SetInputData(data);
   normals->SetFeatureAngle(60.0);
   normals->ConsistencyOn();
+  normals->Update();
+  return normals->GetOutput();
+}
+
+void addMesh(vtkRenderer* renderer, const MeshLayer& layer, vtkPolyData* shaded, const std::optional<ColorBar>& bar) {
+  const bool mapped = bar && static_cast<Eigen::Index>(layer.vertex_values.size()) == layer.mesh.vertexCount();
   vtkNew<vtkPolyDataMapper> mapper;
-  mapper->SetInputConnection(normals->GetOutputPort());
+  mapper->SetInputData(shaded);
   if (mapped) {
     mapper->SetLookupTable(divergingMap(*bar));
     mapper->SetScalarRange(bar->min, bar->max);
@@ -528,6 +536,8 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
   }
   window->SetNumberOfLayers(3);
   window->AddRenderer(overlay);
+  std::vector<vtkSmartPointer<vtkPolyData>> shaded;
+  for (const MeshLayer& layer : scene.meshes) shaded.push_back(shadedMesh(layer, scene.color_bar));
 
   for (std::size_t k = 0; k < scene.views.size(); ++k) {
     const ViewCamera& camera = cameras[k];
@@ -537,7 +547,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     renderer->SetBackground(1.0, 1.0, 1.0);
     renderer->SetUseDepthPeeling(1);
     renderer->SetMaximumNumberOfPeels(8);
-    for (const MeshLayer& layer : scene.meshes) addMesh(renderer, layer, scene.color_bar);
+    for (std::size_t m = 0; m < scene.meshes.size(); ++m) addMesh(renderer, scene.meshes[m], shaded[m], scene.color_bar);
     for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
     // Labels, and the faint markers that surfaces hide, go on a layer of their own, drawn
     // over the surfaces with the same camera, so that the bone never hides a name.
