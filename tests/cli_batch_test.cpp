@@ -9,6 +9,7 @@
 
 #include <chrono>
 #include <map>
+#include <optional>
 #include <sstream>
 #include <csignal>
 #include <filesystem>
@@ -224,6 +225,54 @@ TEST(CliBatch, ASimulatedKnownTruthCohortIsRecoveredWithinItsNoise) {
   const double median_ratio = ratios[ratios.size() / 2];
   RecordProperty("median_error_over_predicted", std::to_string(median_ratio));
   EXPECT_LT(median_ratio, 1.0);
+}
+
+TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
+  // Eight simulated subjects, one of whose tibia landmarks are spread to twice their size
+  // about the first: its tibia's scale doubles, far beyond 3 MADs of the others'. (With
+  // eight subjects the rule also marks smaller departures, e.g. an RMS of another row.)
+  ScratchDir dir;
+  ASSERT_EQ(runTool({"simulate", "cohort", "--subjects", "8", "--seed", "4", "--specimens", specimen(""), "--output",
+                     (dir / "cohort").string()},
+                    dir)
+                .exit_code,
+            0);
+  const fs::path landmarks = dir / "cohort" / "subjects" / "sim0005" / "tibia_r.landmarks.csv";
+  std::istringstream in(slurp(landmarks));
+  std::string line, out;
+  std::optional<Eigen::Vector3d> first;
+  while (std::getline(in, line)) {
+    if (line.empty() || line[0] == '#' || line.rfind("name,", 0) == 0) {
+      out += line + "\n";
+      continue;
+    }
+    std::stringstream fields(line);
+    std::string name, x, y, z, rest;
+    std::getline(fields, name, ',');
+    std::getline(fields, x, ',');
+    std::getline(fields, y, ',');
+    std::getline(fields, z, ',');
+    std::getline(fields, rest);
+    const Eigen::Vector3d p(std::stod(x), std::stod(y), std::stod(z));
+    if (!first) first = p;
+    const Eigen::Vector3d q = *first + 2.0 * (p - *first);
+    out += name + "," + std::to_string(q.x()) + "," + std::to_string(q.y()) + "," + std::to_string(q.z()) + "," + rest + "\n";
+  }
+  std::ofstream(landmarks) << out;
+  const auto run = runTool({"batch", (dir / "cohort" / "template.toml").string(), (dir / "cohort" / "manifest.csv").string(),
+                            "--output", (dir / "out").string(), "--no-render"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const std::string html = slurp(dir / "out" / "cohort.html");
+  std::smatch row;
+  ASSERT_TRUE(std::regex_search(html, row, std::regex("<tr class=\"done\"><td><a href=\"sim0005/report.html\">sim0005</a></td>"
+                                                      "<td>tibia_r</td>[^\n]*")));
+  // Its scale cell (the fifth) is the highlighted one: subject, bone, status, model, scale.
+  std::smatch cells;
+  const std::string row_text = row.str();
+  ASSERT_TRUE(std::regex_search(row_text, cells, std::regex("^(<tr[^>]*>)(<td[^>]*>.*?</td>){4}(<td[^>]*>)")));
+  EXPECT_EQ(cells[3].str(), "<td class=\"outlier\">") << row_text;
+  EXPECT_NE(html.find("fill=\"#c0392b\""), std::string::npos);  // red in the strip plot
 }
 
 TEST(CliBatch, AKilledRunLeavesOnlyWholeSubjectsAndTheRerunFinishesExactlyTheRest) {
