@@ -12,6 +12,7 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/models.h"
 #include "osteoscale/opensim.h"
+#include "osteoscale/batch.h"
 #include "osteoscale/pipeline.h"
 #include "osteoscale/report.h"
 #include "osteoscale/scaling.h"
@@ -250,4 +251,53 @@ PYBIND11_MODULE(_osteoscale, m) {
         return out;
       },
       py::arg("path"), py::arg("output"), py::arg("render"));
+
+  m.def(
+      "batch",
+      [](const std::filesystem::path& study_template, const std::filesystem::path& manifest_path,
+         const std::filesystem::path& output, unsigned jobs, std::size_t shard_index, std::size_t shard_count, bool render,
+         bool force) {
+        const StudyTemplate templ(study_template);
+        const Manifest manifest = readManifest(manifest_path);
+        BatchOptions options;
+        options.output = output;
+        options.jobs = jobs;
+        options.shard_index = shard_index;
+        options.shard_count = shard_count;
+        options.render = render;
+        options.force = force;
+        options.command = {"python", "osteoscale.batch", study_template.string(), manifest_path.string()};
+        BatchResult result;
+        {
+          py::gil_scoped_release release;
+          result = runBatch(templ, manifest, options);
+        }
+        py::list subjects;
+        for (const SubjectOutcome& s : result.subjects) {
+          py::dict row;
+          row["subject"] = s.subject;
+          row["status"] = subjectStatusName(s.status);
+          row["error"] = s.error.empty() ? py::object(py::none()) : py::object(py::str(s.error));
+          subjects.append(row);
+        }
+        return subjects;
+      },
+      py::arg("template"), py::arg("manifest"), py::arg("output"), py::arg("jobs"), py::arg("shard_index"),
+      py::arg("shard_count"), py::arg("render"), py::arg("force"));
+
+  m.def(
+      "simulate_cohort",
+      [](std::size_t subjects, std::uint64_t seed, double noise, double bow, const std::filesystem::path& specimens,
+         const std::filesystem::path& output) {
+        CohortSimulation simulation;
+        simulation.subjects = subjects;
+        simulation.seed = seed;
+        simulation.landmark_noise = noise;
+        simulation.max_bow = bow;
+        simulation.specimens = specimens;
+        simulation.output = output;
+        py::gil_scoped_release release;
+        simulateCohort(simulation);
+      },
+      py::arg("subjects"), py::arg("seed"), py::arg("noise"), py::arg("bow"), py::arg("specimens"), py::arg("output"));
 }

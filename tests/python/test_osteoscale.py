@@ -337,3 +337,24 @@ def test_run_json_records_every_input_and_output_by_sha256(tmp_path):
     assert fit["version"] == record["version"]  # one version in every output
     report = (tmp_path / "c" / "report.md").read_text()
     assert f"Made by osteoscale {record['version']}" in report
+
+
+def test_batch_over_a_simulated_cohort_matches_the_command_line(tmp_path):
+    # simulate_cohort and batch from Python give the cohort.csv that the CLI's batch gives,
+    # and a second run skips every subject; the fitted scales match the truth.
+    cohort = tmp_path / "cohort"
+    osteoscale.simulate_cohort(cohort, subjects=4, seed=9, specimens=SPECIMENS)
+    subjects = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", jobs=2, render=False)
+    assert [s["status"] for s in subjects] == ["done"] * 4
+    assert [s["status"] for s in osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py",
+                                                  render=False)] == ["skipped"] * 4
+    subprocess.run([EXE, "batch", str(cohort / "template.toml"), str(cohort / "manifest.csv"), "--output",
+                    str(tmp_path / "cli"), "--no-render"], check=True, capture_output=True)
+    assert (tmp_path / "py" / "cohort.csv").read_text() == (tmp_path / "cli" / "cohort.csv").read_text()
+    truth = json.loads((cohort / "truth.json").read_text())
+    rows = json.loads((tmp_path / "py" / "cohort.json").read_text())["rows"]
+    for row in rows:
+        true_scale = truth[row["subject"]]["bones"][row["bone"]]["scale"]
+        assert abs(row["scale"] - true_scale) < 0.02 + truth[row["subject"]]["bones"][row["bone"]]["bow"]
+    with pytest.raises(osteoscale.Error, match="shard 3/2"):
+        osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "x", shard=(3, 2))

@@ -15,7 +15,7 @@ import csv
 import json
 import os
 import tempfile
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -30,12 +30,14 @@ __all__ = [
     "Mesh",
     "ScaledAtlas",
     "__version__",
+    "batch",
     "fit",
     "leave_one_out",
     "read_landmarks",
     "read_mesh",
     "run_study",
     "scale_atlas",
+    "simulate_cohort",
     "write_landmarks",
 ]
 
@@ -407,3 +409,26 @@ def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = 
     result["output"] = folder
     result["files"] = files
     return result
+
+
+def batch(template: PathLike, manifest: PathLike, output: PathLike, jobs: int = 1, shard: Tuple[int, int] = (1, 1),
+          render: bool = True, force: bool = False) -> List[Dict[str, Any]]:
+    """Runs a study template once per manifest row, as ``osteoscale batch`` does (docs/batch.md),
+    and returns one ``{subject, status, error}`` per subject of the shard: status ``done``,
+    ``skipped`` (unchanged since the last run) or ``failed`` (with its error; the others go on).
+    ``shard=(i, n)`` takes every n-th subject from the i-th (1-based). ``output/cohort.csv``,
+    ``cohort.json`` and ``cohort.html`` summarise the cohort. Raises Error for a bad template or
+    manifest, before anything runs."""
+    index, count = shard
+    if not (1 <= index <= count):
+        raise Error(f"shard {index}/{count} does not exist: shards are 1/n to n/n")
+    return _native.batch(_path(template, "template"), _path(manifest, "manifest"), _path(output, "output"),
+                         int(jobs), index - 1, count, bool(render), bool(force))
+
+
+def simulate_cohort(output: PathLike, subjects: int = 20, seed: int = 1, noise: float = 1.0, bow: float = 0.03,
+                    specimens: PathLike = "specimens") -> None:
+    """Writes a cohort with a known truth, as ``osteoscale simulate cohort`` does: ``manifest.csv``,
+    ``template.toml``, ``truth.json`` and ``subjects/`` under ``output``."""
+    _native.simulate_cohort(int(subjects), int(seed), float(noise), float(bow), _path(specimens, "specimens"),
+                            _path(output, "output"))

@@ -1,7 +1,7 @@
 """Type stubs of the osteoscale package (osteoscale/__init__.py documents each call)."""
 
 import os
-from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
+from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 import numpy.typing as npt
@@ -115,3 +115,8 @@ def leave_one_out(source: Union[Landmarks, ArrayLike], target: Union[Landmarks, 
 def scale_atlas(atlas: Any, fits: Mapping[str, Union[Fit, str, os.PathLike[str]]], units: Optional[str] = ...,
                 keep_unmapped: bool = ..., only_fitted: bool = ..., side_labels: Optional[str] = ...) -> ScaledAtlas: ...
 def run_study(path: PathLike, output: Optional[PathLike] = ..., render: bool = ...) -> Dict[str, Any]: ...
+
+def batch(template: PathLike, manifest: PathLike, output: PathLike, jobs: int = ..., shard: Tuple[int, int] = ...,
+          render: bool = ..., force: bool = ...) -> List[Dict[str, Any]]: ...
+def simulate_cohort(output: PathLike, subjects: int = ..., seed: int = ..., noise: float = ..., bow: float = ...,
+                    specimens: PathLike = ...) -> None: ...
