@@ -22,6 +22,7 @@
 #include <vtkGenericOpenGLRenderWindow.h>
 
 #include <cstring>
+#include <memory>
 
 extern "C" {
 
@@ -103,6 +104,23 @@ OffscreenContext::~OffscreenContext() {
     window_->Delete();
   }
   if (context_ != nullptr) OSMesaDestroyContext(static_cast<OSMesaContext>(context_));
+}
+
+OffscreenContext& sharedContext(int width, int height) {
+  thread_local std::unique_ptr<OffscreenContext> context;
+  thread_local int context_width = 0, context_height = 0;
+  if (!context || context_width != width || context_height != height) {
+    context.reset();
+    context = std::make_unique<OffscreenContext>(width, height);
+    context_width = width;
+    context_height = height;
+  }
+  // Another context (a chart's) may have been made current since.
+  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE, width,
+                        height) == 0) {
+    throw Error("cannot make the OSMesa context current again");
+  }
+  return *context;
 }
 
 }  // namespace osteoscale::render_detail

@@ -22,9 +22,15 @@ class OffscreenContext {
   vtkGenericOpenGLRenderWindow* window() const { return window_; }
 
  private:
+  friend OffscreenContext& sharedContext(int width, int height);
   void* context_ = nullptr;  // OSMesaContext
   std::vector<std::uint8_t> buffer_;
   vtkGenericOpenGLRenderWindow* window_ = nullptr;
 };
+
+/// This thread's context of @p width x @p height, made once and kept for the next scene of
+/// that size, and made current: a new context compiles every shader again (llvmpipe JITs
+/// each). Its window keeps no renderers between scenes.
+OffscreenContext& sharedContext(int width, int height);
 
 }  // namespace osteoscale::render_detail

@@ -32,6 +32,7 @@
 #include <vtkPolyDataNormals.h>
 #include <vtkProperty.h>
 #include <vtkRenderer.h>
+#include <vtkRendererCollection.h>
 #include <vtkSphereSource.h>
 #include <vtkTextActor.h>
 #include <vtkTextProperty.h>
@@ -447,8 +448,16 @@ Rgb faintColor(const Rgb& color) {
 
 RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
   if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
-  render_detail::OffscreenContext context(size.width, size.height);
+  render_detail::OffscreenContext& context = render_detail::sharedContext(size.width, size.height);
   vtkGenericOpenGLRenderWindow* window = context.window();
+  // The renderers are this scene's; the window, its context and compiled shaders are kept.
+  struct DropRenderers {
+    vtkGenericOpenGLRenderWindow* window;
+    ~DropRenderers() {
+      vtkRendererCollection* renderers = window->GetRenderers();
+      while (renderers->GetNumberOfItems() > 0) window->RemoveRenderer(static_cast<vtkRenderer*>(renderers->GetItemAsObject(0)));
+    }
+  } drop_renderers{window};
   const int font_size = std::max(10, size.height / 60);
 
   // Which view shows and labels each marker (RenderLayout::Marker), before any drawing.
