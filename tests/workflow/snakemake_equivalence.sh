@@ -16,7 +16,13 @@ if ! diff by-snakemake/cohort.csv by-batch/cohort.csv; then
   echo "FAIL: Snakemake's cohort.csv differs from osteoscale batch's" >&2
   exit 1
 fi
-# A second Snakemake run has nothing to do.
-snakemake --snakefile "$snakefile" --cores 2 --config template=cohort/template.toml \
-  manifest=cohort/manifest.csv output=by-snakemake osteoscale="$tool" render=false 2>&1 | grep -q "Nothing to be done"
+# A second Snakemake run has nothing to do. (Its output is kept whole before the grep:
+# with pipefail, a grep -q that stops reading early would fail the pipe.)
+second=$(snakemake --snakefile "$snakefile" --cores 2 --config template=cohort/template.toml \
+  manifest=cohort/manifest.csv output=by-snakemake osteoscale="$tool" render=false 2>&1)
+if ! grep -q "Nothing to be done" <<< "$second"; then
+  echo "FAIL: a second Snakemake run had work to do:" >&2
+  echo "$second" >&2
+  exit 1
+fi
 echo "snakemake and osteoscale batch agree: $(($(wc -l < by-batch/cohort.csv) - 1)) rows"

@@ -162,14 +162,29 @@ std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, 
   return files;
 }
 
-/// One bone's results as its summary images take them.
-BoneImageData imageDataOf(const BoneWork& w) {
+/// A bone's meshes as its pictures need them: at most detail::kViewerFacesPerMesh
+/// triangles each, made once for its images and its 3D view (docs/rendering.md). A
+/// 1600 x 900 image shows a bone in panels a few hundred pixels wide, where 20,000
+/// triangles look as 60,000 do, and are a third of the work to shade and colour.
+struct DisplayMeshes {
+  std::optional<TriangleMesh> specimen, subject;
+};
+
+DisplayMeshes displayMeshesOf(const BoneWork& w) {
+  DisplayMeshes display;
+  if (w.specimen.mesh) display.specimen = decimateForDisplay(*w.specimen.mesh, detail::kViewerFacesPerMesh);
+  if (w.subject.mesh) display.subject = decimateForDisplay(*w.subject.mesh, detail::kViewerFacesPerMesh);
+  return display;
+}
+
+/// One bone's results as its summary images take them, drawn with @p display's meshes.
+BoneImageData imageDataOf(const BoneWork& w, const DisplayMeshes& display) {
   BoneImageData data;
   data.body = w.bone->body;
   data.specimen_landmarks = &w.specimen.landmarks;
   data.subject_landmarks = &w.subject.landmarks;
-  data.specimen_mesh = w.specimen.mesh ? &*w.specimen.mesh : nullptr;
-  data.subject_mesh = w.subject.mesh ? &*w.subject.mesh : nullptr;
+  data.specimen_mesh = display.specimen ? &*display.specimen : nullptr;
+  data.subject_mesh = display.subject ? &*display.subject : nullptr;
   data.fit = &w.report.fit;
   data.model = &w.mapping.model;
   data.title = boneTitle(*w.bone, w.mapping.mirrored);
@@ -179,7 +194,7 @@ BoneImageData imageDataOf(const BoneWork& w) {
   if (subject.frame && w.subject.mesh) {
     frame = subject.align_long_axis ? alignToLongAxis(*w.subject.mesh, *subject.frame) : *subject.frame;
   }
-  data.views = summaryViews(frame, 4, data.subject_mesh);  // the overlay takes the first two
+  data.views = summaryViews(frame, 4, w.subject.mesh ? &*w.subject.mesh : nullptr);  // the overlay takes the first two
   return data;
 }
 
@@ -407,7 +422,8 @@ void renderStudyImage(const Study& study, const std::string& body, SummaryImage 
   checkOutputsAreNotInputs({png}, studyInputs(study));
   const Computation c = compute(study);
   const BoneWork& w = boneOf(c, body);
-  renderImage(w, imageDataOf(w), c, image, size, study.label_muscles, png);
+  const DisplayMeshes display = displayMeshesOf(w);
+  renderImage(w, imageDataOf(w, display), c, image, size, study.label_muscles, png);
 }
 
 RunResult runStudy(const Study& study, const RunOptions& options) {
@@ -487,7 +503,8 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
       const std::vector<std::pair<SummaryImage, std::string>> images{
           {SummaryImage::Overlay, "overlay"}, {SummaryImage::Attachments, "attachments"},
           {SummaryImage::CrossValidation, "crossval"}};
-      const BoneImageData bone = imageDataOf(w);
+      const DisplayMeshes display = displayMeshesOf(w);
+      const BoneImageData bone = imageDataOf(w, display);
       for (const auto& [image, suffix] : images) {
         if (image == SummaryImage::CrossValidation && !w.report.crossval) continue;
         const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
