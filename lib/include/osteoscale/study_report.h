@@ -61,6 +61,9 @@ struct StudyReport {
 /// The report as Markdown; images are linked by their relative paths.
 std::string formatStudyMarkdown(const StudyReport& report);
 
+/// @p text with &, <, > and " as HTML entities, for any page osteoscale writes.
+std::string escapeHtml(const std::string& text);
+
 /// The report as one self-contained HTML file: images from @p folder are embedded as
 /// base64 data. @throws IoError when an image cannot be read
 std::string formatStudyHtml(const StudyReport& report, const std::filesystem::path& folder);

@@ -5,6 +5,7 @@
 #include "osteoscale/batch.h"
 
 #include "osteoscale/atomic_file.h"
+#include "osteoscale/study_report.h"
 #include "osteoscale/text_fields.h"
 #include "osteoscale/version.h"
 
@@ -126,20 +127,6 @@ std::pair<double, double> medianAndMad(std::vector<double> values) {
   const double m = median(values);
   for (double& v : values) v = std::abs(v - m);
   return {m, 1.4826 * median(values)};
-}
-
-std::string escapeHtml(const std::string& text) {
-  std::string out;
-  for (const char c : text) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
 }
 
 /// One metric of one bone as a strip of dots on an axis, the median marked and the

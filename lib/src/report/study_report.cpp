@@ -137,20 +137,6 @@ std::string markdownTable(const Table& t) {
   return out;
 }
 
-std::string escapeHtml(const std::string& text) {
-  std::string out;
-  for (char c : text) {
-    switch (c) {
-      case '&': out += "&amp;"; break;
-      case '<': out += "&lt;"; break;
-      case '>': out += "&gt;"; break;
-      case '"': out += "&quot;"; break;
-      default: out += c;
-    }
-  }
-  return out;
-}
-
 std::string htmlTable(const Table& t) {
   std::string out = "<table>\n<tr>";
   for (const std::string& h : t.header) out += "<th>" + escapeHtml(h) + "</th>";
@@ -258,6 +244,20 @@ void walk(const StudyReport& report, const Writer& w) {
 }
 
 }  // namespace
+
+std::string escapeHtml(const std::string& text) {
+  std::string out;
+  for (char c : text) {
+    switch (c) {
+      case '&': out += "&amp;"; break;
+      case '<': out += "&lt;"; break;
+      case '>': out += "&gt;"; break;
+      case '"': out += "&quot;"; break;
+      default: out += c;
+    }
+  }
+  return out;
+}
 
 std::string formatStudyMarkdown(const StudyReport& report) {
   std::string out;
