@@ -13,6 +13,7 @@
 #include <Eigen/Geometry>
 #include <fmt/format.h>
 
+#include <iterator>
 #include <random>
 
 namespace osteoscale {
@@ -74,6 +75,13 @@ void simulateCohort(const CohortSimulation& options) {
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
   const AtlasTable atlas = readAtlasCsv(gait / "muscle_attachments.csv", LengthUnit::Metre);
+  // The specimen bones, read once for every subject.
+  std::vector<TriangleMesh> meshes;
+  std::vector<LandmarkSet> specimen_landmarks;
+  for (const char* bone : kBones) {
+    meshes.push_back(readMesh(gait / (std::string(bone) + ".vtp")));
+    specimen_landmarks.push_back(readLandmarks(gait / (std::string(bone) + ".landmarks.csv")));
+  }
 
   std::string manifest = "subject,tibia_mesh,tibia_landmarks,femur_mesh,femur_landmarks,scale,bow\n";
   nlohmann::json truth_all = nlohmann::json::object();
@@ -91,8 +99,9 @@ void simulateCohort(const CohortSimulation& options) {
     const double bow = s % 2 == 1 ? options.max_bow * unit(rng) : 0.0;  // every other subject bent
     nlohmann::json truth = {{"subject", subject}, {"seed", options.seed}, {"landmark_noise_mm", options.landmark_noise}};
     std::vector<std::string> row{subject};
-    for (const char* bone : kBones) {
-      const TriangleMesh mesh = readMesh(gait / (std::string(bone) + ".vtp"));
+    for (std::size_t b = 0; b < std::size(kBones); ++b) {
+      const char* bone = kBones[b];
+      const TriangleMesh& mesh = meshes[b];
       TrueMap bone_map = map;
       bone_map.bow = bow;
       bone_map.y_low = mesh.vertices.row(1).minCoeff();
@@ -101,7 +110,7 @@ void simulateCohort(const CohortSimulation& options) {
       for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) subject_mesh.vertices.col(v) = bone_map.apply(mesh.vertices.col(v));
       subject_mesh.origin = (folder / (std::string(bone) + ".stl")).string();
       writeMesh(folder / (std::string(bone) + ".stl"), subject_mesh);
-      LandmarkSet landmarks = readLandmarks(gait / (std::string(bone) + ".landmarks.csv"));
+      LandmarkSet landmarks = specimen_landmarks[b];
       for (Landmark& l : landmarks.landmarks) {
         l.position = bone_map.apply(l.position) +
                      options.landmark_noise * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
