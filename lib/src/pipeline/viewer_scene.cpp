@@ -22,13 +22,11 @@ BoneViewer boneViewer(const BoneImageData& bone, const ScaledAtlas& atlas) {
     throw InvalidArgumentError(fmt::format("bone '{}' has no subject mesh to show in a 3D view", bone.body));
   }
   const PointModel model = bone.model ? *bone.model : PointModel::fromSimilarity(*bone.fit);
-  const TriangleMesh subject = decimateForDisplay(*bone.subject_mesh, kViewerFacesPerMesh);
+  const TriangleMesh& subject = *bone.subject_mesh;
   std::vector<SceneMesh> meshes{{"subject", &subject}};
   TriangleMesh mapped;
   if (bone.specimen_mesh != nullptr) {
-    mapped = decimateForDisplay(
-        mapMesh(*bone.specimen_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored()),
-        kViewerFacesPerMesh);
+    mapped = mapMesh(*bone.specimen_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored());
     meshes.push_back({"mapped_specimen", &mapped});
   }
   BoneViewer viewer;

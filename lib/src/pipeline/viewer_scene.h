@@ -14,7 +14,8 @@ namespace osteoscale::detail {
 constexpr Eigen::Index kViewerFacesPerMesh = 20000;
 
 /// The view of @p bone (its subject mesh required) with the mapped attachments of @p atlas
-/// that lie on it.
+/// that lie on it. Its meshes go into the page as they are: the pipeline gives the display
+/// meshes, already reduced to kViewerFacesPerMesh triangles.
 BoneViewer boneViewer(const BoneImageData& bone, const ScaledAtlas& atlas);
 
 }  // namespace osteoscale::detail
