@@ -189,6 +189,19 @@ void BM_RefineSurface(benchmark::State& state) {
   }
 }
 
+// The exact symmetric mean distance alone (every vertex of each mesh to the other
+// surface, as the refinement reports before and after), from the landmark-fit start:
+// its share of BM_RefineSurface.
+void BM_SymmetricSurfaceDistance(benchmark::State& state) {
+  const VhfPair& p = vhfPair();
+  const osteoscale::TriangleMesh started =
+      osteoscale::transformMesh(p.right, osteoscale::fitSimilarity(p.pairs, p.options).transform);
+  for (auto _ : state) {
+    const osteoscale::SurfaceDistance d = osteoscale::symmetricSurfaceDistance(started, p.left);
+    state.counters["mean_mm"] = d.mean;
+  }
+}
+
 void BM_VtkIcp(benchmark::State& state) {
   const VhfPair& p = vhfPair();
   const osteoscale::FitResult start = osteoscale::fitSimilarity(p.pairs, p.options);
@@ -238,8 +251,9 @@ void BM_VtkIcp(benchmark::State& state) {
 
 }  // namespace
 
-BENCHMARK(BM_RefineSurface)->Unit(benchmark::kSecond)->Iterations(1);
-BENCHMARK(BM_VtkIcp)->Unit(benchmark::kSecond)->Iterations(1);
+BENCHMARK(BM_RefineSurface)->Unit(benchmark::kSecond)->Iterations(5)->UseRealTime();
+BENCHMARK(BM_VtkIcp)->Unit(benchmark::kSecond)->Iterations(3)->UseRealTime();
+BENCHMARK(BM_SymmetricSurfaceDistance)->Unit(benchmark::kMillisecond)->Iterations(5)->UseRealTime();
 BENCHMARK(BM_ReadLargeStl)->Unit(benchmark::kSecond)->Iterations(3);
 BENCHMARK(BM_VtkStlReader)->Unit(benchmark::kSecond)->Iterations(3);
 BENCHMARK(BM_MatchAndFitMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(1);

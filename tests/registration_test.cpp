@@ -7,6 +7,7 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include <limits>
 #include <random>
 
 namespace osteoscale {
@@ -205,12 +206,18 @@ TEST(SymmetricSurfaceDistance, ItsClosestPointsAreThoseOfCheckingEveryFace) {
   for (const TriangleMesh* mesh : {&coarse, &rightTibia()}) {
     const registration_detail::NearestSurface surface(*mesh);
     int fast_path_worse = 0;
+    // The hinted search, seeded with the face that answered the previous point: here
+    // that point lies anywhere on the bone, the worst seed it can have.
+    std::uint32_t hint = registration_detail::NearestSurface::kNoRecord;
     for (int i = 0; i < 300; ++i) {
       const Eigen::Index v = (static_cast<Eigen::Index>(i) * 7919) % mesh->vertexCount();
       const Eigen::Vector3d p = mesh->vertices.col(v) + Eigen::Vector3d(offset(rng), offset(rng), offset(rng)) +
                                 (i % 10 == 0 ? Eigen::Vector3d(200.0, 0.0, 0.0) : Eigen::Vector3d::Zero());
       const double exact = closestSurfacePoint(*mesh, p).distance;
       EXPECT_NEAR((surface.exactClosest(p) - p).norm(), exact, 1e-9) << mesh->origin << " " << i;
+      EXPECT_NEAR((surface.exactClosest(p, &hint) - p).norm(), exact, 1e-9) << mesh->origin << " hinted " << i;
+      // And seeded with the answer's own face, as for a query made right next to this one.
+      EXPECT_NEAR((surface.exactClosest(p, &hint) - p).norm(), exact, 1e-9) << mesh->origin << " rehinted " << i;
       const double fast = (surface.closest(p) - p).norm();
       EXPECT_GE(fast, exact - 1e-9);  // the refinement's own closest points: upper bounds
       fast_path_worse += fast > exact + 1e-9;

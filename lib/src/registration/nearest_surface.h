@@ -10,6 +10,7 @@
 #include <nanoflann.hpp>
 
 #include <cstdint>
+#include <limits>
 #include <memory>
 #include <vector>
 
@@ -17,6 +18,8 @@ namespace osteoscale::registration_detail {
 
 class NearestSurface {
  public:
+  /// No face record: the value a hint for exactClosest starts at.
+  static constexpr std::uint32_t kNoRecord = std::numeric_limits<std::uint32_t>::max();
   /// @p mesh must outlive this.
   explicit NearestSurface(const TriangleMesh& mesh);
   /// The closest point to @p p on the faces around the vertex nearest to it, and in
@@ -27,13 +30,20 @@ class NearestSurface {
   /// The area-weighted mean of the normals of the faces around @p vertex, unit length.
   Eigen::Vector3d vertexNormal(Eigen::Index vertex) const { return vertex_normals_.col(vertex); }
   /// The closest point to @p p on the whole surface, exactly (the nearest vertex for a
-  /// mesh without faces). Each face lies in a ball about the centre of its corners; a face
-  /// can hold a point closer than the best so far, at d, only if its ball reaches within d
-  /// of p, so its centre lies within d + the largest ball radius. One walk of a KD-tree of
-  /// the face centres, nearest leaves first, measures the faces within that shrinking
-  /// bound, each once. Cheap where faces are small, as on segmented bones.
-  Eigen::Vector3d exactClosest(const Eigen::Vector3d& p) const;
+  /// mesh without faces). A face can hold a point closer than the best so far, at d, only
+  /// if the disc about its centre that holds it reaches within d of p, so its centre lies
+  /// within d + the largest disc radius. One walk of a KD-tree of the face centres,
+  /// nearest leaves first, measures the faces within that shrinking bound whose discs
+  /// pass (docs/registration.md, "What it reports").
+  /// @p hint, when given, holds the face record that answered a query near this one
+  /// (kNoRecord at first), and is set to this one's.
+  Eigen::Vector3d exactClosest(const Eigen::Vector3d& p, std::uint32_t* hint = nullptr) const;
   const TriangleMesh& mesh() const { return mesh_; }
+  /// The mesh's vertex indices in Z-order (Morton order) of their positions: queries
+  /// made in this order land near the previous one, on faces still in the cache.
+  const std::vector<std::uint32_t>& vertexZOrder() const { return vertex_z_order_; }
+  /// @p vertices, indices of this mesh's vertices, sorted into that order.
+  std::vector<Eigen::Index> inZOrder(std::vector<Eigen::Index> vertices) const;
 
  private:
   struct Cloud {
@@ -51,26 +61,40 @@ class NearestSurface {
 
   /// The vertex nearest to @p p, and its squared distance.
   std::uint32_t nearestVertex(const Eigen::Vector3d& p, double& distance2) const;
-  Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, Eigen::Vector3d best,
-                                double& best2, Eigen::Index* best_face = nullptr) const;
+  /// The closest point to @p p on the faces around @p vertex, which is at squared
+  /// distance @p best2 from it; @p best2 becomes the answer's, and @p best_record its
+  /// face's record when a face is closer than the vertex itself (else it is unchanged).
+  Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, double& best2,
+                                std::uint32_t& best_record) const;
+  /// One face as the closest-point searches read it, in one piece of memory: its
+  /// corners, the centre of its corners, its unit normal (zero when degenerate) and the
+  /// radius of the disc about the centre, in its plane, that holds it.
+  struct FaceRecord {
+    Eigen::Vector3d a, b, c, centre, normal;
+    double radius = 0.0;
+    std::uint32_t face = 0;  ///< its index in the mesh
+  };
+  /// The face records in Z-order and the face-centre tree over them; returns each face's
+  /// record.
+  std::vector<std::uint32_t> buildFaceRecords();
   /// Whether @p face holds a point closer to @p p than @p best (at squared distance
-  /// @p best2), which it then takes; @p to_centre is |p - the face's centre|, and a face
-  /// whose ball lies beyond the best distance is skipped unmeasured.
-  bool tryFace(const Eigen::Vector3d& p, Eigen::Index face, double to_centre, Eigen::Vector3d& best,
+  /// @p best2), which it then takes; @p to_centre2 is |p - the face's centre|^2, and a
+  /// face whose disc lies beyond the best distance is skipped unmeasured.
+  bool tryFace(const Eigen::Vector3d& p, const FaceRecord& face, double to_centre2, Eigen::Vector3d& best,
                double& best2) const;
 
   const TriangleMesh& mesh_;
   Cloud cloud_;
   std::unique_ptr<Tree> tree_;
-  std::vector<std::uint32_t> ring_start_;  ///< the faces around vertex v: ring_faces_[ring_start_[v] ..]
-  std::vector<std::uint32_t> ring_faces_;
-  /// Per face: the centre of its corners and the radius of the ball about it that holds
-  /// the face, so that a face whose ball is farther than the best point so far is
-  /// skipped without computing its closest point.
+  Eigen::Matrix3Xd z_vertices_;  ///< the mesh's vertices in Z-order, for the vertex tree
+  std::vector<std::uint32_t> ring_start_;  ///< the faces around vertex v: ring_records_[ring_start_[v] ..]
+  std::vector<std::uint32_t> ring_records_;  ///< records, in face_records_
   Eigen::Matrix3Xd vertex_normals_;
-  Eigen::Matrix3Xd face_centres_;
-  Eigen::VectorXd face_radii_;
+  std::vector<FaceRecord> face_records_;  ///< in Z-order of their centres
+  Eigen::Matrix3Xd face_centres_;  ///< of face_records_, in their order, for the tree
   double largest_face_radius_ = 0.0;
+  std::vector<std::uint32_t> vertex_z_order_;
+  std::vector<std::uint32_t> vertex_z_rank_;  ///< vertex v is vertex_z_order_[vertex_z_rank_[v]]
   Cloud face_cloud_;
   std::unique_ptr<Tree> face_tree_;
 };

@@ -163,8 +163,10 @@ void refineCandidate(Candidate& c, int first_level, int end_level, const Landmar
   for (int level = first_level; level < end_level; ++level) {
     const auto& [samples, point_to_plane] = levels[static_cast<std::size_t>(level)];
     c.converged = false;
-    const std::vector<Eigen::Index> from_source = strideSample(source.vertexCount(), samples);
-    const std::vector<Eigen::Index> from_target = strideSample(target.vertexCount(), samples);
+    // Each side's samples are queried on the other side's surface in the Z-order of the
+    // querying mesh, so that one query lands near the last, on faces still in the cache.
+    const std::vector<Eigen::Index> from_source = source_surface.inZOrder(strideSample(source.vertexCount(), samples));
+    const std::vector<Eigen::Index> from_target = target_surface.inZOrder(strideSample(target.vertexCount(), samples));
     const auto n = static_cast<Eigen::Index>(from_source.size() + from_target.size());
     Eigen::Matrix3Xd x(3, n + landmarks), y(3, n + landmarks), normals(3, n);
     Eigen::VectorXd weights(n + landmarks);
@@ -256,14 +258,18 @@ SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const Neares
   std::vector<double> forward(static_cast<std::size_t>(source_vertices.cols()));
   std::vector<double> backward(static_cast<std::size_t>(target_vertices.cols()));
   std::thread second_core([&] {
-    for (Eigen::Index v = 0; v < target_vertices.cols(); ++v) {
+    std::uint32_t hint = NearestSurface::kNoRecord;
+    for (const std::uint32_t vertex : target.vertexZOrder()) {
+      const auto v = static_cast<Eigen::Index>(vertex);
       const Eigen::Vector3d q = inverse.apply(Eigen::Vector3d(target_vertices.col(v)));
-      backward[static_cast<std::size_t>(v)] = transform.scale * (source.exactClosest(q) - q).norm();
+      backward[static_cast<std::size_t>(v)] = transform.scale * (source.exactClosest(q, &hint) - q).norm();
     }
   });
-  for (Eigen::Index v = 0; v < source_vertices.cols(); ++v) {
+  std::uint32_t hint = NearestSurface::kNoRecord;
+  for (const std::uint32_t vertex : source.vertexZOrder()) {
+    const auto v = static_cast<Eigen::Index>(vertex);
     const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source_vertices.col(v)));
-    forward[static_cast<std::size_t>(v)] = (target.exactClosest(p) - p).norm();
+    forward[static_cast<std::size_t>(v)] = (target.exactClosest(p, &hint) - p).norm();
   }
   second_core.join();
   SurfaceDistance d;
