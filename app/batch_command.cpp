@@ -30,6 +30,7 @@ struct BatchCommand {
   std::vector<std::string> subjects;
   bool no_summary = false;
   bool summary_only = false;
+  bool timings = false;
   std::vector<std::string> argv;
 
   void run() const {
@@ -80,6 +81,7 @@ struct BatchCommand {
     std::cout << fmt::format("{} subjects: {} done, {} skipped (unchanged), {} failed; wrote {}/cohort.csv, cohort.json, "
                              "cohort.html\n",
                              result.subjects.size(), done, skipped, result.failed(), output);
+    if (timings) std::cout << batchTimingsText(result);
     if (result.failed() > 0) {
       for (const SubjectOutcome& s : result.subjects) {
         if (s.status == SubjectOutcome::Status::Failed) std::cerr << fmt::format("failed: {}: {}\n", s.subject, s.error);
@@ -111,6 +113,7 @@ Action addBatchCommand(CLI::App& app) {
   sub->add_option("--subject", command->subjects, "Run only this subject (repeatable): one job of a workflow engine");
   sub->add_flag("--no-summary", command->no_summary, "Do not rebuild cohort.csv/json/html (a workflow's last job does)");
   sub->add_flag("--summary-only", command->summary_only, "Only rebuild cohort.csv/json/html from the subject folders");
+  sub->add_flag("--timings", command->timings, "Print the wall time of each stage, summed over the subjects");
   return [sub, command]() {
     if (!sub->parsed()) return;
     command->argv = {"osteoscale", "batch", command->study_template, command->manifest, "--output", command->output};

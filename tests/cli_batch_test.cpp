@@ -80,6 +80,50 @@ TEST(CliBatch, RunsEverySubjectAndSummarisesTheCohort) {
   EXPECT_EQ(record.at("batch").at("row").at("age"), "42");
 }
 
+// --timings: each stage summed over the subjects run, per run, and as a share of the
+// subjects' time; the shares and the rest add up to the whole, and one job's subjects'
+// time lies within the batch's wall time.
+TEST(CliBatch, TimingsSumEachStageOverTheSubjectsRun) {
+  ScratchDir dir;
+  const fs::path templ = writeTemplate(dir), manifest = writeManifest(dir, 3);
+  const std::vector<std::string> command = {"batch", templ.string(), manifest.string(), "--output",
+                                            (dir / "out").string(), "--no-render", "--timings"};
+  const auto first = runTool(command, dir);
+  ASSERT_EQ(first.exit_code, 0) << first.err;
+  EXPECT_NE(first.out.find("timings: 3 subjects (3 run, 0 skipped or failed before their stages), 1 job"),
+            std::string::npos)
+      << first.out;
+  double share_sum = 0.0, stage_sum = 0.0;
+  std::map<std::string, std::pair<double, double>> stages;  // total, per run
+  const std::regex stage_line("\\n  ([a-z]+) +([0-9.]+) +([0-9.]+) +([0-9.]+)%");
+  for (auto it = std::sregex_iterator(first.out.begin(), first.out.end(), stage_line); it != std::sregex_iterator(); ++it) {
+    stages[(*it)[1]] = {std::stod((*it)[2]), std::stod((*it)[3])};
+    stage_sum += std::stod((*it)[2]);
+    share_sum += std::stod((*it)[4]);
+  }
+  for (const char* stage : {"load", "fit", "crossval", "scale", "write", "report", "record"}) {
+    ASSERT_EQ(stages.count(stage), 1u) << stage << "\n" << first.out;
+    EXPECT_NEAR(stages[stage].second, stages[stage].first / 3.0, 0.0015) << stage;  // printed to 1 ms
+  }
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(first.out, m, std::regex("up-to-date checks +([0-9.]+) +([0-9.]+)%")));
+  const double rest = std::stod(m[1]);
+  share_sum += std::stod(m[2]);
+  EXPECT_NEAR(share_sum, 100.0, 0.1 * 7);  // each share printed to 0.1 %
+  ASSERT_TRUE(std::regex_search(first.out, m, std::regex("subjects' time \\(all jobs\\) +([0-9.]+)")));
+  const double subjects_time = std::stod(m[1]);
+  EXPECT_NEAR(stage_sum + rest, subjects_time, 0.001 * 8);
+  ASSERT_TRUE(std::regex_search(first.out, m, std::regex("\\n  wall +([0-9.]+) +([0-9.]+) subjects/s")));
+  EXPECT_LE(subjects_time, std::stod(m[1]) + 0.001);
+  EXPECT_NEAR(std::stod(m[2]), 3.0 / std::stod(m[1]), 0.05 + 0.01 * std::stod(m[2]));
+  // A rerun runs no stage: every subject is skipped, and its time is the up-to-date check.
+  const auto second = runTool(command, dir);
+  ASSERT_EQ(second.exit_code, 0) << second.err;
+  EXPECT_NE(second.out.find("timings: 3 subjects (0 run, 3 skipped or failed before their stages)"), std::string::npos)
+      << second.out;
+  EXPECT_EQ(second.out.find("\n  fit "), std::string::npos) << second.out;
+}
+
 TEST(CliBatch, APlaceholderNamingNoColumnIsAnErrorBeforeAnythingRuns) {
   ScratchDir dir;
   const fs::path templ = writeTemplate(dir), manifest = writeManifest(dir, 2);

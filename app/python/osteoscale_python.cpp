@@ -278,6 +278,10 @@ PYBIND11_MODULE(_osteoscale, m) {
           row["subject"] = s.subject;
           row["status"] = subjectStatusName(s.status);
           row["error"] = s.error.empty() ? py::object(py::none()) : py::object(py::str(s.error));
+          py::dict timings;
+          for (const auto& [stage, seconds] : s.timings) timings[py::str(stage)] = seconds;
+          row["timings"] = timings;
+          row["seconds"] = s.seconds;
           subjects.append(row);
         }
         return subjects;

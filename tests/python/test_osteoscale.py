@@ -346,8 +346,12 @@ def test_batch_over_a_simulated_cohort_matches_the_command_line(tmp_path):
     osteoscale.simulate_cohort(cohort, subjects=4, seed=9, specimens=SPECIMENS)
     subjects = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", jobs=2, render=False)
     assert [s["status"] for s in subjects] == ["done"] * 4
-    assert [s["status"] for s in osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py",
-                                                  render=False)] == ["skipped"] * 4
+    for s in subjects:  # each stage's wall time, within the subject's whole time
+        assert {"load", "fit", "crossval", "scale", "write", "report", "record"} <= set(s["timings"])
+        assert 0 < sum(s["timings"].values()) <= s["seconds"]
+    again = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", render=False)
+    assert [s["status"] for s in again] == ["skipped"] * 4
+    assert all(s["timings"] == {} for s in again)
     subprocess.run([EXE, "batch", str(cohort / "template.toml"), str(cohort / "manifest.csv"), "--output",
                     str(tmp_path / "cli"), "--no-render"], check=True, capture_output=True)
     assert (tmp_path / "py" / "cohort.csv").read_text() == (tmp_path / "cli" / "cohort.csv").read_text()

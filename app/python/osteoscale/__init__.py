@@ -414,8 +414,11 @@ def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = 
 def batch(template: PathLike, manifest: PathLike, output: PathLike, jobs: int = 1, shard: Tuple[int, int] = (1, 1),
           render: bool = True, force: bool = False) -> List[Dict[str, Any]]:
     """Runs a study template once per manifest row, as ``osteoscale batch`` does (docs/batch.md),
-    and returns one ``{subject, status, error}`` per subject of the shard: status ``done``,
-    ``skipped`` (unchanged since the last run) or ``failed`` (with its error; the others go on).
+    and returns one ``{subject, status, error, timings, seconds}`` per subject of the shard:
+    status ``done``, ``skipped`` (unchanged since the last run) or ``failed`` (with its error;
+    the others go on); ``timings`` maps each stage of a subject run here (load, fit, crossval,
+    scale, render, report) to its wall time in seconds, and ``seconds`` is the subject's whole
+    wall time, checks included.
     ``shard=(i, n)`` takes every n-th subject from the i-th (1-based). ``output/cohort.csv``,
     ``cohort.json`` and ``cohort.html`` summarise the cohort. Raises Error for a bad template or
     manifest, before anything runs."""

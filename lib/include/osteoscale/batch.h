@@ -14,6 +14,7 @@
 #include <filesystem>
 #include <functional>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace osteoscale {
@@ -77,12 +78,24 @@ struct SubjectOutcome {
   std::string subject;
   Status status = Status::Done;
   std::string error;
+  /// The run's stages and their wall times (RunResult::timings), for a subject run here.
+  std::vector<std::pair<std::string, double>> timings;
+  double seconds = 0.0;  ///< this subject's wall time: the up-to-date check, the run, the move into place
 };
 
 struct BatchResult {
   std::vector<SubjectOutcome> subjects;  ///< in manifest order
+  unsigned jobs = 1;                     ///< subjects run at once
+  double seconds = 0.0;                  ///< the whole batch's wall time, summary included
+  double summary_seconds = 0.0;          ///< rebuilding cohort.csv, cohort.json, cohort.html
   std::size_t failed() const;
 };
+
+/// What `batch --timings` prints: per stage, the wall time summed over the subjects run,
+/// per subject and as a share of the subjects' time; the rest of the subjects' time (the
+/// up-to-date checks, which hash the inputs); the summary; and the batch's wall time and
+/// subjects per second.
+std::string batchTimingsText(const BatchResult& result);
 
 /// Runs every subject of the shard. A subject that fails is recorded with its error in
 /// <output>/<subject>.failed.json and the others go on. The cohort summary is rebuilt at

@@ -14,6 +14,7 @@
 #include <fmt/format.h>
 #include <toml++/toml.h>
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <mutex>
@@ -240,6 +241,7 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
       const nlohmann::json batch_record = {{"template", {{"path", study_template.path().string()}, {"sha256", template_sha}}},
                                            {"row", manifest.rowJson(row)},
                                            {"render", options.render}};
+      const auto subject_started = std::chrono::steady_clock::now();
       std::error_code ec;
       if (!options.force && upToDate(folder, batch_record)) {
         outcome.status = SubjectOutcome::Status::Skipped;
@@ -251,7 +253,7 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
           run.render = options.render;
           run.command = options.command;
           run.batch = batch_record;
-          runStudy(study_template.studyFor(manifest, row), run);
+          outcome.timings = runStudy(study_template.studyFor(manifest, row), run).timings;
           fs::remove(failureRecord(options.output, outcome.subject), ec);
           outcome.status = SubjectOutcome::Status::Done;
         } catch (const std::exception& e) {
@@ -265,6 +267,7 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
           writeFileAtomically(failureRecord(options.output, outcome.subject), failure.dump(2) + "\n");
         }
       }
+      outcome.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - subject_started).count();
       const std::lock_guard<std::mutex> lock(progress_mutex);
       ++(outcome.status == SubjectOutcome::Status::Done      ? progress.done
          : outcome.status == SubjectOutcome::Status::Skipped ? progress.skipped
@@ -278,8 +281,48 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
   for (unsigned j = 1; j < jobs; ++j) workers.emplace_back(work);
   work();
   for (std::thread& worker : workers) worker.join();
+  result.jobs = jobs;
+  const auto summary_started = std::chrono::steady_clock::now();
   if (options.summary) writeCohortSummary(manifest, options.output);
+  const auto finished = std::chrono::steady_clock::now();
+  result.summary_seconds = std::chrono::duration<double>(finished - summary_started).count();
+  result.seconds = std::chrono::duration<double>(finished - started).count();
   return result;
+}
+
+std::string batchTimingsText(const BatchResult& result) {
+  // The stages in the order the runs report them; each summed over the subjects run.
+  std::vector<std::pair<std::string, double>> stages;
+  double subjects_seconds = 0.0;
+  std::size_t run = 0;
+  for (const SubjectOutcome& s : result.subjects) {
+    subjects_seconds += s.seconds;
+    run += !s.timings.empty();
+    for (const auto& [stage, seconds] : s.timings) {
+      auto found = std::find_if(stages.begin(), stages.end(), [&](const auto& entry) { return entry.first == stage; });
+      if (found == stages.end()) found = stages.insert(stages.end(), {stage, 0.0});
+      found->second += seconds;
+    }
+  }
+  double staged = 0.0;
+  for (const auto& entry : stages) staged += entry.second;
+  const auto share = [&](double seconds) { return subjects_seconds > 0.0 ? 100.0 * seconds / subjects_seconds : 0.0; };
+  const auto per_subject = [&](double seconds) { return run > 0 ? seconds / static_cast<double>(run) : 0.0; };
+  std::string text = fmt::format(
+      "timings: {} subjects ({} run, {} skipped or failed before their stages), {} job{}\n"
+      "  {:<28} {:>10} {:>12} {:>8}\n",
+      result.subjects.size(), run, result.subjects.size() - run, result.jobs, result.jobs == 1 ? "" : "s", "stage",
+      "total s", "per run s", "share");
+  for (const auto& [stage, seconds] : stages) {
+    text += fmt::format("  {:<28} {:>10.3f} {:>12.3f} {:>7.1f}%\n", stage, seconds, per_subject(seconds), share(seconds));
+  }
+  const double rest = std::max(0.0, subjects_seconds - staged);
+  text += fmt::format("  {:<28} {:>10.3f} {:>12} {:>7.1f}%\n", "up-to-date checks", rest, "", share(rest));
+  text += fmt::format("  {:<28} {:>10.3f}\n", "subjects' time (all jobs)", subjects_seconds);
+  text += fmt::format("  {:<28} {:>10.3f}\n", "cohort summary", result.summary_seconds);
+  text += fmt::format("  {:<28} {:>10.3f}   {:.1f} subjects/s\n", "wall", result.seconds,
+                      result.seconds > 0.0 ? static_cast<double>(result.subjects.size()) / result.seconds : 0.0);
+  return text;
 }
 
 }  // namespace osteoscale

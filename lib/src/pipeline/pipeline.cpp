@@ -491,7 +491,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   detail::writeExports(out / "exports", exports, scaled);
   if (c.model) writeScaledModel(*c.model, study, c, out / "model", result.warnings);
   result.wrote_model = c.model.has_value();
-  clock.lap();  // the writes above count as the report's
+  result.timings.emplace_back("write", clock.lap());  // fits, cross-validation, the atlas, exports, the model
 
   if (options.render) {
     // VTK's rendering and its text renderer keep global state: a batch running subjects
@@ -559,6 +559,9 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
 
   replaceFolder(out, destination);
   staging.release();
+  // run.json's SHA-256 of every input and output, and the swap: after the report, so it
+  // is the one stage the report cannot list.
+  result.timings.emplace_back("record", clock.lap());
   result.output = destination;
   result.summary = summary;
   return result;
