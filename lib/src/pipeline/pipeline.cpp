@@ -30,6 +30,8 @@
 #include <cctype>
 #include <chrono>
 #include <ctime>
+#include <functional>
+#include <future>
 #include <map>
 #include <random>
 #include <set>
@@ -170,10 +172,16 @@ struct DisplayMeshes {
   std::optional<TriangleMesh> specimen, subject;
 };
 
+/// The reduction (vtkQuadricDecimation) is the costliest step of drawing, 0.27 s for a
+/// 60,000-triangle tibia here: the specimen's and the subject's run on two cores.
 DisplayMeshes displayMeshesOf(const BoneWork& w) {
+  const auto reduce = [](const std::optional<TriangleMesh>& mesh) {
+    return mesh ? std::optional<TriangleMesh>(decimateForDisplay(*mesh, detail::kViewerFacesPerMesh)) : std::nullopt;
+  };
+  std::future<std::optional<TriangleMesh>> specimen = std::async(std::launch::async, reduce, std::cref(w.specimen.mesh));
   DisplayMeshes display;
-  if (w.specimen.mesh) display.specimen = decimateForDisplay(*w.specimen.mesh, detail::kViewerFacesPerMesh);
-  if (w.subject.mesh) display.subject = decimateForDisplay(*w.subject.mesh, detail::kViewerFacesPerMesh);
+  display.subject = reduce(w.subject.mesh);
+  display.specimen = specimen.get();
   return display;
 }
 
@@ -432,6 +440,12 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   const std::vector<fs::path> inputs = studyInputs(study);
   detail::checkOutputFolder(destination, inputs);
   Computation c = compute(study);
+  // The display meshes are reduced on other threads while the files are written and the
+  // charts drawn, which do not need them (after c, so they are waited for before it goes).
+  std::vector<std::future<DisplayMeshes>> display;
+  if (options.render) {
+    for (const BoneWork& w : c.work) display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(w)));
+  }
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
   detail::StagingFolder staging(destination);
   const fs::path out = staging.path();
@@ -498,22 +512,25 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     // on several threads draws one study at a time.
     static std::mutex render_mutex;
     const std::lock_guard<std::mutex> one_at_a_time(render_mutex);
-    for (BoneWork& w : work) {
+    for (std::size_t k = 0; k < work.size(); ++k) {
+      BoneWork& w = work[k];
       const std::string body = w.bone->body;
-      const std::vector<std::pair<SummaryImage, std::string>> images{
-          {SummaryImage::Overlay, "overlay"}, {SummaryImage::Attachments, "attachments"},
-          {SummaryImage::CrossValidation, "crossval"}};
-      const DisplayMeshes display = displayMeshesOf(w);
-      const BoneImageData bone = imageDataOf(w, display);
-      for (const auto& [image, suffix] : images) {
-        if (image == SummaryImage::CrossValidation && !w.report.crossval) continue;
+      const auto draw = [&](const BoneImageData& bone, SummaryImage image, const char* suffix) {
         const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
         renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file);
-        const char* caption = image == SummaryImage::Overlay       ? "the specimen mapped onto the subject"
-                              : image == SummaryImage::Attachments ? "mapped muscle attachments"
-                                                                   : "leave-one-out errors and predicted errors";
-        w.report.images.emplace_back(fmt::format("{}: {}", body, caption), file);
-      }
+        return file;
+      };
+      // The chart first, while the display meshes are still being made.
+      const std::optional<fs::path> chart =
+          w.report.crossval ? std::optional(draw(imageDataOf(w, DisplayMeshes{}), SummaryImage::CrossValidation, "crossval"))
+                            : std::nullopt;
+      const DisplayMeshes meshes = display[k].get();
+      const BoneImageData bone = imageDataOf(w, meshes);
+      w.report.images.emplace_back(fmt::format("{}: the specimen mapped onto the subject", body),
+                                   draw(bone, SummaryImage::Overlay, "overlay"));
+      w.report.images.emplace_back(fmt::format("{}: mapped muscle attachments", body),
+                                   draw(bone, SummaryImage::Attachments, "attachments"));
+      if (chart) w.report.images.emplace_back(fmt::format("{}: leave-one-out errors and predicted errors", body), *chart);
       if (w.subject.mesh) w.report.viewer = detail::boneViewer(bone, scaled);
     }
   }

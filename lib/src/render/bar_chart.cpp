@@ -37,11 +37,11 @@ namespace osteoscale {
 
 namespace {
 
-/// A white context view drawing into @p context, holding one titled XY chart, which the
+/// A white context view drawing into @p window, holding one titled XY chart, which the
 /// view's scene keeps alive.
-vtkChartXY* addChart(vtkContextView* view, render_detail::OffscreenContext& context, const std::string& title,
+vtkChartXY* addChart(vtkContextView* view, const render_detail::SharedWindow& window, const std::string& title,
                      int title_size) {
-  view->SetRenderWindow(context.window());
+  view->SetRenderWindow(window.get());
   view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
   vtkNew<vtkChartXY> xy;
   view->GetScene()->AddItem(xy);
@@ -54,7 +54,7 @@ vtkChartXY* addChart(vtkContextView* view, render_detail::OffscreenContext& cont
 
 void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png) {
   if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
-  render_detail::OffscreenContext context(size.width, size.height);
+  const render_detail::SharedWindow window(size.width, size.height);
   const int font_size = std::max(10, size.height / 45);
 
   // One bar series coloured per bar through a two-entry lookup table (ordinary,
@@ -90,7 +90,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   }
 
   vtkNew<vtkContextView> view;
-  vtkChartXY* xy = addChart(view, context, chart.title, static_cast<int>(1.3 * font_size));
+  vtkChartXY* xy = addChart(view, window, chart.title, static_cast<int>(1.3 * font_size));
   xy->SetShowLegend(true);
   xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
   xy->SetBarWidthFraction(0.6f);
@@ -131,8 +131,8 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
 
-  context.window()->Render();
-  render_detail::writeWindowPng(context.window(), png);
+  window.get()->Render();
+  render_detail::writeWindowPng(window.get(), png);
 }
 
 void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png) {
@@ -141,10 +141,10 @@ void renderLineChart(const LineChart& chart, ImageSize size, const std::filesyst
 
 std::string lineChartPng(const LineChart& chart, ImageSize size) {
   if (chart.series.empty()) throw InvalidArgumentError("nothing to chart: no series");
-  render_detail::OffscreenContext context(size.width, size.height);
+  const render_detail::SharedWindow window(size.width, size.height);
   const int font_size = std::max(10, size.height / 40);
   vtkNew<vtkContextView> view;
-  vtkChartXY* xy = addChart(view, context, chart.title, static_cast<int>(1.2 * font_size));
+  vtkChartXY* xy = addChart(view, window, chart.title, static_cast<int>(1.2 * font_size));
   xy->SetShowLegend(chart.series.size() > 1);
   std::vector<vtkSmartPointer<vtkTable>> tables;
   for (const LineChart::Series& series : chart.series) {
@@ -184,8 +184,8 @@ std::string lineChartPng(const LineChart& chart, ImageSize size) {
   left->SetTitle(chart.y_title);
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
-  context.window()->Render();
-  return render_detail::encodeWindowPng(context.window());
+  window.get()->Render();
+  return render_detail::encodeWindowPng(window.get());
 }
 
 }  // namespace osteoscale

@@ -20,9 +20,13 @@
 #include <GL/osmesa.h>
 #include <fmt/format.h>
 #include <vtkGenericOpenGLRenderWindow.h>
+#include <vtkRenderer.h>
+#include <vtkRendererCollection.h>
 
+#include <algorithm>
 #include <cstring>
 #include <memory>
+#include <vector>
 
 extern "C" {
 
@@ -107,20 +111,36 @@ OffscreenContext::~OffscreenContext() {
 }
 
 OffscreenContext& sharedContext(int width, int height) {
-  thread_local std::unique_ptr<OffscreenContext> context;
-  thread_local int context_width = 0, context_height = 0;
-  if (!context || context_width != width || context_height != height) {
-    context.reset();
-    context = std::make_unique<OffscreenContext>(width, height);
-    context_width = width;
-    context_height = height;
+  // One context per image size (a study draws its scenes at 1600 x 900 and its charts at
+  // 1600 x 600), the most recently used first; a few sizes at most stay.
+  struct Sized {
+    int width, height;
+    std::unique_ptr<OffscreenContext> context;
+  };
+  constexpr std::size_t kSizesKept = 3;
+  thread_local std::vector<Sized> contexts;
+  auto found = std::find_if(contexts.begin(), contexts.end(),
+                            [&](const Sized& c) { return c.width == width && c.height == height; });
+  if (found == contexts.end()) {
+    if (contexts.size() == kSizesKept) contexts.pop_back();
+    contexts.insert(contexts.begin(), Sized{width, height, std::make_unique<OffscreenContext>(width, height)});
+  } else if (found != contexts.begin()) {
+    std::rotate(contexts.begin(), found, found + 1);
   }
-  // Another context (a chart's) may have been made current since.
-  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE, width,
+  OffscreenContext& context = *contexts.front().context;
+  // Another context may have been made current since.
+  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context.context_), context.buffer_.data(), GL_UNSIGNED_BYTE, width,
                         height) == 0) {
     throw Error("cannot make the OSMesa context current again");
   }
-  return *context;
+  return context;
+}
+
+SharedWindow::SharedWindow(int width, int height) : window_(sharedContext(width, height).window()) {}
+
+SharedWindow::~SharedWindow() {
+  vtkRendererCollection* renderers = window_->GetRenderers();
+  while (renderers->GetNumberOfItems() > 0) window_->RemoveRenderer(static_cast<vtkRenderer*>(renderers->GetItemAsObject(0)));
 }
 
 }  // namespace osteoscale::render_detail

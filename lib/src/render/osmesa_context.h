@@ -30,7 +30,22 @@ class OffscreenContext {
 
 /// This thread's context of @p width x @p height, made once and kept for the next scene of
 /// that size, and made current: a new context compiles every shader again (llvmpipe JITs
-/// each). Its window keeps no renderers between scenes.
+/// each).
 OffscreenContext& sharedContext(int width, int height);
+
+/// One scene's use of the shared context's window (sharedContext()): the renderers it
+/// adds are dropped at the end of the scene, and the window, its context and its compiled
+/// shaders are kept for the next.
+class SharedWindow {
+ public:
+  SharedWindow(int width, int height);
+  ~SharedWindow();
+  SharedWindow(const SharedWindow&) = delete;
+  SharedWindow& operator=(const SharedWindow&) = delete;
+  vtkGenericOpenGLRenderWindow* get() const { return window_; }
+
+ private:
+  vtkGenericOpenGLRenderWindow* window_;
+};
 
 }  // namespace osteoscale::render_detail

@@ -24,6 +24,10 @@ std::string encodeWindowPng(vtkRenderWindow* window) {
   grab->SetInput(window);
   grab->SetInputBufferTypeToRGB();
   grab->ReadFrontBufferOff();
+  // The window has just been drawn: read it as it is. By default the filter draws it
+  // again first, which took 0.06-0.08 s of an image's 0.3 s at 1600 x 900 here, for the
+  // same pixels.
+  grab->ShouldRerenderOff();
   grab->Update();
   vtkNew<vtkPNGWriter> writer;
   writer->SetInputConnection(grab->GetOutputPort());

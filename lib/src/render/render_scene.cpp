@@ -199,6 +199,10 @@ void addMesh(vtkRenderer* renderer, const MeshLayer& layer, vtkPolyData* shaded,
   actor->SetMapper(mapper);
   actor->GetProperty()->SetColor(layer.color.r, layer.color.g, layer.color.b);
   actor->GetProperty()->SetOpacity(layer.opacity);
+  // A see-through layer (the mapped specimen over the subject) shows its front faces
+  // only: one layer of it, the same in any drawing order, so no depth peeling is needed
+  // (which took 0.09 s of the overlay's 0.3 s here, for the same picture to the eye).
+  if (layer.opacity < 1.0) actor->GetProperty()->BackfaceCullingOn();
   actor->GetProperty()->SetSpecular(0.15);
   renderer->AddActor(actor);
 }
@@ -448,16 +452,8 @@ Rgb faintColor(const Rgb& color) {
 
 RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
   if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
-  render_detail::OffscreenContext& context = render_detail::sharedContext(size.width, size.height);
-  vtkGenericOpenGLRenderWindow* window = context.window();
-  // The renderers are this scene's; the window, its context and compiled shaders are kept.
-  struct DropRenderers {
-    vtkGenericOpenGLRenderWindow* window;
-    ~DropRenderers() {
-      vtkRendererCollection* renderers = window->GetRenderers();
-      while (renderers->GetNumberOfItems() > 0) window->RemoveRenderer(static_cast<vtkRenderer*>(renderers->GetItemAsObject(0)));
-    }
-  } drop_renderers{window};
+  const render_detail::SharedWindow shared(size.width, size.height);
+  vtkGenericOpenGLRenderWindow* window = shared.get();
   const int font_size = std::max(10, size.height / 60);
 
   // Which view shows and labels each marker (RenderLayout::Marker), before any drawing.
@@ -554,8 +550,6 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     renderer->SetLayer(1);
     renderer->SetViewport(camera.viewport);
     renderer->SetBackground(1.0, 1.0, 1.0);
-    renderer->SetUseDepthPeeling(1);
-    renderer->SetMaximumNumberOfPeels(8);
     for (std::size_t m = 0; m < scene.meshes.size(); ++m) addMesh(renderer, scene.meshes[m], shaded[m], scene.color_bar);
     for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
     // Labels, and the faint markers that surfaces hide, go on a layer of their own, drawn
