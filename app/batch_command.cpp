@@ -78,9 +78,10 @@ struct BatchCommand {
       done += s.status == SubjectOutcome::Status::Done;
       skipped += s.status == SubjectOutcome::Status::Skipped;
     }
-    std::cout << fmt::format("{} subjects: {} done, {} skipped (unchanged), {} failed; wrote {}/cohort.csv, cohort.json, "
-                             "cohort.html\n",
-                             result.subjects.size(), done, skipped, result.failed(), output);
+    std::cout << fmt::format("{} subjects: {} done, {} skipped (unchanged), {} failed; {}\n", result.subjects.size(), done,
+                             skipped, result.failed(),
+                             no_summary ? "the cohort summary is left to --summary-only"
+                                        : fmt::format("wrote {}/cohort.csv, cohort.json, cohort.html", output));
     if (timings) std::cout << batchTimingsText(result);
     if (result.failed() > 0) {
       for (const SubjectOutcome& s : result.subjects) {

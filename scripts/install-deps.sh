@@ -26,6 +26,7 @@ packages=(
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
   chromium               # the report's 3D view, tested headless (tests/browser)
   snakemake              # workflows/Snakefile, and its test against osteoscale batch
+  slurm-wlm munge        # a one-node Slurm for the job-array test (tests/workflow/slurm_job_array.sh)
 )
 # Node.js and npm, from Debian unless the machine already has them (e.g. from NodeSource).
 if ! command -v npm > /dev/null; then packages+=(nodejs npm); fi

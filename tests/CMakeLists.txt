@@ -68,6 +68,13 @@ if(TARGET osteoscale)
     COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/snakemake_equivalence.sh $<TARGET_FILE:osteoscale>
             ${PROJECT_SOURCE_DIR}/specimens ${PROJECT_SOURCE_DIR}/workflows/Snakefile ${CMAKE_CURRENT_BINARY_DIR}/snakemake-check)
   set_tests_properties(snakemake_equivalence PROPERTIES TIMEOUT 300)
+  # workflows/slurm/batch-array.sbatch on a one-node Slurm that the script starts (skipped,
+  # exit 77, where slurm-wlm or munge is not installed; scripts/install-deps.sh installs them).
+  add_test(NAME slurm_job_array
+    COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/workflow/slurm_job_array.sh $<TARGET_FILE:osteoscale>
+            ${PROJECT_SOURCE_DIR}/specimens ${PROJECT_SOURCE_DIR}/workflows/slurm/batch-array.sbatch
+            ${CMAKE_CURRENT_BINARY_DIR}/slurm-check)
+  set_tests_properties(slurm_job_array PROPERTIES TIMEOUT 300 SKIP_RETURN_CODE 77)
 endif()
 
 # The Python module's tests (pytest), through ctest, so that the README's test command
