@@ -29,6 +29,7 @@
 #include <vtkPolyDataMapper.h>
 #include <vtkScalarBarActor.h>
 #include <vtkTextProperty.h>
+#include <vtkGlyph3DMapper.h>
 #include <vtkPolyDataNormals.h>
 #include <vtkProperty.h>
 #include <vtkRenderer.h>
@@ -208,41 +209,49 @@ void addMesh(vtkRenderer* renderer, const MeshLayer& layer, vtkPolyData* shaded,
 }
 
 /// Draws the points of @p layer whose @p drawn flag is set: as the layer says, or, when
-/// @p faint, smaller, unlit and in faintColor(), for points that a surface hides.
+/// @p faint, smaller, unlit and in faintColor(), for points that a surface hides. One
+/// glyph mapper draws them all, one sphere or cube instanced at each point: an atlas of 48
+/// points in four panels, shown and faint, had made some 300 actors of their own.
 void addMarkers(vtkRenderer* renderer, const MarkerLayer& layer, const std::vector<bool>& drawn, bool faint) {
   const Rgb color = faint ? faintColor(layer.color) : layer.color;
   const double radius = faint ? 0.8 * layer.radius : layer.radius;
+  vtkNew<vtkPoints> centres;
   for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
     const Eigen::Vector3d p = layer.points.col(i);
-    if (!p.allFinite() || !drawn[static_cast<std::size_t>(i)]) continue;
-    vtkNew<vtkPolyDataMapper> mapper;
-    if (layer.shape == MarkerLayer::Shape::Sphere) {
-      vtkNew<vtkSphereSource> sphere;
-      sphere->SetCenter(p.x(), p.y(), p.z());
-      sphere->SetRadius(radius);
-      sphere->SetThetaResolution(24);
-      sphere->SetPhiResolution(16);
-      mapper->SetInputConnection(sphere->GetOutputPort());
-    } else {
-      vtkNew<vtkCubeSource> cube;
-      cube->SetCenter(p.x(), p.y(), p.z());
-      cube->SetXLength(1.6 * radius);
-      cube->SetYLength(1.6 * radius);
-      cube->SetZLength(1.6 * radius);
-      mapper->SetInputConnection(cube->GetOutputPort());
-    }
-    vtkNew<vtkActor> actor;
-    actor->SetMapper(mapper);
-    actor->GetProperty()->SetColor(color.r, color.g, color.b);
-    if (faint) {
-      actor->GetProperty()->SetAmbient(1.0);
-      actor->GetProperty()->SetDiffuse(0.0);
-      actor->GetProperty()->SetSpecular(0.0);
-    } else {
-      actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
-    }
-    renderer->AddActor(actor);
+    if (p.allFinite() && drawn[static_cast<std::size_t>(i)]) centres->InsertNextPoint(p.x(), p.y(), p.z());
   }
+  if (centres->GetNumberOfPoints() == 0) return;
+  vtkNew<vtkPolyData> points;
+  points->SetPoints(centres);
+  vtkNew<vtkGlyph3DMapper> mapper;
+  mapper->SetInputData(points);
+  if (layer.shape == MarkerLayer::Shape::Sphere) {
+    vtkNew<vtkSphereSource> sphere;
+    sphere->SetRadius(radius);
+    sphere->SetThetaResolution(24);
+    sphere->SetPhiResolution(16);
+    mapper->SetSourceConnection(sphere->GetOutputPort());
+  } else {
+    vtkNew<vtkCubeSource> cube;
+    cube->SetXLength(1.6 * radius);
+    cube->SetYLength(1.6 * radius);
+    cube->SetZLength(1.6 * radius);
+    mapper->SetSourceConnection(cube->GetOutputPort());
+  }
+  mapper->ScalingOff();
+  mapper->OrientOff();
+  mapper->ScalarVisibilityOff();
+  vtkNew<vtkActor> actor;
+  actor->SetMapper(mapper);
+  actor->GetProperty()->SetColor(color.r, color.g, color.b);
+  if (faint) {
+    actor->GetProperty()->SetAmbient(1.0);
+    actor->GetProperty()->SetDiffuse(0.0);
+    actor->GetProperty()->SetSpecular(0.0);
+  } else {
+    actor->GetProperty()->SetAmbient(0.35);  // markers stay recognisable on the dark side
+  }
+  renderer->AddActor(actor);
 }
 
 /// How a view sees a marker (docs/rendering.md, "Panels, hidden points and labels").
