@@ -36,6 +36,10 @@ struct RunCommand {
       for (const auto& [stage, seconds] : result.timings) {
         std::cout << fmt::format("  {:<9} {:8.3f} s\n", stage, seconds);
         total += seconds;
+        if (stage != "render") continue;
+        for (const auto& [part, part_seconds] : result.render_timings) {
+          std::cout << fmt::format("    {:<30} {:8.3f} s\n", part, part_seconds);
+        }
       }
       std::cout << fmt::format("  {:<9} {:8.3f} s\n", "total", total);
     }

@@ -34,6 +34,29 @@ TEST(CliRun, RunsAStudyAndPrintsTimings) {
   EXPECT_NE(run.out.find("atlas: 43 muscles, 47 points mapped"), std::string::npos) << run.out;
 }
 
+// With images, the render stage lists each image, the wait for the display meshes and the
+// 3D view; they are parts of the stage, so together they are not more than it.
+TEST(CliRun, TimingsListEachImageWithinTheRenderStage) {
+  ScratchDir dir;
+  const auto out = dir / "study-e";
+  const auto run = runTool({"run", specimen("studies/e-known-truth-bent.toml"), "--output", out.string(), "--timings"}, dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  std::smatch m;
+  ASSERT_TRUE(std::regex_search(run.out, m, std::regex("\n  render +([0-9.]+) s\n")));
+  const double render = std::stod(m[1]);
+  double parts = 0.0;
+  for (const char* part : {"tibia_r crossval", "tibia_r display meshes (wait)", "tibia_r overlay", "tibia_r attachments",
+                           "tibia_r 3D view"}) {
+    const std::regex line("\n    " + std::regex_replace(std::string(part), std::regex("[()]"), "\\$&") + " +([0-9.]+) s");
+    ASSERT_TRUE(std::regex_search(run.out, m, line)) << part << "\n" << run.out;
+    parts += std::stod(m[1]);
+  }
+  EXPECT_LE(parts, render + 5 * 0.0005) << run.out;  // each printed to 1 ms
+  for (const char* image : {"overlay", "attachments", "crossval"}) {
+    EXPECT_TRUE(std::filesystem::exists(out / "images" / (std::string("tibia_r_") + image + ".png"))) << image;
+  }
+}
+
 TEST(CliRun, AStudyErrorIsOneLineAndLeavesNoFolder) {
   ScratchDir dir;
   { std::ofstream(dir / "bad.toml") << "name = \"x\"\noutput = \"out\"\n[atlas]\ntable = \"nothing.csv\"\nfoo = 1\n"; }

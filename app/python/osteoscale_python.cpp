@@ -248,6 +248,13 @@ PYBIND11_MODULE(_osteoscale, m) {
         out["summary"] = result.summary;
         out["warnings"] = result.warnings;
         out["wrote_model"] = result.wrote_model;
+        const auto seconds = [](const std::vector<std::pair<std::string, double>>& entries) {
+          py::dict timings;
+          for (const auto& [name, value] : entries) timings[py::str(name)] = value;
+          return timings;
+        };
+        out["timings"] = seconds(result.timings);
+        out["render_timings"] = seconds(result.render_timings);
         return out;
       },
       py::arg("path"), py::arg("output"), py::arg("render"));

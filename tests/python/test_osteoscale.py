@@ -105,6 +105,9 @@ def test_run_study_writes_what_the_command_line_writes(tmp_path):
     cli("run", study, "--output", str(tmp_path / "cli"), "--no-render")
     assert "fits/tibia_r.json" in result["files"]
     assert "tibia_r: s = 1.07" in result["summary"]
+    assert list(result["timings"]) == ["load", "fit", "crossval", "scale", "write", "render", "report", "record"]
+    assert all(seconds >= 0 for seconds in result["timings"].values())
+    assert result["render_timings"] == {}  # no images drawn
     for name in ("fits/tibia_r.json", "fits/femur_r.json", "crossval/tibia_r.json", "atlas/scaled.json"):
         assert (tmp_path / "py" / name).read_text() == (tmp_path / "cli" / name).read_text(), name
     # And a fit of the study's own landmark files gives the study's fit.

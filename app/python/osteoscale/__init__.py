@@ -401,7 +401,10 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
 
 def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = True) -> Dict[str, Any]:
     """Runs a study file, as ``osteoscale run`` does, and returns its ``output`` folder,
-    ``summary`` text, ``warnings``, ``wrote_model`` and the ``files`` it wrote (relative)."""
+    ``summary`` text, ``warnings``, ``wrote_model``, the ``files`` it wrote (relative), and
+    the wall time in seconds of each stage (``timings``: load, fit, crossval, scale, write,
+    render, report, record) and of each image within the render stage (``render_timings``:
+    "tibia_r overlay" and so on), as ``run --timings`` prints them."""
     result = _native.run_study(_path(path, "run_study"), None if output is None else _path(output, "output"), render)
     folder = os.fspath(result["output"])
     files = sorted(os.path.relpath(os.path.join(root, name), folder)

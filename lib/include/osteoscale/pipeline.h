@@ -32,6 +32,9 @@ struct RunResult {
   std::filesystem::path output;
   std::string summary;                                   ///< what `run` prints
   std::vector<std::pair<std::string, double>> timings;   ///< stage, seconds
+  /// Within the render stage: each image ("tibia_r overlay"), the wait for a bone's display
+  /// meshes, and its 3D view, in seconds.
+  std::vector<std::pair<std::string, double>> render_timings;
   std::vector<std::string> warnings;
   bool wrote_model = false;  ///< model/scaled.osim, for an OpenSim atlas
 };

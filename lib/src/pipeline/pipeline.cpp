@@ -515,9 +515,11 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
     for (std::size_t k = 0; k < work.size(); ++k) {
       BoneWork& w = work[k];
       const std::string body = w.bone->body;
+      Stopwatch image_clock;
       const auto draw = [&](const BoneImageData& bone, SummaryImage image, const char* suffix) {
         const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
         renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file);
+        result.render_timings.emplace_back(body + " " + suffix, image_clock.lap());
         return file;
       };
       // The chart first, while the display meshes are still being made.
@@ -525,13 +527,17 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
           w.report.crossval ? std::optional(draw(imageDataOf(w, DisplayMeshes{}), SummaryImage::CrossValidation, "crossval"))
                             : std::nullopt;
       const DisplayMeshes meshes = display[k].get();
+      result.render_timings.emplace_back(body + " display meshes (wait)", image_clock.lap());
       const BoneImageData bone = imageDataOf(w, meshes);
       w.report.images.emplace_back(fmt::format("{}: the specimen mapped onto the subject", body),
                                    draw(bone, SummaryImage::Overlay, "overlay"));
       w.report.images.emplace_back(fmt::format("{}: mapped muscle attachments", body),
                                    draw(bone, SummaryImage::Attachments, "attachments"));
       if (chart) w.report.images.emplace_back(fmt::format("{}: leave-one-out errors and predicted errors", body), *chart);
-      if (w.subject.mesh) w.report.viewer = detail::boneViewer(bone, scaled);
+      if (w.subject.mesh) {
+        w.report.viewer = detail::boneViewer(bone, scaled);
+        result.render_timings.emplace_back(body + " 3D view", image_clock.lap());
+      }
     }
   }
   result.timings.emplace_back("render", clock.lap());
