@@ -27,7 +27,7 @@ TEST(CliRun, RunsAStudyAndPrintsTimings) {
                             "--timings"},
                            dir);
   ASSERT_EQ(run.exit_code, 0) << run.err;
-  for (const char* stage : {"load", "fit", "crossval", "write", "render", "report", "record", "total"}) {
+  for (const char* stage : {"load", "fit", "crossval", "write", "wait", "render", "report", "record", "total"}) {
     EXPECT_NE(run.out.find("  " + std::string(stage) + " "), std::string::npos) << stage << "\n" << run.out;
   }
   EXPECT_TRUE(std::filesystem::exists(out / "report.html"));

@@ -105,7 +105,8 @@ def test_run_study_writes_what_the_command_line_writes(tmp_path):
     cli("run", study, "--output", str(tmp_path / "cli"), "--no-render")
     assert "fits/tibia_r.json" in result["files"]
     assert "tibia_r: s = 1.07" in result["summary"]
-    assert list(result["timings"]) == ["load", "fit", "crossval", "scale", "write", "render", "report", "record"]
+    assert list(result["timings"]) == ["load", "fit", "crossval", "scale", "write", "wait", "render", "report",
+                                      "record"]
     assert all(seconds >= 0 for seconds in result["timings"].values())
     assert result["render_timings"] == {}  # no images drawn
     for name in ("fits/tibia_r.json", "fits/femur_r.json", "crossval/tibia_r.json", "atlas/scaled.json"):

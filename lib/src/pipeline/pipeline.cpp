@@ -507,11 +507,14 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   result.wrote_model = c.model.has_value();
   result.timings.emplace_back("write", clock.lap());  // fits, cross-validation, the atlas, exports, the model
 
+  // VTK's rendering and its text renderer keep global state: a batch running subjects on
+  // several threads draws one study at a time. The wait for the other's drawing is a stage
+  // of its own, so that the render stage is this study's drawing alone.
+  static std::mutex render_mutex;
+  std::unique_lock<std::mutex> one_at_a_time(render_mutex, std::defer_lock);
+  if (options.render) one_at_a_time.lock();
+  result.timings.emplace_back("wait", clock.lap());
   if (options.render) {
-    // VTK's rendering and its text renderer keep global state: a batch running subjects
-    // on several threads draws one study at a time.
-    static std::mutex render_mutex;
-    const std::lock_guard<std::mutex> one_at_a_time(render_mutex);
     for (std::size_t k = 0; k < work.size(); ++k) {
       BoneWork& w = work[k];
       const std::string body = w.bone->body;
