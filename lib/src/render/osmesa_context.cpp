@@ -23,10 +23,8 @@
 #include <vtkRenderer.h>
 #include <vtkRendererCollection.h>
 
-#include <algorithm>
 #include <cstring>
 #include <memory>
-#include <vector>
 
 extern "C" {
 
@@ -67,10 +65,18 @@ __attribute__((visibility("default"))) OsteoscaleGlxFunction glXGetProcAddress(c
 
 namespace osteoscale::render_detail {
 
-OffscreenContext::OffscreenContext(int width, int height) {
+namespace {
+
+void checkImageSize(int width, int height) {
   if (width < 16 || height < 16 || width > 8192 || height > 8192) {
     throw InvalidArgumentError(fmt::format("image size {} x {} is outside 16..8192 pixels", width, height));
   }
+}
+
+}  // namespace
+
+OffscreenContext::OffscreenContext(int width, int height) {
+  checkImageSize(width, height);
   const int attributes[] = {OSMESA_FORMAT,
                             OSMESA_RGBA,
                             OSMESA_DEPTH_BITS,
@@ -111,29 +117,21 @@ OffscreenContext::~OffscreenContext() {
 }
 
 OffscreenContext& sharedContext(int width, int height) {
-  // One context per image size (a study draws its scenes at 1600 x 900 and its charts at
-  // 1600 x 600), the most recently used first; a few sizes at most stay.
-  struct Sized {
-    int width, height;
-    std::unique_ptr<OffscreenContext> context;
-  };
-  constexpr std::size_t kSizesKept = 3;
-  thread_local std::vector<Sized> contexts;
-  auto found = std::find_if(contexts.begin(), contexts.end(),
-                            [&](const Sized& c) { return c.width == width && c.height == height; });
-  if (found == contexts.end()) {
-    if (contexts.size() == kSizesKept) contexts.pop_back();
-    contexts.insert(contexts.begin(), Sized{width, height, std::make_unique<OffscreenContext>(width, height)});
-  } else if (found != contexts.begin()) {
-    std::rotate(contexts.begin(), found, found + 1);
-  }
-  OffscreenContext& context = *contexts.front().context;
-  // Another context may have been made current since.
-  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context.context_), context.buffer_.data(), GL_UNSIGNED_BYTE, width,
+  // One context a thread, for every image size (a study draws its scenes at 1600 x 900 and
+  // its charts at 1600 x 600): a size change makes it current on a buffer of the new size
+  // and resizes the window, and the compiled shaders stay.
+  checkImageSize(width, height);
+  thread_local std::unique_ptr<OffscreenContext> context;
+  if (!context) context = std::make_unique<OffscreenContext>(width, height);
+  const auto pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4;
+  if (context->buffer_.size() < pixels) context->buffer_.resize(pixels);
+  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE, width,
                         height) == 0) {
     throw Error("cannot make the OSMesa context current again");
   }
-  return context;
+  int* size = context->window_->GetSize();
+  if (size[0] != width || size[1] != height) context->window_->SetSize(width, height);
+  return *context;
 }
 
 SharedWindow::SharedWindow(int width, int height) : window_(sharedContext(width, height).window()) {}

@@ -28,9 +28,9 @@ class OffscreenContext {
   vtkGenericOpenGLRenderWindow* window_ = nullptr;
 };
 
-/// This thread's context of @p width x @p height, made once and kept for the next scene of
-/// that size, and made current: a new context compiles every shader again (llvmpipe JITs
-/// each).
+/// This thread's context, made once and kept for the next scene, made current at @p width
+/// x @p height: a new context compiles every shader again (llvmpipe JITs each), so scenes
+/// and charts of every size share one.
 OffscreenContext& sharedContext(int width, int height);
 
 /// One scene's use of the shared context's window (sharedContext()): the renderers it
