@@ -32,6 +32,9 @@ std::string encodeWindowPng(vtkRenderWindow* window) {
   vtkNew<vtkPNGWriter> writer;
   writer->SetInputConnection(grab->GetOutputPort());
   writer->WriteToMemoryOn();
+  // zlib's fastest level: half the encoding time of the default (level 5: 0.07-0.08 s for
+  // a 1600 x 900 image here, most of an image's fixed cost), for files 13-27 % larger.
+  writer->SetCompressionLevel(1);
   writer->Write();
   vtkUnsignedCharArray* bytes = writer->GetResult();
   if (bytes == nullptr || bytes->GetNumberOfTuples() == 0) throw Error("cannot encode the image as PNG");
