@@ -92,8 +92,9 @@ std::vector<std::uint32_t> NearestSurface::buildFaceRecords() {
     largest_face_radius_ = std::max(largest_face_radius_, r.radius);
   }
   // The records in Z-order of their centres: the faces that one search measures, which
-  // lie together in space, then lie together in memory (a third off the exact distance
-  // on the 60k-face tibiae, from fewer cache misses).
+  // lie together in space, then lie together in memory. With the queries in Z-order too,
+  // a direction's 30,000 exact queries on the Visible Human tibiae went from 0.10 s to
+  // 0.065 s here, from fewer cache misses (docs/registration.md).
   Eigen::Matrix3Xd centres(3, faces);
   for (Eigen::Index f = 0; f < faces; ++f) centres.col(f) = records[static_cast<std::size_t>(f)].centre;
   const std::vector<std::uint32_t> order = zOrder(centres);
