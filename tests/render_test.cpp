@@ -14,6 +14,7 @@
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
+#include <thread>
 
 namespace osteoscale {
 namespace {
@@ -412,6 +413,46 @@ TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {
   }
   EXPECT_GT(legend_blue, 30);
   RecordProperty("legend dark pixels (text, border, the marker)", legend_dark);
+}
+
+// Each thread keeps one context for every image it draws (docs/rendering.md, "What a
+// study's images cost"): what an image looks like must not depend on what that context drew
+// before. A fresh context's first chart had been drawn with 8 samples a pixel, and the same
+// chart after a scene with none, 3.7 % of its pixels different.
+TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
+  BarChart chart;
+  chart.title = "errors";
+  chart.x_title = "landmark";
+  chart.y_title = "mm";
+  chart.bar_legend = "distance";
+  chart.marker_legend = "predicted TRE";
+  chart.bars = {{"medial_malleolus", 2.0, 1.5, false}, {"tibial_tuberosity", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}};
+  Scene scene;
+  scene.title = "cube";
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
+  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
+                 {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
+  const ImageSize chart_size{800, 400}, scene_size{640, 360};
+  // A new thread is a new context, whichever tests ran before on this one.
+  const auto on_a_new_thread = [](auto draw) { std::thread(draw).join(); };
+  on_a_new_thread([&] { renderBarChart(chart, chart_size, dir_ / "chart_first.png"); });
+  on_a_new_thread([&] { renderScene(scene, scene_size, dir_ / "scene_first.png"); });
+  on_a_new_thread([&] {
+    renderScene(scene, scene_size, dir_ / "scene_before.png");
+    renderBarChart(chart, chart_size, dir_ / "chart_after.png");
+    renderScene(scene, scene_size, dir_ / "scene_after.png");
+  });
+  const auto same_pixels = [&](const char* a, const char* b) {
+    const RgbImage first = readPng(dir_ / a), second = readPng(dir_ / b);
+    EXPECT_EQ(first.width, second.width);
+    EXPECT_EQ(first.height, second.height);
+    std::size_t differ = 0;
+    for (std::size_t i = 0; i < std::min(first.pixels.size(), second.pixels.size()); ++i) differ += first.pixels[i] != second.pixels[i];
+    EXPECT_EQ(differ, 0u) << a << " and " << b;
+  };
+  same_pixels("chart_first.png", "chart_after.png");
+  same_pixels("scene_first.png", "scene_after.png");
+  same_pixels("scene_first.png", "scene_before.png");
 }
 
 TEST_F(Render, BadInputsAreErrors) {

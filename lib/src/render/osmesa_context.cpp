@@ -106,6 +106,12 @@ OffscreenContext::OffscreenContext(int width, int height) {
   window_->SetIsCurrent(true);
   window_->SetOffScreenRendering(1);
   window_->SetSize(width, height);
+  // No multisampling, for every image and from the first: VTK's default of 8 samples
+  // made the window's first image (a study's first chart) differ from the same chart drawn
+  // after a scene, and llvmpipe resolves samples with a blit shader that it compiles anew in
+  // every process, 0.05-0.07 s of a study's first image (docs/rendering.md).
+  window_->SetMultiSamples(0);
+  window_->SetAlphaBitPlanes(1);
 }
 
 OffscreenContext::~OffscreenContext() {

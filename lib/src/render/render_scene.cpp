@@ -618,8 +618,6 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     window->AddRenderer(renderer);
     window->AddRenderer(labels);
   }
-  window->SetAlphaBitPlanes(1);
-  window->SetMultiSamples(0);
   window->Render();
   render_detail::writeWindowPng(window, png);
   return layout;
