@@ -37,6 +37,7 @@ find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonDataModel CommonExecut
   FiltersSources IOImage RenderingCore RenderingOpenGL2 RenderingFreeType RenderingAnnotation InteractionStyle ChartsCore ViewsContext2D
   RenderingContextOpenGL2 RenderingContext2D)
 find_library(OSMESA_LIBRARY OSMesa REQUIRED)
+find_package(PNG REQUIRED)  # the images' encoding (render), with the filter chosen
 find_path(OSMESA_INCLUDE_DIR GL/osmesa.h REQUIRED)
 
 add_subdirectory(lib)

@@ -2,7 +2,7 @@
 #   core <- landmarks <- fit <- crossval <- models (affine, TPS, auto) <- scaling <- opensim (pugixml)
 #                            <- simulation
 #                            <- meshio (assimp; VTK's XML reader for .vtp) <- registration (nanoflann: ICP)
-#                                                                          <- render (VTK, OSMesa;
+#                                                                          <- render (VTK, OSMesa, libpng;
 #                                                                              also crossval, scaling)
 #   report (crossval, scaling); pipeline (everything: study files and `run`)
 # The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
@@ -157,7 +157,7 @@ osteoscale_module(render
   SOURCES src/render/osmesa_context.cpp src/render/png_output.cpp src/render/render_scene.cpp src/render/bar_chart.cpp
           src/render/summary_scenes.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::crossval osteoscale::scaling
-  PRIVATE_DEPS ${OSMESA_LIBRARY} fmt::fmt VTK::CommonCore VTK::CommonDataModel VTK::RenderingCore VTK::RenderingOpenGL2
+  PRIVATE_DEPS ${OSMESA_LIBRARY} fmt::fmt PNG::PNG VTK::CommonCore VTK::CommonDataModel VTK::RenderingCore VTK::RenderingOpenGL2
                VTK::RenderingFreeType VTK::RenderingAnnotation VTK::FiltersSources VTK::FiltersCore VTK::IOImage VTK::ChartsCore
                VTK::ViewsContext2D VTK::RenderingContextOpenGL2 VTK::RenderingContext2D VTK::InteractionStyle)
 target_include_directories(osteoscale_render PRIVATE ${OSMESA_INCLUDE_DIR})

@@ -13,6 +13,7 @@ packages=(
   libassimp-dev          # mesh I/O
   libvtk9-dev            # .vtp I/O and off-screen rendering
   libosmesa6-dev         # off-screen OpenGL for VTK
+  libpng-dev             # PNG encoding of the images (render)
   libgtest-dev libgmock-dev googletest  # tests
   libbenchmark-dev       # bench/
   libcli11-dev           # argument parsing (app)

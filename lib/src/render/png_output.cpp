@@ -5,41 +5,101 @@
 #include "osteoscale/render.h"
 
 #include <fmt/format.h>
+#include <png.h>
 #include <vtkImageData.h>
 #include <vtkNew.h>
 #include <vtkPNGReader.h>
-#include <vtkPNGWriter.h>
 #include <vtkRenderWindow.h>
 #include <vtkUnsignedCharArray.h>
-#include <vtkWindowToImageFilter.h>
 
-#include <string_view>
+#include <csetjmp>
+#include <vector>
 
 namespace osteoscale {
 
 namespace render_detail {
 
+namespace {
+
+/// libpng's error handler: keeps the message and returns to encodePng's setjmp, as libpng
+/// requires of a handler (it must not return to libpng).
+struct PngErrors {
+  std::string message;
+  static void error(png_structp png, png_const_charp message) {
+    static_cast<PngErrors*>(png_get_error_ptr(png))->message = message;
+    png_longjmp(png, 1);
+  }
+  static void warning(png_structp, png_const_charp) {}
+};
+
+/// The write and info structs of one encoding, freed however it ends.
+class PngWriteStructs {
+ public:
+  explicit PngWriteStructs(PngErrors* errors)
+      : png_(png_create_write_struct(PNG_LIBPNG_VER_STRING, errors, &PngErrors::error, &PngErrors::warning)),
+        info_(png_ != nullptr ? png_create_info_struct(png_) : nullptr) {
+    if (png_ == nullptr || info_ == nullptr) throw Error("cannot encode the image as PNG: libpng is out of memory");
+  }
+  ~PngWriteStructs() { png_destroy_write_struct(&png_, &info_); }
+  PngWriteStructs(const PngWriteStructs&) = delete;
+  PngWriteStructs& operator=(const PngWriteStructs&) = delete;
+  png_structp png() const { return png_; }
+  png_infop info() const { return info_; }
+
+ private:
+  png_structp png_;
+  png_infop info_;
+};
+
+void appendToString(png_structp png, png_bytep data, png_size_t length) {
+  static_cast<std::string*>(png_get_io_ptr(png))->append(reinterpret_cast<const char*>(data), length);
+}
+
+void flushNothing(png_structp) {}
+
+}  // namespace
+
+std::string encodePng(const unsigned char* rgb, int width, int height) {
+  // Rows as read back from OpenGL: the bottom one first.
+  std::vector<png_bytep> rows(static_cast<std::size_t>(height));
+  const std::size_t stride = 3 * static_cast<std::size_t>(width);
+  for (int r = 0; r < height; ++r) {
+    rows[static_cast<std::size_t>(r)] = const_cast<png_bytep>(rgb + stride * static_cast<std::size_t>(height - 1 - r));
+  }
+  std::string bytes;
+  bytes.reserve(stride * static_cast<std::size_t>(height) / 8);
+  PngErrors errors;
+  const PngWriteStructs structs(&errors);
+  png_structp png = structs.png();
+  // Nothing between here and libpng's longjmp owns a resource: the strings, the rows and
+  // the structs are all made before it.
+  if (setjmp(png_jmpbuf(png)) != 0) throw Error(fmt::format("cannot encode the image as PNG: {}", errors.message));
+  png_set_write_fn(png, &bytes, &appendToString, &flushNothing);
+  png_set_IHDR(png, structs.info(), static_cast<png_uint_32>(width), static_cast<png_uint_32>(height), 8,
+               PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
+  // One filter, Up, at zlib level 3 (docs/rendering.md, "What a study's images cost"):
+  // libpng's default tries all five filters on every row and keeps the best, which was
+  // half of encoding a 1600 x 900 image (0.025 s at level 1, through vtkPNGWriter, which
+  // offers no choice of filter). Up alone at level 3 takes 0.011-0.014 s, for files 2-6 %
+  // smaller on these images: flat backgrounds and smooth shading repeat the row above.
+  png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_UP);
+  png_set_compression_level(png, 3);
+  png_write_info(png, structs.info());
+  png_write_image(png, rows.data());
+  png_write_end(png, nullptr);
+  return bytes;
+}
+
 std::string encodeWindowPng(vtkRenderWindow* window) {
-  vtkNew<vtkWindowToImageFilter> grab;
-  grab->SetInput(window);
-  grab->SetInputBufferTypeToRGB();
-  grab->ReadFrontBufferOff();
-  // The window has just been drawn: read it as it is. By default the filter draws it
-  // again first, which took 0.06-0.08 s of an image's 0.3 s at 1600 x 900 here, for the
-  // same pixels.
-  grab->ShouldRerenderOff();
-  grab->Update();
-  vtkNew<vtkPNGWriter> writer;
-  writer->SetInputConnection(grab->GetOutputPort());
-  writer->WriteToMemoryOn();
-  // zlib's fastest level: half the encoding time of the default (level 5: 0.07-0.08 s for
-  // a 1600 x 900 image here, most of an image's fixed cost), for files 13-27 % larger.
-  writer->SetCompressionLevel(1);
-  writer->Write();
-  vtkUnsignedCharArray* bytes = writer->GetResult();
-  if (bytes == nullptr || bytes->GetNumberOfTuples() == 0) throw Error("cannot encode the image as PNG");
-  return std::string(reinterpret_cast<const char*>(bytes->GetPointer(0)),
-                     static_cast<std::size_t>(bytes->GetNumberOfTuples()));
+  const int* size = window->GetSize();
+  const int width = size[0], height = size[1];
+  // The window has just been drawn: its back buffer is read as it is, not drawn again.
+  vtkNew<vtkUnsignedCharArray> pixels;
+  if (window->GetPixelData(0, 0, width - 1, height - 1, /*front=*/0, pixels, /*right=*/0) != VTK_OK ||
+      pixels->GetNumberOfValues() != 3 * static_cast<vtkIdType>(width) * height) {
+    throw Error(fmt::format("cannot read the {} x {} image back from the OpenGL context", width, height));
+  }
+  return encodePng(pixels->GetPointer(0), width, height);
 }
 
 void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {

@@ -8,8 +8,12 @@ class vtkRenderWindow;
 
 namespace osteoscale::render_detail {
 
-/// Reads @p window's pixels (back buffer) and writes them to @p png atomically.
-/// The window's image as PNG bytes. @throws Error when VTK cannot encode it
+/// @p rgb (@p width x @p height pixels, 3 bytes each, rows from the bottom, as OpenGL reads
+/// them back) as PNG bytes, with libpng. @throws Error when libpng fails
+std::string encodePng(const unsigned char* rgb, int width, int height);
+
+/// The window's image (its back buffer, read as drawn) as PNG bytes.
+/// @throws Error when it cannot be read back or encoded
 std::string encodeWindowPng(vtkRenderWindow* window);
 
 /// encodeWindowPng(), written atomically to @p png.
