@@ -432,7 +432,9 @@ TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
   scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
   scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
                  {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
-  const ImageSize chart_size{800, 400}, scene_size{640, 360};
+  // The window grows to the larger of each (800 x 360), and each image is drawn in its lower
+  // left corner: the chart is lower than the scene and the scene narrower than the chart.
+  const ImageSize chart_size{800, 300}, scene_size{640, 360};
   // A new thread is a new context, whichever tests ran before on this one.
   const auto on_a_new_thread = [](auto draw) { std::thread(draw).join(); };
   on_a_new_thread([&] { renderBarChart(chart, chart_size, dir_ / "chart_first.png"); });

@@ -5,7 +5,6 @@
 #include "osteoscale/atomic_file.h"
 
 #include "osmesa_context.h"
-#include "png_output.h"
 
 #include "osteoscale/error.h"
 
@@ -42,6 +41,7 @@ namespace {
 vtkChartXY* addChart(vtkContextView* view, const render_detail::SharedWindow& window, const std::string& title,
                      int title_size) {
   view->SetRenderWindow(window.get());
+  view->GetRenderer()->SetViewport(window.viewport(0, 0, 1, 1).data());
   view->GetRenderer()->SetBackground(1.0, 1.0, 1.0);
   vtkNew<vtkChartXY> xy;
   view->GetScene()->AddItem(xy);
@@ -132,7 +132,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   left->GetTitleProperties()->SetFontSize(font_size);
 
   window.get()->Render();
-  render_detail::writeWindowPng(window.get(), png);
+  writeFileAtomically(png, window.png());
 }
 
 void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png) {
@@ -185,7 +185,7 @@ std::string lineChartPng(const LineChart& chart, ImageSize size) {
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
   window.get()->Render();
-  return render_detail::encodeWindowPng(window.get());
+  return window.png();
 }
 
 }  // namespace osteoscale

@@ -15,6 +15,8 @@
 
 #include "osmesa_context.h"
 
+#include "png_output.h"
+
 #include "osteoscale/error.h"
 
 #include <GL/osmesa.h>
@@ -22,6 +24,10 @@
 #include <vtkGenericOpenGLRenderWindow.h>
 #include <vtkRenderer.h>
 #include <vtkRendererCollection.h>
+#include <vtkNew.h>
+#include <vtkUnsignedCharArray.h>
+
+#include <algorithm>
 
 #include <cstring>
 #include <memory>
@@ -124,27 +130,43 @@ OffscreenContext::~OffscreenContext() {
 
 OffscreenContext& sharedContext(int width, int height) {
   // One context a thread, for every image size (a study draws its scenes at 1600 x 900 and
-  // its charts at 1600 x 600): a size change makes it current on a buffer of the new size
-  // and resizes the window, and the compiled shaders stay.
+  // its charts at 1600 x 600), whose window grows to the largest image asked for.
   checkImageSize(width, height);
   thread_local std::unique_ptr<OffscreenContext> context;
   if (!context) context = std::make_unique<OffscreenContext>(width, height);
-  const auto pixels = static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4;
+  const int* size = context->window_->GetSize();
+  const int window_width = std::max(size[0], width), window_height = std::max(size[1], height);
+  const auto pixels = static_cast<std::size_t>(window_width) * static_cast<std::size_t>(window_height) * 4;
   if (context->buffer_.size() < pixels) context->buffer_.resize(pixels);
-  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE, width,
-                        height) == 0) {
+  if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE,
+                        window_width, window_height) == 0) {
     throw Error("cannot make the OSMesa context current again");
   }
-  int* size = context->window_->GetSize();
-  if (size[0] != width || size[1] != height) context->window_->SetSize(width, height);
+  if (size[0] != window_width || size[1] != window_height) context->window_->SetSize(window_width, window_height);
   return *context;
 }
 
-SharedWindow::SharedWindow(int width, int height) : window_(sharedContext(width, height).window()) {}
+SharedWindow::SharedWindow(int width, int height)
+    : window_(sharedContext(width, height).window()), width_(width), height_(height) {}
 
 SharedWindow::~SharedWindow() {
   vtkRendererCollection* renderers = window_->GetRenderers();
   while (renderers->GetNumberOfItems() > 0) window_->RemoveRenderer(static_cast<vtkRenderer*>(renderers->GetItemAsObject(0)));
+}
+
+std::array<double, 4> SharedWindow::viewport(double x0, double y0, double x1, double y1) const {
+  const int* size = window_->GetSize();
+  const double across = static_cast<double>(width_) / size[0], up = static_cast<double>(height_) / size[1];
+  return {x0 * across, y0 * up, x1 * across, y1 * up};
+}
+
+std::string SharedWindow::png() const {
+  vtkNew<vtkUnsignedCharArray> pixels;
+  if (window_->GetPixelData(0, 0, width_ - 1, height_ - 1, /*front=*/0, pixels, /*right=*/0) != VTK_OK ||
+      pixels->GetNumberOfValues() != 3 * static_cast<vtkIdType>(width_) * height_) {
+    throw Error(fmt::format("cannot read the {} x {} image back from the OpenGL context", width_, height_));
+  }
+  return encodePng(pixels->GetPointer(0), width_, height_);
 }
 
 }  // namespace osteoscale::render_detail

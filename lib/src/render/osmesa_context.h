@@ -2,7 +2,9 @@
 // The one platform-specific seam of the render module: an OSMesa context that VTK
 // renders into with no X server (see osmesa_context.cpp for why and how).
 
+#include <array>
 #include <cstdint>
+#include <string>
 #include <vector>
 
 class vtkGenericOpenGLRenderWindow;
@@ -28,14 +30,17 @@ class OffscreenContext {
   vtkGenericOpenGLRenderWindow* window_ = nullptr;
 };
 
-/// This thread's context, made once and kept for the next scene, made current at @p width
-/// x @p height: a new context compiles every shader again (llvmpipe JITs each), so scenes
-/// and charts of every size share one.
+/// This thread's context, made once and kept for the next image, made current with its
+/// window at least @p width x @p height: a new context compiles every shader again (llvmpipe
+/// JITs each), so scenes and charts of every size share one. The window only grows (a
+/// resize reallocates VTK's framebuffers, 0.02 s at 1600 x 900), and an image smaller than
+/// it is drawn in its lower left corner (SharedWindow).
 OffscreenContext& sharedContext(int width, int height);
 
-/// One scene's use of the shared context's window (sharedContext()): the renderers it
-/// adds are dropped at the end of the scene, and the window, its context and its compiled
-/// shaders are kept for the next.
+/// One image's use of the shared context's window (sharedContext()), drawn in the window's
+/// lower left @p width x @p height pixels: its renderers take their viewports from
+/// viewport(), and the renderers it adds are dropped at the end, while the window, its
+/// context and its compiled shaders are kept for the next image.
 class SharedWindow {
  public:
   SharedWindow(int width, int height);
@@ -44,8 +49,17 @@ class SharedWindow {
   SharedWindow& operator=(const SharedWindow&) = delete;
   vtkGenericOpenGLRenderWindow* get() const { return window_; }
 
+  /// The rectangle @p x0 to @p x1 and @p y0 to @p y1, in fractions of the image from its
+  /// lower left corner, in fractions of the window, as vtkViewport::SetViewport takes it.
+  std::array<double, 4> viewport(double x0, double y0, double x1, double y1) const;
+
+  /// The drawn image (the back buffer's lower left width x height, read as drawn) as PNG.
+  /// @throws Error when it cannot be read back or encoded
+  std::string png() const;
+
  private:
   vtkGenericOpenGLRenderWindow* window_;
+  int width_, height_;
 };
 
 }  // namespace osteoscale::render_detail

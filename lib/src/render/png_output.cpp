@@ -1,6 +1,5 @@
 #include "png_output.h"
 
-#include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
 #include "osteoscale/render.h"
 
@@ -9,8 +8,6 @@
 #include <vtkImageData.h>
 #include <vtkNew.h>
 #include <vtkPNGReader.h>
-#include <vtkRenderWindow.h>
-#include <vtkUnsignedCharArray.h>
 
 #include <csetjmp>
 #include <vector>
@@ -88,22 +85,6 @@ std::string encodePng(const unsigned char* rgb, int width, int height) {
   png_write_image(png, rows.data());
   png_write_end(png, nullptr);
   return bytes;
-}
-
-std::string encodeWindowPng(vtkRenderWindow* window) {
-  const int* size = window->GetSize();
-  const int width = size[0], height = size[1];
-  // The window has just been drawn: its back buffer is read as it is, not drawn again.
-  vtkNew<vtkUnsignedCharArray> pixels;
-  if (window->GetPixelData(0, 0, width - 1, height - 1, /*front=*/0, pixels, /*right=*/0) != VTK_OK ||
-      pixels->GetNumberOfValues() != 3 * static_cast<vtkIdType>(width) * height) {
-    throw Error(fmt::format("cannot read the {} x {} image back from the OpenGL context", width, height));
-  }
-  return encodePng(pixels->GetPointer(0), width, height);
-}
-
-void writeWindowPng(vtkRenderWindow* window, const std::filesystem::path& png) {
-  writeFileAtomically(png, encodeWindowPng(window));
 }
 
 }  // namespace render_detail

@@ -3,8 +3,8 @@
 #include "osteoscale/render.h"
 
 #include "osmesa_context.h"
-#include "png_output.h"
 
+#include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
 
 #include <fmt/format.h>
@@ -42,6 +42,7 @@
 #include <vtkAppendPolyData.h>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -437,7 +438,7 @@ void addSegments(vtkRenderer* renderer, const SegmentLayer& layer) {
   renderer->AddActor(actor);
 }
 
-vtkNew<vtkTextActor> text(const std::string& content, double x, double y, int font_size, bool bold) {
+vtkNew<vtkTextActor> textActor(const std::string& content, double x, double y, int font_size, bool bold) {
   vtkNew<vtkTextActor> actor;
   actor->SetInput(content.c_str());
   actor->GetPositionCoordinate()->SetCoordinateSystemToNormalizedViewport();
@@ -514,17 +515,17 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
   // A full-window background renderer for the titles and legend.
   vtkNew<vtkRenderer> overlay;
   overlay->SetBackground(1.0, 1.0, 1.0);
-  overlay->SetViewport(0, 0, 1, 1);
+  overlay->SetViewport(shared.viewport(0, 0, 1, 1).data());
   overlay->SetLayer(0);
   overlay->InteractiveOff();
-  if (!scene.title.empty()) overlay->AddActor2D(text(scene.title, 0.01, 0.955, static_cast<int>(1.5 * font_size), true));
+  if (!scene.title.empty()) overlay->AddActor2D(textActor(scene.title, 0.01, 0.955, static_cast<int>(1.5 * font_size), true));
   for (std::size_t k = 0; k < scene.views.size(); ++k) {
     const double x = (static_cast<double>(k) + 0.02) / static_cast<double>(scene.views.size());
-    overlay->AddActor2D(text(scene.views[k].title, x, kViewTop + 0.015, static_cast<int>(1.2 * font_size), true));
+    overlay->AddActor2D(textActor(scene.views[k].title, x, kViewTop + 0.015, static_cast<int>(1.2 * font_size), true));
   }
   double y = kViewBottom - 0.035;
   for (const std::string& line : scene.legend) {
-    overlay->AddActor2D(text(line, 0.01, y, font_size, false));
+    overlay->AddActor2D(textActor(line, 0.01, y, font_size, false));
     y -= 0.032;
   }
   if (scene.color_bar) {
@@ -557,7 +558,9 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     const ViewCamera& camera = cameras[k];
     vtkNew<vtkRenderer> renderer;
     renderer->SetLayer(1);
-    renderer->SetViewport(camera.viewport);
+    const std::array<double, 4> viewport =
+        shared.viewport(camera.viewport[0], camera.viewport[1], camera.viewport[2], camera.viewport[3]);
+    renderer->SetViewport(viewport.data());
     renderer->SetBackground(1.0, 1.0, 1.0);
     for (std::size_t m = 0; m < scene.meshes.size(); ++m) addMesh(renderer, scene.meshes[m], shaded[m], scene.color_bar);
     for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
@@ -565,7 +568,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     // over the surfaces with the same camera, so that the bone never hides a name.
     vtkNew<vtkRenderer> labels;
     labels->SetLayer(2);
-    labels->SetViewport(camera.viewport);
+    labels->SetViewport(viewport.data());
     labels->SetActiveCamera(renderer->GetActiveCamera());
     labels->InteractiveOff();
     std::vector<PendingLabel> pending;
@@ -619,7 +622,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     window->AddRenderer(labels);
   }
   window->Render();
-  render_detail::writeWindowPng(window, png);
+  writeFileAtomically(png, shared.png());
   return layout;
 }
 
