@@ -46,7 +46,7 @@ TEST(CliRun, TimingsListEachImageWithinTheRenderStage) {
   const double render = std::stod(m[1]);
   double parts = 0.0;
   for (const char* part : {"tibia_r crossval", "tibia_r display meshes (wait)", "tibia_r overlay", "tibia_r attachments",
-                           "tibia_r 3D view"}) {
+                           "tibia_r 3D view", "PNG files (wait)"}) {
     const std::regex line("\n    " + std::regex_replace(std::string(part), std::regex("[()]"), "\\$&") + " +([0-9.]+) s");
     ASSERT_TRUE(std::regex_search(run.out, m, line)) << part << "\n" << run.out;
     parts += std::stod(m[1]);

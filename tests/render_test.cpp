@@ -457,6 +457,43 @@ TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
   same_pixels("scene_first.png", "scene_before.png");
 }
 
+// The pipeline hands each image's encoding and writing to an ImageWriter, which does it on
+// another thread while the next image is drawn: the files must be those written directly,
+// and a write that fails must fail wait(), naming its file.
+TEST_F(Render, AnImageWriterWritesTheSamePixelsAndReportsAFailedWrite) {
+  Scene scene;
+  scene.title = "cube";
+  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
+  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
+  BarChart chart;
+  chart.title = "errors";
+  chart.bars = {{"a", 2.0, 1.5, false}, {"b", 12.0, 2.5, true}};
+  const ImageSize size{400, 300};
+  renderScene(scene, size, dir_ / "scene_direct.png");
+  renderBarChart(chart, size, dir_ / "chart_direct.png");
+  {
+    ImageWriter writer;
+    renderScene(scene, size, dir_ / "scene_later.png", &writer);
+    renderBarChart(chart, size, dir_ / "chart_later.png", &writer);
+    writer.wait();
+  }
+  for (const char* name : {"scene", "chart"}) {
+    const RgbImage direct = readPng(dir_ / (std::string(name) + "_direct.png"));
+    const RgbImage later = readPng(dir_ / (std::string(name) + "_later.png"));
+    EXPECT_EQ(later.width, 400) << name;
+    EXPECT_EQ(later.height, 300) << name;
+    EXPECT_TRUE(direct.pixels == later.pixels) << name;
+  }
+  ImageWriter writer;
+  const fs::path nowhere = dir_ / "no such folder" / "scene.png";
+  renderScene(scene, size, nowhere, &writer);
+  renderScene(scene, size, dir_ / "written anyway.png", &writer);
+  EXPECT_THROW_WITH(writer.wait(), IoError, "no such folder");
+  EXPECT_TRUE(fs::exists(dir_ / "written anyway.png"));
+  EXPECT_FALSE(fs::exists(nowhere));
+  EXPECT_NO_THROW(writer.wait());  // each failure is reported once
+}
+
 TEST_F(Render, BadInputsAreErrors) {
   Scene empty;
   empty.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};

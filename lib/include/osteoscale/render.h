@@ -11,6 +11,7 @@
 #include <array>
 #include <cstdint>
 #include <filesystem>
+#include <future>
 #include <optional>
 #include <string>
 #include <vector>
@@ -117,11 +118,37 @@ struct RenderLayout {
 /// The faint colour of a hidden marker of colour @p color (RenderLayout::Marker::color).
 Rgb faintColor(const Rgb& color);
 
+/// PNG files encoded and written on threads of their own while the next image is drawn.
+/// Encoding a 1600 x 900 image (0.011-0.014 s) is work the drawing thread would otherwise
+/// do between images, while the machine's other cores wait (docs/rendering.md). Each file
+/// is written atomically. Give one to renderScene() or renderBarChart() and wait() for it
+/// before reading the files; the destructor waits too, so that no write outlives it.
+class ImageWriter {
+ public:
+  ImageWriter() = default;
+  ~ImageWriter();
+  ImageWriter(const ImageWriter&) = delete;
+  ImageWriter& operator=(const ImageWriter&) = delete;
+
+  /// Encodes @p rgb (@p width x @p height pixels, 3 bytes each, rows from the bottom, as
+  /// OpenGL reads them back) and writes it to @p png, on a thread of its own.
+  void write(const std::filesystem::path& png, std::vector<std::uint8_t> rgb, int width, int height);
+
+  /// Waits for every write started. @throws the first one's failure (IoError, Error)
+  void wait();
+
+ private:
+  std::vector<std::future<void>> pending_;
+};
+
 /// Renders @p scene to a PNG file, atomically, and says where its markers and labels went.
 /// Labels are kept inside their view's panel and off the markers' centres.
 /// @throws InvalidArgumentError for an empty scene or a bad size; Error when no
 ///         OpenGL context can be created; IoError when the file cannot be written.
-RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png);
+/// With @p writer, the file is encoded and written on another thread: it is there once
+/// writer->wait() returns.
+RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png,
+                         ImageWriter* writer = nullptr);
 
 /// Where @p point appears in view @p view of the image renderScene() draws: pixel
 /// column from the left and row from the top.
@@ -145,8 +172,9 @@ struct BarChart {
   std::vector<Bar> bars;
 };
 
-/// Renders @p chart to a PNG file, atomically.
-void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png);
+/// Renders @p chart to a PNG file, atomically; with @p writer, as renderScene() does.
+void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png,
+                    ImageWriter* writer = nullptr);
 
 /// A line chart of one or more series over a shared x axis (VTK charts).
 struct LineChart {

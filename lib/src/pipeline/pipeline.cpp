@@ -374,14 +374,18 @@ const BoneWork& boneOf(const Computation& c, const std::string& body) {
 }
 
 /// @param bone  imageDataOf(w), computed once for all of the bone's images
+/// @param writer  where the PNG is encoded and written (on another thread), or null: here
 void renderImage(const BoneWork& w, const BoneImageData& bone, const Computation& c, SummaryImage image,
-                 ImageSize size, const std::vector<std::string>& label_muscles, const fs::path& png) {
+                 ImageSize size, const std::vector<std::string>& label_muscles, const fs::path& png,
+                 ImageWriter* writer = nullptr) {
   switch (image) {
-    case SummaryImage::Overlay: renderScene(overlayScene(bone), size, png); return;
-    case SummaryImage::Attachments: renderScene(attachmentScene(bone, *c.scaled, label_muscles), size, png); return;
+    case SummaryImage::Overlay: renderScene(overlayScene(bone), size, png, writer); return;
+    case SummaryImage::Attachments:
+      renderScene(attachmentScene(bone, *c.scaled, label_muscles), size, png, writer);
+      return;
     case SummaryImage::CrossValidation:
       if (!w.report.crossval) throw InvalidArgumentError(fmt::format("{}: {}", w.bone->body, w.report.crossval_note));
-      renderBarChart(crossValidationChart(bone), {size.width, size.height * 2 / 3}, png);
+      renderBarChart(crossValidationChart(bone), {size.width, size.height * 2 / 3}, png, writer);
       return;
   }
 }
@@ -514,6 +518,9 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   std::unique_lock<std::mutex> one_at_a_time(render_mutex, std::defer_lock);
   if (options.render) one_at_a_time.lock();
   result.timings.emplace_back("wait", clock.lap());
+  // Each image's PNG is encoded and written on a thread of its own while the next is drawn
+  // (after staging, so that no write outlives its folder).
+  ImageWriter png_writer;
   if (options.render) {
     for (std::size_t k = 0; k < work.size(); ++k) {
       BoneWork& w = work[k];
@@ -521,7 +528,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
       Stopwatch image_clock;
       const auto draw = [&](const BoneImageData& bone, SummaryImage image, const char* suffix) {
         const fs::path file = fs::path("images") / (body + "_" + suffix + ".png");
-        renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file);
+        renderImage(w, bone, c, image, options.image_size, study.label_muscles, out / file, &png_writer);
         result.render_timings.emplace_back(body + " " + suffix, image_clock.lap());
         return file;
       };
@@ -542,6 +549,9 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
         result.render_timings.emplace_back(body + " 3D view", image_clock.lap());
       }
     }
+    Stopwatch write_clock;
+    png_writer.wait();
+    result.render_timings.emplace_back("PNG files (wait)", write_clock.lap());
   }
   result.timings.emplace_back("render", clock.lap());
 

@@ -52,7 +52,7 @@ vtkChartXY* addChart(vtkContextView* view, const render_detail::SharedWindow& wi
 
 }  // namespace
 
-void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png) {
+void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
   if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
   const render_detail::SharedWindow window(size.width, size.height);
   const int font_size = std::max(10, size.height / 45);
@@ -62,10 +62,12 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   vtkNew<vtkTable> table;
   vtkNew<vtkDoubleArray> x, values, colour, marker_x, marker;
   x->SetName("index");
-  values->SetName(chart.bar_legend.c_str());
+  // The columns have names of their own and the plots their legends as labels: VTK keeps
+  // an empty column name as none, which vtkPlot::SetInputData cannot take.
+  values->SetName("bar value");
   colour->SetName("highlight");
   marker_x->SetName("marker_index");
-  marker->SetName(chart.marker_legend.c_str());
+  marker->SetName("marker value");
   table->AddColumn(x);
   table->AddColumn(values);
   table->AddColumn(colour);
@@ -97,6 +99,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
 
   vtkPlotBar* bars = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
   bars->SetInputData(table, 0, 1);
+  bars->SetLabel(chart.bar_legend);
   vtkNew<vtkLookupTable> colours;
   colours->SetNumberOfTableValues(2);
   colours->SetRange(0.0, 1.0);
@@ -111,6 +114,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   bars->SetColor(70, 120, 190, 255);
   vtkPlotPoints* markers = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));
   markers->SetInputData(table, 3, 4);
+  markers->SetLabel(chart.marker_legend);
   markers->SetMarkerStyle(vtkPlotPoints::DIAMOND);
   markers->SetMarkerSize(static_cast<float>(font_size));
   markers->SetColor(20, 20, 20, 255);
@@ -132,7 +136,7 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   left->GetTitleProperties()->SetFontSize(font_size);
 
   window.get()->Render();
-  writeFileAtomically(png, window.png());
+  window.writePng(png, writer);
 }
 
 void renderLineChart(const LineChart& chart, ImageSize size, const std::filesystem::path& png) {
@@ -141,7 +145,9 @@ void renderLineChart(const LineChart& chart, ImageSize size, const std::filesyst
 
 std::string lineChartPng(const LineChart& chart, ImageSize size) {
   if (chart.series.empty()) throw InvalidArgumentError("nothing to chart: no series");
-  const render_detail::SharedWindow window(size.width, size.height);
+  // Sloping lines, smoothed by 8 samples a pixel (a study's images draw none: its bar charts
+  // are upright bars and text).
+  const render_detail::SharedWindow window(size.width, size.height, 8);
   const int font_size = std::max(10, size.height / 40);
   vtkNew<vtkContextView> view;
   vtkChartXY* xy = addChart(view, window, chart.title, static_cast<int>(1.2 * font_size));
@@ -155,7 +161,7 @@ std::string lineChartPng(const LineChart& chart, ImageSize size) {
     auto table = vtkSmartPointer<vtkTable>::New();
     vtkNew<vtkDoubleArray> x, y;
     x->SetName("x");
-    y->SetName(series.name.c_str());
+    y->SetName("y");  // the series' name is the plot's label (an empty column name throws)
     table->AddColumn(x);
     table->AddColumn(y);
     table->SetNumberOfRows(static_cast<vtkIdType>(series.x.size()));
@@ -166,6 +172,7 @@ std::string lineChartPng(const LineChart& chart, ImageSize size) {
     const auto rgb = [](double c) { return static_cast<unsigned char>(std::lround(255.0 * c)); };
     vtkPlot* line = xy->AddPlot(vtkChart::LINE);
     line->SetInputData(table, 0, 1);
+    line->SetLabel(series.name);
     line->SetColor(rgb(series.color.r), rgb(series.color.g), rgb(series.color.b), 255);
     line->SetWidth(2.0f);
     vtkPlotPoints* points = vtkPlotPoints::SafeDownCast(xy->AddPlot(vtkChart::POINTS));

@@ -17,7 +17,9 @@
 
 #include "png_output.h"
 
+#include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
+#include "osteoscale/render.h"
 
 #include <GL/osmesa.h>
 #include <fmt/format.h>
@@ -86,7 +88,7 @@ OffscreenContext::OffscreenContext(int width, int height) {
   const int attributes[] = {OSMESA_FORMAT,
                             OSMESA_RGBA,
                             OSMESA_DEPTH_BITS,
-                            24,
+                            0,
                             OSMESA_STENCIL_BITS,
                             0,
                             OSMESA_ACCUM_BITS,
@@ -101,8 +103,7 @@ OffscreenContext::OffscreenContext(int width, int height) {
   OSMesaContext context = OSMesaCreateContextAttribs(attributes, nullptr);
   if (context == nullptr) throw Error("cannot create an OSMesa OpenGL 3.2 core context for off-screen rendering");
   context_ = context;
-  buffer_.resize(static_cast<std::size_t>(width) * static_cast<std::size_t>(height) * 4);
-  if (OSMesaMakeCurrent(context, buffer_.data(), GL_UNSIGNED_BYTE, width, height) == 0) {
+  if (OSMesaMakeCurrent(context, buffer_.data(), GL_UNSIGNED_BYTE, kBufferSide, kBufferSide) == 0) {
     OSMesaDestroyContext(context);
     throw Error("cannot make the OSMesa context current");
   }
@@ -112,12 +113,16 @@ OffscreenContext::OffscreenContext(int width, int height) {
   window_->SetIsCurrent(true);
   window_->SetOffScreenRendering(1);
   window_->SetSize(width, height);
-  // No multisampling, for every image and from the first: VTK's default of 8 samples
-  // made the window's first image (a study's first chart) differ from the same chart drawn
-  // after a scene, and llvmpipe resolves samples with a blit shader that it compiles anew in
-  // every process, 0.05-0.07 s of a study's first image (docs/rendering.md).
+  // No multisampling unless an image asks for it (SharedWindow), from the first image on:
+  // VTK's default of 8 samples had made the window's first image (a study's first chart)
+  // differ from the same chart drawn after a scene, and llvmpipe resolves samples with a
+  // blit shader that it compiles anew in every process, 0.05-0.07 s of a study's first
+  // image (docs/rendering.md).
   window_->SetMultiSamples(0);
   window_->SetAlphaBitPlanes(1);
+  // VTK draws into framebuffers of its own, the window's size, and the image is read from
+  // them: nothing needs the copy to OSMesa's buffer that VTK makes after each image.
+  window_->SetFrameBlitModeToNoBlit();
 }
 
 OffscreenContext::~OffscreenContext() {
@@ -134,20 +139,21 @@ OffscreenContext& sharedContext(int width, int height) {
   checkImageSize(width, height);
   thread_local std::unique_ptr<OffscreenContext> context;
   if (!context) context = std::make_unique<OffscreenContext>(width, height);
-  const int* size = context->window_->GetSize();
-  const int window_width = std::max(size[0], width), window_height = std::max(size[1], height);
-  const auto pixels = static_cast<std::size_t>(window_width) * static_cast<std::size_t>(window_height) * 4;
-  if (context->buffer_.size() < pixels) context->buffer_.resize(pixels);
   if (OSMesaMakeCurrent(static_cast<OSMesaContext>(context->context_), context->buffer_.data(), GL_UNSIGNED_BYTE,
-                        window_width, window_height) == 0) {
+                        OffscreenContext::kBufferSide, OffscreenContext::kBufferSide) == 0) {
     throw Error("cannot make the OSMesa context current again");
   }
+  const int* size = context->window_->GetSize();
+  const int window_width = std::max(size[0], width), window_height = std::max(size[1], height);
   if (size[0] != window_width || size[1] != window_height) context->window_->SetSize(window_width, window_height);
   return *context;
 }
 
-SharedWindow::SharedWindow(int width, int height)
-    : window_(sharedContext(width, height).window()), width_(width), height_(height) {}
+SharedWindow::SharedWindow(int width, int height, int samples)
+    : window_(sharedContext(width, height).window()), width_(width), height_(height) {
+  // Set for every image, so that none depends on what the window drew before.
+  window_->SetMultiSamples(samples);
+}
 
 SharedWindow::~SharedWindow() {
   vtkRendererCollection* renderers = window_->GetRenderers();
@@ -160,13 +166,27 @@ std::array<double, 4> SharedWindow::viewport(double x0, double y0, double x1, do
   return {x0 * across, y0 * up, x1 * across, y1 * up};
 }
 
-std::string SharedWindow::png() const {
-  vtkNew<vtkUnsignedCharArray> pixels;
-  if (window_->GetPixelData(0, 0, width_ - 1, height_ - 1, /*front=*/0, pixels, /*right=*/0) != VTK_OK ||
-      pixels->GetNumberOfValues() != 3 * static_cast<vtkIdType>(width_) * height_) {
+std::vector<std::uint8_t> SharedWindow::pixels() const {
+  std::vector<std::uint8_t> rgb(3 * static_cast<std::size_t>(width_) * static_cast<std::size_t>(height_));
+  // VTK reads into an array of the right size as it is: here, one over rgb's memory.
+  vtkNew<vtkUnsignedCharArray> view;
+  view->SetNumberOfComponents(3);
+  view->SetArray(rgb.data(), static_cast<vtkIdType>(rgb.size()), /*save=*/1);
+  if (window_->GetPixelData(0, 0, width_ - 1, height_ - 1, /*front=*/0, view, /*right=*/0) != VTK_OK ||
+      view->GetPointer(0) != rgb.data()) {
     throw Error(fmt::format("cannot read the {} x {} image back from the OpenGL context", width_, height_));
   }
-  return encodePng(pixels->GetPointer(0), width_, height_);
+  return rgb;
+}
+
+std::string SharedWindow::png() const { return encodePng(pixels().data(), width_, height_); }
+
+void SharedWindow::writePng(const std::filesystem::path& png, ImageWriter* writer) const {
+  if (writer != nullptr) {
+    writer->write(png, pixels(), width_, height_);
+  } else {
+    writeFileAtomically(png, this->png());
+  }
 }
 
 }  // namespace osteoscale::render_detail

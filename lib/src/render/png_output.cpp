@@ -1,5 +1,6 @@
 #include "png_output.h"
 
+#include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
 #include "osteoscale/render.h"
 
@@ -10,6 +11,7 @@
 #include <vtkPNGReader.h>
 
 #include <csetjmp>
+#include <exception>
 #include <vector>
 
 namespace osteoscale {
@@ -88,6 +90,36 @@ std::string encodePng(const unsigned char* rgb, int width, int height) {
 }
 
 }  // namespace render_detail
+
+ImageWriter::~ImageWriter() {
+  // A failure that wait() did not report is dropped here: the caller is already leaving
+  // by another error, or chose not to wait.
+  for (std::future<void>& write : pending_) {
+    try {
+      if (write.valid()) write.get();
+    } catch (...) {
+    }
+  }
+}
+
+void ImageWriter::write(const std::filesystem::path& png, std::vector<std::uint8_t> rgb, int width, int height) {
+  pending_.push_back(std::async(std::launch::async, [png, pixels = std::move(rgb), width, height] {
+    writeFileAtomically(png, render_detail::encodePng(pixels.data(), width, height));
+  }));
+}
+
+void ImageWriter::wait() {
+  std::exception_ptr first;
+  for (std::future<void>& write : pending_) {
+    try {
+      write.get();
+    } catch (...) {
+      if (!first) first = std::current_exception();
+    }
+  }
+  pending_.clear();
+  if (first) std::rethrow_exception(first);
+}
 
 Rgb RgbImage::at(int column, int row) const {
   const std::size_t i = (static_cast<std::size_t>(row) * static_cast<std::size_t>(width) + static_cast<std::size_t>(column)) * 3;

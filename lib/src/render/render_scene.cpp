@@ -4,7 +4,6 @@
 
 #include "osmesa_context.h"
 
-#include "osteoscale/atomic_file.h"
 #include "osteoscale/error.h"
 
 #include <fmt/format.h>
@@ -460,7 +459,7 @@ Rgb faintColor(const Rgb& color) {
   return {0.4 * color.r + 0.6, 0.4 * color.g + 0.6, 0.4 * color.b + 0.6};
 }
 
-RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png) {
+RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
   if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
   const render_detail::SharedWindow shared(size.width, size.height);
   vtkGenericOpenGLRenderWindow* window = shared.get();
@@ -622,7 +621,7 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     window->AddRenderer(labels);
   }
   window->Render();
-  writeFileAtomically(png, shared.png());
+  shared.writePng(png, writer);
   return layout;
 }
 
