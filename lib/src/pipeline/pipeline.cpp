@@ -210,12 +210,18 @@ BoneImageData imageDataOf(const BoneWork& w, const DisplayMeshes& display) {
 struct Computation {
   std::optional<OsimModel> model;  ///< when the atlas is an OpenSim model
   std::vector<BoneWork> work;
+  /// work[k]'s display meshes, reduced on other threads from when its meshes are loaded,
+  /// when the study draws images (declared after work, so that they end before it does).
+  std::vector<std::future<DisplayMeshes>> display;
   std::optional<ScaledAtlas> scaled;
   std::vector<std::string> warnings;
   std::vector<std::pair<std::string, double>> timings;
 };
 
-Computation compute(const Study& study) {
+/// @param display_meshes  start reducing each bone's meshes for its images (Computation::display)
+///                        as soon as they are loaded: they need no fit, and the fits,
+///                        checks and cross-validation leave the machine's other cores idle
+Computation compute(const Study& study, bool display_meshes = false) {
   Computation c;
   Stopwatch clock;
   std::vector<BoneWork>& work = c.work;
@@ -227,6 +233,7 @@ Computation compute(const Study& study) {
         c.model ? modelGeometry(*c.model, study, study.bones[i], c.warnings) : std::vector<fs::path>{};
     work[i].specimen = loadSide(study.bones[i].specimen, geometry);
     work[i].subject = loadSide(study.bones[i].subject);
+    if (display_meshes) c.display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(work[i])));
   }
   const AtlasTable atlas = c.model ? atlasFromModel(*c.model) : readAtlasCsv(study.atlas, study.atlas_units);
   c.timings.emplace_back("load", clock.lap());
@@ -443,13 +450,9 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   const fs::path destination = detail::normalisedOutputFolder(options.output.value_or(study.output));
   const std::vector<fs::path> inputs = studyInputs(study);
   detail::checkOutputFolder(destination, inputs);
-  Computation c = compute(study);
-  // The display meshes are reduced on other threads while the files are written and the
-  // charts drawn, which do not need them (after c, so they are waited for before it goes).
-  std::vector<std::future<DisplayMeshes>> display;
-  if (options.render) {
-    for (const BoneWork& w : c.work) display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(w)));
-  }
+  // The display meshes are reduced on other threads from when they are loaded, while the
+  // study is computed, its files written and its charts drawn, which do not need them.
+  Computation c = compute(study, options.render);
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
   detail::StagingFolder staging(destination);
   const fs::path out = staging.path();
@@ -536,7 +539,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
       const std::optional<fs::path> chart =
           w.report.crossval ? std::optional(draw(imageDataOf(w, DisplayMeshes{}), SummaryImage::CrossValidation, "crossval"))
                             : std::nullopt;
-      const DisplayMeshes meshes = display[k].get();
+      const DisplayMeshes meshes = c.display[k].get();
       result.render_timings.emplace_back(body + " display meshes (wait)", image_clock.lap());
       const BoneImageData bone = imageDataOf(w, meshes);
       w.report.images.emplace_back(fmt::format("{}: the specimen mapped onto the subject", body),
