@@ -53,12 +53,30 @@ PixelCounts count(const RgbImage& image) {
   return c;
 }
 
-TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
+/// A leave-one-out style bar chart of @p bars, titled and with both legends.
+BarChart errorChart(std::vector<Bar> bars) {
+  BarChart chart;
+  chart.title = "errors";
+  chart.x_title = "landmark";
+  chart.y_title = "mm";
+  chart.bar_legend = "distance";
+  chart.marker_legend = "predicted TRE";
+  chart.bars = std::move(bars);
+  return chart;
+}
+
+/// A 100 mm cube seen from the front and the side.
+Scene cubeScene() {
   Scene scene;
-  scene.title = "test";
+  scene.title = "cube";
   scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
   scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
                  {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
+  return scene;
+}
+
+TEST_F(Render, SceneHasTheRequestedSizeAndIsNotBlank) {
+  const Scene scene = cubeScene();
   const ImageSize size{640, 360};
   renderScene(scene, size, dir_ / "scene.png");
   const RgbImage image = readPng(dir_ / "scene.png");
@@ -376,13 +394,8 @@ TEST_F(Render, TheFemursAttachmentsEachShowInAPanelWithTheirLabelsInside) {
 }
 
 TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {
-  BarChart chart;
-  chart.title = "errors";
-  chart.x_title = "landmark";
-  chart.y_title = "mm";
-  chart.bar_legend = "distance";
-  chart.marker_legend = "predicted TRE";
-  chart.bars = {{"a", 2.0, 1.5, false}, {"b", 3.0, 2.0, false}, {"c", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}};
+  const BarChart chart =
+      errorChart({{"a", 2.0, 1.5, false}, {"b", 3.0, 2.0, false}, {"c", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}});
   renderBarChart(chart, {800, 500}, dir_ / "chart.png");
   const RgbImage image = readPng(dir_ / "chart.png");
   EXPECT_EQ(image.width, 800);
@@ -420,18 +433,9 @@ TEST_F(Render, BarChartIsNotBlankAndHighlightsAFlaggedBar) {
 // before. A fresh context's first chart had been drawn with 8 samples a pixel, and the same
 // chart after a scene with none, 3.7 % of its pixels different.
 TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
-  BarChart chart;
-  chart.title = "errors";
-  chart.x_title = "landmark";
-  chart.y_title = "mm";
-  chart.bar_legend = "distance";
-  chart.marker_legend = "predicted TRE";
-  chart.bars = {{"medial_malleolus", 2.0, 1.5, false}, {"tibial_tuberosity", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}};
-  Scene scene;
-  scene.title = "cube";
-  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
-  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()},
-                 {"side", Eigen::Vector3d::UnitY(), Eigen::Vector3d::UnitZ()}};
+  const BarChart chart =
+      errorChart({{"medial_malleolus", 2.0, 1.5, false}, {"tibial_tuberosity", 12.0, 2.5, true}, {"d", 2.5, 1.0, false}});
+  const Scene scene = cubeScene();
   // The window grows to the larger of each (800 x 360), and each image is drawn in its lower
   // left corner: the chart is lower than the scene and the scene narrower than the chart.
   const ImageSize chart_size{800, 300}, scene_size{640, 360};
@@ -461,11 +465,8 @@ TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
 // another thread while the next image is drawn: the files must be those written directly,
 // and a write that fails must fail wait(), naming its file.
 TEST_F(Render, AnImageWriterWritesTheSamePixelsAndReportsAFailedWrite) {
-  Scene scene;
-  scene.title = "cube";
-  scene.meshes.push_back({testing::makeCube(100.0), {0.89, 0.85, 0.79}, 1.0, {}});
-  scene.views = {{"front", Eigen::Vector3d::UnitX(), Eigen::Vector3d::UnitZ()}};
-  BarChart chart;
+  const Scene scene = cubeScene();
+  BarChart chart;  // with no axis titles or legends, which VTK's column names had refused
   chart.title = "errors";
   chart.bars = {{"a", 2.0, 1.5, false}, {"b", 12.0, 2.5, true}};
   const ImageSize size{400, 300};
