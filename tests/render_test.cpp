@@ -1,3 +1,4 @@
+#include "osteoscale/atomic_file.h"
 #include "osteoscale/landmark_rules.h"
 #include "osteoscale/scaling.h"
 #include "osteoscale/fit.h"
@@ -459,6 +460,20 @@ TEST_F(Render, AnImageIsTheSameInANewContextAsAfterOtherImages) {
   same_pixels("chart_first.png", "chart_after.png");
   same_pixels("scene_first.png", "scene_after.png");
   same_pixels("scene_first.png", "scene_before.png");
+
+  // A line chart is drawn with 8 samples a pixel, first or after a scene drawn with none.
+  LineChart lines;
+  lines.title = "accuracy";
+  lines.series = {{"error", {3, 4, 5, 6}, {0.017, 0.013, 0.009, 0.0088}, {0.1, 0.1, 0.1}}};
+  std::string line_first, line_after;
+  on_a_new_thread([&] { line_first = lineChartPng(lines, {600, 400}); });
+  on_a_new_thread([&] {
+    renderScene(scene, scene_size, dir_ / "scene_before_lines.png");
+    line_after = lineChartPng(lines, {600, 400});
+  });
+  writeFileAtomically(dir_ / "lines_first.png", line_first);
+  writeFileAtomically(dir_ / "lines_after.png", line_after);
+  same_pixels("lines_first.png", "lines_after.png");
 }
 
 // The pipeline hands each image's encoding and writing to an ImageWriter, which does it on
