@@ -101,7 +101,7 @@ TEST(CliBatch, TimingsSumEachStageOverTheSubjectsRun) {
     stage_sum += std::stod((*it)[2]);
     share_sum += std::stod((*it)[4]);
   }
-  for (const char* stage : {"load", "fit", "crossval", "scale", "write", "wait", "report", "record"}) {
+  for (const char* stage : {"prepare", "load", "fit", "crossval", "scale", "write", "wait", "report", "record"}) {
     ASSERT_EQ(stages.count(stage), 1u) << stage << "\n" << first.out;
     EXPECT_NEAR(stages[stage].second, stages[stage].first / 3.0, 0.0015) << stage;  // printed to 1 ms
   }

@@ -105,8 +105,8 @@ def test_run_study_writes_what_the_command_line_writes(tmp_path):
     cli("run", study, "--output", str(tmp_path / "cli"), "--no-render")
     assert "fits/tibia_r.json" in result["files"]
     assert "tibia_r: s = 1.07" in result["summary"]
-    assert list(result["timings"]) == ["load", "fit", "crossval", "scale", "write", "wait", "render", "report",
-                                      "record"]
+    assert list(result["timings"]) == ["prepare", "load", "fit", "crossval", "scale", "write", "wait", "render",
+                                      "report", "record"]
     assert all(seconds >= 0 for seconds in result["timings"].values())
     assert result["render_timings"] == {}  # no images drawn
     for name in ("fits/tibia_r.json", "fits/femur_r.json", "crossval/tibia_r.json", "atlas/scaled.json"):
@@ -351,7 +351,7 @@ def test_batch_over_a_simulated_cohort_matches_the_command_line(tmp_path):
     subjects = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", jobs=2, render=False)
     assert [s["status"] for s in subjects] == ["done"] * 4
     for s in subjects:  # each stage's wall time, within the subject's whole time
-        assert {"load", "fit", "crossval", "scale", "write", "report", "record"} <= set(s["timings"])
+        assert {"prepare", "load", "fit", "crossval", "scale", "write", "report", "record"} <= set(s["timings"])
         assert 0 < sum(s["timings"].values()) <= s["seconds"]
     again = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", render=False)
     assert [s["status"] for s in again] == ["skipped"] * 4

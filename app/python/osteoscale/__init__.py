@@ -402,8 +402,8 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
 def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = True) -> Dict[str, Any]:
     """Runs a study file, as ``osteoscale run`` does, and returns its ``output`` folder,
     ``summary`` text, ``warnings``, ``wrote_model``, the ``files`` it wrote (relative), and
-    the wall time in seconds of each stage (``timings``: load, fit, crossval, scale, write,
-    wait, render, report, record) and of each image within the render stage (``render_timings``:
+    the wall time in seconds of each stage (``timings``: prepare, load, fit, crossval, scale,
+    write, wait, render, report, record) and of each image within the render stage (``render_timings``:
     "tibia_r overlay" and so on), as ``run --timings`` prints them."""
     result = _native.run_study(_path(path, "run_study"), None if output is None else _path(output, "output"), render)
     folder = os.fspath(result["output"])
@@ -419,8 +419,8 @@ def batch(template: PathLike, manifest: PathLike, output: PathLike, jobs: int = 
     """Runs a study template once per manifest row, as ``osteoscale batch`` does (docs/batch.md),
     and returns one ``{subject, status, error, timings, seconds}`` per subject of the shard:
     status ``done``, ``skipped`` (unchanged since the last run) or ``failed`` (with its error;
-    the others go on); ``timings`` maps each stage of a subject run here (load, fit, crossval,
-    scale, write, wait, render, report, record) to its wall time in seconds, and ``seconds``
+    the others go on); ``timings`` maps each stage of a subject run here (prepare, load, fit,
+    crossval, scale, write, wait, render, report, record) to its wall time in seconds, and ``seconds``
     is the subject's whole wall time, checks included.
     ``shard=(i, n)`` takes every n-th subject from the i-th (1-based). ``output/cohort.csv``,
     ``cohort.json`` and ``cohort.html`` summarise the cohort. Raises Error for a bad template or

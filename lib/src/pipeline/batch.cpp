@@ -253,7 +253,12 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
           run.render = options.render;
           run.command = options.command;
           run.batch = batch_record;
-          outcome.timings = runStudy(study_template.studyFor(manifest, row), run).timings;
+          const auto filling = std::chrono::steady_clock::now();
+          const Study study = study_template.studyFor(manifest, row);
+          const double filled = std::chrono::duration<double>(std::chrono::steady_clock::now() - filling).count();
+          outcome.timings = runStudy(study, run).timings;
+          // The template's filling is part of preparing the subject's study (runStudy's first stage).
+          if (!outcome.timings.empty() && outcome.timings.front().first == "prepare") outcome.timings.front().second += filled;
           fs::remove(failureRecord(options.output, outcome.subject), ec);
           outcome.status = SubjectOutcome::Status::Done;
         } catch (const std::exception& e) {

@@ -447,21 +447,23 @@ void renderStudyImage(const Study& study, const std::string& body, SummaryImage 
 
 RunResult runStudy(const Study& study, const RunOptions& options) {
   const std::string started = isoTimeNow();
+  Stopwatch clock;
   const fs::path destination = detail::normalisedOutputFolder(options.output.value_or(study.output));
   const std::vector<fs::path> inputs = studyInputs(study);
   detail::checkOutputFolder(destination, inputs);
+  RunResult result;
+  result.timings.emplace_back("prepare", clock.lap());  // the inputs listed, the output folder checked
   // The display meshes are reduced on other threads from when they are loaded, while the
   // study is computed, its files written and its charts drawn, which do not need them.
   Computation c = compute(study, options.render);
+  result.timings.insert(result.timings.end(), c.timings.begin(), c.timings.end());
+  result.warnings = c.warnings;
+  clock.lap();  // the write stage starts here, with the staging folder
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
   detail::StagingFolder staging(destination);
   const fs::path out = staging.path();
   for (const char* sub : {"fits", "crossval", "atlas", "images", "exports"}) fs::create_directories(out / sub);
 
-  RunResult result;
-  result.timings = c.timings;
-  result.warnings = c.warnings;
-  Stopwatch clock;
   std::vector<BoneWork>& work = c.work;
   const ScaledAtlas& scaled = *c.scaled;
   std::set<LengthUnit> subject_units;
