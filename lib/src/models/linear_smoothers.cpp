@@ -119,7 +119,6 @@ Smoother affineSmoother(const DrivingSet& set) {
     const double free = 1.0 - hat(i, i);
     if (!(free > 1e-10)) {  // the point alone fixes a direction of the map: no prediction without it
       s.loo_weights.row(i).setConstant(kNaN);
-      s.loo_defined = false;
       continue;
     }
     s.loo_weights.row(i) = hat.row(i) / free;
@@ -161,7 +160,6 @@ Smoother splineSmoother(const DrivingSet& set, double lambda) {
     const double zii = z(i, i);
     if (!(std::abs(zii) > 1e-12 * scale)) {
       s.loo_weights.row(i).setConstant(kNaN);
-      s.loo_defined = false;
       continue;
     }
     s.loo_weights.row(i) = -z.row(i).head(n) / zii;  // y^(-i)(x_i) = -sum_{j != i} Z_ij y_j / Z_ii

@@ -37,9 +37,9 @@ void requireAffineSpan(const DrivingSet& set, Eigen::Index minimum, const char* 
 struct Smoother {
   Eigen::MatrixXd influence;  ///< rows: the basis in mm; columns: the driving points
   /// Per driving point i: its leave-one-out prediction y^(-i)(x_i) = sum_j g_ij y_j, with
-  /// g_ii = 0 (docs/models.md).
+  /// g_ii = 0 (docs/models.md); a row of NaN where the point cannot be left out (it alone
+  /// fixes the map).
   Eigen::MatrixXd loo_weights;
-  bool loo_defined = true;  ///< false when a point cannot be left out (it alone fixes the map)
 };
 
 /// The affine least-squares smoother of @p set (H = X^T (X W X^T)^-1 X W, e_i = r_i / (1 - H_ii)).
