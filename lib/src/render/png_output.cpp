@@ -93,12 +93,10 @@ std::string encodePng(const unsigned char* rgb, int width, int height) {
 
 ImageWriter::~ImageWriter() {
   // A failure that wait() did not report is dropped here: the caller is already leaving
-  // by another error, or chose not to wait.
-  for (std::future<void>& write : pending_) {
-    try {
-      if (write.valid()) write.get();
-    } catch (...) {
-    }
+  // by another error, or chose not to wait. wait() waits for every write before it throws.
+  try {
+    wait();
+  } catch (...) {
   }
 }
 
