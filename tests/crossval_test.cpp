@@ -356,6 +356,105 @@ TEST(LeaveOneOut, SummaryStatisticsMatchSortingForEvenAndOddCountsAndNonFiniteVa
   }
 }
 
+// The O(n) FLE of all folds but one against leaving each out and taking the median anew,
+// to the bit: odd and even counts, ties at the middle, and entries without an estimate.
+TEST(PredictedError, TheFleWithoutEachFoldIsTheMedianOfTheOthersToTheBit) {
+  std::mt19937_64 rng(34);
+  std::uniform_real_distribution<double> uniform(0.0, 5.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::size_t ties_at_the_middle = 0;
+  for (std::size_t n : {1, 2, 3, 4, 5, 8, 9, 36, 37}) {
+    for (int trial = 0; trial < 20; ++trial) {
+      std::vector<double> distances(n), factors(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        // Every third trial draws from four values only, so that the middle is tied.
+        distances[i] = trial % 3 == 0 ? std::floor(uniform(rng)) : uniform(rng);
+        factors[i] = trial % 3 == 0 ? 0.25 : uniform(rng) / 10.0;
+        if (trial % 4 == 1 && i % 5 == 2) distances[i] = nan;  // a degenerate fold
+      }
+      const std::vector<double> fast = crossValidatedFleWithoutEach(distances, factors);
+      ASSERT_EQ(fast.size(), n);
+      for (std::size_t j = 0; j < n; ++j) {
+        std::vector<double> others = distances;
+        others[j] = nan;
+        const double naive = crossValidatedFle(others, factors);
+        if (std::isnan(naive)) {
+          EXPECT_TRUE(std::isnan(fast[j])) << "n " << n << " fold " << j;
+        } else {
+          EXPECT_EQ(fast[j], naive) << "n " << n << " trial " << trial << " fold " << j;
+        }
+        ties_at_the_middle += trial % 3 == 0 && n > 4 && fast[j] == crossValidatedFle(distances, factors) ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(ties_at_the_middle, 0u);  // the tied case was reached
+}
+
+// The O(n) FLE of all folds but one against leaving each out and taking the median anew,
+// to the bit: odd and even counts, ties at the middle, and entries without an estimate.
+TEST(PredictedError, TheFleWithoutEachFoldIsTheMedianOfTheOthersToTheBit) {
+  std::mt19937_64 rng(34);
+  std::uniform_real_distribution<double> uniform(0.0, 5.0);
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  std::size_t ties_at_the_middle = 0;
+  for (std::size_t n : {1, 2, 3, 4, 5, 8, 9, 36, 37}) {
+    for (int trial = 0; trial < 20; ++trial) {
+      std::vector<double> distances(n), factors(n);
+      for (std::size_t i = 0; i < n; ++i) {
+        // Every third trial draws from four values only, so that the middle is tied.
+        distances[i] = trial % 3 == 0 ? std::floor(uniform(rng)) : uniform(rng);
+        factors[i] = trial % 3 == 0 ? 0.25 : uniform(rng) / 10.0;
+        if (trial % 4 == 1 && i % 5 == 2) distances[i] = nan;  // a degenerate fold
+      }
+      const std::vector<double> fast = crossValidatedFleWithoutEach(distances, factors);
+      ASSERT_EQ(fast.size(), n);
+      for (std::size_t j = 0; j < n; ++j) {
+        std::vector<double> others = distances;
+        others[j] = nan;
+        const double naive = crossValidatedFle(others, factors);
+        if (std::isnan(naive)) {
+          EXPECT_TRUE(std::isnan(fast[j])) << "n " << n << " fold " << j;
+        } else {
+          EXPECT_EQ(fast[j], naive) << "n " << n << " trial " << trial << " fold " << j;
+        }
+        ties_at_the_middle += trial % 3 == 0 && n > 4 && fast[j] == crossValidatedFle(distances, factors) ? 1 : 0;
+      }
+    }
+  }
+  EXPECT_GT(ties_at_the_middle, 0u);  // the tied case was reached
+}
+
+// The fit JSON with its landmarks formatted one at a time is formatJson(fitToJson()) to
+// the byte: names that need escaping or are not UTF-8, a missing landmark (nulls), keys
+// added before and after "landmarks", and fits of 3 to 500 landmarks.
+TEST(FitJson, TheLandmarksFormattedOneAtATimeAreTheWholeDocumentToTheByte) {
+  std::mt19937_64 rng(30);
+  for (Eigen::Index n : {3, 4, 17, 500}) {
+    LandmarkPairs pairs = noisyPairs(rng, n, 0.5, n % 2 == 1);
+    pairs.names[0] = "quote \" back\\slash\ttab \xe9 not UTF-8";
+    pairs.names[1] = "caf\xc3\xa9 \xe2\x80\x94 dash";
+    if (n > 3) pairs.weights(2) = 0.0;
+    const FitResult fit = fitSimilarity(pairs, FitOptions{});
+    nlohmann::json json = fitToJsonWithoutLandmarks(fit, {"a.csv", "b.csv"});
+    json["aardvark"] = {{"first", 1}};  // a key before "landmarks"
+    json["zebra"] = nlohmann::json::array();
+    nlohmann::json whole = fitToJson(fit, {"a.csv", "b.csv"});
+    whole["aardvark"] = json["aardvark"];
+    whole["zebra"] = json["zebra"];
+    EXPECT_EQ(formatFitJson(json, fit), formatJson(whole)) << n;
+    // With a surface refinement's fields on the first landmarks, as addSurfaceRefinement
+    // adds them (one not finite).
+    const std::vector<double> discrepancy{1.5, std::numeric_limits<double>::quiet_NaN(), 29.25};
+    const std::vector<bool> inconsistent{false, false, true};
+    for (std::size_t i = 0; i < discrepancy.size(); ++i) {
+      whole["landmarks"][i]["surface_discrepancy"] =
+          std::isfinite(discrepancy[i]) ? nlohmann::json(discrepancy[i]) : nlohmann::json(nullptr);
+      whole["landmarks"][i]["inconsistent"] = static_cast<bool>(inconsistent[i]);
+    }
+    EXPECT_EQ(formatFitJson(json, fit, {&discrepancy, &inconsistent}), formatJson(whole)) << n;
+  }
+}
+
 TEST(PredictedTre, AtTheCentroidItIsFleOverRootN) {
   Eigen::Matrix3Xd x(3, 6);
   x << 50, -50, 0, 0, 0, 0,  //

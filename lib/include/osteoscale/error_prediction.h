@@ -73,4 +73,11 @@ inline double predictionFactor2(double tre_factor2) { return 1.0 + tre_factor2; 
 /// landmark. Non-finite entries are skipped; NaN when none is left.
 double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s);
 
+/// crossValidatedFle() of every entry's distances but its own, for each entry, in O(n):
+/// the median over all but one estimate is one of the order statistics next to the whole
+/// set's middle. Equal to the bit to crossValidatedFle() with entry j set to NaN; an entry
+/// whose own estimate is not finite gets the FLE of all.
+std::vector<double> crossValidatedFleWithoutEach(const std::vector<double>& distances,
+                                                 const std::vector<double>& tre_factor2s);
+
 }  // namespace osteoscale

@@ -85,20 +85,75 @@ double treFactor2(const CentredMoments& moments, const Eigen::Vector3d& point) {
   return (1.0 + axisRatioSum(moments, point) / 3.0) / static_cast<double>(moments.count);
 }
 
-double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s) {
-  // The median of chi-square(3) over its mean, 3: 2.36597 / 3.
-  constexpr double kChi3MedianOverMean = 0.788657;
-  std::vector<double> scaled;
+namespace {
+
+// The median of chi-square(3) over its mean, 3: 2.36597 / 3.
+constexpr double kChi3MedianOverMean = 0.788657;
+
+/// Each fold's d^2 / (1 + q^2), the estimate of FLE^2 it gives; non-finite where the fold
+/// gives none (a degenerate fold, or a missing entry).
+std::vector<double> fleSquaredEstimates(const std::vector<double>& distances, const std::vector<double>& tre_factor2s) {
+  std::vector<double> estimates(distances.size(), std::numeric_limits<double>::quiet_NaN());
   for (std::size_t i = 0; i < distances.size() && i < tre_factor2s.size(); ++i) {
-    const double v = distances[i] * distances[i] / predictionFactor2(tre_factor2s[i]);
-    if (std::isfinite(v)) scaled.push_back(v);
+    estimates[i] = distances[i] * distances[i] / predictionFactor2(tre_factor2s[i]);
   }
+  return estimates;
+}
+
+double fleFromMedian(double median) { return std::sqrt(median / kChi3MedianOverMean); }
+
+}  // namespace
+
+double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s) {
+  std::vector<double> scaled = fleSquaredEstimates(distances, tre_factor2s);
+  scaled.erase(std::remove_if(scaled.begin(), scaled.end(), [](double v) { return !std::isfinite(v); }), scaled.end());
   if (scaled.empty()) return std::numeric_limits<double>::quiet_NaN();
   const auto middle = scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2);
   std::nth_element(scaled.begin(), middle, scaled.end());
   double median = *middle;
   if (scaled.size() % 2 == 0) median = 0.5 * (median + *std::max_element(scaled.begin(), middle));
-  return std::sqrt(median / kChi3MedianOverMean);
+  return fleFromMedian(median);
+}
+
+std::vector<double> crossValidatedFleWithoutEach(const std::vector<double>& distances,
+                                                 const std::vector<double>& tre_factor2s) {
+  const std::vector<double> estimates = fleSquaredEstimates(distances, tre_factor2s);
+  std::vector<double> sorted;
+  sorted.reserve(estimates.size());
+  for (double v : estimates) {
+    if (std::isfinite(v)) sorted.push_back(v);
+  }
+  const double nan = std::numeric_limits<double>::quiet_NaN();
+  const double all = crossValidatedFle(distances, tre_factor2s);  // a fold that gives no estimate leaves it
+  std::vector<double> without(estimates.size(), all);
+  const std::size_t n = sorted.size();
+  if (n == 0) return without;
+  // With one finite estimate s_r left out of the sorted s_0..s_{n-1}, the remaining
+  // m = n - 1 have t_k = s_k below r and s_{k+1} from r on, and their median is t_h, or
+  // (t_{h-1} + t_h) / 2 for even m, with h = m / 2. So it needs only s_{h-1}, s_h and
+  // s_{h+1}, found by one selection; the side of s_h that s_r lies on picks among them (a
+  // value equal to s_h may be taken as s_h itself: the remaining multiset is the same).
+  const std::size_t m = n - 1;
+  const std::size_t h = m / 2;
+  const auto at = sorted.begin() + static_cast<std::ptrdiff_t>(h);
+  std::nth_element(sorted.begin(), at, sorted.end());
+  const double middle = *at;
+  const double below = h > 0 ? *std::max_element(sorted.begin(), at) : nan;
+  const double above = h + 1 < n ? *std::min_element(at + 1, sorted.end()) : nan;
+  for (std::size_t j = 0; j < estimates.size(); ++j) {
+    const double v = estimates[j];
+    if (!std::isfinite(v)) continue;
+    if (m == 0) {
+      without[j] = nan;
+      continue;
+    }
+    // t_h and t_{h-1} with s_r removed: r > h, r = h, or r < h.
+    const double upper = v > middle ? middle : above;
+    const double lower = v < middle ? middle : below;
+    // As crossValidatedFle computes it: 0.5 * (t_h + t_{h-1}) for an even count.
+    without[j] = fleFromMedian(m % 2 == 0 ? 0.5 * (upper + lower) : upper);
+  }
+  return without;
 }
 
 }  // namespace osteoscale

@@ -92,17 +92,12 @@ void summarizeFolds(CrossValidationResult& result) {
   const std::optional<double> given = result.options.fle;
   result.fle = given ? *given : crossValidatedFle(distances, factors);
   result.fle_source = given ? "given" : "leave-one-out";
+  const std::vector<double> fold_fles =
+      given ? std::vector<double>(folds.size(), *given) : crossValidatedFleWithoutEach(distances, factors);
   for (std::size_t j = 0; j < result.folds.size(); ++j) {
     CrossValidationFold& f = result.folds[j];
-    double fle = result.fle;
-    if (!given) {
-      const double own = distances[j];
-      distances[j] = std::numeric_limits<double>::quiet_NaN();
-      fle = crossValidatedFle(distances, factors);
-      distances[j] = own;
-    }
     f.predicted_error = f.degenerate ? std::numeric_limits<double>::quiet_NaN()
-                                     : fle * std::sqrt(predictionFactor2(f.tre_factor2));
+                                     : fold_fles[j] * std::sqrt(predictionFactor2(f.tre_factor2));
   }
   summary.predicted_error = over([](const CrossValidationFold& f) { return f.predicted_error; });
   for (int k = 0; k < 3; ++k) {
