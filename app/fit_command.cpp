@@ -55,7 +55,7 @@ struct FitCommand {
       request.target_mesh = &*subject;
     }
     const FitOutcome outcome = fitLandmarkPairs(pairs, request);
-    if (!json.empty()) writeFileAtomically(json, formatJson(outcome.json));
+    if (!json.empty()) writeFileAtomically(json, formatFitOutcomeJson(outcome));
     std::cout << outcome.text;
     for (const std::string& warning : outcome.warnings) std::cout << "warning: " << warning << "\n";
     if (!json.empty()) std::cout << "wrote " << json << "\n";

@@ -77,9 +77,9 @@ const std::string& either(const std::string& specific, const std::string& both) 
 }  // namespace
 
 LandmarkPairs loadLandmarkPairs(const std::string& source, const std::string& target, const FitArguments& arguments) {
-  return matchLandmarks(
-      readLandmarks(source, optionalFormat(either(arguments.source_format, arguments.format)), arguments.sourceUnit()),
-      readLandmarks(target, optionalFormat(either(arguments.target_format, arguments.format)), arguments.targetUnit()));
+  return readLandmarkPairs(
+      {source, optionalFormat(either(arguments.source_format, arguments.format)), arguments.sourceUnit()},
+      {target, optionalFormat(either(arguments.target_format, arguments.format)), arguments.targetUnit()});
 }
 
 std::optional<LengthUnit> FitArguments::sourceUnit() const { return optionalUnit(either(source_units, units)); }

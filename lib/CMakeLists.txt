@@ -69,7 +69,7 @@ osteoscale_module(landmarks
           src/landmarks/slicer_json.cpp src/landmarks/slicer_fcsv.cpp src/landmarks/meshlab_pp.cpp
           src/landmarks/formats.cpp src/landmarks/matching.cpp
   PUBLIC_DEPS osteoscale::core Eigen3::Eigen
-  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml)
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json pugixml::pugixml Threads::Threads)
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
@@ -133,7 +133,7 @@ add_custom_command(OUTPUT ${viewer_source}
   DEPENDS ${viewer_bundle} ${PROJECT_SOURCE_DIR}/cmake/embed_text.cmake)
 
 osteoscale_module(report
-  SOURCES src/report/fit_json.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
+  SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
@@ -171,6 +171,6 @@ osteoscale_module(pipeline
           src/pipeline/batch.cpp src/pipeline/cohort_summary.cpp src/pipeline/cohort_simulation.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
-  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto)
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

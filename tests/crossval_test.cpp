@@ -1,6 +1,7 @@
 #include "osteoscale/crossval.h"
 #include "osteoscale/crossval_report.h"
 #include "osteoscale/error_prediction.h"
+#include "osteoscale/report.h"
 #include "test_support.h"
 
 #include <fmt/format.h>
@@ -354,40 +355,6 @@ TEST(LeaveOneOut, SummaryStatisticsMatchSortingForEvenAndOddCountsAndNonFiniteVa
     }
     EXPECT_TRUE(std::isnan(result.folds[1].relative_difference(2)));
   }
-}
-
-// The O(n) FLE of all folds but one against leaving each out and taking the median anew,
-// to the bit: odd and even counts, ties at the middle, and entries without an estimate.
-TEST(PredictedError, TheFleWithoutEachFoldIsTheMedianOfTheOthersToTheBit) {
-  std::mt19937_64 rng(34);
-  std::uniform_real_distribution<double> uniform(0.0, 5.0);
-  const double nan = std::numeric_limits<double>::quiet_NaN();
-  std::size_t ties_at_the_middle = 0;
-  for (std::size_t n : {1, 2, 3, 4, 5, 8, 9, 36, 37}) {
-    for (int trial = 0; trial < 20; ++trial) {
-      std::vector<double> distances(n), factors(n);
-      for (std::size_t i = 0; i < n; ++i) {
-        // Every third trial draws from four values only, so that the middle is tied.
-        distances[i] = trial % 3 == 0 ? std::floor(uniform(rng)) : uniform(rng);
-        factors[i] = trial % 3 == 0 ? 0.25 : uniform(rng) / 10.0;
-        if (trial % 4 == 1 && i % 5 == 2) distances[i] = nan;  // a degenerate fold
-      }
-      const std::vector<double> fast = crossValidatedFleWithoutEach(distances, factors);
-      ASSERT_EQ(fast.size(), n);
-      for (std::size_t j = 0; j < n; ++j) {
-        std::vector<double> others = distances;
-        others[j] = nan;
-        const double naive = crossValidatedFle(others, factors);
-        if (std::isnan(naive)) {
-          EXPECT_TRUE(std::isnan(fast[j])) << "n " << n << " fold " << j;
-        } else {
-          EXPECT_EQ(fast[j], naive) << "n " << n << " trial " << trial << " fold " << j;
-        }
-        ties_at_the_middle += trial % 3 == 0 && n > 4 && fast[j] == crossValidatedFle(distances, factors) ? 1 : 0;
-      }
-    }
-  }
-  EXPECT_GT(ties_at_the_middle, 0u);  // the tied case was reached
 }
 
 // The O(n) FLE of all folds but one against leaving each out and taking the median anew,

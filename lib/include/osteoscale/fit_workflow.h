@@ -36,7 +36,7 @@ struct FitOutcome {
   FitResult fit;  ///< the similarity: the landmark fit, or its surface refinement
   std::optional<SurfaceRefinement> refinement;
   std::optional<ModelSelection> models;  ///< when another model than the similarity, or auto, was asked for
-  nlohmann::json json;                   ///< what `fit --json` writes
+  nlohmann::json json;                   ///< what `fit --json` writes, but for the landmarks (formatFitOutcomeJson)
   std::string text;                      ///< what `fit` prints
   std::vector<std::string> warnings;     ///< the refinement's (the fit's own are in fit.warnings and the text)
 };
@@ -44,5 +44,8 @@ struct FitOutcome {
 /// @throws InvalidArgumentError for a request that does not hold together (one mesh of
 ///         two, tps-surface without meshes), and the errors of each stage.
 FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& request);
+
+/// What `fit --json` writes: the outcome's json with the fit's landmarks, formatted.
+std::string formatFitOutcomeJson(const FitOutcome& outcome);
 
 }  // namespace osteoscale

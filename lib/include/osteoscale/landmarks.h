@@ -156,4 +156,16 @@ struct LandmarkPairs {
 ///         message lists the names found on one side only.
 LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& target);
 
+/// One landmark file as readLandmarks() takes it.
+struct LandmarkFile {
+  std::filesystem::path path;
+  std::optional<LandmarkFormat> format;  ///< std::nullopt: from the extension
+  std::optional<LengthUnit> declared_unit;
+};
+
+/// matchLandmarks() of the two files, read at once on two threads: a table of 10^6 rows
+/// takes about a second to read (docs/performance.md). Where both files fail, the
+/// source's error is the one thrown. @throws as readLandmarks() and matchLandmarks()
+LandmarkPairs readLandmarkPairs(const LandmarkFile& source, const LandmarkFile& target);
+
 }  // namespace osteoscale

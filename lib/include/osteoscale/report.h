@@ -26,6 +26,23 @@ struct FitProvenance {
 /// Non-finite numbers (a missing landmark without coordinates) are written as null.
 nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance = {});
 
+/// fitToJson() without its `landmarks` array, which formatFitJson() writes from the fit
+/// as it formats: a fit of 10^6 landmarks then holds no DOM of 10^7 nodes.
+nlohmann::json fitToJsonWithoutLandmarks(const FitResult& fit, const FitProvenance& provenance = {});
+
+/// What a surface refinement adds to each of a fit JSON's landmarks (registration.h,
+/// addSurfaceRefinement()): `surface_discrepancy`, mm (null when not finite), and
+/// `inconsistent`, for the first discrepancy->size() landmarks; none when null.
+struct LandmarkSurfaceFields {
+  const std::vector<double>* discrepancy = nullptr;
+  const std::vector<bool>* inconsistent = nullptr;  ///< as long as discrepancy
+};
+
+/// formatJson() of fitToJson(fit) with @p json's other members and @p surface's fields,
+/// byte for byte, from @p json (fitToJsonWithoutLandmarks(), with whatever was added to
+/// it) and @p fit's landmarks, formatted one at a time.
+std::string formatFitJson(const nlohmann::json& json, const FitResult& fit, const LandmarkSurfaceFields& surface = {});
+
 /// The transform of a fit JSON written by fitToJson() (`osteoscale fit --json`):
 /// scale, rotation and translation, in mm.
 /// @throws ParseError naming the file and the missing or malformed field, when the

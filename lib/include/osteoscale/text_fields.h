@@ -18,8 +18,9 @@ namespace osteoscale::text {
 /// in file names, terminals and image labels, none of which has room for more.
 constexpr std::size_t kMaxNameBytes = 256;
 
-/// @p text with control characters escaped as \xNN and cut to @p limit bytes ("..."),
-/// for quoting untrusted text in a message.
+/// @p text with control characters and bytes that are not valid UTF-8 escaped as \xNN,
+/// cut to @p limit bytes ("..."), for quoting untrusted text in a message: a message is
+/// then always plain UTF-8 of a bounded length.
 std::string printable(std::string_view text, std::size_t limit = 80);
 
 /// Refuses a @p what (e.g. "landmark name") longer than kMaxNameBytes or holding a control
@@ -35,6 +36,10 @@ std::string lowercase(std::string_view text);
 /// Splits one RFC 4180 record into unquoted, trimmed fields. A quoted field may not
 /// span lines. @throws ParseError naming origin and line.
 std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number);
+
+/// A finite double from the whole of @p text (blanks at the ends and a leading '+'
+/// allowed), or std::nullopt where parseNumber() would throw.
+std::optional<double> tryParseNumber(std::string_view text);
 
 /// A finite double from the whole of @p text. @throws ParseError naming the item (such as
 /// "landmark 'knee'") and the column.

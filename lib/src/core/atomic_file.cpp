@@ -4,6 +4,7 @@
 
 #include <fmt/format.h>
 
+#include <array>
 #include <cerrno>
 #include <cstdio>
 #include <cstring>
@@ -203,12 +204,20 @@ std::uintmax_t checkReadable(const fs::path& path) {
 
 std::string readFile(const fs::path& path) {
   std::ifstream in = openForReading(path);
-  std::ostringstream buffer;
-  buffer << in.rdbuf();
+  std::string content;
+  // Sized once from the file's size, a hint only (the file may grow, a pipe has none), so
+  // that a table of 10^6 rows is read without the copies of a growing stream buffer.
+  std::error_code ec;
+  const std::uintmax_t size = fs::file_size(path, ec);
+  if (!ec) content.reserve(static_cast<std::size_t>(size));
+  std::array<char, 1 << 16> block;
+  while (in.read(block.data(), static_cast<std::streamsize>(block.size())) || in.gcount() > 0) {
+    content.append(block.data(), static_cast<std::size_t>(in.gcount()));
+  }
   if (in.bad()) {
     throw IoError(fmt::format("cannot read '{}': read failed", path.string()));
   }
-  return buffer.str();
+  return content;
 }
 
 bool samePath(const fs::path& a, const fs::path& b) {

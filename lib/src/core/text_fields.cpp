@@ -72,27 +72,44 @@ std::vector<std::string> splitRecord(std::string_view line, const std::string& o
 }
 
 /// A finite double from the whole of @p text (locale-independent).
-double parseNumber(const std::string& text, std::string_view column, const std::string& item,
-                   const std::string& origin, std::size_t line_number) {
-  const std::string_view body = trim(text);
+namespace {
+
+/// from_chars over the whole of @p text, blanks at the ends and a leading '+' allowed.
+struct NumberScan {
   double value = 0.0;
+  std::errc error = std::errc();
+  bool whole = false;  ///< a non-empty text, all of it read
+};
+
+NumberScan scanNumber(std::string_view text) {
+  const std::string_view body = trim(text);
+  NumberScan scan;
   const char* first = body.data();
   const char* last = body.data() + body.size();
   if (!body.empty() && *first == '+') ++first;  // from_chars rejects a leading '+'
-  const auto [end, error] = std::from_chars(first, last, value);
-  if (error == std::errc::result_out_of_range && end == last) {
-    throw ParseError(origin, line_number,
-                     fmt::format("{}: {} is out of range: '{}'", item, column, text));
-  }
-  if (body.empty() || error != std::errc() || end != last) {
-    throw ParseError(origin, line_number,
-                     fmt::format("{}: {} is not a number: '{}'", item, column, text));
-  }
-  if (!std::isfinite(value)) {
-    throw ParseError(origin, line_number,
-                     fmt::format("{}: {} is not finite: '{}'", item, column, text));
-  }
-  return value;
+  const auto [end, error] = std::from_chars(first, last, scan.value);
+  scan.error = error;
+  scan.whole = !body.empty() && end == last;
+  return scan;
+}
+
+}  // namespace
+
+std::optional<double> tryParseNumber(std::string_view text) {
+  const NumberScan scan = scanNumber(text);
+  if (!scan.whole || scan.error != std::errc() || !std::isfinite(scan.value)) return std::nullopt;
+  return scan.value;
+}
+
+double parseNumber(const std::string& text, std::string_view column, const std::string& item,
+                   const std::string& origin, std::size_t line_number) {
+  const NumberScan scan = scanNumber(text);
+  if (scan.whole && scan.error == std::errc() && std::isfinite(scan.value)) return scan.value;
+  // Not a finite number: which fault it is.
+  const char* fault = scan.whole && scan.error == std::errc::result_out_of_range ? "is out of range"
+                      : !scan.whole || scan.error != std::errc()                 ? "is not a number"
+                                                                                 : "is not finite";
+  throw ParseError(origin, line_number, fmt::format("{}: {} {}: '{}'", item, column, fault, text));
 }
 
 std::vector<std::string_view> splitLines(std::string_view text) {
@@ -131,28 +148,37 @@ std::string quoteIfNeeded(const std::string& field) {
 
 namespace osteoscale::text {
 
+namespace {
+
+/// The length of the valid UTF-8 sequence that starts at @p i of @p text (1 for ASCII),
+/// or 0 where none does: a stray continuation byte, a truncated or overlong sequence, a
+/// surrogate, or a code point beyond U+10FFFF.
+std::size_t utf8SequenceLength(std::string_view text, std::size_t i) {
+  const auto c = static_cast<unsigned char>(text[i]);
+  if (c < 0x80) return 1;
+  std::size_t length = 0;
+  std::uint32_t code = 0;
+  if ((c & 0xE0) == 0xC0) length = 2, code = c & 0x1F;
+  else if ((c & 0xF0) == 0xE0) length = 3, code = c & 0x0F;
+  else if ((c & 0xF8) == 0xF0) length = 4, code = c & 0x07;
+  else return 0;
+  if (i + length > text.size()) return 0;
+  for (std::size_t k = 1; k < length; ++k) {
+    const auto next = static_cast<unsigned char>(text[i + k]);
+    if ((next & 0xC0) != 0x80) return 0;
+    code = (code << 6) | (next & 0x3F);
+  }
+  const std::uint32_t smallest[5] = {0, 0, 0x80, 0x800, 0x10000};
+  if (code < smallest[length] || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return 0;
+  return length;
+}
+
+}  // namespace
+
 bool isValidUtf8(std::string_view text) {
-  std::size_t i = 0;
-  while (i < text.size()) {
-    const auto c = static_cast<unsigned char>(text[i]);
-    std::size_t length = 0;
-    std::uint32_t code = 0;
-    if (c < 0x80) {
-      ++i;
-      continue;
-    }
-    if ((c & 0xE0) == 0xC0) length = 2, code = c & 0x1F;
-    else if ((c & 0xF0) == 0xE0) length = 3, code = c & 0x0F;
-    else if ((c & 0xF8) == 0xF0) length = 4, code = c & 0x07;
-    else return false;
-    if (i + length > text.size()) return false;
-    for (std::size_t k = 1; k < length; ++k) {
-      const auto next = static_cast<unsigned char>(text[i + k]);
-      if ((next & 0xC0) != 0x80) return false;
-      code = (code << 6) | (next & 0x3F);
-    }
-    const std::uint32_t smallest[5] = {0, 0, 0x80, 0x800, 0x10000};
-    if (code < smallest[length] || code > 0x10FFFF || (code >= 0xD800 && code <= 0xDFFF)) return false;
+  for (std::size_t i = 0; i < text.size();) {
+    const std::size_t length = utf8SequenceLength(text, i);
+    if (length == 0) return false;
     i += length;
   }
   return true;
@@ -190,9 +216,23 @@ std::optional<LengthUnit> unitDirective(std::string_view comment, const std::str
 }
 
 std::string printable(std::string_view text, std::size_t limit) {
+  const std::string_view shown = text.substr(0, limit);
   std::string out;
-  for (const unsigned char c : text.substr(0, limit)) {
-    out += (c < 0x20 || c == 0x7f) ? fmt::format("\\x{:02x}", c) : std::string(1, static_cast<char>(c));
+  for (std::size_t i = 0; i < shown.size();) {
+    const auto c = static_cast<unsigned char>(shown[i]);
+    const std::size_t length = utf8SequenceLength(shown, i);
+    // A C1 control (U+0080 to U+009F, such as U+009B, a terminal's CSI) is escaped too.
+    const bool c1_control = length == 2 && c == 0xC2 && static_cast<unsigned char>(shown[i + 1]) < 0xA0;
+    if (c1_control) {
+      out += fmt::format("\\x{:02x}\\x{:02x}", c, static_cast<unsigned char>(shown[i + 1]));
+      i += 2;
+    } else if (length == 0 || c < 0x20 || c == 0x7f) {
+      out += fmt::format("\\x{:02x}", c);  // a control character, or a byte of no valid UTF-8
+      ++i;
+    } else {
+      out.append(shown.substr(i, length));
+      i += length;
+    }
   }
   if (text.size() > limit) out += "...";
   return out;

@@ -25,15 +25,13 @@ namespace osteoscale {
 
 using namespace landmarks_detail;
 
-namespace {
-
-}  // namespace
-
 LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
                               std::optional<LengthUnit> declared_unit) {
   LandmarkSet set;
   set.origin = origin;
   set.file_unit = declared_unit.value_or(LengthUnit::Millimetre);
+  // At most a landmark a line: a table of 10^6 rows is then not moved as it grows.
+  set.landmarks.reserve(static_cast<std::size_t>(std::count(text.begin(), text.end(), '\n')) + 1);
   std::optional<LengthUnit> file_unit;  // from a `# unit: ...` line
 
   std::optional<std::array<std::size_t, 4>> coordinate_columns;  // name, x, y, z
@@ -74,7 +72,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
         if (found == index.end()) {
           throw ParseError(origin, line_number,
                            fmt::format("the header has no '{}' column; expected 'name,x,y,z[,weight]', got '{}'",
-                                       required[k], std::string(trim(line))));
+                                       required[k], printable(trim(line))));
         }
         columns[k] = found->second;
       }
@@ -91,8 +89,13 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
     const double to_mm = millimetresPer(set.file_unit);
     Landmark landmark;
     landmark.name = fields[columns[0]];
+    // The message's "landmark '<name>'" is made only for a field that is not a number.
+    const auto number = [&](std::size_t column, std::string_view what) {
+      const std::optional<double> value = tryParseNumber(fields[column]);
+      return value ? *value : parseNumber(fields[column], what, "landmark '" + landmark.name + "'", origin, line_number);
+    };
     if (weight_column) {
-      landmark.weight = parseNumber(fields[*weight_column], "weight", "landmark '" + landmark.name + "'", origin, line_number);
+      landmark.weight = number(*weight_column, "weight");
       if (landmark.weight < 0.0) {
         throw ParseError(origin, line_number,
                          fmt::format("landmark '{}': weight {} is negative (0 marks a missing landmark)",
@@ -106,8 +109,7 @@ LandmarkSet parseLandmarksCsv(std::string_view text, const std::string& origin,
     } else {
       for (int axis = 0; axis < 3; ++axis) {
         const std::size_t column = columns[static_cast<std::size_t>(axis) + 1];
-        landmark.position(axis) =
-            to_mm * parseNumber(fields[column], header[column], "landmark '" + landmark.name + "'", origin, line_number);
+        landmark.position(axis) = to_mm * number(column, header[column]);
       }
     }
     for (std::size_t c = 0; c < fields.size(); ++c) {

@@ -5,8 +5,11 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <exception>
 #include <functional>
+#include <future>
 #include <limits>
+#include <optional>
 #include <string_view>
 #include <utility>
 #include <vector>
@@ -122,6 +125,22 @@ LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& targe
   }
   checkExtents(pairs, source, target);
   return pairs;
+}
+
+LandmarkPairs readLandmarkPairs(const LandmarkFile& source, const LandmarkFile& target) {
+  std::future<LandmarkSet> source_set = std::async(std::launch::async, [&source] {
+    return readLandmarks(source.path, source.format, source.declared_unit);
+  });
+  std::optional<LandmarkSet> target_set;
+  std::exception_ptr target_error;
+  try {
+    target_set = readLandmarks(target.path, target.format, target.declared_unit);
+  } catch (...) {
+    target_error = std::current_exception();
+  }
+  const LandmarkSet source_landmarks = source_set.get();  // its error first
+  if (target_error) std::rethrow_exception(target_error);
+  return matchLandmarks(source_landmarks, *target_set);
 }
 
 }  // namespace osteoscale

@@ -7,6 +7,8 @@
 #include "osteoscale/crossval_report.h"
 #include "osteoscale/error.h"
 
+#include <future>
+
 namespace osteoscale {
 
 FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& request) {
@@ -26,7 +28,12 @@ FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& reques
   } else {
     out.fit = fitSimilarity(pairs, request.fit);
   }
-  out.json = fitToJson(out.fit, request.provenance);
+  // The summary's table, a row a landmark, on a second thread while leave-one-out runs:
+  // both take about a second for 10^6 landmarks (docs/performance.md).
+  std::future<std::string> summary =
+      std::async(std::launch::async, [&] { return formatFitSummary(out.fit, request.provenance); });
+  // The landmarks are left to formatFitOutcomeJson(), which writes them one at a time.
+  out.json = fitToJsonWithoutLandmarks(out.fit, request.provenance);
   if (out.refinement) addSurfaceRefinement(out.json, *out.refinement);
   // The FLE of the predicted error: the user's, or leave-one-out's when the landmarks
   // allow one (docs/math.md, "Predicted error").
@@ -53,10 +60,16 @@ FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& reques
     out.models = selectModel(pairs, out.fit, select);
     addModelSelection(out.json, *out.models);
   }
-  out.text = formatFitSummary(out.fit, request.provenance);
+  out.text = summary.get();
   if (out.refinement) out.text += formatSurfaceRefinement(*out.refinement);
   if (out.models) out.text += formatModelSelection(*out.models);
   return out;
+}
+
+std::string formatFitOutcomeJson(const FitOutcome& outcome) {
+  LandmarkSurfaceFields surface;
+  if (outcome.refinement) surface = {&outcome.refinement->discrepancy, &outcome.refinement->inconsistent};
+  return formatFitJson(outcome.json, outcome.fit, surface);
 }
 
 }  // namespace osteoscale

@@ -9,6 +9,7 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <limits>
 
 namespace osteoscale {
@@ -23,9 +24,55 @@ nlohmann::json transformJson(const SimilarityTransform& t) {
   return {{"scale", number(t.scale)}, {"rotation", matrix3(t.rotation)}, {"translation", vector3(t.translation)}};
 }
 
+nlohmann::json landmarkJson(const FitResult& fit, Eigen::Index i) {
+  const LandmarkResidual r = fit.landmark(i);
+  return {{"name", r.name}, {"weight", number(r.weight)}, {"residual", vector3(r.residual)}, {"distance", number(r.distance)}};
+}
+
 }  // namespace
 
 nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) {
+  nlohmann::json j = fitToJsonWithoutLandmarks(fit, provenance);
+  nlohmann::json landmarks = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) landmarks.push_back(landmarkJson(fit, i));
+  j["landmarks"] = std::move(landmarks);
+  return j;
+}
+
+std::string formatFitJson(const nlohmann::json& json, const FitResult& fit, const LandmarkSurfaceFields& surface) {
+  const std::size_t checked = surface.discrepancy != nullptr && surface.inconsistent != nullptr
+                                  ? std::min(surface.discrepancy->size(), surface.inconsistent->size())
+                                  : 0;
+  // landmarkJson()'s object, with the surface's fields where given, as nlohmann lays it
+  // out 2 levels deep: its keys in order, members at 6 spaces, the residual at 8.
+  const auto landmark = [&](std::size_t i, report_detail::JsonTextWriter& out) {
+    const LandmarkResidual r = fit.landmark(static_cast<Eigen::Index>(i));
+    out.raw("{\n      \"distance\": ");
+    out.number(r.distance);
+    if (i < checked) out.raw((*surface.inconsistent)[i] ? ",\n      \"inconsistent\": true" : ",\n      \"inconsistent\": false");
+    out.raw(",\n      \"name\": ");
+    out.string(r.name);
+    out.raw(",\n      \"residual\": [\n        ");
+    out.number(r.residual.x());
+    out.raw(",\n        ");
+    out.number(r.residual.y());
+    out.raw(",\n        ");
+    out.number(r.residual.z());
+    out.raw("\n      ]");
+    if (i < checked) {
+      out.raw(",\n      \"surface_discrepancy\": ");
+      out.number((*surface.discrepancy)[i]);
+    }
+    out.raw(",\n      \"weight\": ");
+    out.number(r.weight);
+    out.raw("\n    }");
+  };
+  return report_detail::formatJsonWithArray(json, "landmarks", static_cast<std::size_t>(fit.landmarkCount()),
+                                            landmark) +
+         "\n";
+}
+
+nlohmann::json fitToJsonWithoutLandmarks(const FitResult& fit, const FitProvenance& provenance) {
   nlohmann::json j;
   j["unit"] = "mm";
   j["version"] = version();
@@ -55,15 +102,6 @@ nlohmann::json fitToJson(const FitResult& fit, const FitProvenance& provenance) 
   } else {
     j["handedness"] = nullptr;
   }
-  nlohmann::json landmarks = nlohmann::json::array();
-  for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) {
-    const LandmarkResidual r = fit.landmark(i);
-    landmarks.push_back({{"name", r.name},
-                         {"weight", number(r.weight)},
-                         {"residual", vector3(r.residual)},
-                         {"distance", number(r.distance)}});
-  }
-  j["landmarks"] = landmarks;
   j["unmatched"] = fit.unmatched;
   // What `osteoscale scale` needs to predict the error at atlas points (FWM 1998).
   const FiducialConfiguration fiducials = FiducialConfiguration::fromSourceMoments(fit.moments);
@@ -155,9 +193,7 @@ Eigen::Vector3d vectorField(const nlohmann::json& object, const char* key, const
 
 }  // namespace
 
-std::string formatJson(const nlohmann::json& json) {
-  return json.dump(2, ' ', false, nlohmann::json::error_handler_t::replace) + "\n";
-}
+std::string formatJson(const nlohmann::json& json) { return report_detail::dumpJson(json) + "\n"; }
 
 SimilarityTransform readFitJson(const std::string& path) { return transformFromFitJson(parseJsonFile(path), path); }
 

@@ -4,12 +4,16 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
+#include <iterator>
 
 namespace osteoscale {
 
 std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenance) {
   std::string out;
-  auto line = [&out](const std::string& text) { out += text + "\n"; };
+  auto line = [&out](const std::string& text) {
+    out += text;
+    out += '\n';
+  };
   if (!provenance.source_file.empty()) line(fmt::format("source   {}", provenance.source_file));
   if (!provenance.target_file.empty()) line(fmt::format("target   {}", provenance.target_file));
   line(fmt::format("fit      {} fit, reflection {}, {} landmarks with weight > 0 (all lengths in mm)",
@@ -43,9 +47,10 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
                    "distance"));
   for (Eigen::Index i = 0; i < fit.landmarkCount(); ++i) {
     const LandmarkResidual r = fit.landmark(i);
-    line(fmt::format("  {:<{}}  {:8.4g} {:10.4f} {:10.4f} {:10.4f} {:10.4f}{}", r.name, width, r.weight,
-                     r.residual.x(), r.residual.y(), r.residual.z(), r.distance,
-                     r.weight > 0.0 ? "" : "  (missing: predicted, not fitted)"));
+    // Formatted straight into the text: a fit may have 10^6 rows.
+    fmt::format_to(std::back_inserter(out), "  {:<{}}  {:8.4g} {:10.4f} {:10.4f} {:10.4f} {:10.4f}{}\n", r.name, width,
+                   r.weight, r.residual.x(), r.residual.y(), r.residual.z(), r.distance,
+                   r.weight > 0.0 ? "" : "  (missing: predicted, not fitted)");
   }
   if (!fit.unmatched.empty()) line(fmt::format("unmatched (left out): {}", fmt::join(fit.unmatched, ", ")));
   for (const std::string& warning : fit.warnings) line("warning: " + warning);
