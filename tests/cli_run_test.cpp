@@ -8,6 +8,7 @@
 #include <regex>
 
 #include <csignal>
+#include <cstdlib>
 #include <fcntl.h>
 #include <sys/wait.h>
 #include <unistd.h>
@@ -113,13 +114,21 @@ TEST(CliRun, AKilledRunLeavesTheEarlierResultAndTheNextRunCleansUp) {
   EXPECT_FALSE(std::filesystem::exists(out / "earlier.txt")) << "the earlier result is replaced whole";
 }
 
-// A full disk, for real: a tmpfs too small for the results, where this machine allows mount.
+// A full disk, for real: a tmpfs too small for the results. It needs mount (root, or
+// CAP_SYS_ADMIN), and fails where it cannot mount: a skip would pass unseen. Only an
+// explicit OSTEOSCALE_NO_MOUNT=1 skips it, for a developer's machine without the
+// capability; CI checks the capability first (.ci/run) and never sets it.
 TEST(CliOutputs, AFullDiskIsAClearErrorAndLosesNothing) {
   ScratchDir dir;
   const auto disk = dir / "small";
   std::filesystem::create_directories(disk);
   const std::string mount = "mount -t tmpfs -o size=96k tmpfs " + testing::shellQuote(disk.string()) + " 2>/dev/null";
-  if (std::system(mount.c_str()) != 0) GTEST_SKIP() << "cannot mount a tmpfs here (not root, or no CAP_SYS_ADMIN)";
+  if (std::system(mount.c_str()) != 0) {
+    const char* opt_out = std::getenv("OSTEOSCALE_NO_MOUNT");
+    if (opt_out != nullptr && std::string(opt_out) == "1") GTEST_SKIP() << "OSTEOSCALE_NO_MOUNT=1: no tmpfs mounted";
+    FAIL() << "cannot mount a tmpfs at " << disk << " (needs root or CAP_SYS_ADMIN); set OSTEOSCALE_NO_MOUNT=1 to "
+              "skip this test knowingly";
+  }
   struct Unmount {
     std::string path;
     ~Unmount() { (void)std::system(("umount " + testing::shellQuote(path)).c_str()); }
