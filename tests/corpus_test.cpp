@@ -1,6 +1,7 @@
-// The malformed-input corpus (tests/corpus/cases.json): every case must end in a
-// specific one-line error and a non-zero exit, never a signal, without creating the
-// output or touching the inputs.
+// The malformed-input corpus (tests/corpus/cases.json): every case must end in exactly
+// its one-line error (the whole of stderr; {c}, {gen} and {out} stand for the paths, as
+// in its arguments), exactly its stdout (empty unless the case gives one) and a non-zero
+// exit, never a signal, without creating the output or touching the inputs.
 
 #include "cli_support.h"
 
@@ -25,7 +26,8 @@ const std::string kCorpus = std::string(OSTEOSCALE_TEST_DATA) + "/../corpus";
 struct Case {
   std::string name;
   std::vector<std::string> args;
-  std::string error;
+  std::string error;   ///< the whole of stderr after "error: ", but its newline
+  std::string stdout_text;  ///< the whole of stdout: "" unless the case says otherwise
   int exit = 1;
 };
 
@@ -33,7 +35,8 @@ std::vector<Case> loadCases() {
   std::vector<Case> cases;
   const nlohmann::json root = nlohmann::json::parse(slurp(kCorpus + "/cases.json"));
   for (const auto& c : root.at("cases")) {
-    cases.push_back({c.at("name"), c.at("args").get<std::vector<std::string>>(), c.at("error"), c.at("exit")});
+    cases.push_back({c.at("name"), c.at("args").get<std::vector<std::string>>(), c.at("error"),
+                     c.value("stdout", std::string()), c.at("exit")});
   }
   return cases;
 }
@@ -72,9 +75,11 @@ TEST_P(Corpus, GivesASpecificErrorAndWritesNothing) {
   std::vector<std::string> args;
   std::vector<std::filesystem::path> outputs{out};
   std::map<std::string, std::string> inputs;  // path -> content before the run
+  const auto expand = [&](const std::string& raw) {
+    return replaceAll(replaceAll(replaceAll(raw, "{c}", kCorpus), "{gen}", generated.string()), "{out}", out.string());
+  };
   for (const std::string& raw : c.args) {
-    std::string arg = replaceAll(replaceAll(replaceAll(raw, "{c}", kCorpus), "{gen}", generated.string()), "{out}",
-                                 out.string());
+    std::string arg = expand(raw);
     if (raw.find("{out}") != std::string::npos) outputs.emplace_back(arg);
     args.push_back(arg);
     const std::string path = arg.substr(arg.find('=') == std::string::npos ? 0 : arg.find('=') + 1);
@@ -84,9 +89,9 @@ TEST_P(Corpus, GivesASpecificErrorAndWritesNothing) {
   const auto run = runTool(args, dir);
   EXPECT_FALSE(run.signalled) << "died on a signal";
   EXPECT_EQ(run.exit_code, c.exit) << run.err;
-  EXPECT_EQ(run.err.rfind("error: ", 0), 0u) << run.err;
-  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
-  EXPECT_NE(run.err.find(c.error), std::string::npos) << "stderr: " << run.err << "expected: " << c.error;
+  // The whole message, one line, and nothing on stdout but what the case expects.
+  EXPECT_EQ(run.err, "error: " + expand(c.error) + "\n");
+  EXPECT_EQ(run.out, expand(c.stdout_text));
   for (const auto& output : outputs) {
     std::error_code ec;
     EXPECT_FALSE(std::filesystem::exists(output, ec)) << "an output was written";
