@@ -4,7 +4,8 @@
 //   - the page logs no console error and throws nothing;
 //   - a screenshot of each viewer's canvas is not blank (over 2 % of its pixels differ
 //     from the white background, decoded by the browser itself);
-//   - pointing at an attachment shows its muscle and predicted error;
+//   - pointing at a marker shows exactly its own muscle, role and predicted error as the
+//     scene data embedded in the report gives them (a finite one, never "n/a");
 //   - the report, one self-contained file, is under 5 MB.
 // Usage: node view_reports.mjs [--screenshot FILE] REPORT.html...
 // (FILE: the first view of the first report, with its controls, its caption and a
@@ -13,6 +14,21 @@
 import { chromium } from 'playwright-core';
 import path from 'node:path';
 import { statSync } from 'node:fs';
+
+// The tooltips of the viewer's markers, in its order, from the scene data the report
+// embeds: the attachments grouped by role (origin, insertion, via) in order of each
+// group's first appearance, then the landmarks. An attachment's names its muscle and role
+// and gives its predicted error to 0.1 mm; a landmark's, its residual.
+function expectedTooltips(scene) {
+  const mm = (value) => (Number.isFinite(value) ? `${value.toFixed(1)} mm` : 'n/a');
+  const group = (role) => (role.startsWith('via') ? 'via' : role);
+  const groups = new Map();
+  for (const a of scene.attachments) {
+    if (!groups.has(group(a.role))) groups.set(group(a.role), []);
+    groups.get(group(a.role)).push(`${a.muscle} ${a.role}: predicted error ${mm(a.predicted_error_mm)}`);
+  }
+  return [...[...groups.values()].flat(), ...scene.landmarks.map((l) => `landmark ${l.name}: residual ${mm(l.residual_mm)}`)];
+}
 
 const args = process.argv.slice(2);
 let screenshotFile = null;
@@ -93,18 +109,28 @@ try {
       if (!(drawn > MIN_DRAWN_FRACTION)) {
         fail(`view ${v + 1}'s canvas is blank: ${(100 * drawn).toFixed(2)} % of it drawn`);
       }
-      // Point at the first attachment (or landmark) where the viewer projects it.
-      const target = await container.evaluate((element) => element.osteoscaleViewer.screenPositionOfMarker(0));
+      // Point at each marker in turn where the viewer projects it, until one shows its own
+      // tooltip (a marker in front of another one takes the pointer): the text must be
+      // exactly what the scene data gives for it, a finite predicted error, never "n/a".
+      const scene = JSON.parse(await container.locator('script[type="application/json"]').textContent());
+      const expected = expectedTooltips(scene);
       let tooltip = '';
-      if (target) {
-        const box = await canvas.boundingBox();
+      let shown = -1;
+      const box = await canvas.boundingBox();
+      for (let m = 0; m < Math.min(expected.length, 30) && shown < 0; ++m) {
+        const target = await container.evaluate((element, i) => element.osteoscaleViewer.screenPositionOfMarker(i), m);
+        if (!target) break;
         await page.mouse.move(box.x + target[0], box.y + target[1]);
-        tooltip = await container.locator('.viewer-tooltip').innerText();
-        if (!/(predicted error|residual) (\d+\.\d mm|n\/a)/.test(tooltip)) {
-          fail(`view ${v + 1}: pointing at a marker shows "${tooltip}", not its muscle and predicted error`);
-        }
-      } else {
+        tooltip = (await container.locator('.viewer-tooltip').innerText()).trim();
+        if (tooltip === expected[m]) shown = m;
+        else if (!expected.includes(tooltip)) break;  // a text that is no marker's
+      }
+      if (expected.length === 0) {
         fail(`view ${v + 1} has no marker to point at`);
+      } else if (shown < 0) {
+        fail(`view ${v + 1}: pointing at a marker shows "${tooltip}", which is not the tooltip of any marker pointed at`);
+      } else if (tooltip.includes('n/a')) {
+        fail(`view ${v + 1}: "${tooltip}" gives no number`);
       }
       if (screenshotFile && v === 0 && report === reports[0]) {
         // With its controls, caption, and the tooltip of the marker pointed at.
