@@ -33,6 +33,22 @@ std::string slurp(const fs::path& path) {
   return text.str();
 }
 
+/// Study c's truth, y = s R x + v in mm, read from truth.json and applied by Eigen here:
+/// not through osteoscale's fit reader, so that a fault shared by it and the tool that
+/// made the subject (mesh transform, landmarks transform) cannot cancel out.
+std::function<Eigen::Vector3d(const Eigen::Vector3d&)> knownTruth() {
+  const nlohmann::json truth =
+      nlohmann::json::parse(slurp(fs::path(OSTEOSCALE_SPECIMENS) / "known-truth" / "truth.json"));
+  Eigen::Matrix3d rotation;
+  Eigen::Vector3d translation;
+  for (int r = 0; r < 3; ++r) {
+    translation(r) = truth.at("translation").at(r).get<double>();
+    for (int c = 0; c < 3; ++c) rotation(r, c) = truth.at("rotation").at(r).at(c).get<double>();
+  }
+  const double scale = truth.at("scale").get<double>();
+  return [=](const Eigen::Vector3d& x) -> Eigen::Vector3d { return scale * (rotation * x) + translation; };
+}
+
 class Pipeline : public ::testing::Test {
  protected:
   void SetUp() override {
@@ -71,7 +87,7 @@ TEST_F(Pipeline, KnownTruthAttachmentErrorsLieWithinThePredictedTreEnvelope) {
   options.output = dir_ / "c";
   options.render = false;
   const RunResult result = runStudy(study, options);
-  const SimilarityTransform truth = readFitJson((fs::path(OSTEOSCALE_SPECIMENS) / "known-truth" / "truth.json").string());
+  const auto truth = knownTruth();
   const nlohmann::json scaled = nlohmann::json::parse(slurp(dir_ / "c" / "atlas" / "scaled.json"));
   double sum_ratio2 = 0.0;
   int mapped = 0;
@@ -79,7 +95,7 @@ TEST_F(Pipeline, KnownTruthAttachmentErrorsLieWithinThePredictedTreEnvelope) {
     if (!point.at("mapped").get<bool>()) continue;
     const Eigen::Vector3d specimen(point["specimen"][0], point["specimen"][1], point["specimen"][2]);
     const Eigen::Vector3d subject(point["subject"][0], point["subject"][1], point["subject"][2]);
-    const double error = (subject - truth.apply(specimen)).norm();
+    const double error = (subject - truth(specimen)).norm();
     const double tre = point.at("predicted_tre").get<double>();
     EXPECT_LT(error, 3.0 * tre) << point.at("muscle") << " " << point.at("role");
     sum_ratio2 += (error / tre) * (error / tre);
@@ -95,8 +111,8 @@ TEST_F(Pipeline, KnownTruthAttachmentErrorsLieWithinThePredictedTreEnvelope) {
   EXPECT_NE(result.summary.find("tibia_r: s = 1.07"), std::string::npos) << result.summary;
 }
 
-// Study d: the same person's right tibia mirrored onto her left. The goal is a
-// symmetric mean surface distance of at most 1.1 mm after refinement (0.836 mm seen), and
+// Study d: the same person's right tibia mirrored onto her left. After refinement the
+// symmetric mean surface distance is under a millimetre (0.836 mm seen), and
 // the tibial tuberosity, 29 mm from where the surfaces put it, is the one landmark marked
 // inconsistent.
 TEST_F(Pipeline, StudyDMirrorsTheVhfRightTibiaOntoTheLeftWithinAMillimetre) {
@@ -106,7 +122,7 @@ TEST_F(Pipeline, StudyDMirrorsTheVhfRightTibiaOntoTheLeftWithinAMillimetre) {
   const RunResult result = runStudy(readStudy(kStudies / "d-vhf-right-to-vhf-left.toml"), options);
   const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "d" / "fits" / "tibia_r.json"));
   EXPECT_LT(fit.at("determinant").get<double>(), 0.0);
-  EXPECT_LE(fit.at("surface").at("after").at("mean").get<double>(), 1.1);
+  EXPECT_LT(fit.at("surface").at("after").at("mean").get<double>(), 1.0);
   EXPECT_GT(fit.at("surface").at("before").at("mean").get<double>(), 2.0);  // the landmarks alone: 2.4 mm
   for (const auto& landmark : fit.at("landmarks")) {
     EXPECT_EQ(landmark.at("inconsistent").get<bool>(), landmark.at("name") == "tibial_tuberosity") << landmark;
@@ -220,13 +236,13 @@ TEST_F(Pipeline, AutoOnStudyCsSimilarityTruthLosesAtMostTenPercent) {
   runStudy(readStudy(study), options);
   const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "c" / "fits" / "tibia_r.json"));
   ASSERT_TRUE(fit.contains("models"));
-  const SimilarityTransform truth = readFitJson((fs::path(OSTEOSCALE_SPECIMENS) / "known-truth" / "truth.json").string());
+  const auto truth = knownTruth();
   const nlohmann::json scaled = nlohmann::json::parse(slurp(dir_ / "c" / "atlas" / "scaled.json"));
   nlohmann::json tibia_only = {{"points", nlohmann::json::array()}};
   for (const auto& point : scaled.at("points")) {
     if (point.at("specimen_body") == "tibia_r") tibia_only["points"].push_back(point);
   }
-  const auto [model, similarity] = medianErrors(tibia_only, fit, [&](const Eigen::Vector3d& p) { return truth.apply(p); });
+  const auto [model, similarity] = medianErrors(tibia_only, fit, truth);
   EXPECT_LE(model, 1.1 * similarity) << fit.at("model") << ": " << model << " mm against " << similarity << " mm";
 }
 
