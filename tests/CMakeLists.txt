@@ -85,6 +85,24 @@ if(TARGET _osteoscale AND TARGET osteoscale)
     "PYTHONPATH=${PROJECT_BINARY_DIR}/python;OSTEOSCALE_SPECIMENS=${PROJECT_SOURCE_DIR}/specimens;OSTEOSCALE_EXE=$<TARGET_FILE:osteoscale>")
 endif()
 
+# The .osim reference tables are what the independent reader (scripts/, xml.etree alone)
+# writes from the bundled models, byte for byte.
+if(Python_EXECUTABLE)
+foreach(pair IN ITEMS "gait2392-right/gait2392_millard2012muscle.osim=gait2392-right/muscle_attachments.csv"
+                      "gait2392-subject01/subject01.osim=gait2392-subject01/muscle_attachments_subject01.csv")
+  string(REPLACE "=" ";" pair "${pair}")
+  list(GET pair 0 model)
+  list(GET pair 1 table)
+  get_filename_component(stem ${model} NAME_WE)
+  add_test(NAME osim_table_extractor_${stem}
+    COMMAND ${CMAKE_COMMAND} -DPYTHON=${Python_EXECUTABLE}
+            -DSCRIPT=${PROJECT_SOURCE_DIR}/scripts/extract_osim_attachments.py
+            -DMODEL=${PROJECT_SOURCE_DIR}/specimens/${model} -DTABLE=${PROJECT_SOURCE_DIR}/specimens/${table}
+            -DOUT=${CMAKE_CURRENT_BINARY_DIR}/${stem}_extracted.csv
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/osim_table_extractor.cmake)
+endforeach()
+endif()
+
 # find_package(osteoscale) works after install: install into a scratch prefix, then
 # configure, build and run a small consumer project against it.
 if(OSTEOSCALE_INSTALL)
