@@ -13,6 +13,7 @@
 #include <iostream>
 #include <memory>
 #include <optional>
+#include <utility>
 
 namespace osteoscale::cli {
 
@@ -47,8 +48,10 @@ struct FitCommand {
     const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
     std::optional<TriangleMesh> specimen, subject;
     if (!refine.empty()) {
-      specimen = readMesh(source_mesh, fit.sourceUnit());
-      subject = readMesh(target_mesh, fit.targetUnit());
+      auto [source_surface, target_surface] =
+          readMeshPair(source_mesh, fit.sourceUnit(), target_mesh, fit.targetUnit());
+      specimen = std::move(source_surface);
+      subject = std::move(target_surface);
       printWarnings(specimen->warnings);
       printWarnings(subject->warnings);
       request.source_mesh = &*specimen;

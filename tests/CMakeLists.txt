@@ -31,6 +31,9 @@ osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale
 # The exact closest points are held to the brute force through the module's private
 # header (src/registration/nearest_surface.h).
 target_include_directories(registration_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/registration)
+# meshio's STL weld is tested against VTK's own merging, through the private seam
+# (src/meshio/mesh_formats.h).
+target_include_directories(meshio_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/meshio)
 
 if(TARGET osteoscale)
   osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp cli_batch_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)

@@ -1,5 +1,6 @@
 #include "osteoscale/mesh.h"
 #include "osteoscale/mesh_io.h"
+#include "mesh_formats.h"
 #include "mesh_shapes.h"
 #include "test_support.h"
 
@@ -10,6 +11,9 @@
 #include <fstream>
 #include <algorithm>
 #include <array>
+#include <cmath>
+#include <cstdint>
+#include <cstring>
 #include <map>
 #include <random>
 
@@ -326,6 +330,51 @@ TEST(MeshIo, ReadsAsciiStlAndOffAndTriangulatesQuads) {
   const TriangleMesh off = readMesh(dir / "q.off");
   EXPECT_EQ(off.faceCount(), 2);  // the quad, triangulated
   EXPECT_EQ(off.vertexCount(), 4);
+}
+
+/// A binary STL of the facets @p corners (3 a facet), as float.
+void writeBinaryStl(const fs::path& path, const std::vector<std::array<float, 3>>& corners) {
+  std::ofstream out(path, std::ios::binary);
+  const std::string header(80, ' ');
+  out.write(header.data(), 80);
+  const auto facets = static_cast<std::uint32_t>(corners.size() / 3);
+  out.write(reinterpret_cast<const char*>(&facets), 4);
+  for (std::size_t f = 0; f < facets; ++f) {
+    const float normal[3] = {0.0f, 0.0f, 0.0f};
+    out.write(reinterpret_cast<const char*>(normal), 12);
+    for (std::size_t k = 0; k < 3; ++k) out.write(reinterpret_cast<const char*>(corners[3 * f + k].data()), 12);
+    const std::uint16_t attribute = 0;
+    out.write(reinterpret_cast<const char*>(&attribute), 2);
+  }
+}
+
+void expectSameMesh(const TriangleMesh& a, const TriangleMesh& b) {
+  ASSERT_EQ(a.vertexCount(), b.vertexCount());
+  ASSERT_EQ(a.faceCount(), b.faceCount());
+  EXPECT_TRUE((a.vertices.array() == b.vertices.array()).all());  // to the bit
+  EXPECT_TRUE((a.faces.array() == b.faces.array()).all());
+}
+
+// The STL weld against VTK's own merging, which it replaces: the same vertices in the same
+// order and the same faces, on a real bone and on facets made to test its edges: shared
+// corners, a facet that welds to a segment, 0 and -0, a repeated facet.
+TEST(MeshIo, TheStlWeldIsWhatVtksMergingGives) {
+  const std::string bone = std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl";
+  expectSameMesh(meshio_detail::readStl(bone, LengthUnit::Millimetre),
+                 meshio_detail::readStlMergedByVtk(bone, LengthUnit::Millimetre));
+  ScratchFolder dir;
+  const std::vector<std::array<float, 3>> corners{
+      {0, 0, 0},     {1, 0, 0},     {0, 1, 0},      // a facet
+      {1, 0, 0},     {1, 1, 0},     {0, 1, 0},      // sharing an edge
+      {1, 1, 0},     {1, 1, 0},     {2, 2, 2},      // welds to a segment: dropped
+      {-0.0f, 0, 0}, {0, 0, 1},     {1, 0, 0},      // -0 is 0
+      {1, 0, 0},     {1, 1, 0},     {0, 1, 0},      // a repeated facet is kept
+      {0.1f, 0.2f, 0.3f}, {0.1f, 0.2f, std::nextafter(0.3f, 1.0f)}, {5, 5, 5}};  // one float apart: two vertices
+  writeBinaryStl(dir / "edges.stl", corners);
+  const TriangleMesh welded = meshio_detail::readStl(dir / "edges.stl", LengthUnit::Millimetre);
+  expectSameMesh(welded, meshio_detail::readStlMergedByVtk(dir / "edges.stl", LengthUnit::Millimetre));
+  EXPECT_EQ(welded.faceCount(), 5);
+  EXPECT_EQ(welded.vertexCount(), 9);  // (2,2,2) of the dropped facet is kept, as VTK keeps it
 }
 
 TEST(MeshIo, ErrorsCarryTheReadersMessage) {

@@ -16,10 +16,11 @@ void writeWithAssimp(const std::filesystem::path& path, const TriangleMesh& mesh
 /// The unit is the one the file states (osteoscale writes it), else @p declared_unit,
 /// else metres, as OpenSim's geometry is.
 TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit);
-/// A binary STL through VTK's vtkSTLReader, which welds repeated vertices as it reads
-/// (twice as fast as assimp and then a weld, in half the memory; bench/). It drops
-/// facets whose corners weld into fewer than three points.
+/// A binary STL through VTK's vtkSTLReader, its coincident corners welded exactly, and the
+/// facets whose corners weld into fewer than three points dropped (bench/, BM_ReadLargeStl).
 TriangleMesh readStl(const std::filesystem::path& path, LengthUnit unit);
+/// The same through vtkSTLReader's own merging, slower: the twin readStl() is tested against.
+TriangleMesh readStlMergedByVtk(const std::filesystem::path& path, LengthUnit unit);
 
 void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit);
 

@@ -15,6 +15,7 @@
 #include <vtkCellArray.h>
 #include <vtkCellArrayIterator.h>
 #include <vtkDoubleArray.h>
+#include <vtkFloatArray.h>
 #include <vtkPointData.h>
 #include <vtkFieldData.h>
 #include <vtkStringArray.h>
@@ -31,8 +32,12 @@
 #include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
+#include <cstdint>
+#include <cstring>
+#include <limits>
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace osteoscale::meshio_detail {
 
@@ -178,11 +183,109 @@ TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit
   return fromPolyData(data, path.string(), unit);
 }
 
+namespace {
+
+/// The triangles of an STL as VTK reads it without merging (three points a facet), as a
+/// TriangleMesh in mm whose coincident corners are welded: exactly what vtkSTLReader's own
+/// merging gives (vertices in the order of first appearance, facets whose corners then
+/// coincide dropped; a test holds the two equal), in a fraction of its time. Its
+/// vtkMergePoints was most of a CT segmentation's reading (docs/performance.md), and ran
+/// under the lock that VTK's output capture holds, so two meshes could not be read at once.
+TriangleMesh weldedTriangles(vtkPolyData* data, const std::string& origin, LengthUnit unit) {
+  const vtkIdType corners = data->GetNumberOfPoints();
+  // The file's floats, as the reader holds them (a copy only if it held them otherwise).
+  std::vector<float> copied;
+  const float* coordinates = nullptr;
+  if (auto* floats = vtkFloatArray::SafeDownCast(data->GetPoints()->GetData());
+      floats != nullptr && floats->GetNumberOfComponents() == 3) {
+    coordinates = floats->GetPointer(0);
+  } else {
+    copied.resize(3 * static_cast<std::size_t>(corners));
+    for (vtkIdType i = 0; i < corners; ++i) {
+      double p[3];
+      data->GetPoint(i, p);
+      for (int k = 0; k < 3; ++k) copied[3 * static_cast<std::size_t>(i) + static_cast<std::size_t>(k)] = static_cast<float>(p[k]);
+    }
+    coordinates = copied.data();
+  }
+  // Open addressing over the distinct points, keyed by their coordinates (0 and -0 alike,
+  // as float comparison has them): each slot holds a welded vertex's index.
+  constexpr std::uint32_t kEmpty = std::numeric_limits<std::uint32_t>::max();
+  std::size_t slots = 16;
+  while (slots < 2 * static_cast<std::size_t>(corners)) slots *= 2;
+  std::vector<std::uint32_t> table(slots, kEmpty);
+  std::vector<std::uint32_t> vertex_of_corner(static_cast<std::size_t>(corners));
+  std::vector<std::uint32_t> first_corner;  // of each welded vertex
+  const auto bits = [](float value) {
+    const float canonical = value == 0.0f ? 0.0f : value;
+    std::uint32_t b = 0;
+    std::memcpy(&b, &canonical, sizeof b);
+    return std::uint64_t{b};
+  };
+  for (std::size_t c = 0; c < static_cast<std::size_t>(corners); ++c) {
+    const float* p = &coordinates[3 * c];
+    std::uint64_t hash = (bits(p[0]) * 0x9E3779B97F4A7C15ULL) ^ (bits(p[1]) * 0xC2B2AE3D27D4EB4FULL) ^
+                         (bits(p[2]) * 0x165667B19E3779F9ULL);
+    hash ^= hash >> 29;
+    std::size_t slot = static_cast<std::size_t>(hash) & (slots - 1);
+    for (;; slot = (slot + 1) & (slots - 1)) {
+      if (table[slot] == kEmpty) {
+        table[slot] = static_cast<std::uint32_t>(first_corner.size());
+        first_corner.push_back(static_cast<std::uint32_t>(c));
+        break;
+      }
+      const float* q = &coordinates[3 * first_corner[table[slot]]];
+      if (q[0] == p[0] && q[1] == p[1] && q[2] == p[2]) break;
+    }
+    vertex_of_corner[c] = table[slot];
+  }
+  TriangleMesh mesh;
+  mesh.origin = origin;
+  mesh.file_unit = unit;
+  const double to_mm = millimetresPer(unit);
+  mesh.vertices.resize(3, static_cast<Eigen::Index>(first_corner.size()));
+  for (std::size_t v = 0; v < first_corner.size(); ++v) {
+    const float* p = &coordinates[3 * first_corner[v]];
+    mesh.vertices.col(static_cast<Eigen::Index>(v)) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
+  }
+  vtkCellArray* polys = data->GetPolys();
+  mesh.faces.resize(3, polys->GetNumberOfCells());
+  Eigen::Index f = 0;
+  const auto iterator = vtk::TakeSmartPointer(polys->NewIterator());
+  for (iterator->GoToFirstCell(); !iterator->IsDoneWithTraversal(); iterator->GoToNextCell()) {
+    vtkIdType size = 0;
+    const vtkIdType* ids = nullptr;
+    iterator->GetCurrentCell(size, ids);
+    if (size != 3) continue;
+    const Eigen::Vector3i face(static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[0])]),
+                               static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[1])]),
+                               static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[2])]));
+    if (face(0) == face(1) || face(0) == face(2) || face(1) == face(2)) continue;  // zero area once welded
+    mesh.faces.col(f++) = face;
+  }
+  mesh.faces.conservativeResize(3, f);
+  return mesh;
+}
+
+}  // namespace
+
 TriangleMesh readStl(const std::filesystem::path& path, LengthUnit unit) {
+  vtkNew<vtkSTLReader> reader;
+  {
+    const ScopedOutputCapture capture;
+    reader->SetFileName(path.c_str());
+    reader->MergingOff();  // welded below, outside the capture's lock
+    reader->Update();
+    checkedOutput(capture, reader->GetOutput(), path);
+  }
+  return weldedTriangles(reader->GetOutput(), path.string(), unit);
+}
+
+TriangleMesh readStlMergedByVtk(const std::filesystem::path& path, LengthUnit unit) {
   const ScopedOutputCapture capture;
   vtkNew<vtkSTLReader> reader;
   reader->SetFileName(path.c_str());
-  reader->MergingOn();  // welds repeated vertices exactly, as it reads
+  reader->MergingOn();
   reader->Update();
   return fromPolyData(checkedOutput(capture, reader->GetOutput(), path), path.string(), unit);
 }
