@@ -38,14 +38,24 @@ struct SurfaceRefinementOptions {
 };
 
 /// Symmetric surface distance between two meshes in one frame, mm: from every vertex of
-/// each to the other's surface. mean and rms are the means of the two directions'; p95
-/// and max are over both directions' distances together.
+/// each to the other's surface, each distance exact (to the closest point of the other's
+/// whole surface). mean and rms are the means of the two directions'; p95 and max are
+/// over both directions' distances together. A mesh of more than kExactDistanceVertices
+/// vertices is measured at every k-th of its vertices in Z-order (an even spread over its
+/// surface), and the output says so (docs/registration.md, "What it reports").
 struct SurfaceDistance {
   double mean = 0.0;
   double rms = 0.0;
   double p95 = 0.0;
   double max = 0.0;
+  std::size_t vertices = 0;  ///< of both meshes
+  std::size_t measured = 0;  ///< of them; fewer than vertices when sampled
+  bool sampled() const { return measured < vertices; }
 };
+
+/// The most vertices of one mesh whose distances are all measured; a CT segmentation has
+/// over a million, where a sample of this many gives the mean to within 0.01 mm.
+constexpr std::size_t kExactDistanceVertices = 100000;
 
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b);
 

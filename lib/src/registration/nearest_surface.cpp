@@ -79,32 +79,36 @@ NearestSurface::NearestSurface(const TriangleMesh& mesh) : mesh_(mesh) {
 
 std::vector<std::uint32_t> NearestSurface::buildFaceRecords() {
   const Eigen::Index faces = mesh_.faceCount();
-  std::vector<FaceRecord> records(static_cast<std::size_t>(faces));
-  for (Eigen::Index f = 0; f < faces; ++f) {
-    FaceRecord& r = records[static_cast<std::size_t>(f)];
-    r.a = mesh_.vertices.col(mesh_.faces(0, f));
-    r.b = mesh_.vertices.col(mesh_.faces(1, f));
-    r.c = mesh_.vertices.col(mesh_.faces(2, f));
-    r.centre = (r.a + r.b + r.c) / 3.0;
-    r.normal = faceNormal(f);
-    r.radius = std::max({(r.a - r.centre).norm(), (r.b - r.centre).norm(), (r.c - r.centre).norm()});
-    r.face = static_cast<std::uint32_t>(f);
-    largest_face_radius_ = std::max(largest_face_radius_, r.radius);
-  }
-  // The records in Z-order of their centres: the faces that one search measures, which
-  // lie together in space, then lie together in memory. With the queries in Z-order too,
-  // a direction's 30,000 exact queries on the Visible Human tibiae went from 0.10 s to
-  // 0.065 s here, from fewer cache misses (docs/registration.md).
   Eigen::Matrix3Xd centres(3, faces);
-  for (Eigen::Index f = 0; f < faces; ++f) centres.col(f) = records[static_cast<std::size_t>(f)].centre;
+  for (Eigen::Index f = 0; f < faces; ++f) {
+    centres.col(f) = (mesh_.vertices.col(mesh_.faces(0, f)) + mesh_.vertices.col(mesh_.faces(1, f)) +
+                      mesh_.vertices.col(mesh_.faces(2, f))) /
+                     3.0;
+  }
+  // The records in Z-order of their centres, each written once in that order: the faces
+  // that one search measures, which lie together in space, then lie together in memory,
+  // and so do their corners in z_vertices_. With the queries in Z-order too, this cuts
+  // the cache misses of the exact searches (docs/registration.md).
   const std::vector<std::uint32_t> order = zOrder(centres);
-  face_records_.resize(records.size());
-  std::vector<std::uint32_t> record_of_face(records.size());
+  face_records_.resize(static_cast<std::size_t>(faces));
   face_centres_.resize(3, faces);
+  std::vector<std::uint32_t> record_of_face(static_cast<std::size_t>(faces));
   for (std::size_t k = 0; k < order.size(); ++k) {
-    face_records_[k] = records[order[k]];
+    const auto f = static_cast<Eigen::Index>(order[k]);
+    FaceRecord& r = face_records_[k];
+    const Eigen::Vector3d centre = centres.col(f);
+    double radius = 0.0;
+    for (int corner = 0; corner < 3; ++corner) {
+      const auto vertex = static_cast<std::size_t>(mesh_.faces(corner, f));
+      r.corners[static_cast<std::size_t>(corner)] = vertex_z_rank_[vertex];
+      radius = std::max(radius, (mesh_.vertices.col(static_cast<Eigen::Index>(vertex)) - centre).norm());
+    }
+    r.normal = faceNormal(f);
+    r.radius = radius;
+    r.face = order[k];
+    largest_face_radius_ = std::max(largest_face_radius_, r.radius);
+    face_centres_.col(static_cast<Eigen::Index>(k)) = centre;
     record_of_face[order[k]] = static_cast<std::uint32_t>(k);
-    face_centres_.col(static_cast<Eigen::Index>(k)) = face_records_[k].centre;
   }
   face_cloud_.vertices = &face_centres_;
   face_tree_ = std::make_unique<Tree>(3, face_cloud_, nanoflann::KDTreeSingleIndexAdaptorParams(32));
@@ -194,7 +198,7 @@ Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p, std::uint
   if (hint != nullptr && *hint < face_records_.size()) {
     // The face that answered the last query, made near this one: a close first bound.
     const FaceRecord& face = face_records_[*hint];
-    best = closestPointOnTriangle(p, face.a, face.b, face.c);
+    best = closestPointOnTriangle(p, corner(face, 0), corner(face, 1), corner(face, 2));
     best2 = (best - p).squaredNorm();
     best_record = *hint;
   } else {
@@ -204,7 +208,7 @@ Eigen::Vector3d NearestSurface::exactClosest(const Eigen::Vector3d& p, std::uint
     best = closestAround(p, nearest, best2, best_record);
   }
   const auto try_face = [&](std::uint32_t record, double to_centre2, double& search_best2) {
-    const bool closer = tryFace(p, face_records_[record], to_centre2, best, search_best2);
+    const bool closer = tryFace(p, record, to_centre2, best, search_best2);
     if (closer) best_record = record;
     return closer;
   };
@@ -218,25 +222,26 @@ Eigen::Vector3d NearestSurface::closestAround(const Eigen::Vector3d& p, std::uin
                                               std::uint32_t& best_record) const {
   Eigen::Vector3d best = mesh_.vertices.col(vertex);
   for (std::uint32_t i = ring_start_[vertex]; i < ring_start_[vertex + 1]; ++i) {
-    const FaceRecord& record = face_records_[ring_records_[i]];
-    if (tryFace(p, record, (record.centre - p).squaredNorm(), best, best2)) best_record = ring_records_[i];
+    const std::uint32_t record = ring_records_[i];
+    if (tryFace(p, record, (face_centres_.col(record) - p).squaredNorm(), best, best2)) best_record = record;
   }
   return best;
 }
 
-bool NearestSurface::tryFace(const Eigen::Vector3d& p, const FaceRecord& face, double to_centre2,
+bool NearestSurface::tryFace(const Eigen::Vector3d& p, std::uint32_t record, double to_centre2,
                              Eigen::Vector3d& best, double& best2) const {
+  const FaceRecord& face = face_records_[record];
   // The face lies in its plane within the disc of radius r about its centre c. With h
   // the height of p over that plane and rho its offset along it, every point of the disc
   // is at least sqrt(h^2 + max(0, rho - r)^2) from p: beyond the best distance, the face
   // is skipped unmeasured. Over a smooth surface this leaves the face under p and the few
   // whose discs reach over the foot point, where a ball about c would leave every face
   // within the best distance plus r.
-  const double height = face.normal.dot(p - face.centre);
+  const double height = face.normal.dot(p - face_centres_.col(record));
   const double height2 = height * height;
   const double along = std::sqrt(std::max(0.0, to_centre2 - height2)) - face.radius;
   if (height2 + (along > 0.0 ? along * along : 0.0) >= best2) return false;
-  const Eigen::Vector3d q = closestPointOnTriangle(p, face.a, face.b, face.c);
+  const Eigen::Vector3d q = closestPointOnTriangle(p, corner(face, 0), corner(face, 1), corner(face, 2));
   const double q2 = (q - p).squaredNorm();
   if (!(q2 < best2)) return false;
   best2 = q2;

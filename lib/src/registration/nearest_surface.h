@@ -9,6 +9,7 @@
 
 #include <nanoflann.hpp>
 
+#include <array>
 #include <cstdint>
 #include <limits>
 #include <memory>
@@ -66,21 +67,28 @@ class NearestSurface {
   /// face's record when a face is closer than the vertex itself (else it is unchanged).
   Eigen::Vector3d closestAround(const Eigen::Vector3d& p, std::uint32_t vertex, double& best2,
                                 std::uint32_t& best_record) const;
-  /// One face as the closest-point searches read it, in one piece of memory: its
-  /// corners, the centre of its corners, its unit normal (zero when degenerate) and the
-  /// radius of the disc about the centre, in its plane, that holds it.
+  /// One face as the closest-point searches read it, in one piece of memory: its unit
+  /// normal (zero when degenerate), the radius of the disc about its centre
+  /// (face_centres_), in its plane, that holds it, and its corners as columns of
+  /// z_vertices_, read only for a face the disc test lets through. 48 bytes a face: a
+  /// CT-resolution bone has 2 million (docs/registration.md).
   struct FaceRecord {
-    Eigen::Vector3d a, b, c, centre, normal;
+    Eigen::Vector3d normal;
     double radius = 0.0;
+    std::array<std::uint32_t, 3> corners{};  ///< in z_vertices_
     std::uint32_t face = 0;  ///< its index in the mesh
   };
+  /// Corner @p k of @p face.
+  Eigen::Vector3d corner(const FaceRecord& face, int k) const {
+    return z_vertices_.col(face.corners[static_cast<std::size_t>(k)]);
+  }
   /// The face records in Z-order and the face-centre tree over them; returns each face's
   /// record.
   std::vector<std::uint32_t> buildFaceRecords();
-  /// Whether @p face holds a point closer to @p p than @p best (at squared distance
-  /// @p best2), which it then takes; @p to_centre2 is |p - the face's centre|^2, and a
-  /// face whose disc lies beyond the best distance is skipped unmeasured.
-  bool tryFace(const Eigen::Vector3d& p, const FaceRecord& face, double to_centre2, Eigen::Vector3d& best,
+  /// Whether face record @p record holds a point closer to @p p than @p best (at squared
+  /// distance @p best2), which it then takes; @p to_centre2 is |p - the face's centre|^2,
+  /// and a face whose disc lies beyond the best distance is skipped unmeasured.
+  bool tryFace(const Eigen::Vector3d& p, std::uint32_t record, double to_centre2, Eigen::Vector3d& best,
                double& best2) const;
 
   const TriangleMesh& mesh_;

@@ -255,24 +255,34 @@ SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const Neares
   const SimilarityTransform inverse = transform.inverse();
   const Eigen::Matrix3Xd& source_vertices = source.mesh().vertices;
   const Eigen::Matrix3Xd& target_vertices = target.mesh().vertices;
-  std::vector<double> forward(static_cast<std::size_t>(source_vertices.cols()));
-  std::vector<double> backward(static_cast<std::size_t>(target_vertices.cols()));
+  // Every vertex, or every k-th in Z-order of a mesh above the limit: queries in that
+  // order still land near the previous one.
+  const auto strideOf = [](std::size_t vertices) {
+    return std::max<std::size_t>(1, (vertices + kExactDistanceVertices - 1) / kExactDistanceVertices);
+  };
+  const std::size_t source_stride = strideOf(source.vertexZOrder().size());
+  const std::size_t target_stride = strideOf(target.vertexZOrder().size());
+  std::vector<double> forward((source.vertexZOrder().size() + source_stride - 1) / source_stride);
+  std::vector<double> backward((target.vertexZOrder().size() + target_stride - 1) / target_stride);
   std::thread second_core([&] {
     std::uint32_t hint = NearestSurface::kNoRecord;
-    for (const std::uint32_t vertex : target.vertexZOrder()) {
-      const auto v = static_cast<Eigen::Index>(vertex);
-      const Eigen::Vector3d q = inverse.apply(Eigen::Vector3d(target_vertices.col(v)));
-      backward[static_cast<std::size_t>(v)] = transform.scale * (source.exactClosest(q, &hint) - q).norm();
+    for (std::size_t k = 0; k < backward.size(); ++k) {
+      const std::uint32_t v = target.vertexZOrder()[k * target_stride];
+      const Eigen::Vector3d q = inverse.apply(Eigen::Vector3d(target_vertices.col(static_cast<Eigen::Index>(v))));
+      // Every vertex: in vertex order, as the sums below have always been taken.
+      backward[target_stride == 1 ? v : k] = transform.scale * (source.exactClosest(q, &hint) - q).norm();
     }
   });
   std::uint32_t hint = NearestSurface::kNoRecord;
-  for (const std::uint32_t vertex : source.vertexZOrder()) {
-    const auto v = static_cast<Eigen::Index>(vertex);
-    const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source_vertices.col(v)));
-    forward[static_cast<std::size_t>(v)] = (target.exactClosest(p, &hint) - p).norm();
+  for (std::size_t k = 0; k < forward.size(); ++k) {
+    const std::uint32_t v = source.vertexZOrder()[k * source_stride];
+    const Eigen::Vector3d p = transform.apply(Eigen::Vector3d(source_vertices.col(static_cast<Eigen::Index>(v))));
+    forward[source_stride == 1 ? v : k] = (target.exactClosest(p, &hint) - p).norm();
   }
   second_core.join();
   SurfaceDistance d;
+  d.vertices = static_cast<std::size_t>(source_vertices.cols() + target_vertices.cols());
+  d.measured = forward.size() + backward.size();
   for (const std::vector<double>* direction : {&forward, &backward}) {
     double sum = 0.0, sum2 = 0.0;
     for (const double distance : *direction) {
@@ -484,7 +494,9 @@ namespace {
 }  // namespace
 
 nlohmann::json surfaceDistanceJson(const SurfaceDistance& d) {
-  return {{"mean", d.mean}, {"rms", d.rms}, {"p95", d.p95}, {"max", d.max}};
+  nlohmann::json json = {{"mean", d.mean}, {"rms", d.rms}, {"p95", d.p95}, {"max", d.max}};
+  if (d.sampled()) json["sampled"] = {{"measured_vertices", d.measured}, {"vertices", d.vertices}};
+  return json;
 }
 
 namespace {
@@ -518,6 +530,11 @@ std::string formatSurfaceRefinement(const SurfaceRefinement& r) {
       "surface  refined: symmetric distance mean {:.3f} mm (rms {:.3f}, p95 {:.3f}, max {:.3f}) after, {:.3f} mm "
       "(rms {:.3f}, p95 {:.3f}, max {:.3f}) from the landmarks alone\n",
       r.after.mean, r.after.rms, r.after.p95, r.after.max, r.before.mean, r.before.rms, r.before.p95, r.before.max);
+  if (r.after.sampled()) {
+    out += fmt::format("         exact distances from {} of the meshes' {} vertices, an even sample in space (meshes "
+                       "over {} vertices)\n",
+                       r.after.measured, r.after.vertices, kExactDistanceVertices);
+  }
   out += fmt::format("         {} iterations, {}, {:.0f} % of the closest-point pairs kept\n", r.iterations,
                      r.converged ? "converged" : "not converged", 100.0 * r.inlier_fraction);
   if (r.proper_mean_distance && r.mirror_mean_distance) {
