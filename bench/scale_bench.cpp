@@ -8,6 +8,8 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/registration.h"
 
+#include "bench_data.h"
+
 #include <benchmark/benchmark.h>
 #include <vtkIterativeClosestPointTransform.h>
 #include <vtkLandmarkTransform.h>
@@ -30,31 +32,9 @@
 
 namespace {
 
-/// A landmark CSV of @p n rows named lm<i>, in shuffled order, the points under a known
-/// similarity when @p mapped.
-std::string landmarkTable(std::size_t n, bool mapped, std::uint64_t seed) {
-  std::mt19937_64 rng(seed);
-  std::uniform_real_distribution<double> coordinate(-100.0, 100.0);
-  std::vector<std::size_t> order(n);
-  for (std::size_t i = 0; i < n; ++i) order[i] = i;
-  std::shuffle(order.begin(), order.end(), rng);
-  std::string text = "name,x,y,z\n";
-  text.reserve(48 * n);
-  for (const std::size_t i : order) {
-    std::mt19937_64 point(i);  // the same point for row i in both tables
-    const double x = coordinate(point), y = coordinate(point), z = coordinate(point);
-    if (mapped) {
-      fmt::format_to(std::back_inserter(text), "lm{},{:.6f},{:.6f},{:.6f}\n", i, 1.1 * y + 5, -1.1 * x, 1.1 * z - 3);
-    } else {
-      fmt::format_to(std::back_inserter(text), "lm{},{:.6f},{:.6f},{:.6f}\n", i, x, y, z);
-    }
-  }
-  return text;
-}
-
 void BM_MatchAndFitMillionRows(benchmark::State& state) {
   const auto n = static_cast<std::size_t>(state.range(0));
-  const std::string source = landmarkTable(n, false, 1), target = landmarkTable(n, true, 2);
+  const std::string source = bench::landmarkTable(n, false, 1), target = bench::landmarkTable(n, true, 2);
   for (auto _ : state) {
     const osteoscale::LandmarkSet a = osteoscale::parseLandmarksCsv(source, "source.csv");
     const osteoscale::LandmarkSet b = osteoscale::parseLandmarksCsv(target, "target.csv");
@@ -125,8 +105,8 @@ const std::string& largeStl() {
   return path;
 }
 
-// Reading and welding a large STL: osteoscale's reader (assimp, then the weld of repeated
-// vertices) against VTK's vtkSTLReader, which merges points as it reads.
+// Reading and welding a large STL: osteoscale's reader (vtkSTLReader without merging, then
+// its own exact weld, and the defect counts) against vtkSTLReader's own merging.
 void BM_ReadLargeStl(benchmark::State& state) {
   const std::string& file = largeStl();
   for (auto _ : state) {

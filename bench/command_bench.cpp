@@ -1,0 +1,193 @@
+// Whole commands as a user runs them, each a process of its own, timed from outside with
+// its peak memory (the child's maximum resident set, from wait4):
+//   BM_FitCommandMillionRows: `osteoscale fit` on two tables of 10^6 named rows, the fit
+//     JSON written (goal: under 5 s here);
+//   BM_RefineCtResolution / BM_Open3dIcpCtResolution: `osteoscale fit --refine surface`
+//     on the Visible Human tibia pair subdivided to CT resolution (2.26 and 2.32 million
+//     triangles), with its exact distances before and after, against Open3D's
+//     point-to-plane ICP (bench/open3d_icp.py) from the same landmark-fit start, for as
+//     many iterations (goal: 6 s and 1 GB). Open3D's time is its ICP alone; the whole
+//     process, reading included, is a counter. Open3D comes from Debian's python3-open3d
+//     (scripts/install-bench-deps.sh); without it that case is skipped and says so.
+
+#include "bench_data.h"
+
+#include <benchmark/benchmark.h>
+#include <nlohmann/json.hpp>
+#include <vtkAdaptiveSubdivisionFilter.h>
+#include <vtkMassProperties.h>
+#include <vtkNew.h>
+#include <vtkSTLReader.h>
+#include <vtkSTLWriter.h>
+
+#include <chrono>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <sys/resource.h>
+#include <sys/wait.h>
+#include <unistd.h>
+#include <vector>
+
+#ifdef OSTEOSCALE_EXE  // the tool is built (OSTEOSCALE_BUILD_APP)
+
+namespace {
+
+namespace fs = std::filesystem;
+
+const fs::path& scratch() {
+  static const fs::path path = [] {
+    const fs::path p = fs::temp_directory_path() / ("osteoscale-command-bench-" + std::to_string(::getpid()));
+    fs::create_directories(p);
+    std::atexit([] { fs::remove_all(scratch()); });
+    return p;
+  }();
+  return path;
+}
+
+struct ProcessRun {
+  double seconds = 0.0;
+  double peak_mb = 0.0;
+  int status = -1;
+};
+
+/// Runs @p argv with stdout to @p stdout_file (or /dev/null), waits, and reports its wall
+/// time and peak resident memory.
+ProcessRun runProcess(const std::vector<std::string>& argv, const fs::path& stdout_file = "/dev/null") {
+  const auto start = std::chrono::steady_clock::now();
+  const pid_t child = ::fork();
+  if (child == 0) {
+    if (std::freopen(stdout_file.c_str(), "w", stdout) == nullptr) std::_Exit(126);
+    std::vector<char*> args;
+    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    args.push_back(nullptr);
+    ::execvp(args[0], args.data());
+    std::_Exit(127);
+  }
+  int status = 0;
+  rusage usage{};
+  ::wait4(child, &status, 0, &usage);
+  ProcessRun run;
+  run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+  run.peak_mb = static_cast<double>(usage.ru_maxrss) / 1024.0;  // kB on Linux
+  run.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
+/// The run's peak memory and exit; its time is the iteration's unless @p seconds is given.
+void report(benchmark::State& state, const ProcessRun& run, double seconds = -1.0) {
+  state.SetIterationTime(seconds >= 0.0 ? seconds : run.seconds);
+  state.counters["peak_MB"] = run.peak_mb;
+  if (run.status != 0) state.SkipWithError(("the command exited with " + std::to_string(run.status)).c_str());
+}
+
+void BM_FitCommandMillionRows(benchmark::State& state) {
+  const auto n = static_cast<std::size_t>(state.range(0));
+  const fs::path source = scratch() / "million_source.csv", target = scratch() / "million_target.csv";
+  if (!fs::exists(target)) {
+    std::ofstream(source) << bench::landmarkTable(n, false, 1);
+    std::ofstream(target) << bench::landmarkTable(n, true, 2, 0.5);
+  }
+  for (auto _ : state) {
+    report(state, runProcess({OSTEOSCALE_EXE, "fit", source.string(), target.string(), "--json",
+                              (scratch() / "million_fit.json").string()}));
+  }
+  state.counters["rows"] = static_cast<double>(n);
+}
+
+/// The Visible Human tibia @p stl subdivided until every triangle is under 2.0 times the
+/// area a 1.9-million-triangle mesh would have (flat: the surface is unchanged, only
+/// finer), written once as a binary STL.
+fs::path ctResolution(const std::string& stl, const std::string& name) {
+  const fs::path out = scratch() / name;
+  if (fs::exists(out)) return out;
+  vtkNew<vtkSTLReader> reader;
+  reader->SetFileName(stl.c_str());
+  reader->Update();
+  vtkNew<vtkMassProperties> mass;
+  mass->SetInputData(reader->GetOutput());
+  mass->Update();
+  vtkNew<vtkAdaptiveSubdivisionFilter> subdivide;
+  subdivide->SetInputData(reader->GetOutput());
+  subdivide->SetMaximumEdgeLength(1e9);
+  subdivide->SetMaximumTriangleArea(2.0 * mass->GetSurfaceArea() / 1.9e6);
+  subdivide->SetMaximumNumberOfPasses(100);
+  vtkNew<vtkSTLWriter> writer;
+  writer->SetInputConnection(subdivide->GetOutputPort());
+  writer->SetFileTypeToBinary();
+  writer->SetFileName(out.c_str());
+  writer->Write();
+  return out;
+}
+
+struct CtPair {
+  fs::path right, left, start_json;
+  std::string right_landmarks = std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/tibia_r.landmarks.csv";
+  std::string left_landmarks = std::string(OSTEOSCALE_SPECIMENS) + "/vhf-left/tibia_l.landmarks.csv";
+  int iterations = 25;
+};
+
+const CtPair& ctPair() {
+  static const CtPair pair = [] {
+    CtPair p;
+    p.right = ctResolution(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl", "right_ct.stl");
+    p.left = ctResolution(std::string(OSTEOSCALE_SPECIMENS) + "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl", "left_ct.stl");
+    // The landmark fit: the start both refinements take.
+    p.start_json = scratch() / "ct_start.json";
+    runProcess({OSTEOSCALE_EXE, "fit", p.right_landmarks, p.left_landmarks, "--reflection", "force", "--json",
+                p.start_json.string()});
+    return p;
+  }();
+  return pair;
+}
+
+void BM_RefineCtResolution(benchmark::State& state) {
+  const CtPair& p = ctPair();
+  const fs::path json = scratch() / "ct_refined.json";
+  for (auto _ : state) {
+    report(state, runProcess({OSTEOSCALE_EXE, "fit", p.right_landmarks, p.left_landmarks, "--reflection", "force",
+                              "--source-mesh", p.right.string(), "--target-mesh", p.left.string(), "--refine",
+                              "surface", "--json", json.string()}));
+  }
+  std::ifstream in(json);
+  const nlohmann::json fit = nlohmann::json::parse(in, nullptr, false);
+  if (!fit.is_discarded() && fit.contains("surface")) {
+    state.counters["mean_before_mm"] = fit["surface"]["before"]["mean"].get<double>();
+    state.counters["mean_after_mm"] = fit["surface"]["after"]["mean"].get<double>();
+    state.counters["iterations"] = fit["surface"]["iterations"].get<double>();
+  }
+}
+
+void BM_Open3dIcpCtResolution(benchmark::State& state) {
+  if (runProcess({OSTEOSCALE_PYTHON, "-c", "import open3d"}).status != 0) {
+    state.SkipWithError("Open3D is not installed: bash scripts/install-bench-deps.sh");
+    for (auto _ : state) {
+    }
+    return;
+  }
+  const CtPair& p = ctPair();
+  const fs::path out = scratch() / "open3d.txt";
+  for (auto _ : state) {
+    const ProcessRun run = runProcess({OSTEOSCALE_PYTHON, OSTEOSCALE_BENCH_DIR "/open3d_icp.py", p.right.string(),
+                                       p.left.string(), p.start_json.string(), std::to_string(p.iterations)},
+                                      out);
+    std::ifstream in(out);
+    std::string key;
+    double value = 0.0;
+    while (in >> key >> value) state.counters[key] = value;  // the script's own figures
+    // The time is its ICP alone, in the peer's favour: its reading and welding of the
+    // meshes (slower than the ICP) is the counter whole_process_s.
+    state.counters["whole_process_s"] = run.seconds;
+    report(state, run, state.counters["icp_s"]);
+  }
+}
+
+}  // namespace
+
+BENCHMARK(BM_FitCommandMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
+BENCHMARK(BM_RefineCtResolution)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
+BENCHMARK(BM_Open3dIcpCtResolution)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
+
+#endif  // OSTEOSCALE_EXE
