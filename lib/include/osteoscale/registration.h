@@ -57,7 +57,9 @@ struct SurfaceDistance {
 /// over a million, where a sample of this many gives the mean to within 0.01 mm.
 constexpr std::size_t kExactDistanceVertices = 100000;
 
-SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b);
+/// @param vertex_limit  the most vertices of one mesh measured (every k-th beyond it).
+SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b,
+                                         std::size_t vertex_limit = kExactDistanceVertices);
 
 /// {mean, rms, p95, max} of a distance, as the fit JSON's `surface` entries give it.
 nlohmann::json surfaceDistanceJson(const SurfaceDistance& distance);

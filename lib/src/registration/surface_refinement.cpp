@@ -251,14 +251,15 @@ namespace {
 /// distance of T^-1(y) to the source. Each direction's KD-tree is built once for all the
 /// calls of a refinement, and the two directions run on two cores.
 SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const NearestSurface& target,
-                                      const SimilarityTransform& transform) {
+                                      const SimilarityTransform& transform,
+                                      std::size_t vertex_limit = kExactDistanceVertices) {
   const SimilarityTransform inverse = transform.inverse();
   const Eigen::Matrix3Xd& source_vertices = source.mesh().vertices;
   const Eigen::Matrix3Xd& target_vertices = target.mesh().vertices;
   // Every vertex, or every k-th in Z-order of a mesh above the limit: queries in that
   // order still land near the previous one.
-  const auto strideOf = [](std::size_t vertices) {
-    return std::max<std::size_t>(1, (vertices + kExactDistanceVertices - 1) / kExactDistanceVertices);
+  const auto strideOf = [vertex_limit](std::size_t vertices) {
+    return std::max<std::size_t>(1, (vertices + vertex_limit - 1) / std::max<std::size_t>(vertex_limit, 1));
   };
   const std::size_t source_stride = strideOf(source.vertexZOrder().size());
   const std::size_t target_stride = strideOf(target.vertexZOrder().size());
@@ -307,8 +308,8 @@ SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const Neares
 
 }  // namespace
 
-SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b) {
-  return mappedSurfaceDistance(NearestSurface(a), NearestSurface(b), SimilarityTransform{});
+SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b, std::size_t vertex_limit) {
+  return mappedSurfaceDistance(NearestSurface(a), NearestSurface(b), SimilarityTransform{}, vertex_limit);
 }
 
 SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
