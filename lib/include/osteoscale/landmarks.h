@@ -164,8 +164,8 @@ struct LandmarkFile {
 };
 
 /// matchLandmarks() of the two files, read at once on two threads: a table of 10^6 rows
-/// takes about a second to read (docs/performance.md). Where both files fail, the
-/// source's error is the one thrown. @throws as readLandmarks() and matchLandmarks()
+/// is 40 MB to parse (docs/performance.md). Where both files fail, the source's error is
+/// the one thrown. @throws as readLandmarks() and matchLandmarks()
 LandmarkPairs readLandmarkPairs(const LandmarkFile& source, const LandmarkFile& target);
 
 }  // namespace osteoscale

@@ -35,9 +35,8 @@ class MeshError : public Error {
 TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt,
                       MeshDiagnostics* diagnostics = nullptr);
 
-/// readMesh() of two files at once, on two threads: a CT segmentation's STL of 2 million
-/// triangles takes about 2 s to read (docs/performance.md). Where both fail, the first's
-/// error is the one thrown.
+/// readMesh() of two files at once, on two threads: a CT segmentation's STL is over 100 MB
+/// (docs/performance.md). Where both fail, the first's error is the one thrown.
 std::pair<TriangleMesh, TriangleMesh> readMeshPair(const std::filesystem::path& first,
                                                    std::optional<LengthUnit> first_unit,
                                                    const std::filesystem::path& second,

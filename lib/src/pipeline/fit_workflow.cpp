@@ -29,7 +29,7 @@ FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& reques
     out.fit = fitSimilarity(pairs, request.fit);
   }
   // The summary's table, a row a landmark, on a second thread while leave-one-out runs:
-  // both take about a second for 10^6 landmarks (docs/performance.md).
+  // for 10^6 landmarks the two are of a size (docs/performance.md).
   std::future<std::string> summary =
       std::async(std::launch::async, [&] { return formatFitSummary(out.fit, request.provenance); });
   // The landmarks are left to formatFitOutcomeJson(), which writes them one at a time.
