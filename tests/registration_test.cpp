@@ -1,5 +1,6 @@
 #include "osteoscale/mesh_io.h"
 #include "osteoscale/registration.h"
+#include "mesh_shapes.h"
 #include "test_support.h"
 
 #include "nearest_surface.h"
@@ -227,51 +228,21 @@ TEST(SymmetricSurfaceDistance, ItsClosestPointsAreThoseOfCheckingEveryFace) {
   }
 }
 
-/// A UV sphere of @p radius, (rings - 1) x segments + 2 vertices.
-TriangleMesh uvSphere(double radius, int rings, int segments) {
-  TriangleMesh mesh;
-  mesh.origin = "sphere";
-  mesh.vertices.resize(3, static_cast<Eigen::Index>(rings - 1) * segments + 2);
-  Eigen::Index v = 0;
-  mesh.vertices.col(v++) = Eigen::Vector3d(0, 0, radius);
-  for (int r = 1; r < rings; ++r) {
-    for (int s = 0; s < segments; ++s) {
-      const double theta = M_PI * r / rings, phi = 2.0 * M_PI * s / segments;
-      mesh.vertices.col(v++) =
-          radius * Eigen::Vector3d(std::sin(theta) * std::cos(phi), std::sin(theta) * std::sin(phi), std::cos(theta));
-    }
-  }
-  mesh.vertices.col(v) = Eigen::Vector3d(0, 0, -radius);
-  const int bottom = static_cast<int>(v);
-  std::vector<Eigen::Vector3i> faces;
-  const auto at = [&](int r, int s) { return 1 + (r - 1) * segments + (s % segments); };
-  for (int s = 0; s < segments; ++s) faces.emplace_back(0, at(1, s), at(1, s + 1));
-  for (int r = 1; r < rings - 1; ++r) {
-    for (int s = 0; s < segments; ++s) {
-      faces.emplace_back(at(r, s), at(r + 1, s), at(r + 1, s + 1));
-      faces.emplace_back(at(r, s), at(r + 1, s + 1), at(r, s + 1));
-    }
-  }
-  for (int s = 0; s < segments; ++s) faces.emplace_back(bottom, at(rings - 1, s + 1), at(rings - 1, s));
-  mesh.faces.resize(3, static_cast<Eigen::Index>(faces.size()));
-  for (std::size_t f = 0; f < faces.size(); ++f) mesh.faces.col(static_cast<Eigen::Index>(f)) = faces[f];
-  return mesh;
-}
-
 // Meshes above the limit are measured at every k-th vertex in Z-order: the output says
 // how many, and the sample's figures are those of every vertex within the 0.01 mm that
-// docs/registration.md promises for the mean (two spheres 1 mm apart, 120,002 and
-// 125,502 vertices, measured at 60,001 and 62,751).
+// docs/registration.md promises for the mean (two icospheres 1 mm apart: 163,842 vertices,
+// measured at every second, and 40,962, all measured).
 TEST(SymmetricSurfaceDistance, AboveTheLimitAnEvenSampleGivesTheMeanOfEveryVertex) {
-  const TriangleMesh inner = uvSphere(40.0, 301, 400), outer = uvSphere(41.0, 252, 500);
+  const TriangleMesh inner = testing::makeSphere(40.0, 7), outer = testing::makeSphere(41.0, 6);
   ASSERT_GT(inner.vertexCount(), static_cast<Eigen::Index>(kExactDistanceVertices));
+  ASSERT_LT(outer.vertexCount(), static_cast<Eigen::Index>(kExactDistanceVertices));
   const SurfaceDistance every = symmetricSurfaceDistance(inner, outer, std::numeric_limits<std::size_t>::max());
   EXPECT_FALSE(every.sampled());
   EXPECT_EQ(every.measured, static_cast<std::size_t>(inner.vertexCount() + outer.vertexCount()));
   const SurfaceDistance sampled = symmetricSurfaceDistance(inner, outer);
   EXPECT_TRUE(sampled.sampled());
   EXPECT_EQ(sampled.vertices, every.measured);
-  EXPECT_EQ(sampled.measured, static_cast<std::size_t>((inner.vertexCount() + 1) / 2 + (outer.vertexCount() + 1) / 2));
+  EXPECT_EQ(sampled.measured, static_cast<std::size_t>((inner.vertexCount() + 1) / 2 + outer.vertexCount()));
   EXPECT_NEAR(every.mean, 1.0, 0.01);  // the spheres' gap, less their faceting
   EXPECT_NEAR(sampled.mean, every.mean, 0.01);
   EXPECT_NEAR(sampled.rms, every.rms, 0.01);

@@ -129,6 +129,28 @@ vtkPolyData* checkedOutput(const ScopedOutputCapture& capture, vtkPolyData* data
   return data;
 }
 
+/// The triangles of @p data's polygons (other cells skipped), each corner's point id as
+/// @p vertex maps it; with @p drop_degenerate, a triangle whose corners then coincide is
+/// dropped (a weld's), else kept for the defect counts to report.
+template <typename VertexOf>
+Eigen::Matrix3Xi triangles(vtkPolyData* data, VertexOf vertex, bool drop_degenerate) {
+  vtkCellArray* polys = data->GetPolys();
+  Eigen::Matrix3Xi faces(3, polys->GetNumberOfCells());
+  Eigen::Index f = 0;
+  const auto iterator = vtk::TakeSmartPointer(polys->NewIterator());
+  for (iterator->GoToFirstCell(); !iterator->IsDoneWithTraversal(); iterator->GoToNextCell()) {
+    vtkIdType size = 0;
+    const vtkIdType* ids = nullptr;
+    iterator->GetCurrentCell(size, ids);
+    if (size != 3) continue;
+    const Eigen::Vector3i face(vertex(ids[0]), vertex(ids[1]), vertex(ids[2]));
+    if (drop_degenerate && (face(0) == face(1) || face(0) == face(2) || face(1) == face(2))) continue;
+    faces.col(f++) = face;
+  }
+  faces.conservativeResize(3, f);
+  return faces;
+}
+
 /// The triangles of @p data as a TriangleMesh in mm.
 TriangleMesh fromPolyData(vtkPolyData* data, const std::string& origin, LengthUnit unit) {
   TriangleMesh mesh;
@@ -141,18 +163,7 @@ TriangleMesh fromPolyData(vtkPolyData* data, const std::string& origin, LengthUn
     data->GetPoint(i, p);
     mesh.vertices.col(i) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
   }
-  vtkCellArray* polys = data->GetPolys();
-  mesh.faces.resize(3, polys->GetNumberOfCells());
-  Eigen::Index f = 0;
-  const auto iterator = vtk::TakeSmartPointer(polys->NewIterator());
-  for (iterator->GoToFirstCell(); !iterator->IsDoneWithTraversal(); iterator->GoToNextCell()) {
-    vtkIdType size = 0;
-    const vtkIdType* ids = nullptr;
-    iterator->GetCurrentCell(size, ids);
-    if (size != 3) continue;
-    mesh.faces.col(f++) = Eigen::Vector3i(static_cast<int>(ids[0]), static_cast<int>(ids[1]), static_cast<int>(ids[2]));
-  }
-  mesh.faces.conservativeResize(3, f);
+  mesh.faces = triangles(data, [](vtkIdType id) { return static_cast<int>(id); }, false);
   return mesh;
 }
 
@@ -185,6 +196,49 @@ TriangleMesh readVtp(const std::filesystem::path& path, std::optional<LengthUnit
 
 namespace {
 
+/// Corners welded where they coincide exactly: each corner's vertex, and each vertex's
+/// first corner, vertices numbered in the order of first appearance.
+struct Weld {
+  std::vector<std::uint32_t> vertex_of_corner;
+  std::vector<std::uint32_t> first_corner;
+};
+
+/// Welds the @p corners points of @p coordinates (x, y, z floats each).
+Weld weldCorners(const float* coordinates, std::size_t corners) {
+  // Open addressing over the distinct points, keyed by their coordinates (0 and -0 alike,
+  // as float comparison has them): each slot holds a welded vertex's index.
+  constexpr std::uint32_t kEmpty = std::numeric_limits<std::uint32_t>::max();
+  std::size_t slots = 16;
+  while (slots < 2 * corners) slots *= 2;
+  std::vector<std::uint32_t> table(slots, kEmpty);
+  Weld weld;
+  weld.vertex_of_corner.resize(corners);
+  const auto bits = [](float value) {
+    const float canonical = value == 0.0f ? 0.0f : value;
+    std::uint32_t b = 0;
+    std::memcpy(&b, &canonical, sizeof b);
+    return std::uint64_t{b};
+  };
+  for (std::size_t c = 0; c < corners; ++c) {
+    const float* p = &coordinates[3 * c];
+    std::uint64_t hash = (bits(p[0]) * 0x9E3779B97F4A7C15ULL) ^ (bits(p[1]) * 0xC2B2AE3D27D4EB4FULL) ^
+                         (bits(p[2]) * 0x165667B19E3779F9ULL);
+    hash ^= hash >> 29;
+    std::size_t slot = static_cast<std::size_t>(hash) & (slots - 1);
+    for (;; slot = (slot + 1) & (slots - 1)) {
+      if (table[slot] == kEmpty) {
+        table[slot] = static_cast<std::uint32_t>(weld.first_corner.size());
+        weld.first_corner.push_back(static_cast<std::uint32_t>(c));
+        break;
+      }
+      const float* q = &coordinates[3 * weld.first_corner[table[slot]]];
+      if (q[0] == p[0] && q[1] == p[1] && q[2] == p[2]) break;
+    }
+    weld.vertex_of_corner[c] = table[slot];
+  }
+  return weld;
+}
+
 /// The triangles of an STL as VTK reads it without merging (three points a facet), as a
 /// TriangleMesh in mm whose coincident corners are welded: exactly what vtkSTLReader's own
 /// merging gives (vertices in the order of first appearance, facets whose corners then
@@ -208,62 +262,18 @@ TriangleMesh weldedTriangles(vtkPolyData* data, const std::string& origin, Lengt
     }
     coordinates = copied.data();
   }
-  // Open addressing over the distinct points, keyed by their coordinates (0 and -0 alike,
-  // as float comparison has them): each slot holds a welded vertex's index.
-  constexpr std::uint32_t kEmpty = std::numeric_limits<std::uint32_t>::max();
-  std::size_t slots = 16;
-  while (slots < 2 * static_cast<std::size_t>(corners)) slots *= 2;
-  std::vector<std::uint32_t> table(slots, kEmpty);
-  std::vector<std::uint32_t> vertex_of_corner(static_cast<std::size_t>(corners));
-  std::vector<std::uint32_t> first_corner;  // of each welded vertex
-  const auto bits = [](float value) {
-    const float canonical = value == 0.0f ? 0.0f : value;
-    std::uint32_t b = 0;
-    std::memcpy(&b, &canonical, sizeof b);
-    return std::uint64_t{b};
-  };
-  for (std::size_t c = 0; c < static_cast<std::size_t>(corners); ++c) {
-    const float* p = &coordinates[3 * c];
-    std::uint64_t hash = (bits(p[0]) * 0x9E3779B97F4A7C15ULL) ^ (bits(p[1]) * 0xC2B2AE3D27D4EB4FULL) ^
-                         (bits(p[2]) * 0x165667B19E3779F9ULL);
-    hash ^= hash >> 29;
-    std::size_t slot = static_cast<std::size_t>(hash) & (slots - 1);
-    for (;; slot = (slot + 1) & (slots - 1)) {
-      if (table[slot] == kEmpty) {
-        table[slot] = static_cast<std::uint32_t>(first_corner.size());
-        first_corner.push_back(static_cast<std::uint32_t>(c));
-        break;
-      }
-      const float* q = &coordinates[3 * first_corner[table[slot]]];
-      if (q[0] == p[0] && q[1] == p[1] && q[2] == p[2]) break;
-    }
-    vertex_of_corner[c] = table[slot];
-  }
+  const Weld weld = weldCorners(coordinates, static_cast<std::size_t>(corners));
   TriangleMesh mesh;
   mesh.origin = origin;
   mesh.file_unit = unit;
   const double to_mm = millimetresPer(unit);
-  mesh.vertices.resize(3, static_cast<Eigen::Index>(first_corner.size()));
-  for (std::size_t v = 0; v < first_corner.size(); ++v) {
-    const float* p = &coordinates[3 * first_corner[v]];
+  mesh.vertices.resize(3, static_cast<Eigen::Index>(weld.first_corner.size()));
+  for (std::size_t v = 0; v < weld.first_corner.size(); ++v) {
+    const float* p = &coordinates[3 * weld.first_corner[v]];
     mesh.vertices.col(static_cast<Eigen::Index>(v)) = to_mm * Eigen::Vector3d(p[0], p[1], p[2]);
   }
-  vtkCellArray* polys = data->GetPolys();
-  mesh.faces.resize(3, polys->GetNumberOfCells());
-  Eigen::Index f = 0;
-  const auto iterator = vtk::TakeSmartPointer(polys->NewIterator());
-  for (iterator->GoToFirstCell(); !iterator->IsDoneWithTraversal(); iterator->GoToNextCell()) {
-    vtkIdType size = 0;
-    const vtkIdType* ids = nullptr;
-    iterator->GetCurrentCell(size, ids);
-    if (size != 3) continue;
-    const Eigen::Vector3i face(static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[0])]),
-                               static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[1])]),
-                               static_cast<int>(vertex_of_corner[static_cast<std::size_t>(ids[2])]));
-    if (face(0) == face(1) || face(0) == face(2) || face(1) == face(2)) continue;  // zero area once welded
-    mesh.faces.col(f++) = face;
-  }
-  mesh.faces.conservativeResize(3, f);
+  mesh.faces = triangles(
+      data, [&](vtkIdType id) { return static_cast<int>(weld.vertex_of_corner[static_cast<std::size_t>(id)]); }, true);
   return mesh;
 }
 
