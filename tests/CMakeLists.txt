@@ -21,7 +21,7 @@ osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_
 osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
 osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::meshio osteoscale::crossval)
 osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
-osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report)
+osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report GTest::gmock)
 osteoscale_test(models_tests SOURCES models_test.cpp LIBS osteoscale::models)
 osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt GTest::gmock)
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)

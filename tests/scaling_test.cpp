@@ -3,7 +3,11 @@
 #include "osteoscale/scaling.h"
 #include "test_support.h"
 
+#include <gmock/gmock.h>
 #include <gtest/gtest.h>
+
+#include <algorithm>
+#include <map>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -241,13 +245,57 @@ TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
   EXPECT_EQ(scaled.muscles[2].subject_name, "tib_post_l");
   // soleus_r: the tibia mirrors, calcn_r is unmapped: all mapped bones mirror, so it is relabelled.
   EXPECT_EQ(scaled.muscles[1].subject_name, "soleus_l");
-  // Its unmapped calcaneus point follows the muscle's side; its frame says whose coordinates it has.
+  // Its unmapped calcaneus point is on the left calcaneus, but the atlas has no soleus_l
+  // to give its coordinates there, and calcn_r's would be the other side's: left out.
   EXPECT_EQ(scaled.muscles[1].points[1].subject_body, "calcn_l");
-  EXPECT_EQ(scaled.muscles[1].points[1].frame(), "atlas calcn_r");
+  EXPECT_EQ(scaled.muscles[1].points[1].frame(), "omitted");
+  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr(
+                                   "1 unmapped point(s) of mirrored muscles are left out: the atlas has no counterpart")));
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
   EXPECT_NE(csv.find(",femur_l,subject,"), std::string::npos) << csv;
   EXPECT_NE(csv.find("\nvas_lat_l,"), std::string::npos) << csv;
-  EXPECT_NE(csv.find(",calcn_l,atlas calcn_r"), std::string::npos) << csv;
+  EXPECT_EQ(csv.find("atlas calcn_r"), std::string::npos) << csv;
+}
+
+// An atlas of both sides whose left and right differ (as a real cadaver's do): a right
+// muscle mirrored onto the left takes its unmapped points from the atlas's own left
+// muscle, never the right's coordinates, and the left muscle is not listed a second time.
+TEST(ScaleAtlas, AMirroredMusclesUnmappedPointsAreItsOwnSidesAndNoMuscleIsListedTwice) {
+  const AtlasTable table = parseAtlasCsv(
+      "# unit: mm\n"
+      "muscle,body,origin_x,origin_y,origin_z,insertion_x,insertion_y,insertion_z,insertion_body,n_path_points\n"
+      "semimem_r,pelvis,-119.2,-97.5,71.5,-27.0,-47.7,-19.6,tibia_r,3\n"
+      "semimem_l,pelvis,-117.0,-96.0,-69.0,-26.0,-47.0,18.0,tibia_l,3\n"
+      "gasmed_r,femur_r,-19.0,-392.9,-23.5,0.0,31.0,-5.3,calcn_r,3\n"
+      "gasmed_l,femur_l,-18.0,-390.0,22.0,1.0,30.0,6.0,calcn_l,3\n",
+      "both_sides.csv");
+  SimilarityTransform mirror;
+  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
+  ScalingOptions options;
+  options.keep_unmapped = true;
+  options.only_fitted = false;
+  const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", mappingOf(mirror)}, {"femur_r", mappingOf(mirror)}}, options);
+  std::map<std::string, int> listed;
+  for (const ScaledMuscle& m : scaled.muscles) ++listed[m.subject_name];
+  EXPECT_EQ(listed, (std::map<std::string, int>{{"gasmed_l", 1}, {"semimem_l", 1}}));
+  const auto muscle = [&](const std::string& name) {
+    return *std::find_if(scaled.muscles.begin(), scaled.muscles.end(),
+                         [&](const ScaledMuscle& m) { return m.subject_name == name; });
+  };
+  // semimem_l, mapped from semimem_r: the pelvis origin is the atlas's left one (z = -69).
+  const ScaledPoint& semimem_origin = muscle("semimem_l").points.front();
+  EXPECT_EQ(muscle("semimem_l").specimen_name, "semimem_r");
+  EXPECT_FALSE(semimem_origin.mapped);
+  EXPECT_EQ(semimem_origin.subject_body, "pelvis");
+  EXPECT_EQ(semimem_origin.subject, Eigen::Vector3d(-117.0, -96.0, -69.0));
+  EXPECT_EQ(semimem_origin.frame(), "atlas pelvis");
+  // gasmed_l, mapped from gasmed_r: the insertion on the left calcaneus is the atlas's own.
+  const ScaledPoint& gasmed_insertion = muscle("gasmed_l").points.back();
+  EXPECT_EQ(gasmed_insertion.subject_body, "calcn_l");
+  EXPECT_EQ(gasmed_insertion.subject, Eigen::Vector3d(1.0, 30.0, 6.0));
+  EXPECT_EQ(gasmed_insertion.frame(), "atlas calcn_l");
+  const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
+  EXPECT_EQ(csv.find("71.5"), std::string::npos) << "a right coordinate on the left: " << csv;
 }
 
 TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {

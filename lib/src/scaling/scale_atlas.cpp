@@ -161,6 +161,11 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
   ScaledAtlas scaled;
   scaled.atlas = atlas;
   checkAtlasSpread(atlas, bones, scaled.warnings);
+  // The atlas's own muscles by name: a mirrored muscle's unmapped points take their own
+  // side's coordinates from its counterpart here.
+  std::map<std::string, const AtlasMuscle*> atlas_muscle;
+  for (const AtlasMuscle& muscle : input.muscles) atlas_muscle.emplace(muscle.name, &muscle);
+  std::size_t without_counterpart = 0;
   for (const AtlasMuscle& muscle : atlas.muscles) {
     ScaledMuscle out;
     out.specimen_name = muscle.name;
@@ -203,10 +208,27 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
     // mirrored and an unmirrored bone keeps its name and is reported.
     if (mirror_states.size() == 1 && *mirror_states.begin()) {
       out.subject_name = options.side_labels.swap(muscle.name);
-      // Its unmapped points follow, so that the row names one side throughout; their
-      // frame still says which atlas body the coordinates are in.
+      // Its unmapped points are on bones no fit carries over, so the other side's
+      // coordinates would be wrong there (a right origin on the pelvis is not the left's):
+      // each takes its own side's, the atlas counterpart's point of the same role, or is
+      // left out where the atlas has none.
+      const auto counterpart = atlas_muscle.find(out.subject_name);
       for (ScaledPoint& p : out.points) {
-        if (!p.mapped) p.subject_body = options.side_labels.swap(p.specimen_body);
+        if (p.mapped || p.omitted) continue;
+        const AtlasPoint* own = nullptr;
+        if (counterpart != atlas_muscle.end() && counterpart->second != &muscle) {
+          for (const AtlasPoint& q : counterpart->second->points) {
+            if (q.role == p.role && !q.omitted) own = &q;
+          }
+        }
+        if (own != nullptr) {
+          p.specimen = p.subject = own->position;
+          p.specimen_body = p.subject_body = own->body;
+        } else {
+          p.subject_body = options.side_labels.swap(p.specimen_body);
+          p.omitted = true;
+          ++without_counterpart;
+        }
       }
     } else {
       out.subject_name = muscle.name;
@@ -223,6 +245,26 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
     out.subject_length = same_bone && out.mapped ? (insertion.subject - origin.subject).norm() : nan;
     scaled.muscles.push_back(std::move(out));
   }
+  if (without_counterpart > 0) {
+    scaled.warnings.push_back(fmt::format(
+        "{} unmapped point(s) of mirrored muscles are left out: the atlas has no counterpart muscle to give their own "
+        "side's coordinates, and the other side's would be wrong",
+        without_counterpart));
+  }
+  // A muscle mapped onto the other side takes the place of the atlas's own muscle of that
+  // name when no fit maps that one, so that no muscle is listed twice.
+  std::set<std::string> mapped_names;
+  for (const ScaledMuscle& muscle : scaled.muscles) {
+    const bool any_mapped = std::any_of(muscle.points.begin(), muscle.points.end(), [](const ScaledPoint& p) { return p.mapped; });
+    if (any_mapped) mapped_names.insert(muscle.subject_name);
+  }
+  scaled.muscles.erase(std::remove_if(scaled.muscles.begin(), scaled.muscles.end(),
+                                      [&](const ScaledMuscle& m) {
+                                        return mapped_names.count(m.subject_name) != 0 &&
+                                               std::none_of(m.points.begin(), m.points.end(),
+                                                            [](const ScaledPoint& p) { return p.mapped; });
+                                      }),
+                       scaled.muscles.end());
   std::map<std::string, int> uses;
   for (const ScaledMuscle& muscle : scaled.muscles) ++uses[muscle.subject_name];
   for (const auto& [name, count] : uses) {
