@@ -184,7 +184,7 @@ PYBIND11_MODULE(_osteoscale, m) {
           py::gil_scoped_release release;
           outcome = fitLandmarkPairs(matchLandmarks(source, target), request);
         }
-        return py::make_tuple(formatFitOutcomeJson(outcome), outcome.text, outcome.warnings);
+        return py::make_tuple(formatFitOutcomeJson(outcome), outcome.text, fitOutcomeWarnings(outcome));
       },
       py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
       py::arg("model"), py::arg("fle"), py::arg("source_mesh"), py::arg("target_mesh"), py::arg("trim"),

@@ -7,6 +7,7 @@ import json
 import os
 import resource
 import subprocess
+import warnings
 
 import numpy as np
 import pytest
@@ -133,6 +134,26 @@ def test_arrays_give_the_same_fit_as_files_and_are_taken_without_copies():
     assert osteoscale._points(points.tolist(), "x").dtype == np.float64
     ints = np.arange(30).reshape(10, 3)
     assert osteoscale._points(ints, "x").dtype == np.float64
+
+
+def test_a_fits_warnings_are_in_fit_warnings_and_issued_as_osteoscale_warnings():
+    a = osteoscale.read_landmarks(RIGHT)
+    # The subject's landmarks written in micrometres, read as mm: a scale of 1000.
+    with pytest.warns(osteoscale.Warning) as issued:
+        mixed_up = osteoscale.fit(a.points, 1000.0 * a.points, names=a.names)
+    assert mixed_up.scale == pytest.approx(1000.0)
+    assert mixed_up.warnings, "the fit's own warnings reach Fit.warnings"
+    assert any("unit" in w for w in mixed_up.warnings), mixed_up.warnings
+    assert [str(w.message) for w in issued if w.category is osteoscale.Warning] == mixed_up.warnings
+    assert all(w in mixed_up.summary for w in mixed_up.warnings)  # the text gives them too
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", osteoscale.Warning)
+        with pytest.raises(osteoscale.Warning):
+            osteoscale.fit(a.points, 1000.0 * a.points, names=a.names)
+    # A plain fit warns of nothing.
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", osteoscale.Warning)
+        assert osteoscale.fit(a, osteoscale.read_landmarks(LEFT), reflection="allow").warnings == []
 
 
 def test_weights_of_zero_leave_a_landmark_out():

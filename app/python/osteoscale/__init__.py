@@ -7,6 +7,9 @@ shape (n, 3); lengths are in mm, as in the command line. The work is the C++ lib
 these functions check their arguments, call it, and turn its JSON into arrays.
 
 Every error is an :class:`Error` (a ``ValueError``) with the command line's message.
+Every warning of a fit is in its ``warnings`` and is also issued through Python's
+``warnings`` module as an :class:`osteoscale.Warning`, so that it can be filtered or made
+an error (``warnings.simplefilter("error", osteoscale.Warning)``).
 """
 
 from __future__ import annotations
@@ -15,6 +18,7 @@ import csv
 import json
 import os
 import tempfile
+import warnings as _warnings
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -24,6 +28,7 @@ from ._osteoscale import Error, __version__
 
 __all__ = [
     "Error",
+    "Warning",
     "Fit",
     "Landmarks",
     "LeaveOneOut",
@@ -167,6 +172,11 @@ def read_mesh(path: PathLike, units: Optional[str] = None) -> Mesh:
     return Mesh(_native.read_mesh(_path(path, "read_mesh"), units))
 
 
+class Warning(UserWarning):  # noqa: A001 - osteoscale.Warning, as numpy has its own
+    """A warning of osteoscale's: input that is legal but suspicious (a scale of 900, a
+    handedness the landmarks barely decide, a dirty mesh), with its likely cause and fix."""
+
+
 class Fit:
     """A fit: the similarity ``scale``, ``rotation`` (3 x 3), ``translation``,
     ``determinant``, ``rms``, per-landmark ``residuals`` ((n, 3), in ``names`` order) and
@@ -286,6 +296,8 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
     text, summary, warnings = _native.fit(source_set, target_set, rigid, reflection, mirror_plane, model, fle,
                                           meshes[0]._mesh if meshes[0] else None,
                                           meshes[1]._mesh if meshes[1] else None, trim, landmark_weight)
+    for warning in warnings:
+        _warnings.warn(warning, Warning, stacklevel=2)
     return Fit(text, summary, warnings)
 
 

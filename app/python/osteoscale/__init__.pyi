@@ -14,6 +14,9 @@ __version__: str
 class Error(ValueError):
     """Every error of osteoscale, with the command line's message."""
 
+class Warning(UserWarning):
+    """A warning of osteoscale's, with its likely cause and fix."""
+
 class Landmarks:
     def __init__(self, points: ArrayLike, names: Optional[Sequence[str]] = ..., weights: Optional[ArrayLike] = ...,
                  origin: str = ...) -> None: ...

@@ -48,4 +48,8 @@ FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& reques
 /// What `fit --json` writes: the outcome's json with the fit's landmarks, formatted.
 std::string formatFitOutcomeJson(const FitOutcome& outcome);
 
+/// Every warning of the outcome: the fit's own (which its text also gives), then the
+/// refinement's.
+std::vector<std::string> fitOutcomeWarnings(const FitOutcome& outcome);
+
 }  // namespace osteoscale

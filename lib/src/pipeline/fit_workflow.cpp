@@ -66,6 +66,12 @@ FitOutcome fitLandmarkPairs(const LandmarkPairs& pairs, const FitRequest& reques
   return out;
 }
 
+std::vector<std::string> fitOutcomeWarnings(const FitOutcome& outcome) {
+  std::vector<std::string> all = outcome.fit.warnings;
+  all.insert(all.end(), outcome.warnings.begin(), outcome.warnings.end());
+  return all;
+}
+
 std::string formatFitOutcomeJson(const FitOutcome& outcome) {
   LandmarkSurfaceFields surface;
   if (outcome.refinement) surface = {&outcome.refinement->discrepancy, &outcome.refinement->inconsistent};
