@@ -1,3 +1,4 @@
+#include "osteoscale/both_at_once.h"
 #include "osteoscale/error.h"
 #include "osteoscale/landmarks.h"
 
@@ -5,11 +6,8 @@
 #include <fmt/ranges.h>
 
 #include <algorithm>
-#include <exception>
 #include <functional>
-#include <future>
 #include <limits>
-#include <optional>
 #include <string_view>
 #include <utility>
 #include <vector>
@@ -128,19 +126,10 @@ LandmarkPairs matchLandmarks(const LandmarkSet& source, const LandmarkSet& targe
 }
 
 LandmarkPairs readLandmarkPairs(const LandmarkFile& source, const LandmarkFile& target) {
-  std::future<LandmarkSet> source_set = std::async(std::launch::async, [&source] {
-    return readLandmarks(source.path, source.format, source.declared_unit);
-  });
-  std::optional<LandmarkSet> target_set;
-  std::exception_ptr target_error;
-  try {
-    target_set = readLandmarks(target.path, target.format, target.declared_unit);
-  } catch (...) {
-    target_error = std::current_exception();
-  }
-  const LandmarkSet source_landmarks = source_set.get();  // its error first
-  if (target_error) std::rethrow_exception(target_error);
-  return matchLandmarks(source_landmarks, *target_set);
+  const auto [source_set, target_set] =
+      bothAtOnce([&] { return readLandmarks(source.path, source.format, source.declared_unit); },
+                 [&] { return readLandmarks(target.path, target.format, target.declared_unit); });
+  return matchLandmarks(source_set, target_set);
 }
 
 }  // namespace osteoscale

@@ -2,6 +2,7 @@
 #include "osteoscale/text_fields.h"
 
 #include "osteoscale/atomic_file.h"
+#include "osteoscale/both_at_once.h"
 #include "osteoscale/error.h"
 
 #include "mesh_formats.h"
@@ -11,9 +12,7 @@
 #include <algorithm>
 #include <cctype>
 #include <cstdint>
-#include <exception>
 #include <fstream>
-#include <future>
 #include <optional>
 
 namespace osteoscale {
@@ -116,18 +115,7 @@ std::pair<TriangleMesh, TriangleMesh> readMeshPair(const std::filesystem::path& 
                                                    std::optional<LengthUnit> first_unit,
                                                    const std::filesystem::path& second,
                                                    std::optional<LengthUnit> second_unit) {
-  std::future<TriangleMesh> first_mesh =
-      std::async(std::launch::async, [&] { return readMesh(first, first_unit); });
-  std::optional<TriangleMesh> second_mesh;
-  std::exception_ptr second_error;
-  try {
-    second_mesh = readMesh(second, second_unit);
-  } catch (...) {
-    second_error = std::current_exception();
-  }
-  TriangleMesh first_read = first_mesh.get();  // its error first
-  if (second_error) std::rethrow_exception(second_error);
-  return {std::move(first_read), std::move(*second_mesh)};
+  return bothAtOnce([&] { return readMesh(first, first_unit); }, [&] { return readMesh(second, second_unit); });
 }
 
 void writeMesh(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
