@@ -278,7 +278,7 @@ TEST(ScaleAtlas, AMirroredMusclesUnmappedPointsAreItsOwnSidesAndNoMuscleIsListed
   std::map<std::string, int> listed;
   for (const ScaledMuscle& m : scaled.muscles) ++listed[m.subject_name];
   EXPECT_EQ(listed, (std::map<std::string, int>{{"gasmed_l", 1}, {"semimem_l", 1}}));
-  const auto muscle = [&](const std::string& name) {
+  const auto muscle = [&](const std::string& name) -> const ScaledMuscle& {
     return *std::find_if(scaled.muscles.begin(), scaled.muscles.end(),
                          [&](const ScaledMuscle& m) { return m.subject_name == name; });
   };
