@@ -1,7 +1,7 @@
 #include "commands.h"
 
-#include "osteoscale/batch.h"
-#include "osteoscale/error.h"
+#include "osteoscale/cohort/batch.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

@@ -1,12 +1,12 @@
 #include "commands.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/crossval.h"
-#include "osteoscale/error.h"
-#include "osteoscale/models.h"
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/report.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/report/report.h"
 
 #include <iostream>
 #include <memory>

@@ -1,14 +1,14 @@
 #include "commands.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/fit_workflow.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/models.h"
-#include "osteoscale/registration.h"
-#include "osteoscale/report.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/pipeline/fit_workflow.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/registration/registration.h"
+#include "osteoscale/report/report.h"
 
 #include <iostream>
 #include <memory>

@@ -4,7 +4,7 @@
 
 #include <fmt/format.h>
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 namespace osteoscale::cli {
 

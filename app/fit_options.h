@@ -2,9 +2,9 @@
 // Command-line options shared by the subcommands: the fit mode, reflection handling,
 // units and formats. Parsing only; the meaning lives in the library.
 
-#include "osteoscale/fit.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/units.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/core/units.h"
 
 #include <CLI/CLI.hpp>
 

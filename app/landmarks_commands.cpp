@@ -1,11 +1,11 @@
 #include "commands.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/landmark_rules.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/report.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/meshio/landmark_rules.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/report/report.h"
 
 #include <fmt/format.h>
 

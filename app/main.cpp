@@ -3,9 +3,9 @@
 
 #include "commands.h"
 
-#include "osteoscale/version.h"
-#include "osteoscale/error.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <CLI/CLI.hpp>
 

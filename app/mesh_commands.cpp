@@ -1,9 +1,9 @@
 #include "commands.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/report.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/report/report.h"
 
 #include <fmt/format.h>
 

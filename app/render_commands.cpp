@@ -1,11 +1,11 @@
 #include "commands.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/landmark_rules.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/pipeline.h"
-#include "osteoscale/study.h"
-#include "osteoscale/summary_scenes.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/meshio/landmark_rules.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/pipeline/pipeline.h"
+#include "osteoscale/pipeline/study.h"
+#include "osteoscale/render/summary_scenes.h"
 
 #include <fmt/format.h>
 

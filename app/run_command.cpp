@@ -1,7 +1,7 @@
 #include "commands.h"
 
-#include "osteoscale/pipeline.h"
-#include "osteoscale/study.h"
+#include "osteoscale/pipeline/pipeline.h"
+#include "osteoscale/pipeline/study.h"
 
 #include <fmt/format.h>
 

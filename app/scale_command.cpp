@@ -1,11 +1,11 @@
 #include "commands.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/opensim.h"
-#include "osteoscale/report.h"
-#include "osteoscale/scaling.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/opensim/opensim.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/scaling/scaling.h"
 
 #include <fmt/format.h>
 

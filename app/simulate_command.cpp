@@ -1,11 +1,11 @@
 #include "commands.h"
 
-#include "osteoscale/batch.h"
+#include "osteoscale/cohort/batch.h"
 #include "fit_options.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/render.h"
-#include "osteoscale/simulation.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/render/render.h"
+#include "osteoscale/simulation/simulation.h"
 
 #include <fmt/format.h>
 

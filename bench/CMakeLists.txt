@@ -4,7 +4,7 @@
 find_package(benchmark REQUIRED)
 find_package(VTK 9.1 REQUIRED COMPONENTS CommonCore CommonTransforms IOGeometry FiltersGeneral FiltersModeling)
 add_executable(osteoscale_bench fit_bench.cpp scale_bench.cpp models_bench.cpp batch_bench.cpp command_bench.cpp)
-target_link_libraries(osteoscale_bench PRIVATE osteoscale::pipeline osteoscale::crossval osteoscale::models osteoscale::fit osteoscale::meshio osteoscale::registration fmt::fmt
+target_link_libraries(osteoscale_bench PRIVATE osteoscale::cohort osteoscale::pipeline osteoscale::crossval osteoscale::models osteoscale::fit osteoscale::meshio osteoscale::registration fmt::fmt
                       benchmark::benchmark
                       VTK::CommonCore VTK::CommonTransforms VTK::IOGeometry VTK::FiltersGeneral VTK::FiltersModeling Eigen3::Eigen
                       nlohmann_json::nlohmann_json)

@@ -2,7 +2,7 @@
 // two-bone cohort of `simulate cohort`, run by runBatch() with one and two jobs. The
 // counter subjects_per_s is the figure; each iteration recomputes every subject (force).
 
-#include "osteoscale/batch.h"
+#include "osteoscale/cohort/batch.h"
 
 #include <benchmark/benchmark.h>
 

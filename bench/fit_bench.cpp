@@ -3,8 +3,8 @@
 //   BM_LooFast/<n> vs BM_LooNaive/<n>;
 //   BM_Transform vs BM_Memcpy (the same bytes).
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/fit.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/fit/fit.h"
 
 #include <Eigen/Geometry>
 #include <benchmark/benchmark.h>

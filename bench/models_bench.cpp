@@ -4,7 +4,7 @@
 // model to run side by side; vtkThinPlateSplineTransform interpolates only, so it is the
 // peer of the application (BM_VtkTpsApply, same centres, same points).
 
-#include "osteoscale/models.h"
+#include "osteoscale/models/models.h"
 
 #include <Eigen/Geometry>
 #include <benchmark/benchmark.h>

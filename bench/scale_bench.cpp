@@ -2,11 +2,11 @@
 // million rows matched by name and fitted, and a thousand landmarks measured against a
 // mesh of four million triangles. One iteration each is seconds, so they run once.
 
-#include "osteoscale/fit.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/mesh.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/registration.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/registration/registration.h"
 
 #include "bench_data.h"
 

@@ -3,12 +3,12 @@
 // answer to bad input; anything else escaping (another exception, a crash, a sanitizer
 // report) is a bug.
 
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/opensim.h"
-#include "osteoscale/report.h"
-#include "osteoscale/scaling.h"
-#include "osteoscale/study.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/opensim/opensim.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/scaling/scaling.h"
+#include "osteoscale/pipeline/study.h"
 
 #include <cstddef>
 #include <cstdint>

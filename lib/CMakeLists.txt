@@ -1,10 +1,12 @@
-# One library per concern; dependencies point one way (the README shows the same map):
-#   core <- landmarks <- fit <- crossval <- models (affine, TPS, auto) <- scaling <- opensim (pugixml)
-#                            <- simulation
-#                            <- meshio (assimp; VTK's XML reader for .vtp) <- registration (nanoflann: ICP)
-#                                                                          <- render (VTK, OSMesa, libpng;
-#                                                                              also crossval, scaling)
-#   report (crossval, scaling); pipeline (everything: study files and `run`)
+# One library per concern, its public headers in include/osteoscale/<module>/;
+# dependencies point one way (docs/architecture.md draws the same map):
+#   core <- landmarks <- fit (the similarity fit, helical angles, predicted TRE)
+#     fit <- crossval <- models (affine, TPS, auto) <- scaling <- opensim (pugixml)
+#     fit <- simulation
+#     fit <- meshio (assimp; VTK's readers) <- registration (nanoflann: ICP)
+#     meshio, crossval, scaling <- render (VTK, OSMesa, libpng)
+#     crossval, scaling, render <- report (every JSON, CSV, Markdown and HTML)
+#     everything <- pipeline (study files and `run`) <- cohort (batch, summary, simulation)
 # The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
 # to solve its folds. Every target has a namespaced alias, osteoscale::<module>, the same
 # name it has after find_package(osteoscale).
@@ -73,13 +75,14 @@ osteoscale_module(landmarks
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
+          src/fit/error_prediction.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
 
 # Leave-one-out solves each fold from downdated moments with the fit's private solver
-# (src/fit/moment_solver.h), and owns the error prediction.
+# (src/fit/moment_solver.h).
 osteoscale_module(crossval
-  SOURCES src/crossval/leave_one_out.cpp src/crossval/error_prediction.cpp
+  SOURCES src/crossval/leave_one_out.cpp
   PUBLIC_DEPS osteoscale::fit
   PRIVATE_DEPS fmt::fmt)
 target_include_directories(osteoscale_crossval PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
@@ -134,8 +137,9 @@ add_custom_command(OUTPUT ${viewer_source}
 
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
-          src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp ${viewer_source}
-  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling nlohmann_json::nlohmann_json
+          src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
+          ${viewer_source}
+  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::render osteoscale::meshio nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(meshio
@@ -167,10 +171,16 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 # The study pipeline: the one module that depends on every other.
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
-          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp src/pipeline/viewer_scene.cpp
-          src/pipeline/batch.cpp src/pipeline/cohort_summary.cpp src/pipeline/cohort_simulation.cpp
+          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)
+
+# Cohorts: `batch` runs a study template over a manifest, one `run` per subject; the
+# cohort summary; and `simulate cohort`, a cohort with a known truth (docs/batch.md).
+osteoscale_module(cohort
+  SOURCES src/cohort/batch.cpp src/cohort/cohort_summary.cpp src/cohort/cohort_simulation.cpp
+  PUBLIC_DEPS osteoscale::pipeline nlohmann_json::nlohmann_json
+  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus Threads::Threads)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)

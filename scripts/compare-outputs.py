@@ -36,6 +36,7 @@ def normalised(path, root):
     # The version string, "osteoscale 0.3.0 (g1234abc-dirty)" or the like, and a date
     # beside it in report footers, differ from build to build and day to day.
     data = re.sub(rb"osteoscale \d+\.\d+\.\d+[^\"<\n,]*", b"osteoscale <version>", data)
+    data = re.sub(rb'"version": "[^"]*"', b'"version": "<version>"', data)
     data = re.sub(rb"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\d(\.\d+)?Z?", b"<time>", data)
     return data
 

@@ -1,6 +1,6 @@
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/units.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/units.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>

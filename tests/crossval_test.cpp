@@ -1,7 +1,7 @@
-#include "osteoscale/crossval.h"
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/error_prediction.h"
-#include "osteoscale/report.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/fit/error_prediction.h"
+#include "osteoscale/report/report.h"
 #include "test_support.h"
 
 #include <fmt/format.h>

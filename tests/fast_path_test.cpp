@@ -1,7 +1,7 @@
 // The fast path of the fit against its reference: the quaternion solver against the SVD
 // of eq. (20), through the fit module's private seam.
 
-#include "osteoscale/fit.h"
+#include "osteoscale/fit/fit.h"
 #include "test_support.h"
 
 #include "moment_solver.h"

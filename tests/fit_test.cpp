@@ -1,5 +1,5 @@
-#include "osteoscale/fit.h"
-#include "osteoscale/helical.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/fit/helical.h"
 #include "test_support.h"
 
 #include "moment_solver.h"

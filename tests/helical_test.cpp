@@ -1,5 +1,5 @@
-#include "osteoscale/helical.h"
-#include "osteoscale/error.h"
+#include "osteoscale/fit/helical.h"
+#include "osteoscale/core/error.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>

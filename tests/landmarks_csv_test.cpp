@@ -1,5 +1,5 @@
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>

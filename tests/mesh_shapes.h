@@ -1,7 +1,7 @@
 #pragma once
 // Meshes made in the tests, with known volumes and distances.
 
-#include "osteoscale/mesh.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include <algorithm>
 #include <cmath>

@@ -1,5 +1,5 @@
-#include "osteoscale/mesh.h"
-#include "osteoscale/mesh_io.h"
+#include "osteoscale/meshio/mesh.h"
+#include "osteoscale/meshio/mesh_io.h"
 #include "mesh_formats.h"
 #include "mesh_shapes.h"
 #include "test_support.h"

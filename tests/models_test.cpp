@@ -1,4 +1,5 @@
-#include "osteoscale/models.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/fit/error_prediction.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>

@@ -1,5 +1,5 @@
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/opensim.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/opensim/opensim.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>

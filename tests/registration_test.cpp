@@ -1,5 +1,5 @@
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/registration.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/registration/registration.h"
 #include "mesh_shapes.h"
 #include "test_support.h"
 

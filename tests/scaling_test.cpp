@@ -1,6 +1,6 @@
-#include "osteoscale/models.h"
-#include "osteoscale/report.h"
-#include "osteoscale/scaling.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/scaling/scaling.h"
 #include "test_support.h"
 
 #include <gmock/gmock.h>

@@ -1,5 +1,5 @@
-#include "osteoscale/error.h"
-#include "osteoscale/simulation.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/simulation/simulation.h"
 #include "test_support.h"
 
 #include <Eigen/Eigenvalues>

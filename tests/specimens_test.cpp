@@ -1,10 +1,10 @@
 // The bundled specimens: their meshes are what the provenance says, their landmark
 // files are exactly what the rules derive, and the fits between them behave.
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/fit.h"
-#include "osteoscale/landmark_rules.h"
-#include "osteoscale/mesh_io.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/meshio/landmark_rules.h"
+#include "osteoscale/meshio/mesh_io.h"
 
 #include <gtest/gtest.h>
 

@@ -1,10 +1,10 @@
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/opensim.h"
-#include "osteoscale/pipeline.h"
-#include "osteoscale/report.h"
-#include "osteoscale/scaling.h"
-#include "osteoscale/study_report.h"
-#include "osteoscale/study.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/opensim/opensim.h"
+#include "osteoscale/pipeline/pipeline.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/scaling/scaling.h"
+#include "osteoscale/report/study_report.h"
+#include "osteoscale/pipeline/study.h"
 #include "test_support.h"
 
 #include <fmt/format.h>

@@ -2,7 +2,7 @@
 # PYTHONPATH=<build>/python; `cmake --install` puts it into site-packages.
 find_package(pybind11 2.6 CONFIG REQUIRED)
 pybind11_add_module(_osteoscale MODULE osteoscale_python.cpp)
-target_link_libraries(_osteoscale PRIVATE osteoscale::pipeline fmt::fmt)
+target_link_libraries(_osteoscale PRIVATE osteoscale::cohort fmt::fmt)
 target_compile_definitions(_osteoscale PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 set(OSTEOSCALE_PYTHON_PACKAGE ${CMAKE_BINARY_DIR}/python/osteoscale)
 set_target_properties(_osteoscale PROPERTIES LIBRARY_OUTPUT_DIRECTORY ${OSTEOSCALE_PYTHON_PACKAGE})

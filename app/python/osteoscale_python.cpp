@@ -2,22 +2,22 @@
 // numpy arrays. It converts and calls, as the command line does; the Python layer
 // (osteoscale/__init__.py) checks shapes and dtypes and turns the JSON into arrays.
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/error.h"
-#include "osteoscale/json_input.h"
-#include "osteoscale/fit_workflow.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/mesh.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/models.h"
-#include "osteoscale/opensim.h"
-#include "osteoscale/batch.h"
-#include "osteoscale/pipeline.h"
-#include "osteoscale/report.h"
-#include "osteoscale/scaling.h"
-#include "osteoscale/study.h"
-#include "osteoscale/version.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/json_input.h"
+#include "osteoscale/pipeline/fit_workflow.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/opensim/opensim.h"
+#include "osteoscale/cohort/batch.h"
+#include "osteoscale/pipeline/pipeline.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/scaling/scaling.h"
+#include "osteoscale/pipeline/study.h"
+#include "osteoscale/core/version.h"
 
 #include <fmt/format.h>
 #include <pybind11/numpy.h>

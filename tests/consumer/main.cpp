@@ -1,5 +1,5 @@
 // Fits points scaled by 3 through the installed fit library and checks the answer.
-#include <osteoscale/fit.h>
+#include <osteoscale/fit/fit.h>
 
 #include <cmath>
 #include <iostream>

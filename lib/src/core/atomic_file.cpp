@@ -1,6 +1,6 @@
-#include "osteoscale/atomic_file.h"
+#include "osteoscale/core/atomic_file.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

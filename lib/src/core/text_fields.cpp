@@ -1,9 +1,9 @@
 // Field-level helpers shared by the line-oriented text formats (CSV, .fcsv, atlases):
 // RFC 4180 record splitting, trimming, and strict, locale-independent numbers.
 
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/text_fields.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

@@ -1,8 +1,8 @@
-#include "osteoscale/units.h"
+#include "osteoscale/core/units.h"
 
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/text_fields.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

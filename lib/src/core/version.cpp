@@ -1,4 +1,4 @@
-#include "osteoscale/version.h"
+#include "osteoscale/core/version.h"
 
 namespace osteoscale {
 

@@ -2,8 +2,8 @@
 // downdating the moment sums (docs/math.md, "Leave-one-out"), and by naive refits for
 // reference.
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/error_prediction.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/fit/error_prediction.h"
 
 #include "fit/moment_solver.h"
 

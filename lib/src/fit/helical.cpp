@@ -1,6 +1,6 @@
-#include "osteoscale/helical.h"
+#include "osteoscale/fit/helical.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <Eigen/Geometry>
 #include <fmt/format.h>

@@ -3,7 +3,7 @@
 // which solve downdated moments without another pass over the data. Private to the
 // library: not installed. The equations are those of docs/math.md.
 
-#include "osteoscale/fit.h"
+#include "osteoscale/fit/fit.h"
 
 #include <optional>
 #include <string_view>

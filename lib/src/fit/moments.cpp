@@ -1,7 +1,7 @@
 // The one pass over the data: the weighted, centred moments of eqs. (30)-(32)
 // (docs/math.md, "Moments").
 
-#include "osteoscale/fit.h"
+#include "osteoscale/fit/fit.h"
 
 #include <fmt/format.h>
 

@@ -1,9 +1,9 @@
 // The similarity fit of Challis (1995), with the corrections of docs/math.md. Equation
 // numbers refer to the paper.
 
-#include "osteoscale/fit.h"
-#include "osteoscale/helical.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/fit/helical.h"
+#include "osteoscale/core/text_fields.h"
 
 #include "moment_solver.h"
 #include "quaternion_solver.h"

@@ -4,9 +4,9 @@
 // field may not span lines: landmark names never contain line breaks, and refusing
 // them keeps every error on the line where it is.
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
 

@@ -1,6 +1,6 @@
 #include "csv_fields.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

@@ -1,8 +1,8 @@
 #pragma once
 // Helpers private to the landmarks module's parsers.
 
-#include "osteoscale/landmarks.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <cstddef>
 #include <string>

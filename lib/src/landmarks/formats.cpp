@@ -1,9 +1,9 @@
 // Choosing a landmark file format by extension or name, and dispatching to its reader
 // and writer.
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
 

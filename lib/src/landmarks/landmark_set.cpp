@@ -1,6 +1,6 @@
-#include "osteoscale/landmarks.h"
+#include "osteoscale/landmarks/landmarks.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include "csv_fields.h"
 

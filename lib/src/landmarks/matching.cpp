@@ -1,6 +1,6 @@
-#include "osteoscale/both_at_once.h"
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/both_at_once.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

@@ -7,8 +7,8 @@
 // active="0" marks a point the user switched off: it is kept with weight 0.
 // The file states no unit: it is in the mesh's unit (declared, else mm).
 
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
 

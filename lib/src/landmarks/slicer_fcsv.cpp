@@ -4,8 +4,8 @@
 //   # columns = id,x,y,z,ow,ox,oy,oz,vis,sel,lock,label,desc,associatedNodeID
 // Coordinates are in mm. A control point whose coordinates are NaN is missing.
 
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
 

@@ -2,11 +2,11 @@
 // Positions are converted to LPS and millimetres; Slicer's RAS differs from LPS by
 // the sign of x and y.
 
-#include "osteoscale/error.h"
-#include "osteoscale/landmarks.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
-#include "osteoscale/json_input.h"
+#include "osteoscale/core/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

@@ -1,8 +1,8 @@
 // Rule-based landmarks on bone meshes, read from TOML (toml++).
 
-#include "osteoscale/landmark_rules.h"
+#include "osteoscale/meshio/landmark_rules.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <Eigen/Dense>
 #include <fmt/format.h>

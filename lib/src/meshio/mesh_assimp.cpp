@@ -1,8 +1,8 @@
 // Meshes through assimp: every format but .vtp. This is the only file that includes
 // assimp.
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/mesh_io.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/meshio/mesh_io.h"
 
 #include "mesh_formats.h"
 

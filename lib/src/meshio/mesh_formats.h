@@ -2,7 +2,7 @@
 // The two back ends of mesh I/O (private to the meshio module): assimp for the common
 // formats, VTK for OpenSim's .vtp and for binary STL.
 
-#include "osteoscale/mesh.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include <filesystem>
 #include <optional>

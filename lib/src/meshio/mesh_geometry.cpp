@@ -1,6 +1,6 @@
-#include "osteoscale/mesh.h"
+#include "osteoscale/meshio/mesh.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

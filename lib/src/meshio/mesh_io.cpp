@@ -1,9 +1,9 @@
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/core/text_fields.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/both_at_once.h"
-#include "osteoscale/error.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/both_at_once.h"
+#include "osteoscale/core/error.h"
 
 #include "mesh_formats.h"
 

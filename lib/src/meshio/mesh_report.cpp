@@ -1,7 +1,7 @@
 // The machine-readable form of a mesh check, for `mesh info --json`.
 
-#include "osteoscale/version.h"
-#include "osteoscale/mesh.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include <nlohmann/json.hpp>
 

@@ -3,9 +3,9 @@
 // (its XML parser even from objects nobody can observe), so while a file is read the
 // output window is replaced by one that collects the text for the MeshError message.
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/mesh_io.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/meshio/mesh_io.h"
 
 #include "mesh_formats.h"
 #include "mesh_vtk.h"

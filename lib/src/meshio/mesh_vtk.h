@@ -2,7 +2,7 @@
 // TriangleMesh as VTK PolyData, for the .vtp writer. Private to meshio, so that VTK stays
 // a private dependency (render builds its own, sharing the coordinates for drawing).
 
-#include "osteoscale/mesh.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include <vtkPolyData.h>
 #include <filesystem>

@@ -2,8 +2,8 @@
 // over the triangles, instead of a search over every face (the brute force took 52 ms a
 // landmark on a 4M-triangle mesh).
 
-#include "osteoscale/error.h"
-#include "osteoscale/mesh.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include "mesh_vtk.h"
 

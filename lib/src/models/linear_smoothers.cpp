@@ -2,7 +2,7 @@
 
 #include "linear_smoothers.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 

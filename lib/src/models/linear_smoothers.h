@@ -5,8 +5,8 @@
 // the normal equations and the bordered spline system stay well conditioned at any
 // offset; the results are converted back to mm.
 
-#include "osteoscale/fit.h"
-#include "osteoscale/models.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/models/models.h"
 
 #include <Eigen/Core>
 

@@ -1,9 +1,10 @@
 // Leave-one-out for every model, and the choice among them (docs/models.md, "Choosing a
 // model").
 
-#include "osteoscale/models.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/fit/error_prediction.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include "linear_smoothers.h"
 

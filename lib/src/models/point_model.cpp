@@ -1,9 +1,10 @@
 // One value type for every model of the specimen -> subject map (docs/models.md): how it
 // maps points, what its noise adds at a point, and its JSON.
 
-#include "osteoscale/models.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/fit/error_prediction.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include "linear_smoothers.h"
 

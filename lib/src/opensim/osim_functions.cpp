@@ -1,7 +1,7 @@
 // The functions of one coordinate that OpenSim's MovingPathPoints use, evaluated as
 // OpenSim evaluates them (docs/opensim.md, "Functions").
 
-#include "osteoscale/opensim.h"
+#include "osteoscale/opensim/opensim.h"
 
 #include <algorithm>
 #include <cmath>

@@ -2,11 +2,11 @@
 // point's frame by a component path in <socket_parent_frame>; 3.x names the body in
 // <body>. Both are read; everything else a model holds is kept untouched in the document.
 
-#include "osteoscale/opensim.h"
+#include "osteoscale/opensim/opensim.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <fmt/format.h>
 #include <pugixml.hpp>

@@ -1,8 +1,8 @@
 // The scaled model: the input's element tree with the locations on fitted bodies mapped
 // (docs/opensim.md, "Writing").
 
-#include "osteoscale/error.h"
-#include "osteoscale/opensim.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/opensim/opensim.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

@@ -2,9 +2,9 @@
 
 #include "exports.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/landmarks.h"
-#include "osteoscale/mesh_io.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh_io.h"
 
 #include <fmt/format.h>
 

@@ -3,9 +3,9 @@
 // 3D Slicer markups and ParaView point clouds of the mapped attachments and landmarks,
 // and the mapped specimen mesh (docs/outputs.md, "Exports").
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/mesh.h"
-#include "osteoscale/scaling.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/meshio/mesh.h"
+#include "osteoscale/scaling/scaling.h"
 
 #include <filesystem>
 #include <vector>

@@ -1,11 +1,11 @@
 // `osteoscale fit` as one call (fit_workflow.h): the command line and the Python module
 // both parse their arguments and call this.
 
-#include "osteoscale/fit_workflow.h"
+#include "osteoscale/pipeline/fit_workflow.h"
 
-#include "osteoscale/crossval.h"
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/error.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/core/error.h"
 
 #include <future>
 

@@ -4,9 +4,9 @@
 
 #include "folder_swap.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/pipeline.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/pipeline/pipeline.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

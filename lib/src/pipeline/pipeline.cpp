@@ -1,23 +1,23 @@
 // osteoscale run: load -> fit per bone -> cross-validation -> scaled atlas -> images ->
 // report, staged in a sibling folder and moved into place at the end.
 
-#include "osteoscale/version.h"
-#include "osteoscale/pipeline.h"
-#include "osteoscale/opensim.h"
-#include "osteoscale/registration.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/pipeline/pipeline.h"
+#include "osteoscale/opensim/opensim.h"
+#include "osteoscale/registration/registration.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/crossval.h"
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/error.h"
-#include "osteoscale/mesh_io.h"
-#include "osteoscale/study_report.h"
-#include "osteoscale/summary_scenes.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/report/study_report.h"
+#include "osteoscale/render/summary_scenes.h"
+#include "osteoscale/core/text_fields.h"
 
 #include "exports.h"
-#include "provenance.h"
-#include "viewer_scene.h"
+#include "osteoscale/pipeline/provenance.h"
+#include "osteoscale/report/viewer_scene.h"
 #include "folder_swap.h"
 
 #include <fmt/format.h>

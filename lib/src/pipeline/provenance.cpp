@@ -1,6 +1,6 @@
-#include "provenance.h"
+#include "osteoscale/pipeline/provenance.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 #include <openssl/evp.h>

@@ -1,12 +1,12 @@
 // Study files in TOML (toml++) or JSON (nlohmann, comments allowed). Both are read into
 // one JSON document, keeping TOML's line numbers by key path, and checked once.
 
-#include "osteoscale/study.h"
-#include "osteoscale/opensim.h"
+#include "osteoscale/pipeline/study.h"
+#include "osteoscale/opensim/opensim.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/json_input.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

@@ -5,7 +5,7 @@
 // this is the true closest point; it is what every ICP iteration asks, many thousand
 // times, so it must be cheaper than an exact cell search.
 
-#include "osteoscale/mesh.h"
+#include "osteoscale/meshio/mesh.h"
 
 #include <nanoflann.hpp>
 

@@ -2,10 +2,10 @@
 // whose every step is the weighted least-squares similarity of fit/ (Challis 1995, with
 // the weights of eq. 30-32), on closest-point pairs in both directions plus the landmarks.
 
-#include "osteoscale/registration.h"
+#include "osteoscale/registration/registration.h"
 
-#include "osteoscale/error.h"
-#include "osteoscale/helical.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/fit/helical.h"
 
 #include "nearest_surface.h"
 

@@ -1,12 +1,12 @@
 // Bar charts through VTK's charts (vtkChartXY in a vtkContextView), rendered into the
 // same OSMesa context as the 3-D scenes.
 
-#include "osteoscale/render.h"
-#include "osteoscale/atomic_file.h"
+#include "osteoscale/render/render.h"
+#include "osteoscale/core/atomic_file.h"
 
 #include "osmesa_context.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <vtkAxis.h>
 #include <vtkBrush.h>

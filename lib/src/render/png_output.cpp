@@ -1,8 +1,8 @@
 #include "png_output.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/render.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/render/render.h"
 
 #include <fmt/format.h>
 #include <png.h>

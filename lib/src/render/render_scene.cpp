@@ -1,10 +1,10 @@
 // 3-D summary scenes: meshes, markers, segments and text, in side-by-side views.
 
-#include "osteoscale/render.h"
+#include "osteoscale/render/render.h"
 
 #include "osmesa_context.h"
 
-#include "osteoscale/error.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 #include <vtkActor.h>

@@ -1,4 +1,4 @@
-#include "osteoscale/summary_scenes.h"
+#include "osteoscale/render/summary_scenes.h"
 
 #include <fmt/format.h>
 

@@ -1,5 +1,5 @@
-#include "osteoscale/version.h"
-#include "osteoscale/crossval_report.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/report/crossval_report.h"
 
 #include "json_numbers.h"
 

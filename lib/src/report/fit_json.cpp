@@ -1,11 +1,11 @@
-#include "osteoscale/version.h"
-#include "osteoscale/report.h"
-#include "osteoscale/json_input.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/report/report.h"
+#include "osteoscale/core/json_input.h"
 
 #include "json_numbers.h"
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error_prediction.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/fit/error_prediction.h"
 
 #include <fmt/format.h>
 

@@ -1,4 +1,4 @@
-#include "osteoscale/report.h"
+#include "osteoscale/report/report.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

@@ -1,9 +1,9 @@
-#include "osteoscale/version.h"
-#include "osteoscale/report.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/report/report.h"
 
 #include "json_numbers.h"
 
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

@@ -1,11 +1,11 @@
 // Study reports: Markdown and a self-contained HTML page with the same tables.
 
-#include "osteoscale/crossval_report.h"
-#include "osteoscale/study_report.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/report/study_report.h"
 
 #include "viewer_html.h"
 
-#include "osteoscale/atomic_file.h"
+#include "osteoscale/core/atomic_file.h"
 
 #include <fmt/format.h>
 

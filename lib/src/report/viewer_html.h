@@ -2,7 +2,7 @@
 // The HTML of the report's interactive 3D view (private to the report module;
 // docs/report-viewer.md).
 
-#include "osteoscale/study_report.h"
+#include "osteoscale/report/study_report.h"
 
 #include <string>
 

@@ -1,10 +1,10 @@
 // The atlas table: OpenSim-style muscle attachment CSV.
 
-#include "osteoscale/atomic_file.h"
-#include "osteoscale/error.h"
-#include "osteoscale/scaling.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/scaling/scaling.h"
 
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <fmt/format.h>
 

@@ -1,8 +1,9 @@
 // Mapping an atlas bone by bone (Challis 1995, Application 2).
 
-#include "osteoscale/error.h"
-#include "osteoscale/scaling.h"
-#include "osteoscale/text_fields.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/fit/error_prediction.h"
+#include "osteoscale/scaling/scaling.h"
+#include "osteoscale/core/text_fields.h"
 
 #include <fmt/format.h>
 #include <fmt/ranges.h>

@@ -1,10 +1,10 @@
 // Challis (1995), Application 1: attitude accuracy against the number of markers.
 
-#include "osteoscale/simulation.h"
+#include "osteoscale/simulation/simulation.h"
 
-#include "osteoscale/error.h"
-#include "osteoscale/fit.h"
-#include "osteoscale/helical.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/fit/helical.h"
 
 #include <fmt/format.h>
 

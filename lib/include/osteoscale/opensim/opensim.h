@@ -1,0 +1,147 @@
+#pragma once
+/// @file opensim.h
+/// OpenSim models (.osim) as atlases, and the scaled model written back.
+///
+/// Read: the bodies and their geometry files, every muscle's path points in path order
+/// (PathPoint; ConditionalPathPoint with its coordinate and range; MovingPathPoint with
+/// its x/y/z_location functions of a coordinate), and the markers. OpenSim 4.x
+/// (`socket_parent_frame`) and 3.x (`<body>`) are both read, from the element tree
+/// (pugixml). Lengths in an .osim are metres; osteoscale's are mm (docs/opensim.md).
+///
+/// Written: the same document with every location on a fitted body mapped by that
+/// body's fit, in metres to full precision, and nothing else changed.
+
+#include "osteoscale/scaling/scaling.h"
+
+#include <Eigen/Core>
+
+#include <array>
+#include <filesystem>
+#include <map>
+#include <memory>
+#include <optional>
+#include <string>
+#include <string_view>
+#include <vector>
+
+namespace pugi {
+class xml_document;
+}
+
+namespace osteoscale {
+
+/// A function of one coordinate, as OpenSim stores it: SimmSpline, NaturalCubicSpline,
+/// PiecewiseLinearFunction, LinearFunction, Constant, or a MultiplierFunction of one.
+struct OsimFunction {
+  std::string type;        ///< the element name of the innermost function
+  std::vector<double> x;   ///< knots (strictly increasing), metres or radians
+  std::vector<double> y;   ///< values at the knots; for LinearFunction, {slope, intercept}
+  double multiplier = 1.0; ///< a MultiplierFunction's scale, else 1
+
+  /// The value at @p q, as OpenSim evaluates it (the splines extrapolate linearly).
+  double operator()(double q) const;
+};
+
+/// One point of a muscle path.
+struct OsimPathPoint {
+  std::string name;
+  std::string type;  ///< "PathPoint", "ConditionalPathPoint" or "MovingPathPoint"
+  std::string body;  ///< the body whose frame the location is in
+  /// Metres, in the body's frame. A MovingPathPoint's at its coordinates' default values.
+  Eigen::Vector3d location = Eigen::Vector3d::Zero();
+  std::string coordinate;                      ///< ConditionalPathPoint: the coordinate that switches it
+  std::array<double, 2> range{0.0, 0.0};       ///< ConditionalPathPoint: where it is active
+  std::array<OsimFunction, 3> moving;          ///< MovingPathPoint: x, y, z location functions
+  std::array<std::string, 3> moving_coordinates;
+  std::size_t line = 0;
+};
+
+struct OsimMuscle {
+  std::string name;
+  std::string type;  ///< the force's element name, e.g. Millard2012EquilibriumMuscle
+  std::vector<OsimPathPoint> points;
+  std::size_t line = 0;
+};
+
+struct OsimMarker {
+  std::string name;
+  std::string body;
+  Eigen::Vector3d location = Eigen::Vector3d::Zero();  ///< metres, in the body's frame
+  std::size_t line = 0;
+};
+
+struct OsimGeometry {
+  std::string file;  ///< as the model names it
+  Eigen::Vector3d scale_factors = Eigen::Vector3d::Ones();
+};
+
+struct OsimBody {
+  std::string name;
+  std::vector<OsimGeometry> geometry;  ///< every mesh attached to the body, in file order
+};
+
+/// A parsed model. The document is kept, so that the scaled model is the same tree.
+struct OsimModel {
+  std::string origin;   ///< the file, for messages
+  int version = 0;      ///< OpenSimDocument Version, e.g. 40000
+  std::string name;
+  std::vector<OsimBody> bodies;
+  std::vector<OsimMuscle> muscles;
+  std::vector<OsimMarker> markers;
+  std::map<std::string, double> coordinate_defaults;  ///< Coordinate default_value by name
+  std::shared_ptr<const pugi::xml_document> document;
+
+  const OsimBody* body(std::string_view body_name) const;
+};
+
+/// Parses an .osim document. @throws ParseError naming the file, the line, the muscle or
+/// marker and the element: XML that does not parse, no Model, a point with no frame, a
+/// frame naming no body, a location that is not three finite numbers, a function with
+/// mismatched or unordered knots or of an unsupported type.
+OsimModel parseOsimModel(std::string_view text, const std::string& origin);
+OsimModel readOsimModel(const std::filesystem::path& path);
+
+/// The model's muscles as an atlas table (mm): each muscle's points in path order, roles
+/// origin, via1..., insertion; extra columns `point_types` (the path's element types).
+AtlasTable atlasFromModel(const OsimModel& model);
+
+/// An atlas from either kind of file: an OpenSim model (.osim, in metres; declaring
+/// another unit is an error) through atlasFromModel(), else an atlas CSV.
+AtlasTable readAtlas(const std::filesystem::path& path, std::optional<LengthUnit> declared_unit = std::nullopt);
+
+/// True for a path whose extension is .osim (any case).
+bool isOsimPath(const std::filesystem::path& path);
+
+/// Where a body's geometry file is: beside the model, or in its Geometry/ folder, as
+/// OpenSim looks. Empty when neither exists.
+std::filesystem::path findGeometryFile(const std::filesystem::path& model_path, const std::string& file);
+
+struct ScaledModelOptions {
+  SideLabels side_labels;
+  /// Per fitted body (atlas name): the geometry files the scaled model names instead of
+  /// the body's own, relative to where the model is written.
+  std::map<std::string, std::vector<std::string>> geometry;
+};
+
+struct ScaledModel {
+  std::string text;                   ///< the .osim document
+  std::size_t mapped_points = 0;      ///< path points and markers whose location was mapped
+  std::size_t moving_points = 0;      ///< of which MovingPathPoints (their functions mapped)
+  std::vector<std::string> notes;     ///< what was done that a user should know (mirrors)
+};
+
+/// The model with every path point and marker on a body of @p bones mapped by its fit
+/// (OpenSim's `location` in metres: s R x + v, with x and v converted through mm), to
+/// full precision (%.17g). A MovingPathPoint's three functions are sampled on the union
+/// of their knots, mapped there, and written back on that union.
+///
+/// A mirrored body's points are written onto the other side's counterpart (side labels
+/// swapped in the body and muscle names: tibia_r's onto tibia_l's muscles), whose paths
+/// must have the same points on the counterpart body; the mirrored side itself is left as
+/// it was, and a note says so. Bodies without a fit are untouched.
+/// @throws InvalidArgumentError for a mirror whose counterpart body or muscle is missing
+///         or has another path.
+ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                       const ScaledModelOptions& options = {});
+
+}  // namespace osteoscale

@@ -1,0 +1,115 @@
+#pragma once
+/// @file registration.h
+/// Surface refinement of a landmark fit: the specimen mesh brought onto the subject mesh
+/// by a trimmed, symmetric iterative-closest-point similarity fit that keeps the
+/// landmarks in its objective (docs/registration.md). The landmark fit gives the start
+/// and the handedness; the refined fit says which landmarks disagree with the surfaces.
+
+#include "osteoscale/fit/fit.h"
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh.h"
+
+#include <nlohmann/json.hpp>
+
+#include <optional>
+#include <string>
+#include <vector>
+
+namespace osteoscale {
+
+struct SurfaceRefinementOptions {
+  /// The fraction of closest-point pairs kept each iteration, the nearest ones: a cut
+  /// shaft or a partial scan has no partner, and trimming keeps it from pulling.
+  double trim = 0.9;
+  /// The landmarks' share of the objective: their weighted mean squared residual counts
+  /// this many times the surface pairs' mean squared distance.
+  double landmark_weight = 0.001;
+  int max_iterations = 60;
+  /// Stop when the trimmed RMS distance changes by less than this fraction.
+  double tolerance = 1e-4;
+  /// Vertices sampled from each mesh at the finest level; coarser levels take a quarter
+  /// and a sixteenth (coarse to fine, every sample chosen by a fixed stride).
+  std::size_t samples = 6000;
+  /// A landmark is inconsistent when the refined fit puts it farther than this multiple
+  /// of the median landmark discrepancy from where it was picked, and farther than
+  /// inconsistent_min mm.
+  double inconsistent_factor = 3.0;
+  double inconsistent_min = 2.0;
+};
+
+/// Symmetric surface distance between two meshes in one frame, mm: from every vertex of
+/// each to the other's surface, each distance exact (to the closest point of the other's
+/// whole surface). mean and rms are the means of the two directions'; p95 and max are
+/// over both directions' distances together. A mesh of more than kExactDistanceVertices
+/// vertices is measured at every k-th of its vertices in Z-order (an even spread over its
+/// surface), and the output says so (docs/registration.md, "What it reports").
+struct SurfaceDistance {
+  double mean = 0.0;
+  double rms = 0.0;
+  double p95 = 0.0;
+  double max = 0.0;
+  std::size_t vertices = 0;  ///< of both meshes
+  std::size_t measured = 0;  ///< of them; fewer than vertices when sampled
+  bool sampled() const { return measured < vertices; }
+};
+
+/// The most vertices of one mesh whose distances are all measured; a CT segmentation has
+/// over a million, where a sample of this many gives the mean to within 0.01 mm.
+constexpr std::size_t kExactDistanceVertices = 100000;
+
+/// @param vertex_limit  the most vertices of one mesh measured (every k-th beyond it).
+SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b,
+                                         std::size_t vertex_limit = kExactDistanceVertices);
+
+/// {mean, rms, p95, max} of a distance, as the fit JSON's `surface` entries give it.
+nlohmann::json surfaceDistanceJson(const SurfaceDistance& distance);
+
+struct SurfaceRefinement {
+  FitResult fit;               ///< the refined fit; its residuals are the landmarks' after refinement
+  FitResult landmark_fit;      ///< the start
+  SurfaceDistance before, after;
+  int iterations = 0;
+  bool converged = false;
+  double inlier_fraction = 0.0;  ///< of the pairs within the trimmed set's distance bound, at the end
+  /// In ReflectionMode::Allow: both handedness candidates refined; the symmetric mean
+  /// distance of each, and which was kept (the smaller).
+  std::optional<double> proper_mean_distance;
+  std::optional<double> mirror_mean_distance;
+  /// "proper" or "mirror" when that candidate was decisively worse after the coarse levels
+  /// and not refined further (its mean distance is then at that point); empty otherwise.
+  std::string stopped_coarse;
+  /// Per landmark of fit: |T(x_i) - y_i| after refinement, mm (NaN for weight 0).
+  std::vector<double> discrepancy;
+  std::vector<bool> inconsistent;
+  std::vector<std::string> warnings;
+};
+
+/// Refines the landmark fit of @p pairs by the surfaces of @p source (specimen frame) and
+/// @p target (subject frame). The result never has a larger symmetric mean distance than
+/// the landmark fit: when refinement does not lower it, the landmark fit is kept, with a
+/// warning.
+/// @throws InvalidArgumentError for a mesh without faces, meshes that do not overlap after
+///         the landmark fit, or a refinement whose scale runs away (more than 2x from the
+///         landmark fit's); the errors of fitSimilarity().
+SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
+                                  const FitOptions& fit_options, const SurfaceRefinementOptions& options = {});
+
+/// Dense correspondences for a surface-driven thin-plate spline (models.h, tps-surface):
+/// about @p count specimen vertices, taken by a fixed stride, each paired with its exact
+/// closest point on the subject surface under the refined fit. The farthest 10 % are
+/// left out, as the refinement trims them: a cut shaft or a scan's hole has no partner.
+/// The pairs' names are "surface<k>"; all weigh 1.
+LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
+                                     const TriangleMesh& target, std::size_t count = 200);
+
+/// Adds the refinement to a fit's JSON (fitToJson() of refinement.fit): `surface`
+/// {before, after: {mean, rms, p95, max}, iterations, converged, inlier_fraction,
+/// proper_mean, mirror_mean (Allow mode), landmark_fit: {scale, rms}}, and to every entry
+/// of `landmarks` its `surface_discrepancy` (mm) and `inconsistent`.
+void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& refinement);
+
+/// The lines `fit` prints about a refinement: the distances before and after, the
+/// iterations, both handedness candidates, and the inconsistent landmarks with what to do.
+std::string formatSurfaceRefinement(const SurfaceRefinement& refinement);
+
+}  // namespace osteoscale

@@ -1,0 +1,71 @@
+#pragma once
+/// @file study_report.h
+/// The report of a study run (`osteoscale run`): what it shows per bone, as Markdown and
+/// as one self-contained HTML page.
+
+#include "osteoscale/report/report.h"
+#include "osteoscale/crossval/crossval.h"
+#include "osteoscale/models/models.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <optional>
+#include <utility>
+#include <vector>
+
+namespace osteoscale {
+
+/// A bone's interactive 3D view in report.html (docs/report-viewer.md).
+struct BoneViewer {
+  /// As the images' titles name the bone: "subject left tibia; atlas tibia_r, mirrored".
+  std::string title;
+  /// Binary glTF 2.0: the nodes "subject" and "mapped_specimen", in the subject's frame, in
+  /// metres as glTF requires (the viewer scales it to mm).
+  std::string glb;
+  /// The rest of the scene, in the same frame: `landmarks` [{name, subject, mapped,
+  /// residual_mm}], `attachments` [{muscle, role, position, predicted_error_mm}],
+  /// `toward_camera` and `up` (the first view of the images), `marker_radius_mm`.
+  nlohmann::json scene;
+};
+
+/// One bone of a study, for its report.
+struct BoneReport {
+  std::string body;
+  FitResult fit;
+  FitProvenance provenance;
+  std::optional<CrossValidationResult> crossval;  ///< the chosen model's
+  std::string crossval_note;  ///< why there is no cross-validation, when there is none
+  /// When the study asks for another model than the similarity, or auto: every model's
+  /// leave-one-out and the choice (models.h).
+  std::optional<ModelSelection> models;
+  /// Captions and image files, relative to the report's folder.
+  std::vector<std::pair<std::string, std::filesystem::path>> images;
+  std::optional<BoneViewer> viewer;
+};
+
+/// Everything a study report shows.
+struct StudyReport {
+  std::string name;
+  std::string description;
+  std::string study_file;
+  std::vector<BoneReport> bones;
+  const ScaledAtlas* atlas = nullptr;
+  std::vector<std::string> warnings;
+  std::vector<std::pair<std::string, double>> timings;  ///< stage, seconds
+  /// The footer: which version made the report, when, and by what command (run.json has
+  /// the rest: every input and output by its SHA-256).
+  std::string provenance;
+};
+
+/// The report as Markdown; images are linked by their relative paths.
+std::string formatStudyMarkdown(const StudyReport& report);
+
+/// @p text with &, <, > and " as HTML entities, for any page osteoscale writes.
+std::string escapeHtml(const std::string& text);
+
+/// The report as one self-contained HTML file: images from @p folder are embedded as
+/// base64 data. @throws IoError when an image cannot be read
+std::string formatStudyHtml(const StudyReport& report, const std::filesystem::path& folder);
+
+}  // namespace osteoscale

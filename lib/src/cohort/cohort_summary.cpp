@@ -1,0 +1,270 @@
+// The cohort summary of `osteoscale batch` (docs/batch.md): cohort.csv, cohort.json and a
+// self-contained cohort.html, rebuilt from the subject folders alone, so that a resumed or
+// sharded run gives the same table.
+
+#include "osteoscale/cohort/batch.h"
+
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/report/study_report.h"
+#include "osteoscale/core/text_fields.h"
+#include "osteoscale/core/version.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <map>
+#include <optional>
+
+namespace osteoscale {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+struct CohortRow {
+  std::string subject, bone, status, model, error;
+  double scale = kNaN, det_r = kNaN, rms = kNaN, loo_median = kNaN, loo_max = kNaN, surface_mean = kNaN;
+  int flagged = -1, inconsistent = -1;
+  bool report = false;
+};
+
+double number(const nlohmann::json& j, std::initializer_list<const char*> path) {
+  const nlohmann::json* at = &j;
+  for (const char* key : path) {
+    if (!at->is_object() || !at->contains(key)) return kNaN;
+    at = &(*at)[key];
+  }
+  return at->is_number() ? at->get<double>() : kNaN;
+}
+
+std::optional<nlohmann::json> readJson(const fs::path& path) {
+  std::error_code ec;
+  if (!fs::is_regular_file(path, ec)) return std::nullopt;
+  try {
+    return nlohmann::json::parse(readFile(path));
+  } catch (const std::exception&) {
+    return std::nullopt;
+  }
+}
+
+std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output) {
+  std::vector<CohortRow> rows;
+  for (std::size_t r = 0; r < manifest.rows.size(); ++r) {
+    const std::string& subject = manifest.subject(r);
+    const fs::path folder = output / subject;
+    if (const auto failure = readJson(output / (subject + ".failed.json"))) {
+      CohortRow row;
+      row.subject = subject;
+      row.status = "failed";
+      row.error = failure->value("error", "");
+      rows.push_back(row);
+      continue;
+    }
+    const auto run = readJson(folder / "run.json");
+    if (!run || !run->contains("bones")) {
+      rows.push_back({subject, "", "missing", "", "", kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, -1, -1, false});
+      continue;
+    }
+    std::error_code ec;
+    for (const auto& [bone, options] : (*run)["bones"].items()) {
+      CohortRow row;
+      row.subject = subject;
+      row.bone = bone;
+      row.status = "done";
+      row.report = fs::is_regular_file(folder / "report.html", ec);
+      if (const auto fit = readJson(folder / "fits" / (bone + ".json"))) {
+        row.model = fit->value("model", "similarity");
+        row.scale = number(*fit, {"scale"});
+        row.det_r = number(*fit, {"determinant"});
+        row.rms = number(*fit, {"rms"});
+        row.surface_mean = number(*fit, {"surface", "after", "mean"});
+        if (fit->contains("landmarks")) {
+          row.inconsistent = static_cast<int>(std::count_if((*fit)["landmarks"].begin(), (*fit)["landmarks"].end(),
+                                                            [](const nlohmann::json& l) { return l.value("inconsistent", false); }));
+        }
+      }
+      if (const auto cv = readJson(folder / "crossval" / (bone + ".json"))) {
+        row.loo_median = number(*cv, {"summary", "median", "distance"});
+        row.loo_max = number(*cv, {"summary", "max", "distance"});
+        const double flagged = number(*cv, {"summary", "flagged_folds"});
+        row.flagged = std::isfinite(flagged) ? static_cast<int>(flagged) : -1;
+      }
+      rows.push_back(row);
+    }
+  }
+  return rows;
+}
+
+std::string cell(double value) { return std::isfinite(value) ? fmt::format("{:.6g}", value) : std::string(); }
+std::string cell(int value) { return value >= 0 ? std::to_string(value) : std::string(); }
+
+nlohmann::json jsonNumber(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr); }
+nlohmann::json jsonCount(int value) { return value >= 0 ? nlohmann::json(value) : nlohmann::json(nullptr); }
+
+/// The metrics the page plots and screens, by what a row holds.
+struct Metric {
+  const char* key;
+  const char* title;
+  double CohortRow::*value;
+};
+const Metric kMetrics[] = {{"scale", "scale s", &CohortRow::scale},
+                           {"rms_mm", "RMS residual (mm)", &CohortRow::rms},
+                           {"loo_median_mm", "leave-one-out median (mm)", &CohortRow::loo_median}};
+
+/// Median and MAD (scaled to a normal SD, 1.4826) of the finite values.
+std::pair<double, double> medianAndMad(std::vector<double> values) {
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
+  if (values.empty()) return {kNaN, kNaN};
+  const auto median = [](std::vector<double> v) {
+    std::sort(v.begin(), v.end());
+    const std::size_t n = v.size();
+    return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
+  };
+  const double m = median(values);
+  for (double& v : values) v = std::abs(v - m);
+  return {m, 1.4826 * median(values)};
+}
+
+/// One metric of one bone as a strip of dots on an axis, the median marked and the
+/// values beyond 3 MADs in red: an inline SVG, so that the page needs nothing else.
+std::string stripPlot(const std::string& title, const std::vector<std::pair<std::string, double>>& points, double median,
+                      double mad) {
+  double low = std::numeric_limits<double>::infinity(), high = -low;
+  for (const auto& [subject, v] : points) {
+    low = std::min(low, v);
+    high = std::max(high, v);
+  }
+  if (!std::isfinite(low)) return {};
+  if (high - low < 1e-12) {
+    low -= 0.5;
+    high += 0.5;
+  }
+  const double width = 520, left = 10, right = 510, y = 36;
+  const auto x = [&](double v) { return left + (v - low) / (high - low) * (right - left); };
+  std::string svg = fmt::format(
+      "<figure class=\"strip\"><figcaption>{}</figcaption><svg width=\"{}\" height=\"64\" role=\"img\" "
+      "aria-label=\"{}\"><line x1=\"{}\" y1=\"{}\" x2=\"{}\" y2=\"{}\" stroke=\"#888\"/>",
+      escapeHtml(title), width, escapeHtml(title), left, y, right, y);
+  if (std::isfinite(median)) {
+    svg += fmt::format("<line x1=\"{0:.1f}\" y1=\"22\" x2=\"{0:.1f}\" y2=\"50\" stroke=\"#222\" stroke-dasharray=\"3,2\"/>",
+                       x(median));
+  }
+  for (std::size_t i = 0; i < points.size(); ++i) {
+    const auto& [subject, v] = points[i];
+    const bool outlier = std::isfinite(mad) && mad > 0.0 && std::abs(v - median) > 3.0 * mad;
+    svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" fill=\"{}\" fill-opacity=\"0.7\"><title>{}: {:.4g}</title></circle>",
+                       x(v), y + (static_cast<double>(i % 5) - 2.0) * 3.0, outlier ? "#c0392b" : "#2c6fbb",
+                       escapeHtml(subject), v);
+  }
+  svg += fmt::format("<text x=\"{}\" y=\"62\" font-size=\"11\">{:.4g}</text><text x=\"{}\" y=\"62\" font-size=\"11\" "
+                     "text-anchor=\"end\">{:.4g}</text></svg></figure>\n",
+                     left, low, right, high);
+  return svg;
+}
+
+std::string cohortHtml(const std::vector<CohortRow>& rows) {
+  std::map<std::string, std::vector<const CohortRow*>> by_bone;
+  std::map<std::string, std::size_t> status_counts;
+  for (const CohortRow& row : rows) {
+    if (!row.bone.empty()) by_bone[row.bone].push_back(&row);
+    ++status_counts[row.status];
+  }
+  std::string body = "<h1>Cohort</h1>\n<p>";
+  for (const auto& [status, count] : status_counts) body += fmt::format("{} {} &nbsp; ", count, escapeHtml(status));
+  body += fmt::format("(rows of subject and bone). Red: beyond 3 MADs of the bone's median (MAD scaled to a normal SD). "
+                      "Made by osteoscale {}.</p>\n",
+                      escapeHtml(version()));
+  // Per bone and metric: the median, the MAD, and the plot.
+  std::map<std::pair<std::string, std::string>, std::pair<double, double>> spread;
+  for (const auto& [bone, members] : by_bone) {
+    body += fmt::format("<h2>{}</h2>\n<div class=\"plots\">", escapeHtml(bone));
+    for (const Metric& metric : kMetrics) {
+      std::vector<std::pair<std::string, double>> points;
+      std::vector<double> values;
+      for (const CohortRow* row : members) {
+        const double v = row->*metric.value;
+        if (std::isfinite(v)) {
+          points.emplace_back(row->subject, v);
+          values.push_back(v);
+        }
+      }
+      const auto [median, mad] = medianAndMad(values);
+      spread[{bone, metric.key}] = {median, mad};
+      body += stripPlot(metric.title, points, median, mad);
+    }
+    body += "</div>\n";
+  }
+  body += "<h2>Subjects</h2>\n<table>\n<tr><th>subject</th><th>bone</th><th>status</th><th>model</th><th>scale</th>"
+          "<th>det R</th><th>RMS (mm)</th><th>LOO median (mm)</th><th>LOO max (mm)</th><th>flagged</th>"
+          "<th>inconsistent</th><th>surface mean (mm)</th><th>error</th></tr>\n";
+  for (const CohortRow& row : rows) {
+    const auto metricCell = [&](const char* key, double value) {
+      const auto it = spread.find({row.bone, key});
+      const bool outlier = it != spread.end() && std::isfinite(value) && it->second.second > 0.0 &&
+                           std::abs(value - it->second.first) > 3.0 * it->second.second;
+      return fmt::format("<td{}>{}</td>", outlier ? " class=\"outlier\"" : "", cell(value));
+    };
+    const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))
+                                           : escapeHtml(row.subject);
+    body += fmt::format("<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td>{}{}<td>{}</td><td>{}</td>"
+                        "<td>{}</td><td>{}</td><td class=\"error\">{}</td></tr>\n",
+                        escapeHtml(row.status), subject, escapeHtml(row.bone), escapeHtml(row.status), escapeHtml(row.model),
+                        metricCell("scale", row.scale), cell(row.det_r), metricCell("rms_mm", row.rms),
+                        metricCell("loo_median_mm", row.loo_median), cell(row.loo_max), cell(row.flagged),
+                        cell(row.inconsistent), cell(row.surface_mean), escapeHtml(row.error));
+  }
+  body += "</table>\n";
+  return "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>Cohort</title>\n<style>\n"
+         "body { font-family: sans-serif; max-width: 1400px; margin: 2em auto; color: #222; }\n"
+         "table { border-collapse: collapse; font-size: 0.85em; }\n"
+         "th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }\n"
+         "td:nth-child(-n+4), th:nth-child(-n+4), td.error { text-align: left; }\n"
+         "td.outlier { background: #f6c6c0; font-weight: bold; }\n"
+         "tr.failed td { background: #fde2e2; }\n"
+         ".plots { display: flex; flex-wrap: wrap; gap: 1em; }\n"
+         "figure.strip { margin: 0; } figcaption { font-size: 0.9em; color: #444; }\n"
+         "</style>\n</head>\n<body>\n" +
+         body + "</body>\n</html>\n";
+}
+
+}  // namespace
+
+void writeCohortSummary(const Manifest& manifest, const fs::path& output) {
+  const std::vector<CohortRow> rows = collect(manifest, output);
+  std::string csv =
+      "subject,bone,status,model,scale,det_r,rms_mm,loo_median_mm,loo_max_mm,flagged_landmarks,inconsistent_landmarks,"
+      "surface_mean_mm,error\n";
+  nlohmann::json json_rows = nlohmann::json::array();
+  for (const CohortRow& row : rows) {
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", text::quoteIfNeeded(row.subject),
+                       text::quoteIfNeeded(row.bone), row.status, text::quoteIfNeeded(row.model), cell(row.scale),
+                       cell(row.det_r), cell(row.rms), cell(row.loo_median), cell(row.loo_max), cell(row.flagged),
+                       cell(row.inconsistent), cell(row.surface_mean), text::quoteIfNeeded(row.error));
+    json_rows.push_back({{"subject", row.subject},
+                         {"bone", row.bone.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.bone)},
+                         {"status", row.status},
+                         {"model", row.model.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.model)},
+                         {"scale", jsonNumber(row.scale)},
+                         {"det_r", jsonNumber(row.det_r)},
+                         {"rms_mm", jsonNumber(row.rms)},
+                         {"loo_median_mm", jsonNumber(row.loo_median)},
+                         {"loo_max_mm", jsonNumber(row.loo_max)},
+                         {"flagged_landmarks", jsonCount(row.flagged)},
+                         {"inconsistent_landmarks", jsonCount(row.inconsistent)},
+                         {"surface_mean_mm", jsonNumber(row.surface_mean)},
+                         {"error", row.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.error)}});
+  }
+  const nlohmann::json json = {{"version", version()},
+                               {"manifest", manifest.origin.string()},
+                               {"subjects", manifest.rows.size()},
+                               {"rows", json_rows}};
+  writeFilesAtomically({{output / "cohort.csv", csv},
+                        {output / "cohort.json", json.dump(2) + "\n"},
+                        {output / "cohort.html", cohortHtml(rows)}});
+}
+
+}  // namespace osteoscale
