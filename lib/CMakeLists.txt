@@ -91,7 +91,7 @@ target_include_directories(osteoscale_crossval PRIVATE ${CMAKE_CURRENT_SOURCE_DI
 # splines, and the choice among them by leave-one-out (docs/models.md).
 osteoscale_module(models
   SOURCES src/models/point_model.cpp src/models/linear_smoothers.cpp src/models/model_selection.cpp
-  PUBLIC_DEPS osteoscale::crossval nlohmann_json::nlohmann_json
+  PUBLIC_DEPS osteoscale::crossval
   PRIVATE_DEPS fmt::fmt Threads::Threads)
 # OpenMP's simd pragma only (no runtime): the spline's kernel sum is a reduction the
 # compiler may then spread over vector lanes.
@@ -138,8 +138,10 @@ add_custom_command(OUTPUT ${viewer_source}
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
+          src/report/model_report.cpp src/report/surface_report.cpp
           ${viewer_source}
-  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::render osteoscale::meshio nlohmann_json::nlohmann_json
+  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::render osteoscale::registration osteoscale::meshio
+              nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 
 osteoscale_module(meshio
@@ -153,7 +155,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 # Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
 osteoscale_module(registration
   SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp
-  PUBLIC_DEPS osteoscale::meshio osteoscale::fit nlohmann_json::nlohmann_json
+  PUBLIC_DEPS osteoscale::meshio osteoscale::fit
   PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 
 # OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).

@@ -2,6 +2,7 @@
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/fit/error_prediction.h"
 #include "osteoscale/report/report.h"
+#include "osteoscale/report/surface_report.h"
 #include "test_support.h"
 
 #include <fmt/format.h>

@@ -1,5 +1,6 @@
 #include "osteoscale/models/models.h"
 #include "osteoscale/fit/error_prediction.h"
+#include "osteoscale/report/model_report.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>

@@ -151,10 +151,10 @@ TEST(SurfaceRefinement, AKnownMirrorIsRecoveredAndBothHandednessesAreReported) {
   EXPECT_LT(r.after.mean, 0.3);  // the vertex noise, 0.2 mm per axis, and no cut
   // The proper candidate is far worse after the coarse levels and stops there; the kept
   // mirror is exactly what refining the mirror alone gives.
-  EXPECT_EQ(r.stopped_coarse, "proper");
+  EXPECT_EQ(r.stopped_coarse, Handedness::Proper);
   options.reflection = ReflectionMode::Force;
   const SurfaceRefinement mirror_only = refineBySurface(pairsOf(truth, 2.0, 3), rightTibia(), subject, options);
-  EXPECT_TRUE(mirror_only.stopped_coarse.empty());
+  EXPECT_FALSE(mirror_only.stopped_coarse.has_value());
   EXPECT_DOUBLE_EQ(mirror_only.fit.transform.scale, r.fit.transform.scale);
   EXPECT_TRUE(mirror_only.fit.transform.rotation == r.fit.transform.rotation);
   EXPECT_TRUE(mirror_only.fit.transform.translation == r.fit.transform.translation);

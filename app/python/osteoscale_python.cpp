@@ -18,6 +18,7 @@
 #include "osteoscale/scaling/scaling.h"
 #include "osteoscale/pipeline/study.h"
 #include "osteoscale/core/version.h"
+#include "osteoscale/report/model_report.h"
 
 #include <fmt/format.h>
 #include <pybind11/numpy.h>

@@ -3,6 +3,7 @@
 // sharded run gives the same table.
 
 #include "osteoscale/cohort/batch.h"
+#include "osteoscale/core/statistics.h"
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/report/study_report.h"
@@ -119,11 +120,6 @@ const Metric kMetrics[] = {{"scale", "scale s", &CohortRow::scale},
 std::pair<double, double> medianAndMad(std::vector<double> values) {
   values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
   if (values.empty()) return {kNaN, kNaN};
-  const auto median = [](std::vector<double> v) {
-    std::sort(v.begin(), v.end());
-    const std::size_t n = v.size();
-    return n % 2 == 1 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-  };
   const double m = median(values);
   for (double& v : values) v = std::abs(v - m);
   return {m, 1.4826 * median(values)};

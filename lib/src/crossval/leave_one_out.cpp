@@ -3,6 +3,7 @@
 // reference.
 
 #include "osteoscale/crossval/crossval.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/fit/error_prediction.h"
 
 #include "fit/moment_solver.h"
@@ -42,11 +43,12 @@ void completeFold(CrossValidationFold& fold) {
 
 namespace {
 
-/// Mean, median, max and RMS of the finite ones of @p values, which are reordered (the
-/// median by selection, O(n)).
+/// Mean, median, max and RMS of the finite ones of @p values, to which @p values is cut
+/// down and which it reorders (the median by selection, O(n)).
 FoldStatistics statisticsOf(std::vector<double>& values) {
-  const auto end = std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); });
-  const auto n = static_cast<std::size_t>(end - values.begin());
+  values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
+  const auto end = values.end();
+  const std::size_t n = values.size();
   if (n == 0) {
     const double nan = std::numeric_limits<double>::quiet_NaN();
     return {nan, nan, nan, nan};
@@ -57,11 +59,7 @@ FoldStatistics statisticsOf(std::vector<double>& values) {
   stats.mean = sum / static_cast<double>(n);
   stats.rms = std::sqrt(squares / static_cast<double>(n));
   stats.max = *std::max_element(values.begin(), end);
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
-  std::nth_element(values.begin(), middle, end);
-  stats.median = *middle;
-  // An even count: the other middle value is the largest of the lower half.
-  if (n % 2 == 0) stats.median = 0.5 * (stats.median + *std::max_element(values.begin(), middle));
+  stats.median = medianInPlace(values);
   return stats;
 }
 
@@ -74,6 +72,7 @@ void summarizeFolds(CrossValidationResult& result) {
   // Each quantity over the non-degenerate folds (NaN marks a degenerate one), in one buffer.
   std::vector<double> values(folds.size());
   const auto over = [&](auto quantity) {
+    values.resize(folds.size());  // statisticsOf() keeps only the finite ones
     for (std::size_t i = 0; i < folds.size(); ++i) {
       values[i] = folds[i].degenerate ? std::numeric_limits<double>::quiet_NaN() : quantity(folds[i]);
     }

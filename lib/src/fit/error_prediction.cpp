@@ -1,5 +1,7 @@
 #include "osteoscale/fit/error_prediction.h"
 
+#include "osteoscale/core/statistics.h"
+
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
@@ -106,13 +108,7 @@ double fleFromMedian(double median) { return std::sqrt(median / kChi3MedianOverM
 
 double crossValidatedFle(const std::vector<double>& distances, const std::vector<double>& tre_factor2s) {
   std::vector<double> scaled = fleSquaredEstimates(distances, tre_factor2s);
-  scaled.erase(std::remove_if(scaled.begin(), scaled.end(), [](double v) { return !std::isfinite(v); }), scaled.end());
-  if (scaled.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const auto middle = scaled.begin() + static_cast<std::ptrdiff_t>(scaled.size() / 2);
-  std::nth_element(scaled.begin(), middle, scaled.end());
-  double median = *middle;
-  if (scaled.size() % 2 == 0) median = 0.5 * (median + *std::max_element(scaled.begin(), middle));
-  return fleFromMedian(median);
+  return fleFromMedian(medianInPlace(scaled));
 }
 
 std::vector<double> crossValidatedFleWithoutEach(const std::vector<double>& distances,

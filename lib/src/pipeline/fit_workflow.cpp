@@ -6,6 +6,8 @@
 #include "osteoscale/crossval/crossval.h"
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/core/error.h"
+#include "osteoscale/report/model_report.h"
+#include "osteoscale/report/surface_report.h"
 
 #include <future>
 

@@ -18,6 +18,8 @@
 #include "exports.h"
 #include "osteoscale/pipeline/provenance.h"
 #include "osteoscale/report/viewer_scene.h"
+#include "osteoscale/report/model_report.h"
+#include "osteoscale/report/surface_report.h"
 #include "folder_swap.h"
 
 #include <fmt/format.h>

@@ -5,6 +5,7 @@
 #include "osteoscale/registration/registration.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/fit/helical.h"
 
 #include "nearest_surface.h"
@@ -37,13 +38,6 @@ std::vector<Eigen::Index> strideSample(Eigen::Index vertices, std::size_t count)
   const auto stride = std::max<Eigen::Index>(1, vertices / static_cast<Eigen::Index>(std::max<std::size_t>(count, 1)));
   for (Eigen::Index v = 0; v < vertices; v += stride) picked.push_back(v);
   return picked;
-}
-
-double median(std::vector<double> values) {
-  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
-  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(values.size() / 2);
-  std::nth_element(values.begin(), middle, values.end());
-  return *middle;
 }
 
 /// @p fit with @p transform in place of its own, and everything the transform decides
@@ -127,7 +121,11 @@ std::optional<SimilarityTransform> pointToPlaneStep(const SimilarityTransform& t
   return out;
 }
 
+/// One handedness of the refinement, and how its ICP went.
 struct Candidate {
+  Handedness handedness = Handedness::Proper;
+  FitOptions options;            ///< the fit's options with this handedness fixed
+  SimilarityTransform start;     ///< this handedness's own landmark fit
   SimilarityTransform transform;
   int iterations = 0;
   bool converged = false;
@@ -137,104 +135,141 @@ struct Candidate {
   std::string diverged;  ///< why the refinement ran away, when it did
 };
 
+/// What every ICP iteration of one refinement reads.
+struct IcpProblem {
+  const LandmarkPairs& pairs;
+  const TriangleMesh& source;
+  const TriangleMesh& target;
+  const NearestSurface& source_surface;
+  const NearestSurface& target_surface;
+  const SurfaceRefinementOptions& refine;
+  double landmark_weight_sum;  ///< sum of the landmarks' w^2
+  double round_off;            ///< 1e-12 of the subject's extent: an exact copy's RMS jitter
+};
+
 /// The coarse-to-fine levels (docs/registration.md): the first kCoarseLevels use 1/16 and
 /// 1/4 of the samples.
 constexpr int kLevels = 4;
 constexpr int kCoarseLevels = 2;
 
-/// ICP on @p c, started from @p start, through levels [@p first_level, @p end_level), with
-/// its handedness fixed by @p options (Forbid: proper; Force: the mirror across
+/// The closest-point pairs of one iteration under @p transform, in columns [0, n) of @p x
+/// (specimen) and @p y (subject), with the subject's normal at each: first each of
+/// @p from_source's specimen vertices with its closest subject point, then, on a second
+/// core, each of @p from_target's subject vertices with its closest specimen point.
+void closestPointPairs(const IcpProblem& p, const SimilarityTransform& transform,
+                       const std::vector<Eigen::Index>& from_source, const std::vector<Eigen::Index>& from_target,
+                       Eigen::Matrix3Xd& x, Eigen::Matrix3Xd& y, Eigen::Matrix3Xd& normals) {
+  const SimilarityTransform inverse = transform.inverse();
+  const auto forward_pairs = static_cast<Eigen::Index>(from_source.size());
+  std::thread second_core([&] {  // subject -> specimen, into the columns after the forward pairs
+    for (std::size_t j = 0; j < from_target.size(); ++j) {
+      const Eigen::Index k = forward_pairs + static_cast<Eigen::Index>(j);
+      y.col(k) = p.target.vertices.col(from_target[j]);
+      x.col(k) = p.source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
+      normals.col(k) = p.target_surface.vertexNormal(from_target[j]);
+    }
+  });
+  for (Eigen::Index k = 0; k < forward_pairs; ++k) {  // specimen -> subject
+    x.col(k) = p.source.vertices.col(from_source[static_cast<std::size_t>(k)]);
+    Eigen::Index face = -1;
+    y.col(k) = p.target_surface.closest(transform.apply(Eigen::Vector3d(x.col(k))), &face);
+    normals.col(k) = face >= 0 ? p.target_surface.faceNormal(face) : Eigen::Vector3d::Zero();
+  }
+  second_core.join();
+}
+
+struct TrimmedPairs {
+  double rms = 0.0;   ///< of the kept pairs' distances
+  double kept = 0.0;  ///< how many were kept
+};
+
+/// Trims the @p n pairs of @p x and @p y under @p transform: only the nearest fraction
+/// refine.trim counts, each kept pair weighing 1/sqrt(kept) (weights are squared in the
+/// objective, eq. 30: the surface pairs together weigh 1), the others 0.
+TrimmedPairs trimPairs(const IcpProblem& p, const SimilarityTransform& transform, const Eigen::Matrix3Xd& x,
+                       const Eigen::Matrix3Xd& y, Eigen::Index n, Eigen::VectorXd& weights) {
+  std::vector<double> distances(static_cast<std::size_t>(n));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    distances[static_cast<std::size_t>(i)] = (transform.apply(Eigen::Vector3d(x.col(i))) - y.col(i)).norm();
+  }
+  std::vector<double> sorted = distances;
+  const auto keep = std::max<std::size_t>(3, static_cast<std::size_t>(p.refine.trim * static_cast<double>(n)));
+  std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(keep - 1), sorted.end());
+  const double bound = sorted[keep - 1];
+  TrimmedPairs trimmed;
+  double sum2 = 0.0;
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const double d = distances[static_cast<std::size_t>(i)];
+    const bool inlier = d <= bound;
+    weights(i) = inlier ? 1.0 : 0.0;
+    trimmed.kept += inlier;
+    sum2 += inlier ? d * d : 0.0;
+  }
+  for (Eigen::Index i = 0; i < n; ++i) weights(i) *= std::sqrt(1.0 / trimmed.kept);
+  trimmed.rms = std::sqrt(sum2 / trimmed.kept);
+  return trimmed;
+}
+
+/// The landmarks, in the columns after the @p n surface pairs: together they weigh
+/// refine.landmark_weight, each in proportion to its own w^2.
+void appendLandmarks(const IcpProblem& p, Eigen::Index n, Eigen::Matrix3Xd& x, Eigen::Matrix3Xd& y,
+                     Eigen::VectorXd& weights) {
+  for (Eigen::Index i = 0; i < p.pairs.source.cols(); ++i) {
+    x.col(n + i) = p.pairs.source.col(i);
+    y.col(n + i) = p.pairs.target.col(i);
+    weights(n + i) = p.landmark_weight_sum > 0.0
+                         ? p.pairs.weights(i) * std::sqrt(p.refine.landmark_weight / p.landmark_weight_sum)
+                         : 0.0;
+  }
+}
+
+/// ICP on @p c from its transform, through levels [@p first_level, @p end_level), with
+/// its handedness fixed by c.options (Forbid: proper; Force: the mirror across
 /// options.mirror_plane).
-void refineCandidate(Candidate& c, int first_level, int end_level, const LandmarkPairs& pairs,
-                     const TriangleMesh& source, const TriangleMesh& target, const NearestSurface& source_surface,
-                     const NearestSurface& target_surface, const SimilarityTransform& start,
-                     const FitOptions& options, const SurfaceRefinementOptions& refine) {
-  const Eigen::Index landmarks = pairs.source.cols();
-  double landmark_weight_sum = 0.0;
-  for (Eigen::Index i = 0; i < landmarks; ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
-  const double round_off =
-      1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+void refineCandidate(Candidate& c, int first_level, int end_level, const IcpProblem& p) {
   struct Level {
     std::size_t samples;
     bool point_to_plane;
   };
-  const std::array<Level, kLevels> levels = {Level{refine.samples / 16, true}, Level{refine.samples / 4, true},
-                                              Level{refine.samples, true}, Level{refine.samples, false}};
+  const std::size_t samples = p.refine.samples;
+  const std::array<Level, kLevels> levels = {Level{samples / 16, true}, Level{samples / 4, true}, Level{samples, true},
+                                              Level{samples, false}};
+  const Eigen::Index landmarks = p.pairs.source.cols();
   for (int level = first_level; level < end_level; ++level) {
-    const auto& [samples, point_to_plane] = levels[static_cast<std::size_t>(level)];
+    const auto& [level_samples, point_to_plane] = levels[static_cast<std::size_t>(level)];
     c.converged = false;
     // Each side's samples are queried on the other side's surface in the Z-order of the
     // querying mesh, so that one query lands near the last, on faces still in the cache.
-    const std::vector<Eigen::Index> from_source = source_surface.inZOrder(strideSample(source.vertexCount(), samples));
-    const std::vector<Eigen::Index> from_target = target_surface.inZOrder(strideSample(target.vertexCount(), samples));
+    const std::vector<Eigen::Index> from_source =
+        p.source_surface.inZOrder(strideSample(p.source.vertexCount(), level_samples));
+    const std::vector<Eigen::Index> from_target =
+        p.target_surface.inZOrder(strideSample(p.target.vertexCount(), level_samples));
     const auto n = static_cast<Eigen::Index>(from_source.size() + from_target.size());
     Eigen::Matrix3Xd x(3, n + landmarks), y(3, n + landmarks), normals(3, n);
     Eigen::VectorXd weights(n + landmarks);
-    std::vector<double> distances(static_cast<std::size_t>(n));
+    appendLandmarks(p, n, x, y, weights);
     double previous = std::numeric_limits<double>::infinity();
-    for (int iteration = 0; iteration < refine.max_iterations; ++iteration) {
-      const SimilarityTransform inverse = c.transform.inverse();
-      const auto forward_pairs = static_cast<Eigen::Index>(from_source.size());
-      std::thread second_core([&] {  // subject -> specimen, into the columns after the forward pairs
-        for (std::size_t j = 0; j < from_target.size(); ++j) {
-          const Eigen::Index k = forward_pairs + static_cast<Eigen::Index>(j);
-          y.col(k) = target.vertices.col(from_target[j]);
-          x.col(k) = source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
-          normals.col(k) = target_surface.vertexNormal(from_target[j]);
-        }
-      });
-      for (Eigen::Index k = 0; k < forward_pairs; ++k) {  // specimen -> subject
-        x.col(k) = source.vertices.col(from_source[static_cast<std::size_t>(k)]);
-        Eigen::Index face = -1;
-        y.col(k) = target_surface.closest(c.transform.apply(Eigen::Vector3d(x.col(k))), &face);
-        normals.col(k) = face >= 0 ? target_surface.faceNormal(face) : Eigen::Vector3d::Zero();
-      }
-      second_core.join();
-      for (Eigen::Index i = 0; i < n; ++i) {
-        distances[static_cast<std::size_t>(i)] = (c.transform.apply(Eigen::Vector3d(x.col(i))) - y.col(i)).norm();
-      }
-      // Trimmed: only the nearest fraction of the pairs count.
-      std::vector<double> sorted = distances;
-      const auto keep = std::max<std::size_t>(3, static_cast<std::size_t>(refine.trim * static_cast<double>(n)));
-      std::nth_element(sorted.begin(), sorted.begin() + static_cast<std::ptrdiff_t>(keep - 1), sorted.end());
-      const double bound = sorted[keep - 1];
-      double kept = 0.0, sum2 = 0.0;
-      for (Eigen::Index i = 0; i < n; ++i) {
-        const double d = distances[static_cast<std::size_t>(i)];
-        const bool inlier = d <= bound;
-        weights(i) = inlier ? 1.0 : 0.0;
-        kept += inlier;
-        sum2 += inlier ? d * d : 0.0;
-      }
-      // Weights are squared in the objective (eq. 30): the surface pairs together weigh
-      // 1, the landmarks together landmark_weight.
-      for (Eigen::Index i = 0; i < n; ++i) weights(i) *= std::sqrt(1.0 / kept);
-      for (Eigen::Index i = 0; i < landmarks; ++i) {
-        x.col(n + i) = pairs.source.col(i);
-        y.col(n + i) = pairs.target.col(i);
-        weights(n + i) = landmark_weight_sum > 0.0
-                             ? pairs.weights(i) * std::sqrt(refine.landmark_weight / landmark_weight_sum)
-                             : 0.0;
-      }
-      const double rms = std::sqrt(sum2 / kept);
-      c.trimmed_rms = rms;
-      c.inlier_fraction = kept / static_cast<double>(n);
+    for (int iteration = 0; iteration < p.refine.max_iterations; ++iteration) {
+      closestPointPairs(p, c.transform, from_source, from_target, x, y, normals);
+      const TrimmedPairs trimmed = trimPairs(p, c.transform, x, y, n, weights);
+      c.trimmed_rms = trimmed.rms;
+      c.inlier_fraction = trimmed.kept / static_cast<double>(n);
       ++c.iterations;
       // Relative, and absolute at round-off, where an exact copy's RMS only jitters.
-      if (std::abs(previous - rms) <= refine.tolerance * rms + round_off) {
+      if (std::abs(previous - trimmed.rms) <= p.refine.tolerance * trimmed.rms + p.round_off) {
         c.converged = true;
         break;
       }
-      previous = rms;
+      previous = trimmed.rms;
       const std::optional<SimilarityTransform> step =
-          point_to_plane ? pointToPlaneStep(c.transform, x, y, normals, weights, n, options.mode != FitMode::Rigid)
+          point_to_plane ? pointToPlaneStep(c.transform, x, y, normals, weights, n, c.options.mode != FitMode::Rigid)
                          : std::nullopt;
-      c.transform = step ? *step : fitSimilarity(x, y, weights, options).transform;
-      if (!(c.transform.scale > 0.5 * start.scale && c.transform.scale < 2.0 * start.scale)) {
+      c.transform = step ? *step : fitSimilarity(x, y, weights, c.options).transform;
+      if (!(c.transform.scale > 0.5 * c.start.scale && c.transform.scale < 2.0 * c.start.scale)) {
         c.diverged = fmt::format(
             "the surface refinement diverged: its scale ran from {:.4g} (the landmark fit's) to {:.4g}; the meshes may "
             "not be of the same bone, or the landmark fit may be far off",
-            start.scale, c.transform.scale);
+            c.start.scale, c.transform.scale);
         return;
       }
     }
@@ -312,8 +347,9 @@ SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMe
   return mappedSurfaceDistance(NearestSurface(a), NearestSurface(b), SimilarityTransform{}, vertex_limit);
 }
 
-SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
-                                  const FitOptions& fit_options, const SurfaceRefinementOptions& options) {
+namespace {
+
+void checkRefinementInputs(const TriangleMesh& source, const TriangleMesh& target, const SurfaceRefinementOptions& options) {
   for (const TriangleMesh* mesh : {&source, &target}) {
     if (mesh->faceCount() == 0 || mesh->vertexCount() < 3) {
       throw InvalidArgumentError(fmt::format("mesh '{}' has no faces to refine a fit on", mesh->origin));
@@ -325,117 +361,109 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   if (!(options.landmark_weight >= 0.0) || !std::isfinite(options.landmark_weight)) {
     throw InvalidArgumentError(fmt::format("landmark weight {} must be finite and not negative", options.landmark_weight));
   }
-  SurfaceRefinement result;
-  result.landmark_fit = fitSimilarity(pairs, fit_options);
-  const FitResult& start = result.landmark_fit;
-  // The two meshes' search structures are built on two cores.
-  std::optional<NearestSurface> target_built;
-  std::thread second_core([&] { target_built.emplace(target); });
-  const NearestSurface source_surface(source);
-  second_core.join();
-  const NearestSurface& target_surface = *target_built;
-  // After the landmark fit the bones should lie on each other; if most of the subject is
-  // far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
+}
+
+/// After the landmark fit the bones should lie on each other; if most of the subject is
+/// far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
+void checkOverlap(const SurfaceDistance& before, const TriangleMesh& source, const TriangleMesh& target) {
   const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
-  result.before = mappedSurfaceDistance(source_surface, target_surface, start.transform);
-  const double start_mean = result.before.mean;
-  if (start_mean > 0.2 * extent.norm()) {
+  if (before.mean > 0.2 * extent.norm()) {
     throw InvalidArgumentError(fmt::format(
         "the meshes do not overlap after the landmark fit: their mean distance is {:.1f} mm, {:.0f} % of the subject "
         "mesh's {:.0f} mm extent; check that '{}' and '{}' are the bones the landmarks were picked on, in one unit",
-        start_mean, 100.0 * start_mean / extent.norm(), extent.norm(), source.origin, target.origin));
+        before.mean, 100.0 * before.mean / extent.norm(), extent.norm(), source.origin, target.origin));
   }
-  // Each handedness the fit allows, refined from its own landmark fit.
-  std::vector<std::pair<FitOptions, SimilarityTransform>> starts;
-  FitOptions proper = fit_options, mirror = fit_options;
-  proper.reflection = ReflectionMode::Forbid;
-  mirror.reflection = ReflectionMode::Force;
+}
+
+/// Each handedness the fit allows, started from its own landmark fit (@p landmark_fit
+/// where the handedness is fixed).
+std::vector<Candidate> handednessCandidates(const LandmarkPairs& pairs, const FitOptions& fit_options,
+                                            const SimilarityTransform& landmark_fit) {
+  const auto candidate = [&](Handedness handedness, const SimilarityTransform* start) {
+    Candidate c;
+    c.handedness = handedness;
+    c.options = fit_options;
+    c.options.reflection = handedness == Handedness::Mirror ? ReflectionMode::Force : ReflectionMode::Forbid;
+    c.start = start != nullptr ? *start : fitSimilarity(pairs, c.options).transform;
+    c.transform = c.start;
+    return c;
+  };
   if (fit_options.reflection == ReflectionMode::Allow) {
-    starts.emplace_back(proper, fitSimilarity(pairs, proper).transform);
-    starts.emplace_back(mirror, fitSimilarity(pairs, mirror).transform);
-  } else {
-    starts.emplace_back(fit_options.reflection == ReflectionMode::Force ? mirror : proper, start.transform);
+    return {candidate(Handedness::Proper, nullptr), candidate(Handedness::Mirror, nullptr)};
   }
-  // Both handednesses through the coarse levels. When one is then decisively worse (its
-  // trimmed RMS, over the same samples, above kDecisiveRatio times the other's), it is not
-  // refined further: the finer levels only polish, and would not close such a gap. It
-  // still gets its exact distance below. On the Visible Human pair this saves the proper
-  // candidate's 0.3 s of fine levels.
-  constexpr double kDecisiveRatio = 1.5;
-  std::vector<Candidate> candidates(starts.size());
-  for (std::size_t k = 0; k < starts.size(); ++k) {
-    candidates[k].transform = starts[k].second;
-    refineCandidate(candidates[k], 0, kCoarseLevels, pairs, source, target, source_surface, target_surface,
-                    starts[k].second, starts[k].first, options);
-  }
+  return {candidate(fit_options.reflection == ReflectionMode::Force ? Handedness::Mirror : Handedness::Proper,
+                    &landmark_fit)};
+}
+
+/// Both handednesses through the coarse levels. When one is then decisively worse (its
+/// trimmed RMS, over the same samples, above kDecisiveRatio times the other's), it is not
+/// refined further: the finer levels only polish, and would not close such a gap. It
+/// still gets its exact distance in refineAndChoose().
+void refineCoarse(std::vector<Candidate>& candidates, const IcpProblem& problem) {
+  for (Candidate& c : candidates) refineCandidate(c, 0, kCoarseLevels, problem);
   if (candidates.size() == 2 && candidates[0].diverged.empty() && candidates[1].diverged.empty()) {
     Candidate& worse = candidates[0].trimmed_rms > candidates[1].trimmed_rms ? candidates[0] : candidates[1];
     const Candidate& better = &worse == &candidates[0] ? candidates[1] : candidates[0];
     worse.stopped_coarse = worse.trimmed_rms > kDecisiveRatio * better.trimmed_rms;
   }
-  Candidate kept;
-  std::size_t kept_start = 0;
-  std::string diverged;
+}
+
+/// The candidate with the smallest exact symmetric mean distance after the fine levels,
+/// and that distance: exact distances decide, since on a coarse mesh (a few hundred
+/// vertices) the refinement's closest points are only upper bounds. Records each
+/// handedness's distance in @p result.
+/// @throws InvalidArgumentError when every candidate diverged
+std::pair<Candidate, SurfaceDistance> refineAndChoose(std::vector<Candidate>& candidates, const IcpProblem& problem,
+                                                       SurfaceRefinement& result) {
+  std::optional<std::size_t> kept;
+  bool dropped = false;  // a candidate that ran away
   SurfaceDistance after;
   after.mean = std::numeric_limits<double>::infinity();
-  for (std::size_t k = 0; k < starts.size(); ++k) {
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
     Candidate& c = candidates[k];
-    const FitOptions& candidate_options = starts[k].first;
-    if (c.diverged.empty() && !c.stopped_coarse) {
-      refineCandidate(c, kCoarseLevels, kLevels, pairs, source, target, source_surface, target_surface,
-                      starts[k].second, candidate_options, options);
-    }
-    const char* handedness = candidate_options.reflection == ReflectionMode::Force ? "mirror" : "proper";
+    if (c.diverged.empty() && !c.stopped_coarse) refineCandidate(c, kCoarseLevels, kLevels, problem);
     if (!c.diverged.empty()) {
       // In allow mode the wrong handedness may well run away; only when every candidate
       // does is there no refinement.
-      if (starts.size() == 1 || !diverged.empty()) throw InvalidArgumentError(c.diverged);
-      diverged = c.diverged;
-      result.warnings.push_back(fmt::format("the {} candidate was dropped: {}", handedness, c.diverged));
+      if (candidates.size() == 1 || dropped) throw InvalidArgumentError(c.diverged);
+      dropped = true;
+      result.warnings.push_back(fmt::format("the {} candidate was dropped: {}", handednessName(c.handedness), c.diverged));
       continue;
     }
-    // Exact distances decide and are reported: on a coarse mesh (a few hundred vertices)
-    // the refinement's closest points are only upper bounds.
-    const SurfaceDistance distance = mappedSurfaceDistance(source_surface, target_surface, c.transform);
-    if (starts.size() == 2) {
-      (std::string_view(handedness) == "mirror" ? result.mirror_mean_distance : result.proper_mean_distance) =
-          distance.mean;
-      if (c.stopped_coarse) result.stopped_coarse = handedness;
+    const SurfaceDistance distance =
+        mappedSurfaceDistance(problem.source_surface, problem.target_surface, c.transform);
+    if (candidates.size() == 2) {
+      (c.handedness == Handedness::Mirror ? result.mirror_mean_distance : result.proper_mean_distance) = distance.mean;
+      if (c.stopped_coarse) result.stopped_coarse = c.handedness;
     }
     if (distance.mean < after.mean) {
       after = distance;
-      kept = c;
-      kept_start = k;
+      kept = k;
     }
   }
-  if (kept.stopped_coarse) {
+  if (!kept) return {candidates.front(), after};  // no finite distance: the landmark fit stays
+  Candidate chosen = candidates[*kept];
+  if (chosen.stopped_coarse) {
     // The coarse levels misjudged it after all (its exact distance is the smaller): it is
-    // refined in full, as when no candidate is stopped.
-    refineCandidate(kept, kCoarseLevels, kLevels, pairs, source, target, source_surface, target_surface,
-                    starts[kept_start].second, starts[kept_start].first, options);
-    if (kept.diverged.empty()) {
-      after = mappedSurfaceDistance(source_surface, target_surface, kept.transform);
-      (kept.transform.determinant() < 0.0 ? result.mirror_mean_distance : result.proper_mean_distance) = after.mean;
+    // refined in full, as when no candidate is stopped. Should that run away, it stays as
+    // the coarse levels left it, whose distance was measured.
+    Candidate refined = chosen;
+    refineCandidate(refined, kCoarseLevels, kLevels, problem);
+    if (refined.diverged.empty()) {
+      chosen = refined;
+      after = mappedSurfaceDistance(problem.source_surface, problem.target_surface, chosen.transform);
+      (chosen.handedness == Handedness::Mirror ? result.mirror_mean_distance : result.proper_mean_distance) = after.mean;
     }
-    result.stopped_coarse.clear();
+    result.stopped_coarse.reset();
   }
-  result.iterations = kept.iterations;
-  result.converged = kept.converged;
-  result.inlier_fraction = kept.inlier_fraction;
-  if (after.mean < result.before.mean) {
-    result.fit = withTransform(start, kept.transform, pairs);
-    result.fit.mirrored = kept.transform.determinant() < 0.0;
-    result.after = after;
-  } else {
-    result.fit = start;
-    result.after = result.before;
-    result.converged = false;
-    result.warnings.push_back(fmt::format(
-        "the surface refinement did not bring the meshes closer than the landmark fit ({:.3f} mm); the landmark fit is "
-        "kept",
-        result.before.mean));
-  }
-  // Which landmarks the surfaces disagree with.
+  return {chosen, after};
+}
+
+/// Which landmarks the surfaces disagree with: each one's distance from where the refined
+/// fit puts it, flagged beyond inconsistent_factor times the median (and
+/// inconsistent_min).
+void flagInconsistentLandmarks(SurfaceRefinement& result, const LandmarkPairs& pairs,
+                               const SurfaceRefinementOptions& options) {
   std::vector<double> used;
   for (Eigen::Index i = 0; i < pairs.source.cols(); ++i) {
     const bool weighted = pairs.weights(i) > 0.0;
@@ -454,6 +482,48 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
           pairs.names[i], result.discrepancy[i], threshold, options.inconsistent_factor));
     }
   }
+}
+
+}  // namespace
+
+SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
+                                  const FitOptions& fit_options, const SurfaceRefinementOptions& options) {
+  checkRefinementInputs(source, target, options);
+  SurfaceRefinement result;
+  result.landmark_fit = fitSimilarity(pairs, fit_options);
+  const FitResult& start = result.landmark_fit;
+  // The two meshes' search structures are built on two cores.
+  std::optional<NearestSurface> target_built;
+  std::thread second_core([&] { target_built.emplace(target); });
+  const NearestSurface source_surface(source);
+  second_core.join();
+  const NearestSurface& target_surface = *target_built;
+  result.before = mappedSurfaceDistance(source_surface, target_surface, start.transform);
+  checkOverlap(result.before, source, target);
+  double landmark_weight_sum = 0.0;
+  for (Eigen::Index i = 0; i < pairs.source.cols(); ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
+  const double round_off = 1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+  const IcpProblem problem{pairs, source, target, source_surface, target_surface, options, landmark_weight_sum, round_off};
+  std::vector<Candidate> candidates = handednessCandidates(pairs, fit_options, start.transform);
+  refineCoarse(candidates, problem);
+  const auto [kept, after] = refineAndChoose(candidates, problem, result);
+  result.iterations = kept.iterations;
+  result.converged = kept.converged;
+  result.inlier_fraction = kept.inlier_fraction;
+  if (after.mean < result.before.mean) {
+    result.fit = withTransform(start, kept.transform, pairs);
+    result.fit.mirrored = kept.transform.determinant() < 0.0;
+    result.after = after;
+  } else {
+    result.fit = start;
+    result.after = result.before;
+    result.converged = false;
+    result.warnings.push_back(fmt::format(
+        "the surface refinement did not bring the meshes closer than the landmark fit ({:.3f} mm); the landmark fit is "
+        "kept",
+        result.before.mean));
+  }
+  flagInconsistentLandmarks(result, pairs, options);
   return result;
 }
 
@@ -484,74 +554,6 @@ LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const 
     pairs.names.push_back(fmt::format("surface{}", i + 1));
   }
   return pairs;
-}
-
-}  // namespace osteoscale
-
-namespace osteoscale {
-
-namespace {
-
-}  // namespace
-
-nlohmann::json surfaceDistanceJson(const SurfaceDistance& d) {
-  nlohmann::json json = {{"mean", d.mean}, {"rms", d.rms}, {"p95", d.p95}, {"max", d.max}};
-  if (d.sampled()) json["sampled"] = {{"measured_vertices", d.measured}, {"vertices", d.vertices}};
-  return json;
-}
-
-namespace {
-
-nlohmann::json finiteOrNull(double value) { return std::isfinite(value) ? nlohmann::json(value) : nlohmann::json(nullptr); }
-
-}  // namespace
-
-void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& refinement) {
-  nlohmann::json surface = {{"before", surfaceDistanceJson(refinement.before)},
-                            {"after", surfaceDistanceJson(refinement.after)},
-                            {"iterations", refinement.iterations},
-                            {"converged", refinement.converged},
-                            {"inlier_fraction", refinement.inlier_fraction},
-                            {"landmark_fit",
-                             {{"scale", refinement.landmark_fit.transform.scale}, {"rms", refinement.landmark_fit.rms}}}};
-  if (refinement.proper_mean_distance) surface["proper_mean"] = *refinement.proper_mean_distance;
-  if (refinement.mirror_mean_distance) surface["mirror_mean"] = *refinement.mirror_mean_distance;
-  if (!refinement.stopped_coarse.empty()) surface["stopped_coarse"] = refinement.stopped_coarse;
-  fit_json["surface"] = surface;
-  if (!fit_json.contains("landmarks")) return;
-  nlohmann::json& landmarks = fit_json["landmarks"];
-  for (std::size_t i = 0; i < landmarks.size() && i < refinement.discrepancy.size(); ++i) {
-    landmarks[i]["surface_discrepancy"] = finiteOrNull(refinement.discrepancy[i]);
-    landmarks[i]["inconsistent"] = static_cast<bool>(refinement.inconsistent[i]);
-  }
-}
-
-std::string formatSurfaceRefinement(const SurfaceRefinement& r) {
-  std::string out = fmt::format(
-      "surface  refined: symmetric distance mean {:.3f} mm (rms {:.3f}, p95 {:.3f}, max {:.3f}) after, {:.3f} mm "
-      "(rms {:.3f}, p95 {:.3f}, max {:.3f}) from the landmarks alone\n",
-      r.after.mean, r.after.rms, r.after.p95, r.after.max, r.before.mean, r.before.rms, r.before.p95, r.before.max);
-  if (r.after.sampled()) {
-    out += fmt::format("         exact distances from {} of the meshes' {} vertices, an even sample in space (meshes "
-                       "over {} vertices)\n",
-                       r.after.measured, r.after.vertices, kExactDistanceVertices);
-  }
-  out += fmt::format("         {} iterations, {}, {:.0f} % of the closest-point pairs kept\n", r.iterations,
-                     r.converged ? "converged" : "not converged", 100.0 * r.inlier_fraction);
-  if (r.proper_mean_distance && r.mirror_mean_distance) {
-    out += fmt::format("         handedness by the surfaces: proper {:.3f} mm, mirror {:.3f} mm: {} kept\n",
-                       *r.proper_mean_distance, *r.mirror_mean_distance, r.fit.mirrored ? "mirror" : "proper");
-    if (!r.stopped_coarse.empty()) {
-      out += fmt::format("         (the {} candidate was not refined past the coarse levels: its trimmed RMS there was "
-                         "over 1.5 x the other's)\n",
-                         r.stopped_coarse);
-    }
-  }
-  for (std::size_t i = 0; i < r.discrepancy.size(); ++i) {
-    out += fmt::format("         {:<24} {:8.3f} mm from the refined fit{}\n", r.fit.landmarkName(static_cast<Eigen::Index>(i)),
-                       r.discrepancy[i], r.inconsistent[i] ? "  INCONSISTENT: re-pick it, or give it weight 0" : "");
-  }
-  return out;
 }
 
 }  // namespace osteoscale

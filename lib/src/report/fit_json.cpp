@@ -6,6 +6,7 @@
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/fit/error_prediction.h"
+#include "osteoscale/report/model_report.h"
 
 #include <fmt/format.h>
 

@@ -11,7 +11,6 @@
 #include "osteoscale/landmarks/landmarks.h"
 
 #include <Eigen/Core>
-#include <nlohmann/json.hpp>
 
 #include <optional>
 #include <string>
@@ -58,6 +57,10 @@ struct PointModel {
   double treFactor2(const Eigen::Vector3d& x) const;
 
   static PointModel fromSimilarity(const FitResult& fit);
+  /// Recomputes the influence of an affine or landmark-spline model from its centres,
+  /// noise and lambda: what a model read back from its parameters (a fit JSON) needs for
+  /// its predicted errors.
+  void restoreInfluence();
 };
 
 /// The least-squares affine map of the landmarks with weight > 0.
@@ -134,19 +137,5 @@ struct ModelSelectionOptions {
 /// 3 standard errors (docs/models.md, "Choosing a model").
 /// @throws the errors of the requested model's fit, when one is requested.
 ModelSelection selectModel(const LandmarkPairs& pairs, const FitResult& similarity, const ModelSelectionOptions& options);
-
-/// Adds to a fit's JSON: `model` (the chosen one's name), `models` [{model, loo_median,
-/// loo_max, loo_mean, chosen, available, reason}], `model_rule`, and the chosen model's
-/// parameters: `affine` {matrix 3 x 4} or `tps` {centres, coefficients, affine, lambda,
-/// driven_by}; and its leave-one-out FLE as `error_model.prediction_fle`.
-void addModelSelection(nlohmann::json& fit_json, const ModelSelection& selection);
-
-/// The model a fit JSON names (`model`; absent means similarity), with @p similarity
-/// from its transform. @throws ParseError naming @p origin and the key.
-PointModel pointModelFromFitJson(const nlohmann::json& fit, const SimilarityTransform& similarity,
-                                 const std::string& origin);
-
-/// The table `fit` prints: each model's leave-one-out median and max, and the choice.
-std::string formatModelSelection(const ModelSelection& selection);
 
 }  // namespace osteoscale

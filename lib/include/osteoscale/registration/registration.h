@@ -9,10 +9,10 @@
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 
-#include <nlohmann/json.hpp>
 
 #include <optional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace osteoscale {
@@ -61,8 +61,18 @@ constexpr std::size_t kExactDistanceVertices = 100000;
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b,
                                          std::size_t vertex_limit = kExactDistanceVertices);
 
-/// {mean, rms, p95, max} of a distance, as the fit JSON's `surface` entries give it.
-nlohmann::json surfaceDistanceJson(const SurfaceDistance& distance);
+/// The two handednesses a refinement may try in ReflectionMode::Allow.
+enum class Handedness { Proper, Mirror };
+
+/// "proper" or "mirror", as the outputs name them.
+constexpr std::string_view handednessName(Handedness handedness) {
+  return handedness == Handedness::Mirror ? "mirror" : "proper";
+}
+
+/// In Allow mode both handednesses go through the coarse levels; one whose trimmed RMS
+/// there is over this many times the other's is not refined further: the finer levels
+/// only polish, and would not close such a gap (docs/registration.md).
+constexpr double kDecisiveRatio = 1.5;
 
 struct SurfaceRefinement {
   FitResult fit;               ///< the refined fit; its residuals are the landmarks' after refinement
@@ -75,9 +85,9 @@ struct SurfaceRefinement {
   /// distance of each, and which was kept (the smaller).
   std::optional<double> proper_mean_distance;
   std::optional<double> mirror_mean_distance;
-  /// "proper" or "mirror" when that candidate was decisively worse after the coarse levels
-  /// and not refined further (its mean distance is then at that point); empty otherwise.
-  std::string stopped_coarse;
+  /// The candidate that was decisively worse after the coarse levels (kDecisiveRatio) and
+  /// not refined further (its mean distance is then at that point), if one was.
+  std::optional<Handedness> stopped_coarse;
   /// Per landmark of fit: |T(x_i) - y_i| after refinement, mm (NaN for weight 0).
   std::vector<double> discrepancy;
   std::vector<bool> inconsistent;
@@ -101,15 +111,5 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 /// The pairs' names are "surface<k>"; all weigh 1.
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count = 200);
-
-/// Adds the refinement to a fit's JSON (fitToJson() of refinement.fit): `surface`
-/// {before, after: {mean, rms, p95, max}, iterations, converged, inlier_fraction,
-/// proper_mean, mirror_mean (Allow mode), landmark_fit: {scale, rms}}, and to every entry
-/// of `landmarks` its `surface_discrepancy` (mm) and `inconsistent`.
-void addSurfaceRefinement(nlohmann::json& fit_json, const SurfaceRefinement& refinement);
-
-/// The lines `fit` prints about a refinement: the distances before and after, the
-/// iterations, both handedness candidates, and the inconsistent landmarks with what to do.
-std::string formatSurfaceRefinement(const SurfaceRefinement& refinement);
 
 }  // namespace osteoscale

@@ -1,0 +1,28 @@
+#pragma once
+/// @file statistics.h
+/// The one median of the library: every summary, threshold and robust estimate takes it.
+
+#include <algorithm>
+#include <cmath>
+#include <cstddef>
+#include <limits>
+#include <vector>
+
+namespace osteoscale {
+
+/// The median of the finite ones of @p values, by selection (O(n)): for an even count the
+/// mean of the two middle values. NaN when none is finite. @p values is reordered.
+inline double medianInPlace(std::vector<double>& values) {
+  const auto end = std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); });
+  const auto n = static_cast<std::size_t>(end - values.begin());
+  if (n == 0) return std::numeric_limits<double>::quiet_NaN();
+  const auto middle = values.begin() + static_cast<std::ptrdiff_t>(n / 2);
+  std::nth_element(values.begin(), middle, end);
+  // An even count: the other middle value is the largest of the lower half.
+  return n % 2 == 1 ? *middle : 0.5 * (*middle + *std::max_element(values.begin(), middle));
+}
+
+/// medianInPlace() of a copy.
+inline double median(std::vector<double> values) { return medianInPlace(values); }
+
+}  // namespace osteoscale
