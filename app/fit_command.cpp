@@ -3,7 +3,7 @@
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
-#include "osteoscale/pipeline/fit_workflow.h"
+#include "osteoscale/pipeline/fit_bone.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/models/models.h"
@@ -33,34 +33,35 @@ struct FitCommand {
 
   void run() const {
     checkOutputsAreNotInputs({json}, {source, target, source_mesh, target_mesh});
-    if (refine.empty() && (!source_mesh.empty() || !target_mesh.empty())) {
-      throw InvalidArgumentError("--source-mesh and --target-mesh are used by --refine surface; give it, or leave them out");
-    }
-    if (!refine.empty() && (source_mesh.empty() || target_mesh.empty())) {
-      throw InvalidArgumentError("--refine surface needs both meshes: --source-mesh and --target-mesh");
-    }
-    FitRequest request;
+    BoneFitRequest request;
     request.fit = fit.toOptions();
     request.model = model == "auto" ? std::nullopt : std::optional(parseModelKind(model));
     if (fle > 0.0) request.fle = fle;
+    request.refine_surface = !refine.empty();
     request.refinement = refinement;
     request.provenance = {source, target};
     const LandmarkPairs pairs = loadLandmarkPairs(source, target, fit);
     std::optional<TriangleMesh> specimen, subject;
-    if (!refine.empty()) {
+    if (!source_mesh.empty() && !target_mesh.empty()) {
       auto [source_surface, target_surface] =
           readMeshPair(source_mesh, fit.sourceUnit(), target_mesh, fit.targetUnit());
       specimen = std::move(source_surface);
       subject = std::move(target_surface);
-      printWarnings(specimen->warnings);
-      printWarnings(subject->warnings);
-      request.source_mesh = &*specimen;
-      request.target_mesh = &*subject;
+    } else if (!source_mesh.empty() || !target_mesh.empty()) {
+      // One mesh of two: read, so that fitAndFormatBone() can say what is missing.
+      (source_mesh.empty() ? subject : specimen) =
+          source_mesh.empty() ? readMesh(target_mesh, fit.targetUnit()) : readMesh(source_mesh, fit.sourceUnit());
     }
-    const FitOutcome outcome = fitLandmarkPairs(pairs, request);
-    if (!json.empty()) writeFileAtomically(json, formatFitOutcomeJson(outcome));
+    for (const auto* mesh : {&specimen, &subject}) {
+      if (*mesh) printWarnings((*mesh)->warnings);
+    }
+    request.source_mesh = specimen ? &*specimen : nullptr;
+    request.target_mesh = subject ? &*subject : nullptr;
+    const FormattedBoneFit outcome = fitAndFormatBone(pairs, request, !json.empty());
+    if (!json.empty()) writeFileAtomically(json, outcome.json);
     std::cout << outcome.text;
-    for (const std::string& warning : outcome.warnings) std::cout << "warning: " << warning << "\n";
+    for (const std::string& warning : outcome.bone.refinement_warnings) std::cout << "warning: " << warning << "\n";
+    for (const std::string& warning : outcome.bone.model_warnings) std::cout << "warning: " << warning << "\n";
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }
 };

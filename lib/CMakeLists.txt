@@ -138,7 +138,7 @@ add_custom_command(OUTPUT ${viewer_source}
 osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
-          src/report/model_report.cpp src/report/surface_report.cpp
+          src/report/model_report.cpp src/report/surface_report.cpp src/report/run_record.cpp
           ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::render osteoscale::registration osteoscale::meshio
               nlohmann_json::nlohmann_json
@@ -173,7 +173,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 # The study pipeline: the one module that depends on every other.
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
-          src/pipeline/fit_workflow.cpp src/pipeline/provenance.cpp
+          src/pipeline/fit_bone.cpp src/pipeline/provenance.cpp src/pipeline/study_computation.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)

@@ -236,7 +236,7 @@ TEST(CliFit, SurfaceRefinementOnTheVisibleHumanPairMarksTheTuberosity) {
   args.insert(args.end(), {"--refine", "surface", "--json", json.string()});
   run = runTool(args, dir);
   EXPECT_EQ(run.exit_code, 1);
-  EXPECT_NE(run.err.find("--refine surface needs both meshes"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("surface refinement needs both meshes"), std::string::npos) << run.err;
   EXPECT_FALSE(std::filesystem::exists(json));
 }
 
@@ -280,7 +280,7 @@ TEST(CliFit, ASplineFitMapsMeshesLandmarksAndTheAtlas) {
   EXPECT_EQ(mapped, 21);
   // The similarity-only commands refuse what they cannot do, and say how.
   run = runTool({"fit", source, target, "--model", "tps-surface"}, dir);
-  expectOneLineError(run, "--model tps-surface is driven by the surface refinement");
+  expectOneLineError(run, "the tps-surface model is driven by the surface refinement");
   run = runTool({"crossval", source, target, "--model", "affine"}, dir);
   ASSERT_EQ(run.exit_code, 0) << run.err;
 }

@@ -6,7 +6,7 @@
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/json_input.h"
-#include "osteoscale/pipeline/fit_workflow.h"
+#include "osteoscale/pipeline/fit_bone.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
@@ -169,26 +169,27 @@ PYBIND11_MODULE(_osteoscale, m) {
   m.def(
       "fit",
       [](const LandmarkSet& source, const LandmarkSet& target, bool rigid, const std::string& reflection,
-         const std::string& mirror_plane, const std::string& model, std::optional<double> fle,
+         const std::string& mirror_plane, const std::string& model, std::optional<double> fle, bool refine,
          const TriangleMesh* source_mesh, const TriangleMesh* target_mesh, double trim, double landmark_weight) {
-        FitRequest request;
+        BoneFitRequest request;
         request.fit = fitOptions(rigid, reflection, mirror_plane);
         request.model = modelOf(model);
         request.fle = fle;
+        request.refine_surface = refine;
         request.source_mesh = source_mesh;
         request.target_mesh = target_mesh;
         request.refinement.trim = trim;
         request.refinement.landmark_weight = landmark_weight;
         request.provenance = {source.origin, target.origin};
-        FitOutcome outcome;
+        FormattedBoneFit outcome;
         {
           py::gil_scoped_release release;
-          outcome = fitLandmarkPairs(matchLandmarks(source, target), request);
+          outcome = fitAndFormatBone(matchLandmarks(source, target), request);
         }
-        return py::make_tuple(formatFitOutcomeJson(outcome), outcome.text, fitOutcomeWarnings(outcome));
+        return py::make_tuple(outcome.json, outcome.text, boneFitWarnings(outcome.bone));
       },
       py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
-      py::arg("model"), py::arg("fle"), py::arg("source_mesh"), py::arg("target_mesh"), py::arg("trim"),
+      py::arg("model"), py::arg("fle"), py::arg("refine"), py::arg("source_mesh"), py::arg("target_mesh"), py::arg("trim"),
       py::arg("landmark_weight"));
 
   m.def(

@@ -281,10 +281,6 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
     by the bone surfaces. ``fle`` is a known RMS picking error, mm."""
     if refine not in (None, "surface"):
         raise Error(f"refine must be None or 'surface', not {refine!r}")
-    if refine is None and (source_mesh is not None or target_mesh is not None):
-        raise Error("source_mesh and target_mesh are used by refine='surface'; give it, or leave them out")
-    if refine is not None and (source_mesh is None or target_mesh is None):
-        raise Error("refine='surface' needs both meshes: source_mesh and target_mesh")
     meshes = []
     for mesh, what in ((source_mesh, "source_mesh"), (target_mesh, "target_mesh")):
         if mesh is None or isinstance(mesh, Mesh):
@@ -294,7 +290,7 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
     source_set = _landmarks(source, "source", names, weights)
     target_set = _landmarks(target, "target", names, None)
     text, summary, warnings = _native.fit(source_set, target_set, rigid, reflection, mirror_plane, model, fle,
-                                          meshes[0]._mesh if meshes[0] else None,
+                                          refine is not None, meshes[0]._mesh if meshes[0] else None,
                                           meshes[1]._mesh if meshes[1] else None, trim, landmark_weight)
     for warning in warnings:
         _warnings.warn(warning, Warning, stacklevel=2)

@@ -96,27 +96,51 @@ void checkAtlasSpread(const AtlasTable& atlas, const std::map<std::string, BoneM
 
 }  // namespace
 
-std::string SideLabels::swap(const std::string& name) const {
-  std::string out;
+namespace {
+
+/// Calls @p piece(text, is_token) for each token of @p name and each separator between
+/// them, in order (SideLabels: tokens are separated by '_', '.', '-' or ' ').
+template <typename Piece>
+void splitTokens(const std::string& name, Piece piece) {
   std::size_t i = 0;
   while (i < name.size()) {
     if (isSeparator(name[i])) {
-      out += name[i++];
+      piece(name.substr(i++, 1), false);
       continue;
     }
     std::size_t end = i;
     while (end < name.size() && !isSeparator(name[end])) ++end;
-    const std::string token = name.substr(i, end - i);
+    piece(name.substr(i, end - i), true);
+    i = end;
+  }
+}
+
+}  // namespace
+
+std::string SideLabels::swap(const std::string& name) const {
+  std::string out;
+  splitTokens(name, [&](const std::string& token, bool is_token) {
     std::string replaced = token;
     for (const auto& [a, b] : pairs) {
+      if (!is_token) break;
       if (text::lowercase(token) == text::lowercase(a)) replaced = matchCase(token, b);
       else if (text::lowercase(token) == text::lowercase(b)) replaced = matchCase(token, a);
       else continue;
       break;
     }
     out += replaced;
-    i = end;
-  }
+  });
+  return out;
+}
+
+std::string SideLabels::withoutSideTokens(const std::string& name) const {
+  std::string out;
+  splitTokens(name, [&](const std::string& token, bool is_token) {
+    const bool side = std::any_of(pairs.begin(), pairs.end(), [&](const auto& pair) {
+      return text::lowercase(token) == text::lowercase(pair.first) || text::lowercase(token) == text::lowercase(pair.second);
+    });
+    if (is_token && !side) out += (out.empty() ? "" : " ") + token;
+  });
   return out;
 }
 

@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <cstdint>
 #include <filesystem>
 #include <optional>
 #include <utility>
@@ -57,6 +58,35 @@ struct StudyReport {
   /// the rest: every input and output by its SHA-256).
   std::string provenance;
 };
+
+/// summary.txt, what `run` prints: per bone its scale, handedness, RMS, model and
+/// leave-one-out median and max; the atlas's muscles and mapped points; the warnings.
+std::string formatStudySummary(const StudyReport& report);
+
+/// One file that run.json records: its path, its size (inputs only) and its SHA-256.
+struct RecordedFile {
+  std::string path;
+  std::optional<std::uintmax_t> bytes;
+  std::string sha256;
+};
+
+/// How run.json records one bone's fit options.
+struct RecordedBone {
+  std::string body, mode, reflection, mirror_plane, refine;
+};
+
+/// What made an output folder (docs/outputs.md, "run.json").
+struct RunRecord {
+  std::vector<std::string> command;
+  std::string study, started, finished, host;
+  std::vector<RecordedFile> inputs, outputs;
+  nlohmann::json batch;  ///< when `batch` ran it: its template and manifest row; else null
+  std::vector<RecordedBone> bones;
+};
+
+/// run.json, with the version that wrote it; its "tool" key is the marker that lets a
+/// later run replace the folder.
+nlohmann::json runRecordToJson(const RunRecord& record);
 
 /// The report as Markdown; images are linked by their relative paths.
 std::string formatStudyMarkdown(const StudyReport& report);

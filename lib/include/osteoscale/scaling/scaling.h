@@ -93,6 +93,8 @@ struct SideLabels {
   std::vector<std::pair<std::string, std::string>> pairs{{"r", "l"}, {"right", "left"}};
   /// @p name with every token of a pair replaced by its partner.
   std::string swap(const std::string& name) const;
+  /// @p name's tokens that are no side label, joined by spaces: "tibia" of "tibia_r".
+  std::string withoutSideTokens(const std::string& name) const;
   /// Parses "r:l,right:left". @throws InvalidArgumentError
   static SideLabels parse(std::string_view text);
 };

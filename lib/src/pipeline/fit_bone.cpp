@@ -1,0 +1,173 @@
+// One bone's fit (fit_bone.h): the one path of `fit`, Python's fit() and `run`.
+
+#include "osteoscale/pipeline/fit_bone.h"
+
+#include "osteoscale/core/error.h"
+#include "osteoscale/report/crossval_report.h"
+#include "osteoscale/report/model_report.h"
+#include "osteoscale/report/surface_report.h"
+
+#include <fmt/format.h>
+
+#include <future>
+
+namespace osteoscale {
+
+void checkBoneFitRequest(const BoneFitRequest& request) {
+  const bool meshes = request.source_mesh != nullptr || request.target_mesh != nullptr;
+  if (!request.refine_surface && meshes) {
+    throw InvalidArgumentError(
+        "the meshes are used by surface refinement only: ask for it (--refine surface; refine=\"surface\" in Python), "
+        "or leave them out");
+  }
+  if (request.refine_surface && (request.source_mesh == nullptr || request.target_mesh == nullptr)) {
+    throw InvalidArgumentError(
+        "surface refinement needs both meshes, the specimen's and the subject's (--source-mesh and --target-mesh; "
+        "source_mesh and target_mesh in Python)");
+  }
+  if (request.model == ModelKind::TpsSurface && !request.refine_surface) {
+    throw InvalidArgumentError(
+        "the tps-surface model is driven by the surface refinement: ask for it (--refine surface; refine=\"surface\" "
+        "in Python), with both meshes");
+  }
+}
+
+BoneFit fitBoneSimilarity(const LandmarkPairs& pairs, const BoneFitRequest& request) {
+  BoneFit bone;
+  if (request.refine_surface) {
+    bone.refinement = refineBySurface(pairs, *request.source_mesh, *request.target_mesh, request.fit, request.refinement);
+    bone.fit = bone.refinement->fit;
+    bone.refinement_warnings = bone.refinement->warnings;
+  } else {
+    bone.fit = fitSimilarity(pairs, request.fit);
+  }
+  return bone;
+}
+
+namespace {
+
+CrossValidationOptions crossValidationOptions(const BoneFitRequest& request) {
+  CrossValidationOptions cv;
+  cv.fit = request.fit;
+  cv.flag_factor = request.flag_factor;
+  cv.flag_min_distance = request.flag_min_distance;
+  cv.fle = request.fle;
+  return cv;
+}
+
+/// Each model's leave-one-out and the choice; the chosen model's folds replace the
+/// similarity's when it is another model.
+void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request,
+                 const CrossValidationOptions& cv) {
+  std::optional<LandmarkPairs> surface;
+  if (bone.refinement) surface = surfaceCorrespondences(*bone.refinement, *request.source_mesh, *request.target_mesh);
+  ModelSelectionOptions options;
+  options.model = request.model;
+  options.crossval = cv;
+  options.surface_pairs = surface ? &*surface : nullptr;
+  bone.models = selectModel(pairs, bone.fit, options);
+  const ModelCandidate& chosen = bone.models->choice();
+  if (chosen.kind == ModelKind::Similarity) return;
+  bone.crossval = chosen.crossval;
+  if (chosen.model.mirrored() != bone.fit.mirrored) {
+    bone.model_warnings.push_back(fmt::format("the {} model {} while the similarity {}", modelKindName(chosen.kind),
+                                              chosen.model.mirrored() ? "mirrors" : "does not mirror",
+                                              bone.fit.mirrored ? "does" : "does not"));
+  }
+}
+
+}  // namespace
+
+void crossValidateBone(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request) {
+  const CrossValidationOptions cv = crossValidationOptions(request);
+  bone.given_fle = request.fle;
+  const Eigen::Index weighted = bone.fit.usedLandmarks();
+  if (weighted < 4) {
+    bone.crossval_note = fmt::format("No cross-validation: {} landmarks, and leave-one-out needs 4.", weighted);
+    // A model asked for by name says itself why it cannot be had; auto keeps the similarity.
+    if (request.model && *request.model != ModelKind::Similarity) chooseModel(bone, pairs, request, cv);
+    return;
+  }
+  bone.crossval = leaveOneOut(pairs, cv);
+  if (request.model != ModelKind::Similarity) chooseModel(bone, pairs, request, cv);
+}
+
+BoneFit fitBone(const LandmarkPairs& pairs, const BoneFitRequest& request) {
+  checkBoneFitRequest(request);
+  BoneFit bone = fitBoneSimilarity(pairs, request);
+  crossValidateBone(bone, pairs, request);
+  return bone;
+}
+
+BoneMapping boneMapping(const BoneFit& bone) {
+  BoneMapping mapping = BoneMapping::fromFit(bone.fit);
+  if (!bone.crossval) {
+    if (bone.given_fle) mapping.error_fle = *bone.given_fle, mapping.error_fle_source = "given";
+    return mapping;
+  }
+  // The attachments' predicted errors take the FLE that leave-one-out measured.
+  mapping.error_fle = bone.crossval->fle;
+  mapping.error_fle_source = bone.crossval->fle_source;
+  if (bone.models) {
+    const PointModel& chosen = bone.models->choice().model;
+    mapping.model = chosen;
+    mapping.mirrored = chosen.mirrored();
+    mapping.model.fiducials = mapping.fiducials;
+  }
+  return mapping;
+}
+
+nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
+  nlohmann::json json = fitToJsonWithoutLandmarks(bone.fit, request.provenance);
+  if (bone.refinement) addSurfaceRefinement(json, *bone.refinement);
+  if (bone.crossval) {
+    addPredictionFle(json, bone.crossval->fle, bone.crossval->fle_source);
+  } else if (bone.given_fle) {
+    addPredictionFle(json, *bone.given_fle, "given");
+  }
+  if (bone.models) addModelSelection(json, *bone.models);
+  if (bone.models && bone.refinement && bone.models->choice().kind != ModelKind::Similarity) {
+    // How far the chosen model brings the specimen's surface, beside the refined similarity.
+    const PointModel& model = bone.models->choice().model;
+    json["surface"]["model_after"] = surfaceDistanceJson(symmetricSurfaceDistance(
+        mapMesh(*request.source_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored()),
+        *request.target_mesh));
+  }
+  return json;
+}
+
+std::string formatBoneFitJson(const BoneFit& bone, const nlohmann::json& json) {
+  LandmarkSurfaceFields surface;
+  if (bone.refinement) surface = {&bone.refinement->discrepancy, &bone.refinement->inconsistent};
+  return formatFitJson(json, bone.fit, surface);
+}
+
+std::string boneFitText(const BoneFit& bone, const std::string& summary) {
+  std::string text = summary;
+  if (bone.refinement) text += formatSurfaceRefinement(*bone.refinement);
+  if (bone.models) text += formatModelSelection(*bone.models);
+  return text;
+}
+
+FormattedBoneFit fitAndFormatBone(const LandmarkPairs& pairs, const BoneFitRequest& request, bool with_json) {
+  checkBoneFitRequest(request);
+  FormattedBoneFit out;
+  out.bone = fitBoneSimilarity(pairs, request);
+  // The summary's table, a row a landmark, on a second thread while leave-one-out runs:
+  // for 10^6 landmarks the two are of a size (docs/performance.md).
+  std::future<std::string> summary =
+      std::async(std::launch::async, [&] { return formatFitSummary(out.bone.fit, request.provenance); });
+  crossValidateBone(out.bone, pairs, request);
+  if (with_json) out.json = formatBoneFitJson(out.bone, boneFitJson(out.bone, request));
+  out.text = boneFitText(out.bone, summary.get());
+  return out;
+}
+
+std::vector<std::string> boneFitWarnings(const BoneFit& bone) {
+  std::vector<std::string> all = bone.fit.warnings;
+  all.insert(all.end(), bone.refinement_warnings.begin(), bone.refinement_warnings.end());
+  all.insert(all.end(), bone.model_warnings.begin(), bone.model_warnings.end());
+  return all;
+}
+
+}  // namespace osteoscale

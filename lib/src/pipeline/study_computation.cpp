@@ -1,0 +1,269 @@
+// The computing stages of `run` (study_computation.h): load, fit, the surface checks,
+// cross-validation and the scaled atlas, each a function over the study's bones.
+
+#include "study_computation.h"
+
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/text_fields.h"
+#include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/report/viewer_scene.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <functional>
+#include <map>
+
+namespace osteoscale::detail {
+
+namespace fs = std::filesystem;
+
+namespace {
+
+/// @param more_meshes  further parts of the body beyond the source's own (an .osim's geometry)
+LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_meshes = {}) {
+  LoadedSide side;
+  side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
+  if (source.mesh.empty()) return side;
+  std::vector<TriangleMesh> parts{readMesh(source.mesh, source.units)};
+  side.bone = parts.front();
+  for (const fs::path& extra : source.extra_meshes) parts.push_back(readMesh(extra, source.units));
+  for (const fs::path& extra : more_meshes) parts.push_back(readMesh(extra));  // .osim geometry: its own unit
+  side.mesh = mergeMeshes(parts);
+  return side;
+}
+
+/// The files of an .osim body's geometry that the specimen side does not already name,
+/// found as OpenSim finds them; a missing one is a warning, since only drawing needs it.
+std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, const StudyBone& bone,
+                                    std::vector<std::string>& warnings) {
+  std::vector<fs::path> files;
+  const OsimBody* body = model.body(bone.body);
+  if (body == nullptr) return files;
+  const auto same = [](const fs::path& a, const fs::path& b) {
+    std::error_code error;
+    return !a.empty() && !b.empty() && fs::equivalent(a, b, error);
+  };
+  for (const OsimGeometry& geometry : body->geometry) {
+    const fs::path found = findGeometryFile(study.atlas, geometry.file);
+    if (found.empty()) {
+      warnings.push_back(fmt::format("{}: the model's geometry '{}' is neither beside {} nor in its Geometry/ folder; "
+                                     "the specimen is drawn without it",
+                                     bone.body, geometry.file, study.atlas.string()));
+      continue;
+    }
+    const BoneSource& specimen = bone.specimen;
+    const bool named = same(found, specimen.mesh) ||
+                       std::any_of(specimen.extra_meshes.begin(), specimen.extra_meshes.end(),
+                                   [&](const fs::path& p) { return same(found, p); });
+    if (!named) files.push_back(found);
+  }
+  return files;
+}
+
+/// What the bone's fit asks for, from the study: its fit options, model and surface
+/// refinement, and the study's leave-one-out settings.
+BoneFitRequest fitRequestOf(const Study& study, const StudyBone& bone, const LoadedSide& specimen,
+                            const LoadedSide& subject) {
+  BoneFitRequest request;
+  request.fit = bone.fit;
+  request.model = bone.model;
+  request.fle = study.fle;
+  request.refine_surface = bone.refine_surface;
+  if (bone.refine_surface) {
+    if (!specimen.bone || !subject.bone) {
+      throw InvalidArgumentError(fmt::format("fit.{}.refine = \"surface\" needs a mesh on both sides; the {} has none",
+                                             bone.body, specimen.bone ? "subject" : "specimen"));
+    }
+    request.source_mesh = &*specimen.bone;
+    request.target_mesh = &*subject.bone;
+  }
+  request.flag_factor = study.flag_factor;
+  request.flag_min_distance = study.flag_min_distance;
+  request.provenance = {bone.specimen.landmarks.string(), bone.subject.landmarks.string()};
+  return request;
+}
+
+void loadBones(const Study& study, StudyRun& run, bool display_meshes) {
+  StageTimer timer(run.timings, "load");
+  if (isOsimPath(study.atlas)) run.model = readOsimModel(study.atlas);
+  run.bones.resize(study.bones.size());  // in place from here: the display futures hold references
+  for (std::size_t i = 0; i < study.bones.size(); ++i) {
+    BoneRun& b = run.bones[i];
+    b.bone = &study.bones[i];
+    const std::vector<fs::path> geometry =
+        run.model ? modelGeometry(*run.model, study, *b.bone, run.warnings) : std::vector<fs::path>{};
+    b.specimen = loadSide(b.bone->specimen, geometry);
+    b.subject = loadSide(b.bone->subject);
+    if (display_meshes) run.display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(b)));
+  }
+  run.atlas = run.model ? atlasFromModel(*run.model) : readAtlasCsv(study.atlas, study.atlas_units);
+}
+
+/// The atlas points on @p body, in the specimen's frame.
+std::vector<Eigen::Vector3d> atlasPointsOn(const AtlasTable& atlas, const std::string& body) {
+  std::vector<Eigen::Vector3d> points;
+  for (const AtlasMuscle& muscle : atlas.muscles) {
+    for (const AtlasPoint& point : muscle.points) {
+      if (point.body == body && !point.omitted) points.push_back(point.position);
+    }
+  }
+  return points;
+}
+
+/// The three checks of one side's mesh: its own defects, the atlas points (specimen side)
+/// and the landmarks far from it, one warning for a set that looks like another unit.
+void checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, const AtlasTable& atlas,
+                  std::vector<std::string>& warnings) {
+  const std::string& body = b.bone->body;
+  for (const std::string& warning : side.mesh->warnings) warnings.push_back(body + ": " + warning);
+  const SurfaceIndex index(*side.mesh);  // once for the three checks of this mesh
+  if (&side == &b.specimen) {
+    const std::string units =
+        farFromMeshWarning(*side.mesh, index, atlasPointsOn(atlas, body),
+                           fmt::format("the atlas points on '{}' of '{}'", body, atlas.origin), atlas.file_unit);
+    if (!units.empty()) warnings.push_back("atlas: " + units);
+  }
+  std::vector<Eigen::Vector3d> positions;
+  for (const Landmark& landmark : side.landmarks.landmarks) positions.push_back(landmark.position);
+  const std::string units = farFromMeshWarning(
+      *side.mesh, index, positions, fmt::format("the landmarks of '{}'", side.landmarks.origin), side.landmarks.file_unit);
+  if (!units.empty()) {
+    warnings.push_back(body + ": " + units);
+    return;  // one warning for the set, not one per landmark
+  }
+  for (const auto& d : landmarkSurfaceDistances(index, side.landmarks, study.surface_warning_distance)) {
+    if (d.far) {
+      warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", body, d.name,
+                                     side.landmarks.origin, d.distance));
+    }
+  }
+}
+
+/// Each bone's similarity fit, or its surface refinement, with what the fit says of
+/// itself; then the checks of its meshes.
+void fitBones(const Study& study, StudyRun& run) {
+  StageTimer timer(run.timings, "fit");
+  for (BoneRun& b : run.bones) {
+    const std::string& body = b.bone->body;
+    b.pairs = matchLandmarks(b.specimen.landmarks, b.subject.landmarks);
+    b.request = fitRequestOf(study, *b.bone, b.specimen, b.subject);
+    checkBoneFitRequest(b.request);
+    b.fit = fitBoneSimilarity(b.pairs, b.request);
+    const FitResult& fit = b.fit.fit;
+    for (const std::string& warning : b.fit.refinement_warnings) run.warnings.push_back(body + ": " + warning);
+    for (const std::string& warning : fit.warnings) run.warnings.push_back(body + ": " + warning);
+    if (fit.mirrored) {
+      run.warnings.push_back(fmt::format(
+          "{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body,
+          b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
+    }
+    if (!fit.unmatched.empty()) {
+      run.warnings.push_back(
+          fmt::format("{}: landmarks on one side only, left out: {}", body, fmt::join(fit.unmatched, ", ")));
+    }
+    for (const LoadedSide* side : {&b.specimen, &b.subject}) {
+      if (side->mesh) checkSurface(study, b, *side, run.atlas, run.warnings);
+    }
+  }
+}
+
+/// Each bone's leave-one-out and model choice, the flagged landmarks, and the mapping its
+/// points then take.
+void crossValidateBones(const Study& study, StudyRun& run) {
+  StageTimer timer(run.timings, "crossval");
+  for (BoneRun& b : run.bones) {
+    const std::string& body = b.bone->body;
+    crossValidateBone(b.fit, b.pairs, b.request);
+    for (const std::string& warning : b.fit.model_warnings) run.warnings.push_back(body + ": " + warning);
+    b.mapping = boneMapping(b.fit);
+    b.report.body = body;
+    b.report.provenance = b.request.provenance;
+    b.report.fit = b.fit.fit;
+    b.report.crossval = b.fit.crossval;
+    b.report.crossval_note = b.fit.crossval_note;
+    b.report.models = b.fit.models;
+    if (!b.fit.crossval) continue;
+    for (const CrossValidationFold& fold : b.fit.crossval->folds) {
+      if (fold.flagged) {
+        run.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
+                                           "(> {:g} x the median): likely misplaced or mislabelled",
+                                           body, fold.name, fold.distance, study.flag_factor));
+      }
+      if (fold.degenerate) run.warnings.push_back(fmt::format("{}: {}", body, fold.degenerate_reason));
+    }
+  }
+}
+
+/// The atlas mapped bone by bone, and the labels the images are asked for checked.
+void scaleStudyAtlas(const Study& study, StudyRun& run) {
+  StageTimer timer(run.timings, "scale");
+  std::map<std::string, BoneMapping> mappings;
+  for (const BoneRun& b : run.bones) mappings[b.bone->body] = b.mapping;
+  run.scaled = scaleAtlas(run.atlas, mappings, study.scaling);
+  for (const std::string& warning : run.scaled->warnings) run.warnings.push_back("atlas: " + warning);
+  for (const std::string& label : study.label_muscles) {
+    const bool known = std::any_of(run.scaled->muscles.begin(), run.scaled->muscles.end(), [&](const ScaledMuscle& m) {
+      return m.specimen_name == label || m.subject_name == label;
+    });
+    if (!known) {
+      run.warnings.push_back(fmt::format("images: label_muscles names '{}', which is no muscle of the atlas ({}); "
+                                         "check the spelling, or the side suffix on a mirror",
+                                         text::printable(label), study.atlas.string()));
+    }
+  }
+}
+
+}  // namespace
+
+void computeStudy(const Study& study, StudyRun& run, bool display_meshes) {
+  loadBones(study, run, display_meshes);
+  fitBones(study, run);
+  crossValidateBones(study, run);
+  scaleStudyAtlas(study, run);
+}
+
+const BoneRun& boneOf(const StudyRun& run, const std::string& body) {
+  for (const BoneRun& b : run.bones) {
+    if (b.bone->body == body) return b;
+  }
+  std::string known;
+  for (const BoneRun& b : run.bones) known += (known.empty() ? "" : ", ") + b.bone->body;
+  throw InvalidArgumentError(fmt::format("the study has no bone '{}' (it fits: {})", body, known));
+}
+
+/// The reduction (vtkQuadricDecimation) is the costliest step of drawing: the specimen's
+/// and the subject's run on two cores (docs/rendering.md).
+DisplayMeshes displayMeshesOf(const BoneRun& b) {
+  const auto reduce = [](const std::optional<TriangleMesh>& mesh) {
+    return mesh ? std::optional<TriangleMesh>(decimateForDisplay(*mesh, kViewerFacesPerMesh)) : std::nullopt;
+  };
+  std::future<std::optional<TriangleMesh>> specimen = std::async(std::launch::async, reduce, std::cref(b.specimen.mesh));
+  DisplayMeshes display;
+  display.subject = reduce(b.subject.mesh);
+  display.specimen = specimen.get();
+  return display;
+}
+
+BoneImageData imageDataOf(const BoneRun& b, const DisplayMeshes& display) {
+  BoneImageData data;
+  data.body = b.bone->body;
+  data.specimen_landmarks = &b.specimen.landmarks;
+  data.subject_landmarks = &b.subject.landmarks;
+  data.specimen_mesh = display.specimen ? &*display.specimen : nullptr;
+  data.subject_mesh = display.subject ? &*display.subject : nullptr;
+  data.fit = &b.report.fit;
+  data.model = &b.mapping.model;
+  data.title = boneTitle(*b.bone, b.mapping.mirrored);
+  data.crossval = b.report.crossval ? &*b.report.crossval : nullptr;
+  std::optional<AnatomicalFrame> frame;
+  const BoneSource& subject = b.bone->subject;
+  if (subject.frame && b.subject.mesh) {
+    frame = subject.align_long_axis ? alignToLongAxis(*b.subject.mesh, *subject.frame) : *subject.frame;
+  }
+  data.views = summaryViews(frame, 4, b.subject.mesh ? &*b.subject.mesh : nullptr);  // the overlay takes the first two
+  return data;
+}
+
+}  // namespace osteoscale::detail
