@@ -77,16 +77,8 @@ std::optional<ModelKind> modelOf(const std::string& model) {
 
 }  // namespace
 
-}  // namespace osteoscale::python
-
-PYBIND11_MODULE(_osteoscale, m) {
-  using namespace osteoscale;
-  using namespace osteoscale::python;
-  m.doc() = "The native part of osteoscale: the library's calls on numpy arrays (see the osteoscale package).";
-  py::register_exception<Error>(m, "Error", PyExc_ValueError);
-  m.attr("__version__") = OSTEOSCALE_VERSION;
-  m.attr("version") = version();  // with the git describe, as every JSON output gives it
-
+/// Landmark sets: read, made from arrays, written.
+void bindLandmarks(py::module_& m) {
   py::class_<LandmarkSet>(m, "LandmarkSet")
       .def_property_readonly("names",
                              [](const LandmarkSet& s) {
@@ -126,7 +118,10 @@ PYBIND11_MODULE(_osteoscale, m) {
         writeLandmarks(path, set, std::nullopt, parseLengthUnit(unit));
       },
       py::arg("path"), py::arg("landmarks"), py::arg("unit") = "mm");
+}
 
+/// Meshes, read in any format.
+void bindMeshes(py::module_& m) {
   py::class_<TriangleMesh>(m, "TriangleMesh")
       .def_property_readonly("vertices", [](const TriangleMesh& mesh) { return toNumpy(mesh.vertices); })
       .def_property_readonly("faces",
@@ -146,7 +141,10 @@ PYBIND11_MODULE(_osteoscale, m) {
         return readMesh(path, units ? std::optional(parseLengthUnit(*units)) : std::nullopt);
       },
       py::arg("path"), py::arg("units") = py::none());
+}
 
+/// A fit's map, read from its JSON, applied to points.
+void bindModels(py::module_& m) {
   py::class_<PointModel>(m, "PointModel")
       .def(py::init([](const std::string& fit_json, const std::string& origin) {
              const nlohmann::json fit = parseJsonInput(fit_json, origin);
@@ -165,7 +163,10 @@ PYBIND11_MODULE(_osteoscale, m) {
            })
       .def_property_readonly("kind", [](const PointModel& model) { return std::string(modelKindName(model.kind)); })
       .def_property_readonly("mirrored", &PointModel::mirrored);
+}
 
+/// The fit of one bone (fit_bone.h) and leave-one-out.
+void bindFit(py::module_& m) {
   m.def(
       "fit",
       [](const LandmarkSet& source, const LandmarkSet& target, bool rigid, const std::string& reflection,
@@ -212,7 +213,10 @@ PYBIND11_MODULE(_osteoscale, m) {
       },
       py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
       py::arg("model"), py::arg("fle"), py::arg("flag_factor"), py::arg("flag_min"));
+}
 
+/// The scaled atlas.
+void bindScaling(py::module_& m) {
   m.def(
       "scale_atlas",
       [](const std::filesystem::path& atlas_path, const std::map<std::string, std::string>& fit_jsons,
@@ -231,7 +235,10 @@ PYBIND11_MODULE(_osteoscale, m) {
       },
       py::arg("atlas"), py::arg("fits"), py::arg("units"), py::arg("keep_unmapped"), py::arg("only_fitted"),
       py::arg("side_labels"));
+}
 
+/// A study, run.
+void bindStudies(py::module_& m) {
   m.def(
       "run_study",
       [](const std::filesystem::path& path, const std::optional<std::filesystem::path>& output, bool render) {
@@ -260,7 +267,10 @@ PYBIND11_MODULE(_osteoscale, m) {
         return out;
       },
       py::arg("path"), py::arg("output"), py::arg("render"));
+}
 
+/// Cohorts: batch, and a simulated cohort with a known truth.
+void bindCohorts(py::module_& m) {
   m.def(
       "batch",
       [](const std::filesystem::path& study_template, const std::filesystem::path& manifest_path,
@@ -313,4 +323,23 @@ PYBIND11_MODULE(_osteoscale, m) {
         simulateCohort(simulation);
       },
       py::arg("subjects"), py::arg("seed"), py::arg("noise"), py::arg("bow"), py::arg("specimens"), py::arg("output"));
+}
+
+}  // namespace osteoscale::python
+
+PYBIND11_MODULE(_osteoscale, m) {
+  using namespace osteoscale;
+  using namespace osteoscale::python;
+  m.doc() = "The native part of osteoscale: the library's calls on numpy arrays (see the osteoscale package).";
+  py::register_exception<Error>(m, "Error", PyExc_ValueError);
+  m.attr("__version__") = OSTEOSCALE_VERSION;
+  m.attr("version") = version();  // with the git describe, as every JSON output gives it
+
+  bindLandmarks(m);
+  bindMeshes(m);
+  bindModels(m);
+  bindFit(m);
+  bindScaling(m);
+  bindStudies(m);
+  bindCohorts(m);
 }

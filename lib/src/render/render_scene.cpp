@@ -324,12 +324,77 @@ struct PixelBox {
   bool overlaps(const PixelBox& o) const { return x0 < o.x1 && o.x0 < x1 && y0 < o.y1 && o.y0 < y1; }
 };
 
-/// Places labels beside their markers inside @p panel, trying the right side and then the
-/// left, each nudged down and up, until a label overlaps no label placed before it and no
-/// marker's centre (@p obstacles); a leader line joins a label that had to move to its
-/// marker. Each box is the text renderer's own measure of the text, so that nothing is
-/// clipped at the panel's edge. Text is drawn in @p labels, over the surfaces and markers;
-/// the leader lines in @p leaders, over the surfaces but under the markers.
+/// A label's text actor: bold, in a darker shade of its marker's colour, on a
+/// translucent white background.
+vtkSmartPointer<vtkTextActor> labelActor(const PendingLabel& label, int font_size) {
+  vtkNew<vtkTextActor> actor;
+  actor->SetInput(label.text.c_str());
+  vtkTextProperty* property = actor->GetTextProperty();
+  property->SetFontSize(font_size);
+  property->SetColor(label.color.r * 0.7, label.color.g * 0.7, label.color.b * 0.7);
+  property->SetBackgroundColor(1.0, 1.0, 1.0);
+  property->SetBackgroundOpacity(0.75);
+  property->BoldOn();
+  return actor.Get();
+}
+
+/// Where a label of @p width x @p height pixels goes: right of its marker, then left, each
+/// nudged down and up, until it overlaps no label placed before it and no marker's
+/// centre; in a crowd, the least bad, a marker never covered while some candidate covers
+/// none. Always inside @p panel, 3 pixels clear of its edge.
+PixelBox labelBox(const Eigen::Vector2d& anchor, double width, double height, int font_size, const PixelBox& panel,
+                  const std::vector<PixelBox>& placed, const std::vector<PixelBox>& obstacles) {
+  constexpr double kMargin = 3.0;
+  const auto clamp_into_panel = [&](double x, double y) {
+    x = std::clamp(x, panel.x0 + kMargin, std::max(panel.x0 + kMargin, panel.x1 - kMargin - width));
+    y = std::clamp(y, panel.y0 + kMargin, std::max(panel.y0 + kMargin, panel.y1 - kMargin - height));
+    return PixelBox{x, y, x + width, y + height};
+  };
+  const double y_natural = anchor.y() - 0.5 * height;
+  const double x_right = anchor.x() + 0.9 * font_size, x_left = anchor.x() - 0.9 * font_size - width;
+  // A candidate's cost: the markers it would cover, then the labels it would overlap.
+  const auto cost = [&](const PixelBox& b) {
+    const auto markers = std::count_if(obstacles.begin(), obstacles.end(), [&](const PixelBox& o) { return o.overlaps(b); });
+    const auto others = std::count_if(placed.begin(), placed.end(), [&](const PixelBox& o) { return o.overlaps(b); });
+    return std::pair{markers, others};
+  };
+  PixelBox box = clamp_into_panel(x_right, y_natural);
+  auto box_cost = cost(box);
+  for (int attempt = 0; attempt < 160 && box_cost != std::pair<std::ptrdiff_t, std::ptrdiff_t>{0, 0}; ++attempt) {
+    const double x = attempt % 2 == 0 ? x_right : x_left;
+    const int step = attempt / 2;
+    const double shift = 0.55 * height * ((step + 1) / 2) * (step % 2 == 1 ? 1.0 : -1.0);
+    const PixelBox candidate = clamp_into_panel(x, y_natural + shift);
+    const auto candidate_cost = cost(candidate);
+    if (candidate_cost < box_cost) {
+      box = candidate;
+      box_cost = candidate_cost;
+    }
+  }
+  return box;
+}
+
+/// The leader lines, grey, in display coordinates.
+vtkSmartPointer<vtkActor2D> leaderActor(vtkPoints* points, vtkCellArray* lines) {
+  vtkNew<vtkPolyData> data;
+  data->SetPoints(points);
+  data->SetLines(lines);
+  vtkNew<vtkCoordinate> display;
+  display->SetCoordinateSystemToDisplay();
+  vtkNew<vtkPolyDataMapper2D> mapper;
+  mapper->SetInputData(data);
+  mapper->SetTransformCoordinate(display);
+  vtkNew<vtkActor2D> actor;
+  actor->SetMapper(mapper);
+  actor->GetProperty()->SetColor(0.35, 0.35, 0.35);
+  return actor.Get();
+}
+
+/// Places labels beside their markers inside @p panel (labelBox()); a leader line joins a
+/// label that had to move to its marker. Each box is the text renderer's own measure of
+/// the text, so that nothing is clipped at the panel's edge. Text is drawn in @p labels,
+/// over the surfaces and markers; the leader lines in @p leaders, over the surfaces but
+/// under the markers.
 std::vector<RenderLayout::Label> placeLabels(vtkRenderer* labels, vtkRenderer* leaders, std::vector<PendingLabel> pending, int font_size,
                                              ImageSize size, const PixelBox& panel, const std::vector<PixelBox>& obstacles,
                                              int dpi) {
@@ -340,56 +405,22 @@ std::vector<RenderLayout::Label> placeLabels(vtkRenderer* labels, vtkRenderer* l
   vtkNew<vtkPoints> leader_points;
   vtkNew<vtkCellArray> leader_lines;
   vtkTextRenderer* measure = vtkTextRenderer::GetInstance();
-  constexpr double kMargin = 3.0;  // pixels kept clear inside the panel's edge
   for (const PendingLabel& label : pending) {
-    vtkNew<vtkTextActor> actor;
-    actor->SetInput(label.text.c_str());
-    vtkTextProperty* property = actor->GetTextProperty();
-    property->SetFontSize(font_size);
-    property->SetColor(label.color.r * 0.7, label.color.g * 0.7, label.color.b * 0.7);
-    property->SetBackgroundColor(1.0, 1.0, 1.0);
-    property->SetBackgroundOpacity(0.75);
-    property->BoldOn();
+    const vtkSmartPointer<vtkTextActor> actor = labelActor(label, font_size);
     int extent[4] = {0, 0, 0, 0};  // xmin, xmax, ymin, ymax about the anchor, pixels
-    if (measure == nullptr || !measure->GetBoundingBox(property, label.text, extent, dpi)) {
+    if (measure == nullptr || !measure->GetBoundingBox(actor->GetTextProperty(), label.text, extent, dpi)) {
       extent[1] = static_cast<int>(0.62 * font_size * static_cast<double>(label.text.size()));
       extent[3] = static_cast<int>(1.3 * font_size);
     }
     const double width = extent[1] - extent[0] + 1.0, height = extent[3] - extent[2] + 1.0;
-    const auto clamp_into_panel = [&](double x, double y) {
-      x = std::clamp(x, panel.x0 + kMargin, std::max(panel.x0 + kMargin, panel.x1 - kMargin - width));
-      y = std::clamp(y, panel.y0 + kMargin, std::max(panel.y0 + kMargin, panel.y1 - kMargin - height));
-      return PixelBox{x, y, x + width, y + height};
-    };
-    const double y_natural = label.anchor.y() - 0.5 * height;
-    const double x_right = label.anchor.x() + 0.9 * font_size, x_left = label.anchor.x() - 0.9 * font_size - width;
-    // A candidate's cost: the markers it would cover, then the labels it would overlap.
-    // The first free one wins; in a crowd, the least bad, a marker never covered while
-    // some candidate covers none.
-    const auto cost = [&](const PixelBox& b) {
-      const auto markers = std::count_if(obstacles.begin(), obstacles.end(), [&](const PixelBox& o) { return o.overlaps(b); });
-      const auto others = std::count_if(placed.begin(), placed.end(), [&](const PixelBox& o) { return o.overlaps(b); });
-      return std::pair{markers, others};
-    };
-    PixelBox box = clamp_into_panel(x_right, y_natural);
-    auto box_cost = cost(box);
-    for (int attempt = 0; attempt < 160 && box_cost != std::pair<std::ptrdiff_t, std::ptrdiff_t>{0, 0}; ++attempt) {
-      const double x = attempt % 2 == 0 ? x_right : x_left;
-      const int step = attempt / 2;
-      const double shift = 0.55 * height * ((step + 1) / 2) * (step % 2 == 1 ? 1.0 : -1.0);
-      const PixelBox candidate = clamp_into_panel(x, y_natural + shift);
-      const auto candidate_cost = cost(candidate);
-      if (candidate_cost < box_cost) {
-        box = candidate;
-        box_cost = candidate_cost;
-      }
-    }
+    const PixelBox box = labelBox(label.anchor, width, height, font_size, panel, placed, obstacles);
     placed.push_back(box);
     actor->SetDisplayPosition(static_cast<int>(std::lround(box.x0)) - extent[0],
                               size.height - static_cast<int>(std::lround(box.y1)) - extent[2]);
     labels->AddActor2D(actor);
     layout.push_back({label.text, 0, box.x0, box.y0, box.x1, box.y1});
     const double box_x = box.x0 > label.anchor.x() ? box.x0 : box.x1;
+    const double y_natural = label.anchor.y() - 0.5 * height;
     if (std::abs(box.y0 - y_natural) > 0.25 * height || std::abs(box_x - label.anchor.x()) > 1.5 * font_size) {
       const vtkIdType a = leader_points->InsertNextPoint(label.anchor.x(), size.height - label.anchor.y(), 0.0);
       const vtkIdType b = leader_points->InsertNextPoint(box_x, size.height - 0.5 * (box.y0 + box.y1), 0.0);
@@ -397,20 +428,7 @@ std::vector<RenderLayout::Label> placeLabels(vtkRenderer* labels, vtkRenderer* l
       leader_lines->InsertNextCell(2, ids);
     }
   }
-  if (leader_lines->GetNumberOfCells() > 0) {
-    vtkNew<vtkPolyData> data;
-    data->SetPoints(leader_points);
-    data->SetLines(leader_lines);
-    vtkNew<vtkCoordinate> display;
-    display->SetCoordinateSystemToDisplay();
-    vtkNew<vtkPolyDataMapper2D> mapper;
-    mapper->SetInputData(data);
-    mapper->SetTransformCoordinate(display);
-    vtkNew<vtkActor2D> actor;
-    actor->SetMapper(mapper);
-    actor->GetProperty()->SetColor(0.35, 0.35, 0.35);
-    leaders->AddActor2D(actor);
-  }
+  if (leader_lines->GetNumberOfCells() > 0) leaders->AddActor2D(leaderActor(leader_points, leader_lines));
   return layout;
 }
 
@@ -448,34 +466,17 @@ vtkNew<vtkTextActor> textActor(const std::string& content, double x, double y, i
   return actor;
 }
 
-}  // namespace
+/// hidden[layer][view][point]: whether the surfaces hide a marker in a view.
+using MarkerVisibility = std::vector<std::vector<std::vector<bool>>>;
 
-Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point) {
-  return pixelOf(cameraFor(scene, size, view), size, point);
-}
-
-Rgb faintColor(const Rgb& color) {
-  // Most of the way to white: a hidden point reads as "behind", and its role's hue stays.
-  return {0.4 * color.r + 0.6, 0.4 * color.g + 0.6, 0.4 * color.b + 0.6};
-}
-
-RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
-  if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
-  const render_detail::SharedWindow shared(size.width, size.height);
-  vtkGenericOpenGLRenderWindow* window = shared.get();
-  const int font_size = std::max(10, size.height / 60);
-
-  // Which view shows and labels each marker (RenderLayout::Marker), before any drawing.
-  RenderLayout layout;
-  std::vector<ViewCamera> cameras;
-  for (std::size_t k = 0; k < scene.views.size(); ++k) {
-    cameras.push_back(cameraFor(scene, size, k));
-    const double* v = cameras.back().viewport;
-    layout.views.push_back({v[0] * size.width, (1.0 - v[3]) * size.height, v[2] * size.width, (1.0 - v[1]) * size.height});
-  }
+/// Which view shows and labels each marker (RenderLayout::Marker), before any drawing: of
+/// the views that show it, the one it faces most, where it lies farthest in front of the
+/// scene's centre (an anterior point, in the anterior view). A point just under the
+/// surface is shown (Sight::AtSurface).
+MarkerVisibility placeMarkers(const Scene& scene, ImageSize size, const std::vector<ViewCamera>& cameras,
+                              RenderLayout& layout) {
   const Occlusion occlusion(scene);
-  // hidden[layer][view][point]; a point just under the surface is shown (Sight::AtSurface)
-  std::vector<std::vector<std::vector<bool>>> hidden(scene.markers.size());
+  MarkerVisibility hidden(scene.markers.size());
   for (std::size_t l = 0; l < scene.markers.size(); ++l) {
     const MarkerLayer& layer = scene.markers[l];
     const auto n = static_cast<std::size_t>(layer.points.cols());
@@ -490,8 +491,6 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
         for (std::size_t k = 0; k < scene.views.size(); ++k) {
           hidden[l][k][i] = occlusion.sight(p, layer.radius, cameras[k].toward) == Sight::Hidden;
         }
-        // Of the views that show it, the one it faces most: where it lies farthest in
-        // front of the scene's centre (an anterior point, in the anterior view).
         marker.view = scene.views.size();
         double best_front = -std::numeric_limits<double>::infinity();
         for (std::size_t k = 0; k < scene.views.size(); ++k) {
@@ -510,8 +509,34 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
       layout.markers.push_back(marker);
     }
   }
+  return hidden;
+}
 
-  // A full-window background renderer for the titles and legend.
+vtkSmartPointer<vtkScalarBarActor> colorBarActor(const ColorBar& color_bar, int font_size) {
+  vtkNew<vtkScalarBarActor> bar;
+  bar->SetLookupTable(divergingMap(color_bar));
+  bar->SetTitle(color_bar.title.c_str());
+  bar->SetNumberOfLabels(static_cast<int>(std::min(11.0, color_bar.max - color_bar.min + 1.0)));
+  bar->SetLabelFormat("%.0f");
+  bar->SetOrientationToVertical();
+  bar->GetPositionCoordinate()->SetCoordinateSystemToNormalizedViewport();
+  bar->GetPositionCoordinate()->SetValue(0.935, kViewBottom + 0.05);
+  bar->SetWidth(0.05);
+  bar->SetHeight(kViewTop - kViewBottom - 0.1);
+  bar->SetUnconstrainedFontSize(true);
+  for (vtkTextProperty* property : {bar->GetTitleTextProperty(), bar->GetLabelTextProperty()}) {
+    property->SetColor(0.1, 0.1, 0.1);
+    property->SetFontSize(font_size);
+    property->BoldOff();
+    property->ItalicOff();
+    property->ShadowOff();
+  }
+  return bar.Get();
+}
+
+/// A full-window background renderer for the titles, the legend and the colour bar.
+vtkSmartPointer<vtkRenderer> overlayRenderer(const Scene& scene, const render_detail::SharedWindow& shared,
+                                             int font_size) {
   vtkNew<vtkRenderer> overlay;
   overlay->SetBackground(1.0, 1.0, 1.0);
   overlay->SetViewport(shared.viewport(0, 0, 1, 1).data());
@@ -527,99 +552,134 @@ RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesyst
     overlay->AddActor2D(textActor(line, 0.01, y, font_size, false));
     y -= 0.032;
   }
-  if (scene.color_bar) {
-    vtkNew<vtkScalarBarActor> bar;
-    bar->SetLookupTable(divergingMap(*scene.color_bar));
-    bar->SetTitle(scene.color_bar->title.c_str());
-    bar->SetNumberOfLabels(static_cast<int>(std::min(11.0, scene.color_bar->max - scene.color_bar->min + 1.0)));
-    bar->SetLabelFormat("%.0f");
-    bar->SetOrientationToVertical();
-    bar->GetPositionCoordinate()->SetCoordinateSystemToNormalizedViewport();
-    bar->GetPositionCoordinate()->SetValue(0.935, kViewBottom + 0.05);
-    bar->SetWidth(0.05);
-    bar->SetHeight(kViewTop - kViewBottom - 0.1);
-    bar->SetUnconstrainedFontSize(true);
-    for (vtkTextProperty* property : {bar->GetTitleTextProperty(), bar->GetLabelTextProperty()}) {
-      property->SetColor(0.1, 0.1, 0.1);
-      property->SetFontSize(font_size);
-      property->BoldOff();
-      property->ItalicOff();
-      property->ShadowOff();
+  if (scene.color_bar) overlay->AddActor2D(colorBarActor(*scene.color_bar, font_size));
+  return overlay.Get();
+}
+
+/// What every view of one image draws from.
+struct ViewDrawing {
+  const Scene& scene;
+  ImageSize size;
+  const render_detail::SharedWindow& shared;
+  const std::vector<vtkSmartPointer<vtkPolyData>>& shaded;  ///< per mesh layer
+  const MarkerVisibility& hidden;
+  int font_size;
+};
+
+/// View @p k's markers: drawn where shown and, for a layer that hides markers, faint over
+/// the surfaces where hidden; each marker's centre is returned as an obstacle to labels.
+std::vector<PixelBox> addViewMarkers(const ViewDrawing& d, const ViewCamera& camera, std::size_t k,
+                                     const RenderLayout& layout, vtkRenderer* renderer, vtkRenderer* labels) {
+  std::vector<PixelBox> obstacles;
+  for (std::size_t l = 0; l < d.scene.markers.size(); ++l) {
+    const MarkerLayer& layer = d.scene.markers[l];
+    const std::vector<bool>& hidden_here = d.hidden[l][k];
+    std::vector<bool> shown(hidden_here.size());
+    for (std::size_t i = 0; i < shown.size(); ++i) shown[i] = !hidden_here[i];
+    addMarkers(renderer, layer, shown, false);
+    if (layer.faint_when_hidden) {
+      // The faint ones over the surfaces, and the shown ones again with them (those just
+      // under the surface too), so that where a faint marker behind the bone and a shown
+      // one in front share pixels, depth keeps the shown one on top.
+      addMarkers(labels, layer, hidden_here, true);
+      addMarkers(labels, layer, shown, false);
     }
-    overlay->AddActor2D(bar);
+    const double radius_px = layer.radius / camera.parallel_scale * 0.5 * (layout.views[k][3] - layout.views[k][1]);
+    const double half = std::max(2.0, 0.6 * radius_px);
+    for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
+      if (!layer.points.col(i).allFinite()) continue;
+      const Eigen::Vector2d at = pixelOf(camera, d.size, layer.points.col(i));
+      obstacles.push_back({at.x() - half, at.y() - half, at.x() + half, at.y() + half});
+    }
   }
+  return obstacles;
+}
+
+/// The names view @p k labels: a layer that hides markers labels each once, where it
+/// shows; the others label every view.
+std::vector<PendingLabel> viewLabels(const ViewDrawing& d, const ViewCamera& camera, std::size_t k,
+                                     const RenderLayout& layout) {
+  std::vector<PendingLabel> pending;
+  for (const RenderLayout::Marker& marker : layout.markers) {
+    const MarkerLayer& layer = d.scene.markers[marker.layer];
+    const std::string& name = marker.index < layer.names.size() ? layer.names[marker.index] : std::string();
+    if (!layer.show_labels || name.empty() || (layer.faint_when_hidden && marker.view != k)) continue;
+    pending.push_back({pixelOf(camera, d.size, layer.points.col(static_cast<Eigen::Index>(marker.index))), name,
+                       layer.color});
+  }
+  return pending;
+}
+
+void pointCamera(vtkRenderer* renderer, const ViewCamera& camera) {
+  vtkCamera* vtk_camera = renderer->GetActiveCamera();
+  vtk_camera->ParallelProjectionOn();
+  const Eigen::Vector3d position = camera.focal + 10.0 * camera.parallel_scale * camera.toward;
+  vtk_camera->SetFocalPoint(camera.focal.data());
+  vtk_camera->SetPosition(position.data());
+  vtk_camera->SetViewUp(camera.up.data());
+  vtk_camera->SetParallelScale(camera.parallel_scale);
+  renderer->ResetCameraClippingRange();
+}
+
+/// One view: its surfaces, segments and markers, and its labels on a layer of their own,
+/// drawn over the surfaces with the same camera, so that the bone never hides a name.
+void addView(const ViewDrawing& d, const ViewCamera& camera, std::size_t k, RenderLayout& layout) {
+  vtkNew<vtkRenderer> renderer;
+  renderer->SetLayer(1);
+  const std::array<double, 4> viewport =
+      d.shared.viewport(camera.viewport[0], camera.viewport[1], camera.viewport[2], camera.viewport[3]);
+  renderer->SetViewport(viewport.data());
+  renderer->SetBackground(1.0, 1.0, 1.0);
+  for (std::size_t m = 0; m < d.scene.meshes.size(); ++m) addMesh(renderer, d.scene.meshes[m], d.shaded[m], d.scene.color_bar);
+  for (const SegmentLayer& layer : d.scene.segments) addSegments(renderer, layer);
+  vtkNew<vtkRenderer> labels;
+  labels->SetLayer(2);
+  labels->SetViewport(viewport.data());
+  labels->SetActiveCamera(renderer->GetActiveCamera());
+  labels->InteractiveOff();
+  const std::vector<PixelBox> obstacles = addViewMarkers(d, camera, k, layout, renderer, labels);
+  const auto& rect = layout.views[k];
+  for (RenderLayout::Label& label : placeLabels(labels, renderer, viewLabels(d, camera, k, layout), d.font_size, d.size,
+                                                PixelBox{rect[0], rect[1], rect[2], rect[3]}, obstacles,
+                                                d.shared.get()->GetDPI())) {
+    label.view = k;
+    layout.labels.push_back(label);
+  }
+  pointCamera(renderer, camera);
+  d.shared.get()->AddRenderer(renderer);
+  d.shared.get()->AddRenderer(labels);
+}
+
+}  // namespace
+
+Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point) {
+  return pixelOf(cameraFor(scene, size, view), size, point);
+}
+
+Rgb faintColor(const Rgb& color) {
+  // Most of the way to white: a hidden point reads as "behind", and its role's hue stays.
+  return {0.4 * color.r + 0.6, 0.4 * color.g + 0.6, 0.4 * color.b + 0.6};
+}
+
+RenderLayout renderScene(const Scene& scene, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
+  if (scene.views.empty()) throw InvalidArgumentError("nothing to render: the scene has no views");
+  const render_detail::SharedWindow shared(size.width, size.height);
+  vtkGenericOpenGLRenderWindow* window = shared.get();
+  const int font_size = std::max(10, size.height / 60);
+  RenderLayout layout;
+  std::vector<ViewCamera> cameras;
+  for (std::size_t k = 0; k < scene.views.size(); ++k) {
+    cameras.push_back(cameraFor(scene, size, k));
+    const double* v = cameras.back().viewport;
+    layout.views.push_back({v[0] * size.width, (1.0 - v[3]) * size.height, v[2] * size.width, (1.0 - v[1]) * size.height});
+  }
+  const MarkerVisibility hidden = placeMarkers(scene, size, cameras, layout);
   window->SetNumberOfLayers(3);
-  window->AddRenderer(overlay);
+  window->AddRenderer(overlayRenderer(scene, shared, font_size));
   std::vector<vtkSmartPointer<vtkPolyData>> shaded;
   for (const MeshLayer& layer : scene.meshes) shaded.push_back(shadedMesh(layer, scene.color_bar));
-
-  for (std::size_t k = 0; k < scene.views.size(); ++k) {
-    const ViewCamera& camera = cameras[k];
-    vtkNew<vtkRenderer> renderer;
-    renderer->SetLayer(1);
-    const std::array<double, 4> viewport =
-        shared.viewport(camera.viewport[0], camera.viewport[1], camera.viewport[2], camera.viewport[3]);
-    renderer->SetViewport(viewport.data());
-    renderer->SetBackground(1.0, 1.0, 1.0);
-    for (std::size_t m = 0; m < scene.meshes.size(); ++m) addMesh(renderer, scene.meshes[m], shaded[m], scene.color_bar);
-    for (const SegmentLayer& layer : scene.segments) addSegments(renderer, layer);
-    // Labels, and the faint markers that surfaces hide, go on a layer of their own, drawn
-    // over the surfaces with the same camera, so that the bone never hides a name.
-    vtkNew<vtkRenderer> labels;
-    labels->SetLayer(2);
-    labels->SetViewport(viewport.data());
-    labels->SetActiveCamera(renderer->GetActiveCamera());
-    labels->InteractiveOff();
-    std::vector<PendingLabel> pending;
-    std::vector<PixelBox> obstacles;
-    for (std::size_t l = 0; l < scene.markers.size(); ++l) {
-      const MarkerLayer& layer = scene.markers[l];
-      const std::vector<bool>& hidden_here = hidden[l][k];
-      std::vector<bool> shown(hidden_here.size());
-      for (std::size_t i = 0; i < shown.size(); ++i) shown[i] = !hidden_here[i];
-      addMarkers(renderer, layer, shown, false);
-      if (layer.faint_when_hidden) {
-        // The faint ones over the surfaces, and the shown ones again with them (those just
-        // under the surface too), so that where a faint marker behind the bone and a shown
-        // one in front share pixels, depth keeps the shown one on top.
-        addMarkers(labels, layer, hidden_here, true);
-        addMarkers(labels, layer, shown, false);
-      }
-      const double radius_px = layer.radius / camera.parallel_scale * 0.5 * (layout.views[k][3] - layout.views[k][1]);
-      const double half = std::max(2.0, 0.6 * radius_px);
-      for (Eigen::Index i = 0; i < layer.points.cols(); ++i) {
-        if (!layer.points.col(i).allFinite()) continue;
-        const Eigen::Vector2d at = pixelOf(camera, size, layer.points.col(i));
-        obstacles.push_back({at.x() - half, at.y() - half, at.x() + half, at.y() + half});
-      }
-    }
-    for (const RenderLayout::Marker& marker : layout.markers) {
-      const MarkerLayer& layer = scene.markers[marker.layer];
-      const std::string& name = marker.index < layer.names.size() ? layer.names[marker.index] : std::string();
-      // A layer that hides markers labels each once, where it shows; the others label
-      // every view.
-      if (!layer.show_labels || name.empty() || (layer.faint_when_hidden && marker.view != k)) continue;
-      pending.push_back({pixelOf(camera, size, layer.points.col(static_cast<Eigen::Index>(marker.index))), name,
-                         layer.color});
-    }
-    const auto& rect = layout.views[k];
-    for (RenderLayout::Label& label :
-         placeLabels(labels, renderer, pending, font_size, size, PixelBox{rect[0], rect[1], rect[2], rect[3]}, obstacles,
-                     window->GetDPI())) {
-      label.view = k;
-      layout.labels.push_back(label);
-    }
-    vtkCamera* vtk_camera = renderer->GetActiveCamera();
-    vtk_camera->ParallelProjectionOn();
-    const Eigen::Vector3d position = camera.focal + 10.0 * camera.parallel_scale * camera.toward;
-    vtk_camera->SetFocalPoint(camera.focal.data());
-    vtk_camera->SetPosition(position.data());
-    vtk_camera->SetViewUp(camera.up.data());
-    vtk_camera->SetParallelScale(camera.parallel_scale);
-    renderer->ResetCameraClippingRange();
-    window->AddRenderer(renderer);
-    window->AddRenderer(labels);
-  }
+  const ViewDrawing drawing{scene, size, shared, shaded, hidden, font_size};
+  for (std::size_t k = 0; k < scene.views.size(); ++k) addView(drawing, cameras[k], k, layout);
   window->Render();
   shared.writePng(png, writer);
   return layout;
