@@ -116,33 +116,63 @@ struct PathNodes {
   std::vector<pugi::xml_node> points;
 };
 
-}  // namespace
+/// The elements of the copied tree that the scaling rewrites, found once.
+struct ModelNodes {
+  pugi::xml_node model;
+  std::map<std::string, PathNodes> paths;  ///< per muscle, its path points in the parser's order
+  std::map<std::string, pugi::xml_node> markers;
+};
 
-ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
-                       const ScaledModelOptions& options) {
-  ScaledModel result;
-  pugi::xml_document document;
-  document.reset(*model.document);
-  pugi::xml_node model_node = document.child("OpenSimDocument").child("Model");
-
-  // The path point elements of every muscle, in the order the parser read them.
-  std::map<std::string, PathNodes> paths;
+ModelNodes modelNodes(pugi::xml_document& document, const OsimModel& model) {
+  ModelNodes nodes;
+  nodes.model = document.child("OpenSimDocument").child("Model");
   std::size_t next_muscle = 0;
-  for (pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
+  for (pugi::xml_node force : nodes.model.child("ForceSet").child("objects").children()) {
     const pugi::xml_node path = force.child("GeometryPath");
     if (force.type() != pugi::node_element || !path) continue;
-    PathNodes& nodes = paths[force.attribute("name").value()];
-    nodes.parsed = &model.muscles.at(next_muscle++);
+    PathNodes& muscle = nodes.paths[force.attribute("name").value()];
+    muscle.parsed = &model.muscles.at(next_muscle++);
     for (pugi::xml_node point : path.child("PathPointSet").child("objects").children()) {
-      if (point.type() == pugi::node_element) nodes.points.push_back(point);
+      if (point.type() == pugi::node_element) muscle.points.push_back(point);
     }
   }
-  std::map<std::string, pugi::xml_node> markers;
   std::size_t marker_index = 0;
-  for (pugi::xml_node marker : model_node.child("MarkerSet").child("objects").children("Marker")) {
-    markers[model.markers.at(marker_index++).name] = marker;
+  for (pugi::xml_node marker : nodes.model.child("MarkerSet").child("objects").children("Marker")) {
+    nodes.markers[model.markers.at(marker_index++).name] = marker;
   }
+  return nodes;
+}
 
+/// The muscle whose point @p i takes @p muscle's mapped point @p i on a mirrored body: the
+/// same point of the other side's muscle, which must follow the same path.
+/// @throws InvalidArgumentError when the model has no such muscle, or its path differs
+std::string counterpartMuscle(const OsimModel& model, const ModelNodes& nodes, const OsimMuscle& muscle, std::size_t i,
+                              const ScaledModelOptions& options) {
+  const OsimPathPoint& point = muscle.points[i];
+  const std::string target_muscle = options.side_labels.swap(muscle.name);
+  const std::string target_body = options.side_labels.swap(point.body);
+  const auto partner = nodes.paths.find(target_muscle);
+  if (target_muscle == muscle.name || partner == nodes.paths.end()) {
+    throw InvalidArgumentError(fmt::format(
+        "{}: body '{}' is mirrored, but the model has no counterpart muscle '{}' for '{}' to take its mapped "
+        "points; scale the model's other side, or give --side-labels",
+        model.origin, point.body, target_muscle, muscle.name));
+  }
+  const OsimMuscle& other = *partner->second.parsed;
+  if (other.points.size() != muscle.points.size() || other.points[i].body != target_body) {
+    throw InvalidArgumentError(fmt::format(
+        "{}: muscle '{}' (counterpart of '{}' on the mirrored body '{}') has another path: point {} is on '{}', "
+        "not '{}'",
+        model.origin, target_muscle, muscle.name, point.body, i + 1,
+        i < other.points.size() ? other.points[i].body : std::string("(none)"), target_body));
+  }
+  return target_muscle;
+}
+
+/// Every path point on a fitted body, mapped; on a mirrored body, written onto the
+/// counterpart muscle's point. @return the mirrored bodies
+std::set<std::string> mapPathPoints(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                                    const ScaledModelOptions& options, const ModelNodes& nodes, ScaledModel& result) {
   std::set<std::string> mirrored_bodies;
   for (const OsimMuscle& muscle : model.muscles) {
     for (std::size_t i = 0; i < muscle.points.size(); ++i) {
@@ -152,27 +182,10 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
       const BoneMapping& mapping = bone->second;
       std::string target_muscle = muscle.name;
       if (mapping.mirrored) {
-        // Written onto the counterpart: the same point of the other side's muscle.
-        target_muscle = options.side_labels.swap(muscle.name);
-        const std::string target_body = options.side_labels.swap(point.body);
-        const auto partner = paths.find(target_muscle);
-        if (target_muscle == muscle.name || partner == paths.end()) {
-          throw InvalidArgumentError(fmt::format(
-              "{}: body '{}' is mirrored, but the model has no counterpart muscle '{}' for '{}' to take its mapped "
-              "points; scale the model's other side, or give --side-labels",
-              model.origin, point.body, target_muscle, muscle.name));
-        }
-        const OsimMuscle& other = *partner->second.parsed;
-        if (other.points.size() != muscle.points.size() || other.points[i].body != target_body) {
-          throw InvalidArgumentError(fmt::format(
-              "{}: muscle '{}' (counterpart of '{}' on the mirrored body '{}') has another path: point {} is on '{}', "
-              "not '{}'",
-              model.origin, target_muscle, muscle.name, point.body, i + 1,
-              i < other.points.size() ? other.points[i].body : std::string("(none)"), target_body));
-        }
+        target_muscle = counterpartMuscle(model, nodes, muscle, i, options);
         mirrored_bodies.insert(point.body);
       }
-      pugi::xml_node node = paths.at(target_muscle).points[i];
+      pugi::xml_node node = nodes.paths.at(target_muscle).points[i];
       const std::string what = fmt::format("{}: muscle '{}', point '{}'", model.origin, target_muscle,
                                            node.attribute("name").value());
       if (point.type == "MovingPathPoint") {
@@ -185,26 +198,36 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
       ++result.mapped_points;
     }
   }
+  return mirrored_bodies;
+}
+
+/// Every marker on a fitted body, mapped; on a mirrored body, onto its counterpart, and a
+/// marker without one stays.
+void mapMarkers(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                const ScaledModelOptions& options, const ModelNodes& nodes, ScaledModel& result) {
   for (const OsimMarker& marker : model.markers) {
     const auto bone = bones.find(marker.body);
     if (bone == bones.end()) continue;
     std::string target = marker.name;
     if (bone->second.mirrored) {
       target = options.side_labels.swap(marker.name);
-      if (target == marker.name || markers.count(target) == 0) continue;  // a marker without a counterpart stays
+      if (target == marker.name || nodes.markers.count(target) == 0) continue;
     }
     const Eigen::Vector3d mapped = mapMetres(bone->second, marker.location);
-    setText(markers.at(target).child("location"), fullPrecision(mapped.data(), 3));
+    setText(nodes.markers.at(target).child("location"), fullPrecision(mapped.data(), 3));
     ++result.mapped_points;
   }
+}
 
-  // Geometry: the fitted bodies (or their counterparts) name the mapped meshes.
+/// The fitted bodies (or their counterparts) name the mapped meshes in their geometry.
+void nameMappedGeometry(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                        const ScaledModelOptions& options, const ModelNodes& nodes) {
   for (const auto& [body, files] : options.geometry) {
     const auto bone = bones.find(body);
     const bool mirrored = bone != bones.end() && bone->second.mirrored;
     const std::string target = mirrored ? options.side_labels.swap(body) : body;
-    pugi::xml_node body_node = model_node.child("BodySet").child("objects").find_child_by_attribute("Body", "name",
-                                                                                                  target.c_str());
+    pugi::xml_node body_node =
+        nodes.model.child("BodySet").child("objects").find_child_by_attribute("Body", "name", target.c_str());
     if (!body_node) {
       throw InvalidArgumentError(fmt::format("{}: no body '{}' to attach the mapped geometry of '{}' to", model.origin,
                                              target, body));
@@ -227,6 +250,19 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
     }
     for (std::size_t i = 0; i < files.size(); ++i) setText(file_nodes[i], files[i]);
   }
+}
+
+}  // namespace
+
+ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
+                       const ScaledModelOptions& options) {
+  ScaledModel result;
+  pugi::xml_document document;
+  document.reset(*model.document);
+  const ModelNodes nodes = modelNodes(document, model);
+  const std::set<std::string> mirrored_bodies = mapPathPoints(model, bones, options, nodes, result);
+  mapMarkers(model, bones, options, nodes, result);
+  nameMappedGeometry(model, bones, options, nodes);
   for (const std::string& body : mirrored_bodies) {
     result.notes.push_back(fmt::format("body '{}' is mirrored: its mapped points were written onto the counterpart "
                                        "muscles' points on '{}'; '{}' itself is as it was",

@@ -203,20 +203,11 @@ Study readStudy(const fs::path& path) {
   return study;
 }
 
-Study parseStudy(std::string_view text, const fs::path& path) {
-  const Document doc = load(text, path);
-  const nlohmann::json& root = doc.root;
-  const fs::path folder = path.parent_path();  // study paths are relative to the study file
-  allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks", "images"});
-  Study study;
-  study.file = path;
-  study.name = stringAt(doc, root, "", "name", true);
-  study.description = stringAt(doc, root, "", "description", false);
-  study.output = resolved(folder, stringAt(doc, root, "", "output", true));
-  if (study.output.filename().empty() || study.output.filename() == "..") {
-    study.output = study.output.parent_path();  // "out/" names the folder out
-  }
+namespace {
 
+/// [atlas]: the table or model, its unit, and the scaling options.
+void parseAtlasSection(const Document& doc, const fs::path& folder, Study& study) {
+  const nlohmann::json& root = doc.root;
   if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
   const nlohmann::json& atlas = root["atlas"];
   allowOnly(doc, atlas, "atlas", {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels"});
@@ -238,7 +229,35 @@ Study parseStudy(std::string_view text, const fs::path& path) {
   study.scaling.only_fitted = boolAt(doc, atlas, "atlas", "only_fitted");
   const std::string labels = stringAt(doc, atlas, "atlas", "side_labels", false);
   if (!labels.empty()) study.scaling.side_labels = parsed(doc, "atlas.side_labels", [&] { return SideLabels::parse(labels); });
+}
 
+/// [fit.<body>]: its mode, reflection, mirror plane, refinement and model.
+void parseFitSection(const Document& doc, const nlohmann::json& fit, const std::string& fit_path, StudyBone& bone) {
+  if (!fit.is_object()) doc.fail(fit_path, "must be a table");
+  allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine", "model"});
+  const std::string model_name = stringAt(doc, fit, fit_path, "model", false, "similarity");
+  bone.model = model_name == "auto" ? std::nullopt
+                                    : std::optional<ModelKind>(
+                                          parsed(doc, fit_path + ".model", [&] { return parseModelKind(model_name); }));
+  const std::string refine = stringAt(doc, fit, fit_path, "refine", false, "none");
+  if (refine != "none" && refine != "surface") {
+    doc.fail(fit_path + ".refine", fmt::format("'{}' is neither surface nor none", refine));
+  }
+  bone.refine_surface = refine == "surface";
+  const std::string mode = stringAt(doc, fit, fit_path, "mode", false, "similarity");
+  const std::string reflection = stringAt(doc, fit, fit_path, "reflection", false, "forbid");
+  const std::string plane = stringAt(doc, fit, fit_path, "mirror_plane", false, "x");
+  bone.fit.mode = parsed(doc, fit_path + ".mode", [&] { return parseFitMode(mode); });
+  bone.fit.reflection = parsed(doc, fit_path + ".reflection", [&] { return parseReflectionMode(reflection); });
+  bone.fit.mirror_plane = parsed(doc, fit_path + ".mirror_plane", [&] { return parseMirrorPlane(plane); });
+  if (bone.model == ModelKind::TpsSurface && !bone.refine_surface) {
+    doc.fail(fit_path + ".model", "tps-surface is driven by the surface refinement's correspondences: add refine = \"surface\"");
+  }
+}
+
+/// [specimen.<body>], [subject.<body>] and [fit.<body>]: every bone, on both sides.
+void parseBones(const Document& doc, const fs::path& folder, Study& study) {
+  const nlohmann::json& root = doc.root;
   for (const char* table : {"specimen", "subject"}) {
     if (!root.contains(table) || !root[table].is_object() || root[table].empty()) {
       doc.fail(table, fmt::format("missing: give [{}.<body>] for every bone to fit", table));
@@ -255,29 +274,7 @@ Study parseStudy(std::string_view text, const fs::path& path) {
     bone.specimen = boneSource(doc, specimen, "specimen." + body, folder);
     if (!root["subject"].contains(body)) doc.fail("subject." + body, "missing: the specimen has this bone, the subject not");
     bone.subject = boneSource(doc, root["subject"][body], "subject." + body, folder);
-    if (root.contains("fit") && root["fit"].contains(body)) {
-      const std::string fit_path = "fit." + body;
-      const nlohmann::json& fit = root["fit"][body];
-      if (!fit.is_object()) doc.fail(fit_path, "must be a table");
-      allowOnly(doc, fit, fit_path, {"mode", "reflection", "mirror_plane", "refine", "model"});
-      const std::string model_name = stringAt(doc, fit, fit_path, "model", false, "similarity");
-      bone.model = model_name == "auto" ? std::nullopt
-                                   : std::optional<ModelKind>(parsed(doc, fit_path + ".model", [&] { return parseModelKind(model_name); }));
-      const std::string refine = stringAt(doc, fit, fit_path, "refine", false, "none");
-      if (refine != "none" && refine != "surface") {
-        doc.fail(fit_path + ".refine", fmt::format("'{}' is neither surface nor none", refine));
-      }
-      bone.refine_surface = refine == "surface";
-      const std::string mode = stringAt(doc, fit, fit_path, "mode", false, "similarity");
-      const std::string reflection = stringAt(doc, fit, fit_path, "reflection", false, "forbid");
-      const std::string plane = stringAt(doc, fit, fit_path, "mirror_plane", false, "x");
-      bone.fit.mode = parsed(doc, fit_path + ".mode", [&] { return parseFitMode(mode); });
-      bone.fit.reflection = parsed(doc, fit_path + ".reflection", [&] { return parseReflectionMode(reflection); });
-      bone.fit.mirror_plane = parsed(doc, fit_path + ".mirror_plane", [&] { return parseMirrorPlane(plane); });
-      if (bone.model == ModelKind::TpsSurface && !bone.refine_surface) {
-        doc.fail(fit_path + ".model", "tps-surface is driven by the surface refinement's correspondences: add refine = \"surface\"");
-      }
-    }
+    if (root.contains("fit") && root["fit"].contains(body)) parseFitSection(doc, root["fit"][body], "fit." + body, bone);
     study.bones.push_back(bone);
   }
   for (const auto& [body, subject] : root["subject"].items()) {
@@ -288,6 +285,11 @@ Study parseStudy(std::string_view text, const fs::path& path) {
       if (!root["specimen"].contains(body)) doc.fail("fit." + body, "names a bone that is not in [specimen]");
     }
   }
+}
+
+/// [crossval], [images] and [checks].
+void parseSettings(const Document& doc, Study& study) {
+  const nlohmann::json& root = doc.root;
   if (root.contains("crossval")) {
     const nlohmann::json& crossval = root["crossval"];
     allowOnly(doc, crossval, "crossval", {"flag_factor", "flag_min", "fle"});
@@ -317,6 +319,26 @@ Study parseStudy(std::string_view text, const fs::path& path) {
     allowOnly(doc, checks, "checks", {"surface_distance"});
     study.surface_warning_distance = numberAt(doc, checks, "checks", "surface_distance", 2.0);
   }
+}
+
+}  // namespace
+
+Study parseStudy(std::string_view text, const fs::path& path) {
+  const Document doc = load(text, path);
+  const nlohmann::json& root = doc.root;
+  const fs::path folder = path.parent_path();  // study paths are relative to the study file
+  allowOnly(doc, root, "", {"name", "description", "output", "atlas", "specimen", "subject", "fit", "crossval", "checks", "images"});
+  Study study;
+  study.file = path;
+  study.name = stringAt(doc, root, "", "name", true);
+  study.description = stringAt(doc, root, "", "description", false);
+  study.output = resolved(folder, stringAt(doc, root, "", "output", true));
+  if (study.output.filename().empty() || study.output.filename() == "..") {
+    study.output = study.output.parent_path();  // "out/" names the folder out
+  }
+  parseAtlasSection(doc, folder, study);
+  parseBones(doc, folder, study);
+  parseSettings(doc, study);
   return study;
 }
 

@@ -161,19 +161,26 @@ SideLabels SideLabels::parse(std::string_view text) {
   return labels;
 }
 
-ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, BoneMapping>& bones,
-                       const ScalingOptions& options) {
+namespace {
+
+using BoneMappings = std::map<std::string, BoneMapping>;
+
+/// @p input without the muscles that have no point on a fitted bone.
+AtlasTable onlyFitted(const AtlasTable& input, const BoneMappings& bones) {
   AtlasTable atlas = input;
-  if (options.only_fitted) {
-    const auto touches_fit = [&](const AtlasMuscle& muscle) {
-      return std::any_of(muscle.points.begin(), muscle.points.end(),
-                         [&](const AtlasPoint& p) { return !p.omitted && bones.count(p.body) != 0; });
-    };
-    atlas.muscles.erase(std::remove_if(atlas.muscles.begin(), atlas.muscles.end(),
-                                       [&](const AtlasMuscle& m) { return !touches_fit(m); }),
-                        atlas.muscles.end());
-  }
-  // Which muscles need a bone that has no mapping?
+  const auto touches_fit = [&](const AtlasMuscle& muscle) {
+    return std::any_of(muscle.points.begin(), muscle.points.end(),
+                       [&](const AtlasPoint& p) { return !p.omitted && bones.count(p.body) != 0; });
+  };
+  atlas.muscles.erase(std::remove_if(atlas.muscles.begin(), atlas.muscles.end(),
+                                     [&](const AtlasMuscle& m) { return !touches_fit(m); }),
+                      atlas.muscles.end());
+  return atlas;
+}
+
+/// Per bone without a mapping, the muscles with a point on it.
+std::map<std::string, std::vector<std::string>> musclesOnUnfittedBones(const AtlasTable& atlas,
+                                                                       const BoneMappings& bones) {
   std::map<std::string, std::vector<std::string>> missing;
   for (const AtlasMuscle& muscle : atlas.muscles) {
     for (const AtlasPoint& point : muscle.points) {
@@ -183,6 +190,121 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
       }
     }
   }
+  return missing;
+}
+
+/// One atlas point through its bone's mapping, with its predicted TRE and error; a point
+/// of a bone without one stays in the atlas frame (kept or omitted), and one the table's
+/// scaling left out stays out.
+ScaledPoint scalePoint(const AtlasPoint& point, const BoneMappings& bones, const ScalingOptions& options,
+                       ScaledMuscle& muscle, std::set<bool>& mirror_states) {
+  ScaledPoint p;
+  p.role = point.role;
+  p.specimen_body = point.body;
+  p.subject_body = point.body;
+  p.specimen = point.position;
+  const auto bone = point.omitted ? bones.end() : bones.find(point.body);
+  if (point.omitted || bone == bones.end()) {
+    if (!point.omitted) p.subject = point.position;
+    p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
+    p.predicted_error = std::numeric_limits<double>::quiet_NaN();
+    p.omitted = point.omitted || !options.keep_unmapped;
+    muscle.mapped = false;
+    return p;
+  }
+  const BoneMapping& m = bone->second;
+  p.subject = m.apply(point.position);
+  // FLE is measured in the subject frame; the configuration's shape ratio d/f is the same
+  // in either frame, so the prediction is made at the specimen point.
+  const double factor2 = m.treFactor2(point.position);  // (TRE / FLE)^2
+  const double tre_fle = m.model.kind == ModelKind::Similarity ? m.fle : m.error_fle;
+  p.predicted_tre = tre_fle * std::sqrt(factor2);
+  p.predicted_error = m.error_fle * std::sqrt(1.0 + factor2);
+  p.mapped = true;
+  if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
+  mirror_states.insert(m.mirrored);
+  return p;
+}
+
+/// A muscle relabelled onto the other side: its unmapped points are on bones no fit
+/// carries over, so the other side's coordinates would be wrong there (a right origin on
+/// the pelvis is not the left's): each takes its own side's, the atlas counterpart's
+/// point of the same role, or is left out where the atlas has none.
+/// @return how many were left out
+std::size_t takeCounterpartPoints(ScaledMuscle& out, const AtlasMuscle& muscle,
+                                  const std::map<std::string, const AtlasMuscle*>& atlas_muscle,
+                                  const ScalingOptions& options) {
+  std::size_t without_counterpart = 0;
+  const auto counterpart = atlas_muscle.find(out.subject_name);
+  for (ScaledPoint& p : out.points) {
+    if (p.mapped || p.omitted) continue;
+    const AtlasPoint* own = nullptr;
+    if (counterpart != atlas_muscle.end() && counterpart->second != &muscle) {
+      for (const AtlasPoint& q : counterpart->second->points) {
+        if (q.role == p.role && !q.omitted) own = &q;
+      }
+    }
+    if (own != nullptr) {
+      p.specimen = p.subject = own->position;
+      p.specimen_body = p.subject_body = own->body;
+    } else {
+      p.subject_body = options.side_labels.swap(p.specimen_body);
+      p.omitted = true;
+      ++without_counterpart;
+    }
+  }
+  return without_counterpart;
+}
+
+/// A muscle mapped onto the other side takes the place of the atlas's own muscle of that
+/// name when no fit maps that one, so that no muscle is listed twice; a name still used
+/// twice is a warning.
+void dropReplacedMuscles(ScaledAtlas& scaled) {
+  const auto any_mapped = [](const ScaledMuscle& m) {
+    return std::any_of(m.points.begin(), m.points.end(), [](const ScaledPoint& p) { return p.mapped; });
+  };
+  std::set<std::string> mapped_names;
+  for (const ScaledMuscle& muscle : scaled.muscles) {
+    if (any_mapped(muscle)) mapped_names.insert(muscle.subject_name);
+  }
+  scaled.muscles.erase(std::remove_if(scaled.muscles.begin(), scaled.muscles.end(),
+                                      [&](const ScaledMuscle& m) {
+                                        return mapped_names.count(m.subject_name) != 0 && !any_mapped(m);
+                                      }),
+                       scaled.muscles.end());
+  std::map<std::string, int> uses;
+  for (const ScaledMuscle& muscle : scaled.muscles) ++uses[muscle.subject_name];
+  for (const auto& [name, count] : uses) {
+    if (count > 1) {
+      scaled.warnings.push_back(fmt::format(
+          "{} muscles are called '{}' after side relabelling: the atlas holds both sides; consider --only-fitted",
+          count, name));
+    }
+  }
+}
+
+/// Per bone without a fit: how many of its points, of which muscles, are left out or kept.
+void warnUnfittedBones(ScaledAtlas& scaled, const std::map<std::string, std::vector<std::string>>& missing,
+                       const ScalingOptions& options) {
+  for (const auto& [body, muscles] : missing) {
+    std::size_t points = 0;
+    for (const ScaledMuscle& m : scaled.muscles) {
+      for (const ScaledPoint& p : m.points) points += !p.mapped && p.specimen_body == body;
+    }
+    scaled.warnings.push_back(fmt::format(
+        "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
+        fmt::format("{}{}", fmt::join(muscles.begin(), muscles.begin() + std::min<std::ptrdiff_t>(muscles.size(), 8), ", "),
+                    muscles.size() > 8 ? ", ..." : ""),
+        options.keep_unmapped ? "kept unmapped, in the atlas frame of that bone"
+                              : "left out; fit that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)"));
+  }
+}
+
+}  // namespace
+
+ScaledAtlas scaleAtlas(const AtlasTable& input, const BoneMappings& bones, const ScalingOptions& options) {
+  const AtlasTable atlas = options.only_fitted ? onlyFitted(input, bones) : input;
+  const std::map<std::string, std::vector<std::string>> missing = musclesOnUnfittedBones(atlas, bones);
   ScaledAtlas scaled;
   scaled.atlas = atlas;
   checkAtlasSpread(atlas, bones, scaled.warnings);
@@ -196,68 +318,12 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
     out.specimen_name = muscle.name;
     out.extra_values = muscle.extra_values;
     std::set<bool> mirror_states;
-    for (const AtlasPoint& point : muscle.points) {
-      ScaledPoint p;
-      p.role = point.role;
-      p.specimen_body = point.body;
-      p.subject_body = point.body;
-      p.specimen = point.position;
-      const auto bone = point.omitted ? bones.end() : bones.find(point.body);
-      if (point.omitted) {  // left out by the scaling that wrote the table
-        p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
-        p.predicted_error = std::numeric_limits<double>::quiet_NaN();
-        p.omitted = true;
-        out.mapped = false;
-      } else if (bone == bones.end()) {
-        p.subject = point.position;
-        p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
-        p.predicted_error = std::numeric_limits<double>::quiet_NaN();
-        p.omitted = !options.keep_unmapped;
-        out.mapped = false;
-      } else {
-        const BoneMapping& m = bone->second;
-        p.subject = m.apply(point.position);
-        // FLE is measured in the subject frame; the configuration's shape ratio d/f is
-        // the same in either frame, so the prediction is made at the specimen point.
-        const double factor2 = m.treFactor2(point.position);  // (TRE / FLE)^2
-        const double tre_fle = m.model.kind == ModelKind::Similarity ? m.fle : m.error_fle;
-        p.predicted_tre = tre_fle * std::sqrt(factor2);
-        p.predicted_error = m.error_fle * std::sqrt(1.0 + factor2);
-        p.mapped = true;
-        if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
-        mirror_states.insert(m.mirrored);
-      }
-      out.points.push_back(p);
-    }
+    for (const AtlasPoint& point : muscle.points) out.points.push_back(scalePoint(point, bones, options, out, mirror_states));
     // Relabel the muscle only when every mapped bone of it mirrors; a muscle across a
     // mirrored and an unmirrored bone keeps its name and is reported.
-    if (mirror_states.size() == 1 && *mirror_states.begin()) {
-      out.subject_name = options.side_labels.swap(muscle.name);
-      // Its unmapped points are on bones no fit carries over, so the other side's
-      // coordinates would be wrong there (a right origin on the pelvis is not the left's):
-      // each takes its own side's, the atlas counterpart's point of the same role, or is
-      // left out where the atlas has none.
-      const auto counterpart = atlas_muscle.find(out.subject_name);
-      for (ScaledPoint& p : out.points) {
-        if (p.mapped || p.omitted) continue;
-        const AtlasPoint* own = nullptr;
-        if (counterpart != atlas_muscle.end() && counterpart->second != &muscle) {
-          for (const AtlasPoint& q : counterpart->second->points) {
-            if (q.role == p.role && !q.omitted) own = &q;
-          }
-        }
-        if (own != nullptr) {
-          p.specimen = p.subject = own->position;
-          p.specimen_body = p.subject_body = own->body;
-        } else {
-          p.subject_body = options.side_labels.swap(p.specimen_body);
-          p.omitted = true;
-          ++without_counterpart;
-        }
-      }
-    } else {
-      out.subject_name = muscle.name;
-    }
+    const bool mirrored = mirror_states.size() == 1 && *mirror_states.begin();
+    out.subject_name = mirrored ? options.side_labels.swap(muscle.name) : muscle.name;
+    if (mirrored) without_counterpart += takeCounterpartPoints(out, muscle, atlas_muscle, options);
     if (mirror_states.size() == 2) {
       scaled.warnings.push_back(fmt::format("muscle '{}' spans a mirrored and an unmirrored bone; its name is kept",
                                             muscle.name));
@@ -276,41 +342,8 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const std::map<std::string, Bone
         "side's coordinates, and the other side's would be wrong",
         without_counterpart));
   }
-  // A muscle mapped onto the other side takes the place of the atlas's own muscle of that
-  // name when no fit maps that one, so that no muscle is listed twice.
-  std::set<std::string> mapped_names;
-  for (const ScaledMuscle& muscle : scaled.muscles) {
-    const bool any_mapped = std::any_of(muscle.points.begin(), muscle.points.end(), [](const ScaledPoint& p) { return p.mapped; });
-    if (any_mapped) mapped_names.insert(muscle.subject_name);
-  }
-  scaled.muscles.erase(std::remove_if(scaled.muscles.begin(), scaled.muscles.end(),
-                                      [&](const ScaledMuscle& m) {
-                                        return mapped_names.count(m.subject_name) != 0 &&
-                                               std::none_of(m.points.begin(), m.points.end(),
-                                                            [](const ScaledPoint& p) { return p.mapped; });
-                                      }),
-                       scaled.muscles.end());
-  std::map<std::string, int> uses;
-  for (const ScaledMuscle& muscle : scaled.muscles) ++uses[muscle.subject_name];
-  for (const auto& [name, count] : uses) {
-    if (count > 1) {
-      scaled.warnings.push_back(fmt::format(
-          "{} muscles are called '{}' after side relabelling: the atlas holds both sides; consider --only-fitted",
-          count, name));
-    }
-  }
-  for (const auto& [body, muscles] : missing) {
-    std::size_t points = 0;
-    for (const ScaledMuscle& m : scaled.muscles) {
-      for (const ScaledPoint& p : m.points) points += !p.mapped && p.specimen_body == body;
-    }
-    scaled.warnings.push_back(fmt::format(
-        "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
-        fmt::format("{}{}", fmt::join(muscles.begin(), muscles.begin() + std::min<std::ptrdiff_t>(muscles.size(), 8), ", "),
-                    muscles.size() > 8 ? ", ..." : ""),
-        options.keep_unmapped ? "kept unmapped, in the atlas frame of that bone"
-                              : "left out; fit that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)"));
-  }
+  dropReplacedMuscles(scaled);
+  warnUnfittedBones(scaled, missing, options);
   return scaled;
 }
 
