@@ -30,8 +30,8 @@ struct ScaleCommand {
   bool keep_unmapped = false;
   bool only_fitted = false;
 
-  void run() const {
-    std::vector<std::filesystem::path> inputs{atlas};
+  /// --fit BODY=FIT.json, each bone once; each file read is added to @p inputs.
+  std::map<std::string, BoneMapping> readFitArguments(std::vector<std::filesystem::path>& inputs) const {
     std::map<std::string, BoneMapping> bones;
     for (const std::string& item : fits) {
       const std::size_t equals = item.find('=');
@@ -44,6 +44,12 @@ struct ScaleCommand {
       bones[body] = readBoneMapping(file);
       inputs.emplace_back(file);
     }
+    return bones;
+  }
+
+  void run() const {
+    std::vector<std::filesystem::path> inputs{atlas};
+    const std::map<std::string, BoneMapping> bones = readFitArguments(inputs);
     checkOutputsAreNotInputs({csv, json, osim}, inputs);
     if (!osim.empty() && !isOsimPath(atlas)) {
       throw InvalidArgumentError(fmt::format("--osim needs an OpenSim model as the atlas, not '{}'", atlas));
@@ -71,26 +77,7 @@ struct ScaleCommand {
       outputs.emplace_back(osim, scaled_model->text);
     }
     writeFilesAtomically(outputs);
-    std::size_t mapped_points = 0, points = 0;
-    for (const ScaledMuscle& muscle : scaled.muscles) {
-      for (const ScaledPoint& p : muscle.points) {
-        ++points;
-        if (p.mapped) ++mapped_points;
-      }
-    }
-    std::cout << fmt::format("scaled {} muscles of {}: {} of {} points mapped with {} bone fit(s)\n",
-                             scaled.muscles.size(), atlas, mapped_points, points, bones.size());
-    for (const auto& [body, mapping] : bones) {
-      if (mapping.model.kind == ModelKind::Similarity) {
-        std::cout << fmt::format("  {}: s = {:.6f}, det R = {:+.0f}{}, fit RMS {:.3f} mm, FLE {:.3f} mm\n", body,
-                                 mapping.transform.scale, mapping.transform.determinant(),
-                                 mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.rms, mapping.fle);
-      } else {
-        std::cout << fmt::format("  {}: {} model, det of its linear part {:+.4f}{}, predicted-error FLE {:.3f} mm\n", body,
-                                 modelKindName(mapping.model.kind), mapping.model.determinant(),
-                                 mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.error_fle);
-      }
-    }
+    std::cout << formatScalingSummary(scaled, bones, atlas);
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
     if (scaled_model) {

@@ -202,13 +202,15 @@ const char* subjectStatusName(SubjectOutcome::Status status) {
   return "?";
 }
 
-BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manifest, const BatchOptions& options) {
-  if (options.shard_count == 0 || options.shard_index >= options.shard_count) {
-    throw InvalidArgumentError(fmt::format("shard {} of {} does not exist: shards are 1/N to N/N", options.shard_index + 1,
-                                           options.shard_count));
-  }
-  study_template.check(manifest);
-  fs::create_directories(options.output);
+namespace {
+
+double secondsSince(std::chrono::steady_clock::time_point start) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
+}
+
+/// The manifest rows this run takes: its shard's, of the subjects asked for (all when none).
+/// @throws InvalidArgumentError for a subject not in the manifest
+std::vector<std::size_t> rowsToRun(const Manifest& manifest, const BatchOptions& options) {
   for (const std::string& subject : options.subjects) {
     bool found = false;
     for (std::size_t r = 0; r < manifest.rows.size() && !found; ++r) found = manifest.subject(r) == subject;
@@ -223,8 +225,63 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
       rows.push_back(r);
     }
   }
-  const std::string template_sha = detail::sha256Hex(study_template.path());
+  return rows;
+}
 
+/// One subject: skipped when its folder is up to date, else run; a failure is recorded
+/// in <output>/<subject>.failed.json and the others go on.
+void runSubject(const StudyTemplate& study_template, const Manifest& manifest, std::size_t row,
+                const BatchOptions& options, const std::string& template_sha, SubjectOutcome& outcome) {
+  outcome.subject = manifest.subject(row);
+  const fs::path folder = options.output / outcome.subject;
+  const nlohmann::json batch_record = {{"template", {{"path", study_template.path().string()}, {"sha256", template_sha}}},
+                                       {"row", manifest.rowJson(row)},
+                                       {"render", options.render}};
+  const auto subject_started = std::chrono::steady_clock::now();
+  std::error_code ec;
+  if (!options.force && upToDate(folder, batch_record)) {
+    outcome.status = SubjectOutcome::Status::Skipped;
+    fs::remove(failureRecord(options.output, outcome.subject), ec);
+  } else {
+    try {
+      RunOptions run;
+      run.output = folder;
+      run.render = options.render;
+      run.command = options.command;
+      run.batch = batch_record;
+      const auto filling = std::chrono::steady_clock::now();
+      const Study study = study_template.studyFor(manifest, row);
+      const double filled = secondsSince(filling);
+      outcome.timings = runStudy(study, run).timings;
+      // The template's filling is part of preparing the subject's study (runStudy's first stage).
+      if (!outcome.timings.empty() && outcome.timings.front().first == "prepare") outcome.timings.front().second += filled;
+      fs::remove(failureRecord(options.output, outcome.subject), ec);
+      outcome.status = SubjectOutcome::Status::Done;
+    } catch (const std::exception& e) {
+      outcome.status = SubjectOutcome::Status::Failed;
+      outcome.error = e.what();
+      const nlohmann::json failure = {{"subject", outcome.subject},
+                                      {"error", outcome.error},
+                                      {"row", manifest.rowJson(row)},
+                                      {"manifest_line", manifest.lines[row]},
+                                      {"version", version()}};
+      writeFileAtomically(failureRecord(options.output, outcome.subject), failure.dump(2) + "\n");
+    }
+  }
+  outcome.seconds = secondsSince(subject_started);
+}
+
+}  // namespace
+
+BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manifest, const BatchOptions& options) {
+  if (options.shard_count == 0 || options.shard_index >= options.shard_count) {
+    throw InvalidArgumentError(fmt::format("shard {} of {} does not exist: shards are 1/N to N/N", options.shard_index + 1,
+                                           options.shard_count));
+  }
+  study_template.check(manifest);
+  fs::create_directories(options.output);
+  const std::vector<std::size_t> rows = rowsToRun(manifest, options);
+  const std::string template_sha = detail::sha256Hex(study_template.path());
   BatchResult result;
   result.subjects.resize(rows.size());
   BatchProgress progress;
@@ -234,50 +291,13 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
   std::atomic<std::size_t> next{0};
   const auto work = [&] {
     for (std::size_t k = next++; k < rows.size(); k = next++) {
-      const std::size_t row = rows[k];
       SubjectOutcome& outcome = result.subjects[k];
-      outcome.subject = manifest.subject(row);
-      const fs::path folder = options.output / outcome.subject;
-      const nlohmann::json batch_record = {{"template", {{"path", study_template.path().string()}, {"sha256", template_sha}}},
-                                           {"row", manifest.rowJson(row)},
-                                           {"render", options.render}};
-      const auto subject_started = std::chrono::steady_clock::now();
-      std::error_code ec;
-      if (!options.force && upToDate(folder, batch_record)) {
-        outcome.status = SubjectOutcome::Status::Skipped;
-        fs::remove(failureRecord(options.output, outcome.subject), ec);
-      } else {
-        try {
-          RunOptions run;
-          run.output = folder;
-          run.render = options.render;
-          run.command = options.command;
-          run.batch = batch_record;
-          const auto filling = std::chrono::steady_clock::now();
-          const Study study = study_template.studyFor(manifest, row);
-          const double filled = std::chrono::duration<double>(std::chrono::steady_clock::now() - filling).count();
-          outcome.timings = runStudy(study, run).timings;
-          // The template's filling is part of preparing the subject's study (runStudy's first stage).
-          if (!outcome.timings.empty() && outcome.timings.front().first == "prepare") outcome.timings.front().second += filled;
-          fs::remove(failureRecord(options.output, outcome.subject), ec);
-          outcome.status = SubjectOutcome::Status::Done;
-        } catch (const std::exception& e) {
-          outcome.status = SubjectOutcome::Status::Failed;
-          outcome.error = e.what();
-          const nlohmann::json failure = {{"subject", outcome.subject},
-                                          {"error", outcome.error},
-                                          {"row", manifest.rowJson(row)},
-                                          {"manifest_line", manifest.lines[row]},
-                                          {"version", version()}};
-          writeFileAtomically(failureRecord(options.output, outcome.subject), failure.dump(2) + "\n");
-        }
-      }
-      outcome.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - subject_started).count();
+      runSubject(study_template, manifest, rows[k], options, template_sha, outcome);
       const std::lock_guard<std::mutex> lock(progress_mutex);
       ++(outcome.status == SubjectOutcome::Status::Done      ? progress.done
          : outcome.status == SubjectOutcome::Status::Skipped ? progress.skipped
                                                              : progress.failed);
-      progress.elapsed_seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - started).count();
+      progress.elapsed_seconds = secondsSince(started);
       if (options.progress) options.progress(progress);
     }
   };
@@ -289,9 +309,8 @@ BatchResult runBatch(const StudyTemplate& study_template, const Manifest& manife
   result.jobs = jobs;
   const auto summary_started = std::chrono::steady_clock::now();
   if (options.summary) writeCohortSummary(manifest, options.output);
-  const auto finished = std::chrono::steady_clock::now();
-  result.summary_seconds = std::chrono::duration<double>(finished - summary_started).count();
-  result.seconds = std::chrono::duration<double>(finished - started).count();
+  result.summary_seconds = secondsSince(summary_started);
+  result.seconds = secondsSince(started);
   return result;
 }
 

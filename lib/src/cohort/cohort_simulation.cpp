@@ -54,14 +54,18 @@ struct TrueMap {
 
 }  // namespace
 
-void simulateCohort(const CohortSimulation& options) {
+namespace {
+
+/// The bundled gait2392 folder, with both bones' meshes and landmarks.
+/// @throws InvalidArgumentError for a cohort of none, or noise or bow out of range;
+///         IoError when a bundled bone is missing
+fs::path checkedSpecimens(const CohortSimulation& options) {
   if (options.subjects == 0) throw InvalidArgumentError("a simulated cohort needs at least one subject");
   if (!(options.landmark_noise >= 0.0) || !(options.max_bow >= 0.0) || options.max_bow > 0.2) {
     throw InvalidArgumentError(fmt::format("landmark noise {} mm must be >= 0 and the bow {} within [0, 0.2]",
                                            options.landmark_noise, options.max_bow));
   }
-  const fs::path specimens = fs::absolute(options.specimens).lexically_normal();
-  const fs::path gait = specimens / "gait2392-right";
+  const fs::path gait = fs::absolute(options.specimens).lexically_normal() / "gait2392-right";
   for (const char* bone : kBones) {
     for (const fs::path& file : {gait / (std::string(bone) + ".vtp"), gait / (std::string(bone) + ".landmarks.csv")}) {
       if (!fs::is_regular_file(file)) {
@@ -70,19 +74,77 @@ void simulateCohort(const CohortSimulation& options) {
       }
     }
   }
+  return gait;
+}
+
+/// What every subject is made from: the atlas and the specimen bones, read once.
+struct SpecimenBones {
+  AtlasTable atlas;
+  std::vector<TriangleMesh> meshes;
+  std::vector<LandmarkSet> landmarks;
+};
+
+/// One subject's bone: the specimen's mesh and landmarks (with noise) through
+/// @p bone_map, written into @p folder; @return its truth, attachments included. The
+/// noise is drawn from the cohort's one @p gauss, whose draws come in pairs.
+nlohmann::json simulateBone(const SpecimenBones& specimen, std::size_t b, const TrueMap& bone_map,
+                            const CohortSimulation& options, const fs::path& folder, std::mt19937_64& rng,
+                            std::normal_distribution<double>& gauss) {
+  const char* bone = kBones[b];
+  const TriangleMesh& mesh = specimen.meshes[b];
+  TriangleMesh subject_mesh = mesh;
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) subject_mesh.vertices.col(v) = bone_map.apply(mesh.vertices.col(v));
+  subject_mesh.origin = (folder / (std::string(bone) + ".stl")).string();
+  writeMesh(folder / (std::string(bone) + ".stl"), subject_mesh);
+  LandmarkSet landmarks = specimen.landmarks[b];
+  for (Landmark& l : landmarks.landmarks) {
+    l.position = bone_map.apply(l.position) + options.landmark_noise * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    l.extra.clear();
+  }
+  writeLandmarksCsv(folder / (std::string(bone) + ".landmarks.csv"), landmarks);
+  nlohmann::json attachments = nlohmann::json::array();
+  for (const AtlasMuscle& muscle : specimen.atlas.muscles) {
+    for (const AtlasPoint& p : muscle.points) {
+      if (p.body != bone || p.omitted) continue;
+      const Eigen::Vector3d at = bone_map.apply(p.position);
+      attachments.push_back({{"muscle", muscle.name}, {"role", p.role}, {"subject", {at.x(), at.y(), at.z()}}});
+    }
+  }
+  nlohmann::json truth = bone_map.json();
+  truth["attachments"] = attachments;
+  return truth;
+}
+
+/// The batch template over the manifest's columns.
+std::string cohortTemplate(const CohortSimulation& options, const fs::path& gait) {
+  return fmt::format(
+      "# A simulated cohort (osteoscale simulate cohort --subjects {} --seed {}): gait2392's right\n"
+      "# tibia and femur under a random similarity per subject, every other subject's bones bent,\n"
+      "# {} mm of landmark noise. Run: osteoscale batch template.toml manifest.csv --output out\n"
+      "name = \"Simulated subject {{subject}}\"\n\n"
+      "[atlas]\ntable = \"{}\"\nunits = \"m\"\nkeep_unmapped = true\nonly_fitted = true\n\n"
+      "[specimen.tibia_r]\nderivation = \"{}\"\nside = \"right\"\n\n"
+      "[specimen.femur_r]\nderivation = \"{}\"\nside = \"right\"\n\n"
+      "[subject.tibia_r]\nmesh = \"{{tibia_mesh}}\"\nlandmarks = \"{{tibia_landmarks}}\"\nunits = \"mm\"\nside = \"right\"\n\n"
+      "[subject.femur_r]\nmesh = \"{{femur_mesh}}\"\nlandmarks = \"{{femur_landmarks}}\"\nunits = \"mm\"\nside = \"right\"\n",
+      options.subjects, options.seed, options.landmark_noise, (gait / "muscle_attachments.csv").string(),
+      (gait / "tibia_r.derive.toml").string(), (gait / "femur_r.derive.toml").string());
+}
+
+}  // namespace
+
+void simulateCohort(const CohortSimulation& options) {
+  const fs::path gait = checkedSpecimens(options);
   fs::create_directories(options.output / "subjects");
   std::mt19937_64 rng(options.seed);
   std::uniform_real_distribution<double> unit(0.0, 1.0);
   std::normal_distribution<double> gauss(0.0, 1.0);
-  const AtlasTable atlas = readAtlasCsv(gait / "muscle_attachments.csv", LengthUnit::Metre);
-  // The specimen bones, read once for every subject.
-  std::vector<TriangleMesh> meshes;
-  std::vector<LandmarkSet> specimen_landmarks;
+  SpecimenBones specimen;
+  specimen.atlas = readAtlasCsv(gait / "muscle_attachments.csv", LengthUnit::Metre);
   for (const char* bone : kBones) {
-    meshes.push_back(readMesh(gait / (std::string(bone) + ".vtp")));
-    specimen_landmarks.push_back(readLandmarks(gait / (std::string(bone) + ".landmarks.csv")));
+    specimen.meshes.push_back(readMesh(gait / (std::string(bone) + ".vtp")));
+    specimen.landmarks.push_back(readLandmarks(gait / (std::string(bone) + ".landmarks.csv")));
   }
-
   std::string manifest = "subject,tibia_mesh,tibia_landmarks,femur_mesh,femur_landmarks,scale,bow\n";
   nlohmann::json truth_all = nlohmann::json::object();
   for (std::size_t s = 0; s < options.subjects; ++s) {
@@ -100,54 +162,20 @@ void simulateCohort(const CohortSimulation& options) {
     nlohmann::json truth = {{"subject", subject}, {"seed", options.seed}, {"landmark_noise_mm", options.landmark_noise}};
     std::vector<std::string> row{subject};
     for (std::size_t b = 0; b < std::size(kBones); ++b) {
-      const char* bone = kBones[b];
-      const TriangleMesh& mesh = meshes[b];
       TrueMap bone_map = map;
       bone_map.bow = bow;
-      bone_map.y_low = mesh.vertices.row(1).minCoeff();
-      bone_map.y_high = mesh.vertices.row(1).maxCoeff();
-      TriangleMesh subject_mesh = mesh;
-      for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) subject_mesh.vertices.col(v) = bone_map.apply(mesh.vertices.col(v));
-      subject_mesh.origin = (folder / (std::string(bone) + ".stl")).string();
-      writeMesh(folder / (std::string(bone) + ".stl"), subject_mesh);
-      LandmarkSet landmarks = specimen_landmarks[b];
-      for (Landmark& l : landmarks.landmarks) {
-        l.position = bone_map.apply(l.position) +
-                     options.landmark_noise * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
-        l.extra.clear();
-      }
-      writeLandmarksCsv(folder / (std::string(bone) + ".landmarks.csv"), landmarks);
-      nlohmann::json attachments = nlohmann::json::array();
-      for (const AtlasMuscle& muscle : atlas.muscles) {
-        for (const AtlasPoint& p : muscle.points) {
-          if (p.body != bone || p.omitted) continue;
-          const Eigen::Vector3d at = bone_map.apply(p.position);
-          attachments.push_back({{"muscle", muscle.name}, {"role", p.role}, {"subject", {at.x(), at.y(), at.z()}}});
-        }
-      }
-      truth["bones"][bone] = bone_map.json();
-      truth["bones"][bone]["attachments"] = attachments;
-      row.push_back((folder / (std::string(bone) + ".stl")).string());
-      row.push_back((folder / (std::string(bone) + ".landmarks.csv")).string());
+      bone_map.y_low = specimen.meshes[b].vertices.row(1).minCoeff();
+      bone_map.y_high = specimen.meshes[b].vertices.row(1).maxCoeff();
+      truth["bones"][kBones[b]] = simulateBone(specimen, b, bone_map, options, folder, rng, gauss);
+      row.push_back((folder / (std::string(kBones[b]) + ".stl")).string());
+      row.push_back((folder / (std::string(kBones[b]) + ".landmarks.csv")).string());
     }
     writeFileAtomically(folder / "truth.json", truth.dump(2) + "\n");
     truth_all[subject] = truth;
     manifest += fmt::format("{},{},{},{},{},{:.6f},{:.6f}\n", row[0], row[1], row[2], row[3], row[4], map.scale, bow);
   }
-  const std::string study_template = fmt::format(
-      "# A simulated cohort (osteoscale simulate cohort --subjects {} --seed {}): gait2392's right\n"
-      "# tibia and femur under a random similarity per subject, every other subject's bones bent,\n"
-      "# {} mm of landmark noise. Run: osteoscale batch template.toml manifest.csv --output out\n"
-      "name = \"Simulated subject {{subject}}\"\n\n"
-      "[atlas]\ntable = \"{}\"\nunits = \"m\"\nkeep_unmapped = true\nonly_fitted = true\n\n"
-      "[specimen.tibia_r]\nderivation = \"{}\"\nside = \"right\"\n\n"
-      "[specimen.femur_r]\nderivation = \"{}\"\nside = \"right\"\n\n"
-      "[subject.tibia_r]\nmesh = \"{{tibia_mesh}}\"\nlandmarks = \"{{tibia_landmarks}}\"\nunits = \"mm\"\nside = \"right\"\n\n"
-      "[subject.femur_r]\nmesh = \"{{femur_mesh}}\"\nlandmarks = \"{{femur_landmarks}}\"\nunits = \"mm\"\nside = \"right\"\n",
-      options.subjects, options.seed, options.landmark_noise, (gait / "muscle_attachments.csv").string(),
-      (gait / "tibia_r.derive.toml").string(), (gait / "femur_r.derive.toml").string());
   writeFilesAtomically({{options.output / "manifest.csv", manifest},
-                        {options.output / "template.toml", study_template},
+                        {options.output / "template.toml", cohortTemplate(options, gait)},
                         {options.output / "truth.json", truth_all.dump(1) + "\n"}});
 }
 

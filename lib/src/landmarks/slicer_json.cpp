@@ -38,6 +38,76 @@ std::string stringMember(const nlohmann::json& object, const char* key, const st
   return found->get<std::string>();
 }
 
+/// A point list's frame: what its control points are multiplied by, axis by axis, to be
+/// in LPS and mm.
+struct PointListFrame {
+  Eigen::Vector3d to_lps = Eigen::Vector3d::Ones();
+  double to_mm = 1.0;
+};
+
+/// A point list's coordinateSystem and coordinateUnits, the unit the same as every
+/// earlier list's; sets @p set's file unit.
+PointListFrame pointListFrame(const nlohmann::json& markup, const std::string& origin, const std::string& where,
+                              std::optional<LengthUnit> declared_unit, std::optional<LengthUnit>& file_unit,
+                              LandmarkSet& set) {
+  const std::string system = stringMember(markup, "coordinateSystem", "LPS", origin, where);
+  if (system != "LPS" && system != "RAS") {
+    fail(origin, where, fmt::format("coordinateSystem '{}' is neither LPS nor RAS", system));
+  }
+  const std::string unit_text = stringMember(markup, "coordinateUnits", "mm", origin, where);
+  LengthUnit unit;
+  try {
+    unit = parseLengthUnit(unit_text);
+  } catch (const InvalidArgumentError&) {
+    fail(origin, where, fmt::format("unknown coordinateUnits '{}' (use mm, cm or m)", unit_text));
+  }
+  if (file_unit && *file_unit != unit) {
+    fail(origin, where, fmt::format("coordinateUnits {} differs from the {} of an earlier point list", unitName(unit),
+                                    unitName(*file_unit)));
+  }
+  file_unit = unit;
+  set.file_unit = resolveUnit(unit, declared_unit, origin, 0);
+  return {system == "RAS" ? kRasToLps : Eigen::Vector3d::Ones(), millimetresPer(unit)};
+}
+
+/// One control point: its label (or id), status, position and description. Missing and
+/// undefined points keep their place in the set with weight 0; a "preview" point is
+/// still being placed and counts as missing too.
+Landmark controlPoint(const nlohmann::json& point, const PointListFrame& frame, const std::string& origin,
+                      std::string at) {
+  if (!point.is_object()) fail(origin, at, "is not an object");
+  Landmark landmark;
+  landmark.name = stringMember(point, "label", stringMember(point, "id", "", origin, at), origin, at);
+  if (landmark.name.empty()) fail(origin, at, "has neither a label nor an id");
+  text::checkPlainName(landmark.name, "landmark name", origin, 0);
+  at += fmt::format(" ('{}')", landmark.name);
+  const std::string status = stringMember(point, "positionStatus", "defined", origin, at);
+  if (status != "defined" && status != "preview" && status != "missing" && status != "undefined") {
+    fail(origin, at, fmt::format("unknown positionStatus '{}'", status));
+  }
+  const bool missing = status != "defined";
+  landmark.weight = missing ? 0.0 : 1.0;
+  const auto position = point.find("position");
+  if (position == point.end()) {
+    if (!missing) fail(origin, at, "a defined control point has no position");
+    landmark.position.setConstant(std::numeric_limits<double>::quiet_NaN());
+  } else {
+    if (!position->is_array() || position->size() != 3) {
+      fail(origin, at, fmt::format("position must be [x, y, z], not {}", position->dump()));
+    }
+    for (int k = 0; k < 3; ++k) {
+      const nlohmann::json& value = (*position)[static_cast<std::size_t>(k)];
+      if (!value.is_number() || !std::isfinite(value.get<double>())) {
+        fail(origin, at, fmt::format("position[{}] is not a finite number: {}", k, value.dump()));
+      }
+      landmark.position(k) = frame.to_lps(k) * frame.to_mm * value.get<double>();
+    }
+  }
+  const std::string description = stringMember(point, "description", "", origin, at);
+  if (!description.empty()) landmark.extra.emplace_back("description", description);
+  return landmark;
+}
+
 }  // namespace
 
 LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, std::optional<LengthUnit> declared_unit) {
@@ -58,67 +128,17 @@ LandmarkSet parseSlicerJson(std::string_view text, const std::string& origin, st
     const std::string type = stringMember(markup, "type", "", origin, where);
     if (type != "Fiducial" && type != "PointList") continue;  // lines, curves, planes: not landmarks
     ++point_lists;
-    const std::string system = stringMember(markup, "coordinateSystem", "LPS", origin, where);
-    if (system != "LPS" && system != "RAS") {
-      fail(origin, where, fmt::format("coordinateSystem '{}' is neither LPS nor RAS", system));
-    }
-    const std::string unit_text = stringMember(markup, "coordinateUnits", "mm", origin, where);
-    LengthUnit unit;
-    try {
-      unit = parseLengthUnit(unit_text);
-    } catch (const InvalidArgumentError&) {
-      fail(origin, where, fmt::format("unknown coordinateUnits '{}' (use mm, cm or m)", unit_text));
-    }
-    if (file_unit && *file_unit != unit) {
-      fail(origin, where, fmt::format("coordinateUnits {} differs from the {} of an earlier point list",
-                                      unitName(unit), unitName(*file_unit)));
-    }
-    file_unit = unit;
-    set.file_unit = resolveUnit(unit, declared_unit, origin, 0);
-    const Eigen::Vector3d to_lps = system == "RAS" ? kRasToLps : Eigen::Vector3d::Ones();
-    const double to_mm = millimetresPer(unit);
-
+    const PointListFrame frame = pointListFrame(markup, origin, where, declared_unit, file_unit, set);
     const auto points = markup.find("controlPoints");
     if (points == markup.end()) continue;
     if (!points->is_array()) fail(origin, where, "controlPoints is not an array");
     for (std::size_t p = 0; p < points->size(); ++p) {
-      const nlohmann::json& point = (*points)[p];
-      std::string at = fmt::format("{}.controlPoints[{}]", where, p);
-      if (!point.is_object()) fail(origin, at, "is not an object");
-      Landmark landmark;
-      landmark.name = stringMember(point, "label", stringMember(point, "id", "", origin, at), origin, at);
-      if (landmark.name.empty()) fail(origin, at, "has neither a label nor an id");
-      text::checkPlainName(landmark.name, "landmark name", origin, 0);
-      at += fmt::format(" ('{}')", landmark.name);
-      const std::string status = stringMember(point, "positionStatus", "defined", origin, at);
-      if (status != "defined" && status != "preview" && status != "missing" && status != "undefined") {
-        fail(origin, at, fmt::format("unknown positionStatus '{}'", status));
+      const std::string at = fmt::format("{}.controlPoints[{}]", where, p);
+      Landmark landmark = controlPoint((*points)[p], frame, origin, at);
+      if (seen.count(landmark.name) != 0) {
+        fail(origin, fmt::format("{} ('{}')", at, landmark.name), fmt::format("duplicate landmark label '{}'", landmark.name));
       }
-      // Missing and undefined points keep their place in the set with weight 0; a
-      // "preview" point is still being placed and counts as missing too.
-      const bool missing = status != "defined";
-      landmark.weight = missing ? 0.0 : 1.0;
-      const auto position = point.find("position");
-      if (position == point.end()) {
-        if (!missing) fail(origin, at, "a defined control point has no position");
-        landmark.position.setConstant(std::numeric_limits<double>::quiet_NaN());
-      } else {
-        if (!position->is_array() || position->size() != 3) {
-          fail(origin, at, fmt::format("position must be [x, y, z], not {}", position->dump()));
-        }
-        for (int k = 0; k < 3; ++k) {
-          const nlohmann::json& value = (*position)[static_cast<std::size_t>(k)];
-          if (!value.is_number() || !std::isfinite(value.get<double>())) {
-            fail(origin, at, fmt::format("position[{}] is not a finite number: {}", k, value.dump()));
-          }
-          landmark.position(k) = to_lps(k) * to_mm * value.get<double>();
-        }
-      }
-      const std::string description = stringMember(point, "description", "", origin, at);
-      if (!description.empty()) landmark.extra.emplace_back("description", description);
-      const std::string name = landmark.name;
-      if (seen.count(name) != 0) fail(origin, at, fmt::format("duplicate landmark label '{}'", name));
-      seen.emplace(name, p);
+      seen.emplace(landmark.name, p);
       set.landmarks.push_back(std::move(landmark));
     }
   }

@@ -52,14 +52,18 @@ vtkChartXY* addChart(vtkContextView* view, const render_detail::SharedWindow& wi
 
 }  // namespace
 
-void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
-  if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
-  const render_detail::SharedWindow window(size.width, size.height);
-  const int font_size = std::max(10, size.height / 45);
+namespace {
 
-  // One bar series coloured per bar through a two-entry lookup table (ordinary,
-  // highlighted), and a marker series beside the bars.
+/// The chart's data: one bar series coloured per bar through a two-entry lookup table
+/// (ordinary, highlighted), and a marker series beside the bars.
+struct ChartTable {
   vtkNew<vtkTable> table;
+  vtkNew<vtkDoubleArray> ticks;
+  vtkNew<vtkStringArray> labels;
+  double top = 0.0;  ///< the largest value drawn
+};
+
+void fillChartTable(const BarChart& chart, ChartTable& data) {
   vtkNew<vtkDoubleArray> x, values, colour, marker_x, marker;
   x->SetName("index");
   // The columns have names of their own and the plots their legends as labels: VTK keeps
@@ -68,35 +72,26 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   colour->SetName("highlight");
   marker_x->SetName("marker_index");
   marker->SetName("marker value");
-  table->AddColumn(x);
-  table->AddColumn(values);
-  table->AddColumn(colour);
-  table->AddColumn(marker_x);
-  table->AddColumn(marker);
-  table->SetNumberOfRows(static_cast<vtkIdType>(chart.bars.size()));
-  vtkNew<vtkDoubleArray> ticks;
-  vtkNew<vtkStringArray> labels;
-  double top = 0.0;
+  for (vtkDoubleArray* column : {x.Get(), values.Get(), colour.Get(), marker_x.Get(), marker.Get()}) {
+    data.table->AddColumn(column);
+  }
+  data.table->SetNumberOfRows(static_cast<vtkIdType>(chart.bars.size()));
   for (std::size_t i = 0; i < chart.bars.size(); ++i) {
     const Bar& bar = chart.bars[i];
     const auto row = static_cast<vtkIdType>(i);
     const double value = std::isfinite(bar.value) ? bar.value : 0.0;
-    table->SetValue(row, 0, static_cast<double>(i + 1));
-    table->SetValue(row, 1, value);
-    table->SetValue(row, 2, bar.highlighted ? 1.0 : 0.0);
-    table->SetValue(row, 3, static_cast<double>(i + 1) + 0.42);
-    table->SetValue(row, 4, std::isfinite(bar.marker) ? bar.marker : 0.0);
-    ticks->InsertNextValue(static_cast<double>(i + 1));
-    labels->InsertNextValue(bar.label);
-    top = std::max({top, value, std::isfinite(bar.marker) ? bar.marker : 0.0});
+    data.table->SetValue(row, 0, static_cast<double>(i + 1));
+    data.table->SetValue(row, 1, value);
+    data.table->SetValue(row, 2, bar.highlighted ? 1.0 : 0.0);
+    data.table->SetValue(row, 3, static_cast<double>(i + 1) + 0.42);
+    data.table->SetValue(row, 4, std::isfinite(bar.marker) ? bar.marker : 0.0);
+    data.ticks->InsertNextValue(static_cast<double>(i + 1));
+    data.labels->InsertNextValue(bar.label);
+    data.top = std::max({data.top, value, std::isfinite(bar.marker) ? bar.marker : 0.0});
   }
+}
 
-  vtkNew<vtkContextView> view;
-  vtkChartXY* xy = addChart(view, window, chart.title, static_cast<int>(1.3 * font_size));
-  xy->SetShowLegend(true);
-  xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
-  xy->SetBarWidthFraction(0.6f);
-
+void addBars(vtkChartXY* xy, const BarChart& chart, vtkTable* table, int font_size) {
   vtkPlotBar* bars = vtkPlotBar::SafeDownCast(xy->AddPlot(vtkChart::BAR));
   bars->SetInputData(table, 0, 1);
   bars->SetLabel(chart.bar_legend);
@@ -118,10 +113,12 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   markers->SetMarkerStyle(vtkPlotPoints::DIAMOND);
   markers->SetMarkerSize(static_cast<float>(font_size));
   markers->SetColor(20, 20, 20, 255);
+}
 
+void setAxes(vtkChartXY* xy, const BarChart& chart, const ChartTable& data, int font_size) {
   vtkAxis* bottom = xy->GetAxis(vtkAxis::BOTTOM);
   bottom->SetTitle(chart.x_title);
-  bottom->SetCustomTickPositions(ticks, labels);
+  bottom->SetCustomTickPositions(data.ticks, data.labels);
   bottom->SetBehavior(vtkAxis::FIXED);
   bottom->SetRange(0.3, static_cast<double>(chart.bars.size()) + 0.8);
   bottom->GetLabelProperties()->SetFontSize(font_size);
@@ -131,10 +128,26 @@ void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem
   vtkAxis* left = xy->GetAxis(vtkAxis::LEFT);
   left->SetTitle(chart.y_title);
   left->SetBehavior(vtkAxis::FIXED);
-  left->SetRange(0.0, top > 0.0 ? 1.15 * top : 1.0);
+  left->SetRange(0.0, data.top > 0.0 ? 1.15 * data.top : 1.0);
   left->GetLabelProperties()->SetFontSize(font_size);
   left->GetTitleProperties()->SetFontSize(font_size);
+}
 
+}  // namespace
+
+void renderBarChart(const BarChart& chart, ImageSize size, const std::filesystem::path& png, ImageWriter* writer) {
+  if (chart.bars.empty()) throw InvalidArgumentError("nothing to chart: no bars");
+  const render_detail::SharedWindow window(size.width, size.height);
+  const int font_size = std::max(10, size.height / 45);
+  ChartTable data;
+  fillChartTable(chart, data);
+  vtkNew<vtkContextView> view;
+  vtkChartXY* xy = addChart(view, window, chart.title, static_cast<int>(1.3 * font_size));
+  xy->SetShowLegend(true);
+  xy->GetLegend()->GetLabelProperties()->SetFontSize(font_size);
+  xy->SetBarWidthFraction(0.6f);
+  addBars(xy, chart, data.table, font_size);
+  setAxes(xy, chart, data, font_size);
   window.get()->Render();
   window.writePng(png, writer);
 }

@@ -93,4 +93,29 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
   return {{"unit", "mm"}, {"version", version()}, {"points", points}, {"muscles", muscles}, {"warnings", atlas.warnings}};
 }
 
+std::string formatScalingSummary(const ScaledAtlas& scaled, const std::map<std::string, BoneMapping>& bones,
+                                 const std::string& atlas) {
+  std::size_t mapped_points = 0, points = 0;
+  for (const ScaledMuscle& muscle : scaled.muscles) {
+    for (const ScaledPoint& p : muscle.points) {
+      ++points;
+      if (p.mapped) ++mapped_points;
+    }
+  }
+  std::string out = fmt::format("scaled {} muscles of {}: {} of {} points mapped with {} bone fit(s)\n",
+                                scaled.muscles.size(), atlas, mapped_points, points, bones.size());
+  for (const auto& [body, mapping] : bones) {
+    if (mapping.model.kind == ModelKind::Similarity) {
+      out += fmt::format("  {}: s = {:.6f}, det R = {:+.0f}{}, fit RMS {:.3f} mm, FLE {:.3f} mm\n", body,
+                         mapping.transform.scale, mapping.transform.determinant(),
+                         mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.rms, mapping.fle);
+    } else {
+      out += fmt::format("  {}: {} model, det of its linear part {:+.4f}{}, predicted-error FLE {:.3f} mm\n", body,
+                         modelKindName(mapping.model.kind), mapping.model.determinant(),
+                         mapping.mirrored ? " (mirror: side labels swapped)" : "", mapping.error_fle);
+    }
+  }
+  return out;
+}
+
 }  // namespace osteoscale

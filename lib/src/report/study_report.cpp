@@ -159,6 +159,73 @@ struct Writer {
   std::function<void(const BoneReport&)> viewer;  ///< the bone's interactive 3D view, when it has one
 };
 
+/// A bone's model: which one maps its attachments, and every model's leave-one-out.
+void walkModel(const BoneReport& bone, const Writer& w) {
+  const PointModel& chosen = bone.models->choice().model;
+  w.heading(3, "Model");
+  w.paragraph(fmt::format(
+      "The attachments are mapped with the {} model. Each model's leave-one-out distances below; {}.{} "
+      "(docs/models.md)",
+      modelKindName(chosen.kind), bone.models->rule,
+      chosen.kind == ModelKind::Tps || chosen.kind == ModelKind::TpsSurface
+          ? fmt::format(" Its thin-plate spline has {} centres and lambda {:.4g} mm, chosen by leave-one-out.",
+                        chosen.centres.cols(), chosen.lambda)
+          : std::string()));
+  w.table(modelTable(*bone.models));
+}
+
+/// A bone's leave-one-out table, as Challis's Table 1, or why it has none.
+void walkCrossValidation(const BoneReport& bone, const Writer& w) {
+  w.heading(3, "Leave-one-out cross-validation");
+  if (bone.crossval) {
+    w.paragraph("Each landmark left out in turn and predicted from a fit to the others, laid out like Challis "
+                "(1995) Table 1: x, y, z are the absolute relative differences |(y − ŷ)/y|, which depend on where "
+                "the coordinate origin is; the distance does not. The predicted TRE (Fitzpatrick et al. 1998) is "
+                "what the remaining landmarks' own residual leads one to expect, and is optimistic on real bones. "
+                "The predicted error is what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the "
+                "FLE measured from the other folds' distances. It covers mis-picks and shape differences as they "
+                "show at the landmarks; it does not cover a shape difference that no landmark samples. The mapped "
+                "attachments carry the same predicted error (docs/math.md).");
+    if (bone.models && bone.models->choice().kind != ModelKind::Similarity) {
+      w.paragraph(fmt::format("These folds are the {} model's, each fitted without its landmark. Its predicted TRE is "
+                              "the part of the predicted error that the model's own noise accounts for "
+                              "(docs/models.md, \"Predicted error\").",
+                              modelKindName(bone.models->choice().kind)));
+    }
+    w.table(crossvalTable(*bone.crossval));
+  } else {
+    w.paragraph(bone.crossval_note);
+  }
+}
+
+void walkBone(const BoneReport& bone, const Writer& w) {
+  w.heading(2, "Bone " + bone.body);
+  w.paragraph(fmt::format("Specimen landmarks `{}`, subject landmarks `{}`.", bone.provenance.source_file,
+                          bone.provenance.target_file));
+  for (const auto& [caption, path] : bone.images) w.image(caption, path);
+  if (bone.viewer) w.viewer(bone);
+  w.heading(3, bone.models && bone.models->choice().kind != ModelKind::Similarity ? "Residuals after the similarity fit"
+                                                                                  : "Residuals after the fit");
+  w.table(residualTable(bone));
+  if (bone.models) walkModel(bone, w);
+  walkCrossValidation(bone, w);
+}
+
+void walkAtlas(const ScaledAtlas& atlas, const Writer& w) {
+  w.heading(2, "Scaled atlas");
+  std::size_t mapped = 0, total = 0;
+  for (const ScaledMuscle& m : atlas.muscles) {
+    for (const ScaledPoint& p : m.points) {
+      ++total;
+      if (p.mapped) ++mapped;
+    }
+  }
+  w.paragraph(fmt::format("{} muscles, {} of {} points mapped (the others lie on bones this study does not fit). "
+                          "Coordinates in each subject bone's frame.",
+                          atlas.muscles.size(), mapped, total));
+  w.table(atlasTable(atlas));
+}
+
 void walk(const StudyReport& report, const Writer& w) {
   w.heading(1, report.name);
   if (!report.description.empty()) w.paragraph(report.description);
@@ -170,63 +237,8 @@ void walk(const StudyReport& report, const Writer& w) {
   w.list(report.warnings.empty() ? std::vector<std::string>{"none"} : report.warnings);
   w.heading(2, "Fits");
   w.table(fitTable(report));
-  for (const BoneReport& bone : report.bones) {
-    w.heading(2, "Bone " + bone.body);
-    w.paragraph(fmt::format("Specimen landmarks `{}`, subject landmarks `{}`.", bone.provenance.source_file,
-                            bone.provenance.target_file));
-    for (const auto& [caption, path] : bone.images) w.image(caption, path);
-    if (bone.viewer) w.viewer(bone);
-    w.heading(3, bone.models && bone.models->choice().kind != ModelKind::Similarity ? "Residuals after the similarity fit"
-                                                                                    : "Residuals after the fit");
-    w.table(residualTable(bone));
-    if (bone.models) {
-      const PointModel& chosen = bone.models->choice().model;
-      w.heading(3, "Model");
-      w.paragraph(fmt::format(
-          "The attachments are mapped with the {} model. Each model's leave-one-out distances below; {}.{} "
-          "(docs/models.md)",
-          modelKindName(chosen.kind), bone.models->rule,
-          chosen.kind == ModelKind::Tps || chosen.kind == ModelKind::TpsSurface
-              ? fmt::format(" Its thin-plate spline has {} centres and lambda {:.4g} mm, chosen by leave-one-out.",
-                            chosen.centres.cols(), chosen.lambda)
-              : std::string()));
-      w.table(modelTable(*bone.models));
-    }
-    w.heading(3, "Leave-one-out cross-validation");
-    if (bone.crossval) {
-      w.paragraph("Each landmark left out in turn and predicted from a fit to the others, laid out like Challis "
-                  "(1995) Table 1: x, y, z are the absolute relative differences |(y − ŷ)/y|, which depend on where "
-                  "the coordinate origin is; the distance does not. The predicted TRE (Fitzpatrick et al. 1998) is "
-                  "what the remaining landmarks' own residual leads one to expect, and is optimistic on real bones. "
-                  "The predicted error is what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the "
-                  "FLE measured from the other folds' distances. It covers mis-picks and shape differences as they "
-                  "show at the landmarks; it does not cover a shape difference that no landmark samples. The mapped "
-                  "attachments carry the same predicted error (docs/math.md).");
-      if (bone.models && bone.models->choice().kind != ModelKind::Similarity) {
-        w.paragraph(fmt::format("These folds are the {} model's, each fitted without its landmark. Its predicted TRE is "
-                                "the part of the predicted error that the model's own noise accounts for "
-                                "(docs/models.md, \"Predicted error\").",
-                                modelKindName(bone.models->choice().kind)));
-      }
-      w.table(crossvalTable(*bone.crossval));
-    } else {
-      w.paragraph(bone.crossval_note);
-    }
-  }
-  if (report.atlas != nullptr) {
-    w.heading(2, "Scaled atlas");
-    std::size_t mapped = 0, total = 0;
-    for (const ScaledMuscle& m : report.atlas->muscles) {
-      for (const ScaledPoint& p : m.points) {
-        ++total;
-        if (p.mapped) ++mapped;
-      }
-    }
-    w.paragraph(fmt::format("{} muscles, {} of {} points mapped (the others lie on bones this study does not fit). "
-                            "Coordinates in each subject bone's frame.",
-                            report.atlas->muscles.size(), mapped, total));
-    w.table(atlasTable(*report.atlas));
-  }
+  for (const BoneReport& bone : report.bones) walkBone(bone, w);
+  if (report.atlas != nullptr) walkAtlas(*report.atlas, w);
   if (!report.timings.empty()) {
     Table t;
     t.header = {"stage", "seconds"};

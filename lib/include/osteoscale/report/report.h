@@ -8,6 +8,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <map>
 #include <string>
 #include <string_view>
 
@@ -73,6 +74,11 @@ std::string formatScaledAtlasCsv(const ScaledAtlas& atlas, LengthUnit unit);
 /// unless mapped), frame, predicted_tre, mapped}], `muscles` [{muscle, subject_name, specimen_length,
 /// subject_length, length_change}], `warnings`, `unit` ("mm").
 nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas);
+
+/// What `scale` prints: the muscles and points mapped from @p atlas, and each bone's fit
+/// (its scale and handedness, or its model), one line each.
+std::string formatScalingSummary(const ScaledAtlas& scaled, const std::map<std::string, BoneMapping>& bones,
+                                 const std::string& atlas);
 
 /// @p json as indented text with a final newline. Text that is not valid UTF-8 (a file
 /// path, say) is written with replacement characters rather than failing the output.
