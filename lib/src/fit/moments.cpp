@@ -30,10 +30,11 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
          syy[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
   const double* xs = source.data();
   const double* ys = target.data();
+  Eigen::Index count = 0;  // a local: counted in the result, it was a store and a load per landmark
   for (Eigen::Index i = first; i < n; ++i) {
     const double w2 = weights(i) * weights(i);
     if (w2 == 0.0) continue;  // a missing landmark: its coordinates may even be NaN
-    ++m.count;
+    ++count;
     const double dx[3] = {xs[3 * i] - ox(0), xs[3 * i + 1] - ox(1), xs[3 * i + 2] - ox(2)};
     const double dy[3] = {ys[3 * i] - oy(0), ys[3 * i + 1] - oy(1), ys[3 * i + 2] - oy(2)};
     total += w2;
@@ -50,6 +51,7 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
   // sum w^2 (y - ybar)(x - xbar)^T / W = S_yx / W - ybar' xbar'^T about the shifted origin.
   const Eigen::Vector3d mx(sx[0] / total, sx[1] / total, sx[2] / total);
   const Eigen::Vector3d my(sy[0] / total, sy[1] / total, sy[2] / total);
+  m.count = count;
   m.total_weight = total;
   m.source_mean = ox + mx;
   m.target_mean = oy + my;

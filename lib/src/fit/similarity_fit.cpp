@@ -326,11 +326,21 @@ double computeResiduals(const SimilarityTransform& t, const Eigen::Matrix3Xd& so
                         const Eigen::VectorXd& weights, Eigen::Matrix3Xd& residuals) {
   residuals.resize(3, source.cols());
   const Eigen::Matrix3d A = t.scale * t.rotation;
+  // Through maps of the raw data: through the matrices' members, every store to a
+  // residual made the compiler reload every pointer. The same Eigen expression, so the
+  // same residuals to the bit.
+  const Eigen::Vector3d v = t.translation;
+  const double* xs = source.data();
+  const double* ys = target.data();
+  const double* ws = weights.data();
+  double* out = residuals.data();
+  const Eigen::Index n = source.cols();
   double sum = 0.0;
-  for (Eigen::Index i = 0; i < source.cols(); ++i) {
-    residuals.col(i) = A * source.col(i) + t.translation - target.col(i);
-    const double w2 = weights(i) * weights(i);
-    if (w2 != 0.0) sum += w2 * residuals.col(i).squaredNorm();  // a missing landmark's NaN stays out
+  for (Eigen::Index i = 0; i < n; ++i) {
+    Eigen::Map<Eigen::Vector3d> r(out + 3 * i);
+    r = A * Eigen::Map<const Eigen::Vector3d>(xs + 3 * i) + v - Eigen::Map<const Eigen::Vector3d>(ys + 3 * i);
+    const double w2 = ws[i] * ws[i];
+    if (w2 != 0.0) sum += w2 * r.squaredNorm();  // a missing landmark's NaN stays out
   }
   return sum;
 }
