@@ -15,9 +15,9 @@ an error (``warnings.simplefilter("error", osteoscale.Warning)``).
 from __future__ import annotations
 
 import csv
+import io
 import json
 import os
-import tempfile
 import warnings as _warnings
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
 
@@ -397,14 +397,13 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
     rows = atlas.to_dict("records") if hasattr(atlas, "to_dict") else list(atlas)
     if not rows or not all(isinstance(r, Mapping) for r in rows):
         raise Error("atlas: expected a path, or a non-empty table of rows (dicts) with the atlas CSV's columns")
-    columns = list(rows[0].keys())
-    with tempfile.TemporaryDirectory() as folder:
-        path = os.path.join(folder, "atlas.csv")
-        with open(path, "w", newline="", encoding="utf-8") as f:
-            writer = csv.DictWriter(f, fieldnames=columns, lineterminator="\n")
-            writer.writeheader()
-            writer.writerows(rows)
-        return ScaledAtlas(*_native.scale_atlas(path, texts, units, keep_unmapped, only_fitted, side_labels))
+    # The table as CSV text, in memory, for the same parser as a file.
+    text = io.StringIO()
+    writer = csv.DictWriter(text, fieldnames=list(rows[0].keys()), lineterminator="\n")
+    writer.writeheader()
+    writer.writerows(rows)
+    return ScaledAtlas(*_native.scale_atlas_table(text.getvalue(), texts, units, keep_unmapped, only_fitted,
+                                                  side_labels))
 
 
 def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = True) -> Dict[str, Any]:

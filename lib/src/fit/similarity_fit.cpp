@@ -112,7 +112,7 @@ double scaleFor(const CentredMoments& m, FitMode mode, double trace_rc) {
 
 /// Eq. (28): sets @p t to y = s R x + v with v = ybar - s R xbar, from the measured
 /// (unreflected) means. Written in place: a temporary copied into a result costs a
-/// measurable 5 % of a 6-landmark fit.
+/// measurable share of a 6-landmark fit.
 void setTransform(SimilarityTransform& t, const CentredMoments& moments, double s, const Eigen::Matrix3d& R) {
   t.scale = s;
   t.rotation = R;

@@ -1,6 +1,6 @@
 // Nearest surface points through VTK's vtkStaticCellLocator, a well-kept spatial index
-// over the triangles, instead of a search over every face (the brute force took 52 ms a
-// landmark on a 4M-triangle mesh).
+// over the triangles, instead of a search over every face (docs/performance.md measures
+// both on a 4-million-triangle mesh).
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/meshio/mesh.h"

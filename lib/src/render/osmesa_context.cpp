@@ -116,8 +116,8 @@ OffscreenContext::OffscreenContext(int width, int height) {
   // No multisampling unless an image asks for it (SharedWindow), from the first image on:
   // VTK's default of 8 samples had made the window's first image (a study's first chart)
   // differ from the same chart drawn after a scene, and llvmpipe resolves samples with a
-  // blit shader that it compiles anew in every process, 0.05-0.07 s of a study's first
-  // image (docs/rendering.md).
+  // blit shader that it compiles anew in every process, a cost on a study's first image
+  // (docs/rendering.md measures it).
   window_->SetMultiSamples(0);
   window_->SetAlphaBitPlanes(1);
   // VTK draws into framebuffers of its own, the window's size, and the image is read from

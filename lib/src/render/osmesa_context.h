@@ -41,7 +41,7 @@ class OffscreenContext {
 /// This thread's context, made once and kept for the next image, made current with its
 /// window at least @p width x @p height: a new context compiles every shader again (llvmpipe
 /// JITs each), so scenes and charts of every size share one. The window only grows (a
-/// resize reallocates VTK's framebuffers, 0.02 s at 1600 x 900), and an image smaller than
+/// resize reallocates VTK's framebuffers; docs/rendering.md), and an image smaller than
 /// it is drawn in its lower left corner (SharedWindow).
 OffscreenContext& sharedContext(int width, int height);
 

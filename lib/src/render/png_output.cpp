@@ -78,9 +78,9 @@ std::string encodePng(const unsigned char* rgb, int width, int height) {
                PNG_COLOR_TYPE_RGB, PNG_INTERLACE_NONE, PNG_COMPRESSION_TYPE_DEFAULT, PNG_FILTER_TYPE_DEFAULT);
   // One filter, Up, at zlib level 3 (docs/rendering.md, "What a study's images cost"):
   // libpng's default tries all five filters on every row and keeps the best, which was
-  // half of encoding a 1600 x 900 image (0.025 s at level 1, through vtkPNGWriter, which
-  // offers no choice of filter). Up alone at level 3 takes 0.011-0.014 s, for files 2-6 %
-  // smaller on these images: flat backgrounds and smooth shading repeat the row above.
+  // half of encoding an image (through vtkPNGWriter, which offers no choice of filter). Up
+  // alone at level 3 is faster, for smaller files on these images: flat backgrounds and
+  // smooth shading repeat the row above.
   png_set_filter(png, PNG_FILTER_TYPE_BASE, PNG_FILTER_UP);
   png_set_compression_level(png, 3);
   png_write_info(png, structs.info());

@@ -202,7 +202,7 @@ void addMesh(vtkRenderer* renderer, const MeshLayer& layer, vtkPolyData* shaded,
   actor->GetProperty()->SetOpacity(layer.opacity);
   // A see-through layer (the mapped specimen over the subject) shows its front faces
   // only: one layer of it, the same in any drawing order, so no depth peeling is needed
-  // (which took 0.09 s of the overlay's 0.3 s here, for the same picture to the eye).
+  // (a large share of the overlay's time, for the same picture to the eye; docs/rendering.md).
   if (layer.opacity < 1.0) actor->GetProperty()->BackfaceCullingOn();
   actor->GetProperty()->SetSpecular(0.15);
   renderer->AddActor(actor);

@@ -104,7 +104,7 @@ SurfacePoint closestSurfacePoint(const TriangleMesh& mesh, const Eigen::Vector3d
 
 /// Closest points on one mesh for many queries: VTK's vtkStaticCellLocator, built once in
 /// O(F log F), answers each query in about O(log F), exactly as closestSurfacePoint() does
-/// (1,000 landmarks on a 4-million-triangle mesh take well under 2 s; bench/).
+/// (BM_CheckLandmarksOnLargeMesh in bench/; docs/performance.md).
 class SurfaceIndex {
  public:
   /// @throws InvalidArgumentError for a mesh without faces. @p mesh must outlive the index.

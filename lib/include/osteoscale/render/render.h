@@ -119,7 +119,7 @@ struct RenderLayout {
 Rgb faintColor(const Rgb& color);
 
 /// PNG files encoded and written on threads of their own while the next image is drawn.
-/// Encoding a 1600 x 900 image (0.011-0.014 s) is work the drawing thread would otherwise
+/// Encoding an image is work the drawing thread would otherwise
 /// do between images, while the machine's other cores wait (docs/rendering.md). Each file
 /// is written atomically. Give one to renderScene() or renderBarChart() and wait() for it
 /// before reading the files; the destructor waits too, so that no write outlives it.
