@@ -272,9 +272,11 @@ TEST(CliBatch, ASimulatedKnownTruthCohortIsRecoveredWithinItsNoise) {
 }
 
 TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
-  // Eight simulated subjects, one of whose tibia landmarks are spread to twice their size
-  // about the first: its tibia's scale doubles, far beyond 3 MADs of the others'. (With
-  // eight subjects the rule also marks smaller departures, e.g. an RMS of another row.)
+  // Eight simulated subjects, one of whose tibiae, landmarks and mesh alike, is spread to
+  // twice its size about its first landmark: its tibia's scale doubles, far beyond 3 MADs
+  // of the others'. (With eight subjects the rule also marks smaller departures, e.g. an
+  // RMS of another row.) The mesh goes with the landmarks, so that the mapped attachments
+  // still lie on the subject's bone, as run checks.
   ScratchDir dir;
   ASSERT_EQ(runTool({"simulate", "cohort", "--subjects", "8", "--seed", "4", "--specimens", specimen(""), "--output",
                      (dir / "cohort").string()},
@@ -303,6 +305,19 @@ TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
     out += name + "," + std::to_string(q.x()) + "," + std::to_string(q.y()) + "," + std::to_string(q.z()) + "," + rest + "\n";
   }
   std::ofstream(landmarks) << out;
+  const fs::path mesh = dir / "cohort" / "subjects" / "sim0005" / "tibia_r.stl";
+  {
+    std::ofstream fit(dir / "double.json");
+    fit.precision(17);
+    fit << "{\"scale\": 2, \"rotation\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], \"translation\": [" << -first->x() << ", "
+        << -first->y() << ", " << -first->z() << "], \"unit\": \"mm\"}";
+  }
+  ASSERT_EQ(runTool({"mesh", "transform", mesh.string(), "--fit", (dir / "double.json").string(), "-o",
+                     (dir / "doubled.stl").string()},
+                    dir)
+                .exit_code,
+            0);
+  fs::rename(dir / "doubled.stl", mesh);
   const auto run = runTool({"batch", (dir / "cohort" / "template.toml").string(), (dir / "cohort" / "manifest.csv").string(),
                             "--output", (dir / "out").string(), "--no-render"},
                            dir);

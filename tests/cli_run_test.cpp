@@ -4,7 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
+#include <functional>
 #include <regex>
 
 #include <csignal>
@@ -65,6 +67,107 @@ TEST(CliRun, AStudyErrorIsOneLineAndLeavesNoFolder) {
   EXPECT_EQ(run.exit_code, 1);
   EXPECT_NE(run.err.find("bad.toml:5: 'atlas.foo': unknown key"), std::string::npos) << run.err;
   EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+/// A bundled study, its relative paths made absolute, changed by @p edit and written into
+/// @p dir as study.toml.
+std::filesystem::path editedStudy(const ScratchDir& dir, const std::string& study,
+                                  const std::function<std::string(std::string)>& edit) {
+  std::string text = std::regex_replace(slurp(specimen("studies/" + study)), std::regex("\\.\\./"), specimen(""));
+  text = std::regex_replace(text, std::regex("output = \"[^\"]*\""), "output = \"" + (dir / "out").string() + "\"");
+  const std::filesystem::path path = dir / "study.toml";
+  std::ofstream(path) << edit(text);
+  return path;
+}
+
+/// The study of @p edit is refused with one line holding @p message, and writes nothing.
+void expectRefused(const std::string& study, const std::function<std::string(std::string)>& edit,
+                   const std::string& message) {
+  ScratchDir dir;
+  const auto run = runTool({"run", editedStudy(dir, study, edit).string(), "--no-render"}, dir);
+  EXPECT_EQ(run.exit_code, 1) << run.out;
+  EXPECT_NE(run.err.find(message), std::string::npos) << run.err;
+  EXPECT_EQ(std::count(run.err.begin(), run.err.end(), '\n'), 1) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+}
+
+TEST(CliRun, ABodyTheAtlasDoesNotHaveIsRefusedWithTheNearestNames) {
+  // Misspelt the same way throughout, it used to map nothing and write the model back unchanged.
+  expectRefused("b-gait2392-right-to-vhf-right.toml",
+                [](std::string text) { return std::regex_replace(text, std::regex("\\.tibia_r\\]"), ".tibia_rr]"); },
+                "has no body 'tibia_rr', so its fit would map nothing (did you mean tibia_r or tibia_l?)");
+}
+
+TEST(CliRun, ARightSpecimenUnderALeftBodysNameIsRefused) {
+  // The right tibia's landmarks fitted for body tibia_l used to map the left leg's muscles.
+  expectRefused("b-gait2392-right-to-vhf-right.toml",
+                [](std::string text) { return std::regex_replace(text, std::regex("\\.tibia_r\\]"), ".tibia_l]"); },
+                "[specimen.tibia_l] is a right bone (side = \"right\"), but 'tibia_l' is a left body of the atlas");
+}
+
+TEST(CliRun, ASubjectOfTheOtherSideWithoutAMirrorIsRefused) {
+  expectRefused("a-gait2392-right-to-vhf-left.toml",
+                [](std::string text) {
+                  return std::regex_replace(text, std::regex("reflection = \"allow\""), "reflection = \"forbid\"");
+                },
+                "[subject.tibia_r] is a left bone, but the atlas body 'tibia_r' is right and [fit.tibia_r] forbids a "
+                "mirror");
+}
+
+TEST(CliRun, SwappedSpecimenAndSubjectAreRefused) {
+  // The points used to land 0.78 m from the bone with no warning at all.
+  expectRefused("b-gait2392-right-to-vhf-right.toml",
+                [](std::string text) {
+                  text = std::regex_replace(text, std::regex("\\[specimen\\."), "[SWAP.");
+                  text = std::regex_replace(text, std::regex("\\[subject\\."), "[specimen.");
+                  return std::regex_replace(text, std::regex("\\[SWAP\\."), "[subject.");
+                },
+                "Are [specimen.femur_r] and [subject.femur_r] swapped, or is a unit wrong?");
+}
+
+TEST(CliRun, AMeshInMetresIsNamedAndMeshUnitsReadsIt) {
+  // A subject mesh in metres beside landmarks in mm: the run names the mix-up and the key,
+  // where it used to say only that the meshes do not overlap; with mesh_units it runs.
+  ScratchDir dir;
+  { std::ofstream(dir / "identity.json") << R"({"scale": 1, "rotation": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "translation": [0, 0, 0], "unit": "mm"})"; }
+  ASSERT_EQ(runTool({"mesh", "transform", specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl"), "--fit",
+                     (dir / "identity.json").string(), "-o", (dir / "left_m.stl").string(), "--output-units", "m"},
+                    dir)
+                .exit_code,
+            0);
+  const auto study = [&](const std::string& extra) {
+    return editedStudy(dir, "d-vhf-right-to-vhf-left.toml", [&](std::string text) {
+      return std::regex_replace(text, std::regex("\\[subject\\.tibia_r\\]\n[^\\[]*"),
+                                "[subject.tibia_r]\nmesh = \"" + (dir / "left_m.stl").string() + "\"\nlandmarks = \"" +
+                                    specimen("vhf-left/tibia_l.landmarks.csv") + "\"\nside = \"left\"\n" + extra + "\n");
+    });
+  };
+  auto run = runTool({"run", study("").string(), "--no-render"}, dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("their extents differ 983-fold, as between m and mm"), std::string::npos) << run.err;
+  EXPECT_NE(run.err.find("give [subject.tibia_r] mesh_units (or units)"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "out"));
+  run = runTool({"run", study("mesh_units = \"m\"").string(), "--no-render"}, dir);
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  const std::string fit = slurp(dir / "out" / "fits" / "tibia_r.json");
+  const double after = nlohmann::json::parse(fit)["surface"]["after"]["mean"].get<double>();
+  EXPECT_LT(after, 1.0) << "the refined surfaces agree as in study d (0.836 mm)";
+}
+
+TEST(CliScale, AFitForABodyTheAtlasDoesNotHaveIsRefused) {
+  ScratchDir dir;
+  auto run = runTool({"fit", specimen("gait2392-right/tibia_r.landmarks.csv"), specimen("vhf-right/tibia_r.landmarks.csv"),
+                      "--json", (dir / "fit.json").string()},
+                     dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  run = runTool({"scale", specimen("gait2392-right/gait2392_millard2012muscle.osim"), "--fit",
+                 "tibia_rr=" + (dir / "fit.json").string(), "--osim", (dir / "scaled.osim").string()},
+                dir);
+  EXPECT_EQ(run.exit_code, 1);
+  EXPECT_NE(run.err.find("has no body 'tibia_rr', so its fit would map nothing (did you mean tibia_r or tibia_l?)"),
+            std::string::npos)
+      << run.err;
+  EXPECT_FALSE(std::filesystem::exists(dir / "scaled.osim"));
 }
 
 TEST(CliRun, AKilledRunLeavesTheEarlierResultAndTheNextRunCleansUp) {

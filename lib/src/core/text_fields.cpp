@@ -252,4 +252,33 @@ void checkPlainName(std::string_view name, std::string_view what, const std::str
   }
 }
 
+std::size_t editDistance(std::string_view a, std::string_view b) {
+  const std::string x = lowercase(a), y = lowercase(b);
+  std::vector<std::size_t> row(y.size() + 1);
+  for (std::size_t j = 0; j <= y.size(); ++j) row[j] = j;
+  for (std::size_t i = 1; i <= x.size(); ++i) {
+    std::size_t diagonal = row[0];
+    row[0] = i;
+    for (std::size_t j = 1; j <= y.size(); ++j) {
+      const std::size_t above = row[j];
+      row[j] = std::min({row[j] + 1, row[j - 1] + 1, diagonal + (x[i - 1] == y[j - 1] ? 0 : 1)});
+      diagonal = above;
+    }
+  }
+  return row[y.size()];
+}
+
+std::vector<std::string> nearestNames(std::string_view name, const std::vector<std::string>& candidates,
+                                      std::size_t count) {
+  std::vector<std::pair<std::size_t, std::string>> scored;
+  for (const std::string& candidate : candidates) {
+    const std::size_t distance = editDistance(name, candidate);
+    if (2 * distance <= std::max<std::size_t>(name.size(), 2)) scored.emplace_back(distance, candidate);
+  }
+  std::sort(scored.begin(), scored.end());
+  std::vector<std::string> nearest;
+  for (std::size_t k = 0; k < scored.size() && k < count; ++k) nearest.push_back(scored[k].second);
+  return nearest;
+}
+
 }  // namespace osteoscale::text

@@ -282,7 +282,7 @@ std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& ind
   const std::string mix_up = unitMixUp(ratio, 3.0);
   return fmt::format(
       "{} lie a median {:.4g} mm from the surface of '{}' (points read as {}, mesh as {}){}; declare the unit that "
-      "is wrong (--units / --mesh-units, `units` in a study, or a `# unit:` line), or check that both are in the "
+      "is wrong (--units / --mesh-units, `units` or `mesh_units` in a study, or a `# unit:` line), or check that both are in the "
       "same bone frame",
       what, median, mesh.origin, unitName(points_unit), unitName(mesh.file_unit),
       mix_up.empty() ? "" : fmt::format(": their extents differ {:.3g}-fold, as between {}", std::max(ratio, 1.0 / ratio), mix_up));

@@ -303,6 +303,7 @@ AtlasTable atlasFromModel(const OsimModel& model) {
     m.extra_values = {types};
     atlas.muscles.push_back(std::move(m));
   }
+  for (const OsimBody& body : model.bodies) atlas.other_bodies.push_back(body.name);
   return atlas;
 }
 

@@ -121,7 +121,7 @@ auto parsed(const Document& doc, const std::string& path, Parse parse) {
 
 BoneSource boneSource(const Document& doc, const nlohmann::json& object, const std::string& path, const fs::path& folder) {
   if (!object.is_object()) doc.fail(path, "must be a table");
-  allowOnly(doc, object, path, {"derivation", "mesh", "landmarks", "units", "side"});
+  allowOnly(doc, object, path, {"derivation", "mesh", "landmarks", "units", "mesh_units", "side"});
   BoneSource source;
   if (object.contains("derivation")) {
     if (object.contains("mesh") || object.contains("landmarks")) {
@@ -147,6 +147,11 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
   }
   const std::string units = stringAt(doc, object, path, "units", false);
   if (!units.empty()) source.units = parsed(doc, path + ".units", [&] { return parseLengthUnit(units); });
+  const std::string mesh_units = stringAt(doc, object, path, "mesh_units", false);
+  if (!mesh_units.empty()) {
+    if (!source.derivation.empty()) doc.fail(path + ".mesh_units", "a derivation states its mesh's unit itself");
+    source.mesh_units = parsed(doc, path + ".mesh_units", [&] { return parseLengthUnit(mesh_units); });
+  }
   source.side = stringAt(doc, object, path, "side", false);
   if (!source.side.empty() && source.side != "left" && source.side != "right") {
     doc.fail(path + ".side", fmt::format("'{}' is neither left nor right", source.side));
@@ -161,23 +166,17 @@ void loadDerivations(Study& study) {
     for (auto& [side, source] : {std::pair<const char*, BoneSource*>{"specimen", &bone.specimen},
                                  std::pair<const char*, BoneSource*>{"subject", &bone.subject}}) {
       if (source->derivation.empty()) continue;
-      const std::string where = fmt::format("{}.{}.derivation", side, bone.body);
       const LandmarkDerivation d = readLandmarkDerivation(source->derivation);
-      if (d.mesh_unit != d.output_unit) {
-        throw ParseError(study.file.string(), 0,
-                         fmt::format("'{}': the derivation's mesh is in {} but its landmarks in {}; give mesh, "
-                                     "landmarks and units instead",
-                                     where, unitName(d.mesh_unit), unitName(d.output_unit)));
-      }
-      if (source->units && *source->units != d.mesh_unit) {
+      if (source->units && *source->units != d.output_unit) {
         throw ParseError(study.file.string(), 0,
                          fmt::format("'{}.{}.units': {} contradicts the derivation's unit, {}", side, bone.body,
-                                     unitName(*source->units), unitName(d.mesh_unit)));
+                                     unitName(*source->units), unitName(d.output_unit)));
       }
       source->mesh = d.mesh;
       source->landmarks = d.output;
       source->rules = d.rules;
-      source->units = d.mesh_unit;
+      source->units = d.output_unit;
+      source->mesh_units = d.mesh_unit;  // the derivation's mesh may be in another unit than its landmarks
       source->frame = d.frame;
       source->align_long_axis = d.align_long_axis;
     }

@@ -4,6 +4,7 @@
 #include "study_computation.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/core/text_fields.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/report/viewer_scene.h"
@@ -26,9 +27,10 @@ LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_
   LoadedSide side;
   side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
   if (source.mesh.empty()) return side;
-  std::vector<TriangleMesh> parts{readMesh(source.mesh, source.units)};
+  const std::optional<LengthUnit> mesh_units = source.mesh_units ? source.mesh_units : source.units;
+  std::vector<TriangleMesh> parts{readMesh(source.mesh, mesh_units)};
   side.bone = parts.front();
-  for (const fs::path& extra : source.extra_meshes) parts.push_back(readMesh(extra, source.units));
+  for (const fs::path& extra : source.extra_meshes) parts.push_back(readMesh(extra, mesh_units));
   for (const fs::path& extra : more_meshes) parts.push_back(readMesh(extra));  // .osim geometry: its own unit
   side.mesh = mergeMeshes(parts);
   return side;
@@ -60,6 +62,27 @@ std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, 
     if (!named) files.push_back(found);
   }
   return files;
+}
+
+/// The sides the study states against the atlas body's own (its side token): a right
+/// specimen bone under a left body's name would map the other side's muscles, and a
+/// subject of the other side needs a mirror.
+/// @throws InvalidArgumentError naming the keys to change
+void checkSides(const Study& study, const StudyBone& bone) {
+  const std::string body_side = study.scaling.side_labels.sideOf(bone.body);
+  if (body_side.empty()) return;
+  if (!bone.specimen.side.empty() && bone.specimen.side != body_side) {
+    throw InvalidArgumentError(fmt::format(
+        "[specimen.{}] is a {} bone (side = \"{}\"), but '{}' is a {} body of the atlas: its points are the {} "
+        "side's muscles. Name the atlas's {} body, and let the fit mirror it onto the subject",
+        bone.body, bone.specimen.side, bone.specimen.side, bone.body, body_side, body_side, bone.specimen.side));
+  }
+  if (!bone.subject.side.empty() && bone.subject.side != body_side && bone.fit.reflection == ReflectionMode::Forbid) {
+    throw InvalidArgumentError(fmt::format(
+        "[subject.{}] is a {} bone, but the atlas body '{}' is {} and [fit.{}] forbids a mirror: set reflection = "
+        "\"allow\" (or \"force\" with mirror_plane) in [fit.{}]",
+        bone.body, bone.subject.side, bone.body, body_side, bone.body, bone.body));
+  }
 }
 
 /// What the bone's fit asks for, from the study: its fit options, model and surface
@@ -99,6 +122,9 @@ void loadBones(const Study& study, StudyRun& run, bool display_meshes) {
     if (display_meshes) run.display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(b)));
   }
   run.atlas = run.model ? atlasFromModel(*run.model) : readAtlasCsv(study.atlas, study.atlas_units);
+  std::vector<std::string> bodies;
+  for (const StudyBone& bone : study.bones) bodies.push_back(bone.body);
+  checkAtlasBodies(run.atlas, bodies);  // before any fit: a misspelt body would map nothing
 }
 
 /// The atlas points on @p body, in the specimen's frame.
@@ -114,8 +140,9 @@ std::vector<Eigen::Vector3d> atlasPointsOn(const AtlasTable& atlas, const std::s
 
 /// The three checks of one side's mesh: its own defects, the atlas points (specimen side)
 /// and the landmarks far from it, one warning for a set that looks like another unit.
-void checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, const AtlasTable& atlas,
-                  std::vector<std::string>& warnings) {
+/// @return the landmarks' unit warning, when there is one
+std::string checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, const AtlasTable& atlas,
+                         std::vector<std::string>& warnings) {
   const std::string& body = b.bone->body;
   for (const std::string& warning : side.mesh->warnings) warnings.push_back(body + ": " + warning);
   const SurfaceIndex index(*side.mesh);  // once for the three checks of this mesh
@@ -131,7 +158,7 @@ void checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, 
       *side.mesh, index, positions, fmt::format("the landmarks of '{}'", side.landmarks.origin), side.landmarks.file_unit);
   if (!units.empty()) {
     warnings.push_back(body + ": " + units);
-    return;  // one warning for the set, not one per landmark
+    return body + ": " + units;  // one warning for the set, not one per landmark
   }
   for (const auto& d : landmarkSurfaceDistances(index, side.landmarks, study.surface_warning_distance)) {
     if (d.far) {
@@ -139,6 +166,7 @@ void checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, 
                                      side.landmarks.origin, d.distance));
     }
   }
+  return {};
 }
 
 /// Each bone's similarity fit, or its surface refinement, with what the fit says of
@@ -148,8 +176,21 @@ void fitBones(const Study& study, StudyRun& run) {
   for (BoneRun& b : run.bones) {
     const std::string& body = b.bone->body;
     b.pairs = matchLandmarks(b.specimen.landmarks, b.subject.landmarks);
+    checkSides(study, *b.bone);
     b.request = fitRequestOf(study, *b.bone, b.specimen, b.subject);
     checkBoneFitRequest(b.request);
+    // The meshes' checks before the fit, their warnings after its own (as the report lists them).
+    std::vector<std::string> surface_warnings;
+    for (const LoadedSide* side : {&b.specimen, &b.subject}) {
+      if (!side->mesh) continue;
+      const std::string units = checkSurface(study, b, *side, run.atlas, surface_warnings);
+      if (!units.empty() && b.bone->refine_surface) {
+        throw InvalidArgumentError(fmt::format(
+            "{}; the surface refinement needs the landmarks and the mesh in one unit: give [{}.{}] mesh_units (or "
+            "units)",
+            units, side == &b.specimen ? "specimen" : "subject", body));
+      }
+    }
     b.fit = fitBoneSimilarity(b.pairs, b.request);
     const FitResult& fit = b.fit.fit;
     for (const std::string& warning : b.fit.refinement_warnings) run.warnings.push_back(body + ": " + warning);
@@ -159,13 +200,19 @@ void fitBones(const Study& study, StudyRun& run) {
           "{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body,
           b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
     }
+    const std::string body_side = study.scaling.side_labels.sideOf(body);
+    const std::string& subject_side = b.bone->subject.side;
+    if (!body_side.empty() && !subject_side.empty() && (body_side != subject_side) != fit.mirrored) {
+      run.warnings.push_back(fmt::format(
+          "{}: the fit {} although the subject's bone is {} and the atlas body {}: check [subject.{}] side, and the "
+          "landmarks' names on both sides",
+          body, fit.mirrored ? "mirrors" : "does not mirror", subject_side, body_side, body));
+    }
     if (!fit.unmatched.empty()) {
       run.warnings.push_back(
           fmt::format("{}: landmarks on one side only, left out: {}", body, fmt::join(fit.unmatched, ", ")));
     }
-    for (const LoadedSide* side : {&b.specimen, &b.subject}) {
-      if (side->mesh) checkSurface(study, b, *side, run.atlas, run.warnings);
-    }
+    run.warnings.insert(run.warnings.end(), surface_warnings.begin(), surface_warnings.end());
   }
 }
 
@@ -196,12 +243,46 @@ void crossValidateBones(const Study& study, StudyRun& run) {
   }
 }
 
+/// After the fit, a bone's mapped attachments lie on or near the subject's bone: a median
+/// beyond farFromMeshWarning()'s 50 mm means the specimen was not the atlas's bone in the
+/// atlas's frame, as when [specimen] and [subject] are swapped; beyond 20 mm is a warning.
+/// @throws InvalidArgumentError naming the bone, the distance and the likely causes
+void checkMappedPointsOnSubject(const BoneRun& b, const ScaledAtlas& scaled, std::vector<std::string>& warnings) {
+  if (!b.subject.bone) return;
+  std::vector<double> distances;
+  const SurfaceIndex index(*b.subject.bone);
+  for (const ScaledMuscle& muscle : scaled.muscles) {
+    for (const ScaledPoint& p : muscle.points) {
+      if (p.mapped && p.specimen_body == b.bone->body) distances.push_back(index.closest(p.subject).distance);
+    }
+  }
+  const double median_mm = median(distances);
+  // On the bundled studies the median is 1.9-9.8 mm (gait2392's quadriceps insertions
+  // float above the plateau); swapped roles put it at 85 mm and more.
+  constexpr double kNearMm = 20.0, kFarMm = 50.0;
+  if (!(median_mm > kNearMm)) return;
+  if (!(median_mm > kFarMm)) {
+    warnings.push_back(fmt::format(
+        "{}: after the fit, the atlas points on '{}' lie a median {:.0f} mm from the subject's bone '{}' (attachments "
+        "lie within millimetres of their bone): is the subject's mesh only part of the bone, or the specimen not the "
+        "atlas's bone?",
+        b.bone->body, b.bone->body, median_mm, b.subject.bone->origin));
+    return;
+  }
+  throw InvalidArgumentError(fmt::format(
+      "{}: after the fit, the atlas points on '{}' lie a median {:.0f} mm from the subject's bone '{}', where they "
+      "should lie within millimetres of it: the specimen is not the atlas's bone in the atlas's frame. Are "
+      "[specimen.{}] and [subject.{}] swapped, or is a unit wrong?",
+      b.bone->body, b.bone->body, median_mm, b.subject.bone->origin, b.bone->body, b.bone->body));
+}
+
 /// The atlas mapped bone by bone, and the labels the images are asked for checked.
 void scaleStudyAtlas(const Study& study, StudyRun& run) {
   StageTimer timer(run.timings, "scale");
   std::map<std::string, BoneMapping> mappings;
   for (const BoneRun& b : run.bones) mappings[b.bone->body] = b.mapping;
   run.scaled = scaleAtlas(run.atlas, mappings, study.scaling);
+  for (const BoneRun& b : run.bones) checkMappedPointsOnSubject(b, *run.scaled, run.warnings);
   for (const std::string& warning : run.scaled->warnings) run.warnings.push_back("atlas: " + warning);
   for (const std::string& label : study.label_muscles) {
     const bool known = std::any_of(run.scaled->muscles.begin(), run.scaled->muscles.end(), [&](const ScaledMuscle& m) {

@@ -144,6 +144,18 @@ std::string SideLabels::withoutSideTokens(const std::string& name) const {
   return out;
 }
 
+std::string SideLabels::sideOf(const std::string& name) const {
+  std::string side;
+  splitTokens(name, [&](const std::string& token, bool is_token) {
+    for (const auto& [right, left] : pairs) {
+      if (!is_token || !side.empty()) break;
+      if (text::lowercase(token) == text::lowercase(right)) side = "right";
+      if (text::lowercase(token) == text::lowercase(left)) side = "left";
+    }
+  });
+  return side;
+}
+
 SideLabels SideLabels::parse(std::string_view text) {
   SideLabels labels;
   labels.pairs.clear();
@@ -302,7 +314,38 @@ void warnUnfittedBones(ScaledAtlas& scaled, const std::map<std::string, std::vec
 
 }  // namespace
 
+std::vector<std::string> AtlasTable::bodies() const {
+  std::vector<std::string> names;
+  std::set<std::string> seen;
+  for (const AtlasMuscle& muscle : muscles) {
+    for (const AtlasPoint& point : muscle.points) {
+      if (seen.insert(point.body).second) names.push_back(point.body);
+    }
+  }
+  for (const std::string& body : other_bodies) {
+    if (seen.insert(body).second) names.push_back(body);
+  }
+  return names;
+}
+
+void checkAtlasBodies(const AtlasTable& atlas, const std::vector<std::string>& fitted) {
+  const std::vector<std::string> known = atlas.bodies();
+  for (const std::string& body : fitted) {
+    if (std::find(known.begin(), known.end(), body) != known.end()) continue;
+    const std::vector<std::string> nearest = text::nearestNames(body, known);
+    throw InvalidArgumentError(fmt::format(
+        "the atlas '{}' has no body '{}', so its fit would map nothing{}; its bodies are {}", atlas.origin,
+        text::printable(body),
+        nearest.empty() ? std::string() : fmt::format(" (did you mean {}?)", fmt::join(nearest, " or ")),
+        fmt::format("{}{}", fmt::join(known.begin(), known.begin() + std::min<std::ptrdiff_t>(known.size(), 12), ", "),
+                    known.size() > 12 ? ", ..." : "")));
+  }
+}
+
 ScaledAtlas scaleAtlas(const AtlasTable& input, const BoneMappings& bones, const ScalingOptions& options) {
+  std::vector<std::string> fitted;
+  for (const auto& [body, mapping] : bones) fitted.push_back(body);
+  checkAtlasBodies(input, fitted);
   const AtlasTable atlas = options.only_fitted ? onlyFitted(input, bones) : input;
   const std::map<std::string, std::vector<std::string>> missing = musclesOnUnfittedBones(atlas, bones);
   ScaledAtlas scaled;

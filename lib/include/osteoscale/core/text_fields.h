@@ -33,6 +33,15 @@ std::string_view trim(std::string_view text);
 
 std::string lowercase(std::string_view text);
 
+/// The edit distance (insertions, deletions, substitutions) between @p a and @p b,
+/// ignoring case.
+std::size_t editDistance(std::string_view a, std::string_view b);
+
+/// Of @p candidates, the (at most @p count) nearest to @p name by edit distance, nearest
+/// first, and only those within half of @p name's length: what "did you mean" offers.
+std::vector<std::string> nearestNames(std::string_view name, const std::vector<std::string>& candidates,
+                                      std::size_t count = 3);
+
 /// Splits one RFC 4180 record into unquoted, trimmed fields. A quoted field may not
 /// span lines. @throws ParseError naming origin and line.
 std::vector<std::string> splitRecord(std::string_view line, const std::string& origin, std::size_t line_number);

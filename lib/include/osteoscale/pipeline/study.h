@@ -28,6 +28,7 @@ struct BoneSource {
   std::vector<std::filesystem::path> extra_meshes;
   std::filesystem::path landmarks;
   std::optional<LengthUnit> units;             ///< of both files, when they do not say
+  std::optional<LengthUnit> mesh_units;        ///< of the meshes alone (`mesh_units`), over units
   std::string side;                            ///< "left", "right" or empty
   std::optional<AnatomicalFrame> frame;        ///< for the views of the images (from a derivation)
   bool align_long_axis = false;

@@ -50,7 +50,18 @@ struct AtlasTable {
   std::vector<std::string> extra_columns;  ///< columns kept as they are, in file order
   std::size_t via_points = 0;              ///< the number of via columns groups in the file
   std::vector<AtlasMuscle> muscles;
+  /// Further bodies the atlas knows beyond those its points lie on (an OpenSim model's
+  /// whole BodySet), so that a fit may name any of them.
+  std::vector<std::string> other_bodies;
+
+  /// Every body the atlas knows: those of its points, then other_bodies; each once.
+  std::vector<std::string> bodies() const;
 };
+
+/// Refuses a fitted body that the atlas does not know: a misspelling (`tibia_rr`) would
+/// otherwise map nothing and write the atlas back unchanged.
+/// @throws InvalidArgumentError naming the body, the nearest names, and the atlas
+void checkAtlasBodies(const AtlasTable& atlas, const std::vector<std::string>& fitted);
 
 /// Parses an atlas table. @throws ParseError naming file, line, muscle and column for a
 /// missing column, a non-numeric or non-finite coordinate, an empty body, a duplicate muscle.
@@ -95,6 +106,9 @@ struct SideLabels {
   std::string swap(const std::string& name) const;
   /// @p name's tokens that are no side label, joined by spaces: "tibia" of "tibia_r".
   std::string withoutSideTokens(const std::string& name) const;
+  /// "right" or "left" when a token of @p name is a pair's first or second label ("tibia_r":
+  /// "right"), else empty.
+  std::string sideOf(const std::string& name) const;
   /// Parses "r:l,right:left". @throws InvalidArgumentError
   static SideLabels parse(std::string_view text);
 };
