@@ -8,7 +8,10 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <algorithm>
+#include <fstream>
 #include <string>
 #include <vector>
 
@@ -16,6 +19,46 @@ namespace osteoscale {
 namespace {
 
 const std::string kSpecimens = OSTEOSCALE_SPECIMENS;
+
+/// A derivation of the bundled gait2392 tibia with the given [frame] lines (and more keys).
+std::string writeDerivation(const std::string& name, const std::string& frame, const std::string& more = "") {
+  const std::string path = ::testing::TempDir() + "/" + name + ".derive.toml";
+  std::ofstream(path) << "mesh = \"" << kSpecimens << "/gait2392-right/tibia_r.vtp\"\nmesh_units = \"m\"\n"
+                      << "rules = \"" << kSpecimens << "/rules/tibia.toml\"\noutput = \"out.csv\"\n"
+                      << more << "\n[frame]\n" << frame;
+  return path;
+}
+
+TEST(DerivationFrame, AxesThatAreNotOrthogonalAreRefusedNamingThem) {
+  // anterior = superior used to be accepted, and the landmarks landed on the fibula.
+  EXPECT_THROW_WITH(readLandmarkDerivation(writeDerivation("same", "anterior = [0, 1, 0]\nsuperior = [0, 1, 0]\nlateral = [0, 0, 1]\n")),
+                    ParseError, "[frame] 'anterior' and 'superior' are 0.0 degrees apart, not 90");
+  EXPECT_THROW_WITH(readLandmarkDerivation(writeDerivation("tilted", "anterior = [1, 0, 0]\nsuperior = [0, 1, 0]\nlateral = [0.1, 0, 1]\n")),
+                    ParseError, "[frame] 'anterior' and 'lateral' are 84.3 degrees apart, not 90");
+  // Half a degree is the tolerance: 0.3 degrees passes.
+  EXPECT_NO_THROW(readLandmarkDerivation(writeDerivation("nearly", "anterior = [1, 0, 0]\nsuperior = [0, 1, 0]\nlateral = [0.005, 0, 1]\n")));
+}
+
+TEST(DerivationFrame, ALateralOfTheWrongSignForTheStatedSideIsRefused) {
+  const std::string right = "anterior = [1, 0, 0]\nsuperior = [0, 1, 0]\nlateral = [0, 0, 1]\n";
+  const std::string left = "anterior = [1, 0, 0]\nsuperior = [0, 1, 0]\nlateral = [0, 0, -1]\n";
+  EXPECT_EQ(readLandmarkDerivation(writeDerivation("right", right, "side = \"right\"")).frame.side(), "right");
+  EXPECT_THROW_WITH(readLandmarkDerivation(writeDerivation("wrong", left, "side = \"right\"")), ParseError,
+                    "[frame] lateral = [0, 0, -1] makes the frame of a left bone, but side = \"right\": for a right "
+                    "bone lateral is anterior x superior, [0, 0, 1]");
+  // Without a side the frame's handedness says which bone it is.
+  EXPECT_EQ(readLandmarkDerivation(writeDerivation("unsided", left)).frame.side(), "left");
+}
+
+TEST(DerivationFrame, EachBundledFrameIsItsBonesSide) {
+  for (const auto& [file, side] : {std::pair{"gait2392-right/tibia_r.derive.toml", "right"},
+                                   std::pair{"gait2392-right/femur_r.derive.toml", "right"},
+                                   std::pair{"vhf-right/tibia_r.derive.toml", "right"},
+                                   std::pair{"vhf-right/femur_r.derive.toml", "right"},
+                                   std::pair{"vhf-left/tibia_l.derive.toml", "left"}}) {
+    EXPECT_EQ(readLandmarkDerivation(kSpecimens + "/" + file).frame.side(), side) << file;
+  }
+}
 
 class Derivation : public ::testing::TestWithParam<const char*> {};
 

@@ -246,6 +246,21 @@ TEST_F(Pipeline, AutoOnStudyCsSimilarityTruthLosesAtMostTenPercent) {
   EXPECT_LE(model, 1.1 * similarity) << fit.at("model") << ": " << model << " mm against " << similarity << " mm";
 }
 
+TEST(StudyFile, ASideThatContradictsItsDerivationsFrameIsRefused) {
+  // The VHF left tibia's derivation has a left bone's frame; calling that bone right used
+  // to pass unnoticed.
+  const std::string specimens = OSTEOSCALE_SPECIMENS;
+  const std::string path = ::testing::TempDir() + "/side_study.toml";
+  std::ofstream(path) << fmt::format(
+      "name = \"x\"\noutput = \"out\"\n[atlas]\ntable = \"{0}/vhf-right/tibia_r_attachments.csv\"\n"
+      "[specimen.tibia_r]\nderivation = \"{0}/vhf-right/tibia_r.derive.toml\"\nside = \"right\"\n"
+      "[subject.tibia_r]\nderivation = \"{0}/vhf-left/tibia_l.derive.toml\"\nside = \"right\"\n",
+      specimens);
+  EXPECT_THROW_WITH(readStudy(path), ParseError,
+                    "'subject.tibia_r.side' is right, but the frame of its derivation '" + specimens +
+                        "/vhf-left/tibia_l.derive.toml' is a left bone's");
+}
+
 TEST(StudyBone, TitlesNameTheSubjectsSideAndTheAtlasBody) {
   StudyBone bone;
   bone.body = "tibia_r";

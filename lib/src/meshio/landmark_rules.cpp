@@ -4,6 +4,7 @@
 
 #include "osteoscale/core/error.h"
 
+#include <array>
 #include <Eigen/Dense>
 #include <fmt/format.h>
 #include <toml++/toml.h>
@@ -143,6 +144,27 @@ LandmarkRuleSet readLandmarkRules(const std::filesystem::path& path) {
   return set;
 }
 
+namespace {
+
+/// The frame's axes must be orthogonal, within half a degree: a wrong axis (anterior given
+/// where superior is meant) otherwise picks landmarks on the wrong part of the bone.
+void checkFrame(const AnatomicalFrame& frame, const toml::table& table, const std::string& origin) {
+  const std::array<std::pair<int, int>, 3> pairs{{{0, 1}, {0, 2}, {1, 2}}};
+  const Eigen::Vector3d* axes[3] = {&frame.anterior, &frame.superior, &frame.lateral};
+  constexpr double kMaxCosine = 0.0087;  // cos(89.5 degrees)
+  for (const auto& [a, b] : pairs) {
+    const double cosine = axes[a]->dot(*axes[b]);
+    if (std::abs(cosine) > kMaxCosine) {
+      fail(origin, *table.get(kAxes[b]),
+           fmt::format("[frame] '{}' and '{}' are {:.1f} degrees apart, not 90: the frame's axes must be orthogonal "
+                       "(anterior, superior and lateral of the bone, in the mesh's coordinates)",
+                       kAxes[a], kAxes[b], std::acos(std::clamp(cosine, -1.0, 1.0)) * 180.0 / M_PI));
+    }
+  }
+}
+
+}  // namespace
+
 LandmarkDerivation readLandmarkDerivation(const std::filesystem::path& path) {
   const std::string origin = path.string();
   const toml::table root = parseToml(path);
@@ -166,6 +188,21 @@ LandmarkDerivation readLandmarkDerivation(const std::filesystem::path& path) {
   if (const toml::node* align = frame->get("align_long_axis")) {
     if (!align->is_boolean()) fail(origin, *align, "'align_long_axis' must be true or false");
     d.align_long_axis = align->as_boolean()->get();
+  }
+  checkFrame(d.frame, *frame, origin);
+  if (const toml::node* side = root.get("side")) {
+    if (!side->is_string() || (side->as_string()->get() != "left" && side->as_string()->get() != "right")) {
+      fail(origin, *side, "'side' must be \"left\" or \"right\"");
+    }
+    d.side = side->as_string()->get();
+    if (d.side != d.frame.side()) {
+      const Eigen::Vector3d expected = (d.side == "right" ? 1.0 : -1.0) * d.frame.anterior.cross(d.frame.superior);
+      fail(origin, *frame->get("lateral"),
+           fmt::format("[frame] lateral = [{:.3g}, {:.3g}, {:.3g}] makes the frame of a {} bone, but side = \"{}\": "
+                       "for a {} bone lateral is {}anterior x superior, [{:.3g}, {:.3g}, {:.3g}]",
+                       d.frame.lateral.x(), d.frame.lateral.y(), d.frame.lateral.z(), d.frame.side(), d.side, d.side,
+                       d.side == "right" ? "" : "-", expected.x(), expected.y(), expected.z()));
+    }
   }
   return d;
 }

@@ -172,6 +172,14 @@ void loadDerivations(Study& study) {
                          fmt::format("'{}.{}.units': {} contradicts the derivation's unit, {}", side, bone.body,
                                      unitName(*source->units), unitName(d.output_unit)));
       }
+      const std::string frame_side = d.frame.side();
+      if (!source->side.empty() && source->side != frame_side) {
+        throw ParseError(study.file.string(), 0,
+                         fmt::format("'{}.{}.side' is {}, but the frame of its derivation '{}' is a {} bone's "
+                                     "(lateral = anterior x superior for a right bone, its opposite for a left one): "
+                                     "fix the side, or the derivation's [frame] lateral",
+                                     side, bone.body, source->side, source->derivation.string(), frame_side));
+      }
       source->mesh = d.mesh;
       source->landmarks = d.output;
       source->rules = d.rules;

@@ -26,6 +26,11 @@ struct AnatomicalFrame {
   Eigen::Vector3d anterior = Eigen::Vector3d::UnitX();
   Eigen::Vector3d superior = Eigen::Vector3d::UnitY();
   Eigen::Vector3d lateral = Eigen::Vector3d::UnitZ();
+
+  /// The side of the bone the frame describes: (anterior, superior, lateral) is
+  /// right-handed for a right bone (lateral = anterior x superior) and left-handed for a
+  /// left one (docs/landmark-rules.md).
+  std::string side() const { return anterior.cross(superior).dot(lateral) > 0.0 ? "right" : "left"; }
 };
 
 /// One landmark's definition and rule.
@@ -60,6 +65,8 @@ struct LandmarkDerivation {
   /// principal long axis (see alignToLongAxis()), for meshes in an image frame in which
   /// the bone stands tilted.
   bool align_long_axis = false;
+  /// `side = "left"` or `"right"`, when the file says: the frame's handedness must agree.
+  std::string side;
 };
 
 /// @p frame with its superior axis replaced by the principal axis of largest variance of
