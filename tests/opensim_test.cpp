@@ -294,6 +294,63 @@ TEST(ScaledModel, AMirrorWritesOntoTheOtherSidesMusclesAndSaysSo) {
             1e-15);
 }
 
+const char* kMarkerModel = R"(<?xml version="1.0" encoding="UTF-8"?>
+<OpenSimDocument Version="30000">
+  <Model name="markers">
+    <BodySet><objects><Body name="ground"/><Body name="tibia_r"/><Body name="tibia_l"/></objects></BodySet>
+    <MarkerSet><objects>
+      <Marker name="R.Knee"><body>tibia_r</body><location>0.01 -0.1 0.02</location></Marker>
+      <Marker name="L.Knee"><body>tibia_l</body><location>0.01 -0.1 -0.02</location></Marker>
+      <Marker name="RKJC"><body>tibia_r</body><location>0 0 0</location></Marker>
+      <Marker name="LKJC"><body>tibia_l</body><location>0 0 0</location></Marker>
+      <Marker name="MedMal"><body>tibia_r</body><location>0.005 -0.4 -0.03</location></Marker>
+      <Marker name="Malleolus_med"><body>tibia_l</body><location>0.004 -0.401 0.031</location></Marker>
+      <Marker name="Lonely"><body>tibia_r</body><location>0.1 0.2 0.3</location></Marker>
+    </objects></MarkerSet>
+  </Model>
+</OpenSimDocument>
+)";
+
+TEST(ScaledModel, OnAMirrorEveryMarkerGoesWithItsBodyWhateverItsName) {
+  // Markers whose names carry no side token (LKJC, or none at all) used to keep their
+  // generic place on a mirror, beside one that moved.
+  const OsimModel model = parseOsimModel(kMarkerModel, "markers.osim");
+  SimilarityTransform mirror;
+  mirror.scale = 2.0;
+  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
+  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(mirror)}});
+  const OsimModel back = parseOsimModel(scaled.text, "back");
+  const auto marker = [&](const std::string& name) {
+    for (const OsimMarker& m : back.markers) {
+      if (m.name == name) return m;
+    }
+    ADD_FAILURE() << name;
+    return OsimMarker{};
+  };
+  const auto mapped = [&](const std::string& name) {
+    for (const OsimMarker& m : model.markers) {
+      if (m.name == name) return Eigen::Vector3d(2.0 * m.location.x(), 2.0 * m.location.y(), -2.0 * m.location.z());
+    }
+    return Eigen::Vector3d(Eigen::Vector3d::Constant(NAN));
+  };
+  // By side token, by L/R prefix, and by the mirrored place within 10 mm: each right
+  // marker's mapped place is written onto its left counterpart; the right one stays.
+  for (const auto& [right, left] : {std::pair{"R.Knee", "L.Knee"}, std::pair{"RKJC", "LKJC"},
+                                    std::pair{"MedMal", "Malleolus_med"}}) {
+    EXPECT_LT((marker(left).location - mapped(right)).norm(), 1e-15) << left;
+    EXPECT_EQ(marker(left).body, "tibia_l");
+  }
+  EXPECT_EQ(marker("R.Knee").location, Eigen::Vector3d(0.01, -0.1, 0.02));
+  EXPECT_EQ(marker("MedMal").location, Eigen::Vector3d(0.005, -0.4, -0.03));
+  // Without a counterpart: moved onto the other side's body, and said so.
+  EXPECT_EQ(marker("Lonely").body, "tibia_l");
+  EXPECT_LT((marker("Lonely").location - mapped("Lonely")).norm(), 1e-15);
+  ASSERT_FALSE(scaled.notes.empty());
+  EXPECT_NE(scaled.notes.front().find("marker 'Lonely' has no counterpart on 'tibia_l'"), std::string::npos)
+      << scaled.notes.front();
+  EXPECT_EQ(scaled.mapped_points, 4u);
+}
+
 // --- OpenSim 3.x and malformed models ------------------------------------------------
 
 const char* kOpenSim3 = R"(<?xml version="1.0" encoding="UTF-8"?>

@@ -10,6 +10,7 @@
 
 #include <algorithm>
 #include <cstring>
+#include <optional>
 #include <set>
 #include <sstream>
 
@@ -201,19 +202,73 @@ std::set<std::string> mapPathPoints(const OsimModel& model, const std::map<std::
   return mirrored_bodies;
 }
 
-/// Every marker on a fitted body, mapped; on a mirrored body, onto its counterpart, and a
-/// marker without one stays.
+/// @p name with an L or R prefix swapped, as full-body models name markers (LHJC, RTH1):
+/// an upper-case L or R before an upper-case letter or a digit. Empty when it has none.
+std::string swappedSidePrefix(const std::string& name) {
+  if (name.size() < 2 || (name[0] != 'L' && name[0] != 'R')) return {};
+  const char next = name[1];
+  if (!((next >= 'A' && next <= 'Z') || (next >= '0' && next <= '9'))) return {};
+  return (name[0] == 'L' ? "R" : "L") + name.substr(1);
+}
+
+/// The other side's marker of @p marker, on @p counterpart_body: by side tokens
+/// (R.Knee.Lat and L.Knee.Lat), then by an L or R prefix (LHJC and RHJC), then by place,
+/// the counterpart body's marker within 10 mm of @p marker's location mirrored across its
+/// body's sagittal plane (z -> -z, OpenSim's left-right reflection).
+std::optional<std::string> counterpartMarker(const OsimModel& model, const OsimMarker& marker,
+                                             const std::string& counterpart_body, const ScaledModelOptions& options) {
+  const auto on_counterpart = [&](const std::string& name) {
+    return std::any_of(model.markers.begin(), model.markers.end(),
+                       [&](const OsimMarker& m) { return m.name == name && m.body == counterpart_body; });
+  };
+  for (const std::string& name : {options.side_labels.swap(marker.name), swappedSidePrefix(marker.name)}) {
+    if (!name.empty() && name != marker.name && on_counterpart(name)) return name;
+  }
+  const Eigen::Vector3d mirrored(marker.location.x(), marker.location.y(), -marker.location.z());
+  const OsimMarker* nearest = nullptr;
+  for (const OsimMarker& m : model.markers) {
+    if (m.body != counterpart_body) continue;
+    if (nearest == nullptr || (m.location - mirrored).norm() < (nearest->location - mirrored).norm()) nearest = &m;
+  }
+  constexpr double kSameMarkerMetres = 0.010;
+  if (nearest != nullptr && (nearest->location - mirrored).norm() <= kSameMarkerMetres) return nearest->name;
+  return std::nullopt;
+}
+
+/// Moves the marker element @p node onto @p body (OpenSim 4's socket, or 3.x's <body>).
+void setMarkerBody(pugi::xml_node node, const std::string& body) {
+  if (pugi::xml_node socket = node.child("socket_parent_frame")) {
+    const std::string path = socket.child_value();
+    const std::size_t slash = path.find_last_of('/');
+    setText(socket, (slash == std::string::npos ? std::string() : path.substr(0, slash + 1)) + body);
+  } else {
+    setText(node.child("body"), body);
+  }
+}
+
+/// Every marker on a fitted body, mapped. On a mirrored body each goes with its body onto
+/// the other side: onto its counterpart marker (counterpartMarker()), or, where the model
+/// has none, itself moved onto the counterpart body, with a note.
 void mapMarkers(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
                 const ScaledModelOptions& options, const ModelNodes& nodes, ScaledModel& result) {
   for (const OsimMarker& marker : model.markers) {
     const auto bone = bones.find(marker.body);
     if (bone == bones.end()) continue;
     std::string target = marker.name;
-    if (bone->second.mirrored) {
-      target = options.side_labels.swap(marker.name);
-      if (target == marker.name || nodes.markers.count(target) == 0) continue;
-    }
     const Eigen::Vector3d mapped = mapMetres(bone->second, marker.location);
+    if (bone->second.mirrored) {
+      const std::string counterpart_body = options.side_labels.swap(marker.body);
+      const std::optional<std::string> counterpart = counterpartMarker(model, marker, counterpart_body, options);
+      if (counterpart) {
+        target = *counterpart;
+      } else {
+        setMarkerBody(nodes.markers.at(marker.name), counterpart_body);
+        result.notes.push_back(fmt::format(
+            "marker '{}' has no counterpart on '{}' (by side tokens, an L/R prefix or a mirrored place within 10 mm): "
+            "it is moved onto '{}' itself",
+            marker.name, counterpart_body, counterpart_body));
+      }
+    }
     setText(nodes.markers.at(target).child("location"), fullPrecision(mapped.data(), 3));
     ++result.mapped_points;
   }
