@@ -16,7 +16,7 @@ find_package(Threads REQUIRED)
 set(LIB ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_library(parsers STATIC
   ${LIB}/src/core/error.cpp ${LIB}/src/core/atomic_file.cpp ${LIB}/src/core/units.cpp ${LIB}/src/core/text_fields.cpp
-  ${LIB}/src/core/version.cpp
+  ${LIB}/src/core/version.cpp ${LIB}/src/core/statistics.cpp
   ${LIB}/src/landmarks/landmark_set.cpp ${LIB}/src/landmarks/csv_fields.cpp ${LIB}/src/landmarks/csv.cpp
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp

@@ -3,7 +3,17 @@
 #include "osteoscale/core/units.h"
 #include "test_support.h"
 
+#include "osteoscale/core/statistics.h"
+
 #include <gtest/gtest.h>
+
+#include <vector>
+
+#include <cmath>
+
+#include <algorithm>
+
+#include <random>
 
 #include <limits>
 
@@ -137,6 +147,55 @@ TEST(ParseErrors, CarryFileAndLine) {
   EXPECT_STREQ(e.what(), "a.csv:12: bad");
   EXPECT_EQ(e.line(), 12u);
   EXPECT_STREQ(ParseError("a.csv", 0, "empty").what(), "a.csv: empty");
+}
+
+}  // namespace
+}  // namespace osteoscale
+
+namespace osteoscale {
+namespace {
+
+/// The share of cohorts of @p n Gaussian values, none an outlier, in which some value lies
+/// beyond @p threshold robust SDs of the median.
+double falseAlarmRate(std::size_t n, double threshold, std::mt19937_64& rng, int trials = 4000) {
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  int alarms = 0;
+  std::vector<double> v(n), deviations(n);
+  for (int trial = 0; trial < trials; ++trial) {
+    for (double& x : v) x = gauss(rng);
+    const double m = median(v);
+    for (std::size_t i = 0; i < n; ++i) deviations[i] = std::abs(v[i] - m);
+    const double mad = 1.4826 * median(deviations);
+    alarms += std::any_of(v.begin(), v.end(), [&](double x) { return std::abs(x - m) > threshold * mad; }) ? 1 : 0;
+  }
+  return static_cast<double>(alarms) / trials;
+}
+
+TEST(OutlierRule, ACleanCohortShowsAnOutlierInOneMetricOneTimeInTwentyAtEverySize) {
+  std::mt19937_64 rng(2026);
+  for (std::size_t n : {8u, 11u, 30u, 150u}) {
+    // 4000 cohorts: the rate's standard error is 0.0034 at 5 %.
+    const double rate = falseAlarmRate(n, outlierThreshold(n), rng);
+    EXPECT_GT(rate, 0.035) << n;
+    EXPECT_LT(rate, 0.065) << n;
+    // The fixed 3 robust SDs the page used: an outlier in most cohorts of one in five.
+    EXPECT_GT(falseAlarmRate(n, 3.0, rng), 0.15) << n;
+  }
+}
+
+TEST(OutlierRule, NoOutlierIsCalledAmongFewerThanEight) {
+  EXPECT_TRUE(std::isnan(outlierThreshold(3)));
+  EXPECT_TRUE(std::isnan(outlierThreshold(7)));
+  EXPECT_NEAR(outlierThreshold(8), 4.96, 1e-12);
+  EXPECT_NEAR(outlierThreshold(100), 3.75, 1e-12);
+  EXPECT_NEAR(outlierThreshold(100000), 4.21, 1e-12);
+}
+
+TEST(Median, IsTheMiddleOrTheMeanOfTheTwoMiddlesOfTheFiniteValues) {
+  EXPECT_EQ(median({3.0, 1.0, 2.0}), 2.0);
+  EXPECT_EQ(median({4.0, 1.0, 3.0, 2.0}), 2.5);
+  EXPECT_EQ(median({NAN, 5.0, INFINITY, 1.0}), 3.0);
+  EXPECT_TRUE(std::isnan(median({NAN})));
 }
 
 }  // namespace

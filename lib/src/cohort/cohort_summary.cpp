@@ -116,6 +116,12 @@ const Metric kMetrics[] = {{"scale", "scale s", &CohortRow::scale},
                            {"rms_mm", "RMS residual (mm)", &CohortRow::rms},
                            {"loo_median_mm", "leave-one-out median (mm)", &CohortRow::loo_median}};
 
+/// A metric of one bone over the cohort: its median, its MAD (scaled to a normal SD) and
+/// the outlier threshold for its count (NaN below kFewestForOutliers).
+struct MetricSpread {
+  double median = kNaN, mad = kNaN, threshold = kNaN;
+};
+
 /// Median and MAD (scaled to a normal SD, 1.4826) of the finite values.
 std::pair<double, double> medianAndMad(std::vector<double> values) {
   values.erase(std::remove_if(values.begin(), values.end(), [](double v) { return !std::isfinite(v); }), values.end());
@@ -127,8 +133,29 @@ std::pair<double, double> medianAndMad(std::vector<double> values) {
 
 /// One metric of one bone as a strip of dots on an axis, the median marked and the
 /// values beyond 3 MADs in red: an inline SVG, so that the page needs nothing else.
-std::string stripPlot(const std::string& title, const std::vector<std::pair<std::string, double>>& points, double median,
-                      double mad) {
+/// About five round values (1, 2 or 5 times a power of ten apart) across [low, high].
+std::vector<double> roundTicks(double low, double high) {
+  const double raw = (high - low) / 5.0;
+  const double magnitude = std::pow(10.0, std::floor(std::log10(raw)));
+  double step = magnitude;
+  for (const double m : {1.0, 2.0, 5.0, 10.0}) {
+    step = m * magnitude;
+    if (step >= raw) break;
+  }
+  std::vector<double> ticks;
+  for (double v = std::ceil(low / step) * step; v <= high + 1e-9 * step; v += step) ticks.push_back(v);
+  return ticks;
+}
+
+/// Whether @p v is an outlier of its metric: beyond threshold (outlierThreshold()) robust
+/// standard deviations of the median.
+bool isOutlier(double v, const MetricSpread& s) {
+  return std::isfinite(v) && std::isfinite(s.threshold) && s.mad > 0.0 && std::abs(v - s.median) > s.threshold * s.mad;
+}
+
+std::string stripPlot(const std::string& title, const std::vector<std::pair<std::string, double>>& points,
+                      const MetricSpread& spread) {
+  const double median = spread.median;
   double low = std::numeric_limits<double>::infinity(), high = -low;
   for (const auto& [subject, v] : points) {
     low = std::min(low, v);
@@ -151,15 +178,17 @@ std::string stripPlot(const std::string& title, const std::vector<std::pair<std:
   }
   for (std::size_t i = 0; i < points.size(); ++i) {
     const auto& [subject, v] = points[i];
-    const bool outlier = std::isfinite(mad) && mad > 0.0 && std::abs(v - median) > 3.0 * mad;
+    const bool outlier = isOutlier(v, spread);
     svg += fmt::format("<circle cx=\"{:.1f}\" cy=\"{:.1f}\" r=\"4\" fill=\"{}\" fill-opacity=\"0.7\"><title>{}: {:.4g}</title></circle>",
                        x(v), y + (static_cast<double>(i % 5) - 2.0) * 3.0, outlier ? "#c0392b" : "#2c6fbb",
                        escapeHtml(subject), v);
   }
-  svg += fmt::format("<text x=\"{}\" y=\"62\" font-size=\"11\">{:.4g}</text><text x=\"{}\" y=\"62\" font-size=\"11\" "
-                     "text-anchor=\"end\">{:.4g}</text></svg></figure>\n",
-                     left, low, right, high);
-  return svg;
+  for (const double tick : roundTicks(low, high)) {
+    svg += fmt::format("<line x1=\"{0:.1f}\" y1=\"{1}\" x2=\"{0:.1f}\" y2=\"{2}\" stroke=\"#888\"/><text x=\"{0:.1f}\" "
+                       "y=\"62\" font-size=\"11\" text-anchor=\"middle\">{3:.4g}</text>",
+                       x(tick), y, y + 5, tick);
+  }
+  return svg + "</svg></figure>\n";
 }
 
 std::string cohortHtml(const std::vector<CohortRow>& rows) {
@@ -171,13 +200,20 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
   }
   std::string body = "<h1>Cohort</h1>\n<p>";
   for (const auto& [status, count] : status_counts) body += fmt::format("{} {} &nbsp; ", count, escapeHtml(status));
-  body += fmt::format("(rows of subject and bone). Red: beyond 3 MADs of the bone's median (MAD scaled to a normal SD). "
-                      "Made by osteoscale {}.</p>\n",
-                      escapeHtml(version()));
+  body += fmt::format(
+      "(rows of subject and bone). Red: an outlier, farther from the bone's median than a cohort of this size "
+      "without outliers would put any of its values in 19 cases of 20 (in robust SDs, the MAD scaled to a normal "
+      "SD: 4.96 for 8 subjects, 3.84 for 30, 3.75 for 100; docs/batch.md). With fewer than {} subjects no outlier "
+      "is called: a median and a MAD of so few say too little. Made by osteoscale {}.</p>\n",
+      kFewestForOutliers, escapeHtml(version()));
   // Per bone and metric: the median, the MAD, and the plot.
-  std::map<std::pair<std::string, std::string>, std::pair<double, double>> spread;
+  std::map<std::pair<std::string, std::string>, MetricSpread> spread;
   for (const auto& [bone, members] : by_bone) {
-    body += fmt::format("<h2>{}</h2>\n<div class=\"plots\">", escapeHtml(bone));
+    body += fmt::format("<h2>{}</h2>\n", escapeHtml(bone));
+    if (members.size() < kFewestForOutliers) {
+      body += fmt::format("<p>{} subjects: too few to call any of them an outlier.</p>\n", members.size());
+    }
+    body += "<div class=\"plots\">";
     for (const Metric& metric : kMetrics) {
       std::vector<std::pair<std::string, double>> points;
       std::vector<double> values;
@@ -189,8 +225,9 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
         }
       }
       const auto [median, mad] = medianAndMad(values);
-      spread[{bone, metric.key}] = {median, mad};
-      body += stripPlot(metric.title, points, median, mad);
+      const MetricSpread s{median, mad, outlierThreshold(values.size())};
+      spread[{bone, metric.key}] = s;
+      body += stripPlot(metric.title, points, s);
     }
     body += "</div>\n";
   }
@@ -200,8 +237,7 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
   for (const CohortRow& row : rows) {
     const auto metricCell = [&](const char* key, double value) {
       const auto it = spread.find({row.bone, key});
-      const bool outlier = it != spread.end() && std::isfinite(value) && it->second.second > 0.0 &&
-                           std::abs(value - it->second.first) > 3.0 * it->second.second;
+      const bool outlier = it != spread.end() && isOutlier(value, it->second);
       return fmt::format("<td{}>{}</td>", outlier ? " class=\"outlier\"" : "", cell(value));
     };
     const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))

@@ -1,9 +1,11 @@
 #pragma once
 /// @file statistics.h
-/// The one median of the library: every summary, threshold and robust estimate takes it.
+/// The one median of the library, which every summary, threshold and robust estimate
+/// takes, and the outlier rule built on it.
 
 #include <algorithm>
 #include <cmath>
+#include <array>
 #include <cstddef>
 #include <limits>
 #include <vector>
@@ -24,5 +26,16 @@ inline double medianInPlace(std::vector<double>& values) {
 
 /// medianInPlace() of a copy.
 inline double median(std::vector<double> values) { return medianInPlace(values); }
+
+/// The fewest values among which an outlier is called at all: below it a median and a MAD
+/// say too little (docs/batch.md, "Outliers").
+constexpr std::size_t kFewestForOutliers = 8;
+
+/// How many robust standard deviations (MAD x 1.4826) from the median a value of @p n must
+/// lie to be called an outlier: the 95th percentile of the largest such distance among n
+/// values of one Gaussian, so that a cohort without outliers shows any in one metric in
+/// 5 % of cases, at every n (the fixed 3 flags one in 20-45 %; docs/batch.md). NaN below
+/// kFewestForOutliers.
+double outlierThreshold(std::size_t n);
 
 }  // namespace osteoscale
