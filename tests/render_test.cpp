@@ -119,6 +119,57 @@ TEST_F(Render, AProjectedLandmarkHasTheLandmarksColour) {
   EXPECT_GT(bone.r, bone.b);
 }
 
+TEST(ColourBar, EveryColourIsSaturatedSoNoneReadsAsTheAtlasGrey) {
+  // The map's middle used to be white (saturation 0), near 5 mm on an overlay, the same
+  // to the eye as the translucent grey atlas bone.
+  double least = 1.0;
+  for (int i = 0; i <= 100; ++i) {
+    const Rgb c = colorBarColor(i / 100.0);
+    const double high = std::max({c.r, c.g, c.b}), low = std::min({c.r, c.g, c.b});
+    least = std::min(least, (high - low) / high);
+  }
+  EXPECT_GT(least, 0.5);
+  EXPECT_GT(colorBarColor(0.0).b, colorBarColor(0.0).r);  // blue near
+  EXPECT_GT(colorBarColor(1.0).r, colorBarColor(1.0).b);  // red far
+}
+
+TEST_F(Render, ASegmentBehindAnOpaqueSurfaceIsDrawnOverIt) {
+  // A fit's residual lines used to hide behind the opaque bone.
+  Scene scene = cubeScene();
+  scene.views.resize(1);
+  SegmentLayer segment;
+  segment.from = Eigen::Vector3d(-80.0, -30.0, 0.0);  // behind the cube, seen from +x
+  segment.to = Eigen::Vector3d(-80.0, 30.0, 0.0);
+  segment.color = {0.0, 0.0, 0.0};
+  segment.width = 4.0;
+  scene.segments.push_back(segment);
+  const ImageSize size{800, 450};
+  renderScene(scene, size, dir_ / "segment.png");
+  const RgbImage image = readPng(dir_ / "segment.png");
+  const Eigen::Vector2d middle = projectToPixel(scene, size, 0, Eigen::Vector3d(-80.0, 0.0, 0.0));
+  const Rgb p = image.at(static_cast<int>(middle.x()), static_cast<int>(middle.y()));
+  EXPECT_LT(p.r + p.g + p.b, 0.6) << "the segment's black, not the cube's face, at " << middle.transpose();
+}
+
+TEST_F(Render, LabelsOfPointsOutsideTheViewAreLeftOutNotPinnedToItsEdge) {
+  // A partial view used to pin such labels to the panel's edge, overlapping and cut off.
+  Scene scene = cubeScene();
+  scene.views.resize(1);
+  scene.focus.resize(3, 2);  // a close-up of the cube's upper half
+  scene.focus.col(0) = Eigen::Vector3d(-50.0, -50.0, 0.0);
+  scene.focus.col(1) = Eigen::Vector3d(50.0, 50.0, 50.0);
+  MarkerLayer markers;
+  markers.points.resize(3, 2);
+  markers.points.col(0) = Eigen::Vector3d(50.0, 0.0, 30.0);   // in the view's upper half
+  markers.points.col(1) = Eigen::Vector3d(50.0, 0.0, -400.0);  // far below it
+  markers.names = {"inside", "outside"};
+  markers.show_labels = true;
+  scene.markers.push_back(markers);
+  const RenderLayout layout = renderScene(scene, {800, 450}, dir_ / "partial.png");
+  ASSERT_EQ(layout.labels.size(), 1u);
+  EXPECT_EQ(layout.labels[0].text, "inside");
+}
+
 TEST_F(Render, VertexValuesAreDrawnThroughTheColourBarsMap) {
   // A cube whose vertices with z > 0 carry the bar's maximum and the others its minimum:
   // seen from the front, the top of its +x face is red and the bottom blue.

@@ -83,7 +83,7 @@ void fillChartTable(const BarChart& chart, ChartTable& data) {
     data.table->SetValue(row, 0, static_cast<double>(i + 1));
     data.table->SetValue(row, 1, value);
     data.table->SetValue(row, 2, bar.highlighted ? 1.0 : 0.0);
-    data.table->SetValue(row, 3, static_cast<double>(i + 1) + 0.42);
+    data.table->SetValue(row, 3, static_cast<double>(i + 1));  // on its own bar: beside it, it read as the next one's
     data.table->SetValue(row, 4, std::isfinite(bar.marker) ? bar.marker : 0.0);
     data.ticks->InsertNextValue(static_cast<double>(i + 1));
     data.labels->InsertNextValue(bar.label);

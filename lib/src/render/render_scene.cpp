@@ -151,14 +151,12 @@ vtkSmartPointer<vtkLookupTable> divergingMap(const ColorBar& bar) {
   table->SetNumberOfTableValues(n);
   table->SetTableRange(bar.min, bar.max);
   for (int i = 0; i < n; ++i) {
-    const double t = static_cast<double>(i) / (n - 1);
-    const double r = t < 0.5 ? 0.23 + 0.77 * (t / 0.5) : 1.0 - 0.30 * ((t - 0.5) / 0.5);
-    const double g = t < 0.5 ? 0.30 + 0.70 * (t / 0.5) : 1.0 - 0.85 * ((t - 0.5) / 0.5);
-    const double b = t < 0.5 ? 0.75 + 0.25 * (t / 0.5) : 1.0 - 0.85 * ((t - 0.5) / 0.5);
-    table->SetTableValue(i, r, g, b, 1.0);
+    const Rgb c = colorBarColor(static_cast<double>(i) / (n - 1));
+    table->SetTableValue(i, c.r, c.g, c.b, 1.0);
   }
-  table->SetBelowRangeColor(0.23, 0.30, 0.75, 1.0);
-  table->SetAboveRangeColor(0.70, 0.15, 0.15, 1.0);
+  const Rgb below = colorBarColor(0.0), above = colorBarColor(1.0);
+  table->SetBelowRangeColor(below.r, below.g, below.b, 1.0);
+  table->SetAboveRangeColor(above.r, above.g, above.b, 1.0);
   table->UseBelowRangeColorOn();
   table->UseAboveRangeColorOn();
   table->Build();
@@ -631,15 +629,33 @@ void addView(const ViewDrawing& d, const ViewCamera& camera, std::size_t k, Rend
   renderer->SetViewport(viewport.data());
   renderer->SetBackground(1.0, 1.0, 1.0);
   for (std::size_t m = 0; m < d.scene.meshes.size(); ++m) addMesh(renderer, d.scene.meshes[m], d.shaded[m], d.scene.color_bar);
-  for (const SegmentLayer& layer : d.scene.segments) addSegments(renderer, layer);
   vtkNew<vtkRenderer> labels;
   labels->SetLayer(2);
   labels->SetViewport(viewport.data());
   labels->SetActiveCamera(renderer->GetActiveCamera());
   labels->InteractiveOff();
+  // The segments (a fit's residuals) over the surfaces too: behind an opaque bone they hid.
+  for (const SegmentLayer& layer : d.scene.segments) addSegments(labels, layer);
   const std::vector<PixelBox> obstacles = addViewMarkers(d, camera, k, layout, renderer, labels);
   const auto& rect = layout.views[k];
-  for (RenderLayout::Label& label : placeLabels(labels, renderer, viewLabels(d, camera, k, layout), d.font_size, d.size,
+  // A label whose point lies outside the panel (a partial view) is left out and counted:
+  // pinned to the panel's edge it named nothing there, and overlapped the others.
+  std::vector<PendingLabel> pending = viewLabels(d, camera, k, layout);
+  const auto outside = std::remove_if(pending.begin(), pending.end(), [&](const PendingLabel& label) {
+    return label.anchor.x() < rect[0] || label.anchor.x() > rect[2] || label.anchor.y() < rect[1] ||
+           label.anchor.y() > rect[3];
+  });
+  const auto left_out = static_cast<std::size_t>(pending.end() - outside);
+  pending.erase(outside, pending.end());
+  if (left_out > 0) {
+    vtkNew<vtkTextActor> note = textActor(
+        fmt::format("{} labelled point{} outside this view", left_out, left_out == 1 ? "" : "s"), 0.02, 0.02,
+        d.font_size, false);
+    note->GetTextProperty()->SetBackgroundColor(1.0, 1.0, 1.0);
+    note->GetTextProperty()->SetBackgroundOpacity(0.75);
+    labels->AddActor2D(note);
+  }
+  for (RenderLayout::Label& label : placeLabels(labels, renderer, pending, d.font_size, d.size,
                                                 PixelBox{rect[0], rect[1], rect[2], rect[3]}, obstacles,
                                                 d.shared.get()->GetDPI())) {
     label.view = k;
@@ -651,6 +667,24 @@ void addView(const ViewDrawing& d, const ViewCamera& camera, std::size_t k, Rend
 }
 
 }  // namespace
+
+Rgb colorBarColor(double t) {
+  // Blue (near) through teal, green, yellow and orange to red (far), every colour along
+  // the way at least half saturated (a test holds it): the blue-white-red map it replaces
+  // was white at its middle, which read as the translucent grey atlas bone.
+  static constexpr std::array<Rgb, 6> kStops{{{0.15, 0.30, 0.75},
+                                              {0.10, 0.62, 0.78},
+                                              {0.40, 0.75, 0.30},
+                                              {0.95, 0.82, 0.15},
+                                              {0.95, 0.45, 0.10},
+                                              {0.72, 0.08, 0.10}}};
+  const double x = std::clamp(t, 0.0, 1.0) * (kStops.size() - 1);
+  const std::size_t k = std::min(kStops.size() - 2, static_cast<std::size_t>(x));
+  const double f = x - static_cast<double>(k);
+  const Rgb& a = kStops[k];
+  const Rgb& b = kStops[k + 1];
+  return {a.r + f * (b.r - a.r), a.g + f * (b.g - a.g), a.b + f * (b.b - a.b)};
+}
 
 Eigen::Vector2d projectToPixel(const Scene& scene, ImageSize size, std::size_t view, const Eigen::Vector3d& point) {
   return pixelOf(cameraFor(scene, size, view), size, point);

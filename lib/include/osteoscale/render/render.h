@@ -41,6 +41,11 @@ struct ColorBar {
   double max = 1.0;
 };
 
+/// The colour of @p t in [0, 1] along a colour bar: blue through green and yellow to red,
+/// every colour saturated, so that none reads as the grey of a translucent atlas bone
+/// (docs/rendering.md).
+Rgb colorBarColor(double t);
+
 /// Points drawn as spheres or cubes, optionally labelled.
 struct MarkerLayer {
   enum class Shape { Sphere, Cube };
