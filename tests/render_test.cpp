@@ -142,6 +142,7 @@ TEST_F(Render, ASegmentBehindAnOpaqueSurfaceIsDrawnOverIt) {
   segment.to = Eigen::Vector3d(-80.0, 30.0, 0.0);
   segment.color = {0.0, 0.0, 0.0};
   segment.width = 4.0;
+  segment.over_surfaces = true;
   scene.segments.push_back(segment);
   const ImageSize size{800, 450};
   renderScene(scene, size, dir_ / "segment.png");

@@ -634,8 +634,9 @@ void addView(const ViewDrawing& d, const ViewCamera& camera, std::size_t k, Rend
   labels->SetViewport(viewport.data());
   labels->SetActiveCamera(renderer->GetActiveCamera());
   labels->InteractiveOff();
-  // The segments (a fit's residuals) over the surfaces too: behind an opaque bone they hid.
-  for (const SegmentLayer& layer : d.scene.segments) addSegments(labels, layer);
+  // Segments over the surfaces (a fit's residuals) go on the labels' layer: behind an
+  // opaque bone they hid.
+  for (const SegmentLayer& layer : d.scene.segments) addSegments(layer.over_surfaces ? labels.Get() : renderer.Get(), layer);
   const std::vector<PixelBox> obstacles = addViewMarkers(d, camera, k, layout, renderer, labels);
   const auto& rect = layout.views[k];
   // A label whose point lies outside the panel (a partial view) is left out and counted:

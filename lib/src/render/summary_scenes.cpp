@@ -153,6 +153,7 @@ Scene overlayScene(const BoneImageData& bone) {
     residuals.from.col(static_cast<Eigen::Index>(i)) = from[i];
     residuals.to.col(static_cast<Eigen::Index>(i)) = to[i];
   }
+  residuals.over_surfaces = true;
   scene.segments.push_back(residuals);
   // Two views: the distance colours cover the whole surface, and the front and side show
   // where the bones differ; the attachment image goes all round.

@@ -68,6 +68,9 @@ struct SegmentLayer {
   Eigen::Matrix3Xd to;
   Rgb color{0.1, 0.1, 0.1};
   double width = 2.0;  ///< pixels
+  /// Drawn over the surfaces, as a fit's residuals are, so that a bone does not hide them;
+  /// otherwise hidden where a surface lies in front (a muscle's line behind the bone).
+  bool over_surfaces = false;
 };
 
 /// One view of the scene: the camera looks along -toward_camera with @c up upward.
