@@ -83,6 +83,9 @@ struct BatchCommand {
                              no_summary ? "the cohort summary is left to --summary-only"
                                         : fmt::format("wrote {}/cohort.csv, cohort.json, cohort.html", output));
     if (timings) std::cout << batchTimingsText(result);
+    for (const SubjectOutcome& s : result.subjects) {  // a weak handedness, an inconsistent landmark, ...
+      for (const std::string& warning : s.warnings) std::cout << fmt::format("warning: {}: {}\n", s.subject, warning);
+    }
     if (result.failed() > 0) {
       for (const SubjectOutcome& s : result.subjects) {
         if (s.status == SubjectOutcome::Status::Failed) std::cerr << fmt::format("failed: {}: {}\n", s.subject, s.error);

@@ -273,10 +273,10 @@ TEST(CliBatch, ASimulatedKnownTruthCohortIsRecoveredWithinItsNoise) {
 
 TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
   // Eight simulated subjects, one of whose tibiae, landmarks and mesh alike, is spread to
-  // twice its size about its first landmark: its tibia's scale doubles, far beyond 3 MADs
-  // of the others'. (With eight subjects the rule also marks smaller departures, e.g. an
-  // RMS of another row.) The mesh goes with the landmarks, so that the mapped attachments
-  // still lie on the subject's bone, as run checks.
+  // 2.5 times its size about its first landmark: its tibia's scale, far beyond the others',
+  // is an outlier, and the fit's own warning of a scale outside [0.5, 2] reaches both the
+  // cohort table and the batch output (it used to reach neither). The mesh goes with the
+  // landmarks, so that the mapped attachments still lie on the subject's bone, as run checks.
   ScratchDir dir;
   ASSERT_EQ(runTool({"simulate", "cohort", "--subjects", "8", "--seed", "4", "--specimens", specimen(""), "--output",
                      (dir / "cohort").string()},
@@ -301,7 +301,7 @@ TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
     std::getline(fields, rest);
     const Eigen::Vector3d p(std::stod(x), std::stod(y), std::stod(z));
     if (!first) first = p;
-    const Eigen::Vector3d q = *first + 2.0 * (p - *first);
+    const Eigen::Vector3d q = *first + 2.5 * (p - *first);
     out += name + "," + std::to_string(q.x()) + "," + std::to_string(q.y()) + "," + std::to_string(q.z()) + "," + rest + "\n";
   }
   std::ofstream(landmarks) << out;
@@ -309,8 +309,8 @@ TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
   {
     std::ofstream fit(dir / "double.json");
     fit.precision(17);
-    fit << "{\"scale\": 2, \"rotation\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], \"translation\": [" << -first->x() << ", "
-        << -first->y() << ", " << -first->z() << "], \"unit\": \"mm\"}";
+    fit << "{\"scale\": 2.5, \"rotation\": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], \"translation\": [" << -1.5 * first->x()
+        << ", " << -1.5 * first->y() << ", " << -1.5 * first->z() << "], \"unit\": \"mm\"}";
   }
   ASSERT_EQ(runTool({"mesh", "transform", mesh.string(), "--fit", (dir / "double.json").string(), "-o",
                      (dir / "doubled.stl").string()},
@@ -332,6 +332,10 @@ TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
   ASSERT_TRUE(std::regex_search(row_text, cells, std::regex("^(<tr[^>]*>)(<td[^>]*>.*?</td>){4}(<td[^>]*>)")));
   EXPECT_EQ(cells[3].str(), "<td class=\"outlier\">") << row_text;
   EXPECT_NE(html.find("fill=\"#c0392b\""), std::string::npos);  // red in the strip plot
+  EXPECT_NE(row_text.find("<td class=\"warned\" title=\"the scale s = 2.7"), std::string::npos) << row_text;
+  EXPECT_NE(run.out.find("warning: sim0005: tibia_r: the scale s = 2.7"), std::string::npos) << run.out;
+  // Only the fits' own warnings: one line, not every landmark check of every subject.
+  EXPECT_EQ(std::count(run.out.begin(), run.out.end(), '\n'), 2) << run.out;
 }
 
 TEST(CliBatch, AKilledRunLeavesOnlyWholeSubjectsAndTheRerunFinishesExactlyTheRest) {

@@ -228,6 +228,22 @@ std::vector<std::size_t> rowsToRun(const Manifest& manifest, const BatchOptions&
   return rows;
 }
 
+/// Each bone's fit warnings, from the fit JSON the run wrote into @p folder.
+std::vector<std::string> fitWarnings(const Study& study, const fs::path& folder) {
+  std::vector<std::string> warnings;
+  for (const StudyBone& bone : study.bones) {
+    const fs::path file = folder / "fits" / (bone.body + ".json");
+    std::error_code ec;
+    if (!fs::is_regular_file(file, ec)) continue;
+    const nlohmann::json fit = nlohmann::json::parse(readFile(file), nullptr, false);  // a bad file: no warnings
+    if (!fit.is_object()) continue;
+    for (const nlohmann::json& warning : fit.value("warnings", nlohmann::json::array())) {
+      if (warning.is_string()) warnings.push_back(bone.body + ": " + warning.get<std::string>());
+    }
+  }
+  return warnings;
+}
+
 /// One subject: skipped when its folder is up to date, else run; a failure is recorded
 /// in <output>/<subject>.failed.json and the others go on.
 void runSubject(const StudyTemplate& study_template, const Manifest& manifest, std::size_t row,
@@ -253,6 +269,7 @@ void runSubject(const StudyTemplate& study_template, const Manifest& manifest, s
       const Study study = study_template.studyFor(manifest, row);
       const double filled = secondsSince(filling);
       outcome.timings = runStudy(study, run).timings;
+      outcome.warnings = fitWarnings(study, folder);
       // The template's filling is part of preparing the subject's study (runStudy's first stage).
       if (!outcome.timings.empty() && outcome.timings.front().first == "prepare") outcome.timings.front().second += filled;
       fs::remove(failureRecord(options.output, outcome.subject), ec);

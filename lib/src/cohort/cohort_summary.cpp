@@ -11,6 +11,7 @@
 #include "osteoscale/core/version.h"
 
 #include <fmt/format.h>
+#include <fmt/ranges.h>
 
 #include <algorithm>
 #include <cmath>
@@ -31,6 +32,7 @@ struct CohortRow {
   double scale = kNaN, det_r = kNaN, rms = kNaN, loo_median = kNaN, loo_max = kNaN, surface_mean = kNaN;
   int flagged = -1, inconsistent = -1;
   bool report = false;
+  std::vector<std::string> fit_warnings;  ///< the fit's own: a weak handedness, a scale out of range
 };
 
 double number(const nlohmann::json& j, std::initializer_list<const char*> path) {
@@ -67,7 +69,7 @@ std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output)
     }
     const auto run = readJson(folder / "run.json");
     if (!run || !run->contains("bones")) {
-      rows.push_back({subject, "", "missing", "", "", kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, -1, -1, false});
+      rows.push_back({subject, "", "missing", "", "", kNaN, kNaN, kNaN, kNaN, kNaN, kNaN, -1, -1, false, {}});
       continue;
     }
     std::error_code ec;
@@ -83,6 +85,9 @@ std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output)
         row.det_r = number(*fit, {"determinant"});
         row.rms = number(*fit, {"rms"});
         row.surface_mean = number(*fit, {"surface", "after", "mean"});
+        for (const nlohmann::json& warning : fit->value("warnings", nlohmann::json::array())) {
+          if (warning.is_string()) row.fit_warnings.push_back(warning.get<std::string>());
+        }
         if (fit->contains("landmarks")) {
           row.inconsistent = static_cast<int>(std::count_if((*fit)["landmarks"].begin(), (*fit)["landmarks"].end(),
                                                             [](const nlohmann::json& l) { return l.value("inconsistent", false); }));
@@ -233,7 +238,7 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
   }
   body += "<h2>Subjects</h2>\n<table>\n<tr><th>subject</th><th>bone</th><th>status</th><th>model</th><th>scale</th>"
           "<th>det R</th><th>RMS (mm)</th><th>LOO median (mm)</th><th>LOO max (mm)</th><th>flagged</th>"
-          "<th>inconsistent</th><th>surface mean (mm)</th><th>error</th></tr>\n";
+          "<th>inconsistent</th><th>surface mean (mm)</th><th>fit warnings</th><th>error</th></tr>\n";
   for (const CohortRow& row : rows) {
     const auto metricCell = [&](const char* key, double value) {
       const auto it = spread.find({row.bone, key});
@@ -242,12 +247,19 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
     };
     const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))
                                            : escapeHtml(row.subject);
+    // The fit's own warnings (a weak handedness): counted, each in full on pointing.
+    const std::string warnings =
+        row.fit_warnings.empty()
+            ? std::string()
+            : fmt::format("<td class=\"warned\" title=\"{}\">{}</td>",
+                          escapeHtml(fmt::format("{}", fmt::join(row.fit_warnings, "\n"))), row.fit_warnings.size());
     body += fmt::format("<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td>{}{}<td>{}</td><td>{}</td>"
-                        "<td>{}</td><td>{}</td><td class=\"error\">{}</td></tr>\n",
+                        "<td>{}</td><td>{}</td>{}<td class=\"error\">{}</td></tr>\n",
                         escapeHtml(row.status), subject, escapeHtml(row.bone), escapeHtml(row.status), escapeHtml(row.model),
                         metricCell("scale", row.scale), cell(row.det_r), metricCell("rms_mm", row.rms),
                         metricCell("loo_median_mm", row.loo_median), cell(row.loo_max), cell(row.flagged),
-                        cell(row.inconsistent), cell(row.surface_mean), escapeHtml(row.error));
+                        cell(row.inconsistent), cell(row.surface_mean), warnings.empty() ? "<td></td>" : warnings,
+                        escapeHtml(row.error));
   }
   body += "</table>\n";
   return "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>Cohort</title>\n<style>\n"
@@ -256,6 +268,7 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
          "th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }\n"
          "td:nth-child(-n+4), th:nth-child(-n+4), td.error { text-align: left; }\n"
          "td.outlier { background: #f6c6c0; font-weight: bold; }\n"
+         "td.warned { background: #fff0c2; cursor: help; }\n"
          "tr.failed td { background: #fde2e2; }\n"
          ".plots { display: flex; flex-wrap: wrap; gap: 1em; }\n"
          "figure.strip { margin: 0; } figcaption { font-size: 0.9em; color: #444; }\n"
@@ -269,13 +282,15 @@ void writeCohortSummary(const Manifest& manifest, const fs::path& output) {
   const std::vector<CohortRow> rows = collect(manifest, output);
   std::string csv =
       "subject,bone,status,model,scale,det_r,rms_mm,loo_median_mm,loo_max_mm,flagged_landmarks,inconsistent_landmarks,"
-      "surface_mean_mm,error\n";
+      "surface_mean_mm,fit_warnings,error\n";
   nlohmann::json json_rows = nlohmann::json::array();
   for (const CohortRow& row : rows) {
-    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{}\n", text::quoteIfNeeded(row.subject),
+    csv += fmt::format("{},{},{},{},{},{},{},{},{},{},{},{},{},{}\n", text::quoteIfNeeded(row.subject),
                        text::quoteIfNeeded(row.bone), row.status, text::quoteIfNeeded(row.model), cell(row.scale),
                        cell(row.det_r), cell(row.rms), cell(row.loo_median), cell(row.loo_max), cell(row.flagged),
-                       cell(row.inconsistent), cell(row.surface_mean), text::quoteIfNeeded(row.error));
+                       cell(row.inconsistent), cell(row.surface_mean),
+                       text::quoteIfNeeded(fmt::format("{}", fmt::join(row.fit_warnings, "; "))),
+                       text::quoteIfNeeded(row.error));
     json_rows.push_back({{"subject", row.subject},
                          {"bone", row.bone.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.bone)},
                          {"status", row.status},
@@ -288,6 +303,7 @@ void writeCohortSummary(const Manifest& manifest, const fs::path& output) {
                          {"flagged_landmarks", jsonCount(row.flagged)},
                          {"inconsistent_landmarks", jsonCount(row.inconsistent)},
                          {"surface_mean_mm", jsonNumber(row.surface_mean)},
+                         {"fit_warnings", row.fit_warnings},
                          {"error", row.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.error)}});
   }
   const nlohmann::json json = {{"version", version()},

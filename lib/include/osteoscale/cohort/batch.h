@@ -81,6 +81,9 @@ struct SubjectOutcome {
   /// The run's stages and their wall times (RunResult::timings), for a subject run here.
   std::vector<std::pair<std::string, double>> timings;
   double seconds = 0.0;  ///< this subject's wall time: the up-to-date check, the run, the move into place
+  /// Each fit's own warnings ("tibia_r: ..."; a weak handedness, a scale out of range),
+  /// as its fits/<bone>.json holds them, for a subject run here.
+  std::vector<std::string> warnings;
 };
 
 struct BatchResult {
