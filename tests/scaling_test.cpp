@@ -296,6 +296,9 @@ TEST(ScaleAtlas, AMirroredMusclesUnmappedPointsAreItsOwnSidesAndNoMuscleIsListed
   EXPECT_EQ(gasmed_insertion.frame(), "atlas calcn_l");
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
   EXPECT_EQ(csv.find("71.5"), std::string::npos) << "a right coordinate on the left: " << csv;
+  // The unfitted bones' points are counted as the atlas has them (they said 0 on a mirror).
+  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr("no fit for bone 'pelvis': its 1 point(s) of 1 muscle(s)")));
+  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr("no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s)")));
 }
 
 TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {

@@ -298,10 +298,21 @@ void dropReplacedMuscles(ScaledAtlas& scaled) {
 /// Per bone without a fit: how many of its points, of which muscles, are left out or kept.
 void warnUnfittedBones(ScaledAtlas& scaled, const std::map<std::string, std::vector<std::string>>& missing,
                        const ScalingOptions& options) {
-  for (const auto& [body, muscles] : missing) {
+  // Counted in the atlas, among the muscles listed: on a mirror an unmapped point takes
+  // its counterpart's coordinates and body, and counted there it was always 0.
+  std::set<std::string> listed;
+  for (const ScaledMuscle& m : scaled.muscles) listed.insert(m.specimen_name);
+  for (const auto& [body, all_muscles] : missing) {
+    // Of the muscles still listed: the atlas's own muscle that a mirrored one replaced is not.
+    std::vector<std::string> muscles;
+    for (const std::string& name : all_muscles) {
+      if (listed.count(name) != 0) muscles.push_back(name);
+    }
+    if (muscles.empty()) continue;
     std::size_t points = 0;
-    for (const ScaledMuscle& m : scaled.muscles) {
-      for (const ScaledPoint& p : m.points) points += !p.mapped && p.specimen_body == body;
+    for (const AtlasMuscle& m : scaled.atlas.muscles) {
+      if (listed.count(m.name) == 0) continue;
+      for (const AtlasPoint& p : m.points) points += !p.omitted && p.body == body;
     }
     scaled.warnings.push_back(fmt::format(
         "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
