@@ -36,6 +36,9 @@ Action addSimulateCommands(CLI::App& app);
 /// `osteoscale mesh info|transform ...`
 Action addMeshCommands(CLI::App& app);
 
+/// `osteoscale model lengths MODEL.osim ...`
+Action addModelCommands(CLI::App& app);
+
 /// `osteoscale landmarks check|convert ...`
 Action addLandmarksCommands(CLI::App& app);
 

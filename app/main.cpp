@@ -43,7 +43,8 @@ int main(int argc, char** argv) {
                                                      osteoscale::cli::addSimulateCommands(app),
                                                      osteoscale::cli::addMeshCommands(app),
                                                      osteoscale::cli::addLandmarksCommands(app),
-                                                     osteoscale::cli::addRenderCommands(app)};
+                                                     osteoscale::cli::addRenderCommands(app),
+                                                     osteoscale::cli::addModelCommands(app)};
 
   try {
     app.parse(argc, argv);

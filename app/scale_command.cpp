@@ -4,6 +4,8 @@
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/opensim/opensim.h"
+#include "osteoscale/opensim/scale_tool.h"
+#include "osteoscale/report/opensim_report.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/scaling/scaling.h"
 
@@ -29,6 +31,10 @@ struct ScaleCommand {
   std::string side_labels;
   bool keep_unmapped = false;
   bool only_fitted = false;
+  std::vector<std::string> scale_factors;  // BODY=S or BODY=SX,SY,SZ
+  std::string scale_setup;
+  std::optional<double> subject_mass;
+  std::string changes_json;
 
   /// --fit BODY=FIT.json, each bone once; each file read is added to @p inputs.
   std::map<std::string, BoneMapping> readFitArguments(std::vector<std::filesystem::path>& inputs) const {
@@ -47,8 +53,42 @@ struct ScaleCommand {
     return bones;
   }
 
+  /// OpenSim's Scale Tool, body by body, from --scale-factors and --scale-setup.
+  void runScaleTool(std::vector<std::filesystem::path>& inputs) const {
+    if (!isOsimPath(atlas) || osim.empty() || !csv.empty() || !json.empty()) {
+      throw InvalidArgumentError("--scale-factors and --scale-setup scale an OpenSim model: give a .osim and --osim "
+                                 "OUT.osim (and neither --csv nor --json, which write a fitted atlas)");
+    }
+    if (!fits.empty()) {
+      throw InvalidArgumentError(
+          "--fit and --scale-factors cannot be combined yet: a fitted body's locations are written in the subject's "
+          "bone frame, not the body's, so the muscles' lengths would mix frames (docs/opensim.md)");
+    }
+    if (!scale_setup.empty()) inputs.emplace_back(scale_setup);
+    checkOutputsAreNotInputs({osim, changes_json}, inputs);
+    const std::map<std::string, Eigen::Vector3d> factors = collectScaleFactors(
+        scale_factors, scale_setup.empty() ? std::map<std::string, Eigen::Vector3d>{} : readScaleSet(scale_setup), {});
+    ModelScalingOptions options;
+    for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors(f);
+    options.subject_mass = subject_mass;
+    const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(atlas), options);
+    std::vector<std::pair<std::filesystem::path, std::string>> outputs{{osim, scaled.text}};
+    if (!changes_json.empty()) outputs.emplace_back(changes_json, formatJson(scaledMechanicsJson(scaled)));
+    writeFilesAtomically(outputs);
+    std::cout << formatScaledMechanics(scaled, options);
+    std::cout << fmt::format("wrote {}\n", osim);
+    if (!changes_json.empty()) std::cout << fmt::format("wrote {}\n", changes_json);
+    for (const std::string& note : scaled.notes) std::cout << "  note: " << note << "\n";
+    printWarnings(scaled.warnings);
+  }
+
   void run() const {
     std::vector<std::filesystem::path> inputs{atlas};
+    if (!scale_factors.empty() || !scale_setup.empty()) return runScaleTool(inputs);
+    if (fits.empty()) throw InvalidArgumentError("give --fit BODY=FIT.json, or --scale-factors / --scale-setup");
+    if (subject_mass || !changes_json.empty()) {
+      throw InvalidArgumentError("--subject-mass and --changes-json go with --scale-factors or --scale-setup");
+    }
     const std::map<std::string, BoneMapping> bones = readFitArguments(inputs);
     checkOutputsAreNotInputs({csv, json, osim}, inputs);
     if (!osim.empty() && !isOsimPath(atlas)) {
@@ -99,12 +139,20 @@ Action addScaleCommand(CLI::App& app) {
                   "insertion_y,insertion_z,insertion_body")
       ->required()
       ->check(CLI::ExistingFile);
-  sub->add_option("--fit", command->fits, "BODY=FIT.json, a fit written by `osteoscale fit --json`, once per bone")
-      ->required();
+  sub->add_option("--fit", command->fits, "BODY=FIT.json, a fit written by `osteoscale fit --json`, once per bone");
+  sub->add_option("--scale-factors", command->scale_factors,
+                  "BODY=S or BODY=SX,SY,SZ: scale the OpenSim model's body as OpenSim's Scale Tool does (repeatable)");
+  sub->add_option("--scale-setup", command->scale_setup,
+                  "An OpenSim Scale Tool setup file: its ScaleSet's factors (--scale-factors overrides them)")
+      ->check(CLI::ExistingFile);
+  sub->add_option("--subject-mass", command->subject_mass,
+                  "kg: the scaled model's mass, distributed as the generic model's (else masses follow volume)");
+  sub->add_option("--changes-json", command->changes_json,
+                  "With --scale-factors: write every muscle's lengths and parameters before and after as JSON");
   sub->add_option("--csv", command->csv, "Write the scaled atlas as CSV (same columns, plus 'mapping')");
   sub->add_option("--json", command->json, "Write every mapped point with its predicted error as JSON");
   sub->add_option("--osim", command->osim,
-                  "Write the scaled OpenSim model (the atlas must be one): every location on a fitted body mapped");
+                  "Write the scaled OpenSim model (the atlas must be one)");
   sub->add_option("--units", command->units, "Unit of the atlas when it does not say: mm, cm or m");
   sub->add_option("--output-units", command->output_units, "Unit of the CSV output (default mm)");
   sub->add_flag("--keep-unmapped", command->keep_unmapped,

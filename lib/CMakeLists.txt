@@ -5,7 +5,7 @@
 #     fit <- simulation
 #     fit <- meshio (assimp; VTK's readers) <- registration (nanoflann: ICP)
 #     meshio, crossval, scaling <- render (VTK, OSMesa, libpng)
-#     crossval, scaling, render <- report (every JSON, CSV, Markdown and HTML)
+#     crossval, scaling, opensim, render <- report (every JSON, CSV, Markdown and HTML)
 #     everything <- pipeline (study files and `run`) <- cohort (batch, summary, simulation)
 # The fit's solver internals (src/fit/moment_solver.h) are private; crossval includes them
 # to solve its folds. Every target has a namespaced alias, osteoscale::<module>, the same
@@ -105,6 +105,8 @@ osteoscale_module(scaling
 # OpenSim models as atlases and the scaled model: pugixml for the element tree.
 osteoscale_module(opensim
   SOURCES src/opensim/osim_model.cpp src/opensim/osim_functions.cpp src/opensim/osim_writer.cpp
+          src/opensim/osim_xml.cpp src/opensim/osim_mechanics.cpp src/opensim/osim_kinematics.cpp
+          src/opensim/osim_scale_tool.cpp
   PUBLIC_DEPS osteoscale::scaling
   PRIVATE_DEPS fmt::fmt pugixml::pugixml)
 
@@ -139,8 +141,9 @@ osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
           src/report/model_report.cpp src/report/surface_report.cpp src/report/run_record.cpp
+          src/report/opensim_report.cpp
           ${viewer_source}
-  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::render osteoscale::registration osteoscale::meshio
+  PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::opensim osteoscale::render osteoscale::registration osteoscale::meshio
               nlohmann_json::nlohmann_json
   PRIVATE_DEPS fmt::fmt)
 

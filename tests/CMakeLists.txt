@@ -27,6 +27,7 @@ osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)
+osteoscale_test(scale_tool_tests SOURCES scale_tool_test.cpp LIBS osteoscale::opensim pugixml::pugixml fmt::fmt)
 osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration nanoflann::nanoflann)
 # The exact closest points are held to the brute force through the module's private
 # header (src/registration/nearest_surface.h).
@@ -36,7 +37,7 @@ target_include_directories(registration_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/
 target_include_directories(meshio_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/meshio)
 
 if(TARGET osteoscale)
-  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp cli_batch_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)
+  osteoscale_test(cli_tests SOURCES cli_fit_test.cpp cli_crossval_test.cpp cli_mesh_test.cpp cli_run_test.cpp cli_batch_test.cpp cli_model_test.cpp corpus_test.cpp LIBS nlohmann_json::nlohmann_json)
   target_compile_definitions(cli_tests PRIVATE
     OSTEOSCALE_EXE="$<TARGET_FILE:osteoscale>" OSTEOSCALE_VERSION="${PROJECT_VERSION}")
   add_dependencies(cli_tests osteoscale)

@@ -4,6 +4,8 @@
 
 #include "osteoscale/opensim/opensim.h"
 
+#include "osim_xml.h"
+
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/text_fields.h"
@@ -20,57 +22,9 @@ namespace osteoscale {
 
 namespace {
 
-/// What every message needs: the file, and the text to turn offsets into lines.
-class Reader {
- public:
-  Reader(std::string_view text, const std::string& origin) : text_(text), origin_(origin) {}
-
-  std::size_t lineOf(const pugi::xml_node& node) const {
-    const std::ptrdiff_t offset = node.offset_debug();
-    return offset < 0 ? 0 : text::lineOfOffset(text_, static_cast<std::size_t>(offset));
-  }
-  [[noreturn]] void fail(const pugi::xml_node& node, const std::string& message) const {
-    throw ParseError(origin_, lineOf(node), message);
-  }
-  const std::string& origin() const { return origin_; }
-
-  /// The whitespace-separated finite numbers of @p element's text.
-  std::vector<double> numbers(const pugi::xml_node& element, const std::string& what) const {
-    std::vector<double> values;
-    std::istringstream stream(element.child_value());
-    std::string token;
-    while (stream >> token) values.push_back(text::parseNumber(token, element.name(), what, origin_, lineOf(element)));
-    return values;
-  }
-
-  /// A child holding exactly @p count numbers.
-  std::vector<double> numbersOf(const pugi::xml_node& parent, const char* child, std::size_t count,
-                                const std::string& what) const {
-    const pugi::xml_node element = parent.child(child);
-    if (!element) fail(parent, fmt::format("{}: no <{}>", what, child));
-    std::vector<double> values = numbers(element, what);
-    if (values.size() != count) {
-      fail(element, fmt::format("{}: <{}> holds {} number(s), expected {}", what, child, values.size(), count));
-    }
-    return values;
-  }
-
-  Eigen::Vector3d vector3(const pugi::xml_node& parent, const char* child, const std::string& what) const {
-    const std::vector<double> v = numbersOf(parent, child, 3, what);
-    return {v[0], v[1], v[2]};
-  }
-
- private:
-  std::string_view text_;
-  const std::string& origin_;
-};
-
-/// The last component of a component path ("/bodyset/tibia_r" -> "tibia_r").
-std::string lastComponent(std::string_view path) {
-  path = text::trim(path);
-  const std::size_t slash = path.find_last_of('/');
-  return std::string(slash == std::string_view::npos ? path : path.substr(slash + 1));
-}
+using osim_detail::lastComponent;
+using osim_detail::parseFunction;
+using osim_detail::Reader;
 
 /// The body a point or marker is expressed in.
 std::string frameBody(const Reader& reader, const pugi::xml_node& node, const std::set<std::string>& bodies,
@@ -96,47 +50,6 @@ std::string frameBody(const Reader& reader, const pugi::xml_node& node, const st
 std::string coordinateName(const pugi::xml_node& node, const char* socket, const char* old) {
   if (const pugi::xml_node s = node.child(socket)) return lastComponent(s.child_value());
   return std::string(text::trim(node.child(old).child_value()));
-}
-
-OsimFunction parseFunction(const Reader& reader, const pugi::xml_node& holder, const std::string& what) {
-  pugi::xml_node function = holder.first_child();
-  while (function && function.type() != pugi::node_element) function = function.next_sibling();
-  if (!function) reader.fail(holder, fmt::format("{}: <{}> holds no function", what, holder.name()));
-  OsimFunction f;
-  if (std::strcmp(function.name(), "MultiplierFunction") == 0) {
-    f.multiplier = reader.numbersOf(function, "scale", 1, what)[0];
-    const pugi::xml_node inner = function.child("function");
-    pugi::xml_node next = inner.first_child();
-    while (next && next.type() != pugi::node_element) next = next.next_sibling();
-    if (!next) reader.fail(function, fmt::format("{}: MultiplierFunction holds no <function>", what));
-    function = next;
-  }
-  f.type = function.name();
-  if (f.type == "Constant") {
-    f.y = reader.numbersOf(function, "value", 1, what);
-  } else if (f.type == "LinearFunction") {
-    f.y = reader.numbersOf(function, "coefficients", 2, what);
-  } else if (f.type == "SimmSpline" || f.type == "NaturalCubicSpline" || f.type == "PiecewiseLinearFunction") {
-    const pugi::xml_node x = function.child("x"), y = function.child("y");
-    if (!x || !y) reader.fail(function, fmt::format("{}: {} needs <x> and <y>", what, f.type));
-    f.x = reader.numbers(x, what);
-    f.y = reader.numbers(y, what);
-    if (f.x.size() != f.y.size() || f.x.empty()) {
-      reader.fail(function, fmt::format("{}: {} has {} knot(s) in <x> but {} value(s) in <y>", what, f.type,
-                                        f.x.size(), f.y.size()));
-    }
-    for (std::size_t i = 1; i < f.x.size(); ++i) {
-      if (!(f.x[i] > f.x[i - 1])) {
-        reader.fail(x, fmt::format("{}: {} knots must increase, but knot {} is {} after {}", what, f.type, i + 1,
-                                   f.x[i], f.x[i - 1]));
-      }
-    }
-  } else {
-    reader.fail(function, fmt::format("{}: function type '{}' is not supported (SimmSpline, NaturalCubicSpline, "
-                                      "PiecewiseLinearFunction, LinearFunction, Constant, MultiplierFunction)",
-                                      what, text::printable(f.type)));
-  }
-  return f;
 }
 
 OsimPathPoint parsePathPoint(const Reader& reader, const pugi::xml_node& node, const std::set<std::string>& bodies,
@@ -277,6 +190,7 @@ OsimModel parseOsimModel(std::string_view text, const std::string& origin) {
     model.markers.push_back(std::move(m));
   }
   model.document = std::move(document);
+  model.source = std::make_shared<const std::string>(text);
   return model;
 }
 

@@ -4,6 +4,8 @@
 #include "osteoscale/core/error.h"
 #include "osteoscale/opensim/opensim.h"
 
+#include "osim_xml.h"
+
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 #include <pugixml.hpp>
@@ -18,98 +20,14 @@ namespace osteoscale {
 
 namespace {
 
+using osim_detail::fullPrecision;
+using osim_detail::setText;
+
 const double kMmPerMetre = millimetresPer(LengthUnit::Metre);
 
 /// OpenSim's metres through the fit, which works in mm.
 Eigen::Vector3d mapMetres(const BoneMapping& bone, const Eigen::Vector3d& metres) {
   return bone.apply(Eigen::Vector3d(kMmPerMetre * metres)) / kMmPerMetre;
-}
-
-std::string fullPrecision(const double* values, std::size_t count) {
-  std::string out;
-  for (std::size_t i = 0; i < count; ++i) out += fmt::format("{}{:.17g}", i == 0 ? "" : " ", values[i]);
-  return out;
-}
-
-void setText(pugi::xml_node element, const std::string& text) {
-  // Replace the element's text, keeping its attributes and any comment inside it.
-  for (pugi::xml_node child = element.first_child(); child;) {
-    const pugi::xml_node next = child.next_sibling();
-    if (child.type() == pugi::node_pcdata || child.type() == pugi::node_cdata) element.remove_child(child);
-    child = next;
-  }
-  element.prepend_child(pugi::node_pcdata).set_value(text.c_str());
-}
-
-pugi::xml_node firstElement(pugi::xml_node node) {
-  pugi::xml_node child = node.first_child();
-  while (child && child.type() != pugi::node_element) child = child.next_sibling();
-  return child;
-}
-
-/// The innermost function element of a location holder (through a MultiplierFunction).
-pugi::xml_node functionElement(pugi::xml_node holder) {
-  pugi::xml_node f = firstElement(holder);
-  if (f && std::strcmp(f.name(), "MultiplierFunction") == 0) f = firstElement(f.child("function"));
-  return f;
-}
-
-bool hasKnots(const OsimFunction& f) { return f.type != "Constant" && f.type != "LinearFunction"; }
-
-/// Maps a MovingPathPoint's three location functions. Mapped axis k mixes the input axes
-/// j with A_kj = s R_kj != 0, so it is sampled on the union of their knots (all three
-/// under a general rotation; its own alone under a scale, which so stays exact), mapped
-/// there and written back on those knots. A Constant stays one when no varying axis is
-/// mixed into it.
-void mapMovingPoint(pugi::xml_node point, const OsimPathPoint& parsed, const BoneMapping& bone,
-                    const std::string& what, std::vector<std::string>& notes) {
-  for (const OsimFunction& f : parsed.moving) {
-    if (f.type == "LinearFunction") {
-      throw InvalidArgumentError(fmt::format("{}: a LinearFunction location cannot be mapped on knots; give it as a "
-                                             "SimmSpline",
-                                             what));
-    }
-  }
-  // The model's linear part: a spline mixes the axes as its affine part does (and more,
-  // between knots, where the mapped samples are interpolated as the input's are).
-  const Eigen::Matrix3d A = bone.linearPart();
-  const char* holders[] = {"x_location", "y_location", "z_location"};
-  for (int k = 0; k < 3; ++k) {
-    const OsimFunction& f = parsed.moving[k];
-    std::vector<double> knots;
-    for (int j = 0; j < 3; ++j) {
-      const OsimFunction& input = parsed.moving[j];
-      if (hasKnots(input) && (j == k || A(k, j) != 0.0)) knots.insert(knots.end(), input.x.begin(), input.x.end());
-    }
-    std::sort(knots.begin(), knots.end());
-    knots.erase(std::unique(knots.begin(), knots.end()), knots.end());
-    const bool constant = knots.empty();
-    if (constant) knots.push_back(0.0);  // only constants mixed in: one sample maps them
-    std::vector<double> values;
-    for (double q : knots) {
-      const Eigen::Vector3d p = mapMetres(bone, {parsed.moving[0](q), parsed.moving[1](q), parsed.moving[2](q)});
-      values.push_back(p[k] / f.multiplier);  // a MultiplierFunction keeps its scale
-    }
-    pugi::xml_node function = functionElement(point.child(holders[k]));
-    if (constant && !hasKnots(f)) {
-      setText(function.child("value"), fullPrecision(values.data(), 1));
-      continue;
-    }
-    if (!hasKnots(f)) {
-      // The fit rotates a varying axis into this constant one: it becomes a spline.
-      pugi::xml_node holder = function.parent();
-      pugi::xml_node spline = holder.insert_child_before("SimmSpline", function);
-      spline.append_attribute("name") = function.attribute("name").value();
-      spline.append_child("x");
-      spline.append_child("y");
-      holder.remove_child(function);
-      function = spline;
-      notes.push_back(fmt::format("{}: the {} Constant became a SimmSpline, as the fit rotates a varying axis into it",
-                                  what, holders[k]));
-    }
-    setText(function.child("x"), fullPrecision(knots.data(), knots.size()));
-    setText(function.child("y"), fullPrecision(values.data(), values.size()));
-  }
 }
 
 struct PathNodes {
@@ -190,7 +108,9 @@ std::set<std::string> mapPathPoints(const OsimModel& model, const std::map<std::
       const std::string what = fmt::format("{}: muscle '{}', point '{}'", model.origin, target_muscle,
                                            node.attribute("name").value());
       if (point.type == "MovingPathPoint") {
-        mapMovingPoint(node, point, mapping, what, result.notes);
+        osim_detail::mapMovingPoint(
+            node, point, [&](const Eigen::Vector3d& x) { return mapMetres(mapping, x); }, mapping.linearPart(), what,
+            result.notes);
         ++result.moving_points;
       } else {
         const Eigen::Vector3d mapped = mapMetres(mapping, point.location);
@@ -323,9 +243,7 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
                                        "muscles' points on '{}'; '{}' itself is as it was",
                                        body, options.side_labels.swap(body), body));
   }
-  std::ostringstream out;
-  document.save(out, "", pugi::format_raw, pugi::encoding_utf8);
-  result.text = out.str();
+  result.text = osim_detail::documentText(document);
   return result;
 }
 

@@ -90,6 +90,7 @@ struct OsimModel {
   std::vector<OsimMarker> markers;
   std::map<std::string, double> coordinate_defaults;  ///< Coordinate default_value by name
   std::shared_ptr<const pugi::xml_document> document;
+  std::shared_ptr<const std::string> source;  ///< the text the document was parsed from, for line numbers
 
   const OsimBody* body(std::string_view body_name) const;
 };

@@ -1,0 +1,35 @@
+#pragma once
+/// @file opensim_report.h
+/// What `model lengths` and the Scale Tool path of `scale` print and write
+/// (docs/opensim.md): every musculotendon length in the default pose, and what scaling
+/// a model changed (fibre and tendon slack lengths, masses).
+
+#include "osteoscale/opensim/kinematics.h"
+#include "osteoscale/opensim/scale_tool.h"
+
+#include <nlohmann/json.hpp>
+
+#include <string>
+#include <vector>
+
+namespace osteoscale {
+
+/// {"model": FILE, "pose": "default", "muscles": [{"muscle", "length" (m, null when it
+/// cannot be computed), "active_points", "wraps", "unsupported"}]}
+nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model);
+
+/// One line per muscle: name, length in mm, active points, and why a length is missing.
+std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& lengths, const std::string& model);
+
+/// {"muscles": [{"muscle", "length_before", "length_after", "ratio", "scaled",
+/// "optimal_fiber_length": [before, after], "tendon_slack_length": [before, after]}],
+/// "bodies": [{"body", "mass": [before, after]}], "model_mass": [before, after],
+/// "warnings": [...]}
+nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled);
+
+/// The bodies' factors and masses, and the @p largest muscles whose fibre lengths
+/// changed most, as a table.
+std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScalingOptions& options,
+                                  std::size_t largest = 10);
+
+}  // namespace osteoscale

@@ -1,0 +1,406 @@
+// A model scaled as OpenSim's Scale Tool scales it (scale_tool.h; docs/opensim.md,
+// "Scaling a model"): locations through their body's scaling, then each muscle's fibre
+// and tendon slack lengths by its length ratio in the default pose, then the masses.
+
+#include "osteoscale/opensim/scale_tool.h"
+
+#include "osim_xml.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/text_fields.h"
+
+#include <fmt/format.h>
+#include <pugixml.hpp>
+#include <Eigen/Eigenvalues>
+
+#include <algorithm>
+#include <cmath>
+#include <sstream>
+#include <cstdlib>
+#include <cstring>
+
+namespace osteoscale {
+
+namespace {
+
+using osim_detail::firstElement;
+using osim_detail::fullPrecision;
+using osim_detail::setText;
+
+const BodyScaling* scalingOf(const ModelScalingOptions& options, const std::string& body) {
+  const auto found = options.bodies.find(body);
+  return found == options.bodies.end() ? nullptr : &found->second;
+}
+
+void writeVector(pugi::xml_node element, const Eigen::Vector3d& v) { setText(element, fullPrecision(v.data(), 3)); }
+
+Eigen::Vector3d readVector(const pugi::xml_node& element) {
+  Eigen::Vector3d v = Eigen::Vector3d::Zero();
+  std::istringstream in(element.child_value());
+  in >> v.x() >> v.y() >> v.z();
+  return v;
+}
+
+/// Locations on a scaled body, in the parsed model's order: path points (a moving point's
+/// functions multiplied by its axis factors, or mapped on its knots) and markers.
+void scaleLocations(const OsimModel& model, const ModelScalingOptions& options, pugi::xml_node root,
+                    ScaledMechanics& result) {
+  std::size_t m = 0;
+  for (pugi::xml_node force : root.child("ForceSet").child("objects").children()) {
+    const pugi::xml_node path = force.child("GeometryPath");
+    if (force.type() != pugi::node_element || !path) continue;
+    const OsimMuscle& muscle = model.muscles.at(m++);
+    std::size_t i = 0;
+    for (pugi::xml_node node : path.child("PathPointSet").child("objects").children()) {
+      if (node.type() != pugi::node_element) continue;
+      const OsimPathPoint& point = muscle.points.at(i++);
+      const BodyScaling* scaling = scalingOf(options, point.body);
+      if (scaling == nullptr) continue;
+      if (point.type != "MovingPathPoint") {
+        writeVector(node.child("location"), scaling->apply(point.location));
+      } else if (scaling->isAxisScale()) {
+        const char* holders[] = {"x_location", "y_location", "z_location"};
+        for (int k = 0; k < 3; ++k) {
+          osim_detail::multiplyFunction(firstElement(node.child(holders[k])), scaling->stretch(k, k));
+        }
+      } else {
+        osim_detail::mapMovingPoint(
+            node, point, [&](const Eigen::Vector3d& x) { return scaling->apply(x); }, scaling->stretch,
+            fmt::format("{}: muscle '{}', point '{}'", model.origin, muscle.name, point.name), result.notes);
+      }
+    }
+  }
+  std::size_t k = 0;
+  for (pugi::xml_node marker : root.child("MarkerSet").child("objects").children("Marker")) {
+    const OsimMarker& parsed = model.markers.at(k++);
+    if (const BodyScaling* scaling = scalingOf(options, parsed.body)) {
+      writeVector(marker.child("location"), scaling->apply(parsed.location));
+    }
+  }
+}
+
+/// A wrap object's size along its own axes (the rotation xyz_body_rotation of the body's).
+void scaleWrapObject(pugi::xml_node wrap, const BodyScaling& scaling, const std::string& body,
+                     ScaledMechanics& result) {
+  const Eigen::Matrix3d axes = bodyFixedXYZ(readVector(wrap.child("xyz_body_rotation")));
+  const double along_x = scaling.along(axes.col(0)), along_y = scaling.along(axes.col(1)),
+               along_z = scaling.along(axes.col(2));
+  const auto multiply = [&](const char* child, double factor) {
+    if (pugi::xml_node element = wrap.child(child)) {
+      const double value = std::strtod(element.child_value(), nullptr) * factor;
+      setText(element, fullPrecision(&value, 1));
+    }
+  };
+  if (pugi::xml_node translation = wrap.child("translation")) writeVector(translation, scaling.apply(readVector(translation)));
+  const std::string type = wrap.name();
+  if (type == "WrapSphere") {
+    multiply("radius", std::cbrt(scaling.stretch.determinant()));
+  } else if (type == "WrapCylinder") {
+    multiply("radius", 0.5 * (along_x + along_y));
+    multiply("length", along_z);
+  } else if (type == "WrapEllipsoid") {
+    if (pugi::xml_node dimensions = wrap.child("dimensions")) {
+      writeVector(dimensions, readVector(dimensions).cwiseProduct(Eigen::Vector3d(along_x, along_y, along_z)));
+    }
+  } else if (type == "WrapTorus") {
+    multiply("inner_radius", 0.5 * (along_x + along_y));
+    multiply("outer_radius", 0.5 * (along_x + along_y));
+  } else {
+    result.warnings.push_back(fmt::format("wrap object '{}' on '{}' is a {}, whose size is not scaled",
+                                          wrap.attribute("name").value(), body, type));
+  }
+}
+
+/// A body's mass centre, geometry scale factors and wrap objects (its mass comes later).
+void scaleBodies(const ModelScalingOptions& options, pugi::xml_node root, ScaledMechanics& result) {
+  for (pugi::xml_node body : root.child("BodySet").child("objects").children("Body")) {
+    const std::string name = body.attribute("name").value();
+    const BodyScaling* scaling = scalingOf(options, name);
+    if (scaling == nullptr) continue;
+    if (pugi::xml_node centre = body.child("mass_center")) writeVector(centre, scaling->apply(readVector(centre)));
+    if (scaling->isAxisScale()) {
+      const Eigen::Vector3d factors = scaling->stretch.diagonal();
+      std::vector<pugi::xml_node> scaled;
+      for (pugi::xml_node mesh : body.child("attached_geometry").children("Mesh")) scaled.push_back(mesh.child("scale_factors"));
+      scaled.push_back(body.child("VisibleObject").child("scale_factors"));
+      for (pugi::xml_node display : body.child("VisibleObject").child("GeometrySet").child("objects").children()) {
+        scaled.push_back(display.child("scale_factors"));
+      }
+      for (pugi::xml_node element : scaled) {
+        if (element) writeVector(element, readVector(element).cwiseProduct(factors));
+      }
+    }
+    for (pugi::xml_node wrap : body.child("WrapObjectSet").child("objects").children()) {
+      if (wrap.type() == pugi::node_element) scaleWrapObject(wrap, *scaling, name, result);
+    }
+  }
+}
+
+/// The joint elements in the reader's order: 4.x's JointSet, then each 3.x body's joint.
+std::vector<pugi::xml_node> jointElements(pugi::xml_node root) {
+  std::vector<pugi::xml_node> joints;
+  for (pugi::xml_node joint : root.child("JointSet").child("objects").children()) {
+    if (joint.type() == pugi::node_element) joints.push_back(joint);
+  }
+  for (pugi::xml_node body : root.child("BodySet").child("objects").children("Body")) {
+    if (std::strcmp(body.attribute("name").value(), "ground") == 0) continue;
+    if (pugi::xml_node joint = firstElement(body.child("Joint"))) joints.push_back(joint);
+  }
+  return joints;
+}
+
+/// Joint frames: each offset's translation by its body's scaling, and a CustomJoint's
+/// translation functions by its parent body's stretch along the axis (the Scale Tool
+/// scales the gait2392 knee's by the femur's factor).
+void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root) {
+  const std::vector<pugi::xml_node> elements = jointElements(root);
+  for (std::size_t j = 0; j < elements.size(); ++j) {
+    const OsimJoint& joint = mechanics.joints.at(j);
+    pugi::xml_node node = elements[j];
+    for (pugi::xml_node offset : node.child("frames").children("PhysicalOffsetFrame")) {
+      const BodyScaling* scaling = scalingOf(options, osim_detail::lastComponent(offset.child_value("socket_parent")));
+      if (scaling != nullptr && offset.child("translation")) {
+        writeVector(offset.child("translation"), scaling->apply(readVector(offset.child("translation"))));
+      }
+    }
+    const BodyScaling* parent = scalingOf(options, joint.parent.body);
+    const BodyScaling* child = scalingOf(options, joint.child.body);
+    if (node.child("location_in_parent") && parent != nullptr) {  // 3.x
+      writeVector(node.child("location_in_parent"), parent->apply(joint.parent.translation));
+    }
+    if (node.child("location") && child != nullptr) writeVector(node.child("location"), child->apply(joint.child.translation));
+    if (parent == nullptr || joint.type != "CustomJoint") continue;
+    const Eigen::Matrix3d frame_axes = bodyFixedXYZ(joint.parent.orientation);
+    std::size_t a = 0;
+    for (pugi::xml_node axis : node.child("SpatialTransform").children("TransformAxis")) {
+      const OsimTransformAxis& parsed = joint.spatial_transform.at(a++);
+      if (parsed.rotation) continue;
+      pugi::xml_node function = axis.child("function") ? firstElement(axis.child("function")) : pugi::xml_node();
+      for (pugi::xml_node child_node : axis.children()) {
+        if (!function && child_node.type() == pugi::node_element && osim_detail::isFunctionElement(child_node.name())) {
+          function = child_node;
+        }
+      }
+      if (function) osim_detail::multiplyFunction(function, parent->along(frame_axes * parsed.axis));
+    }
+  }
+}
+
+/// The inertia about the mass centre after the body's mass is multiplied by
+/// @p mass_factor and its size by @p stretch: the second moments J = tr(I)/2 - I carry
+/// as J' = m U J U^T, and I' = tr(J') - J' (docs/opensim.md, "Masses and inertias").
+std::array<double, 6> scaledInertia(const std::array<double, 6>& i, double mass_factor, const Eigen::Matrix3d& stretch) {
+  Eigen::Matrix3d inertia;
+  inertia << i[0], i[3], i[4], i[3], i[1], i[5], i[4], i[5], i[2];
+  const Eigen::Matrix3d moments = 0.5 * inertia.trace() * Eigen::Matrix3d::Identity() - inertia;
+  const Eigen::Matrix3d scaled_moments = mass_factor * stretch * moments * stretch.transpose();
+  const Eigen::Matrix3d scaled = scaled_moments.trace() * Eigen::Matrix3d::Identity() - scaled_moments;
+  return {scaled(0, 0), scaled(1, 1), scaled(2, 2), scaled(0, 1), scaled(0, 2), scaled(1, 2)};
+}
+
+void scaleMasses(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root,
+                 ScaledMechanics& result) {
+  for (const auto& [body, inertial] : mechanics.inertial) result.model_mass_before += inertial.mass;
+  if (options.subject_mass && !(result.model_mass_before > 0.0)) {
+    throw InvalidArgumentError(fmt::format("a subject mass of {} kg was given, but the model's bodies have no mass",
+                                           *options.subject_mass));
+  }
+  for (pugi::xml_node body : root.child("BodySet").child("objects").children("Body")) {
+    const std::string name = body.attribute("name").value();
+    const auto inertial = mechanics.inertial.find(name);
+    if (inertial == mechanics.inertial.end()) continue;
+    const BodyScaling* scaling = scalingOf(options, name);
+    const Eigen::Matrix3d stretch = scaling != nullptr ? scaling->stretch : Eigen::Matrix3d::Identity();
+    const double factor = options.subject_mass ? *options.subject_mass / result.model_mass_before
+                          : scaling != nullptr ? stretch.determinant()
+                                               : 1.0;
+    const double mass = inertial->second.mass * factor;
+    result.model_mass_after += mass;
+    result.bodies.push_back({name, inertial->second.mass, mass});
+    if (scaling == nullptr && factor == 1.0) continue;
+    if (pugi::xml_node element = body.child("mass")) setText(element, fullPrecision(&mass, 1));
+    const std::array<double, 6> inertia = scaledInertia(inertial->second.inertia, factor, stretch);
+    if (pugi::xml_node six = body.child("inertia")) {
+      setText(six, fullPrecision(inertia.data(), 6));
+    } else {
+      const char* names[] = {"inertia_xx", "inertia_yy", "inertia_zz", "inertia_xy", "inertia_xz", "inertia_yz"};
+      for (int k = 0; k < 6; ++k) {
+        if (pugi::xml_node component = body.child(names[k])) setText(component, fullPrecision(&inertia[k], 1));
+      }
+    }
+  }
+}
+
+/// Each muscle's fibre and tendon slack lengths by its length ratio after to before.
+void scaleMuscles(const OsimMechanics& mechanics, const std::vector<MusculotendonLength>& before,
+                  const std::vector<MusculotendonLength>& after, pugi::xml_node root, ScaledMechanics& result) {
+  std::size_t m = 0;
+  for (pugi::xml_node force : root.child("ForceSet").child("objects").children()) {
+    if (force.type() != pugi::node_element || !force.child("GeometryPath")) continue;
+    const MusculotendonLength& old_length = before.at(m);
+    const MusculotendonLength& new_length = after.at(m++);
+    const OsimMuscleParameters& parameters = mechanics.muscles.at(old_length.muscle);
+    MuscleScaling muscle;
+    muscle.muscle = old_length.muscle;
+    muscle.length_before = old_length.length;
+    muscle.length_after = new_length.length;
+    muscle.optimal_fiber_length_before = muscle.optimal_fiber_length_after = parameters.optimal_fiber_length;
+    muscle.tendon_slack_length_before = muscle.tendon_slack_length_after = parameters.tendon_slack_length;
+    if (!old_length.unsupported.empty()) {
+      muscle.reason = old_length.unsupported;
+      result.warnings.push_back(fmt::format("muscle '{}' is left unscaled: {}; its optimal_fiber_length and "
+                                            "tendon_slack_length are the generic model's",
+                                            muscle.muscle, muscle.reason));
+    } else if (!(old_length.length > 0.0)) {
+      muscle.reason = "its length in the default pose is 0";
+      result.warnings.push_back(fmt::format("muscle '{}' is left unscaled: {}", muscle.muscle, muscle.reason));
+    } else if (new_length.length != old_length.length) {
+      const double ratio = new_length.length / old_length.length;
+      muscle.scaled = true;
+      const auto rescale = [&](const char* child, std::optional<double>& value) {
+        if (!value) return;
+        value = *value * ratio;
+        setText(force.child(child), fullPrecision(&*value, 1));
+      };
+      rescale("optimal_fiber_length", muscle.optimal_fiber_length_after);
+      rescale("tendon_slack_length", muscle.tendon_slack_length_after);
+    }
+    result.muscles.push_back(std::move(muscle));
+  }
+}
+
+void checkOptions(const OsimModel& model, const ModelScalingOptions& options) {
+  for (const auto& [body, scaling] : options.bodies) {
+    if (model.body(body) == nullptr || body == "ground") {
+      throw InvalidArgumentError(fmt::format("{}: no body '{}' to scale (the model's bodies: {})", model.origin, body,
+                                             [&] {
+                                               std::string names;
+                                               for (const OsimBody& b : model.bodies) names += (names.empty() ? "" : ", ") + b.name;
+                                               return names;
+                                             }()));
+    }
+    // A stretch is symmetric positive-definite: positive factors along its principal axes.
+    const Eigen::Matrix3d& u = scaling.stretch;
+    const bool symmetric = u.allFinite() && (u - u.transpose()).norm() <= 1e-12 * u.norm();
+    const double smallest = symmetric ? Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(u).eigenvalues().minCoeff() : NAN;
+    if (!(smallest > 0.0)) {
+      throw InvalidArgumentError(fmt::format("body '{}': its scale factors must be finite and above 0 (diagonal {} {} "
+                                             "{})",
+                                             body, u(0, 0), u(1, 1), u(2, 2)));
+    }
+  }
+  if (options.subject_mass && !(std::isfinite(*options.subject_mass) && *options.subject_mass > 0.0)) {
+    throw InvalidArgumentError(fmt::format("the subject mass must be a finite number of kg above 0, not {}",
+                                           *options.subject_mass));
+  }
+}
+
+}  // namespace
+
+BodyScaling BodyScaling::factors(const Eigen::Vector3d& factors) {
+  BodyScaling scaling;
+  scaling.stretch = factors.asDiagonal();
+  return scaling;
+}
+
+Eigen::Vector3d BodyScaling::apply(const Eigen::Vector3d& x) const { return map ? map(x) : Eigen::Vector3d(stretch * x); }
+
+double BodyScaling::along(const Eigen::Vector3d& a) const { return (stretch * a).norm(); }
+
+bool BodyScaling::isAxisScale() const {
+  return !map && stretch.isDiagonal(0.0);
+}
+
+ScaledMechanics scaleModelMechanics(const OsimModel& model, const ModelScalingOptions& options) {
+  checkOptions(model, options);
+  ScaledMechanics result;
+  const OsimMechanics mechanics = readMechanics(model);
+  const std::vector<MusculotendonLength> before = defaultPoseLengths(model, mechanics);
+  pugi::xml_document document;
+  document.reset(*model.document);
+  pugi::xml_node root = document.child("OpenSimDocument").child("Model");
+  scaleLocations(model, options, root, result);
+  scaleBodies(options, root, result);
+  scaleJoints(mechanics, options, root);
+  // The lengths after scaling, measured on the scaled model as OpenSim would read it.
+  const OsimModel scaled = parseOsimModel(osim_detail::documentText(document), model.origin);
+  const std::vector<MusculotendonLength> after = defaultPoseLengths(scaled, readMechanics(scaled));
+  scaleMuscles(mechanics, before, after, root, result);
+  scaleMasses(mechanics, options, root, result);
+  result.text = osim_detail::documentText(document);
+  return result;
+}
+
+std::pair<std::string, Eigen::Vector3d> parseScaleFactorArgument(std::string_view argument) {
+  const std::size_t equals = argument.find('=');
+  const auto bad = [&](const std::string& why) {
+    return InvalidArgumentError(fmt::format("--scale-factors '{}': {}; expected BODY=S or BODY=SX,SY,SZ",
+                                            text::printable(argument), why));
+  };
+  if (equals == std::string_view::npos || equals == 0) throw bad("no BODY=");
+  const std::string body(text::trim(argument.substr(0, equals)));
+  std::vector<double> values;
+  std::string_view rest = argument.substr(equals + 1);
+  while (true) {
+    const std::size_t comma = rest.find(',');
+    const std::string token(text::trim(rest.substr(0, comma)));
+    char* end = nullptr;
+    const double value = std::strtod(token.c_str(), &end);
+    if (token.empty() || end != token.c_str() + token.size()) throw bad(fmt::format("'{}' is not a number", token));
+    if (!(std::isfinite(value) && value > 0.0)) throw bad(fmt::format("a factor must be finite and above 0, not {}", token));
+    values.push_back(value);
+    if (comma == std::string_view::npos) break;
+    rest = rest.substr(comma + 1);
+  }
+  if (values.size() == 1) return {body, Eigen::Vector3d::Constant(values[0])};
+  if (values.size() != 3) throw bad(fmt::format("{} factors", values.size()));
+  return {body, Eigen::Vector3d(values[0], values[1], values[2])};
+}
+
+std::map<std::string, Eigen::Vector3d> collectScaleFactors(const std::vector<std::string>& arguments,
+                                                           const std::map<std::string, Eigen::Vector3d>& from_setup,
+                                                           const std::set<std::string>& fitted_bodies) {
+  std::map<std::string, Eigen::Vector3d> factors = from_setup;
+  std::set<std::string> named;
+  for (const std::string& argument : arguments) {
+    const auto [body, f] = parseScaleFactorArgument(argument);
+    if (!named.insert(body).second) throw InvalidArgumentError(fmt::format("--scale-factors names body '{}' twice", body));
+    factors[body] = f;
+  }
+  for (const auto& [body, f] : factors) {
+    if (fitted_bodies.count(body) != 0) {
+      throw InvalidArgumentError(fmt::format("body '{}' has both a fit (--fit) and scale factors; give it one of them",
+                                             body));
+    }
+  }
+  return factors;
+}
+
+std::map<std::string, Eigen::Vector3d> readScaleSet(const std::filesystem::path& setup) {
+  const std::string text = readFile(setup);
+  pugi::xml_document document;
+  const pugi::xml_parse_result parsed = document.load_buffer(text.data(), text.size());
+  if (!parsed) {
+    throw ParseError(setup.string(), text::lineOfOffset(text, static_cast<std::size_t>(std::max<std::ptrdiff_t>(parsed.offset, 0))),
+                     fmt::format("not well-formed XML: {}", parsed.description()));
+  }
+  const osim_detail::Reader reader(text, setup.string());
+  std::map<std::string, Eigen::Vector3d> factors;
+  for (const pugi::xpath_node found : document.select_nodes("//ScaleSet/objects/Scale")) {
+    const pugi::xml_node scale = found.node();
+    if (std::string(text::trim(scale.child_value("apply"))) == "false") continue;
+    const std::string body(text::trim(scale.child_value("segment")));
+    const std::string what = fmt::format("Scale of segment '{}'", text::printable(body));
+    if (body.empty()) reader.fail(scale, "a Scale names no <segment>");
+    if (!factors.emplace(body, reader.vector3(scale, "scales", what)).second) {
+      reader.fail(scale, fmt::format("segment '{}' is scaled twice", body));
+    }
+  }
+  if (factors.empty()) {
+    throw ParseError(setup.string(), 0, "no ScaleSet with an applied Scale: osteoscale reads a setup's manual scale "
+                                        "factors (ScaleSet), not its marker measurements");
+  }
+  return factors;
+}
+
+}  // namespace osteoscale

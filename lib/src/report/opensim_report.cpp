@@ -1,0 +1,117 @@
+// What `model lengths` and the Scale Tool path of `scale` write (opensim_report.h).
+
+#include "osteoscale/report/opensim_report.h"
+
+#include "json_numbers.h"
+
+#include <fmt/format.h>
+#include <fmt/ranges.h>
+
+#include <algorithm>
+#include <cmath>
+
+namespace osteoscale {
+
+namespace {
+
+using report_detail::number;
+
+nlohmann::json beforeAfter(const std::optional<double>& before, const std::optional<double>& after) {
+  if (!before) return nullptr;
+  return {number(*before), number(after.value_or(*before))};
+}
+
+double fibreChange(const MuscleScaling& m) {
+  if (!m.optimal_fiber_length_before || !m.optimal_fiber_length_after) return 0.0;
+  return *m.optimal_fiber_length_after / *m.optimal_fiber_length_before - 1.0;
+}
+
+}  // namespace
+
+nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
+  nlohmann::json muscles = nlohmann::json::array();
+  for (const MusculotendonLength& l : lengths) {
+    nlohmann::json entry{{"muscle", l.muscle}, {"length", number(l.length)}, {"active_points", l.active_points},
+                         {"wraps", l.wraps}};
+    if (!l.unsupported.empty()) entry["unsupported"] = l.unsupported;
+    muscles.push_back(std::move(entry));
+  }
+  return {{"model", model}, {"pose", "default"}, {"unit", "m"}, {"muscles", std::move(muscles)}};
+}
+
+std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
+  std::string out = fmt::format("{}: {} muscle(s), musculotendon lengths in the default pose\n", model, lengths.size());
+  out += fmt::format("  {:<20} {:>10}  {}\n", "muscle", "length mm", "active points");
+  std::size_t missing = 0;
+  for (const MusculotendonLength& l : lengths) {
+    if (!std::isfinite(l.length)) {
+      ++missing;
+      out += fmt::format("  {:<20} {:>10}  not computed: {}\n", l.muscle, "-", l.unsupported);
+      continue;
+    }
+    out += fmt::format("  {:<20} {:>10.2f}  {}\n", l.muscle, 1000.0 * l.length, fmt::join(l.active_points, " "));
+  }
+  if (missing > 0) out += fmt::format("{} length(s) not computed\n", missing);
+  return out;
+}
+
+nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled) {
+  nlohmann::json muscles = nlohmann::json::array();
+  for (const MuscleScaling& m : scaled.muscles) {
+    nlohmann::json entry{{"muscle", m.muscle},
+                         {"length_before", number(m.length_before)},
+                         {"length_after", number(m.length_after)},
+                         {"ratio", number(m.length_after / m.length_before)},
+                         {"scaled", m.scaled},
+                         {"optimal_fiber_length", beforeAfter(m.optimal_fiber_length_before, m.optimal_fiber_length_after)},
+                         {"tendon_slack_length", beforeAfter(m.tendon_slack_length_before, m.tendon_slack_length_after)}};
+    if (!m.reason.empty()) entry["reason"] = m.reason;
+    muscles.push_back(std::move(entry));
+  }
+  nlohmann::json bodies = nlohmann::json::array();
+  for (const BodyMassScaling& b : scaled.bodies) {
+    bodies.push_back({{"body", b.body}, {"mass", {number(b.mass_before), number(b.mass_after)}}});
+  }
+  return {{"unit", "m, kg"},
+          {"muscles", std::move(muscles)},
+          {"bodies", std::move(bodies)},
+          {"model_mass", {number(scaled.model_mass_before), number(scaled.model_mass_after)}},
+          {"warnings", scaled.warnings},
+          {"notes", scaled.notes}};
+}
+
+std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScalingOptions& options,
+                                  std::size_t largest) {
+  std::string out = fmt::format("scaled {} body(ies) as OpenSim's Scale Tool does:\n", options.bodies.size());
+  for (const auto& [body, scaling] : options.bodies) {
+    const Eigen::Vector3d f = scaling.stretch.diagonal();
+    out += fmt::format("  {:<12} factors {:.6g} {:.6g} {:.6g}\n", body, f.x(), f.y(), f.z());
+  }
+  out += fmt::format("model mass {:.3f} kg -> {:.3f} kg ({})\n", scaled.model_mass_before, scaled.model_mass_after,
+                     options.subject_mass ? "the subject's, distributed as the generic model's"
+                                          : "each scaled body's mass by its volume");
+  std::vector<const MuscleScaling*> changed;
+  for (const MuscleScaling& m : scaled.muscles) {
+    if (m.scaled) changed.push_back(&m);
+  }
+  std::sort(changed.begin(), changed.end(), [](const MuscleScaling* a, const MuscleScaling* b) {
+    return std::abs(fibreChange(*a)) > std::abs(fibreChange(*b));
+  });
+  out += fmt::format("{} of {} muscles' fibre and tendon slack lengths scaled by their length ratio", changed.size(),
+                     scaled.muscles.size());
+  if (changed.empty()) return out + "\n";
+  out += fmt::format("; the {} largest changes:\n", std::min(largest, changed.size()));
+  out += fmt::format("  {:<20} {:>12} {:>12} {:>8}\n", "muscle", "fibre mm", "tendon mm", "change");
+  for (std::size_t i = 0; i < std::min(largest, changed.size()); ++i) {
+    const MuscleScaling& m = *changed[i];
+    out += fmt::format("  {:<20} {:>12} {:>12} {:>+7.2f}%\n", m.muscle,
+                       fmt::format("{:.1f}->{:.1f}", 1000.0 * m.optimal_fiber_length_before.value_or(NAN),
+                                   1000.0 * m.optimal_fiber_length_after.value_or(NAN)),
+                       fmt::format("{:.1f}->{:.1f}", 1000.0 * m.tendon_slack_length_before.value_or(NAN),
+                                   1000.0 * m.tendon_slack_length_after.value_or(NAN)),
+                       100.0 * fibreChange(m));
+  }
+  return out;
+}
+
+}  // namespace osteoscale

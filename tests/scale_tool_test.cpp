@@ -1,0 +1,310 @@
+// OpenSim's Scale Tool reproduced: the bundled subject01.osim is gait2392 as the Scale
+// Tool scaled it (specimens/gait2392-subject01/PROVENANCE.md), with the factors and
+// subject mass recorded in docs/opensim.md. Forward kinematics and lengths are checked
+// against hand-computed truth on small models.
+
+#include "osteoscale/core/error.h"
+#include "osteoscale/opensim/kinematics.h"
+#include "osteoscale/opensim/scale_tool.h"
+
+#include <fmt/format.h>
+#include <gtest/gtest.h>
+#include <pugixml.hpp>
+
+#include <cmath>
+#include <map>
+#include <sstream>
+
+namespace osteoscale {
+namespace {
+
+const std::string kGait2392 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/gait2392_millard2012muscle.osim";
+const std::string kSubject01 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-subject01/subject01.osim";
+
+const OsimModel& gait2392() {
+  static const OsimModel model = readOsimModel(kGait2392);
+  return model;
+}
+const OsimModel& subject01() {
+  static const OsimModel model = readOsimModel(kSubject01);
+  return model;
+}
+
+/// subject01's factors in full precision: the multipliers on its moving points and knee
+/// translations (docs/opensim.md, "Reproducing the Scale Tool").
+std::map<std::string, double> subject01Factors() {
+  std::map<std::string, double> f{{"pelvis", 1.02457703783319}, {"torso", 1.07971989182957}};
+  for (const char* side : {"_r", "_l"}) {
+    const std::string s(side);
+    f["femur" + s] = 1.14724;
+    f["tibia" + s] = 0.988523;
+    f["talus" + s] = 1.11397807405311;
+    f["calcn" + s] = 1.02708476828216;
+    f["toes" + s] = 1.02708476828216;
+  }
+  return f;
+}
+
+ModelScalingOptions subject01Options() {
+  ModelScalingOptions options;
+  for (const auto& [body, s] : subject01Factors()) options.bodies[body] = BodyScaling::factors(Eigen::Vector3d::Constant(s));
+  options.subject_mass = 72.6;
+  return options;
+}
+
+const ScaledMechanics& reproduced() {
+  static const ScaledMechanics scaled = scaleModelMechanics(gait2392(), subject01Options());
+  return scaled;
+}
+
+/// The tolerance of a number written with 6 significant digits: half a unit of its 6th digit.
+double sixDigits(double value) {
+  if (value == 0.0) return 1e-15;
+  return 0.5 * std::pow(10.0, std::floor(std::log10(std::abs(value))) - 5.0) * 1.000001;
+}
+
+TEST(ScaleTool, ReproducesSubject01sFibreAndTendonSlackLengths) {
+  const OsimModel scaled = parseOsimModel(reproduced().text, "reproduced");
+  const OsimMechanics ours = readMechanics(scaled);
+  const OsimMechanics theirs = readMechanics(subject01());
+  ASSERT_EQ(ours.muscles.size(), 92u);
+  const OsimMechanics generic_mechanics = readMechanics(gait2392());
+  int compared = 0;
+  double largest_change = 0.0;
+  for (const auto& [name, parameters] : theirs.muscles) {
+    const OsimMuscleParameters& mine = ours.muscles.at(name);
+    const OsimMuscleParameters& generic = generic_mechanics.muscles.at(name);
+    EXPECT_NEAR(*mine.optimal_fiber_length / *parameters.optimal_fiber_length, 1.0, 1e-9) << name;
+    EXPECT_NEAR(*mine.tendon_slack_length / *parameters.tendon_slack_length, 1.0, 1e-9) << name;
+    largest_change = std::max(largest_change, std::abs(*mine.optimal_fiber_length / *generic.optimal_fiber_length - 1.0));
+    compared += 2;
+  }
+  EXPECT_EQ(compared, 184);
+  EXPECT_GT(largest_change, 0.05);  // the check has teeth: the Scale Tool changed them by more than 5 %
+  EXPECT_TRUE(reproduced().warnings.empty());
+}
+
+TEST(ScaleTool, ReproducesSubject01sMassesAndInertias) {
+  const OsimMechanics ours = readMechanics(parseOsimModel(reproduced().text, "reproduced"));
+  const OsimMechanics theirs = readMechanics(subject01());
+  EXPECT_NEAR(reproduced().model_mass_after, 72.6, 1e-12);
+  for (const auto& [body, inertial] : theirs.inertial) {
+    EXPECT_NEAR(ours.inertial.at(body).mass / inertial.mass, 1.0, 1e-12) << body;
+    for (int k = 0; k < 6; ++k) {
+      EXPECT_NEAR(ours.inertial.at(body).inertia[k], inertial.inertia[k], sixDigits(inertial.inertia[k]))
+          << body << " inertia " << k;
+    }
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(ours.inertial.at(body).mass_center[k], inertial.mass_center[k], sixDigits(inertial.mass_center[k]))
+          << body;
+    }
+  }
+}
+
+TEST(ScaleTool, ReproducesSubject01sJointFramesAndPathPoints) {
+  const OsimModel scaled = parseOsimModel(reproduced().text, "reproduced");
+  const OsimMechanics ours = readMechanics(scaled);
+  const OsimMechanics theirs = readMechanics(subject01());
+  ASSERT_EQ(ours.joints.size(), theirs.joints.size());
+  for (std::size_t j = 0; j < ours.joints.size(); ++j) {
+    const OsimJoint& a = ours.joints[j];
+    const OsimJoint& b = theirs.joints[j];
+    for (int k = 0; k < 3; ++k) {
+      EXPECT_NEAR(a.parent.translation[k], b.parent.translation[k], sixDigits(b.parent.translation[k])) << a.name;
+      EXPECT_NEAR(a.child.translation[k], b.child.translation[k], sixDigits(b.child.translation[k])) << a.name;
+    }
+    // The joint's motion over its coordinate's whole range: the knee's translations are
+    // scaled by the femur's factor, whose multiplier subject01 holds in full precision.
+    for (double q = -2.0; q <= 0.17; q += 0.01) {
+      std::map<std::string, double> at;
+      for (const std::string& c : a.coordinates) at[c] = q;
+      EXPECT_LT((a.parentToChild(at).matrix() - b.parentToChild(at).matrix()).norm(), 1e-12) << a.name << " at " << q;
+    }
+  }
+  // Every path point, in the default pose, and each moving point at its knots' range.
+  ASSERT_EQ(scaled.muscles.size(), subject01().muscles.size());
+  std::size_t points = 0;
+  for (std::size_t m = 0; m < scaled.muscles.size(); ++m) {
+    for (std::size_t i = 0; i < scaled.muscles[m].points.size(); ++i) {
+      const OsimPathPoint& a = scaled.muscles[m].points[i];
+      const OsimPathPoint& b = subject01().muscles[m].points[i];
+      for (int k = 0; k < 3; ++k) {
+        const double tolerance = a.type == "MovingPathPoint" ? 1e-12 : sixDigits(b.location[k]);
+        EXPECT_NEAR(a.location[k], b.location[k], tolerance) << scaled.muscles[m].name << " point " << a.name;
+      }
+      ++points;
+    }
+  }
+  EXPECT_GT(points, 250u);
+}
+
+TEST(ScaleTool, TheReproductionSeesAFactorOffByOnePartInAMillion) {
+  // The 1e-9 tolerance has teeth: one femur factor off by 1e-6 moves fibre lengths by more.
+  ModelScalingOptions options = subject01Options();
+  options.bodies["femur_r"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.14724 * (1 + 1e-6)));
+  const ScaledMechanics off = scaleModelMechanics(gait2392(), options);
+  const OsimMechanics ours = readMechanics(parseOsimModel(off.text, "off"));
+  const OsimMechanics theirs = readMechanics(subject01());
+  double worst = 0.0;
+  for (const auto& [name, p] : theirs.muscles) {
+    worst = std::max(worst, std::abs(*ours.muscles.at(name).optimal_fiber_length / *p.optimal_fiber_length - 1.0));
+  }
+  EXPECT_GT(worst, 1e-8);  // a factor off by 1e-6 is seen at the 1e-9 tolerance
+}
+
+TEST(ScaleTool, AUniformFactorScalesEveryLengthByIt) {
+  ModelScalingOptions options;
+  const double s = 1.0731;
+  for (const OsimBody& body : gait2392().bodies) {
+    if (body.name != "ground") options.bodies[body.name] = BodyScaling::factors(Eigen::Vector3d::Constant(s));
+  }
+  const ScaledMechanics scaled = scaleModelMechanics(gait2392(), options);
+  ASSERT_EQ(scaled.muscles.size(), 92u);
+  for (const MuscleScaling& m : scaled.muscles) {
+    EXPECT_TRUE(m.scaled) << m.muscle;
+    EXPECT_NEAR(m.length_after / m.length_before, s, 1e-12) << m.muscle;
+    EXPECT_NEAR(*m.optimal_fiber_length_after / *m.optimal_fiber_length_before, s, 1e-12) << m.muscle;
+  }
+  // Without a subject mass, each mass follows its volume: s^3.
+  for (const BodyMassScaling& b : scaled.bodies) EXPECT_NEAR(b.mass_after / b.mass_before, s * s * s, 1e-12) << b.body;
+}
+
+TEST(ScaleTool, InertiaFollowsTheStretchOfTheMassDistribution) {
+  // A point-mass model of the body: masses m_i at r_i about the centre. Scaling every
+  // r_i by diag(f) and every mass by g gives the inertia the rule must give.
+  const std::vector<Eigen::Vector3d> r{{0.1, 0.02, -0.03}, {-0.05, 0.2, 0.01}, {0.03, -0.1, 0.07}, {-0.08, -0.12, -0.05}};
+  const auto inertiaOf = [](const std::vector<Eigen::Vector3d>& points, double mass) {
+    Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+    for (const Eigen::Vector3d& p : points) inertia += mass * (p.squaredNorm() * Eigen::Matrix3d::Identity() - p * p.transpose());
+    return inertia;
+  };
+  const Eigen::Vector3d f(1.2, 0.9, 1.05);
+  std::vector<Eigen::Vector3d> stretched;
+  for (const Eigen::Vector3d& p : r) stretched.push_back(f.cwiseProduct(p));
+  const Eigen::Matrix3d before = inertiaOf(r, 2.0), truth = inertiaOf(stretched, 2.0 * 0.7);
+  const std::string model = fmt::format(R"(<OpenSimDocument Version="40000"><Model name="m"><Ground name="ground"/>
+<BodySet><objects><Body name="b"><mass>8</mass><mass_center>0 0 0</mass_center>
+<inertia>{} {} {} {} {} {}</inertia></Body></objects></BodySet>
+<JointSet><objects><WeldJoint name="w"><socket_parent_frame>/ground</socket_parent_frame>
+<socket_child_frame>/bodyset/b</socket_child_frame></WeldJoint></objects></JointSet></Model></OpenSimDocument>)",
+                                        before(0, 0), before(1, 1), before(2, 2), before(0, 1), before(0, 2), before(1, 2));
+  ModelScalingOptions options;
+  options.bodies["b"] = BodyScaling::factors(f);
+  options.subject_mass = 8.0 * 0.7;
+  const OsimMechanics scaled =
+      readMechanics(parseOsimModel(scaleModelMechanics(parseOsimModel(model, "m"), options).text, "scaled"));
+  const std::array<double, 6>& i = scaled.inertial.at("b").inertia;
+  const double expected[] = {truth(0, 0), truth(1, 1), truth(2, 2), truth(0, 1), truth(0, 2), truth(1, 2)};
+  for (int k = 0; k < 6; ++k) EXPECT_NEAR(i[k], expected[k], 1e-14) << k;
+  EXPECT_NEAR(scaled.inertial.at("b").mass, 5.6, 1e-14);
+}
+
+/// A two-body chain: ground -pin-> a -custom-> b, with a muscle from a to b.
+std::string chainModel(const std::string& extra_path = "") {
+  return R"(<OpenSimDocument Version="40000"><Model name="chain"><Ground name="ground"/>
+<BodySet><objects>
+<Body name="a"><mass>1</mass><mass_center>0 0 0</mass_center><inertia>1 1 1 0 0 0</inertia>
+  <WrapObjectSet><objects><WrapCylinder name="cyl"><xyz_body_rotation>0 0 0</xyz_body_rotation>
+  <translation>0.1 0 0</translation><radius>0.02</radius><length>0.1</length></WrapCylinder></objects></WrapObjectSet></Body>
+<Body name="b"><mass>1</mass><mass_center>0 -0.1 0</mass_center><inertia>1 1 1 0 0 0</inertia></Body>
+</objects></BodySet>
+<JointSet><objects>
+<PinJoint name="hip"><socket_parent_frame>/ground</socket_parent_frame><socket_child_frame>a_offset</socket_child_frame>
+  <coordinates><Coordinate name="q1"><default_value>1.5707963267948966</default_value></Coordinate></coordinates>
+  <frames><PhysicalOffsetFrame name="a_offset"><socket_parent>/bodyset/a</socket_parent>
+  <translation>0 0.5 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames></PinJoint>
+<CustomJoint name="knee"><socket_parent_frame>a_offset2</socket_parent_frame><socket_child_frame>/bodyset/b</socket_child_frame>
+  <coordinates><Coordinate name="q2"><default_value>0.3</default_value></Coordinate></coordinates>
+  <frames><PhysicalOffsetFrame name="a_offset2"><socket_parent>/bodyset/a</socket_parent>
+  <translation>0 -0.5 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame></frames>
+  <SpatialTransform>
+  <TransformAxis name="rotation1"><coordinates>q2</coordinates><axis>0 0 1</axis><LinearFunction name="function"><coefficients>1 0</coefficients></LinearFunction></TransformAxis>
+  <TransformAxis name="rotation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
+  <TransformAxis name="rotation3"><coordinates></coordinates><axis>1 0 0</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
+  <TransformAxis name="translation1"><coordinates>q2</coordinates><axis>1 0 0</axis><LinearFunction name="function"><coefficients>0.1 0</coefficients></LinearFunction></TransformAxis>
+  <TransformAxis name="translation2"><coordinates></coordinates><axis>0 1 0</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
+  <TransformAxis name="translation3"><coordinates></coordinates><axis>0 0 1</axis><Constant name="function"><value>0</value></Constant></TransformAxis>
+  </SpatialTransform></CustomJoint>
+</objects></JointSet>
+<ForceSet><objects><Millard2012EquilibriumMuscle name="m">
+<GeometryPath><PathPointSet><objects>
+<PathPoint name="o"><socket_parent_frame>/bodyset/a</socket_parent_frame><location>0.1 0.2 0</location></PathPoint>
+<PathPoint name="i"><socket_parent_frame>/bodyset/b</socket_parent_frame><location>0 -0.2 0</location></PathPoint>
+</objects></PathPointSet>)" +
+         extra_path + R"(</GeometryPath>
+<optimal_fiber_length>0.1</optimal_fiber_length><tendon_slack_length>0.2</tendon_slack_length>
+</Millard2012EquilibriumMuscle></objects></ForceSet></Model></OpenSimDocument>)";
+}
+
+TEST(Kinematics, PlacesAChainAsComputedByHand) {
+  const OsimModel model = parseOsimModel(chainModel(), "chain");
+  const OsimMechanics mechanics = readMechanics(model);
+  const auto poses = bodyPoses(model, mechanics, model.coordinate_defaults);
+  // The pin turns a's offset (0, 0.5, 0) by 90 degrees about z, so a's origin is at
+  // R^T... computed: ground_X_a = R_z(90) * inverse(translate(0, 0.5, 0)).
+  const Eigen::Vector3d a_origin = poses.at("a").translation();
+  EXPECT_NEAR(a_origin.x(), 0.5, 1e-15);
+  EXPECT_NEAR(a_origin.y(), 0.0, 1e-15);
+  // b: from a's frame at (0, -0.5, 0), turned by 0.3 about z, then moved 0.03 along a's x.
+  const Eigen::Vector3d b_in_a = Eigen::Vector3d(0.03, -0.5, 0.0);
+  EXPECT_LT((poses.at("b").translation() - poses.at("a") * b_in_a).norm(), 1e-15);
+  const Eigen::Matrix3d b_in_a_rotation = Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  EXPECT_LT((poses.at("b").linear() - poses.at("a").linear() * b_in_a_rotation).norm(), 1e-15);
+  // The muscle's length: from a's (0.1, 0.2) to b's (0, -0.2), by hand in a's frame.
+  const Eigen::Vector3d insertion_in_a = b_in_a + b_in_a_rotation * Eigen::Vector3d(0, -0.2, 0);
+  const double truth = (insertion_in_a - Eigen::Vector3d(0.1, 0.2, 0)).norm();
+  const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, mechanics);
+  ASSERT_EQ(lengths.size(), 1u);
+  EXPECT_NEAR(lengths[0].length, truth, 1e-15);
+}
+
+TEST(Kinematics, AWrappedPathIsNeverMeasuredWithoutItsWrap) {
+  const std::string wrapped = chainModel(
+      "<PathWrapSet><objects><PathWrap name=\"pw\"><wrap_object>cyl</wrap_object></PathWrap></objects></PathWrapSet>");
+  const OsimModel model = parseOsimModel(wrapped, "wrapped");
+  const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
+  EXPECT_TRUE(std::isnan(lengths[0].length));
+  EXPECT_NE(lengths[0].unsupported.find("cyl"), std::string::npos);
+  ModelScalingOptions options;
+  options.bodies["a"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.2));
+  const ScaledMechanics scaled = scaleModelMechanics(model, options);
+  ASSERT_EQ(scaled.warnings.size(), 1u);
+  EXPECT_NE(scaled.warnings[0].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos);
+  EXPECT_FALSE(scaled.muscles[0].scaled);
+  EXPECT_DOUBLE_EQ(*scaled.muscles[0].optimal_fiber_length_after, 0.1);
+  // The wrap object itself is scaled with its body.
+  const OsimModel out = parseOsimModel(scaled.text, "out");
+  pugi::xml_node cylinder = out.document->child("OpenSimDocument").child("Model").child("BodySet").child("objects").child("Body").child("WrapObjectSet").child("objects").child("WrapCylinder");
+  EXPECT_NEAR(std::stod(cylinder.child_value("radius")), 0.024, 1e-15);
+  EXPECT_NEAR(std::stod(cylinder.child_value("length")), 0.12, 1e-15);
+}
+
+TEST(Kinematics, AJointThatCannotBeEvaluatedIsAnErrorNamingIt) {
+  std::string model = chainModel();
+  model.replace(model.find("<PinJoint name=\"hip\">"), 21, "<EllipsoidJoint name=\"hip\">");
+  model.replace(model.find("</PinJoint>"), 11, "</EllipsoidJoint>");
+  const OsimModel parsed = parseOsimModel(model, "chain");
+  try {
+    defaultPoseLengths(parsed, readMechanics(parsed));
+    FAIL() << "an EllipsoidJoint was evaluated";
+  } catch (const InvalidArgumentError& e) {
+    EXPECT_NE(std::string(e.what()).find("chain: joint 'hip' (line 9): a EllipsoidJoint cannot be evaluated"), std::string::npos)
+        << e.what();
+  }
+}
+
+TEST(ScaleTool, RefusesWhatIsNotAScale) {
+  ModelScalingOptions options;
+  options.bodies["tibia_rr"] = BodyScaling::factors(Eigen::Vector3d::Ones());
+  EXPECT_THROW(scaleModelMechanics(gait2392(), options), InvalidArgumentError);
+  options.bodies = {{"tibia_r", BodyScaling::factors(Eigen::Vector3d(1.0, 0.0, 1.0))}};
+  EXPECT_THROW(scaleModelMechanics(gait2392(), options), InvalidArgumentError);
+  options.bodies = {{"tibia_r", BodyScaling::factors(Eigen::Vector3d(1.0, NAN, 1.0))}};
+  EXPECT_THROW(scaleModelMechanics(gait2392(), options), InvalidArgumentError);
+  options.bodies = {{"tibia_r", BodyScaling::factors(Eigen::Vector3d::Ones())}};
+  options.subject_mass = -70.0;
+  EXPECT_THROW(scaleModelMechanics(gait2392(), options), InvalidArgumentError);
+}
+
+}  // namespace
+}  // namespace osteoscale
