@@ -3,6 +3,7 @@
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
+#include "osteoscale/opensim/fitted_model.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/opensim/scale_tool.h"
 #include "osteoscale/report/opensim_report.h"
@@ -15,6 +16,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 
 namespace osteoscale::cli {
 
@@ -53,21 +55,21 @@ struct ScaleCommand {
     return bones;
   }
 
-  /// OpenSim's Scale Tool, body by body, from --scale-factors and --scale-setup.
-  void runScaleTool(std::vector<std::filesystem::path>& inputs) const {
-    if (!isOsimPath(atlas) || osim.empty() || !csv.empty() || !json.empty()) {
-      throw InvalidArgumentError("--scale-factors and --scale-setup scale an OpenSim model: give a .osim and --osim "
-                                 "OUT.osim (and neither --csv nor --json, which write a fitted atlas)");
+  /// --scale-factors and the setup's ScaleSet, none of them a fitted body.
+  std::map<std::string, Eigen::Vector3d> readScaleFactors(const std::set<std::string>& fitted,
+                                                          std::vector<std::filesystem::path>& inputs) const {
+    if (scale_setup.empty()) return collectScaleFactors(scale_factors, {}, fitted);
+    inputs.emplace_back(scale_setup);
+    return collectScaleFactors(scale_factors, readScaleSet(scale_setup), fitted);
+  }
+
+  /// OpenSim's Scale Tool, body by body, with no fit.
+  void runScaleTool(const std::map<std::string, Eigen::Vector3d>& factors,
+                    const std::vector<std::filesystem::path>& inputs) const {
+    if (!csv.empty() || !json.empty()) {
+      throw InvalidArgumentError("--csv and --json write a fitted atlas: give --fit, or only --osim");
     }
-    if (!fits.empty()) {
-      throw InvalidArgumentError(
-          "--fit and --scale-factors cannot be combined yet: a fitted body's locations are written in the subject's "
-          "bone frame, not the body's, so the muscles' lengths would mix frames (docs/opensim.md)");
-    }
-    if (!scale_setup.empty()) inputs.emplace_back(scale_setup);
     checkOutputsAreNotInputs({osim, changes_json}, inputs);
-    const std::map<std::string, Eigen::Vector3d> factors = collectScaleFactors(
-        scale_factors, scale_setup.empty() ? std::map<std::string, Eigen::Vector3d>{} : readScaleSet(scale_setup), {});
     ModelScalingOptions options;
     for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors(f);
     options.subject_mass = subject_mass;
@@ -82,18 +84,38 @@ struct ScaleCommand {
     printWarnings(scaled.warnings);
   }
 
+  /// The options that scale a model need one, and --osim.
+  void checkModelOptions(bool fitted, bool scaled) const {
+    if (!fitted && !scaled) {
+      throw InvalidArgumentError("give --fit BODY=FIT.json, or --scale-factors / --scale-setup");
+    }
+    if (!isOsimPath(atlas) && (!osim.empty() || scaled || subject_mass || !changes_json.empty())) {
+      throw InvalidArgumentError(fmt::format(
+          "--osim, --scale-factors, --scale-setup, --subject-mass and --changes-json need an OpenSim model as the "
+          "atlas, not '{}'",
+          atlas));
+    }
+    if (osim.empty() && (scaled || subject_mass || !changes_json.empty())) {
+      throw InvalidArgumentError("--scale-factors, --scale-setup, --subject-mass and --changes-json scale the model: "
+                                 "give --osim OUT.osim");
+    }
+  }
+
   void run() const {
     std::vector<std::filesystem::path> inputs{atlas};
-    if (!scale_factors.empty() || !scale_setup.empty()) return runScaleTool(inputs);
-    if (fits.empty()) throw InvalidArgumentError("give --fit BODY=FIT.json, or --scale-factors / --scale-setup");
-    if (subject_mass || !changes_json.empty()) {
-      throw InvalidArgumentError("--subject-mass and --changes-json go with --scale-factors or --scale-setup");
-    }
     const std::map<std::string, BoneMapping> bones = readFitArguments(inputs);
-    checkOutputsAreNotInputs({csv, json, osim}, inputs);
-    if (!osim.empty() && !isOsimPath(atlas)) {
-      throw InvalidArgumentError(fmt::format("--osim needs an OpenSim model as the atlas, not '{}'", atlas));
-    }
+    std::set<std::string> fitted;
+    for (const auto& [body, mapping] : bones) fitted.insert(body);
+    const std::map<std::string, Eigen::Vector3d> factors = readScaleFactors(fitted, inputs);
+    checkModelOptions(!bones.empty(), !factors.empty());
+    if (bones.empty()) return runScaleTool(factors, inputs);
+    runFits(bones, factors, inputs);
+  }
+
+  /// The atlas through the fits, and the model when --osim is given.
+  void runFits(const std::map<std::string, BoneMapping>& bones, const std::map<std::string, Eigen::Vector3d>& factors,
+               const std::vector<std::filesystem::path>& inputs) const {
+    checkOutputsAreNotInputs({csv, json, osim, changes_json}, inputs);
     ScalingOptions options;
     options.keep_unmapped = keep_unmapped;
     options.only_fitted = only_fitted;
@@ -113,19 +135,25 @@ struct ScaleCommand {
     if (!osim.empty()) {
       ScaledModelOptions model_options;
       model_options.side_labels = options.side_labels;
+      model_options.subject_mass = subject_mass;
+      model_options.scale_factors = factors;
       scaled_model = scaleModel(*model, bones, model_options);
       outputs.emplace_back(osim, scaled_model->text);
+      if (!changes_json.empty()) outputs.emplace_back(changes_json, formatJson(scaledModelJson(*scaled_model)));
     }
     writeFilesAtomically(outputs);
     std::cout << formatScalingSummary(scaled, bones, atlas);
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
     if (scaled_model) {
-      std::cout << fmt::format("wrote {} (in m: {} locations mapped, {} of them moving path points)\n", osim,
-                               scaled_model->mapped_points, scaled_model->moving_points);
+      std::cout << fmt::format("wrote {}: each fitted body in the frame its fit gives it on the subject\n", osim);
+      std::cout << formatScaledModel(*scaled_model);
+      if (!changes_json.empty()) std::cout << fmt::format("wrote {}\n", changes_json);
       for (const std::string& note : scaled_model->notes) std::cout << "  note: " << note << "\n";
     }
-    printWarnings(scaled.warnings);
+    std::vector<std::string> warnings = scaled.warnings;
+    if (scaled_model) warnings.insert(warnings.end(), scaled_model->warnings.begin(), scaled_model->warnings.end());
+    printWarnings(warnings);
   }
 };
 
@@ -148,7 +176,7 @@ Action addScaleCommand(CLI::App& app) {
   sub->add_option("--subject-mass", command->subject_mass,
                   "kg: the scaled model's mass, distributed as the generic model's (else masses follow volume)");
   sub->add_option("--changes-json", command->changes_json,
-                  "With --scale-factors: write every muscle's lengths and parameters before and after as JSON");
+                  "With --osim: write every body's frame or factors, the joint checks, and every muscle's lengths and parameters before and after, as JSON");
   sub->add_option("--csv", command->csv, "Write the scaled atlas as CSV (same columns, plus 'mapping')");
   sub->add_option("--json", command->json, "Write every mapped point with its predicted error as JSON");
   sub->add_option("--osim", command->osim,

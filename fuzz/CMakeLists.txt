@@ -24,7 +24,7 @@ add_library(parsers STATIC
   ${LIB}/src/fit/helical.cpp ${LIB}/src/fit/error_prediction.cpp
   ${LIB}/src/models/point_model.cpp ${LIB}/src/models/linear_smoothers.cpp ${LIB}/src/models/model_selection.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
-  ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_writer.cpp
+  ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_fitted_model.cpp
   ${LIB}/src/opensim/osim_xml.cpp ${LIB}/src/opensim/osim_mechanics.cpp ${LIB}/src/opensim/osim_kinematics.cpp
   ${LIB}/src/opensim/osim_scale_tool.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp

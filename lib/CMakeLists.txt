@@ -104,7 +104,7 @@ osteoscale_module(scaling
 
 # OpenSim models as atlases and the scaled model: pugixml for the element tree.
 osteoscale_module(opensim
-  SOURCES src/opensim/osim_model.cpp src/opensim/osim_functions.cpp src/opensim/osim_writer.cpp
+  SOURCES src/opensim/osim_model.cpp src/opensim/osim_functions.cpp src/opensim/osim_fitted_model.cpp
           src/opensim/osim_xml.cpp src/opensim/osim_mechanics.cpp src/opensim/osim_kinematics.cpp
           src/opensim/osim_scale_tool.cpp
   PUBLIC_DEPS osteoscale::scaling

@@ -33,6 +33,16 @@ std::vector<std::string> subject01Arguments() {
   return args;
 }
 
+/// study c's tibia fit (gait2392's right tibia onto its known similarity), written by `fit`.
+std::string knownTruthTibiaFit(const ScratchDir& scratch) {
+  const std::string fit = (scratch / "fit.json").string();
+  const ToolRun run = runTool(
+      {"fit", specimen("gait2392-right/tibia_r.landmarks.csv"), specimen("known-truth/tibia_r.landmarks.csv"), "--json", fit},
+      scratch);
+  EXPECT_EQ(run.exit_code, 0) << run.err;
+  return fit;
+}
+
 /// Every <optimal_fiber_length> of a model, in file order.
 std::vector<double> fibreLengths(const std::string& text) {
   std::vector<double> values;
@@ -86,14 +96,15 @@ TEST(CliModel, AScaleSetupFileGivesTheSameModel) {
 TEST(CliModel, WhatIsNotAScaleIsRefusedAndNothingIsWritten) {
   ScratchDir scratch;
   const std::string out = (scratch / "out.osim").string();
+  const std::string fit = knownTruthTibiaFit(scratch);
   const std::vector<std::pair<std::vector<std::string>, std::string>> cases{
       {{"--scale-factors", "tibia_r=0"}, "a factor must be finite and above 0, not 0"},
       {{"--scale-factors", "tibia_r=1,2"}, "2 factors"},
       {{"--scale-factors", "tibia_r=1.1", "--scale-factors", "tibia_r=1.2"}, "names body 'tibia_r' twice"},
       {{"--scale-factors", "tibia_rr=1.1"}, "no body 'tibia_rr' to scale"},
       {{"--scale-factors", "tibia_r=1.1", "--subject-mass", "-3"}, "the subject mass must be a finite number"},
-      {{"--scale-factors", "tibia_r=1.1", "--fit", "tibia_l=" + specimen("gait2392-right/tibia_r.landmarks.csv")},
-       "cannot be combined yet"},
+      {{"--scale-factors", "tibia_r=1.1", "--fit", "tibia_r=" + fit}, "body 'tibia_r' has both a fit (--fit) and scale factors"},
+      {{"--subject-mass", "70"}, "give --fit BODY=FIT.json, or --scale-factors"},
   };
   for (const auto& [extra, message] : cases) {
     std::vector<std::string> args{"scale", kGait2392, "--osim", out};
@@ -103,6 +114,31 @@ TEST(CliModel, WhatIsNotAScaleIsRefusedAndNothingIsWritten) {
     EXPECT_NE(run.err.find(message), std::string::npos) << run.err;
     EXPECT_FALSE(std::filesystem::exists(out)) << message;
   }
+}
+
+TEST(CliModel, AFitAndScaleFactorsCombineBodyByBody) {
+  // The tibia from its bone fit (a similarity: every location on it s x in its new frame),
+  // the femur from a Scale Tool factor: the knee's translations follow the femur's.
+  ScratchDir scratch;
+  const std::string fit = knownTruthTibiaFit(scratch);
+  const ToolRun run = runTool({"scale", kGait2392, "--fit", "tibia_r=" + fit, "--scale-factors", "femur_r=1.2",
+                               "--subject-mass", "60", "--osim", (scratch / "out.osim").string(), "--changes-json",
+                               (scratch / "c.json").string()},
+                              scratch);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const nlohmann::json changes = nlohmann::json::parse(slurp(scratch / "c.json"));
+  ASSERT_EQ(changes["frames"].size(), 1u);
+  const double s = changes["frames"][0]["scale"].get<double>();
+  EXPECT_NEAR(s, 1.08, 0.01);  // study c's known truth: s = 1.08, with 1 mm landmark noise
+  EXPECT_NEAR(changes["model_mass"][1].get<double>(), 60.0, 1e-9);
+  const std::string out = slurp(scratch / "out.osim");
+  EXPECT_NE(out.find("<scale>1.2</scale>"), std::string::npos);  // the knee's translations, by the femur's factor
+  // bifemsh_r runs femur -> tibia and grows with both; the left leg is untouched.
+  for (const nlohmann::json& m : changes["muscles"]) {
+    if (m["muscle"] == "bifemsh_r") EXPECT_GT(m["ratio"].get<double>(), 1.05);
+    if (m["muscle"] == "glut_med1_l") EXPECT_EQ(m["scaled"].get<bool>(), false);
+  }
+  EXPECT_NE(run.out.find("tibia_r    in the subject's frame"), std::string::npos) << run.out;
 }
 
 TEST(CliModel, LengthsAreThoseOfTheDefaultPose) {

@@ -1,9 +1,13 @@
 #include "osteoscale/core/atomic_file.h"
+#include "osteoscale/opensim/fitted_model.h"
+#include "osteoscale/opensim/kinematics.h"
 #include "osteoscale/opensim/opensim.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
+
+#include "osim_support.h"
 #include <pugixml.hpp>
 
 #include <cmath>
@@ -15,13 +19,9 @@
 namespace osteoscale {
 namespace {
 
-const std::string kGait2392 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/gait2392_millard2012muscle.osim";
-const std::string kSubject01 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-subject01/subject01.osim";
-
-const OsimModel& gait2392() {
-  static const OsimModel model = readOsimModel(kGait2392);
-  return model;
-}
+using testing::gait2392;
+using testing::kGait2392;
+using testing::kSubject01;
 
 const OsimMuscle& muscleOf(const OsimModel& model, const std::string& name) {
   for (const OsimMuscle& m : model.muscles) {
@@ -185,170 +185,187 @@ pugi::xml_document parsed(const std::string& text) {
   return document;
 }
 
-std::map<std::string, BoneMapping> everyBody(const OsimModel& model, const SimilarityTransform& transform) {
-  std::map<std::string, BoneMapping> bones;
-  for (const OsimBody& body : model.bodies) bones[body.name] = mappingOf(transform);
-  return bones;
-}
-
 TEST(ScaledModel, AnIdentityFitGivesEveryLocationBackInAnIdenticalTree) {
   const OsimModel& model = gait2392();
-  const ScaledModel scaled = scaleModel(model, everyBody(model, SimilarityTransform{}));
-  EXPECT_EQ(scaled.moving_points, 8u);  // the quadriceps of both legs
+  std::map<std::string, BoneMapping> bones;
+  for (const OsimBody& body : model.bodies) {
+    if (body.name != "ground") bones[body.name] = mappingOf(SimilarityTransform{});
+  }
+  const ScaledModel scaled = scaleModel(model, bones);
   const pugi::xml_document input = parsed(readFile(kGait2392)), output = parsed(scaled.text);
   expectSameTree(input.document_element(), output.document_element(), 1e-12, "");
-  // Moving points: on the union of their knots now, and equal where they were defined.
-  const OsimModel back = parseOsimModel(scaled.text, "back");
-  const OsimPathPoint& before = muscleOf(model, "vas_lat_r").points.back();
-  const OsimPathPoint& after = muscleOf(back, "vas_lat_r").points.back();
-  for (int k = 0; k < 3; ++k) {
-    for (double q : before.moving[k].x) EXPECT_NEAR(after.moving[k](q), before.moving[k](q), 1e-12) << k << " " << q;
-  }
+  EXPECT_TRUE(scaled.mechanics.warnings.empty());
 }
 
-TEST(ScaledModel, AnIsotropicScaleMovesEachLocationToSTimesItAsTheScaleToolDoes) {
-  const OsimModel& model = gait2392();
-  SimilarityTransform scale;
-  scale.scale = 1.17;
-  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(scale)}, {"femur_r", mappingOf(scale)}});
-  const OsimModel back = parseOsimModel(scaled.text, "back");
-  ASSERT_EQ(back.muscles.size(), model.muscles.size());
-  std::size_t checked = 0;
-  for (std::size_t m = 0; m < model.muscles.size(); ++m) {
-    for (std::size_t p = 0; p < model.muscles[m].points.size(); ++p) {
-      const OsimPathPoint& in = model.muscles[m].points[p];
-      const OsimPathPoint& out = back.muscles[m].points[p];
-      const bool fitted = in.body == "tibia_r" || in.body == "femur_r";
-      EXPECT_LT((out.location - (fitted ? 1.17 : 1.0) * in.location).norm(), 1e-15) << model.muscles[m].name << p;
-      if (fitted && in.type == "MovingPathPoint") {
-        for (int k = 0; k < 3; ++k) {
-          for (double q : in.moving[k].x) EXPECT_NEAR(out.moving[k](q), 1.17 * in.moving[k](q), 1e-15);
-        }
-      }
-      checked += fitted;
-    }
-  }
-  EXPECT_EQ(checked, scaled.mapped_points);
-  EXPECT_GT(checked, 60u);
-}
-
-TEST(ScaledModel, BodiesWithoutAFitAreUntouchedAndTheOutputRoundTrips) {
+TEST(ScaledModel, ASimilarityFitIsTheScaleToolWithItsScaleOnThatBody) {
+  // Issue 31, item 1: the body's frame on the subject is the atlas frame carried by the
+  // fit, so every location on it becomes s x, wherever the subject lies in the scanner.
   const OsimModel& model = gait2392();
   std::mt19937_64 rng(3);
   SimilarityTransform fit;
   fit.scale = 0.93;
   fit.rotation = testing::randomRotation(rng);
-  fit.translation = Eigen::Vector3d(400.0, -120.0, 35.0);
-  const std::map<std::string, BoneMapping> bones{{"tibia_r", mappingOf(fit)}};
-  const ScaledModel scaled = scaleModel(model, bones);
+  fit.translation = Eigen::Vector3d(400.0, -120.0, 935.0);
+  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(fit)}});
+  ASSERT_EQ(scaled.frames.size(), 1u);
+  EXPECT_LT((scaled.frames[0].origin - fit.translation).norm(), 1e-12);
+  EXPECT_LT((scaled.frames[0].axes - fit.rotation).norm(), 1e-12);
+  ModelScalingOptions scale_tool;
+  scale_tool.bodies["tibia_r"] = BodyScaling::factors(Eigen::Vector3d::Constant(0.93));
+  EXPECT_EQ(scaled.text, scaleModelMechanics(model, scale_tool).text);
   const OsimModel back = parseOsimModel(scaled.text, "back");
+  std::size_t on_tibia = 0;
   for (std::size_t m = 0; m < model.muscles.size(); ++m) {
     for (std::size_t p = 0; p < model.muscles[m].points.size(); ++p) {
       const OsimPathPoint& in = model.muscles[m].points[p];
       const OsimPathPoint& out = back.muscles[m].points[p];
-      EXPECT_EQ(out.body, in.body);
       if (in.body != "tibia_r") {
         EXPECT_EQ(out.location, in.location) << model.muscles[m].name;  // bit for bit
         continue;
       }
-      const Eigen::Vector3d expected = fit.apply(Eigen::Vector3d(1000.0 * in.location)) / 1000.0;
-      EXPECT_LT((out.location - expected).norm(), 1e-15) << model.muscles[m].name;
+      EXPECT_LT((out.location - 0.93 * in.location).norm(), 1e-9) << model.muscles[m].name;
+      ++on_tibia;
     }
   }
-  // What the table says and what the model says agree.
-  ScalingOptions options;
-  options.keep_unmapped = true;
-  const ScaledAtlas table = scaleAtlas(atlasFromModel(model), bones, options);
-  const AtlasTable from_back = atlasFromModel(back);
-  for (std::size_t m = 0; m < table.muscles.size(); ++m) {
-    for (std::size_t p = 0; p < table.muscles[m].points.size(); ++p) {
-      EXPECT_LT((from_back.muscles[m].points[p].position - table.muscles[m].points[p].subject).norm(), 1e-9);
+  EXPECT_GT(on_tibia, 30u);
+  // The muscles that cross the tibia are rescaled; the others keep their parameters.
+  const auto muscle = [&](const std::string& name) {
+    for (const MuscleScaling& m : scaled.mechanics.muscles) {
+      if (m.muscle == name) return m;
     }
-  }
-  // A moving point under a rotation: sampled on the union of its knots, and mapped there.
-  const OsimPathPoint& moving_in = muscleOf(model, "rect_fem_r").points.back();
-  const OsimPathPoint& moving_out = muscleOf(back, "rect_fem_r").points.back();
-  EXPECT_EQ(moving_out.moving[2].x.size(), 18u);  // 17 knots of x and y, and z's 0.1745
-  for (double q : moving_out.moving[0].x) {
-    const Eigen::Vector3d in(moving_in.moving[0](q), moving_in.moving[1](q), moving_in.moving[2](q));
-    const Eigen::Vector3d out(moving_out.moving[0](q), moving_out.moving[1](q), moving_out.moving[2](q));
-    EXPECT_LT((out - fit.apply(Eigen::Vector3d(1000.0 * in)) / 1000.0).norm(), 1e-15) << q;
-  }
-  // Written again, it is the same text.
-  EXPECT_EQ(scaleModel(back, {}).text, scaled.text);
+    return MuscleScaling{};
+  };
+  EXPECT_TRUE(muscle("tib_ant_r").scaled);
+  EXPECT_LT(*muscle("tib_ant_r").optimal_fiber_length_after, *muscle("tib_ant_r").optimal_fiber_length_before);
+  EXPECT_FALSE(muscle("glut_med1_r").scaled);
 }
 
-TEST(ScaledModel, AMirrorWritesOntoTheOtherSidesMusclesAndSaysSo) {
+TEST(ScaledModel, AMirrorWritesTheCounterpartBodyScaledBySAndSaysSo) {
   const OsimModel& model = gait2392();
+  std::mt19937_64 rng(5);
   SimilarityTransform mirror;
-  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
-  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(mirror)}});
-  ASSERT_EQ(scaled.notes.size(), 1u);
-  EXPECT_NE(scaled.notes[0].find("onto the counterpart muscles' points on 'tibia_l'"), std::string::npos) << scaled.notes[0];
+  mirror.scale = 1.1;
+  mirror.rotation = testing::randomRotation(rng) * reflectionMatrix(MirrorPlane::Z);
+  mirror.translation = Eigen::Vector3d(-30.0, 800.0, 12.0);
+  const BoneMapping mapping = mappingOf(mirror);
+  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mapping}});
+  ASSERT_EQ(scaled.frames.size(), 1u);
+  const SubjectBodyFrame& frame = scaled.frames[0];
+  EXPECT_EQ(frame.body, "tibia_l");
+  EXPECT_NEAR(frame.axes.determinant(), 1.0, 1e-12);  // a proper rotation: OpenSim's frames are right-handed
+  // A right-tibia point x mapped onto the subject lies, in tibia_l's frame, at s M x.
+  const Eigen::Vector3d x(12.0, -200.0, 25.0);
+  const Eigen::Vector3d expected = 1.1 * Eigen::Vector3d(x.x(), x.y(), -x.z());
+  EXPECT_LT((frame.toBody(mapping.apply(x)) - expected).norm(), 1e-9);
+  ASSERT_FALSE(scaled.notes.empty());
+  EXPECT_NE(scaled.notes[0].find("written as 'tibia_l'"), std::string::npos) << scaled.notes[0];
   const OsimModel back = parseOsimModel(scaled.text, "back");
-  const OsimPathPoint& right = muscleOf(model, "tib_ant_r").points.front();
-  EXPECT_EQ(muscleOf(back, "tib_ant_r").points.front().location, right.location);  // the right side as it was
-  const OsimPathPoint& left = muscleOf(back, "tib_ant_l").points.front();
-  EXPECT_EQ(left.body, "tibia_l");
-  EXPECT_LT((left.location - Eigen::Vector3d(right.location.x(), right.location.y(), -right.location.z())).norm(),
-            1e-15);
+  EXPECT_EQ(muscleOf(back, "tib_ant_r").points.front().location, muscleOf(model, "tib_ant_r").points.front().location);
+  EXPECT_LT((muscleOf(back, "tib_ant_l").points.front().location - 1.1 * muscleOf(model, "tib_ant_l").points.front().location)
+                .norm(),
+            1e-12);
+  // Every marker on tibia_l goes with it, whatever its name; tibia_r's stay.
+  for (std::size_t k = 0; k < model.markers.size(); ++k) {
+    const double factor = model.markers[k].body == "tibia_l" ? 1.1 : 1.0;
+    EXPECT_LT((back.markers[k].location - factor * model.markers[k].location).norm(), 1e-12) << model.markers[k].name;
+  }
 }
 
-const char* kMarkerModel = R"(<?xml version="1.0" encoding="UTF-8"?>
-<OpenSimDocument Version="30000">
-  <Model name="markers">
-    <BodySet><objects><Body name="ground"/><Body name="tibia_r"/><Body name="tibia_l"/></objects></BodySet>
-    <MarkerSet><objects>
-      <Marker name="R.Knee"><body>tibia_r</body><location>0.01 -0.1 0.02</location></Marker>
-      <Marker name="L.Knee"><body>tibia_l</body><location>0.01 -0.1 -0.02</location></Marker>
-      <Marker name="RKJC"><body>tibia_r</body><location>0 0 0</location></Marker>
-      <Marker name="LKJC"><body>tibia_l</body><location>0 0 0</location></Marker>
-      <Marker name="MedMal"><body>tibia_r</body><location>0.005 -0.4 -0.03</location></Marker>
-      <Marker name="Malleolus_med"><body>tibia_l</body><location>0.004 -0.401 0.031</location></Marker>
-      <Marker name="Lonely"><body>tibia_r</body><location>0.1 0.2 0.3</location></Marker>
-    </objects></MarkerSet>
-  </Model>
-</OpenSimDocument>
-)";
-
-TEST(ScaledModel, OnAMirrorEveryMarkerGoesWithItsBodyWhateverItsName) {
-  // Markers whose names carry no side token (LKJC, or none at all) used to keep their
-  // generic place on a mirror, beside one that moved.
-  const OsimModel model = parseOsimModel(kMarkerModel, "markers.osim");
-  SimilarityTransform mirror;
-  mirror.scale = 2.0;
-  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
-  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(mirror)}});
+TEST(ScaledModel, AnAffineFitWritesItsStretchInTheBodysFrame) {
+  const OsimModel& model = gait2392();
+  std::mt19937_64 rng(7);
+  const Eigen::Matrix3d rotation = testing::randomRotation(rng);
+  Eigen::Matrix3d stretch;  // symmetric positive-definite
+  stretch << 1.10, 0.03, -0.02, 0.03, 0.94, 0.05, -0.02, 0.05, 1.04;
+  BoneMapping mapping = mappingOf(SimilarityTransform{});
+  mapping.model.kind = ModelKind::Affine;
+  mapping.model.affine.leftCols<3>() = rotation * stretch;
+  mapping.model.affine.col(3) = Eigen::Vector3d(100.0, 200.0, 300.0);
+  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mapping}});
+  const SubjectBodyFrame& frame = scaled.frames.at(0);
+  EXPECT_LT((frame.axes - rotation).norm(), 1e-12);
+  EXPECT_LT((frame.scaling.stretch - stretch).norm(), 1e-12);
   const OsimModel back = parseOsimModel(scaled.text, "back");
-  const auto marker = [&](const std::string& name) {
-    for (const OsimMarker& m : back.markers) {
-      if (m.name == name) return m;
-    }
-    ADD_FAILURE() << name;
-    return OsimMarker{};
-  };
-  const auto mapped = [&](const std::string& name) {
-    for (const OsimMarker& m : model.markers) {
-      if (m.name == name) return Eigen::Vector3d(2.0 * m.location.x(), 2.0 * m.location.y(), -2.0 * m.location.z());
-    }
-    return Eigen::Vector3d(Eigen::Vector3d::Constant(NAN));
-  };
-  // By side token, by L/R prefix, and by the mirrored place within 10 mm: each right
-  // marker's mapped place is written onto its left counterpart; the right one stays.
-  for (const auto& [right, left] : {std::pair{"R.Knee", "L.Knee"}, std::pair{"RKJC", "LKJC"},
-                                    std::pair{"MedMal", "Malleolus_med"}}) {
-    EXPECT_LT((marker(left).location - mapped(right)).norm(), 1e-15) << left;
-    EXPECT_EQ(marker(left).body, "tibia_l");
+  const OsimPathPoint& in = muscleOf(model, "tib_ant_r").points.front();
+  EXPECT_LT((muscleOf(back, "tib_ant_r").points.front().location - stretch * in.location).norm(), 1e-12);
+  // Its mass follows its volume, det U.
+  for (const BodyMassScaling& b : scaled.mechanics.bodies) {
+    EXPECT_NEAR(b.mass_after / b.mass_before, b.body == "tibia_r" ? stretch.determinant() : 1.0, 1e-12) << b.body;
   }
-  EXPECT_EQ(marker("R.Knee").location, Eigen::Vector3d(0.01, -0.1, 0.02));
-  EXPECT_EQ(marker("MedMal").location, Eigen::Vector3d(0.005, -0.4, -0.03));
-  // Without a counterpart: moved onto the other side's body, and said so.
-  EXPECT_EQ(marker("Lonely").body, "tibia_l");
-  EXPECT_LT((marker("Lonely").location - mapped("Lonely")).norm(), 1e-15);
-  ASSERT_FALSE(scaled.notes.empty());
-  EXPECT_NE(scaled.notes.front().find("marker 'Lonely' has no counterpart on 'tibia_l'"), std::string::npos)
-      << scaled.notes.front();
-  EXPECT_EQ(scaled.mapped_points, 4u);
+  // On the femur, the knee's translation functions are carried through the map: at each
+  // knot the tibia's origin lies at U p(q) in the femur's new frame (the offset is at 0).
+  const ScaledModel femur = scaleModel(model, {{"femur_r", mapping}});
+  const OsimModel femur_back = parseOsimModel(femur.text, "femur");
+  const auto knee = [](const OsimModel& m) {
+    for (const OsimJoint& j : readMechanics(m).joints) {
+      if (j.name == "knee_r") return j;
+    }
+    return OsimJoint{};
+  };
+  const OsimJoint before = knee(model), after = knee(femur_back);
+  ASSERT_EQ(after.spatial_transform.size(), 6u);
+  for (double q : before.spatial_transform[3].function.x) {
+    const std::map<std::string, double> at{{"knee_angle_r", q}};
+    const Eigen::Vector3d expected = stretch * before.parentToChild(at).translation();
+    EXPECT_LT((after.parentToChild(at).translation() - expected).norm(), 1e-12) << q;
+  }
+}
+
+/// The fit that puts @p body where the model's default pose puts it in ground, then
+/// carries ground by @p common (mm): what a subject scanned whole looks like.
+BoneMapping poseFit(const std::string& body, const SimilarityTransform& common) {
+  const OsimModel& model = gait2392();
+  const Eigen::Isometry3d pose = bodyPoses(model, readMechanics(model), model.coordinate_defaults).at(body);
+  SimilarityTransform fit;
+  fit.scale = common.scale;
+  fit.rotation = common.rotation * pose.linear();
+  fit.translation = common.apply(Eigen::Vector3d(1000.0 * pose.translation()));
+  return mappingOf(fit);
+}
+
+TEST(ScaledModel, TheKneeCentreByTheFemursFitAndByTheTibiasAgreeWhenTheFitsDo) {
+  const OsimModel& model = gait2392();
+  std::mt19937_64 rng(11);
+  SimilarityTransform scanner;
+  scanner.scale = 1.05;
+  scanner.rotation = testing::randomRotation(rng);
+  scanner.translation = Eigen::Vector3d(10.0, 20.0, 900.0);
+  const ScaledModel agreeing =
+      scaleModel(model, {{"femur_r", poseFit("femur_r", scanner)}, {"tibia_r", poseFit("tibia_r", scanner)}});
+  ASSERT_EQ(agreeing.joints.size(), 1u);
+  EXPECT_EQ(agreeing.joints[0].joint, "knee_r");
+  // Both bones of one scan, each fitted exactly: the two halves of the knee meet.
+  EXPECT_LT(agreeing.joints[0].distance, 1e-9);
+  EXPECT_TRUE(agreeing.warnings.empty());
+  SimilarityTransform shifted = scanner;
+  shifted.translation.y() += 40.0;  // the tibia's fit 40 mm off the femur's
+  const ScaledModel disagreeing =
+      scaleModel(model, {{"femur_r", poseFit("femur_r", scanner)}, {"tibia_r", poseFit("tibia_r", shifted)}});
+  EXPECT_NEAR(disagreeing.joints[0].distance, 40.0, 1e-9);
+  ASSERT_EQ(disagreeing.warnings.size(), 1u);
+  EXPECT_NE(disagreeing.warnings[0].find("joint 'knee_r': the fits of 'femur_r' and 'tibia_r' put its centre 40.0 mm "
+                                         "apart"),
+            std::string::npos)
+      << disagreeing.warnings[0];
+}
+
+TEST(ScaledModel, TheSubjectsBoneIsTheBodysFirstGeometry) {
+  const OsimModel& model = gait2392();
+  ScaledModelOptions options;
+  options.subject_geometry["tibia_r"] = "tibia_r_subject.vtp";
+  options.specimen_geometry["tibia_r"] = {"tibia_r_mapped.vtp", "fibula_mapped.vtp"};
+  SimilarityTransform fit;
+  fit.scale = 1.2;
+  const OsimModel back = parseOsimModel(scaleModel(model, {{"tibia_r", mappingOf(fit)}}, options).text, "back");
+  const OsimBody* tibia = back.body("tibia_r");
+  ASSERT_EQ(tibia->geometry.size(), 3u);
+  EXPECT_EQ(tibia->geometry[0].file, "tibia_r_subject.vtp");
+  EXPECT_EQ(tibia->geometry[1].file, "tibia_r_mapped.vtp");
+  EXPECT_EQ(tibia->geometry[2].file, "fibula_mapped.vtp");
+  for (const OsimGeometry& g : tibia->geometry) EXPECT_EQ(g.scale_factors, Eigen::Vector3d::Ones()) << g.file;
+  EXPECT_EQ(back.body("femur_r")->geometry[0].file, "femur_r.vtp");
+  options.specimen_geometry["tibia_r"].pop_back();
+  EXPECT_THROW(scaleModel(model, {{"tibia_r", mappingOf(fit)}}, options), InvalidArgumentError);
 }
 
 // --- OpenSim 3.x and malformed models ------------------------------------------------

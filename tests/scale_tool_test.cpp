@@ -9,6 +9,8 @@
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
+
+#include "osim_support.h"
 #include <pugixml.hpp>
 
 #include <cmath>
@@ -18,17 +20,10 @@
 namespace osteoscale {
 namespace {
 
-const std::string kGait2392 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/gait2392_millard2012muscle.osim";
-const std::string kSubject01 = std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-subject01/subject01.osim";
-
-const OsimModel& gait2392() {
-  static const OsimModel model = readOsimModel(kGait2392);
-  return model;
-}
-const OsimModel& subject01() {
-  static const OsimModel model = readOsimModel(kSubject01);
-  return model;
-}
+using testing::gait2392;
+using testing::kGait2392;
+using testing::kSubject01;
+using testing::subject01;
 
 /// subject01's factors in full precision: the multipliers on its moving points and knee
 /// translations (docs/opensim.md, "Reproducing the Scale Tool").

@@ -1,3 +1,4 @@
+#include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/pipeline/pipeline.h"
@@ -359,9 +360,22 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
   ASSERT_TRUE(fs::exists(model));
   const OsimModel scaled = readOsimModel(model);
   const OsimModel input = readOsimModel(fs::path(OSTEOSCALE_SPECIMENS) / "gait2392-right/gait2392_millard2012muscle.osim");
-  // The mirror (right atlas, left subject): the tibia_l muscles hold the mapped points.
+  // The mirror (right atlas, left subject): the tibia_l muscles hold the mapped points, in
+  // the frame the fit gives tibia_l on the subject (model/changes.json).
+  const nlohmann::json changes = nlohmann::json::parse(slurp(dir_ / "a" / "model" / "changes.json"));
+  ASSERT_EQ(changes.at("frames").size(), 1u);
+  const nlohmann::json& frame_json = changes.at("frames")[0];
+  EXPECT_EQ(frame_json.at("body"), "tibia_l");
+  Eigen::Matrix3d axes;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) axes(r, c) = frame_json.at("axes")[r][c];
+  }
+  const Eigen::Vector3d origin(frame_json.at("origin")[0], frame_json.at("origin")[1], frame_json.at("origin")[2]);
+  EXPECT_NEAR(axes.determinant(), 1.0, 1e-12);
+  const TriangleMesh subject_bone = readMesh(dir_ / "a" / "model" / "tibia_l_subject.vtp");
   const nlohmann::json table = nlohmann::json::parse(slurp(dir_ / "a" / "atlas" / "scaled.json"));
   std::size_t compared = 0;
+  std::vector<double> off_bone;
   for (const auto& point : table.at("points")) {
     if (!point.at("mapped").get<bool>()) continue;
     const std::string name = point.at("muscle");
@@ -373,9 +387,18 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
     EXPECT_EQ(found->points[i].body, "tibia_l") << name;
     EXPECT_EQ(point.at("body"), "tibia_l") << name;
     const Eigen::Vector3d subject(point.at("subject")[0], point.at("subject")[1], point.at("subject")[2]);
-    EXPECT_LT((1000.0 * found->points[i].location - subject).norm(), 1e-9) << name << " " << role;  // mm
+    const Eigen::Vector3d in_body = axes.transpose() * (subject - origin);  // mm
+    // gait2392's left side is its right reflected (z -> -z), to the 1e-6 m its file holds.
+    EXPECT_LT((1000.0 * found->points[i].location - in_body).norm(), 1e-3) << name << " " << role;
+    off_bone.push_back(closestSurfacePoint(subject_bone, 1000.0 * found->points[i].location).distance);
     ++compared;
   }
+  // In OpenSim the attachments lie on the subject's own bone, as near as in the scanner,
+  // where the run's own check finds a median of 1.9-9.8 mm on the bundled studies (the
+  // quadriceps insertions float above the plateau); in the scanner's frame they would
+  // lie 0.8 m away.
+  std::sort(off_bone.begin(), off_bone.end());
+  EXPECT_LT(off_bone[off_bone.size() / 2], 10.0);
   EXPECT_EQ(compared, 42u);  // the 21 muscles' points on the tibia, via points included
   // refine = "surface": the fit JSON says how far the surfaces came, and never worse.
   const nlohmann::json fit = nlohmann::json::parse(slurp(dir_ / "a" / "fits" / "tibia_r.json"));
@@ -404,13 +427,15 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
   EXPECT_NE(vtp.find("Name=\"muscle\""), std::string::npos);
   EXPECT_EQ(readMesh(exports / "tibia_r_specimen_mapped.vtp").faceCount(),
             readMesh(exports / "tibia_r_specimen_mapped.stl").faceCount());
-  // The right side stays the generic model's; the counterpart body names the mapped meshes.
+  // The right side stays the generic model's; the counterpart body shows the subject's
+  // bone first, then the mapped meshes.
   EXPECT_EQ(scaled.muscles.front().points.front().location, input.muscles.front().points.front().location);
   const OsimBody* left = scaled.body("tibia_l");
   ASSERT_NE(left, nullptr);
-  ASSERT_EQ(left->geometry.size(), 2u);
+  ASSERT_EQ(left->geometry.size(), 3u);
   for (const OsimGeometry& g : left->geometry) EXPECT_TRUE(fs::exists(model.parent_path() / g.file)) << g.file;
-  EXPECT_EQ(left->geometry[1].file, "fibula_mapped.vtp");
+  EXPECT_EQ(left->geometry[0].file, "tibia_l_subject.vtp");
+  EXPECT_EQ(left->geometry[2].file, "fibula_mapped.vtp");
   EXPECT_NE(std::find_if(result.warnings.begin(), result.warnings.end(),
                          [](const std::string& w) { return w.find("model: body 'tibia_r' is mirrored") == 0; }),
             result.warnings.end());

@@ -115,11 +115,6 @@ std::map<std::string, Eigen::Isometry3d> bodyPoses(const OsimModel& model, const
     }
     pending = std::move(still);
   }
-  for (const OsimBody& body : model.bodies) {
-    if (poses.count(body.name) == 0) {
-      throw InvalidArgumentError(fmt::format("{}: body '{}' has no joint, so it has no place", model.origin, body.name));
-    }
-  }
   return poses;
 }
 
@@ -148,12 +143,17 @@ std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, co
       } else if (point.type == "MovingPathPoint") {
         for (int k = 0; k < 3; ++k) location[k] = point.moving[k](valueOf(q, point.moving_coordinates[k]));
       }
-      const Eigen::Vector3d in_ground = poses.at(point.body) * location;
+      const auto pose = poses.find(point.body);
+      if (pose == poses.end()) {
+        result.unsupported = fmt::format("body '{}' has no joint that places it", point.body);
+        break;
+      }
+      const Eigen::Vector3d in_ground = pose->second * location;
       if (previous) length += (in_ground - *previous).norm();
       previous = in_ground;
       result.active_points.push_back(point.name);
     }
-    result.length = length;
+    if (result.unsupported.empty()) result.length = length;
     lengths.push_back(std::move(result));
   }
   return lengths;

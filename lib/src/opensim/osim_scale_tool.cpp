@@ -61,6 +61,7 @@ void scaleLocations(const OsimModel& model, const ModelScalingOptions& options, 
       } else if (scaling->isAxisScale()) {
         const char* holders[] = {"x_location", "y_location", "z_location"};
         for (int k = 0; k < 3; ++k) {
+          if (scaling->stretch(k, k) == 1.0) continue;  // nothing to multiply: the text stays as it was
           osim_detail::multiplyFunction(firstElement(node.child(holders[k])), scaling->stretch(k, k));
         }
       } else {
@@ -149,10 +150,82 @@ std::vector<pugi::xml_node> jointElements(pugi::xml_node root) {
   return joints;
 }
 
+/// A TransformAxis's function element: 3.x holds it inside <function>, 4.x directly.
+pugi::xml_node translationFunction(const pugi::xml_node& axis) {
+  if (axis.child("function")) return firstElement(axis.child("function"));
+  for (pugi::xml_node child : axis.children()) {
+    if (child.type() == pugi::node_element && osim_detail::isFunctionElement(child.name())) return child;
+  }
+  return {};
+}
+
+/// A CustomJoint's translations under a parent scaled by a map rather than by factors
+/// (a fit's spline): the joint centre's path p(q) in the parent frame F is carried
+/// through the map, p'(q) = R_F^T (map(t_F + R_F p(q)) - map(t_F)), sampled on the knots
+/// of its functions and written back on them, each axis its component of p'. It needs
+/// orthonormal translation axes, every varying one a spline of one same coordinate.
+/// @return false, with nothing changed, when the joint is not of that kind
+bool mapJointTranslations(const OsimJoint& joint, const BodyScaling& parent, const std::vector<pugi::xml_node>& functions) {
+  std::vector<const OsimTransformAxis*> axes;
+  for (const OsimTransformAxis& axis : joint.spatial_transform) {
+    if (!axis.rotation) axes.push_back(&axis);
+  }
+  if (axes.size() != 3 || functions.size() != 3) return false;
+  Eigen::Matrix3d basis;
+  std::string coordinate;
+  std::vector<double> knots;
+  for (int i = 0; i < 3; ++i) {
+    basis.col(i) = axes[i]->axis;
+    const OsimFunction& f = axes[i]->function;
+    if (!functions[i]) return false;
+    if (f.type == "Constant") continue;
+    if (f.type == "LinearFunction" || axes[i]->coordinate.empty()) return false;
+    if (!coordinate.empty() && coordinate != axes[i]->coordinate) return false;
+    coordinate = axes[i]->coordinate;
+    knots.insert(knots.end(), f.x.begin(), f.x.end());
+  }
+  if (!(basis.transpose() * basis).isIdentity(1e-12)) return false;
+  std::sort(knots.begin(), knots.end());
+  knots.erase(std::unique(knots.begin(), knots.end()), knots.end());
+  if (knots.empty()) knots.push_back(0.0);
+  const Eigen::Matrix3d frame_axes = bodyFixedXYZ(joint.parent.orientation);
+  const Eigen::Vector3d origin = parent.apply(joint.parent.translation);
+  std::array<std::vector<double>, 3> values;
+  for (double q : knots) {
+    const Eigen::Vector3d p = basis * Eigen::Vector3d(axes[0]->function(q), axes[1]->function(q), axes[2]->function(q));
+    const Eigen::Vector3d mapped =
+        basis.transpose() * (frame_axes.transpose() * (parent.apply(joint.parent.translation + frame_axes * p) - origin));
+    for (int i = 0; i < 3; ++i) values[i].push_back(mapped[i]);
+  }
+  for (int i = 0; i < 3; ++i) {
+    pugi::xml_node old = functions[i];
+    pugi::xml_node holder = old.parent();
+    // An axis that was constant may now vary with the coordinate (the map mixes axes).
+    pugi::xml_node axis_node = std::strcmp(holder.name(), "TransformAxis") == 0 ? holder : holder.parent();
+    while (axis_node && std::strcmp(axis_node.name(), "TransformAxis") != 0) axis_node = axis_node.parent();
+    if (axis_node && !coordinate.empty()) {
+      pugi::xml_node coordinates = axis_node.child("coordinates");
+      if (!coordinates) coordinates = axis_node.prepend_child("coordinates");
+      setText(coordinates, coordinate);
+    }
+    if (std::strcmp(holder.name(), "function") == 0 && std::strcmp(holder.parent().name(), "MultiplierFunction") == 0) {
+      old = holder.parent();  // replace the multiplier and what it holds
+      holder = old.parent();
+    }
+    pugi::xml_node spline = holder.insert_child_before("SimmSpline", old);
+    if (const pugi::xml_attribute name = old.attribute("name")) spline.append_attribute("name") = name.value();
+    setText(spline.append_child("x"), fullPrecision(knots.data(), knots.size()));
+    setText(spline.append_child("y"), fullPrecision(values[i].data(), values[i].size()));
+    holder.remove_child(old);
+  }
+  return true;
+}
+
 /// Joint frames: each offset's translation by its body's scaling, and a CustomJoint's
 /// translation functions by its parent body's stretch along the axis (the Scale Tool
-/// scales the gait2392 knee's by the femur's factor).
-void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root) {
+/// scales the gait2392 knee's by the femur's factor), or, under a map, through it.
+void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root,
+                 std::vector<std::string>& notes) {
   const std::vector<pugi::xml_node> elements = jointElements(root);
   for (std::size_t j = 0; j < elements.size(); ++j) {
     const OsimJoint& joint = mechanics.joints.at(j);
@@ -170,18 +243,23 @@ void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& opti
     }
     if (node.child("location") && child != nullptr) writeVector(node.child("location"), child->apply(joint.child.translation));
     if (parent == nullptr || joint.type != "CustomJoint") continue;
-    const Eigen::Matrix3d frame_axes = bodyFixedXYZ(joint.parent.orientation);
-    std::size_t a = 0;
+    std::vector<pugi::xml_node> functions;  // the translation axes' function elements, in order
     for (pugi::xml_node axis : node.child("SpatialTransform").children("TransformAxis")) {
-      const OsimTransformAxis& parsed = joint.spatial_transform.at(a++);
+      if (std::strncmp(axis.attribute("name").value(), "translation", 11) == 0) functions.push_back(translationFunction(axis));
+    }
+    if (!parent->isAxisScale() && mapJointTranslations(joint, *parent, functions)) continue;
+    if (!parent->isAxisScale()) {
+      notes.push_back(fmt::format("joint '{}': its translations are scaled by the parent's stretch at its origin, as "
+                                  "they cannot be sampled on one coordinate's knots",
+                                  joint.name));
+    }
+    const Eigen::Matrix3d frame_axes = bodyFixedXYZ(joint.parent.orientation);
+    std::size_t t = 0;
+    for (const OsimTransformAxis& parsed : joint.spatial_transform) {
       if (parsed.rotation) continue;
-      pugi::xml_node function = axis.child("function") ? firstElement(axis.child("function")) : pugi::xml_node();
-      for (pugi::xml_node child_node : axis.children()) {
-        if (!function && child_node.type() == pugi::node_element && osim_detail::isFunctionElement(child_node.name())) {
-          function = child_node;
-        }
-      }
-      if (function) osim_detail::multiplyFunction(function, parent->along(frame_axes * parsed.axis));
+      const double factor = parent->along(frame_axes * parsed.axis);
+      if (functions[t] && factor != 1.0) osim_detail::multiplyFunction(functions[t], factor);
+      ++t;
     }
   }
 }
@@ -210,7 +288,8 @@ void scaleMasses(const OsimMechanics& mechanics, const ModelScalingOptions& opti
     const auto inertial = mechanics.inertial.find(name);
     if (inertial == mechanics.inertial.end()) continue;
     const BodyScaling* scaling = scalingOf(options, name);
-    const Eigen::Matrix3d stretch = scaling != nullptr ? scaling->stretch : Eigen::Matrix3d::Identity();
+    const Eigen::Matrix3d stretch = scaling == nullptr ? Eigen::Matrix3d::Identity()
+                                    : scaling->whole_body_stretch.value_or(scaling->stretch);
     const double factor = options.subject_mass ? *options.subject_mass / result.model_mass_before
                           : scaling != nullptr ? stretch.determinant()
                                                : 1.0;
@@ -234,6 +313,7 @@ void scaleMasses(const OsimMechanics& mechanics, const ModelScalingOptions& opti
 /// Each muscle's fibre and tendon slack lengths by its length ratio after to before.
 void scaleMuscles(const OsimMechanics& mechanics, const std::vector<MusculotendonLength>& before,
                   const std::vector<MusculotendonLength>& after, pugi::xml_node root, ScaledMechanics& result) {
+  std::map<std::string, std::vector<std::string>> unscaled;  // by reason, so that one cause is one warning
   std::size_t m = 0;
   for (pugi::xml_node force : root.child("ForceSet").child("objects").children()) {
     if (force.type() != pugi::node_element || !force.child("GeometryPath")) continue;
@@ -248,12 +328,10 @@ void scaleMuscles(const OsimMechanics& mechanics, const std::vector<Musculotendo
     muscle.tendon_slack_length_before = muscle.tendon_slack_length_after = parameters.tendon_slack_length;
     if (!old_length.unsupported.empty()) {
       muscle.reason = old_length.unsupported;
-      result.warnings.push_back(fmt::format("muscle '{}' is left unscaled: {}; its optimal_fiber_length and "
-                                            "tendon_slack_length are the generic model's",
-                                            muscle.muscle, muscle.reason));
+      unscaled[muscle.reason].push_back(muscle.muscle);
     } else if (!(old_length.length > 0.0)) {
       muscle.reason = "its length in the default pose is 0";
-      result.warnings.push_back(fmt::format("muscle '{}' is left unscaled: {}", muscle.muscle, muscle.reason));
+      unscaled[muscle.reason].push_back(muscle.muscle);
     } else if (new_length.length != old_length.length) {
       const double ratio = new_length.length / old_length.length;
       muscle.scaled = true;
@@ -266,6 +344,14 @@ void scaleMuscles(const OsimMechanics& mechanics, const std::vector<Musculotendo
       rescale("tendon_slack_length", muscle.tendon_slack_length_after);
     }
     result.muscles.push_back(std::move(muscle));
+  }
+  for (const auto& [reason, muscles] : unscaled) {
+    result.warnings.push_back(fmt::format("{} left unscaled: {}; {} optimal_fiber_length and tendon_slack_length "
+                                          "are the generic model's",
+                                          muscles.size() == 1 ? fmt::format("muscle '{}' is", muscles.front())
+                                                              : fmt::format("{} muscles ({}) are", muscles.size(),
+                                                                            text::joinLimited(muscles, 6)),
+                                          reason, muscles.size() == 1 ? "its" : "their"));
   }
 }
 
@@ -314,6 +400,7 @@ bool BodyScaling::isAxisScale() const {
 ScaledMechanics scaleModelMechanics(const OsimModel& model, const ModelScalingOptions& options) {
   checkOptions(model, options);
   ScaledMechanics result;
+  result.subject_mass = options.subject_mass;
   const OsimMechanics mechanics = readMechanics(model);
   const std::vector<MusculotendonLength> before = defaultPoseLengths(model, mechanics);
   pugi::xml_document document;
@@ -321,7 +408,7 @@ ScaledMechanics scaleModelMechanics(const OsimModel& model, const ModelScalingOp
   pugi::xml_node root = document.child("OpenSimDocument").child("Model");
   scaleLocations(model, options, root, result);
   scaleBodies(options, root, result);
-  scaleJoints(mechanics, options, root);
+  scaleJoints(mechanics, options, root, result.notes);
   // The lengths after scaling, measured on the scaled model as OpenSim would read it.
   const OsimModel scaled = parseOsimModel(osim_detail::documentText(document), model.origin);
   const std::vector<MusculotendonLength> after = defaultPoseLengths(scaled, readMechanics(scaled));

@@ -8,9 +8,11 @@
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/version.h"
 #include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/opensim/fitted_model.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/pipeline/provenance.h"
 #include "osteoscale/report/crossval_report.h"
+#include "osteoscale/report/opensim_report.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/report/study_report.h"
 #include "osteoscale/report/viewer_scene.h"
@@ -79,16 +81,29 @@ void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
   }
 }
 
-/// model/scaled.osim, and beside it each fitted body's geometry mapped by its fit (in
-/// metres, as OpenSim reads .vtp), which the model's mesh_file entries then name.
+/// model/scaled.osim, and beside it, in each fitted body's frame on the subject (metres,
+/// as OpenSim reads .vtp): the subject's own bone, which the body shows first, and the
+/// body's meshes mapped by its fit (docs/opensim.md, "Body frames on the subject").
 void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun& run, const fs::path& folder,
                       std::vector<std::string>& warnings) {
   fs::create_directories(folder);
   std::map<std::string, BoneMapping> mappings;
   ScaledModelOptions options;
   options.side_labels = study.scaling.side_labels;
+  options.subject_mass = study.subject_mass;
   for (const BoneRun& b : run.bones) {
     mappings[b.bone->body] = b.mapping;
+    const SubjectBodyFrame frame = subjectBodyFrame(b.bone->body, b.mapping, options.side_labels);
+    const auto inBodyFrame = [&](const Eigen::Matrix3Xd& subject) {
+      Eigen::Matrix3Xd out(3, subject.cols());
+      for (Eigen::Index i = 0; i < subject.cols(); ++i) out.col(i) = frame.toBody(subject.col(i));
+      return out;
+    };
+    if (b.subject.mesh) {
+      const std::string name = frame.body + "_subject.vtp";
+      writeMesh(folder / name, mapMesh(*b.subject.mesh, inBodyFrame, false), LengthUnit::Metre);
+      options.subject_geometry[b.bone->body] = name;
+    }
     const OsimBody* body = model.body(b.bone->body);
     if (body == nullptr || body->geometry.empty()) continue;
     std::vector<std::pair<fs::path, TriangleMesh>> mapped;
@@ -97,15 +112,16 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
       if (found.empty()) break;
       const std::string name = fs::path(geometry.file).stem().string() + "_mapped.vtp";
       const PointModel& bone_model = b.mapping.model;
-      mapped.emplace_back(name, mapMesh(readMesh(found), [&](const Eigen::Matrix3Xd& v) { return bone_model.apply(v); },
+      mapped.emplace_back(name, mapMesh(readMesh(found),
+                                        [&](const Eigen::Matrix3Xd& v) { return inBodyFrame(bone_model.apply(v)); },
                                         bone_model.mirrored()));
     }
     if (mapped.size() != body->geometry.size()) {
-      warnings.push_back(fmt::format("model: body '{}' keeps its geometry names, as not all of its meshes were found",
+      warnings.push_back(fmt::format("model: body '{}' keeps its own meshes, scaled, as not all of them were found",
                                      body->name));
       continue;
     }
-    std::vector<std::string>& names = options.geometry[b.bone->body];
+    std::vector<std::string>& names = options.specimen_geometry[b.bone->body];
     for (const auto& [name, mesh] : mapped) {
       writeMesh(folder / name, mesh, LengthUnit::Metre);
       names.push_back(name.string());
@@ -113,7 +129,9 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   }
   const ScaledModel scaled = scaleModel(model, mappings, options);
   writeFileAtomically(folder / "scaled.osim", scaled.text);
+  writeFileAtomically(folder / "changes.json", formatJson(scaledModelJson(scaled)));
   for (const std::string& note : scaled.notes) warnings.push_back("model: " + note);
+  for (const std::string& warning : scaled.warnings) warnings.push_back("model: " + warning);
 }
 
 /// The write stage: each bone's fit and leave-one-out files, the scaled atlas, the

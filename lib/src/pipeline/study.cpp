@@ -217,7 +217,8 @@ void parseAtlasSection(const Document& doc, const fs::path& folder, Study& study
   const nlohmann::json& root = doc.root;
   if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
   const nlohmann::json& atlas = root["atlas"];
-  allowOnly(doc, atlas, "atlas", {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels"});
+  allowOnly(doc, atlas, "atlas",
+            {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels", "subject_mass"});
   if (atlas.contains("table") == atlas.contains("model")) {
     doc.fail("atlas", "give either table (an attachment CSV) or model (an OpenSim .osim), and only one");
   }
@@ -234,6 +235,13 @@ void parseAtlasSection(const Document& doc, const fs::path& folder, Study& study
   }
   study.scaling.keep_unmapped = boolAt(doc, atlas, "atlas", "keep_unmapped");
   study.scaling.only_fitted = boolAt(doc, atlas, "atlas", "only_fitted");
+  if (atlas.contains("subject_mass")) {
+    if (!model) doc.fail("atlas.subject_mass", "needs an OpenSim model as the atlas, whose masses it sets");
+    study.subject_mass = numberAt(doc, atlas, "atlas", "subject_mass", 0.0);
+    if (!(*study.subject_mass > 0.0) || !std::isfinite(*study.subject_mass)) {
+      doc.fail("atlas.subject_mass", "must be a positive number of kg");
+    }
+  }
   const std::string labels = stringAt(doc, atlas, "atlas", "side_labels", false);
   if (!labels.empty()) study.scaling.side_labels = parsed(doc, "atlas.side_labels", [&] { return SideLabels::parse(labels); });
 }

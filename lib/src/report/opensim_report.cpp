@@ -80,16 +80,14 @@ nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled) {
           {"notes", scaled.notes}};
 }
 
-std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScalingOptions& options,
-                                  std::size_t largest) {
-  std::string out = fmt::format("scaled {} body(ies) as OpenSim's Scale Tool does:\n", options.bodies.size());
-  for (const auto& [body, scaling] : options.bodies) {
-    const Eigen::Vector3d f = scaling.stretch.diagonal();
-    out += fmt::format("  {:<12} factors {:.6g} {:.6g} {:.6g}\n", body, f.x(), f.y(), f.z());
-  }
-  out += fmt::format("model mass {:.3f} kg -> {:.3f} kg ({})\n", scaled.model_mass_before, scaled.model_mass_after,
-                     options.subject_mass ? "the subject's, distributed as the generic model's"
-                                          : "each scaled body's mass by its volume");
+namespace {
+
+/// The mass line and the table of the largest fibre-length changes.
+std::string formatMuscleChanges(const ScaledMechanics& scaled, std::size_t largest) {
+  std::string out = fmt::format("model mass {:.3f} kg -> {:.3f} kg ({})\n", scaled.model_mass_before,
+                                scaled.model_mass_after,
+                                scaled.subject_mass ? "the subject's, distributed as the generic model's"
+                                             : "each scaled body's mass by its volume");
   std::vector<const MuscleScaling*> changed;
   for (const MuscleScaling& m : scaled.muscles) {
     if (m.scaled) changed.push_back(&m);
@@ -112,6 +110,63 @@ std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScal
                        100.0 * fibreChange(m));
   }
   return out;
+}
+
+}  // namespace
+
+std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScalingOptions& options,
+                                  std::size_t largest) {
+  std::string out = fmt::format("scaled {} body(ies) as OpenSim's Scale Tool does:\n", options.bodies.size());
+  for (const auto& [body, scaling] : options.bodies) {
+    const Eigen::Vector3d f = scaling.stretch.diagonal();
+    out += fmt::format("  {:<12} factors {:.6g} {:.6g} {:.6g}\n", body, f.x(), f.y(), f.z());
+  }
+  return out + formatMuscleChanges(scaled, largest);
+}
+
+nlohmann::json scaledModelJson(const ScaledModel& scaled) {
+  nlohmann::json frames = nlohmann::json::array();
+  for (const SubjectBodyFrame& f : scaled.frames) {
+    frames.push_back({{"atlas_body", f.atlas_body},
+                      {"body", f.body},
+                      {"mirrored", f.mirrored},
+                      {"similarity", f.similarity},
+                      {"scale", f.similarity ? number(f.scale) : nlohmann::json(nullptr)},
+                      {"origin", report_detail::vector3(f.origin)},
+                      {"axes", report_detail::matrix3(f.axes)}});
+  }
+  nlohmann::json joints = nlohmann::json::array();
+  for (const JointCentreCheck& j : scaled.joints) {
+    joints.push_back({{"joint", j.joint},
+                      {"parent", j.parent_body},
+                      {"child", j.child_body},
+                      {"from_parent", report_detail::vector3(j.from_parent)},
+                      {"from_child", report_detail::vector3(j.from_child)},
+                      {"distance", number(j.distance)},
+                      {"bound", number(j.bound)}});
+  }
+  nlohmann::json out{{"unit", "mm in the subject's frame; m and kg in the model"}, {"frames", frames}, {"joints", joints}};
+  const nlohmann::json mechanics = scaledMechanicsJson(scaled.mechanics);
+  for (const auto& [key, value] : mechanics.items()) {
+    if (key != "unit") out[key] = value;
+  }
+  return out;
+}
+
+std::string formatScaledModel(const ScaledModel& scaled, std::size_t largest) {
+  std::string out;
+  for (const SubjectBodyFrame& f : scaled.frames) {
+    out += fmt::format("  {:<10} {}in the subject's frame: origin ({:.1f}, {:.1f}, {:.1f}) mm, {}\n", f.body,
+                       f.mirrored ? fmt::format("(mirrored from {}) ", f.atlas_body) : "", f.origin.x(), f.origin.y(),
+                       f.origin.z(),
+                       f.similarity ? fmt::format("scaled by {:.4f} as the Scale Tool would", f.scale)
+                                    : std::string("its locations through the fitted map"));
+  }
+  for (const JointCentreCheck& j : scaled.joints) {
+    out += fmt::format("  joint {}: the fits of {} and {} put its centre {:.1f} mm apart (bound {:.1f} mm)\n", j.joint,
+                       j.parent_body, j.child_body, j.distance, j.bound);
+  }
+  return out + formatMuscleChanges(scaled.mechanics, largest);
 }
 
 }  // namespace osteoscale

@@ -31,6 +31,9 @@ void checkPlainName(std::string_view name, std::string_view what, const std::str
 /// Strips blanks and tabs at both ends.
 std::string_view trim(std::string_view text);
 
+/// The first @p limit of @p names joined by ", ", and "and N more" for the rest.
+std::string joinLimited(const std::vector<std::string>& names, std::size_t limit);
+
 std::string lowercase(std::string_view text);
 
 /// The edit distance (insertions, deletions, substitutions) between @p a and @p b,

@@ -91,9 +91,10 @@ struct OsimMechanics {
 ///         function of more than one coordinate.
 OsimMechanics readMechanics(const OsimModel& model);
 
-/// Every body's pose in ground at coordinates @p q (by forward kinematics from ground).
+/// Every body's pose in ground at coordinates @p q (by forward kinematics from ground); a
+/// body that no joint places (an atlas without joints) has none.
 /// @throws InvalidArgumentError naming the joint, for a joint type that cannot be evaluated
-///         (naming its line) or a body no chain of joints reaches from ground
+///         (naming its line) or a joint no chain of joints reaches from ground
 std::map<std::string, Eigen::Isometry3d> bodyPoses(const OsimModel& model, const OsimMechanics& mechanics,
                                                    const std::map<std::string, double>& q);
 
@@ -109,7 +110,8 @@ struct MusculotendonLength {
 /// Every muscle's length in the pose @p poses at coordinates @p q: the polyline through
 /// its active points (a ConditionalPathPoint counts when its coordinate lies in its range;
 /// a MovingPathPoint is evaluated at its coordinates). A path that wraps over an object is
-/// not computed: its length is NaN and `unsupported` says which wrap object it needs.
+/// not computed: its length is NaN and `unsupported` says which wrap object it needs. So
+/// is a path with a point on a body that no joint places.
 std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, const OsimMechanics& mechanics,
                                                       const std::map<std::string, Eigen::Isometry3d>& poses,
                                                       const std::map<std::string, double>& q);

@@ -8,8 +8,8 @@
 /// (`socket_parent_frame`) and 3.x (`<body>`) are both read, from the element tree
 /// (pugixml). Lengths in an .osim are metres; osteoscale's are mm (docs/opensim.md).
 ///
-/// Written: the same document with every location on a fitted body mapped by that
-/// body's fit, in metres to full precision, and nothing else changed.
+/// Written: see scale_tool.h (a model scaled body by body, as OpenSim's Scale Tool does)
+/// and fitted_model.h (a model whose bodies follow bone fits).
 
 #include "osteoscale/scaling/scaling.h"
 
@@ -116,33 +116,5 @@ bool isOsimPath(const std::filesystem::path& path);
 /// Where a body's geometry file is: beside the model, or in its Geometry/ folder, as
 /// OpenSim looks. Empty when neither exists.
 std::filesystem::path findGeometryFile(const std::filesystem::path& model_path, const std::string& file);
-
-struct ScaledModelOptions {
-  SideLabels side_labels;
-  /// Per fitted body (atlas name): the geometry files the scaled model names instead of
-  /// the body's own, relative to where the model is written.
-  std::map<std::string, std::vector<std::string>> geometry;
-};
-
-struct ScaledModel {
-  std::string text;                   ///< the .osim document
-  std::size_t mapped_points = 0;      ///< path points and markers whose location was mapped
-  std::size_t moving_points = 0;      ///< of which MovingPathPoints (their functions mapped)
-  std::vector<std::string> notes;     ///< what was done that a user should know (mirrors)
-};
-
-/// The model with every path point and marker on a body of @p bones mapped by its fit
-/// (OpenSim's `location` in metres: s R x + v, with x and v converted through mm), to
-/// full precision (%.17g). A MovingPathPoint's three functions are sampled on the union
-/// of their knots, mapped there, and written back on that union.
-///
-/// A mirrored body's points are written onto the other side's counterpart (side labels
-/// swapped in the body and muscle names: tibia_r's onto tibia_l's muscles), whose paths
-/// must have the same points on the counterpart body; the mirrored side itself is left as
-/// it was, and a note says so. Bodies without a fit are untouched.
-/// @throws InvalidArgumentError for a mirror whose counterpart body or muscle is missing
-///         or has another path.
-ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
-                       const ScaledModelOptions& options = {});
 
 }  // namespace osteoscale

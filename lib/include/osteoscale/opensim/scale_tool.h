@@ -29,6 +29,9 @@ struct BodyScaling {
   Eigen::Matrix3d stretch = Eigen::Matrix3d::Identity();
   /// Where a location goes. Empty: x -> stretch x.
   std::function<Eigen::Vector3d(const Eigen::Vector3d&)> map;
+  /// The stretch of the body as a whole, which its mass (det) and inertia follow; empty:
+  /// `stretch`. A spline's Jacobian at the origin is local; its affine part is the bone's.
+  std::optional<Eigen::Matrix3d> whole_body_stretch;
 
   /// The Scale Tool's factors (sx, sy, sz) along the body's axes.
   static BodyScaling factors(const Eigen::Vector3d& factors);
@@ -67,6 +70,7 @@ struct ScaledMechanics {
   std::vector<MuscleScaling> muscles;
   std::vector<BodyMassScaling> bodies;
   double model_mass_before = 0.0, model_mass_after = 0.0;  ///< kg
+  std::optional<double> subject_mass;  ///< kg, when the masses were set from it
   std::vector<std::string> warnings;  ///< muscles left unscaled, with why
   std::vector<std::string> notes;
 };

@@ -4,6 +4,7 @@
 /// (docs/opensim.md): every musculotendon length in the default pose, and what scaling
 /// a model changed (fibre and tendon slack lengths, masses).
 
+#include "osteoscale/opensim/fitted_model.h"
 #include "osteoscale/opensim/kinematics.h"
 #include "osteoscale/opensim/scale_tool.h"
 
@@ -31,5 +32,15 @@ nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled);
 /// changed most, as a table.
 std::string formatScaledMechanics(const ScaledMechanics& scaled, const ModelScalingOptions& options,
                                   std::size_t largest = 10);
+
+/// A fitted model's changes (model/changes.json): {"frames": [{"atlas_body", "body",
+/// "mirrored", "similarity", "scale", "origin" (mm, subject), "axes" (rows)}], "joints":
+/// [{"joint", "parent", "child", "from_parent", "from_child" (mm), "distance", "bound"}],
+/// then scaledMechanicsJson()'s keys.
+nlohmann::json scaledModelJson(const ScaledModel& scaled);
+
+/// What `scale --fit ... --osim` prints: each body's frame, the joint checks, and the
+/// largest fibre-length changes.
+std::string formatScaledModel(const ScaledModel& scaled, std::size_t largest = 10);
 
 }  // namespace osteoscale
