@@ -10,6 +10,7 @@
 #include "osim_support.h"
 #include <pugixml.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -366,6 +367,54 @@ TEST(ScaledModel, TheSubjectsBoneIsTheBodysFirstGeometry) {
   EXPECT_EQ(back.body("femur_r")->geometry[0].file, "femur_r.vtp");
   options.specimen_geometry["tibia_r"].pop_back();
   EXPECT_THROW(scaleModel(model, {{"tibia_r", mappingOf(fit)}}, options), InvalidArgumentError);
+}
+
+const char* kMarkerModel = R"(<?xml version="1.0" encoding="UTF-8"?>
+<OpenSimDocument Version="30000">
+  <Model name="markers">
+    <BodySet><objects><Body name="ground"/><Body name="tibia_r"/><Body name="tibia_l"/></objects></BodySet>
+    <MarkerSet><objects>
+      <Marker name="R.Knee"><body>tibia_r</body><location>0.01 -0.1 0.02</location></Marker>
+      <Marker name="L.Knee"><body>tibia_l</body><location>0.01 -0.1 -0.02</location></Marker>
+      <Marker name="RKJC"><body>tibia_r</body><location>0 0 0</location></Marker>
+      <Marker name="LKJC"><body>tibia_l</body><location>0 0 0</location></Marker>
+      <Marker name="MedMal"><body>tibia_r</body><location>0.005 -0.4 -0.03</location></Marker>
+      <Marker name="Malleolus_med"><body>tibia_l</body><location>0.004 -0.401 0.031</location></Marker>
+      <Marker name="Lonely"><body>tibia_r</body><location>0.1 0.2 0.3</location></Marker>
+    </objects></MarkerSet>
+  </Model>
+</OpenSimDocument>
+)";
+
+TEST(ScaledModel, OnAMirrorEveryMarkerGoesWithItsBodyWhateverItsName) {
+  // Issue 35, item 3: the counterpart body's markers (LKJC, or no side token at all) are
+  // scaled with it; a marker the counterpart lacks goes onto it, with a note.
+  const OsimModel model = parseOsimModel(kMarkerModel, "markers.osim");
+  SimilarityTransform mirror;
+  mirror.scale = 2.0;
+  mirror.rotation = reflectionMatrix(MirrorPlane::Z);
+  const ScaledModel scaled = scaleModel(model, {{"tibia_r", mappingOf(mirror)}});
+  const OsimModel back = parseOsimModel(scaled.text, "back");
+  const auto marker = [&](const OsimModel& m, const std::string& name) {
+    for (const OsimMarker& k : m.markers) {
+      if (k.name == name) return k;
+    }
+    ADD_FAILURE() << name;
+    return OsimMarker{};
+  };
+  for (const char* left : {"L.Knee", "LKJC", "Malleolus_med"}) {
+    EXPECT_LT((marker(back, left).location - 2.0 * marker(model, left).location).norm(), 1e-15) << left;
+    EXPECT_EQ(marker(back, left).body, "tibia_l");
+  }
+  for (const char* right : {"R.Knee", "RKJC", "MedMal"}) {
+    EXPECT_EQ(marker(back, right).location, marker(model, right).location) << right;  // the atlas side as it was
+    EXPECT_EQ(marker(back, right).body, "tibia_r");
+  }
+  EXPECT_EQ(marker(back, "Lonely").body, "tibia_l");
+  EXPECT_LT((marker(back, "Lonely").location - Eigen::Vector3d(0.2, 0.4, -0.6)).norm(), 1e-15);
+  EXPECT_NE(std::find_if(scaled.notes.begin(), scaled.notes.end(),
+                         [](const std::string& n) { return n.find("marker 'Lonely' has no counterpart on 'tibia_l'") == 0; }),
+            scaled.notes.end());
 }
 
 // --- OpenSim 3.x and malformed models ------------------------------------------------

@@ -182,6 +182,59 @@ void attachGeometry(pugi::xml_node root, const ScaledModel& result, const Scaled
   }
 }
 
+/// @p name with an L or R prefix swapped, as full-body models name markers (LHJC, RTH1):
+/// an upper-case L or R before an upper-case letter or a digit. Empty when it has none.
+std::string swappedSidePrefix(const std::string& name) {
+  if (name.size() < 2 || (name[0] != 'L' && name[0] != 'R')) return {};
+  const char next = name[1];
+  if (!((next >= 'A' && next <= 'Z') || (next >= '0' && next <= '9'))) return {};
+  return (name[0] == 'L' ? "R" : "L") + name.substr(1);
+}
+
+/// True when @p counterpart_body holds the other side's @p marker: by side tokens
+/// (R.Knee.Lat and L.Knee.Lat), by an L or R prefix (LHJC and RHJC), or by place, a marker
+/// within 10 mm of @p marker's location reflected (z -> -z).
+bool hasCounterpartMarker(const OsimModel& model, const OsimMarker& marker, const std::string& counterpart_body,
+                          const SideLabels& labels) {
+  constexpr double kSameMarkerMetres = 0.010;
+  const Eigen::Vector3d reflected = leftRightReflection() * marker.location;
+  const std::string by_token = labels.swap(marker.name), by_prefix = swappedSidePrefix(marker.name);
+  return std::any_of(model.markers.begin(), model.markers.end(), [&](const OsimMarker& m) {
+    if (m.body != counterpart_body) return false;
+    return (m.name == by_token && by_token != marker.name) || (!by_prefix.empty() && m.name == by_prefix) ||
+           (m.location - reflected).norm() <= kSameMarkerMetres;
+  });
+}
+
+/// On a mirror, the atlas body's markers that the counterpart body lacks go with the
+/// subject's bone: each is moved onto the counterpart, at its reflected place carried by
+/// the counterpart's scaling, with a note. (Those it has are scaled with it.)
+void moveUnpairedMarkers(pugi::xml_node root, const OsimModel& model, const ScaledModelOptions& options,
+                         ScaledModel& result) {
+  std::vector<pugi::xml_node> nodes;
+  for (pugi::xml_node marker : root.child("MarkerSet").child("objects").children("Marker")) nodes.push_back(marker);
+  for (const SubjectBodyFrame& frame : result.frames) {
+    if (!frame.mirrored) continue;
+    for (std::size_t k = 0; k < model.markers.size() && k < nodes.size(); ++k) {
+      const OsimMarker& marker = model.markers[k];
+      if (marker.body != frame.atlas_body || hasCounterpartMarker(model, marker, frame.body, options.side_labels)) continue;
+      pugi::xml_node node = nodes[k];
+      if (pugi::xml_node socket = node.child("socket_parent_frame")) {
+        const std::string path = socket.child_value();
+        const std::size_t slash = path.find_last_of('/');
+        setText(socket, (slash == std::string::npos ? std::string() : path.substr(0, slash + 1)) + frame.body);
+      } else {
+        setText(node.child("body"), frame.body);
+      }
+      const Eigen::Vector3d location = frame.scaling.apply(leftRightReflection() * marker.location);
+      setText(node.child("location"), osim_detail::fullPrecision(location.data(), 3));
+      result.notes.push_back(fmt::format("marker '{}' has no counterpart on '{}' (by side tokens, an L/R prefix or a "
+                                         "reflected place within 10 mm): it is moved onto '{}' itself",
+                                         marker.name, frame.body, frame.body));
+    }
+  }
+}
+
 }  // namespace
 
 SubjectBodyFrame subjectBodyFrame(const std::string& atlas_body, const BoneMapping& mapping, const SideLabels& labels) {
@@ -230,6 +283,7 @@ ScaledModel scaleModel(const OsimModel& model, const std::map<std::string, BoneM
   document.load_buffer(result.mechanics.text.data(), result.mechanics.text.size(),
                        pugi::parse_full | pugi::parse_ws_pcdata);
   attachGeometry(document.child("OpenSimDocument").child("Model"), result, options, model.origin);
+  moveUnpairedMarkers(document.child("OpenSimDocument").child("Model"), model, options, result);
   result.text = osim_detail::documentText(document);
   return result;
 }
