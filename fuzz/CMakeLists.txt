@@ -26,7 +26,7 @@ add_library(parsers STATIC
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_fitted_model.cpp
   ${LIB}/src/opensim/osim_xml.cpp ${LIB}/src/opensim/osim_mechanics.cpp ${LIB}/src/opensim/osim_kinematics.cpp
-  ${LIB}/src/opensim/osim_scale_tool.cpp
+  ${LIB}/src/opensim/osim_scale_tool.cpp ${LIB}/src/opensim/osim_wrapping.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
   ${LIB}/src/report/fit_json.cpp ${LIB}/src/report/json_format.cpp ${LIB}/src/report/model_report.cpp ${LIB}/src/crossval/leave_one_out.cpp
   ${LIB}/src/pipeline/study.cpp)

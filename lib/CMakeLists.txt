@@ -106,7 +106,7 @@ osteoscale_module(scaling
 osteoscale_module(opensim
   SOURCES src/opensim/osim_model.cpp src/opensim/osim_functions.cpp src/opensim/osim_fitted_model.cpp
           src/opensim/osim_xml.cpp src/opensim/osim_mechanics.cpp src/opensim/osim_kinematics.cpp
-          src/opensim/osim_scale_tool.cpp
+          src/opensim/osim_scale_tool.cpp src/opensim/osim_wrapping.cpp
   PUBLIC_DEPS osteoscale::scaling
   PRIVATE_DEPS fmt::fmt pugixml::pugixml)
 

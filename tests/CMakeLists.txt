@@ -27,7 +27,7 @@ osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)
-osteoscale_test(scale_tool_tests SOURCES scale_tool_test.cpp LIBS osteoscale::opensim pugixml::pugixml fmt::fmt)
+osteoscale_test(scale_tool_tests SOURCES scale_tool_test.cpp wrapping_test.cpp LIBS osteoscale::opensim pugixml::pugixml fmt::fmt)
 osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration nanoflann::nanoflann)
 # The exact closest points are held to the brute force through the module's private
 # header (src/registration/nearest_surface.h).

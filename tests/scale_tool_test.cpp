@@ -6,6 +6,7 @@
 #include "osteoscale/core/error.h"
 #include "osteoscale/opensim/kinematics.h"
 #include "osteoscale/opensim/scale_tool.h"
+#include "osteoscale/opensim/wrapping.h"
 
 #include <fmt/format.h>
 #include <gtest/gtest.h>
@@ -253,25 +254,72 @@ TEST(Kinematics, PlacesAChainAsComputedByHand) {
   EXPECT_NEAR(lengths[0].length, truth, 1e-15);
 }
 
-TEST(Kinematics, AWrappedPathIsNeverMeasuredWithoutItsWrap) {
-  const std::string wrapped = chainModel(
-      "<PathWrapSet><objects><PathWrap name=\"pw\"><wrap_object>cyl</wrap_object></PathWrap></objects></PathWrapSet>");
-  const OsimModel model = parseOsimModel(wrapped, "wrapped");
+const char* kCylinderWrap =
+    "<PathWrapSet><objects><PathWrap name=\"pw\"><wrap_object>cyl</wrap_object></PathWrap></objects></PathWrapSet>";
+
+TEST(Kinematics, AWrappedPathRunsOverItsCylinder) {
+  const OsimModel model = parseOsimModel(chainModel(kCylinderWrap), "wrapped");
+  const OsimMechanics mechanics = readMechanics(model);
+  const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, mechanics);
+  ASSERT_TRUE(lengths[0].unsupported.empty()) << lengths[0].unsupported;
+  ASSERT_EQ(lengths[0].wrapped, std::vector<std::string>{"cyl"});
+  // By hand in a's frame: the origin (0.1, 0.2, 0) and the insertion on b, about the
+  // cylinder's axis at (0.1, 0, z); the straight line would pass 1.2 mm from it.
+  const Eigen::Vector3d insertion = Eigen::Vector3d(0.03, -0.5, 0.0) +
+                                    Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::Vector3d(0, -0.2, 0);
+  const Eigen::Vector3d centre(0.1, 0.0, 0.0);
+  const auto by_hand = wrapOverCylinder(Eigen::Vector3d(0.1, 0.2, 0) - centre, insertion - centre, 0.02, 0.1, {});
+  ASSERT_TRUE(by_hand);
+  EXPECT_NEAR(lengths[0].length, by_hand->length, 1e-15);
+  EXPECT_GT(lengths[0].length, (insertion - Eigen::Vector3d(0.1, 0.2, 0)).norm() + 1e-4);
+  // Issue 31, item 7: a uniform factor on every body scales the wrapped length, and so the
+  // fibre and tendon slack lengths, by exactly it.
+  ModelScalingOptions options;
+  options.bodies["a"] = options.bodies["b"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.2));
+  const ScaledMechanics scaled = scaleModelMechanics(model, options);
+  EXPECT_TRUE(scaled.warnings.empty());
+  ASSERT_TRUE(scaled.muscles[0].scaled);
+  EXPECT_NEAR(scaled.muscles[0].length_after / scaled.muscles[0].length_before, 1.2, 1e-12);
+  EXPECT_NEAR(*scaled.muscles[0].optimal_fiber_length_after, 0.12, 1e-12);
+  EXPECT_NEAR(*scaled.muscles[0].tendon_slack_length_after, 0.24, 1e-12);
+  const OsimModel out = parseOsimModel(scaled.text, "out");
+  pugi::xml_node cylinder = out.document->child("OpenSimDocument").child("Model").child("BodySet").child("objects")
+                                .child("Body").child("WrapObjectSet").child("objects").child("WrapCylinder");
+  EXPECT_NEAR(std::stod(cylinder.child_value("radius")), 0.024, 1e-15);
+  EXPECT_NEAR(std::stod(cylinder.child_value("length")), 0.12, 1e-15);
+}
+
+TEST(Kinematics, AWrapKeepsToItsRangeOfPathPoints) {
+  // range 2 2: no segment of the path lies between point 2 and point 2, so nothing wraps.
+  std::string text = chainModel(kCylinderWrap);
+  text.replace(text.find("</wrap_object>"), 14, "</wrap_object><range>2 2</range>");
+  const OsimModel model = parseOsimModel(text, "ranged");
+  const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
+  EXPECT_TRUE(lengths[0].wrapped.empty());
+  const Eigen::Vector3d insertion = Eigen::Vector3d(0.03, -0.5, 0.0) +
+                                    Eigen::AngleAxisd(0.3, Eigen::Vector3d::UnitZ()) * Eigen::Vector3d(0, -0.2, 0);
+  EXPECT_NEAR(lengths[0].length, (insertion - Eigen::Vector3d(0.1, 0.2, 0)).norm(), 1e-15);
+}
+
+TEST(Kinematics, AWrapThatCannotBeComputedLeavesItsMuscleUnscaledWithAWarning) {
+  std::string text = chainModel(kCylinderWrap);
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapEllipsoid "},
+                                 {"</WrapCylinder>", "</WrapEllipsoid>"}}) {
+    text.replace(text.find(from), from.size(), to);
+  }
+  const OsimModel model = parseOsimModel(text, "wrapped");
   const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
   EXPECT_TRUE(std::isnan(lengths[0].length));
-  EXPECT_NE(lengths[0].unsupported.find("cyl"), std::string::npos);
+  EXPECT_NE(lengths[0].unsupported.find("wraps over 'cyl', a WrapEllipsoid (wrapped:4)"), std::string::npos)
+      << lengths[0].unsupported;
   ModelScalingOptions options;
   options.bodies["a"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.2));
   const ScaledMechanics scaled = scaleModelMechanics(model, options);
   ASSERT_EQ(scaled.warnings.size(), 1u);
-  EXPECT_NE(scaled.warnings[0].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos);
+  EXPECT_NE(scaled.warnings[0].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos)
+      << scaled.warnings[0];
   EXPECT_FALSE(scaled.muscles[0].scaled);
   EXPECT_DOUBLE_EQ(*scaled.muscles[0].optimal_fiber_length_after, 0.1);
-  // The wrap object itself is scaled with its body.
-  const OsimModel out = parseOsimModel(scaled.text, "out");
-  pugi::xml_node cylinder = out.document->child("OpenSimDocument").child("Model").child("BodySet").child("objects").child("Body").child("WrapObjectSet").child("objects").child("WrapCylinder");
-  EXPECT_NEAR(std::stod(cylinder.child_value("radius")), 0.024, 1e-15);
-  EXPECT_NEAR(std::stod(cylinder.child_value("length")), 0.12, 1e-15);
 }
 
 TEST(Kinematics, AJointThatCannotBeEvaluatedIsAnErrorNamingIt) {

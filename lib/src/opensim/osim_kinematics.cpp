@@ -4,10 +4,14 @@
 #include "osteoscale/opensim/kinematics.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/opensim/wrapping.h"
 
 #include <fmt/format.h>
 
+#include <algorithm>
 #include <cmath>
+#include <limits>
+#include <optional>
 
 namespace osteoscale {
 
@@ -118,42 +122,186 @@ std::map<std::string, Eigen::Isometry3d> bodyPoses(const OsimModel& model, const
   return poses;
 }
 
+namespace {
+
+/// A point of a path in ground: a path point (its index in the path's points), or a
+/// tangent point of a wrap (the PathWrap's index); between a wrap's two tangent points
+/// the path runs over the object's surface.
+struct PathNode {
+  Eigen::Vector3d ground = Eigen::Vector3d::Zero();
+  int point = -1;
+  int wrap = -1;
+  double surface = 0.0;  ///< on a first tangent point: the length over the surface to the second
+};
+
+double pathLength(const std::vector<PathNode>& path) {
+  double length = 0.0;
+  for (std::size_t i = 0; i + 1 < path.size(); ++i) {
+    const bool over_surface = path[i].wrap >= 0 && path[i + 1].wrap == path[i].wrap;
+    length += over_surface ? path[i].surface : (path[i + 1].ground - path[i].ground).norm();
+  }
+  return length;
+}
+
+/// The wrap object a PathWrap names, placed in ground.
+struct PlacedWrap {
+  const OsimWrapObject* object = nullptr;
+  Eigen::Isometry3d in_ground = Eigen::Isometry3d::Identity();
+  WrapQuadrant quadrant;
+};
+
+std::optional<WrapResultPath> wrapSegment(const PlacedWrap& wrap, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Isometry3d to_object = wrap.in_ground.inverse();
+  const Eigen::Vector3d p1 = to_object * a, p2 = to_object * b;
+  if (wrap.object->type == "WrapSphere") return wrapOverSphere(p1, p2, wrap.object->radius, wrap.quadrant);
+  return wrapOverCylinder(p1, p2, wrap.object->radius, wrap.object->length, wrap.quadrant);
+}
+
+/// Wraps @p path over one object, on the segment of its range that OpenSim would pick: the
+/// first the straight line passes through, else the one whose length grows least.
+void applyWrap(std::vector<PathNode>& path, int index, const OsimPathWrap& path_wrap, const PlacedWrap& wrap,
+               std::size_t point_count) {
+  path.erase(std::remove_if(path.begin(), path.end(), [&](const PathNode& n) { return n.wrap == index; }), path.end());
+  const int first = path_wrap.first_point < 1 ? 0 : path_wrap.first_point - 1;
+  const int last = path_wrap.last_point < 1 ? static_cast<int>(point_count) - 1 : path_wrap.last_point - 1;
+  std::ptrdiff_t start = -1, end = -1;
+  for (std::size_t k = 0; k < path.size(); ++k) {
+    if (path[k].point < 0 || path[k].point < first || path[k].point > last) continue;
+    if (start < 0) start = static_cast<std::ptrdiff_t>(k);
+    end = static_cast<std::ptrdiff_t>(k);
+  }
+  if (start < 0) return;
+  std::optional<std::pair<std::ptrdiff_t, WrapResultPath>> best;
+  double least_change = std::numeric_limits<double>::infinity();
+  for (std::ptrdiff_t k = start; k < end; ++k) {
+    const PathNode& a = path[k];
+    const PathNode& b = path[k + 1];
+    if (a.wrap >= 0 && a.wrap == b.wrap) continue;  // over another object's surface
+    const std::optional<WrapResultPath> result = wrapSegment(wrap, a.ground, b.ground);
+    if (!result) continue;
+    const double change = result->length - (b.ground - a.ground).norm();
+    if (result->mandatory) {
+      best.emplace(k, *result);
+      break;
+    }
+    if (change < least_change) {
+      least_change = change;
+      best.emplace(k, *result);
+    }
+  }
+  if (!best) return;
+  PathNode first_tangent, second_tangent;
+  first_tangent.ground = wrap.in_ground * best->second.first_tangent;
+  first_tangent.wrap = second_tangent.wrap = index;
+  first_tangent.surface = best->second.surface_length;
+  second_tangent.ground = wrap.in_ground * best->second.second_tangent;
+  path.insert(path.begin() + best->first + 1, {first_tangent, second_tangent});
+}
+
+/// The muscle's wrap objects placed in ground; empty `unsupported` when all can be.
+std::vector<PlacedWrap> placeWraps(const std::string& origin, const OsimMechanics& mechanics,
+                                   const OsimMuscleParameters& parameters,
+                                   const std::map<std::string, Eigen::Isometry3d>& poses, std::string& unsupported) {
+  std::vector<PlacedWrap> placed;
+  for (const OsimPathWrap& path_wrap : parameters.path_wraps) {
+    const auto object = std::find_if(mechanics.wrap_objects.begin(), mechanics.wrap_objects.end(),
+                                     [&](const OsimWrapObject& o) { return o.name == path_wrap.wrap_object; });
+    if (object == mechanics.wrap_objects.end()) {
+      unsupported = fmt::format("its PathWrap ({}:{}) names no wrap object '{}'", origin, path_wrap.line,
+                                path_wrap.wrap_object);
+      return {};
+    }
+    if (object->type != "WrapSphere" && object->type != "WrapCylinder") {
+      unsupported = fmt::format("its path wraps over '{}', a {} ({}:{}), which is not computed (WrapSphere and "
+                                "WrapCylinder are)",
+                                object->name, object->type, origin, object->line);
+      return {};
+    }
+    const auto pose = poses.find(object->body);
+    if (pose == poses.end()) {
+      unsupported = fmt::format("body '{}' of wrap object '{}' has no joint that places it", object->body, object->name);
+      return {};
+    }
+    PlacedWrap wrap;
+    wrap.object = &*object;
+    wrap.in_ground = pose->second * object->inBody();
+    wrap.quadrant = WrapQuadrant::parse(object->quadrant);
+    placed.push_back(wrap);
+  }
+  return placed;
+}
+
+/// The path's active points in ground, or empty with @p unsupported set.
+std::vector<PathNode> activePoints(const OsimMuscle& muscle, const std::map<std::string, Eigen::Isometry3d>& poses,
+                                   const std::map<std::string, double>& q, MusculotendonLength& result) {
+  std::vector<PathNode> path;
+  for (std::size_t i = 0; i < muscle.points.size(); ++i) {
+    const OsimPathPoint& point = muscle.points[i];
+    Eigen::Vector3d location = point.location;
+    if (point.type == "ConditionalPathPoint") {
+      const double value = valueOf(q, point.coordinate);
+      if (value < point.range[0] || value > point.range[1]) continue;
+    } else if (point.type == "MovingPathPoint") {
+      for (int k = 0; k < 3; ++k) location[k] = point.moving[k](valueOf(q, point.moving_coordinates[k]));
+    }
+    const auto pose = poses.find(point.body);
+    if (pose == poses.end()) {
+      result.unsupported = fmt::format("body '{}' has no joint that places it", point.body);
+      return {};
+    }
+    PathNode node;
+    node.ground = pose->second * location;
+    node.point = static_cast<int>(i);
+    path.push_back(node);
+    result.active_points.push_back(point.name);
+  }
+  return path;
+}
+
+}  // namespace
+
+Eigen::Isometry3d OsimWrapObject::inBody() const {
+  Eigen::Isometry3d x = Eigen::Isometry3d::Identity();
+  x.linear() = bodyFixedXYZ(rotation);
+  x.translation() = translation;
+  return x;
+}
+
 std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, const OsimMechanics& mechanics,
                                                       const std::map<std::string, Eigen::Isometry3d>& poses,
                                                       const std::map<std::string, double>& q) {
   std::vector<MusculotendonLength> lengths;
+  const OsimMuscleParameters none;
   for (const OsimMuscle& muscle : model.muscles) {
     MusculotendonLength result;
     result.muscle = muscle.name;
-    const auto parameters = mechanics.muscles.find(muscle.name);
-    if (parameters != mechanics.muscles.end()) result.wraps = parameters->second.wraps;
-    if (!result.wraps.empty()) {
-      result.unsupported = fmt::format("its path wraps over '{}', and wrapping is not computed",
-                                       result.wraps.front());
+    const auto found = mechanics.muscles.find(muscle.name);
+    const OsimMuscleParameters& parameters = found == mechanics.muscles.end() ? none : found->second;
+    result.wraps = parameters.wraps;
+    std::vector<PathNode> path = activePoints(muscle, poses, q, result);
+    const std::vector<PlacedWrap> wraps =
+        result.unsupported.empty() ? placeWraps(model.origin, mechanics, parameters, poses, result.unsupported) : std::vector<PlacedWrap>{};
+    if (!result.unsupported.empty()) {
       lengths.push_back(std::move(result));
       continue;
     }
-    double length = 0.0;
-    std::optional<Eigen::Vector3d> previous;
-    for (const OsimPathPoint& point : muscle.points) {
-      Eigen::Vector3d location = point.location;
-      if (point.type == "ConditionalPathPoint") {
-        const double value = valueOf(q, point.coordinate);
-        if (value < point.range[0] || value > point.range[1]) continue;
-      } else if (point.type == "MovingPathPoint") {
-        for (int k = 0; k < 3; ++k) location[k] = point.moving[k](valueOf(q, point.moving_coordinates[k]));
+    // One object: one pass. Several: passes until the length settles, as OpenSim iterates,
+    // each object's wrap starting from the others'.
+    const int passes = wraps.size() < 2 ? 1 : 8;
+    double previous = std::numeric_limits<double>::infinity();
+    for (int pass = 0; pass < passes; ++pass) {
+      for (std::size_t w = 0; w < wraps.size(); ++w) {
+        if (!wraps[w].object->active) continue;
+        applyWrap(path, static_cast<int>(w), parameters.path_wraps[w], wraps[w], muscle.points.size());
       }
-      const auto pose = poses.find(point.body);
-      if (pose == poses.end()) {
-        result.unsupported = fmt::format("body '{}' has no joint that places it", point.body);
-        break;
-      }
-      const Eigen::Vector3d in_ground = pose->second * location;
-      if (previous) length += (in_ground - *previous).norm();
-      previous = in_ground;
-      result.active_points.push_back(point.name);
+      const double length = pathLength(path);
+      if (std::abs(length - previous) < 1e-12) break;
+      previous = length;
     }
-    if (result.unsupported.empty()) result.length = length;
+    for (const PathNode& node : path) {
+      if (node.wrap >= 0 && node.surface > 0.0) result.wrapped.push_back(wraps[node.wrap].object->name);
+    }
+    result.length = pathLength(path);
     lengths.push_back(std::move(result));
   }
   return lengths;

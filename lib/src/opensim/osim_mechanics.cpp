@@ -157,6 +157,25 @@ OsimInertial readInertial(const Reader& reader, const pugi::xml_node& body, cons
   return inertial;
 }
 
+OsimWrapObject readWrapObject(const Reader& reader, const pugi::xml_node& wrap, const std::string& body) {
+  OsimWrapObject object;
+  object.name = wrap.attribute("name").value();
+  object.type = wrap.name();
+  object.body = body;
+  object.line = reader.lineOf(wrap);
+  const std::string what = fmt::format("wrap object '{}' ({})", text::printable(object.name), object.type);
+  if (wrap.child("translation")) object.translation = reader.vector3(wrap, "translation", what);
+  if (wrap.child("xyz_body_rotation")) object.rotation = reader.vector3(wrap, "xyz_body_rotation", what);
+  object.radius = reader.numberOr(wrap, "radius", 0.0, what);
+  object.length = reader.numberOr(wrap, "length", 1.0, what);  // OpenSim's default cylinder length
+  if (wrap.child("quadrant")) object.quadrant = std::string(text::trim(wrap.child_value("quadrant")));
+  if (wrap.child("active")) object.active = std::string(text::trim(wrap.child_value("active"))) != "false";
+  if ((object.type == "WrapSphere" || object.type == "WrapCylinder") && !(object.radius > 0.0)) {
+    reader.fail(wrap, fmt::format("{}: its radius must be above 0, not {}", what, object.radius));
+  }
+  return object;
+}
+
 }  // namespace
 
 OsimMechanics readMechanics(const OsimModel& model) {
@@ -177,7 +196,7 @@ OsimMechanics readMechanics(const OsimModel& model) {
     if (old_joint) mechanics.joints.push_back(readJoint(reader, old_joint, bodies, name));
     for (const pugi::xml_node wrap : body.child("WrapObjectSet").child("objects").children()) {
       if (wrap.type() != pugi::node_element) continue;
-      mechanics.wrap_objects.push_back({wrap.attribute("name").value(), wrap.name(), name, reader.lineOf(wrap)});
+      mechanics.wrap_objects.push_back(readWrapObject(reader, wrap, name));
     }
   }
   for (const pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
@@ -193,7 +212,16 @@ OsimMechanics readMechanics(const OsimModel& model) {
       parameters.tendon_slack_length = reader.numbersOf(force, "tendon_slack_length", 1, what)[0];
     }
     for (const pugi::xml_node wrap : path.child("PathWrapSet").child("objects").children("PathWrap")) {
-      parameters.wraps.push_back(std::string(text::trim(wrap.child_value("wrap_object"))));
+      OsimPathWrap path_wrap;
+      path_wrap.wrap_object = std::string(text::trim(wrap.child_value("wrap_object")));
+      path_wrap.line = reader.lineOf(wrap);
+      if (wrap.child("range")) {
+        const std::vector<double> range = reader.numbersOf(wrap, "range", 2, what + ", PathWrap");
+        path_wrap.first_point = static_cast<int>(range[0]);
+        path_wrap.last_point = static_cast<int>(range[1]);
+      }
+      parameters.wraps.push_back(path_wrap.wrap_object);
+      parameters.path_wraps.push_back(path_wrap);
     }
   }
   return mechanics;

@@ -95,7 +95,10 @@ void scaleWrapObject(pugi::xml_node wrap, const BodyScaling& scaling, const std:
   if (pugi::xml_node translation = wrap.child("translation")) writeVector(translation, scaling.apply(readVector(translation)));
   const std::string type = wrap.name();
   if (type == "WrapSphere") {
-    multiply("radius", std::cbrt(scaling.stretch.determinant()));
+    // OpenSim's rule: the mean of the body's three factors.
+    multiply("radius", (scaling.along(Eigen::Vector3d::UnitX()) + scaling.along(Eigen::Vector3d::UnitY()) +
+                        scaling.along(Eigen::Vector3d::UnitZ())) /
+                           3.0);
   } else if (type == "WrapCylinder") {
     multiply("radius", 0.5 * (along_x + along_y));
     multiply("length", along_z);

@@ -32,7 +32,7 @@ nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& 
   nlohmann::json muscles = nlohmann::json::array();
   for (const MusculotendonLength& l : lengths) {
     nlohmann::json entry{{"muscle", l.muscle}, {"length", number(l.length)}, {"active_points", l.active_points},
-                         {"wraps", l.wraps}};
+                         {"wraps", l.wraps}, {"wrapped", l.wrapped}};
     if (!l.unsupported.empty()) entry["unsupported"] = l.unsupported;
     muscles.push_back(std::move(entry));
   }
@@ -49,7 +49,8 @@ std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& l
       out += fmt::format("  {:<20} {:>10}  not computed: {}\n", l.muscle, "-", l.unsupported);
       continue;
     }
-    out += fmt::format("  {:<20} {:>10.2f}  {}\n", l.muscle, 1000.0 * l.length, fmt::join(l.active_points, " "));
+    out += fmt::format("  {:<20} {:>10.2f}  {}{}\n", l.muscle, 1000.0 * l.length, fmt::join(l.active_points, " "),
+                       l.wrapped.empty() ? "" : fmt::format("  over {}", fmt::join(l.wrapped, ", ")));
   }
   if (missing > 0) out += fmt::format("{} length(s) not computed\n", missing);
   return out;

@@ -65,10 +65,19 @@ struct OsimInertial {
   std::size_t line = 0;
 };
 
+/// One PathWrap of a muscle's path: the wrap object, and the path points it may wrap
+/// between (1-based into the path's points, inactive ones counted; -1: the ends).
+struct OsimPathWrap {
+  std::string wrap_object;
+  int first_point = -1, last_point = -1;
+  std::size_t line = 0;
+};
+
 struct OsimMuscleParameters {
   std::optional<double> optimal_fiber_length;  ///< metres
   std::optional<double> tendon_slack_length;   ///< metres
   std::vector<std::string> wraps;              ///< the wrap objects its path wraps over
+  std::vector<OsimPathWrap> path_wraps;        ///< the same, with their ranges
 };
 
 struct OsimWrapObject {
@@ -76,6 +85,14 @@ struct OsimWrapObject {
   std::string type;  ///< WrapCylinder, WrapSphere, WrapEllipsoid, WrapTorus, ...
   std::string body;
   std::size_t line = 0;
+  Eigen::Vector3d translation = Eigen::Vector3d::Zero();  ///< metres, in the body's frame
+  Eigen::Vector3d rotation = Eigen::Vector3d::Zero();     ///< xyz_body_rotation, radians
+  double radius = 0.0, length = 0.0;                      ///< sphere, cylinder (metres)
+  std::string quadrant = "all";
+  bool active = true;
+
+  /// The object's frame in its body's frame.
+  Eigen::Isometry3d inBody() const;
 };
 
 /// A model's mechanics, read from its element tree.
@@ -104,14 +121,16 @@ struct MusculotendonLength {
   double length = std::numeric_limits<double>::quiet_NaN();  ///< metres; NaN when it cannot be computed
   std::vector<std::string> active_points;  ///< the path points that count, in order
   std::vector<std::string> wraps;          ///< the wrap objects on its path
+  std::vector<std::string> wrapped;        ///< those it wraps over in this pose, in path order
   std::string unsupported;                 ///< why the length is NaN, else empty
 };
 
 /// Every muscle's length in the pose @p poses at coordinates @p q: the polyline through
 /// its active points (a ConditionalPathPoint counts when its coordinate lies in its range;
-/// a MovingPathPoint is evaluated at its coordinates). A path that wraps over an object is
-/// not computed: its length is NaN and `unsupported` says which wrap object it needs. So
-/// is a path with a point on a body that no joint places.
+/// a MovingPathPoint is evaluated at its coordinates), over its wrap objects where it
+/// wraps (wrapping.h; WrapSphere and WrapCylinder). A path over another kind of wrap
+/// object is not computed: its length is NaN and `unsupported` names the object. So is a
+/// path with a point on a body that no joint places.
 std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, const OsimMechanics& mechanics,
                                                       const std::map<std::string, Eigen::Isometry3d>& poses,
                                                       const std::map<std::string, double>& q);

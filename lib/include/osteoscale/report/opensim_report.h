@@ -16,7 +16,8 @@
 namespace osteoscale {
 
 /// {"model": FILE, "pose": "default", "muscles": [{"muscle", "length" (m, null when it
-/// cannot be computed), "active_points", "wraps", "unsupported"}]}
+/// cannot be computed), "active_points", "wraps", "wrapped" (those it wraps over in the
+/// pose), "unsupported"}]}
 nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model);
 
 /// One line per muscle: name, length in mm, active points, and why a length is missing.

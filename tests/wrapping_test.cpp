@@ -1,0 +1,127 @@
+// Wrapping over spheres and cylinders against a brute-force twin: a polyline pulled taut
+// around the object (each vertex moved to its neighbours' midpoint, then pushed out of the
+// object), which knows nothing of tangent points, great circles or unrolled helices.
+
+#include "osteoscale/opensim/wrapping.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <random>
+#include <vector>
+
+namespace osteoscale {
+namespace {
+
+/// The length of the taut string from @p a to @p b around a convex object, started on the
+/// side of @p via (a point outside the object), @p push moving a point out of the object.
+double tautString(const Eigen::Vector3d& a, const Eigen::Vector3d& b, const Eigen::Vector3d& via,
+                  const std::function<Eigen::Vector3d(const Eigen::Vector3d&)>& push) {
+  constexpr int kVertices = 240;
+  std::vector<Eigen::Vector3d> x(kVertices + 2);
+  for (int i = 0; i <= kVertices + 1; ++i) {  // a -> via -> b, as two straight legs
+    const double t = 2.0 * i / (kVertices + 1);
+    x[i] = t <= 1.0 ? Eigen::Vector3d(a + t * (via - a)) : Eigen::Vector3d(via + (t - 1.0) * (b - via));
+  }
+  for (int sweep = 0; sweep < 60000; ++sweep) {
+    for (int i = 1; i <= kVertices; ++i) x[i] = push(0.5 * (x[i - 1] + x[i + 1]));
+  }
+  double length = 0.0;
+  for (int i = 0; i <= kVertices; ++i) length += (x[i + 1] - x[i]).norm();
+  return length;
+}
+
+Eigen::Vector3d outOfSphere(const Eigen::Vector3d& p, double r) { return p.norm() < r ? Eigen::Vector3d(r * p.normalized()) : p; }
+
+Eigen::Vector3d outOfCylinder(const Eigen::Vector3d& p, double r) {
+  const double d = p.head<2>().norm();
+  if (d >= r) return p;
+  return {r * p.x() / d, r * p.y() / d, p.z()};
+}
+
+/// A point on the side the wrap took, well outside the object.
+Eigen::Vector3d sideOf(const WrapResultPath& path, double r, bool cylinder) {
+  Eigen::Vector3d mid = 0.5 * (path.first_tangent + path.second_tangent);
+  if (cylinder) {
+    const double z = mid.z();
+    mid.z() = 0.0;
+    return Eigen::Vector3d(3.0 * r * mid.normalized() + Eigen::Vector3d(0, 0, z));
+  }
+  return 3.0 * r * mid.normalized();
+}
+
+TEST(Wrapping, ASphereWrapIsTheShortestPathOverIt) {
+  std::mt19937_64 rng(17);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  int wrapped = 0;
+  for (int trial = 0; trial < 40 && wrapped < 8; ++trial) {
+    const double r = 0.03;
+    Eigen::Vector3d a(gauss(rng), gauss(rng), gauss(rng)), b = -a + 0.3 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    a *= 0.08;
+    b *= 0.08;
+    const auto path = wrapOverSphere(a, b, r, {});
+    if (!path) continue;
+    ++wrapped;
+    const double twin = tautString(a, b, sideOf(*path, r, false), [&](const Eigen::Vector3d& p) { return outOfSphere(p, r); });
+    EXPECT_NEAR(path->length / twin, 1.0, 1e-5) << trial;  // the twin is within 2.3e-6
+    EXPECT_NEAR(path->first_tangent.norm(), r, 1e-15);
+    EXPECT_NEAR((path->first_tangent - a).dot(path->first_tangent), 0.0, 1e-15);  // tangent there
+  }
+  EXPECT_EQ(wrapped, 8);
+}
+
+TEST(Wrapping, ACylinderWrapIsTheShortestPathOverIt) {
+  std::mt19937_64 rng(23);
+  std::uniform_real_distribution<double> uniform(-1.0, 1.0);
+  int wrapped = 0;
+  for (int trial = 0; trial < 60 && wrapped < 8; ++trial) {
+    const double r = 0.02;
+    const Eigen::Vector3d a(0.07 * uniform(rng), -0.08, 0.05 * uniform(rng));
+    const Eigen::Vector3d b(0.07 * uniform(rng), 0.08, 0.05 * uniform(rng));
+    const auto path = wrapOverCylinder(a, b, r, 1.0, {});
+    if (!path) continue;
+    ++wrapped;
+    const double twin =
+        tautString(a, b, sideOf(*path, r, true), [&](const Eigen::Vector3d& p) { return outOfCylinder(p, r); });
+    EXPECT_NEAR(path->length / twin, 1.0, 1e-5) << trial;  // the twin is within 2.3e-6
+    EXPECT_NEAR(path->first_tangent.head<2>().norm(), r, 1e-15);
+  }
+  EXPECT_EQ(wrapped, 8);
+}
+
+TEST(Wrapping, ASegmentThatMissesOrStartsInsideDoesNotWrap) {
+  EXPECT_FALSE(wrapOverSphere({-0.1, 0.05, 0}, {0.1, 0.05, 0}, 0.03, {}));  // passes 5 cm off a 3 cm sphere
+  EXPECT_FALSE(wrapOverSphere({-0.01, 0, 0}, {0.1, 0.01, 0}, 0.03, {}));   // starts inside
+  EXPECT_TRUE(wrapOverSphere({-0.1, 0.01, 0}, {0.1, 0.01, 0}, 0.03, {}));
+  EXPECT_FALSE(wrapOverCylinder({-0.1, 0.05, 0}, {0.1, 0.05, 0}, 0.03, 1.0, {}));
+  EXPECT_FALSE(wrapOverCylinder({-0.1, 0.01, 0.9}, {0.1, 0.01, 0.9}, 0.03, 1.0, {}));  // beyond the cylinder's end
+  EXPECT_TRUE(wrapOverCylinder({-0.1, 0.01, 0.4}, {0.1, 0.01, 0.4}, 0.03, 1.0, {}));
+}
+
+TEST(Wrapping, AQuadrantHoldsThePathToItsSide) {
+  // Both points below the cylinder (y < 0) and the line clear of it: free, no wrap; held
+  // to +y, the path goes over the top, the long way, as OpenSim holds it.
+  const Eigen::Vector3d a(-0.1, -0.04, 0.0), b(0.1, -0.04, 0.0);
+  EXPECT_FALSE(wrapOverCylinder(a, b, 0.03, 1.0, {}));
+  const auto held = wrapOverCylinder(a, b, 0.03, 1.0, WrapQuadrant::parse("+y"));
+  ASSERT_TRUE(held);
+  EXPECT_GT(held->first_tangent.y(), -0.04);
+  const double twin =
+      tautString(a, b, {0.0, 0.09, 0.0}, [&](const Eigen::Vector3d& p) { return outOfCylinder(p, 0.03); });
+  EXPECT_NEAR(held->length / twin, 1.0, 1e-4);
+  // A line through the cylinder, both points on the free side, with the quadrant -y: the
+  // shorter way around, which is the -y one.
+  const auto through = wrapOverCylinder({-0.1, -0.01, 0}, {0.1, -0.01, 0}, 0.03, 1.0, WrapQuadrant::parse("-y"));
+  ASSERT_TRUE(through);
+  EXPECT_LT(0.5 * (through->first_tangent + through->second_tangent).y(), 0.0);
+  // Held to +y instead, the same line goes over the top.
+  const auto over = wrapOverCylinder({-0.1, -0.01, 0}, {0.1, -0.01, 0}, 0.03, 1.0, WrapQuadrant::parse("+y"));
+  ASSERT_TRUE(over);
+  EXPECT_GT(0.5 * (over->first_tangent + over->second_tangent).y(), 0.0);
+  EXPECT_GT(over->length, through->length);
+  EXPECT_THROW(WrapQuadrant::parse("up"), std::exception);
+}
+
+}  // namespace
+}  // namespace osteoscale
