@@ -336,6 +336,24 @@ TEST(Kinematics, AJointThatCannotBeEvaluatedIsAnErrorNamingIt) {
   }
 }
 
+TEST(ScaleTool, ContactGeometryGoesWithItsBody) {
+  std::string text = chainModel();
+  text.replace(text.find("<ForceSet>"), 10,
+               "<ContactGeometrySet><objects><ContactSphere name=\"heel\"><socket_frame>/bodyset/b</socket_frame>"
+               "<location>0.01 -0.3 0.02</location><orientation>0 0 0</orientation><radius>0.03</radius>"
+               "</ContactSphere></objects></ContactGeometrySet><ForceSet>");
+  ModelScalingOptions options;
+  options.bodies["b"] = BodyScaling::factors(Eigen::Vector3d(1.1, 0.9, 1.0));
+  const OsimModel out = parseOsimModel(scaleModelMechanics(parseOsimModel(text, "contact"), options).text, "out");
+  const pugi::xml_node sphere =
+      out.document->child("OpenSimDocument").child("Model").child("ContactGeometrySet").child("objects").child("ContactSphere");
+  std::istringstream location(sphere.child_value("location"));
+  Eigen::Vector3d at;
+  location >> at.x() >> at.y() >> at.z();
+  EXPECT_LT((at - Eigen::Vector3d(0.011, -0.27, 0.02)).norm(), 1e-15);
+  EXPECT_NEAR(std::stod(sphere.child_value("radius")), 0.03, 1e-15);  // the mean factor is 1
+}
+
 TEST(ScaleTool, RefusesWhatIsNotAScale) {
   ModelScalingOptions options;
   options.bodies["tibia_rr"] = BodyScaling::factors(Eigen::Vector3d::Ones());

@@ -140,6 +140,27 @@ void scaleBodies(const ModelScalingOptions& options, pugi::xml_node root, Scaled
   }
 }
 
+/// Contact geometry (ContactSphere, ContactHalfSpace, ContactMesh, ...) fixed on a scaled
+/// body: its location through the body's scaling, a sphere's radius by the mean factor,
+/// as a wrap sphere's. 4.x names the frame in <socket_frame>, 3.x the body in <body>.
+void scaleContactGeometry(const ModelScalingOptions& options, pugi::xml_node root) {
+  for (pugi::xml_node contact : root.child("ContactGeometrySet").child("objects").children()) {
+    if (contact.type() != pugi::node_element) continue;
+    const std::string body = contact.child("socket_frame") ? osim_detail::lastComponent(contact.child_value("socket_frame"))
+                                                           : std::string(text::trim(contact.child_value("body")));
+    const BodyScaling* scaling = scalingOf(options, body);
+    if (scaling == nullptr) continue;
+    if (pugi::xml_node location = contact.child("location")) writeVector(location, scaling->apply(readVector(location)));
+    if (pugi::xml_node radius = contact.child("radius")) {
+      const double mean = (scaling->along(Eigen::Vector3d::UnitX()) + scaling->along(Eigen::Vector3d::UnitY()) +
+                           scaling->along(Eigen::Vector3d::UnitZ())) /
+                          3.0;
+      const double value = std::strtod(radius.child_value(), nullptr) * mean;
+      setText(radius, fullPrecision(&value, 1));
+    }
+  }
+}
+
 /// The joint elements in the reader's order: 4.x's JointSet, then each 3.x body's joint.
 std::vector<pugi::xml_node> jointElements(pugi::xml_node root) {
   std::vector<pugi::xml_node> joints;
@@ -411,6 +432,7 @@ ScaledMechanics scaleModelMechanics(const OsimModel& model, const ModelScalingOp
   pugi::xml_node root = document.child("OpenSimDocument").child("Model");
   scaleLocations(model, options, root, result);
   scaleBodies(options, root, result);
+  scaleContactGeometry(options, root);
   scaleJoints(mechanics, options, root, result.notes);
   // The lengths after scaling, measured on the scaled model as OpenSim would read it.
   const OsimModel scaled = parseOsimModel(osim_detail::documentText(document), model.origin);
