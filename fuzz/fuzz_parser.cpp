@@ -5,6 +5,7 @@
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/opensim/fitted_model.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/scaling/scaling.h"
@@ -37,12 +38,14 @@ void parse(std::string_view text) {
 #elif OSTEOSCALE_FUZZ_PARSER == 8
   (void)parseBoneMapping(text, "fuzz.json");
 #elif OSTEOSCALE_FUZZ_PARSER == 9
-  // The model, its atlas, and the scaled model under a scale on every body: the writer
-  // walks the same tree the reader accepted.
+  // The model, its atlas, and the scaled model under a scale on every body (ground has
+  // no frame to scale): the writer walks the same tree the reader accepted, and measures
+  // every muscle through its joints and wraps.
   const OsimModel model = parseOsimModel(text, "fuzz.osim");
   (void)atlasFromModel(model);
   std::map<std::string, BoneMapping> bones;
   for (const OsimBody& body : model.bodies) {
+    if (body.name == "ground") continue;
     BoneMapping& mapping = bones[body.name];
     mapping.transform.scale = 1.5;
   }
