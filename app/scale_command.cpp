@@ -151,6 +151,7 @@ struct ScaleCommand {
       if (!changes_json.empty()) std::cout << fmt::format("wrote {}\n", changes_json);
       for (const std::string& note : scaled_model->notes) std::cout << "  note: " << note << "\n";
     }
+    for (const std::string& note : scaled.notes) std::cout << "  note: " << note << "\n";
     std::vector<std::string> warnings = scaled.warnings;
     if (scaled_model) warnings.insert(warnings.end(), scaled_model->warnings.begin(), scaled_model->warnings.end());
     printWarnings(warnings);

@@ -149,7 +149,10 @@ TEST(ScaleAtlas, PointsOnABoneWithoutAFitAreLeftOutOrKeptAndTheWarningCountsThem
   keep.keep_unmapped = true;
   const ScaledAtlas kept = scaleAtlas(table, {{"tibia_r", mappingOf({})}}, keep);
   EXPECT_EQ(kept.muscles[0].points.front().frame(), "atlas femur_r");
-  EXPECT_NE(kept.warnings[1].find("kept unmapped, in the atlas frame of that bone"), std::string::npos);
+  // Kept as asked: a note, no longer a warning.
+  ASSERT_EQ(kept.notes.size(), 2u);
+  EXPECT_NE(kept.notes[1].find("kept unmapped, in the atlas frame of that bone"), std::string::npos);
+  EXPECT_TRUE(kept.warnings.empty());
   EXPECT_NE(formatScaledAtlasCsv(kept, LengthUnit::Millimetre).find("\nvas_lat_r,4.8,-185.4,34.9,femur_r,atlas femur_r,"),
             std::string::npos);
   const nlohmann::json json = scaledAtlasToJson(kept);
@@ -297,8 +300,9 @@ TEST(ScaleAtlas, AMirroredMusclesUnmappedPointsAreItsOwnSidesAndNoMuscleIsListed
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
   EXPECT_EQ(csv.find("71.5"), std::string::npos) << "a right coordinate on the left: " << csv;
   // The unfitted bones' points are counted as the atlas has them (they said 0 on a mirror).
-  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr("no fit for bone 'pelvis': its 1 point(s) of 1 muscle(s)")));
-  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr("no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s)")));
+  const std::vector<std::string>& unfitted = options.keep_unmapped ? scaled.notes : scaled.warnings;
+  EXPECT_THAT(unfitted, ::testing::Contains(::testing::HasSubstr("no fit for bone 'pelvis': its 1 point(s) of 1 muscle(s)")));
+  EXPECT_THAT(unfitted, ::testing::Contains(::testing::HasSubstr("no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s)")));
 }
 
 TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {

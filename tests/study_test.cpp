@@ -436,9 +436,18 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
   for (const OsimGeometry& g : left->geometry) EXPECT_TRUE(fs::exists(model.parent_path() / g.file)) << g.file;
   EXPECT_EQ(left->geometry[0].file, "tibia_l_subject.vtp");
   EXPECT_EQ(left->geometry[2].file, "fibula_mapped.vtp");
-  EXPECT_NE(std::find_if(result.warnings.begin(), result.warnings.end(),
+  // The mirror, asked for by the sides, is a note; so is the model's counterpart body.
+  EXPECT_NE(std::find_if(result.notes.begin(), result.notes.end(),
                          [](const std::string& w) { return w.find("model: body 'tibia_r' is mirrored") == 0; }),
+            result.notes.end());
+  EXPECT_NE(std::find_if(result.notes.begin(), result.notes.end(),
+                         [](const std::string& w) { return w.find("tibia_r: the fit is a mirror") == 0; }),
+            result.notes.end());
+  EXPECT_EQ(std::find_if(result.warnings.begin(), result.warnings.end(),
+                         [](const std::string& w) { return w.find("mirror") != std::string::npos; }),
             result.warnings.end());
+  const std::string html = slurp(dir_ / "a" / "report.html");
+  EXPECT_NE(html.find("<details class=\"notes\"><summary>Notes ("), std::string::npos);
 }
 
 TEST_F(Pipeline, ABodyMayHaveSeveralMeshes) {

@@ -278,6 +278,7 @@ void bindStudies(py::module_& m) {
         out["output"] = result.output;
         out["summary"] = result.summary;
         out["warnings"] = result.warnings;
+        out["notes"] = result.notes;
         out["wrote_model"] = result.wrote_model;
         const auto seconds = [](const std::vector<std::pair<std::string, double>>& entries) {
           py::dict timings;

@@ -85,7 +85,8 @@ void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
 /// as OpenSim reads .vtp): the subject's own bone, which the body shows first, and the
 /// body's meshes mapped by its fit (docs/opensim.md, "Body frames on the subject").
 void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun& run, const fs::path& folder,
-                      std::vector<std::string>& warnings) {
+                      RunResult& result) {
+  std::vector<std::string>& warnings = result.warnings;
   fs::create_directories(folder);
   std::map<std::string, BoneMapping> mappings;
   ScaledModelOptions options;
@@ -130,7 +131,7 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   const ScaledModel scaled = scaleModel(model, mappings, options);
   writeFileAtomically(folder / "scaled.osim", scaled.text);
   writeFileAtomically(folder / "changes.json", formatJson(scaledModelJson(scaled)));
-  for (const std::string& note : scaled.notes) warnings.push_back("model: " + note);
+  for (const std::string& note : scaled.notes) result.notes.push_back("model: " + note);
   for (const std::string& warning : scaled.warnings) warnings.push_back("model: " + warning);
 }
 
@@ -155,7 +156,7 @@ void writeStudyFiles(const Study& study, const StudyRun& run, const fs::path& ou
                        b.subject.landmarks.file_unit});
   }
   detail::writeExports(out / "exports", exports, *run.scaled);
-  if (run.model) writeScaledModel(*run.model, study, run, out / "model", result.warnings);
+  if (run.model) writeScaledModel(*run.model, study, run, out / "model", result);
   result.wrote_model = run.model.has_value();
 }
 
@@ -227,6 +228,7 @@ std::string writeReport(const Study& study, const RunOptions& options, const Stu
   for (const BoneRun& b : run.bones) report.bones.push_back(b.report);
   report.atlas = &*run.scaled;
   report.warnings = result.warnings;
+  report.notes = result.notes;
   report.timings = result.timings;
   report.provenance = fmt::format("Made by osteoscale {} on {} ({}), by the command `{}`. run.json lists every input "
                                   "and output with its SHA-256.",
@@ -300,6 +302,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   detail::computeStudy(study, run, options.render);
   result.timings.insert(result.timings.end(), run.timings.begin(), run.timings.end());
   result.warnings = run.warnings;
+  result.notes = run.notes;
   stage.emplace(result.timings, "write");  // from the staging folder to the model
   if (!destination.parent_path().empty()) fs::create_directories(destination.parent_path());
   detail::StagingFolder staging(destination);

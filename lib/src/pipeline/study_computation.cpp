@@ -195,13 +195,15 @@ void fitBones(const Study& study, StudyRun& run) {
     const FitResult& fit = b.fit.fit;
     for (const std::string& warning : b.fit.refinement_warnings) run.warnings.push_back(body + ": " + warning);
     for (const std::string& warning : fit.warnings) run.warnings.push_back(body + ": " + warning);
-    if (fit.mirrored) {
-      run.warnings.push_back(fmt::format(
-          "{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body,
-          b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
-    }
     const std::string body_side = study.scaling.side_labels.sideOf(body);
     const std::string& subject_side = b.bone->subject.side;
+    if (fit.mirrored) {
+      // A mirror the sides ask for is a note; one they do not is warned about just below.
+      const bool expected = !body_side.empty() && !subject_side.empty() && body_side != subject_side;
+      (expected ? run.notes : run.warnings)
+          .push_back(fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas",
+                                 body, b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
+    }
     if (!body_side.empty() && !subject_side.empty() && (body_side != subject_side) != fit.mirrored) {
       run.warnings.push_back(fmt::format(
           "{}: the fit {} although the subject's bone is {} and the atlas body {}: check [subject.{}] side, and the "
@@ -284,6 +286,7 @@ void scaleStudyAtlas(const Study& study, StudyRun& run) {
   run.scaled = scaleAtlas(run.atlas, mappings, study.scaling);
   for (const BoneRun& b : run.bones) checkMappedPointsOnSubject(b, *run.scaled, run.warnings);
   for (const std::string& warning : run.scaled->warnings) run.warnings.push_back("atlas: " + warning);
+  for (const std::string& note : run.scaled->notes) run.notes.push_back("atlas: " + note);
   for (const std::string& label : study.label_muscles) {
     const bool known = std::any_of(run.scaled->muscles.begin(), run.scaled->muscles.end(), [&](const ScaledMuscle& m) {
       return m.specimen_name == label || m.subject_name == label;

@@ -50,6 +50,7 @@ struct StudyRun {
   std::vector<std::future<DisplayMeshes>> display;
   std::optional<ScaledAtlas> scaled;
   std::vector<std::string> warnings;
+  std::vector<std::string> notes;  ///< what was done as asked (RunResult::notes)
   StageTimings timings;
 };
 

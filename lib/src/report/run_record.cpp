@@ -29,6 +29,7 @@ std::string formatStudySummary(const StudyReport& report) {
   }
   summary += fmt::format("  atlas: {} muscles, {} points mapped\n", report.atlas->muscles.size(), mapped);
   for (const std::string& warning : report.warnings) summary += "  warning: " + warning + "\n";
+  for (const std::string& note : report.notes) summary += "  note: " + note + "\n";
   return summary;
 }
 

@@ -156,6 +156,8 @@ struct Writer {
   std::function<void(const Table&)> table;
   std::function<void(const std::string&, const std::filesystem::path&)> image;
   std::function<void(const std::vector<std::string>&)> list;
+  /// What was done as asked: after the warnings, folded away in HTML, one heading in Markdown.
+  std::function<void(const std::vector<std::string>&)> notes;
   std::function<void(const BoneReport&)> viewer;  ///< the bone's interactive 3D view, when it has one
 };
 
@@ -235,6 +237,7 @@ void walk(const StudyReport& report, const Writer& w) {
                           report.study_file));
   w.heading(2, "Warnings");
   w.list(report.warnings.empty() ? std::vector<std::string>{"none"} : report.warnings);
+  if (!report.notes.empty()) w.notes(report.notes);
   w.heading(2, "Fits");
   w.table(fitTable(report));
   for (const BoneReport& bone : report.bones) walkBone(bone, w);
@@ -284,6 +287,10 @@ std::string formatStudyMarkdown(const StudyReport& report) {
     for (const std::string& item : items) out += "- " + item + "\n";
     out += "\n";
   };
+  w.notes = [&](const std::vector<std::string>& items) {
+    w.heading(2, fmt::format("Notes ({})", items.size()));
+    w.list(items);
+  };
   w.viewer = [&](const BoneReport& bone) {
     out += fmt::format("*{}: an interactive 3D view is in report.html.*\n\n", bone.viewer->title);
   };
@@ -310,6 +317,12 @@ std::string formatStudyHtml(const StudyReport& report, const std::filesystem::pa
     body += "<ul>\n";
     for (const std::string& item : items) body += "<li>" + escapeHtml(item) + "</li>\n";
     body += "</ul>\n";
+  };
+  w.notes = [&](const std::vector<std::string>& items) {
+    body += fmt::format("<details class=\"notes\"><summary>Notes ({}): what was done as the study asks</summary>\n",
+                        items.size());
+    w.list(items);
+    body += "</details>\n";
   };
   walk(report, w);
   // One copy of the viewer script for all the bones' views, after them.

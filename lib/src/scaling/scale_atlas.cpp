@@ -314,7 +314,8 @@ void warnUnfittedBones(ScaledAtlas& scaled, const std::map<std::string, std::vec
       if (listed.count(m.name) == 0) continue;
       for (const AtlasPoint& p : m.points) points += !p.omitted && p.body == body;
     }
-    scaled.warnings.push_back(fmt::format(
+    // Kept as asked, they are a note; left out, a warning, since the table then lacks them.
+    (options.keep_unmapped ? scaled.notes : scaled.warnings).push_back(fmt::format(
         "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
         fmt::format("{}{}", fmt::join(muscles.begin(), muscles.begin() + std::min<std::ptrdiff_t>(muscles.size(), 8), ", "),
                     muscles.size() > 8 ? ", ..." : ""),

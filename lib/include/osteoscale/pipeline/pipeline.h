@@ -35,7 +35,8 @@ struct RunResult {
   /// Within the render stage: each image ("tibia_r overlay"), the wait for a bone's display
   /// meshes, and its 3D view, in seconds.
   std::vector<std::pair<std::string, double>> render_timings;
-  std::vector<std::string> warnings;
+  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<std::string> notes;     ///< what was done as asked that a user should know (a mirror, points kept unmapped)
   bool wrote_model = false;  ///< model/scaled.osim, for an OpenSim atlas
 };
 

@@ -52,7 +52,8 @@ struct StudyReport {
   std::string study_file;
   std::vector<BoneReport> bones;
   const ScaledAtlas* atlas = nullptr;
-  std::vector<std::string> warnings;
+  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<std::string> notes;     ///< what was done as asked that a user should know
   std::vector<std::pair<std::string, double>> timings;  ///< stage, seconds
   /// The footer: which version made the report, when, and by what command (run.json has
   /// the rest: every input and output by its SHA-256).

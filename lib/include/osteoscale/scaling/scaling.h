@@ -160,12 +160,13 @@ struct ScaledMuscle {
 struct ScaledAtlas {
   AtlasTable atlas;  ///< the input, for its columns
   std::vector<ScaledMuscle> muscles;
-  std::vector<std::string> warnings;
+  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<std::string> notes;     ///< what was done as asked that a user should know (points kept unmapped)
 };
 
 /// Maps every point of @p atlas with the mapping of its bone. Points on bones without a
-/// mapping are left out or kept (ScalingOptions::keep_unmapped); either way a warning
-/// lists those bones and counts their points and muscles.
+/// mapping are left out or kept (ScalingOptions::keep_unmapped); a warning (left out) or a
+/// note (kept) lists those bones and counts their points and muscles.
 ScaledAtlas scaleAtlas(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
                        const ScalingOptions& options = {});
 
