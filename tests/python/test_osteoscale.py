@@ -110,6 +110,9 @@ def test_run_study_writes_what_the_command_line_writes(tmp_path):
                                       "report", "record"]
     assert all(seconds >= 0 for seconds in result["timings"].values())
     assert result["render_timings"] == {}  # no images drawn
+    # Study c keeps the other bones' points unmapped, as it asks: notes, not warnings.
+    assert any("kept unmapped" in note for note in result["notes"])
+    assert not any("kept unmapped" in warning for warning in result["warnings"])
     for name in ("fits/tibia_r.json", "fits/femur_r.json", "crossval/tibia_r.json", "atlas/scaled.json"):
         assert (tmp_path / "py" / name).read_text() == (tmp_path / "cli" / name).read_text(), name
     # And a fit of the study's own landmark files gives the study's fit.

@@ -408,7 +408,8 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
 
 def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = True) -> Dict[str, Any]:
     """Runs a study file, as ``osteoscale run`` does, and returns its ``output`` folder,
-    ``summary`` text, ``warnings``, ``wrote_model``, the ``files`` it wrote (relative), and
+    ``summary`` text, ``warnings`` (what may be wrong) and ``notes`` (what was done as the
+    study asks, such as a mirror the sides ask for), ``wrote_model``, the ``files`` it wrote (relative), and
     the wall time in seconds of each stage (``timings``: prepare, load, fit, crossval, scale,
     write, wait, render, report, record) and of each image within the render stage (``render_timings``:
     "tibia_r overlay" and so on), as ``run --timings`` prints them."""
