@@ -448,6 +448,10 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
             result.warnings.end());
   const std::string html = slurp(dir_ / "a" / "report.html");
   EXPECT_NE(html.find("<details class=\"notes\"><summary>Notes ("), std::string::npos);
+  // The refinement's result is in the report's first table, not only in fits/*.txt.
+  EXPECT_NE(html.find(fmt::format("{:.2f} → {:.2f} refined", fit.at("surface").at("before").at("mean").get<double>(),
+                                  fit.at("surface").at("after").at("mean").get<double>())),
+            std::string::npos);
 }
 
 TEST_F(Pipeline, ABodyMayHaveSeveralMeshes) {

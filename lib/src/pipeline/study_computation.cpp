@@ -233,6 +233,7 @@ void crossValidateBones(const Study& study, StudyRun& run) {
     b.report.crossval = b.fit.crossval;
     b.report.crossval_note = b.fit.crossval_note;
     b.report.models = b.fit.models;
+    if (b.fit.refinement) b.report.surface_mean = std::pair{b.fit.refinement->before.mean, b.fit.refinement->after.mean};
     if (!b.fit.crossval) continue;
     for (const CrossValidationFold& fold : b.fit.crossval->folds) {
       if (fold.flagged) {

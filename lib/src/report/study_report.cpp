@@ -30,7 +30,7 @@ struct Table {
 Table fitTable(const StudyReport& report) {
   Table t;
   t.header = {"bone", "landmarks", "mode", "reflection", "s", "det R", "eq. 24", "handedness", "RMS (mm)",
-              "helical angle (deg)", "model"};
+              "surface mean (mm)", "helical angle (deg)", "model"};
   for (const BoneReport& bone : report.bones) {
     const FitResult& f = bone.fit;
     std::string handed = "–";
@@ -41,7 +41,11 @@ Table fitTable(const StudyReport& report) {
     t.rows.push_back({bone.body, std::to_string(f.usedLandmarks()), std::string(fitModeName(f.options.mode)),
                       std::string(reflectionModeName(f.options.reflection)), fmt::format("{:.4f}", f.transform.scale),
                       fmt::format("{:+.0f}", f.transform.determinant()), f.reflection_corrected ? "applied" : "–", handed,
-                      cell(f.rms, 2), cell(f.helical_angles_deg.norm(), 1),
+                      cell(f.rms, 2),
+                      bone.surface_mean ? fmt::format("{:.2f} → {:.2f} refined", bone.surface_mean->first,
+                                                      bone.surface_mean->second)
+                                        : std::string("–"),
+                      cell(f.helical_angles_deg.norm(), 1),
                       bone.models ? std::string(modelKindName(bone.models->choice().kind)) +
                                         (bone.models->automatic ? " (auto)" : "")
                                   : std::string("similarity")});

@@ -40,6 +40,8 @@ struct BoneReport {
   /// When the study asks for another model than the similarity, or auto: every model's
   /// leave-one-out and the choice (models.h).
   std::optional<ModelSelection> models;
+  /// refine = "surface": the two surfaces' mean distance before and after the refinement, mm.
+  std::optional<std::pair<double, double>> surface_mean;
   /// Captions and image files, relative to the report's folder.
   std::vector<std::pair<std::string, std::filesystem::path>> images;
   std::optional<BoneViewer> viewer;
