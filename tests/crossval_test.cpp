@@ -182,6 +182,31 @@ TEST(PredictedError, LeaveOneOutConfirmsItOnGaussianTruth) {
   EXPECT_GT(median(tre_ratios), 1.3);  // the old prediction is optimistic
 }
 
+// Why a median check of distance / predicted error on 8 folds proves nothing: each fold's
+// FLE comes from the other 7 folds' distances, whose median lies next to the whole set's
+// middle, so the median ratio is 0.888 x (sqrt(k) + 1/sqrt(k)) / 2 >= 0.888, with k the
+// ratio of the two middle distances, for any distances at all. Equal distances give
+// exactly 0.888 (sqrt(0.788657), the median of a chi-square of 3 over its mean), and no
+// data can push it below.
+TEST(PredictedError, TheMedianRatioOfEightFoldsIsAnIdentityNotACheck) {
+  const auto medianRatio = [](const std::vector<double>& distances) {
+    const std::vector<double> q(distances.size(), 0.0);  // no TRE term: the identity is in the FLE
+    const std::vector<double> fle = crossValidatedFleWithoutEach(distances, q);
+    std::vector<double> ratios;
+    for (std::size_t j = 0; j < distances.size(); ++j) ratios.push_back(distances[j] / fle[j]);
+    std::sort(ratios.begin(), ratios.end());
+    return 0.5 * (ratios[3] + ratios[4]);
+  };
+  EXPECT_NEAR(medianRatio(std::vector<double>(8, 5.0)), std::sqrt(0.788657), 1e-12);
+  std::mt19937_64 rng(7);
+  std::uniform_real_distribution<double> any(0.01, 100.0);
+  for (int trial = 0; trial < 200; ++trial) {
+    std::vector<double> distances(8);
+    for (double& d : distances) d = any(rng);
+    EXPECT_GE(medianRatio(distances), std::sqrt(0.788657) - 1e-9);
+  }
+}
+
 TEST(PredictedError, AGivenFleIsUsedAsIs) {
   std::mt19937_64 rng(5);
   CrossValidationOptions options;

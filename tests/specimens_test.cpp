@@ -135,9 +135,12 @@ TEST(Specimens, AllowPicksTheMirrorForTheLeftTibiaAndNotForTheRight) {
   EXPECT_NEAR(right.rms, 10.77, 0.01);
 }
 
-// The criterion of the predicted error, on every real pair of bones bundled: the median of
-// leave-one-out distance / predicted error lies in [0.75, 1.33], and at most 10 % of the
-// unflagged folds exceed 2.5 x their predicted error.
+// On every real pair of bones bundled, at most 10 % of the unflagged folds exceed 2.5 x
+// their predicted error: a tail that a too-narrow bar would fail. The median of distance /
+// predicted error is not checked: with 8 folds, each predicted from the other folds'
+// distances, it is at least 0.888 whatever the data
+// (PredictedError.TheMedianRatioOfEightFoldsIsAnIdentityNotACheck), so no bound on it
+// could fail from below. Calibration against known truth is the issue of the error bar.
 TEST(Specimens, PredictedErrorsHoldOnTheRealPairs) {
   struct Pair {
     const char* source;
@@ -155,21 +158,14 @@ TEST(Specimens, PredictedErrorsHoldOnTheRealPairs) {
     options.fit.mirror_plane = p.plane;
     const CrossValidationResult cv = leaveOneOut(
         matchLandmarks(readLandmarks(specimens + "/" + p.source), readLandmarks(specimens + "/" + p.target)), options);
-    std::vector<double> ratios;
     int unflagged = 0, over = 0;
     for (const CrossValidationFold& f : cv.folds) {
       ASSERT_FALSE(f.degenerate);
-      ratios.push_back(f.distance / f.predicted_error);
       if (!f.flagged) {
         ++unflagged;
-        over += ratios.back() > 2.5;
+        over += f.distance / f.predicted_error > 2.5;
       }
     }
-    std::nth_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2), ratios.end());
-    const double median = 0.5 * (ratios[ratios.size() / 2] +
-                                 *std::max_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2)));
-    EXPECT_GE(median, 0.75) << p.source << " -> " << p.target;
-    EXPECT_LE(median, 1.33) << p.source << " -> " << p.target;
     EXPECT_LE(over, unflagged / 10) << p.source << " -> " << p.target;
   }
 }
