@@ -289,6 +289,23 @@ TEST(Kinematics, AWrappedPathRunsOverItsCylinder) {
   EXPECT_NEAR(std::stod(cylinder.child_value("length")), 0.12, 1e-15);
 }
 
+TEST(Kinematics, AnEllipsoidWrapScalesWithItsBodies) {
+  std::string text = chainModel(kCylinderWrap);
+  for (const auto& [from, to] :
+       {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapEllipsoid "}, {"</WrapCylinder>", "</WrapEllipsoid>"},
+        {"<radius>0.02</radius><length>0.1</length>", "<dimensions>0.02 0.03 0.05</dimensions>"}}) {
+    text.replace(text.find(from), from.size(), to);
+  }
+  const OsimModel model = parseOsimModel(text, "ellipsoid");
+  const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
+  ASSERT_EQ(lengths[0].wrapped, std::vector<std::string>{"cyl"}) << lengths[0].unsupported;
+  ModelScalingOptions options;
+  options.bodies["a"] = options.bodies["b"] = BodyScaling::factors(Eigen::Vector3d::Constant(0.9));
+  const ScaledMechanics scaled = scaleModelMechanics(model, options);
+  ASSERT_TRUE(scaled.muscles[0].scaled);
+  EXPECT_NEAR(scaled.muscles[0].length_after / scaled.muscles[0].length_before, 0.9, 1e-9);
+}
+
 TEST(Kinematics, AWrapKeepsToItsRangeOfPathPoints) {
   // range 2 2: no segment of the path lies between point 2 and point 2, so nothing wraps.
   std::string text = chainModel(kCylinderWrap);
@@ -303,14 +320,14 @@ TEST(Kinematics, AWrapKeepsToItsRangeOfPathPoints) {
 
 TEST(Kinematics, AWrapThatCannotBeComputedLeavesItsMuscleUnscaledWithAWarning) {
   std::string text = chainModel(kCylinderWrap);
-  for (const auto& [from, to] : {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapEllipsoid "},
-                                 {"</WrapCylinder>", "</WrapEllipsoid>"}}) {
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapTorus "},
+                                 {"</WrapCylinder>", "</WrapTorus>"}}) {
     text.replace(text.find(from), from.size(), to);
   }
   const OsimModel model = parseOsimModel(text, "wrapped");
   const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
   EXPECT_TRUE(std::isnan(lengths[0].length));
-  EXPECT_NE(lengths[0].unsupported.find("wraps over 'cyl', a WrapEllipsoid (wrapped:4)"), std::string::npos)
+  EXPECT_NE(lengths[0].unsupported.find("wraps over 'cyl', a WrapTorus (wrapped:4)"), std::string::npos)
       << lengths[0].unsupported;
   ModelScalingOptions options;
   options.bodies["a"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.2));

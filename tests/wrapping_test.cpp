@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <functional>
 #include <random>
@@ -121,6 +122,61 @@ TEST(Wrapping, AQuadrantHoldsThePathToItsSide) {
   EXPECT_GT(0.5 * (over->first_tangent + over->second_tangent).y(), 0.0);
   EXPECT_GT(over->length, through->length);
   EXPECT_THROW(WrapQuadrant::parse("up"), std::exception);
+}
+
+TEST(Wrapping, AnEllipsoidOfEqualRadiiIsTheSphere) {
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> gauss(0.0, 1.0);
+  int wrapped = 0;
+  for (int trial = 0; trial < 40 && wrapped < 4; ++trial) {
+    Eigen::Vector3d a(gauss(rng), gauss(rng), gauss(rng)), b = -a + 0.3 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    a *= 0.08;
+    b *= 0.08;
+    const auto sphere = wrapOverSphere(a, b, 0.03, {});
+    if (!sphere) continue;
+    ++wrapped;
+    const auto ellipsoid = wrapOverEllipsoid(a, b, Eigen::Vector3d::Constant(0.03), {});
+    ASSERT_TRUE(ellipsoid);
+    EXPECT_NEAR(ellipsoid->length / sphere->length, 1.0, 1e-7) << trial;
+  }
+  EXPECT_EQ(wrapped, 4);
+}
+
+TEST(Wrapping, AnEllipsoidWrapIsAGeodesicByClairautsRelation) {
+  // On a surface of revolution a geodesic keeps r sin(psi) constant (Clairaut): r the
+  // distance from the axis, psi the angle to the meridian. An ellipsoid with radii (a, a, c)
+  // is one; the wrapped part of the path must keep it, and the straight parts meet the
+  // surface tangentially. Checked on the polyline itself, found independently of it.
+  const Eigen::Vector3d radii(0.025, 0.025, 0.06);
+  const Eigen::Vector3d p1(-0.08, 0.004, -0.03), p2(0.07, 0.006, 0.05);
+  const auto path = wrapOverEllipsoid(p1, p2, radii, {});
+  ASSERT_TRUE(path);
+  // The exact shortest path is no longer than a taut string on the same side, and no
+  // shorter than the straight line.
+  const double twin = tautString(p1, p2, sideOf(*path, 0.03, false), [&](const Eigen::Vector3d& p) {
+    return p.cwiseQuotient(radii).squaredNorm() < 1.0 ? closestOnEllipsoid(p, radii) : p;
+  });
+  EXPECT_NEAR(path->length / twin, 1.0, 1e-5);
+  EXPECT_GT(path->length, (p2 - p1).norm() + 1e-3);
+  // Clairaut along the wrapped part: r sin(psi) = r (t . e_phi) is one constant (it holds
+  // to 1.0e-6 of itself here; the plane section the search starts from varies by far more).
+  const std::vector<Eigen::Vector3d>& on = path->surface_points;
+  ASSERT_GT(on.size(), 50u);
+  std::vector<double> clairaut;
+  for (std::size_t i = 1; i + 1 < on.size(); ++i) {
+    const Eigen::Vector3d t = (on[i + 1] - on[i - 1]).normalized();
+    const double r = on[i].head<2>().norm();
+    const Eigen::Vector3d parallel(-on[i].y() / r, on[i].x() / r, 0.0);
+    clairaut.push_back(r * t.dot(parallel));
+  }
+  const auto [low, high] = std::minmax_element(clairaut.begin(), clairaut.end());
+  EXPECT_LT(*high - *low, 1e-5 * std::abs(clairaut.front())) << *low << " .. " << *high;
+  // The path does turn round the axis: Clairaut's constant is not zero.
+  EXPECT_GT(std::abs(clairaut.front()), 0.002);
+  // Tangency, to the polyline's resolution: the straight parts lie in the tangent planes.
+  const auto normal = [&](const Eigen::Vector3d& x) { return x.cwiseQuotient(radii.cwiseProduct(radii)).normalized(); };
+  EXPECT_NEAR(normal(path->first_tangent).dot((path->first_tangent - p1).normalized()), 0.0, 1e-2);
+  EXPECT_NEAR(normal(path->second_tangent).dot((p2 - path->second_tangent).normalized()), 0.0, 1e-2);
 }
 
 }  // namespace

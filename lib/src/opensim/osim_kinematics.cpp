@@ -154,6 +154,7 @@ std::optional<WrapResultPath> wrapSegment(const PlacedWrap& wrap, const Eigen::V
   const Eigen::Isometry3d to_object = wrap.in_ground.inverse();
   const Eigen::Vector3d p1 = to_object * a, p2 = to_object * b;
   if (wrap.object->type == "WrapSphere") return wrapOverSphere(p1, p2, wrap.object->radius, wrap.quadrant);
+  if (wrap.object->type == "WrapEllipsoid") return wrapOverEllipsoid(p1, p2, wrap.object->dimensions, wrap.quadrant);
   return wrapOverCylinder(p1, p2, wrap.object->radius, wrap.object->length, wrap.quadrant);
 }
 
@@ -211,9 +212,9 @@ std::vector<PlacedWrap> placeWraps(const std::string& origin, const OsimMechanic
                                 path_wrap.wrap_object);
       return {};
     }
-    if (object->type != "WrapSphere" && object->type != "WrapCylinder") {
-      unsupported = fmt::format("its path wraps over '{}', a {} ({}:{}), which is not computed (WrapSphere and "
-                                "WrapCylinder are)",
+    if (object->type != "WrapSphere" && object->type != "WrapCylinder" && object->type != "WrapEllipsoid") {
+      unsupported = fmt::format("its path wraps over '{}', a {} ({}:{}), which is not computed (WrapSphere, "
+                                "WrapCylinder and WrapEllipsoid are)",
                                 object->name, object->type, origin, object->line);
       return {};
     }

@@ -168,6 +168,10 @@ OsimWrapObject readWrapObject(const Reader& reader, const pugi::xml_node& wrap, 
   if (wrap.child("xyz_body_rotation")) object.rotation = reader.vector3(wrap, "xyz_body_rotation", what);
   object.radius = reader.numberOr(wrap, "radius", 0.0, what);
   object.length = reader.numberOr(wrap, "length", 1.0, what);  // OpenSim's default cylinder length
+  if (wrap.child("dimensions")) object.dimensions = reader.vector3(wrap, "dimensions", what);
+  if (object.type == "WrapEllipsoid" && !(object.dimensions.minCoeff() > 0.0)) {
+    reader.fail(wrap, fmt::format("{}: its dimensions must be three semi-axes above 0", what));
+  }
   if (wrap.child("quadrant")) object.quadrant = std::string(text::trim(wrap.child_value("quadrant")));
   if (wrap.child("active")) object.active = std::string(text::trim(wrap.child_value("active"))) != "false";
   if ((object.type == "WrapSphere" || object.type == "WrapCylinder") && !(object.radius > 0.0)) {

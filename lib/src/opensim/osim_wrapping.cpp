@@ -155,4 +155,107 @@ std::optional<WrapResultPath> wrapOverCylinder(const Eigen::Vector3d& p1, const 
   return path;
 }
 
+Eigen::Vector3d closestOnEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector3d& radii) {
+  // The closest point is x_i = a_i^2 p_i / (a_i^2 + t), t the root of
+  // g(t) = sum (a_i p_i / (a_i^2 + t))^2 - 1 beyond -min a_i^2 (Eberly, "Distance from a point
+  // to an ellipse, an ellipsoid"): g falls monotonically there, so bisection brackets it.
+  const Eigen::Vector3d a2 = radii.cwiseProduct(radii);
+  const auto g = [&](double t) {
+    double sum = 0.0;
+    for (int i = 0; i < 3; ++i) sum += std::pow(radii[i] * p[i] / (a2[i] + t), 2);
+    return sum - 1.0;
+  };
+  double low = -a2.minCoeff(), high = -a2.minCoeff() + 1.0;
+  while (g(high) > 0.0) high = -a2.minCoeff() + 2.0 * (high + a2.minCoeff());
+  for (int k = 0; k < 200 && high - low > 1e-15 * (1.0 + std::abs(high)); ++k) {
+    const double mid = 0.5 * (low + high);
+    (g(mid) > 0.0 ? low : high) = mid;
+  }
+  const double t = 0.5 * (low + high);
+  return {a2[0] * p[0] / (a2[0] + t), a2[1] * p[1] / (a2[1] + t), a2[2] * p[2] / (a2[2] + t)};
+}
+
+namespace {
+
+bool insideEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector3d& radii) {
+  return p.cwiseQuotient(radii).squaredNorm() < 1.0;
+}
+
+double polylineLength(const std::vector<Eigen::Vector3d>& x) {
+  double length = 0.0;
+  for (std::size_t i = 0; i + 1 < x.size(); ++i) length += (x[i + 1] - x[i]).norm();
+  return length;
+}
+
+/// Gauss-Seidel sweeps of the taut string: each inner vertex to its neighbours' midpoint,
+/// onto the surface where that falls inside, until the length settles.
+void pullTaut(std::vector<Eigen::Vector3d>& x, const Eigen::Vector3d& radii) {
+  double previous = polylineLength(x);
+  const std::size_t sweeps = 4 * x.size() * x.size();
+  for (std::size_t sweep = 0; sweep < sweeps; ++sweep) {
+    for (std::size_t i = 1; i + 1 < x.size(); ++i) {
+      const Eigen::Vector3d mid = 0.5 * (x[i - 1] + x[i + 1]);
+      x[i] = insideEllipsoid(mid, radii) ? closestOnEllipsoid(mid, radii) : mid;
+    }
+    if (sweep % 16 == 15) {
+      const double length = polylineLength(x);
+      if (std::abs(previous - length) < 1e-13 * length) break;
+      previous = length;
+    }
+  }
+}
+
+}  // namespace
+
+std::optional<WrapResultPath> wrapOverEllipsoid(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2,
+                                                const Eigen::Vector3d& radii, WrapQuadrant quadrant) {
+  if (insideEllipsoid(p1, radii) || insideEllipsoid(p2, radii)) return std::nullopt;
+  // In the ellipsoid's scaled coordinates it is the unit sphere: the same decision, and a
+  // start on the surface the chosen way round.
+  const Eigen::Vector3d s1 = p1.cwiseQuotient(radii), s2 = p2.cwiseQuotient(radii);
+  const std::optional<WrapResultPath> sphere = wrapOverSphere(s1, s2, 1.0, quadrant);
+  if (!sphere) return std::nullopt;
+  const Eigen::Vector3d t1 = sphere->first_tangent, t2 = sphere->second_tangent;
+  const Eigen::Vector3d axis = t1.cross(t2).norm() > 1e-12 ? t1.cross(t2).normalized() : t1.unitOrthogonal();
+  const double angle = sphere->surface_length;  // the unit sphere's arc, radians
+  // p1, then the arc from t1 to t2 (mapped back), then p2.
+  constexpr int kStart = 8;
+  std::vector<Eigen::Vector3d> x{p1};
+  for (int k = 0; k <= kStart; ++k) {
+    const Eigen::Vector3d on_sphere = Eigen::AngleAxisd(angle * k / kStart, axis) * t1;
+    x.push_back(on_sphere.cwiseProduct(radii));
+  }
+  x.push_back(p2);
+  // The sphere's arc may turn the other way about t1 x t2 (a long wrap): follow its sense.
+  if ((Eigen::AngleAxisd(angle, axis) * t1 - t2).norm() > 1e-9) {
+    for (int k = 0; k <= kStart; ++k) x[1 + k] = (Eigen::AngleAxisd(-angle * k / kStart, axis) * t1).cwiseProduct(radii);
+  }
+  double coarse = 0.0, fine = 0.0;
+  for (int level = 0; level < 7; ++level) {  // 10 -> 522 vertices
+    pullTaut(x, radii);
+    coarse = fine;
+    fine = polylineLength(x);
+    std::vector<Eigen::Vector3d> refined{x.front()};
+    for (std::size_t i = 0; i + 1 < x.size(); ++i) {
+      const Eigen::Vector3d mid = 0.5 * (x[i] + x[i + 1]);
+      refined.push_back(insideEllipsoid(mid, radii) ? closestOnEllipsoid(mid, radii) : mid);
+      refined.push_back(x[i + 1]);
+    }
+    if (level + 1 < 7) x = std::move(refined);
+  }
+  // The first and last vertices that touch the surface are the tangent points.
+  const auto on_surface = [&](const Eigen::Vector3d& p) { return std::abs(p.cwiseQuotient(radii).squaredNorm() - 1.0) < 1e-9; };
+  std::size_t first = 1, last = x.size() - 2;
+  while (first < last && !on_surface(x[first])) ++first;
+  while (last > first && !on_surface(x[last])) --last;
+  WrapResultPath path;
+  path.first_tangent = x[first];
+  path.second_tangent = x[last];
+  path.length = fine + (fine - coarse) / 3.0;  // Richardson: the polyline's error is O(1/N^2)
+  path.surface_length = path.length - (x[first] - p1).norm() - (p2 - x[last]).norm();
+  path.mandatory = true;
+  path.surface_points.assign(x.begin() + static_cast<std::ptrdiff_t>(first), x.begin() + static_cast<std::ptrdiff_t>(last) + 1);
+  return path;
+}
+
 }  // namespace osteoscale

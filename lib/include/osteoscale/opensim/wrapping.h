@@ -9,6 +9,7 @@
 
 #include <optional>
 #include <string>
+#include <vector>
 
 namespace osteoscale {
 
@@ -28,6 +29,9 @@ struct WrapResultPath {
   double surface_length = 0.0;  ///< along the object, between the two tangent points
   double length = 0.0;          ///< the whole segment: p1 -> first -> (surface) -> second -> p2
   bool mandatory = false;       ///< the straight segment passes through the object
+  /// An ellipsoid's: the path over its surface, from the first tangent point to the second,
+  /// as the polyline that found it (empty for a sphere or a cylinder, whose path is exact).
+  std::vector<Eigen::Vector3d> surface_points;
 };
 
 /// The segment @p p1 -> @p p2 (the sphere's frame, centred at 0) over a sphere of
@@ -46,5 +50,19 @@ std::optional<WrapResultPath> wrapOverSphere(const Eigen::Vector3d& p1, const Ei
 /// tangent points lie beyond the cylinder's ends.
 std::optional<WrapResultPath> wrapOverCylinder(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, double radius,
                                                double length, WrapQuadrant quadrant);
+
+/// The segment over an ellipsoid of semi-axes @p radii (along x, y, z), centred at 0: it
+/// wraps when the straight segment passes through it, the way round a sphere would take in
+/// the ellipsoid's scaled coordinates (so a quadrant holds it as on a sphere). The path is
+/// the shortest over the surface that way round, found numerically: a polyline pulled taut
+/// over the surface (its vertices relaxed to their neighbours' midpoint and projected onto
+/// the surface where they fall inside), refined from 10 to 522 vertices, the last two
+/// levels extrapolated (their error falls as 1/N^2). None when it does not wrap, or when a
+/// point lies inside.
+std::optional<WrapResultPath> wrapOverEllipsoid(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2,
+                                                const Eigen::Vector3d& radii, WrapQuadrant quadrant);
+
+/// The closest point of the ellipsoid's surface to @p p (inside or outside it).
+Eigen::Vector3d closestOnEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector3d& radii);
 
 }  // namespace osteoscale
