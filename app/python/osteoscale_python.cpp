@@ -11,7 +11,11 @@
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/models/models.h"
+#include "osteoscale/core/atomic_file.h"
+#include "osteoscale/opensim/kinematics.h"
 #include "osteoscale/opensim/opensim.h"
+#include "osteoscale/opensim/scale_tool.h"
+#include "osteoscale/report/opensim_report.h"
 #include "osteoscale/cohort/batch.h"
 #include "osteoscale/pipeline/pipeline.h"
 #include "osteoscale/report/report.h"
@@ -348,6 +352,33 @@ void bindCohorts(py::module_& m) {
       py::arg("subjects"), py::arg("seed"), py::arg("noise"), py::arg("bow"), py::arg("specimens"), py::arg("output"));
 }
 
+/// OpenSim's Scale Tool and the default pose's musculotendon lengths (docs/opensim.md).
+void bindOpenSim(py::module_& m) {
+  m.def(
+      "scale_model",
+      [](const std::filesystem::path& model, const std::map<std::string, std::array<double, 3>>& factors,
+         const std::optional<double>& subject_mass, const std::optional<std::filesystem::path>& output) {
+        ModelScalingOptions options;
+        for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors({f[0], f[1], f[2]});
+        options.subject_mass = subject_mass;
+        const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(model), options);
+        if (output) {
+          checkOutputsAreNotInputs({*output}, {model});
+          writeFilesAtomically({{*output, scaled.text}});
+        }
+        return py::make_tuple(scaled.text, formatJson(scaledMechanicsJson(scaled)),
+                              formatScaledMechanics(scaled, options), scaled.warnings);
+      },
+      py::arg("model"), py::arg("factors"), py::arg("subject_mass"), py::arg("output"));
+  m.def(
+      "model_lengths",
+      [](const std::filesystem::path& model) {
+        const OsimModel parsed = readOsimModel(model);
+        return formatJson(musculotendonLengthsJson(defaultPoseLengths(parsed, readMechanics(parsed)), model.string()));
+      },
+      py::arg("model"));
+}
+
 }  // namespace osteoscale::python
 
 PYBIND11_MODULE(_osteoscale, m) {
@@ -363,6 +394,7 @@ PYBIND11_MODULE(_osteoscale, m) {
   bindModels(m);
   bindFit(m);
   bindScaling(m);
+  bindOpenSim(m);
   bindStudies(m);
   bindCohorts(m);
 }

@@ -5,6 +5,7 @@ PYTHONPATH at the build's python/ folder, OSTEOSCALE_SPECIMENS and OSTEOSCALE_EX
 import gc
 import json
 import os
+import re
 import resource
 import subprocess
 import warnings
@@ -390,3 +391,28 @@ def test_batch_over_a_simulated_cohort_matches_the_command_line(tmp_path):
         assert abs(row["scale"] - true_scale) < 0.02 + truth[row["subject"]]["bones"][row["bone"]]["bow"]
     with pytest.raises(osteoscale.Error, match="shard 3/2"):
         osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "x", shard=(3, 2))
+
+
+# ---- OpenSim's Scale Tool --------------------------------------------------------------------
+
+def test_scale_model_reproduces_subject01_and_lengths_follow(tmp_path):
+    generic = os.path.join(SPECIMENS, "gait2392-right", "gait2392_millard2012muscle.osim")
+    factors = {"pelvis": 1.02457703783319, "torso": 1.07971989182957}
+    for side in ("_r", "_l"):
+        factors.update({"femur" + side: 1.14724, "tibia" + side: 0.988523, "talus" + side: 1.11397807405311,
+                        "calcn" + side: 1.02708476828216, "toes" + side: [1.02708476828216] * 3})
+    result = osteoscale.scale_model(generic, factors, subject_mass=72.6, output=tmp_path / "s01.osim")
+    assert (tmp_path / "s01.osim").read_text() == result["osim"]
+    assert abs(result["changes"]["model_mass"][1] - 72.6) < 1e-9
+    ours = re.findall(r"<optimal_fiber_length>([^<]+)<", result["osim"])
+    with open(os.path.join(SPECIMENS, "gait2392-subject01", "subject01.osim")) as f:
+        theirs = re.findall(r"<optimal_fiber_length>([^<]+)<", f.read())
+    assert len(ours) == len(theirs) == 92
+    assert max(abs(float(a) / float(b) - 1.0) for a, b in zip(ours, theirs)) < 1e-9
+    before, after = osteoscale.model_lengths(generic), osteoscale.model_lengths(tmp_path / "s01.osim")
+    for m in result["changes"]["muscles"]:
+        assert abs(after[m["muscle"]] / before[m["muscle"]] - m["ratio"]) < 1e-12
+    with pytest.raises(osteoscale.Error, match="one factor or three"):
+        osteoscale.scale_model(generic, {"tibia_r": [1.0, 2.0]})
+    with pytest.raises(osteoscale.Error, match="no body 'tibia_rr'"):
+        osteoscale.scale_model(generic, {"tibia_rr": 1.1})

@@ -38,10 +38,12 @@ __all__ = [
     "batch",
     "fit",
     "leave_one_out",
+    "model_lengths",
     "read_landmarks",
     "read_mesh",
     "run_study",
     "scale_atlas",
+    "scale_model",
     "simulate_cohort",
     "write_landmarks",
 ]
@@ -404,6 +406,40 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
     writer.writerows(rows)
     return ScaledAtlas(*_native.scale_atlas_table(text.getvalue(), texts, units, keep_unmapped, only_fitted,
                                                   side_labels))
+
+
+def _factors(value: Any, body: str) -> List[float]:
+    array = np.asarray(value, dtype=float).reshape(-1)
+    if array.size == 1:
+        array = np.repeat(array, 3)
+    if array.size != 3:
+        raise Error(f"scale_model: body '{body}' needs one factor or three (x, y, z), not {array.size}")
+    return [float(f) for f in array]
+
+
+def scale_model(model: PathLike, factors: Mapping[str, Any], subject_mass: Optional[float] = None,
+                output: Optional[PathLike] = None) -> Dict[str, Any]:
+    """Scales an OpenSim model body by body as OpenSim's Scale Tool does (docs/opensim.md): each
+    body of ``factors`` by one factor or three (x, y, z), with the fibre and tendon slack lengths
+    following each muscle's length in the default pose, and the masses ``subject_mass`` kg kept in
+    the generic model's distribution (else each by its volume). Returns ``osim`` (the document),
+    ``changes`` (every muscle and body before and after, as ``--changes-json`` writes it) and
+    ``summary``; writes ``output`` when given. Muscles that cannot be measured (a WrapTorus)
+    are warned about through ``warnings`` with the ``osteoscale.Warning`` category."""
+    texts = {str(body): _factors(value, str(body)) for body, value in factors.items()}
+    osim, changes, summary, warnings = _native.scale_model(
+        _path(model, "scale_model"), texts, None if subject_mass is None else float(subject_mass),
+        None if output is None else _path(output, "output"))
+    for warning in warnings:
+        _warnings.warn(warning, Warning, stacklevel=2)
+    return {"osim": osim, "changes": json.loads(changes), "summary": summary, "warnings": list(warnings)}
+
+
+def model_lengths(model: PathLike) -> Dict[str, Optional[float]]:
+    """Every muscle's musculotendon length in the model's default pose, in metres, by name;
+    None for a path that cannot be measured (docs/opensim.md, "Kinematics")."""
+    lengths = json.loads(_native.model_lengths(_path(model, "model_lengths")))
+    return {m["muscle"]: m["length"] for m in lengths["muscles"]}
 
 
 def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = True) -> Dict[str, Any]:
