@@ -320,21 +320,25 @@ TEST(Kinematics, AWrapKeepsToItsRangeOfPathPoints) {
 
 TEST(Kinematics, AWrapThatCannotBeComputedLeavesItsMuscleUnscaledWithAWarning) {
   std::string text = chainModel(kCylinderWrap);
-  for (const auto& [from, to] : {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapTorus "},
-                                 {"</WrapCylinder>", "</WrapTorus>"}}) {
+  for (const auto& [from, to] : {std::pair<std::string, std::string>{"<WrapCylinder ", "<WrapCylinderObst "},
+                                 {"</WrapCylinder>", "</WrapCylinderObst>"}}) {
     text.replace(text.find(from), from.size(), to);
   }
   const OsimModel model = parseOsimModel(text, "wrapped");
   const std::vector<MusculotendonLength> lengths = defaultPoseLengths(model, readMechanics(model));
   EXPECT_TRUE(std::isnan(lengths[0].length));
-  EXPECT_NE(lengths[0].unsupported.find("wraps over 'cyl', a WrapTorus (wrapped:4)"), std::string::npos)
+  EXPECT_NE(lengths[0].unsupported.find("wraps over 'cyl', a WrapCylinderObst (wrapped:4)"), std::string::npos)
       << lengths[0].unsupported;
   ModelScalingOptions options;
   options.bodies["a"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.2));
   const ScaledMechanics scaled = scaleModelMechanics(model, options);
-  ASSERT_EQ(scaled.warnings.size(), 1u);
-  EXPECT_NE(scaled.warnings[0].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos)
+  // Two warnings: the muscle left unscaled, and the object whose size cannot be scaled.
+  ASSERT_EQ(scaled.warnings.size(), 2u);
+  EXPECT_NE(scaled.warnings[0].find("wrap object 'cyl' on 'a' is a WrapCylinderObst, whose size is not scaled"),
+            std::string::npos)
       << scaled.warnings[0];
+  EXPECT_NE(scaled.warnings[1].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos)
+      << scaled.warnings[1];
   EXPECT_FALSE(scaled.muscles[0].scaled);
   EXPECT_DOUBLE_EQ(*scaled.muscles[0].optimal_fiber_length_after, 0.1);
 }

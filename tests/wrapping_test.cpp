@@ -179,5 +179,29 @@ TEST(Wrapping, AnEllipsoidWrapIsAGeodesicByClairautsRelation) {
   EXPECT_NEAR(normal(path->second_tangent).dot((p2 - path->second_tangent).normalized()), 0.0, 1e-2);
 }
 
+/// The closest point of a torus's surface (tube radius r about the circle of radius R in
+/// z = 0) to p: through the nearest point of the circle.
+Eigen::Vector3d outOfTorus(const Eigen::Vector3d& p, double r, double R) {
+  const Eigen::Vector3d on_circle(R * p.x() / p.head<2>().norm(), R * p.y() / p.head<2>().norm(), 0.0);
+  const Eigen::Vector3d off = p - on_circle;
+  return off.norm() < r ? Eigen::Vector3d(on_circle + r * off.normalized()) : p;
+}
+
+TEST(Wrapping, ATorusWrapsThroughItsHoleOverTheTubesInnerSide) {
+  // A path through the hole in a meridian plane (y = 0), 5 mm from the tube's centre line on
+  // the inside: by symmetry the shortest path over the torus stays in that plane, where
+  // OpenSim's local cylinder is exact, so the taut string over the torus itself must agree.
+  const double r = 0.01, R = 0.05;
+  const Eigen::Vector3d p1(0.045, 0.0, 0.05), p2(0.045, 0.0, -0.05);
+  const auto path = wrapOverTorus(p1, p2, r, R, {});
+  ASSERT_TRUE(path);
+  EXPECT_LT(0.5 * (path->first_tangent + path->second_tangent).x(), 0.05);  // over the inner side
+  const double twin = tautString(p1, p2, {0.02, 0.0, 0.0}, [&](const Eigen::Vector3d& p) { return outOfTorus(p, r, R); });
+  EXPECT_NEAR(path->length / twin, 1.0, 1e-5);
+  EXPECT_GT(path->length, (p2 - p1).norm() + 1e-4);
+  // Through the hole, clear of the tube: no wrap.
+  EXPECT_FALSE(wrapOverTorus({0.02, 0.0, 0.05}, {0.02, 0.0, -0.05}, r, R, {}));
+}
+
 }  // namespace
 }  // namespace osteoscale

@@ -12,6 +12,7 @@
 #include <cmath>
 #include <limits>
 #include <optional>
+#include <set>
 
 namespace osteoscale {
 
@@ -155,6 +156,9 @@ std::optional<WrapResultPath> wrapSegment(const PlacedWrap& wrap, const Eigen::V
   const Eigen::Vector3d p1 = to_object * a, p2 = to_object * b;
   if (wrap.object->type == "WrapSphere") return wrapOverSphere(p1, p2, wrap.object->radius, wrap.quadrant);
   if (wrap.object->type == "WrapEllipsoid") return wrapOverEllipsoid(p1, p2, wrap.object->dimensions, wrap.quadrant);
+  if (wrap.object->type == "WrapTorus") {
+    return wrapOverTorus(p1, p2, wrap.object->inner_radius, wrap.object->outer_radius, wrap.quadrant);
+  }
   return wrapOverCylinder(p1, p2, wrap.object->radius, wrap.object->length, wrap.quadrant);
 }
 
@@ -212,9 +216,10 @@ std::vector<PlacedWrap> placeWraps(const std::string& origin, const OsimMechanic
                                 path_wrap.wrap_object);
       return {};
     }
-    if (object->type != "WrapSphere" && object->type != "WrapCylinder" && object->type != "WrapEllipsoid") {
+    const std::set<std::string> computed{"WrapSphere", "WrapCylinder", "WrapEllipsoid", "WrapTorus"};
+    if (computed.count(object->type) == 0) {
       unsupported = fmt::format("its path wraps over '{}', a {} ({}:{}), which is not computed (WrapSphere, "
-                                "WrapCylinder and WrapEllipsoid are)",
+                                "WrapCylinder, WrapEllipsoid and WrapTorus are)",
                                 object->name, object->type, origin, object->line);
       return {};
     }

@@ -168,6 +168,12 @@ OsimWrapObject readWrapObject(const Reader& reader, const pugi::xml_node& wrap, 
   if (wrap.child("xyz_body_rotation")) object.rotation = reader.vector3(wrap, "xyz_body_rotation", what);
   object.radius = reader.numberOr(wrap, "radius", 0.0, what);
   object.length = reader.numberOr(wrap, "length", 1.0, what);  // OpenSim's default cylinder length
+  object.inner_radius = reader.numberOr(wrap, "inner_radius", 0.0, what);
+  object.outer_radius = reader.numberOr(wrap, "outer_radius", 0.0, what);
+  if (object.type == "WrapTorus" && !(object.inner_radius > 0.0 && object.outer_radius > object.inner_radius)) {
+    reader.fail(wrap, fmt::format("{}: its inner_radius (the tube, {}) must be above 0 and below its outer_radius ({})",
+                                  what, object.inner_radius, object.outer_radius));
+  }
   if (wrap.child("dimensions")) object.dimensions = reader.vector3(wrap, "dimensions", what);
   if (object.type == "WrapEllipsoid" && !(object.dimensions.minCoeff() > 0.0)) {
     reader.fail(wrap, fmt::format("{}: its dimensions must be three semi-axes above 0", what));

@@ -155,6 +155,67 @@ std::optional<WrapResultPath> wrapOverCylinder(const Eigen::Vector3d& p1, const 
   return path;
 }
 
+namespace {
+
+/// The distance from the line point p to the circle of radius r in the z = 0 plane.
+double distanceToCircle(const Eigen::Vector3d& p, double r) { return std::hypot(p.head<2>().norm() - r, p.z()); }
+
+/// The line's points nearest the circle: each local minimum of the distance along it,
+/// bracketed on a fine grid and refined by golden section.
+std::vector<Eigen::Vector3d> nearestLinePoints(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, double r) {
+  const Eigen::Vector3d n = (p2 - p1).normalized();
+  const double reach = p1.norm() + (p2 - p1).norm() + 2.0 * r;
+  constexpr int kGrid = 800;
+  const auto at = [&](double u) { return Eigen::Vector3d(p1 + u * n); };
+  const auto f = [&](double u) { return distanceToCircle(at(u), r); };
+  std::vector<Eigen::Vector3d> minima;
+  const double step = 2.0 * reach / kGrid;
+  for (int k = 1; k < kGrid; ++k) {
+    const double u = -reach + k * step;
+    if (!(f(u) <= f(u - step) && f(u) <= f(u + step))) continue;
+    double a = u - step, b = u + step;
+    const double golden = 0.5 * (std::sqrt(5.0) - 1.0);
+    for (int it = 0; it < 200 && b - a > 1e-15 * reach; ++it) {
+      const double c = b - golden * (b - a), d = a + golden * (b - a);
+      (f(c) < f(d) ? b : a) = f(c) < f(d) ? d : c;
+    }
+    minima.push_back(at(0.5 * (a + b)));
+  }
+  return minima;
+}
+
+}  // namespace
+
+std::optional<WrapResultPath> wrapOverTorus(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, double inner_radius,
+                                            double outer_radius, WrapQuadrant quadrant) {
+  if ((p2 - p1).norm() == 0.0) return std::nullopt;
+  // The circle point nearest the line: the nearest of the line's local minima, or, held to
+  // a quadrant, the nearest on its side (none there: no wrap), as OpenSim picks it.
+  const Eigen::Vector3d* best = nullptr;
+  const std::vector<Eigen::Vector3d> candidates = nearestLinePoints(p1, p2, outer_radius);
+  for (const Eigen::Vector3d& c : candidates) {
+    if (quadrant.axis >= 0 && signOf(c[quadrant.axis]) != quadrant.sign) continue;
+    if (best == nullptr || distanceToCircle(c, outer_radius) < distanceToCircle(*best, outer_radius)) best = &c;
+  }
+  if (best == nullptr || best->head<2>().norm() == 0.0) return std::nullopt;
+  const Eigen::Vector3d centre(outer_radius * best->x() / best->head<2>().norm(),
+                               outer_radius * best->y() / best->head<2>().norm(), 0.0);
+  // The cylinder's frame: x toward the torus's centre, y = -z, its axis z = x cross y along
+  // the circle's tangent.
+  Eigen::Matrix3d rows;
+  rows.row(0) = -centre.normalized().transpose();
+  rows.row(1) = Eigen::RowVector3d(0.0, 0.0, -1.0);
+  rows.row(2) = rows.row(0).cross(rows.row(1));
+  constexpr double kCylinderLength = 10000.0;  // metres: OpenSim's, without ends in practice
+  std::optional<WrapResultPath> path = wrapOverCylinder(rows * (p1 - centre), rows * (p2 - centre), inner_radius,
+                                                        kCylinderLength, WrapQuadrant{0, 1});
+  if (!path) return std::nullopt;
+  path->first_tangent = rows.transpose() * path->first_tangent + centre;
+  path->second_tangent = rows.transpose() * path->second_tangent + centre;
+  path->mandatory = false;  // OpenSim's torus never claims a segment
+  return path;
+}
+
 Eigen::Vector3d closestOnEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector3d& radii) {
   // The closest point is x_i = a_i^2 p_i / (a_i^2 + t), t the root of
   // g(t) = sum (a_i p_i / (a_i^2 + t))^2 - 1 beyond -min a_i^2 (Eberly, "Distance from a point

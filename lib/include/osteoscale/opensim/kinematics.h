@@ -89,6 +89,7 @@ struct OsimWrapObject {
   Eigen::Vector3d rotation = Eigen::Vector3d::Zero();     ///< xyz_body_rotation, radians
   double radius = 0.0, length = 0.0;                      ///< sphere, cylinder (metres)
   Eigen::Vector3d dimensions = Eigen::Vector3d::Zero();   ///< an ellipsoid's semi-axes (metres)
+  double inner_radius = 0.0, outer_radius = 0.0;          ///< a torus's tube and central circle (metres)
   std::string quadrant = "all";
   bool active = true;
 
@@ -129,7 +130,7 @@ struct MusculotendonLength {
 /// Every muscle's length in the pose @p poses at coordinates @p q: the polyline through
 /// its active points (a ConditionalPathPoint counts when its coordinate lies in its range;
 /// a MovingPathPoint is evaluated at its coordinates), over its wrap objects where it
-/// wraps (wrapping.h; WrapSphere, WrapCylinder and WrapEllipsoid). A path over another kind of wrap
+/// wraps (wrapping.h; WrapSphere, WrapCylinder, WrapEllipsoid and WrapTorus). A path over another kind of wrap
 /// object is not computed: its length is NaN and `unsupported` names the object. So is a
 /// path with a point on a body that no joint places.
 std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, const OsimMechanics& mechanics,

@@ -62,6 +62,16 @@ std::optional<WrapResultPath> wrapOverCylinder(const Eigen::Vector3d& p1, const 
 std::optional<WrapResultPath> wrapOverEllipsoid(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2,
                                                 const Eigen::Vector3d& radii, WrapQuadrant quadrant);
 
+/// The segment over a torus in the z = 0 plane, as OpenSim defines its wrap: the point c
+/// of the torus's central circle (@p outer_radius) nearest the segment's line (on the
+/// quadrant's side, when one is given), and there a cylinder of the tube's radius
+/// (@p inner_radius) along the circle's tangent, held to the side toward the torus's
+/// centre: the path through the hole, over the tube's inner side. The path over that
+/// cylinder is exact (wrapOverCylinder()); over the torus itself it is exact where the path
+/// lies in a meridian plane, and OpenSim's approximation elsewhere.
+std::optional<WrapResultPath> wrapOverTorus(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, double inner_radius,
+                                            double outer_radius, WrapQuadrant quadrant);
+
 /// The closest point of the ellipsoid's surface to @p p (inside or outside it).
 Eigen::Vector3d closestOnEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector3d& radii);
 
