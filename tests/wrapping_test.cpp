@@ -142,6 +142,16 @@ TEST(Wrapping, AnEllipsoidOfEqualRadiiIsTheSphere) {
   EXPECT_EQ(wrapped, 4);
 }
 
+TEST(Wrapping, AnEllipsoidWrapDoesNotDependOnTheUnit) {
+  // The same ellipsoid and points in micrometres and in kilometres: the same length, to the
+  // tolerance of the search (its projections are relative to the radii).
+  const Eigen::Vector3d radii(0.025, 0.025, 0.06), p1(-0.08, 0.004, -0.03), p2(0.07, 0.006, 0.05);
+  const double metres = wrapOverEllipsoid(p1, p2, radii, {})->length;
+  for (double unit : {1e-6, 1e3}) {
+    EXPECT_NEAR(wrapOverEllipsoid(unit * p1, unit * p2, unit * radii, {})->length / (unit * metres), 1.0, 1e-9) << unit;
+  }
+}
+
 TEST(Wrapping, AnEllipsoidWrapIsAGeodesicByClairautsRelation) {
   // On a surface of revolution a geodesic keeps r sin(psi) constant (Clairaut): r the
   // distance from the axis, psi the angle to the meridian. An ellipsoid with radii (a, a, c)

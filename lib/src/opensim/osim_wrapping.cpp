@@ -228,7 +228,8 @@ Eigen::Vector3d closestOnEllipsoid(const Eigen::Vector3d& p, const Eigen::Vector
   };
   double low = -a2.minCoeff(), high = -a2.minCoeff() + 1.0;
   while (g(high) > 0.0) high = -a2.minCoeff() + 2.0 * (high + a2.minCoeff());
-  for (int k = 0; k < 200 && high - low > 1e-15 * (1.0 + std::abs(high)); ++k) {
+  // To a tolerance relative to the radii squared, so that the unit does not matter.
+  for (int k = 0; k < 200 && high - low > 1e-15 * (a2.minCoeff() + std::abs(high)); ++k) {
     const double mid = 0.5 * (low + high);
     (g(mid) > 0.0 ? low : high) = mid;
   }
@@ -252,7 +253,9 @@ double polylineLength(const std::vector<Eigen::Vector3d>& x) {
 /// onto the surface where that falls inside, until the length settles.
 void pullTaut(std::vector<Eigen::Vector3d>& x, const Eigen::Vector3d& radii) {
   double previous = polylineLength(x);
-  const std::size_t sweeps = 4 * x.size() * x.size();
+  // Each level starts from the coarser one's path, so a few thousand sweeps settle it; the
+  // cap bounds the cost of a path that will not settle (it is then as taut as it got).
+  const std::size_t sweeps = std::min<std::size_t>(4 * x.size() * x.size(), 50000);
   for (std::size_t sweep = 0; sweep < sweeps; ++sweep) {
     for (std::size_t i = 1; i + 1 < x.size(); ++i) {
       const Eigen::Vector3d mid = 0.5 * (x[i - 1] + x[i + 1]);
