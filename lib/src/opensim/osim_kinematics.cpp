@@ -283,7 +283,7 @@ std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, co
     result.muscle = muscle.name;
     const auto found = mechanics.muscles.find(muscle.name);
     const OsimMuscleParameters& parameters = found == mechanics.muscles.end() ? none : found->second;
-    result.wraps = parameters.wraps;
+    for (const OsimPathWrap& path_wrap : parameters.path_wraps) result.wraps.push_back(path_wrap.wrap_object);
     std::vector<PathNode> path = activePoints(muscle, poses, q, result);
     const std::vector<PlacedWrap> wraps =
         result.unsupported.empty() ? placeWraps(model.origin, mechanics, parameters, poses, result.unsupported) : std::vector<PlacedWrap>{};

@@ -11,6 +11,7 @@
 #include <fmt/format.h>
 
 #include <cmath>
+#include <cstring>
 #include <set>
 #include <sstream>
 
@@ -18,19 +19,13 @@ namespace osteoscale {
 
 namespace {
 
-using osim_detail::firstElement;
-using osim_detail::isFunctionElement;
 using osim_detail::lastComponent;
 using osim_detail::Reader;
 
-/// The function of a transform axis: 4.x holds it directly (<LinearFunction
-/// name="function">), 3.x inside <function>.
+/// The function of a transform axis (osim_detail::transformAxisFunction()).
 OsimFunction axisFunction(const Reader& reader, const pugi::xml_node& axis, const std::string& what) {
-  if (const pugi::xml_node holder = axis.child("function")) return osim_detail::parseFunction(reader, holder, what);
-  for (const pugi::xml_node child : axis.children()) {
-    if (child.type() == pugi::node_element && isFunctionElement(child.name())) {
-      return osim_detail::parseFunctionElement(reader, child, what);
-    }
+  if (const pugi::xml_node function = osim_detail::transformAxisFunction(axis)) {
+    return osim_detail::parseFunctionElement(reader, function, what);
   }
   OsimFunction zero;  // OpenSim's default: an axis without a function does not move
   zero.type = "Constant";
@@ -195,23 +190,23 @@ OsimMechanics readMechanics(const OsimModel& model) {
   for (const OsimBody& body : model.bodies) bodies.insert(body.name);
   bodies.insert("ground");
   OsimMechanics mechanics;
-  for (const pugi::xml_node joint : model_node.child("JointSet").child("objects").children()) {
-    if (joint.type() == pugi::node_element) mechanics.joints.push_back(readJoint(reader, joint, bodies, {}));
+  for (const pugi::xml_node joint : osim_detail::jointElements(model_node)) {
+    // A 3.x joint sits in <Body><Joint>, and its child is that body.
+    const bool old = std::strcmp(joint.parent().name(), "Joint") == 0;
+    mechanics.joints.push_back(
+        readJoint(reader, joint, bodies, old ? joint.parent().parent().attribute("name").value() : std::string()));
   }
   for (const pugi::xml_node body : model_node.child("BodySet").child("objects").children("Body")) {
     const std::string name = body.attribute("name").value();
     if (name == "ground") continue;
     mechanics.inertial[name] = readInertial(reader, body, name);
-    const pugi::xml_node old_joint = firstElement(body.child("Joint"));  // 3.x
-    if (old_joint) mechanics.joints.push_back(readJoint(reader, old_joint, bodies, name));
     for (const pugi::xml_node wrap : body.child("WrapObjectSet").child("objects").children()) {
       if (wrap.type() != pugi::node_element) continue;
       mechanics.wrap_objects.push_back(readWrapObject(reader, wrap, name));
     }
   }
-  for (const pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
+  for (const pugi::xml_node force : osim_detail::pathForces(model_node)) {
     const pugi::xml_node path = force.child("GeometryPath");
-    if (force.type() != pugi::node_element || !path) continue;
     const std::string name = force.attribute("name").value();
     OsimMuscleParameters& parameters = mechanics.muscles[name];
     const std::string what = fmt::format("muscle '{}'", name);
@@ -230,7 +225,6 @@ OsimMechanics readMechanics(const OsimModel& model) {
         path_wrap.first_point = static_cast<int>(range[0]);
         path_wrap.last_point = static_cast<int>(range[1]);
       }
-      parameters.wraps.push_back(path_wrap.wrap_object);
       parameters.path_wraps.push_back(path_wrap);
     }
   }

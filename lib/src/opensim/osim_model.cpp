@@ -161,17 +161,14 @@ OsimModel parseOsimModel(std::string_view text, const std::string& origin) {
   }
 
   std::set<std::string> muscle_names;
-  for (const pugi::xml_node force : model_node.child("ForceSet").child("objects").children()) {
-    const pugi::xml_node path = force.child("GeometryPath");
-    if (force.type() != pugi::node_element || !path) continue;
+  for (const pugi::xml_node force : osim_detail::pathForces(model_node)) {
     OsimMuscle muscle;
     muscle.name = force.attribute("name").value();
     muscle.type = force.name();
     muscle.line = reader.lineOf(force);
     text::checkPlainName(muscle.name, "muscle name", origin, muscle.line);
     if (!muscle_names.insert(muscle.name).second) reader.fail(force, fmt::format("muscle '{}' is defined twice", muscle.name));
-    for (const pugi::xml_node point : path.child("PathPointSet").child("objects").children()) {
-      if (point.type() != pugi::node_element) continue;
+    for (const pugi::xml_node point : osim_detail::pathPointElements(force)) {
       muscle.points.push_back(parsePathPoint(reader, point, body_names, model.coordinate_defaults, muscle.name));
     }
     if (muscle.points.size() < 2) {

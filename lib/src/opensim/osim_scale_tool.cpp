@@ -46,13 +46,10 @@ Eigen::Vector3d readVector(const pugi::xml_node& element) {
 void scaleLocations(const OsimModel& model, const ModelScalingOptions& options, pugi::xml_node root,
                     ScaledMechanics& result) {
   std::size_t m = 0;
-  for (pugi::xml_node force : root.child("ForceSet").child("objects").children()) {
-    const pugi::xml_node path = force.child("GeometryPath");
-    if (force.type() != pugi::node_element || !path) continue;
+  for (const pugi::xml_node force : osim_detail::pathForces(root)) {
     const OsimMuscle& muscle = model.muscles.at(m++);
     std::size_t i = 0;
-    for (pugi::xml_node node : path.child("PathPointSet").child("objects").children()) {
-      if (node.type() != pugi::node_element) continue;
+    for (pugi::xml_node node : osim_detail::pathPointElements(force)) {
       const OsimPathPoint& point = muscle.points.at(i++);
       const BodyScaling* scaling = scalingOf(options, point.body);
       if (scaling == nullptr) continue;
@@ -87,18 +84,12 @@ void scaleWrapObject(pugi::xml_node wrap, const BodyScaling& scaling, const std:
   const double along_x = scaling.along(axes.col(0)), along_y = scaling.along(axes.col(1)),
                along_z = scaling.along(axes.col(2));
   const auto multiply = [&](const char* child, double factor) {
-    if (pugi::xml_node element = wrap.child(child)) {
-      const double value = std::strtod(element.child_value(), nullptr) * factor;
-      setText(element, fullPrecision(&value, 1));
-    }
+    if (pugi::xml_node element = wrap.child(child)) osim_detail::multiplyNumber(element, factor);
   };
   if (pugi::xml_node translation = wrap.child("translation")) writeVector(translation, scaling.apply(readVector(translation)));
   const std::string type = wrap.name();
   if (type == "WrapSphere") {
-    // OpenSim's rule: the mean of the body's three factors.
-    multiply("radius", (scaling.along(Eigen::Vector3d::UnitX()) + scaling.along(Eigen::Vector3d::UnitY()) +
-                        scaling.along(Eigen::Vector3d::UnitZ())) /
-                           3.0);
+    multiply("radius", scaling.meanFactor());
   } else if (type == "WrapCylinder") {
     multiply("radius", 0.5 * (along_x + along_y));
     multiply("length", along_z);
@@ -151,36 +142,8 @@ void scaleContactGeometry(const ModelScalingOptions& options, pugi::xml_node roo
     const BodyScaling* scaling = scalingOf(options, body);
     if (scaling == nullptr) continue;
     if (pugi::xml_node location = contact.child("location")) writeVector(location, scaling->apply(readVector(location)));
-    if (pugi::xml_node radius = contact.child("radius")) {
-      const double mean = (scaling->along(Eigen::Vector3d::UnitX()) + scaling->along(Eigen::Vector3d::UnitY()) +
-                           scaling->along(Eigen::Vector3d::UnitZ())) /
-                          3.0;
-      const double value = std::strtod(radius.child_value(), nullptr) * mean;
-      setText(radius, fullPrecision(&value, 1));
-    }
+    if (pugi::xml_node radius = contact.child("radius")) osim_detail::multiplyNumber(radius, scaling->meanFactor());
   }
-}
-
-/// The joint elements in the reader's order: 4.x's JointSet, then each 3.x body's joint.
-std::vector<pugi::xml_node> jointElements(pugi::xml_node root) {
-  std::vector<pugi::xml_node> joints;
-  for (pugi::xml_node joint : root.child("JointSet").child("objects").children()) {
-    if (joint.type() == pugi::node_element) joints.push_back(joint);
-  }
-  for (pugi::xml_node body : root.child("BodySet").child("objects").children("Body")) {
-    if (std::strcmp(body.attribute("name").value(), "ground") == 0) continue;
-    if (pugi::xml_node joint = firstElement(body.child("Joint"))) joints.push_back(joint);
-  }
-  return joints;
-}
-
-/// A TransformAxis's function element: 3.x holds it inside <function>, 4.x directly.
-pugi::xml_node translationFunction(const pugi::xml_node& axis) {
-  if (axis.child("function")) return firstElement(axis.child("function"));
-  for (pugi::xml_node child : axis.children()) {
-    if (child.type() == pugi::node_element && osim_detail::isFunctionElement(child.name())) return child;
-  }
-  return {};
 }
 
 /// A CustomJoint's translations under a parent scaled by a map rather than by factors
@@ -250,7 +213,7 @@ bool mapJointTranslations(const OsimJoint& joint, const BodyScaling& parent, con
 /// scales the gait2392 knee's by the femur's factor), or, under a map, through it.
 void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root,
                  std::vector<std::string>& notes) {
-  const std::vector<pugi::xml_node> elements = jointElements(root);
+  const std::vector<pugi::xml_node> elements = osim_detail::jointElements(root);
   for (std::size_t j = 0; j < elements.size(); ++j) {
     const OsimJoint& joint = mechanics.joints.at(j);
     pugi::xml_node node = elements[j];
@@ -269,7 +232,7 @@ void scaleJoints(const OsimMechanics& mechanics, const ModelScalingOptions& opti
     if (parent == nullptr || joint.type != "CustomJoint") continue;
     std::vector<pugi::xml_node> functions;  // the translation axes' function elements, in order
     for (pugi::xml_node axis : node.child("SpatialTransform").children("TransformAxis")) {
-      if (std::strncmp(axis.attribute("name").value(), "translation", 11) == 0) functions.push_back(translationFunction(axis));
+      if (std::strncmp(axis.attribute("name").value(), "translation", 11) == 0) functions.push_back(osim_detail::transformAxisFunction(axis));
     }
     if (!parent->isAxisScale() && mapJointTranslations(joint, *parent, functions)) continue;
     if (!parent->isAxisScale()) {
@@ -339,8 +302,7 @@ void scaleMuscles(const OsimMechanics& mechanics, const std::vector<Musculotendo
                   const std::vector<MusculotendonLength>& after, pugi::xml_node root, ScaledMechanics& result) {
   std::map<std::string, std::vector<std::string>> unscaled;  // by reason, so that one cause is one warning
   std::size_t m = 0;
-  for (pugi::xml_node force : root.child("ForceSet").child("objects").children()) {
-    if (force.type() != pugi::node_element || !force.child("GeometryPath")) continue;
+  for (pugi::xml_node force : osim_detail::pathForces(root)) {
     const MusculotendonLength& old_length = before.at(m);
     const MusculotendonLength& new_length = after.at(m++);
     const OsimMuscleParameters& parameters = mechanics.muscles.at(old_length.muscle);
@@ -416,6 +378,10 @@ BodyScaling BodyScaling::factors(const Eigen::Vector3d& factors) {
 Eigen::Vector3d BodyScaling::apply(const Eigen::Vector3d& x) const { return map ? map(x) : Eigen::Vector3d(stretch * x); }
 
 double BodyScaling::along(const Eigen::Vector3d& a) const { return (stretch * a).norm(); }
+
+double BodyScaling::meanFactor() const {
+  return (along(Eigen::Vector3d::UnitX()) + along(Eigen::Vector3d::UnitY()) + along(Eigen::Vector3d::UnitZ())) / 3.0;
+}
 
 bool BodyScaling::isAxisScale() const {
   return !map && stretch.isDiagonal(0.0);

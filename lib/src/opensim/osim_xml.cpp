@@ -116,6 +116,47 @@ OsimFunction parseFunction(const Reader& reader, const pugi::xml_node& holder, c
   return parseFunctionElement(reader, function, what);
 }
 
+std::vector<pugi::xml_node> pathForces(const pugi::xml_node& model) {
+  std::vector<pugi::xml_node> forces;
+  for (const pugi::xml_node force : model.child("ForceSet").child("objects").children()) {
+    if (force.type() == pugi::node_element && force.child("GeometryPath")) forces.push_back(force);
+  }
+  return forces;
+}
+
+std::vector<pugi::xml_node> pathPointElements(const pugi::xml_node& force) {
+  std::vector<pugi::xml_node> points;
+  for (const pugi::xml_node point : force.child("GeometryPath").child("PathPointSet").child("objects").children()) {
+    if (point.type() == pugi::node_element) points.push_back(point);
+  }
+  return points;
+}
+
+std::vector<pugi::xml_node> jointElements(const pugi::xml_node& model) {
+  std::vector<pugi::xml_node> joints;
+  for (const pugi::xml_node joint : model.child("JointSet").child("objects").children()) {
+    if (joint.type() == pugi::node_element) joints.push_back(joint);
+  }
+  for (const pugi::xml_node body : model.child("BodySet").child("objects").children("Body")) {
+    if (std::strcmp(body.attribute("name").value(), "ground") == 0) continue;
+    if (const pugi::xml_node joint = firstElement(body.child("Joint"))) joints.push_back(joint);
+  }
+  return joints;
+}
+
+pugi::xml_node transformAxisFunction(const pugi::xml_node& axis) {
+  if (const pugi::xml_node holder = axis.child("function")) return firstElement(holder);
+  for (const pugi::xml_node child : axis.children()) {
+    if (child.type() == pugi::node_element && isFunctionElement(child.name())) return child;
+  }
+  return {};
+}
+
+void multiplyNumber(pugi::xml_node element, double factor) {
+  const double value = std::strtod(element.child_value(), nullptr) * factor;
+  setText(element, fullPrecision(&value, 1));
+}
+
 std::string fullPrecision(const double* values, std::size_t count) {
   std::string out;
   for (std::size_t i = 0; i < count; ++i) out += fmt::format("{}{:.17g}", i == 0 ? "" : " ", values[i]);
@@ -139,9 +180,7 @@ pugi::xml_node functionElement(const pugi::xml_node& holder) {
 
 void multiplyFunction(pugi::xml_node function, double factor) {
   if (std::strcmp(function.name(), "MultiplierFunction") == 0) {
-    const double scale = std::strtod(function.child_value("scale"), nullptr);
-    const double product = scale * factor;
-    setText(function.child("scale"), fullPrecision(&product, 1));
+    multiplyNumber(function.child("scale"), factor);
     return;
   }
   pugi::xml_node parent = function.parent();

@@ -52,6 +52,19 @@ OsimFunction parseFunctionElement(const Reader& reader, pugi::xml_node function,
 /// The function held by @p holder, its first element child.
 OsimFunction parseFunction(const Reader& reader, const pugi::xml_node& holder, const std::string& what);
 
+/// The model's forces that have a GeometryPath, in file order: the parsed model's muscles.
+std::vector<pugi::xml_node> pathForces(const pugi::xml_node& model);
+
+/// A path force's points, in path order: the parsed muscle's points.
+std::vector<pugi::xml_node> pathPointElements(const pugi::xml_node& force);
+
+/// The joints, as readMechanics() lists them: 4.x's JointSet, then each 3.x body's <Joint>.
+std::vector<pugi::xml_node> jointElements(const pugi::xml_node& model);
+
+/// A TransformAxis's function element: 3.x holds it inside <function>, 4.x directly (as
+/// <LinearFunction name="function">). Null when the axis has none.
+pugi::xml_node transformAxisFunction(const pugi::xml_node& axis);
+
 /// Doubles as OpenSim writes them, to full precision (%.17g round-trips a double).
 std::string fullPrecision(const double* values, std::size_t count);
 
@@ -60,6 +73,9 @@ void setText(pugi::xml_node element, const std::string& text);
 
 /// The innermost function element of a holder (through a MultiplierFunction).
 pugi::xml_node functionElement(const pugi::xml_node& holder);
+
+/// Multiplies the one number @p element holds, written back to full precision.
+void multiplyNumber(pugi::xml_node element, double factor);
 
 /// Multiplies the function element @p function by @p factor: a MultiplierFunction's scale
 /// is multiplied; any other function is wrapped in one, as OpenSim's Scale Tool writes it.

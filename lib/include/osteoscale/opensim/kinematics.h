@@ -76,8 +76,7 @@ struct OsimPathWrap {
 struct OsimMuscleParameters {
   std::optional<double> optimal_fiber_length;  ///< metres
   std::optional<double> tendon_slack_length;   ///< metres
-  std::vector<std::string> wraps;              ///< the wrap objects its path wraps over
-  std::vector<OsimPathWrap> path_wraps;        ///< the same, with their ranges
+  std::vector<OsimPathWrap> path_wraps;        ///< the wrap objects its path may wrap over, with their ranges
 };
 
 struct OsimWrapObject {

@@ -38,6 +38,8 @@ struct BodyScaling {
   Eigen::Vector3d apply(const Eigen::Vector3d& x) const;
   /// How much a length along unit direction @p a (body frame) grows: |stretch a|.
   double along(const Eigen::Vector3d& a) const;
+  /// The mean of along() the body's three axes: OpenSim's factor for a sphere's radius.
+  double meanFactor() const;
   /// A pure scale by axis factors (no map, a diagonal stretch).
   bool isAxisScale() const;
 };
