@@ -53,12 +53,14 @@ Eigen::Matrix3d bodyFixedXYZ(const Eigen::Vector3d& angles) {
       .toRotationMatrix();
 }
 
-Eigen::Isometry3d OsimFrame::inBody() const {
+Eigen::Isometry3d bodyFixedPlacement(const Eigen::Vector3d& translation, const Eigen::Vector3d& angles) {
   Eigen::Isometry3d x = Eigen::Isometry3d::Identity();
-  x.linear() = bodyFixedXYZ(orientation);
+  x.linear() = bodyFixedXYZ(angles);
   x.translation() = translation;
   return x;
 }
+
+Eigen::Isometry3d OsimFrame::inBody() const { return bodyFixedPlacement(translation, orientation); }
 
 Eigen::Isometry3d OsimJoint::parentToChild(const std::map<std::string, double>& q) const {
   const auto value = [&](std::size_t i) { return coordinateValue(*this, q, i); };
@@ -266,12 +268,7 @@ std::vector<PathNode> activePoints(const OsimMuscle& muscle, const std::map<std:
 
 }  // namespace
 
-Eigen::Isometry3d OsimWrapObject::inBody() const {
-  Eigen::Isometry3d x = Eigen::Isometry3d::Identity();
-  x.linear() = bodyFixedXYZ(rotation);
-  x.translation() = translation;
-  return x;
-}
+Eigen::Isometry3d OsimWrapObject::inBody() const { return bodyFixedPlacement(translation, rotation); }
 
 std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, const OsimMechanics& mechanics,
                                                       const std::map<std::string, Eigen::Isometry3d>& poses,

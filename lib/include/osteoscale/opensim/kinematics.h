@@ -142,4 +142,8 @@ std::vector<MusculotendonLength> defaultPoseLengths(const OsimModel& model, cons
 /// Body-fixed X, then Y, then Z rotations: OpenSim's orientation convention.
 Eigen::Matrix3d bodyFixedXYZ(const Eigen::Vector3d& angles);
 
+/// A frame at @p translation, turned by body-fixed X-Y-Z @p angles: how OpenSim places an
+/// offset frame or a wrap object on its body.
+Eigen::Isometry3d bodyFixedPlacement(const Eigen::Vector3d& translation, const Eigen::Vector3d& angles);
+
 }  // namespace osteoscale
