@@ -75,7 +75,7 @@ osteoscale_module(landmarks
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
-          src/fit/error_prediction.cpp
+          src/fit/error_prediction.cpp src/fit/map_error.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
 
@@ -157,7 +157,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 
 # Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
 osteoscale_module(registration
-  SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp
+  SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp src/registration/surface_error.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::fit
   PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 

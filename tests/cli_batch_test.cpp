@@ -261,14 +261,14 @@ TEST(CliBatch, ASimulatedKnownTruthCohortIsRecoveredWithinItsNoise) {
   ASSERT_GT(attachments, 50);
   RecordProperty("attachments_within_2x_predicted", std::to_string(within) + " of " + std::to_string(attachments));
   EXPECT_GE(within, 0.9 * attachments) << within << " of " << attachments;
-  // On a pure similarity with landmark noise alone the bound is conservative: it carries
-  // the landmarks' own localisation error (its FLE term), which on real bones stands for
-  // the shape differences that reach the attachments too, while here the attachments are
-  // exact (median ratio 0.37 at seed 11).
+  // The bar is the map's error there, which the subjects' meshes measure (docs/math.md):
+  // calibrated, neither the landmarks' FLE floor of before (median 0.37 at seed 11) nor
+  // optimistic.
   std::nth_element(ratios.begin(), ratios.begin() + static_cast<std::ptrdiff_t>(ratios.size() / 2), ratios.end());
   const double median_ratio = ratios[ratios.size() / 2];
   RecordProperty("median_error_over_predicted", std::to_string(median_ratio));
-  EXPECT_LT(median_ratio, 1.0);
+  EXPECT_GT(median_ratio, 0.67);
+  EXPECT_LT(median_ratio, 1.5);
 }
 
 TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {

@@ -263,7 +263,7 @@ def test_bad_arguments_raise():
         (lambda: osteoscale.fit(a, b, model="spline"), "unknown model 'spline'"),
         (lambda: osteoscale.fit(a, b, model="tps-surface"), "the tps-surface model is driven by the surface refinement"),
         (lambda: osteoscale.fit(a, b, refine="surface"), "needs both meshes"),
-        (lambda: osteoscale.fit(a, b, source_mesh=RIGHT_MESH), "used by surface refinement only"),
+        (lambda: osteoscale.fit(a, b, source_mesh=RIGHT_MESH), "the meshes come in pairs"),
         (lambda: osteoscale.fit(a.points, b.points, weights=[1, 2]), "expected 8 weights"),
         (lambda: osteoscale.fit(a.points, b.points, weights=-np.ones(8)), "weight -1 must be finite and >= 0"),
         (lambda: osteoscale.fit(a.points, b.points, names=["x"] * 8), "'x'"),

@@ -14,11 +14,10 @@
 namespace osteoscale {
 
 void checkBoneFitRequest(const BoneFitRequest& request) {
-  const bool meshes = request.source_mesh != nullptr || request.target_mesh != nullptr;
-  if (!request.refine_surface && meshes) {
+  if ((request.source_mesh == nullptr) != (request.target_mesh == nullptr)) {
     throw InvalidArgumentError(
-        "the meshes are used by surface refinement only: ask for it (--refine surface; refine=\"surface\" in Python), "
-        "or leave them out");
+        "the meshes come in pairs: the specimen's and the subject's (--source-mesh and --target-mesh; source_mesh and "
+        "target_mesh in Python), for the surface refinement and the map's error; give both, or neither");
   }
   if (request.refine_surface && (request.source_mesh == nullptr || request.target_mesh == nullptr)) {
     throw InvalidArgumentError(
@@ -76,6 +75,29 @@ void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest
   }
 }
 
+PointMap similarityMap(const SimilarityTransform& transform) {
+  return [transform](const Eigen::Matrix3Xd& x) { return transform.apply(x); };
+}
+
+/// The chosen map's surface error model, and the landmark fit's beside a refinement.
+void addSurfaceErrorModels(BoneFit& bone, const BoneFitRequest& request) {
+  if (request.source_mesh == nullptr || request.target_mesh == nullptr) return;
+  const TriangleMesh& source = *request.source_mesh;
+  const TriangleMesh& target = *request.target_mesh;
+  const PointModel* chosen = bone.models ? &bone.models->choice().model : nullptr;
+  const PointMap similarity = similarityMap(bone.fit.transform);
+  if (chosen == nullptr || chosen->kind == ModelKind::Similarity) {
+    bone.surface_error = surfaceErrorModel(similarity, source, target);
+  } else {
+    const PointMap model = [chosen](const Eigen::Matrix3Xd& x) { return chosen->apply(x); };
+    bone.surface_error = chosen->kind == ModelKind::TpsSurface ? surfaceErrorModel(similarity, source, target, &model)
+                                                               : surfaceErrorModel(model, source, target);
+  }
+  if (bone.refinement) {
+    bone.landmark_fit_surface_error = surfaceErrorModel(similarityMap(bone.refinement->landmark_fit.transform), source, target);
+  }
+}
+
 }  // namespace
 
 void crossValidateBone(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request) {
@@ -86,10 +108,12 @@ void crossValidateBone(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitR
     bone.crossval_note = fmt::format("No cross-validation: {} landmarks, and leave-one-out needs 4.", weighted);
     // A model asked for by name says itself why it cannot be had; auto keeps the similarity.
     if (request.model && *request.model != ModelKind::Similarity) chooseModel(bone, pairs, request, cv);
+    addSurfaceErrorModels(bone, request);
     return;
   }
   bone.crossval = leaveOneOut(pairs, cv);
   if (request.model != ModelKind::Similarity) chooseModel(bone, pairs, request, cv);
+  addSurfaceErrorModels(bone, request);
 }
 
 BoneFit fitBone(const LandmarkPairs& pairs, const BoneFitRequest& request) {
@@ -101,6 +125,7 @@ BoneFit fitBone(const LandmarkPairs& pairs, const BoneFitRequest& request) {
 
 BoneMapping boneMapping(const BoneFit& bone) {
   BoneMapping mapping = BoneMapping::fromFit(bone.fit);
+  mapping.surface_error = bone.surface_error;
   if (!bone.crossval) {
     if (bone.given_fle) mapping.error_fle = *bone.given_fle, mapping.error_fle_source = "given";
     return mapping;

@@ -94,11 +94,12 @@ BoneFitRequest fitRequestOf(const Study& study, const StudyBone& bone, const Loa
   request.model = bone.model;
   request.fle = study.fle;
   request.refine_surface = bone.refine_surface;
-  if (bone.refine_surface) {
-    if (!specimen.bone || !subject.bone) {
-      throw InvalidArgumentError(fmt::format("fit.{}.refine = \"surface\" needs a mesh on both sides; the {} has none",
-                                             bone.body, specimen.bone ? "subject" : "specimen"));
-    }
+  if (bone.refine_surface && (!specimen.bone || !subject.bone)) {
+    throw InvalidArgumentError(fmt::format("fit.{}.refine = \"surface\" needs a mesh on both sides; the {} has none",
+                                           bone.body, specimen.bone ? "subject" : "specimen"));
+  }
+  // Both meshes, refined or not, measure the map's error at the attachments (docs/math.md).
+  if (specimen.bone && subject.bone) {
     request.source_mesh = &*specimen.bone;
     request.target_mesh = &*subject.bone;
   }
@@ -190,6 +191,8 @@ void fitBones(const Study& study, StudyRun& run) {
             "units)",
             units, side == &b.specimen ? "specimen" : "subject", body));
       }
+      // A mesh in another unit than its landmarks says nothing of the map's error.
+      if (!units.empty()) b.request.source_mesh = b.request.target_mesh = nullptr;
     }
     b.fit = fitBoneSimilarity(b.pairs, b.request);
     const FitResult& fit = b.fit.fit;

@@ -249,4 +249,11 @@ bool NearestSurface::tryFace(const Eigen::Vector3d& p, std::uint32_t record, dou
   return true;
 }
 
+std::vector<Eigen::Index> strideSample(Eigen::Index vertices, std::size_t count) {
+  std::vector<Eigen::Index> picked;
+  const auto stride = std::max<Eigen::Index>(1, vertices / static_cast<Eigen::Index>(std::max<std::size_t>(count, 1)));
+  for (Eigen::Index v = 0; v < vertices; v += stride) picked.push_back(v);
+  return picked;
+}
+
 }  // namespace osteoscale::registration_detail

@@ -107,4 +107,8 @@ class NearestSurface {
   std::unique_ptr<Tree> face_tree_;
 };
 
+/// Every k-th vertex, so that about @p count are taken: deterministic, and spread over
+/// the surface as the vertex order is.
+std::vector<Eigen::Index> strideSample(Eigen::Index vertices, std::size_t count);
+
 }  // namespace osteoscale::registration_detail

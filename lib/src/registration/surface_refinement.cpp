@@ -28,17 +28,9 @@ namespace osteoscale {
 namespace {
 
 using registration_detail::NearestSurface;
+using registration_detail::strideSample;
 
 constexpr double kDegreesPerRadian = 180.0 / M_PI;
-
-/// Every k-th vertex, so that about @p count are taken: deterministic, and spread over
-/// the surface as the vertex order is.
-std::vector<Eigen::Index> strideSample(Eigen::Index vertices, std::size_t count) {
-  std::vector<Eigen::Index> picked;
-  const auto stride = std::max<Eigen::Index>(1, vertices / static_cast<Eigen::Index>(std::max<std::size_t>(count, 1)));
-  for (Eigen::Index v = 0; v < vertices; v += stride) picked.push_back(v);
-  return picked;
-}
 
 /// @p fit with @p transform in place of its own, and everything the transform decides
 /// (residuals, RMS, helical angles) recomputed on its landmarks.

@@ -41,6 +41,25 @@ Eigen::Matrix3d BoneMapping::linearPart() const {
   return model.kind == ModelKind::Similarity ? Eigen::Matrix3d(transform.scale * transform.rotation) : model.linearPart();
 }
 
+MapError BoneMapping::mapError(const Eigen::Vector3d& x) const {
+  if (!surface_error.empty()) return surface_error.at(x);
+  MapError error;
+  const double factor2 = treFactor2(x);
+  // Landmarks alone cannot tell the picking error from the shape misfit at them: the
+  // map's error lies between error_fle sqrt(q) (all picking, FWM eq. 46) and error_fle
+  // (all misfit, which no landmark refit removes). The geometric mean is within a factor
+  // q^(-1/4) of either (docs/math.md, "Without meshes").
+  error.value = model.kind == ModelKind::TpsSurface ? error_fle : error_fle * std::pow(factor2, 0.25);
+  error.extrapolated = model.kind != ModelKind::TpsSurface && factor2 > 1.0;
+  error.surface_distance = std::numeric_limits<double>::quiet_NaN();
+  return error;
+}
+
+std::string BoneMapping::mapErrorSource() const {
+  if (!surface_error.empty()) return "surfaces";
+  return std::isfinite(error_fle) ? "landmarks" : "";
+}
+
 std::string ScaledPoint::frame() const {
   if (mapped) return "subject";
   return omitted ? "omitted" : "atlas " + specimen_body;
@@ -220,6 +239,7 @@ ScaledPoint scalePoint(const AtlasPoint& point, const BoneMappings& bones, const
     if (!point.omitted) p.subject = point.position;
     p.predicted_tre = std::numeric_limits<double>::quiet_NaN();
     p.predicted_error = std::numeric_limits<double>::quiet_NaN();
+    p.map_error = std::numeric_limits<double>::quiet_NaN();
     p.omitted = point.omitted || !options.keep_unmapped;
     muscle.mapped = false;
     return p;
@@ -231,7 +251,12 @@ ScaledPoint scalePoint(const AtlasPoint& point, const BoneMappings& bones, const
   const double factor2 = m.treFactor2(point.position);  // (TRE / FLE)^2
   const double tre_fle = m.model.kind == ModelKind::Similarity ? m.fle : m.error_fle;
   p.predicted_tre = tre_fle * std::sqrt(factor2);
-  p.predicted_error = m.error_fle * std::sqrt(1.0 + factor2);
+  const MapError error = m.mapError(point.position);
+  p.map_error = error.value;
+  p.map_error_source = m.mapErrorSource();
+  p.error_extrapolated = error.extrapolated;
+  p.attachment_sd = options.attachment_sd;
+  p.predicted_error = std::hypot(p.map_error, options.attachment_sd);
   p.mapped = true;
   if (m.mirrored) p.subject_body = options.side_labels.swap(point.body);
   mirror_states.insert(m.mirrored);

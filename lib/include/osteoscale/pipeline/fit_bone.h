@@ -28,7 +28,8 @@ struct BoneFitRequest {
   std::optional<ModelKind> model = ModelKind::Similarity;
   /// The user's RMS picking error, mm; else leave-one-out measures the FLE.
   std::optional<double> fle;
-  /// Refine the fit by the surfaces of both meshes (docs/registration.md).
+  /// Refine the fit by the surfaces of both meshes (docs/registration.md). Without it, the
+  /// meshes, when both are given, measure the map's error (docs/math.md).
   bool refine_surface = false;
   const TriangleMesh* source_mesh = nullptr;  ///< the specimen's bone, in the source landmarks' frame
   const TriangleMesh* target_mesh = nullptr;  ///< the subject's
@@ -49,18 +50,23 @@ struct BoneFit {
   std::optional<ModelSelection> models;  ///< when another model than the similarity, or auto, was asked for
   std::vector<std::string> refinement_warnings;
   std::vector<std::string> model_warnings;  ///< a chosen model whose handedness is not the similarity's
+  /// The chosen map's error from the two surfaces (map_error.h), when both meshes are given.
+  SurfaceErrorModel surface_error;
+  /// With surface refinement: the same for the landmark fit it started from, to show what
+  /// the refinement bought.
+  SurfaceErrorModel landmark_fit_surface_error;
 };
 
-/// @throws InvalidArgumentError for a request that does not hold together: meshes
-///         without surface refinement, refinement without both meshes, tps-surface
-///         without refinement.
+/// @throws InvalidArgumentError for a request that does not hold together: one mesh
+///         only, refinement without both meshes, tps-surface without refinement.
 void checkBoneFitRequest(const BoneFitRequest& request);
 
 /// The first stage of fitBone(): the similarity fit of @p pairs, or its surface refinement.
 BoneFit fitBoneSimilarity(const LandmarkPairs& pairs, const BoneFitRequest& request);
 
 /// The second stage: leave-one-out with the FLE of the predicted error (docs/math.md,
-/// "Predicted error"), and the model choice (docs/models.md).
+/// "Predicted error"), the model choice (docs/models.md), and with both meshes the chosen
+/// map's surface error model.
 void crossValidateBone(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request);
 
 /// checkBoneFitRequest(), then both stages.

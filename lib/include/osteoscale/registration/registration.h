@@ -6,10 +6,12 @@
 /// and the handedness; the refined fit says which landmarks disagree with the surfaces.
 
 #include "osteoscale/fit/fit.h"
+#include "osteoscale/fit/map_error.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 
 
+#include <functional>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -111,5 +113,22 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 /// The pairs' names are "surface<k>"; all weigh 1.
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count = 200);
+
+/// A map of specimen points (columns, mm) to the subject's frame.
+using PointMap = std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>;
+
+struct SurfaceErrorOptions {
+  std::size_t samples = 1500;  ///< specimen vertices taken, by a fixed stride
+  double kernel = 5.0;         ///< mm: the neighbourhood of the local disagreement, at least
+  int patches = 12;            ///< the jackknife's surface patches
+};
+
+/// The error model of @p map at points of the specimen's bone (map_error.h; docs/math.md,
+/// "The error of the map at a mapped point"), from where @p source's vertices land on
+/// @p target. With @p surface_spline, @p map is the refined similarity a tps-surface
+/// spline started from, and the model is the spline's.
+/// @throws InvalidArgumentError for a mesh without faces.
+SurfaceErrorModel surfaceErrorModel(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
+                                    const PointMap* surface_spline = nullptr, const SurfaceErrorOptions& options = {});
 
 }  // namespace osteoscale

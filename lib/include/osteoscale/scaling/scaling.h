@@ -12,6 +12,7 @@
 
 #include "osteoscale/models/models.h"
 #include "osteoscale/fit/fit.h"
+#include "osteoscale/fit/map_error.h"
 #include "osteoscale/core/units.h"
 
 #include <Eigen/Core>
@@ -85,6 +86,9 @@ struct BoneMapping {
   double error_fle = std::numeric_limits<double>::quiet_NaN();
   std::string error_fle_source;  ///< "leave-one-out" or "given"
   double rms = 0.0;  ///< the fit's RMS residual, mm
+  /// What the two surfaces say of the map's error (map_error.h), when both meshes were
+  /// given; empty otherwise.
+  SurfaceErrorModel surface_error;
 
   /// From a fit: its transform, and its landmarks' configuration and residual.
   static BoneMapping fromFit(const FitResult& fit);
@@ -96,6 +100,13 @@ struct BoneMapping {
   double treFactor2(const Eigen::Vector3d& x) const;
   /// The map's linear part: s R, or the model's.
   Eigen::Matrix3d linearPart() const;
+  /// The error of the map at specimen point @p x (docs/math.md, "The error of the map at a
+  /// mapped point"): the surface error model's, when there is one; else the landmarks'
+  /// bound error_fle (TRE / FLE)^(1/2) (ModelKind::TpsSurface: error_fle), marked
+  /// extrapolated where TRE / FLE exceeds 1 (beyond the landmarks' hull).
+  MapError mapError(const Eigen::Vector3d& x) const;
+  /// "surfaces", "landmarks", or "" when neither (no error FLE).
+  std::string mapErrorSource() const;
 };
 
 /// Side-marker relabelling applied to names on a mirror: whole tokens (separated by
@@ -120,6 +131,11 @@ struct ScalingOptions {
   /// Leave out the muscles with no point on a fitted bone (an atlas of both legs scaled
   /// onto one bone keeps only the muscles of that bone).
   bool only_fitted = false;
+  /// mm, RMS: how far a subject's true attachment may lie from where the atlas's map puts
+  /// it even under an exact map: the anatomical variation of attachments between people
+  /// (docs/math.md). 0 unless the user sets it; combined in quadrature, and reported beside
+  /// the map's error.
+  double attachment_sd = 0.0;
   SideLabels side_labels;
 };
 
@@ -133,9 +149,14 @@ struct ScaledPoint {
   Eigen::Vector3d specimen = Eigen::Vector3d::Zero();
   Eigen::Vector3d subject = Eigen::Vector3d::Zero();  ///< mm; the specimen position when kept unmapped
   double predicted_tre = 0.0;  ///< mm; NaN when unmapped. FWM's TRE, FLE from the fit residual
-  /// mm, RMS: how far the true attachment may lie from the mapped one, error_fle
-  /// sqrt(1 + (TRE/FLE)^2), the model that leave-one-out confirms on real bones. NaN
-  /// when unmapped or without an error FLE.
+  /// mm, RMS: the error of the map at this point (BoneMapping::mapError()). NaN when
+  /// unmapped or when nothing is known of the map's error.
+  double map_error = 0.0;
+  std::string map_error_source;  ///< "surfaces" or "landmarks"
+  bool error_extrapolated = false;  ///< the point lies beyond where the map's error is measured
+  double attachment_sd = 0.0;  ///< mm: ScalingOptions::attachment_sd, the anatomical term
+  /// mm, RMS: how far the true attachment may lie from the mapped one, the map's error and
+  /// the anatomical term in quadrature. NaN when unmapped or map_error is.
   double predicted_error = 0.0;
   bool mapped = false;
   bool omitted = false;  ///< unmapped and left out (not ScalingOptions::keep_unmapped)
