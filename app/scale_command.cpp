@@ -33,6 +33,7 @@ struct ScaleCommand {
   std::string side_labels;
   bool keep_unmapped = false;
   bool only_fitted = false;
+  double attachment_sd = 0.0;
   std::vector<std::string> scale_factors;  // BODY=S or BODY=SX,SY,SZ
   std::string scale_setup;
   std::optional<double> subject_mass;
@@ -119,6 +120,7 @@ struct ScaleCommand {
     ScalingOptions options;
     options.keep_unmapped = keep_unmapped;
     options.only_fitted = only_fitted;
+    options.attachment_sd = attachment_sd;
     if (!side_labels.empty()) options.side_labels = SideLabels::parse(side_labels);
     std::optional<OsimModel> model;
     if (isOsimPath(atlas)) model = readOsimModel(atlas);
@@ -187,6 +189,10 @@ Action addScaleCommand(CLI::App& app) {
   sub->add_flag("--keep-unmapped", command->keep_unmapped,
                 "Copy the points on bones without a fit through, in their atlas frame, instead of leaving them out");
   sub->add_flag("--only-fitted", command->only_fitted, "Leave out the muscles with no point on a fitted bone");
+  sub->add_option("--attachment-sd", command->attachment_sd,
+                  "RMS anatomical spread of attachments between people, mm: added in quadrature to the map's error, "
+                  "and reported beside it (default 0; docs/math.md)")
+      ->check(CLI::NonNegativeNumber);
   sub->add_option("--side-labels", command->side_labels,
                   "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");
   return [sub, command]() {

@@ -8,6 +8,7 @@
 
 #include "osteoscale/core/statistics.h"
 #include "osteoscale/pipeline/fit_bone.h"
+#include "osteoscale/report/report.h"
 #include "osteoscale/scaling/scaling.h"
 
 #include <fmt/format.h>
@@ -129,6 +130,73 @@ TEST_P(MapErrorCalibration, HoldsOnKnownTruth) {
   EXPECT_FALSE(floor.holds(wide_limit)) << GetParam().name << ", FLE floor: " << describe(floor);
   std::printf("%-22s %s; FLE floor: %s; half: %s\n", GetParam().name, describe(c).c_str(), describe(floor).c_str(),
               describe(half).c_str());
+}
+
+/// One refined case of the right tibia under an affine warp.
+struct RefinedCase {
+  AtlasBone bone;
+  TriangleMesh subject;
+  LandmarkPairs pairs;
+  BoneFitRequest request;
+};
+
+RefinedCase refinedCase() {
+  RefinedCase c{readAtlasBone(kSpecimens, "vhf-right/tibia_r.derive.toml"), {}, {}, {}};
+  std::mt19937_64 rng(7);
+  const Warp warp = drawWarp(c.bone, WarpKind::Affine, rng);
+  c.subject = warpedSubject(c.bone.mesh, warp, rng);
+  c.pairs = matchLandmarks(deriveLandmarks(c.bone.mesh, c.bone.frame, c.bone.rules),
+                           deriveLandmarks(c.subject, warpedFrame(c.bone.frame, warp), c.bone.rules));
+  c.request.refine_surface = true;
+  c.request.model = ModelKind::TpsSurface;
+  return c;
+}
+
+TEST(MapError, TheFitJsonCarriesItSoThatScaleAgreesWithRun) {
+  RefinedCase c = refinedCase();
+  c.request.source_mesh = &c.bone.mesh;
+  c.request.target_mesh = &c.subject;
+  const BoneFit fit = fitBone(c.pairs, c.request);
+  const BoneMapping direct = boneMapping(fit);
+  const BoneMapping read = parseBoneMapping(formatBoneFitJson(fit, boneFitJson(fit, c.request)), "fit.json");
+  ASSERT_FALSE(read.surface_error.empty());
+  EXPECT_TRUE(read.surface_error.tangential_only);
+  for (Eigen::Index v = 0; v < c.bone.mesh.vertexCount(); v += 997) {
+    const Eigen::Vector3d x = c.bone.mesh.vertices.col(v);
+    // The file rounds samples to a micrometre and squared disagreements to 1e-4 mm^2.
+    EXPECT_NEAR(read.mapError(x).value, direct.mapError(x).value, 1e-3) << "vertex " << v;
+  }
+}
+
+TEST(MapError, APointOffTheSurfaceGetsALargerErrorMarkedExtrapolated) {
+  RefinedCase c = refinedCase();
+  c.request.source_mesh = &c.bone.mesh;
+  c.request.target_mesh = &c.subject;
+  const BoneMapping mapping = boneMapping(fitBone(c.pairs, c.request));
+  const Eigen::Vector3d on = c.bone.mesh.vertices.col(0);
+  const Eigen::Vector3d normal = vertexNormals(c.bone.mesh).col(0);
+  const MapError at_surface = mapping.mapError(on);
+  EXPECT_FALSE(at_surface.extrapolated);
+  for (double off : {30.0, 60.0, 120.0}) {
+    const MapError away = mapping.mapError(on + off * normal);
+    EXPECT_TRUE(away.extrapolated) << off << " mm off";
+    EXPECT_GT(away.value, at_surface.value) << off << " mm off";
+  }
+}
+
+TEST(MapError, WithoutMeshesTheLandmarksBoundItAndGrowBeyondTheirHull) {
+  RefinedCase c = refinedCase();
+  c.request.refine_surface = false;
+  c.request.model = ModelKind::Similarity;
+  const BoneMapping mapping = boneMapping(fitBone(c.pairs, c.request));
+  EXPECT_EQ(mapping.mapErrorSource(), "landmarks");
+  const Eigen::Vector3d centroid = c.pairs.source.rowwise().mean();
+  const MapError inside = mapping.mapError(centroid);
+  // At the centroid (TRE/FLE)^2 = 1/N: the bar is error_fle N^(-1/4).
+  EXPECT_NEAR(inside.value, mapping.error_fle * std::pow(static_cast<double>(c.pairs.source.cols()), -0.25), 1e-9);
+  const MapError far = mapping.mapError(centroid + Eigen::Vector3d(0, 0, 2000));
+  EXPECT_TRUE(far.extrapolated);
+  EXPECT_GT(far.value, mapping.error_fle);
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryFitKind, MapErrorCalibration, ::testing::ValuesIn(kFitKinds),

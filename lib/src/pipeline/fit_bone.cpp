@@ -151,6 +151,7 @@ nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
     addPredictionFle(json, *bone.given_fle, "given");
   }
   if (bone.models) addModelSelection(json, *bone.models);
+  addSurfaceErrorModel(json, bone.surface_error);
   if (bone.models && bone.refinement && bone.models->choice().kind != ModelKind::Similarity) {
     // How far the chosen model brings the specimen's surface, beside the refined similarity.
     const PointModel& model = bone.models->choice().model;

@@ -218,7 +218,7 @@ void parseAtlasSection(const Document& doc, const fs::path& folder, Study& study
   if (!root.contains("atlas") || !root["atlas"].is_object()) doc.fail("atlas", "missing table [atlas]");
   const nlohmann::json& atlas = root["atlas"];
   allowOnly(doc, atlas, "atlas",
-            {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels", "subject_mass"});
+            {"table", "model", "units", "keep_unmapped", "only_fitted", "side_labels", "subject_mass", "attachment_sd"});
   if (atlas.contains("table") == atlas.contains("model")) {
     doc.fail("atlas", "give either table (an attachment CSV) or model (an OpenSim .osim), and only one");
   }
@@ -240,6 +240,12 @@ void parseAtlasSection(const Document& doc, const fs::path& folder, Study& study
     study.subject_mass = numberAt(doc, atlas, "atlas", "subject_mass", 0.0);
     if (!(*study.subject_mass > 0.0) || !std::isfinite(*study.subject_mass)) {
       doc.fail("atlas.subject_mass", "must be a positive number of kg");
+    }
+  }
+  if (atlas.contains("attachment_sd")) {
+    study.scaling.attachment_sd = numberAt(doc, atlas, "atlas", "attachment_sd", 0.0);
+    if (!(study.scaling.attachment_sd >= 0.0) || !std::isfinite(study.scaling.attachment_sd)) {
+      doc.fail("atlas.attachment_sd", "must be a number of mm, 0 or more (the attachments' anatomical spread)");
     }
   }
   const std::string labels = stringAt(doc, atlas, "atlas", "side_labels", false);

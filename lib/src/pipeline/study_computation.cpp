@@ -221,6 +221,20 @@ void fitBones(const Study& study, StudyRun& run) {
   }
 }
 
+/// The median map error at the bone's atlas points, and under a refinement the landmark
+/// fit's, which shows what the refinement bought.
+void reportAttachmentError(BoneRun& b, const std::vector<Eigen::Vector3d>& points) {
+  std::vector<double> now, before;
+  for (const Eigen::Vector3d& x : points) {
+    now.push_back(b.mapping.mapError(x).value);
+    if (!b.fit.landmark_fit_surface_error.empty()) before.push_back(b.fit.landmark_fit_surface_error.at(x).value);
+  }
+  if (points.empty()) return;
+  b.report.attachment_error = median(now);
+  b.report.attachment_error_source = b.mapping.mapErrorSource();
+  if (!before.empty()) b.report.attachment_error_before_refinement = median(before);
+}
+
 /// Each bone's leave-one-out and model choice, the flagged landmarks, and the mapping its
 /// points then take.
 void crossValidateBones(const Study& study, StudyRun& run) {
@@ -237,6 +251,7 @@ void crossValidateBones(const Study& study, StudyRun& run) {
     b.report.crossval_note = b.fit.crossval_note;
     b.report.models = b.fit.models;
     if (b.fit.refinement) b.report.surface_mean = std::pair{b.fit.refinement->before.mean, b.fit.refinement->after.mean};
+    reportAttachmentError(b, atlasPointsOn(run.atlas, body));
     if (!b.fit.crossval) continue;
     for (const CrossValidationFold& fold : b.fit.crossval->folds) {
       if (fold.flagged) {

@@ -10,6 +10,9 @@
 
 #include <fmt/format.h>
 
+#include <cmath>
+#include <limits>
+
 #include <algorithm>
 #include <limits>
 
@@ -196,6 +199,88 @@ Eigen::Vector3d vectorField(const nlohmann::json& object, const char* key, const
 
 std::string formatJson(const nlohmann::json& json) { return report_detail::dumpJson(json) + "\n"; }
 
+namespace {
+
+/// Rounded so that 1500 samples stay readable: positions to a micrometre, squared
+/// disagreements to 1e-4 mm^2, far below what they predict.
+double rounded(double value, double step) { return std::round(value / step) * step; }
+
+nlohmann::json fieldJson(const Eigen::Matrix<double, 3, 4>& field) {
+  nlohmann::json rows = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) {
+    rows.push_back({number(field(r, 0)), number(field(r, 1)), number(field(r, 2)), number(field(r, 3))});
+  }
+  return rows;
+}
+
+Eigen::Matrix<double, 3, 4> fieldFromJson(const nlohmann::json& rows, const std::string& origin) {
+  if (!rows.is_array() || rows.size() != 3) throw ParseError(origin, 0, "error_model.surface fields must be 3 rows of 4 numbers");
+  Eigen::Matrix<double, 3, 4> field;
+  for (int r = 0; r < 3; ++r) {
+    const nlohmann::json& row = rows[static_cast<std::size_t>(r)];
+    if (!row.is_array() || row.size() != 4) throw ParseError(origin, 0, "error_model.surface fields must be 3 rows of 4 numbers");
+    for (int c = 0; c < 4; ++c) field(r, c) = finiteNumber(row[static_cast<std::size_t>(c)], origin, "error_model.surface");
+  }
+  return field;
+}
+
+}  // namespace
+
+void addSurfaceErrorModel(nlohmann::json& fit_json, const SurfaceErrorModel& model) {
+  if (model.empty() || !fit_json.contains("error_model") || !fit_json["error_model"].is_object()) return;
+  nlohmann::json jackknife = nlohmann::json::array();
+  for (const auto& field : model.jackknife) jackknife.push_back(fieldJson(field));
+  nlohmann::json samples = nlohmann::json::array();
+  for (Eigen::Index i = 0; i < model.samples.cols(); ++i) {
+    nlohmann::json sample = {rounded(model.samples(0, i), 1e-3), rounded(model.samples(1, i), 1e-3),
+                             rounded(model.samples(2, i), 1e-3),
+                             std::isfinite(model.local2(i)) ? nlohmann::json(rounded(model.local2(i), 1e-4)) : nlohmann::json(nullptr)};
+    if (model.tangential_only) {
+      for (int r = 0; r < 3; ++r) sample.push_back(rounded(model.normals(r, i), 1e-6));
+    }
+    samples.push_back(sample);
+  }
+  fit_json["error_model"]["surface"] = {
+      {"about", "the map's error at a point from the two surfaces (docs/math.md): |u(x)|^2 + jackknife spread^2 + "
+                "local disagreement^2; samples are [x, y, z, local^2] (and the subject normal with tangential_only)"},
+      {"origin", vector3(model.origin)},
+      {"field", fieldJson(model.field)},
+      {"jackknife", jackknife},
+      {"kernel", number(model.kernel)},
+      {"tangential_only", model.tangential_only},
+      {"samples", samples}};
+}
+
+SurfaceErrorModel surfaceErrorModelFromJson(const nlohmann::json& surface, const std::string& origin) {
+  SurfaceErrorModel model;
+  model.origin = vectorField(surface, "origin", origin);
+  model.field = fieldFromJson(member(surface, "field", origin), origin);
+  for (const nlohmann::json& field : member(surface, "jackknife", origin)) model.jackknife.push_back(fieldFromJson(field, origin));
+  model.kernel = finiteNumber(member(surface, "kernel", origin), origin, "error_model.surface.kernel");
+  if (!(model.kernel > 0.0)) throw ParseError(origin, 0, "error_model.surface.kernel must be positive");
+  model.tangential_only = member(surface, "tangential_only", origin).get<bool>();
+  const nlohmann::json& samples = member(surface, "samples", origin);
+  const std::size_t width = model.tangential_only ? 7 : 4;
+  if (!samples.is_array() || samples.empty()) throw ParseError(origin, 0, "error_model.surface.samples must be a non-empty array");
+  const auto n = static_cast<Eigen::Index>(samples.size());
+  model.samples.resize(3, n);
+  model.local2.resize(n);
+  if (model.tangential_only) model.normals.resize(3, n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const nlohmann::json& sample = samples[static_cast<std::size_t>(i)];
+    if (!sample.is_array() || sample.size() != width) {
+      throw ParseError(origin, 0, fmt::format("error_model.surface.samples[{}] must hold {} numbers", i, width));
+    }
+    for (int r = 0; r < 3; ++r) model.samples(r, i) = finiteNumber(sample[static_cast<std::size_t>(r)], origin, "error_model.surface.samples");
+    model.local2(i) = sample[3].is_null() ? std::numeric_limits<double>::quiet_NaN()
+                                          : finiteNumber(sample[3], origin, "error_model.surface.samples");
+    if (model.tangential_only) {
+      for (int r = 0; r < 3; ++r) model.normals(r, i) = finiteNumber(sample[static_cast<std::size_t>(4 + r)], origin, "error_model.surface.samples");
+    }
+  }
+  return model;
+}
+
 SimilarityTransform readFitJson(const std::string& path) { return transformFromFitJson(parseJsonFile(path), path); }
 
 BoneMapping readBoneMapping(const std::string& path) { return parseBoneMapping(readFile(path), path); }
@@ -239,6 +324,9 @@ BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
     mapping.error_fle_source = model.contains("prediction_fle_source") && model["prediction_fle_source"].is_string()
                                    ? model["prediction_fle_source"].get<std::string>()
                                    : std::string("given");
+  }
+  if (model.contains("surface") && !model["surface"].is_null()) {
+    mapping.surface_error = surfaceErrorModelFromJson(model["surface"], path);
   }
   mapping.model.fiducials = mapping.fiducials;
   return mapping;

@@ -72,6 +72,10 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
                         {"frame", p.frame()},
                         {"predicted_tre", number(p.predicted_tre)},
                         {"predicted_error", number(p.predicted_error)},
+                        {"map_error", number(p.map_error)},
+                        {"map_error_source", p.mapped ? nlohmann::json(p.map_error_source) : nlohmann::json(nullptr)},
+                        {"attachment_sd", number(p.attachment_sd)},
+                        {"error_extrapolated", p.error_extrapolated},
                         {"mapped", p.mapped}});
     }
     const double change = muscle.subject_length - muscle.specimen_length;

@@ -27,10 +27,21 @@ struct Table {
   std::vector<bool> emphasised;  ///< per row
 };
 
+/// The median map error at the bone's attachments, what measured it, and under a
+/// refinement what it was before.
+std::string attachmentErrorCell(const BoneReport& bone) {
+  if (!std::isfinite(bone.attachment_error)) return "–";
+  if (bone.attachment_error_before_refinement) {
+    return fmt::format("{:.2f} → {:.2f} refined ({})", *bone.attachment_error_before_refinement, bone.attachment_error,
+                       bone.attachment_error_source);
+  }
+  return fmt::format("{:.2f} ({})", bone.attachment_error, bone.attachment_error_source);
+}
+
 Table fitTable(const StudyReport& report) {
   Table t;
   t.header = {"bone", "landmarks", "mode", "reflection", "s", "det R", "eq. 24", "handedness", "RMS (mm)",
-              "surface mean (mm)", "helical angle (deg)", "model"};
+              "surface mean (mm)", "map error at attachments (mm)", "helical angle (deg)", "model"};
   for (const BoneReport& bone : report.bones) {
     const FitResult& f = bone.fit;
     std::string handed = "–";
@@ -45,7 +56,7 @@ Table fitTable(const StudyReport& report) {
                       bone.surface_mean ? fmt::format("{:.2f} → {:.2f} refined", bone.surface_mean->first,
                                                       bone.surface_mean->second)
                                         : std::string("–"),
-                      cell(f.helical_angles_deg.norm(), 1),
+                      attachmentErrorCell(bone), cell(f.helical_angles_deg.norm(), 1),
                       bone.models ? std::string(modelKindName(bone.models->choice().kind)) +
                                         (bone.models->automatic ? " (auto)" : "")
                                   : std::string("similarity")});
@@ -112,13 +123,14 @@ Table crossvalTable(const CrossValidationResult& cv) {
 
 Table atlasTable(const ScaledAtlas& atlas) {
   Table t;
-  t.header = {"muscle", "point", "bone", "subject x (mm)", "subject y (mm)", "subject z (mm)", "predicted TRE (mm)",
-              "predicted error (mm)"};
+  t.header = {"muscle", "point", "bone", "subject x (mm)", "subject y (mm)", "subject z (mm)", "map error (mm)",
+              "measured by", "predicted error (mm)"};
   for (const ScaledMuscle& m : atlas.muscles) {
     for (const ScaledPoint& p : m.points) {
       if (!p.mapped) continue;
       t.rows.push_back({m.subject_name, p.role, p.subject_body, cell(p.subject.x(), 2), cell(p.subject.y(), 2),
-                        cell(p.subject.z(), 2), cell(p.predicted_tre, 2), cell(p.predicted_error, 2)});
+                        cell(p.subject.z(), 2), cell(p.map_error, 2),
+                        p.map_error_source + (p.error_extrapolated ? " (extrapolated)" : ""), cell(p.predicted_error, 2)});
       t.emphasised.push_back(false);
     }
   }

@@ -64,6 +64,10 @@ BoneMapping readBoneMapping(const std::string& path);
 /// readBoneMapping() of fit JSON text, as if read from @p origin. @throws ParseError
 BoneMapping parseBoneMapping(std::string_view text, const std::string& origin);
 
+/// Adds the map's surface error model (map_error.h) to a fit JSON's error_model, as
+/// `surface`, so that `scale` predicts from a fit file what `run` predicts.
+void addSurfaceErrorModel(nlohmann::json& fit_json, const SurfaceErrorModel& model);
+
 /// The scaled atlas as CSV, one row per muscle: per point (origin, insertion, via<k>) its
 /// coordinates in @p unit, its body and its frame (ScaledPoint::frame(): subject, atlas
 /// <body>, or omitted, whose coordinates are empty), names relabelled where a bone

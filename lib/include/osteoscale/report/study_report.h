@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <limits>
 #include <optional>
 #include <utility>
 #include <vector>
@@ -42,6 +43,12 @@ struct BoneReport {
   std::optional<ModelSelection> models;
   /// refine = "surface": the two surfaces' mean distance before and after the refinement, mm.
   std::optional<std::pair<double, double>> surface_mean;
+  /// The median error of the map at the bone's attachments, mm (docs/math.md), and what
+  /// measured it ("surfaces", "landmarks"); NaN when nothing is known.
+  double attachment_error = std::numeric_limits<double>::quiet_NaN();
+  std::string attachment_error_source;
+  /// refine = "surface": the same median under the landmark fit the refinement started from.
+  std::optional<double> attachment_error_before_refinement;
   /// Captions and image files, relative to the report's folder.
   std::vector<std::pair<std::string, std::filesystem::path>> images;
   std::optional<BoneViewer> viewer;
