@@ -69,7 +69,7 @@ std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<Bon
     LandmarkSet attachments;
     attachments.origin = bone.body + " attachments";
     PointCloud cloud;
-    std::vector<double> predicted;
+    std::vector<double> predicted, map_errors;
     std::vector<std::string> muscles, roles, bodies;
     const std::string context = boneCrossValidation(bone);
     for (const ScaledMuscle& muscle : atlas.muscles) {
@@ -78,18 +78,24 @@ std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<Bon
         Landmark landmark;
         landmark.name = muscle.subject_name + "." + point.role;
         landmark.position = point.subject;
-        landmark.extra = {{"description", fmt::format("{} {} on {}: predicted error {} (RMS); {}", muscle.subject_name,
-                                                      point.role, point.subject_body, millimetres(point.predicted_error),
+        const std::string anatomical =
+            point.attachment_sd > 0.0 ? fmt::format(" with attachment SD {}", millimetres(point.attachment_sd)) : "";
+        landmark.extra = {{"description", fmt::format("{} {} on {}: predicted error {} (RMS; map error {} from the {}{}{}); {}",
+                                                      muscle.subject_name, point.role, point.subject_body,
+                                                      millimetres(point.predicted_error), millimetres(point.map_error),
+                                                      point.map_error_source,
+                                                      point.error_extrapolated ? ", extrapolated" : "", anatomical,
                                                       context)}};
         attachments.landmarks.push_back(landmark);
         cloud.points.push_back(point.subject);
         predicted.push_back(point.predicted_error);
+        map_errors.push_back(point.map_error);
         muscles.push_back(muscle.subject_name);
         roles.push_back(point.role);
         bodies.push_back(point.subject_body);
       }
     }
-    cloud.numbers = {{"predicted_error_mm", predicted}};
+    cloud.numbers = {{"predicted_error_mm", predicted}, {"map_error_mm", map_errors}};
     cloud.labels = {{"muscle", muscles}, {"role", roles}, {"body", bodies}};
     write(bone.body + "_attachments.mrk.json", formatSlicerJson(attachments, LengthUnit::Millimetre));
     writePointCloudVtp(folder / (bone.body + "_attachments.vtp"), cloud, LengthUnit::Millimetre);
