@@ -19,7 +19,7 @@ Eigen::Vector3d fieldAt(const Eigen::Matrix<double, 3, 4>& field, const Eigen::V
 
 }  // namespace
 
-MapError SurfaceErrorModel::at(const Eigen::Vector3d& x) const {
+MapError SurfaceErrorModel::errorAt(const Eigen::Vector3d& x) const {
   MapError error;
   if (empty()) {
     error.value = std::numeric_limits<double>::quiet_NaN();

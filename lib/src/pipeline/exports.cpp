@@ -54,6 +54,16 @@ LandmarkSet withErrors(const BoneExport& bone, const LandmarkSet& set, const Poi
   return out;
 }
 
+/// A mapped attachment's description in Slicer: its predicted error, and the map's error
+/// and the anatomical term it is made of, each by name.
+std::string attachmentDescription(const ScaledMuscle& muscle, const ScaledPoint& point, const std::string& context) {
+  const std::string anatomical =
+      point.attachment_sd > 0.0 ? fmt::format(" with attachment SD {}", millimetres(point.attachment_sd)) : "";
+  return fmt::format("{} {} on {}: predicted error {} (RMS; map error {} from the {}{}{}); {}", muscle.subject_name,
+                     point.role, point.subject_body, millimetres(point.predicted_error), millimetres(point.map_error),
+                     point.map_error_source, point.error_extrapolated ? ", extrapolated" : "", anatomical, context);
+}
+
 }  // namespace
 
 std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<BoneExport>& bones,
@@ -78,14 +88,7 @@ std::vector<fs::path> writeExports(const fs::path& folder, const std::vector<Bon
         Landmark landmark;
         landmark.name = muscle.subject_name + "." + point.role;
         landmark.position = point.subject;
-        const std::string anatomical =
-            point.attachment_sd > 0.0 ? fmt::format(" with attachment SD {}", millimetres(point.attachment_sd)) : "";
-        landmark.extra = {{"description", fmt::format("{} {} on {}: predicted error {} (RMS; map error {} from the {}{}{}); {}",
-                                                      muscle.subject_name, point.role, point.subject_body,
-                                                      millimetres(point.predicted_error), millimetres(point.map_error),
-                                                      point.map_error_source,
-                                                      point.error_extrapolated ? ", extrapolated" : "", anatomical,
-                                                      context)}};
+        landmark.extra = {{"description", attachmentDescription(muscle, point, context)}};
         attachments.landmarks.push_back(landmark);
         cloud.points.push_back(point.subject);
         predicted.push_back(point.predicted_error);

@@ -227,7 +227,7 @@ void reportAttachmentError(BoneRun& b, const std::vector<Eigen::Vector3d>& point
   std::vector<double> now, before;
   for (const Eigen::Vector3d& x : points) {
     now.push_back(b.mapping.mapError(x).value);
-    if (!b.fit.landmark_fit_surface_error.empty()) before.push_back(b.fit.landmark_fit_surface_error.at(x).value);
+    if (!b.fit.landmark_fit_surface_error.empty()) before.push_back(b.fit.landmark_fit_surface_error.errorAt(x).value);
   }
   if (points.empty()) return;
   b.report.attachment_error = median(now);

@@ -42,7 +42,7 @@ Eigen::Matrix3d BoneMapping::linearPart() const {
 }
 
 MapError BoneMapping::mapError(const Eigen::Vector3d& x) const {
-  if (!surface_error.empty()) return surface_error.at(x);
+  if (!surface_error.empty()) return surface_error.errorAt(x);
   MapError error;
   const double factor2 = treFactor2(x);
   // Landmarks alone cannot tell the picking error from the shape misfit at them: the

@@ -51,7 +51,7 @@ struct SurfaceErrorModel {
   /// The error of the map at specimen point @p x. Beyond 2 kernels from the surface the
   /// local term grows with the square of the distance and the point is marked extrapolated:
   /// never smaller than at the surface.
-  MapError at(const Eigen::Vector3d& x) const;
+  MapError errorAt(const Eigen::Vector3d& x) const;
 };
 
 }  // namespace osteoscale
