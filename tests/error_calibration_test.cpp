@@ -15,6 +15,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdlib>
+#include <limits>
 #include <functional>
 
 namespace osteoscale {
@@ -48,38 +50,40 @@ struct PointOutcome {
   double landmark_fle_floor = 0.0;  ///< the estimator this replaced: error_fle sqrt(1 + (TRE/FLE)^2)
 };
 
-/// Every known-truth case fitted as @p kind asks, seeded so that each run is the same.
+/// Every known-truth case of @p bone fitted as @p kind asks: two draws of each warp.
+void addOutcomes(const AtlasBone& bone, const FitKind& kind, std::mt19937_64& rng, std::vector<PointOutcome>& outcomes) {
+  const LandmarkSet atlas_landmarks = atlasLandmarks(bone);
+  const std::vector<Eigen::Index> points = spreadVertices(bone.mesh, 60);
+  const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
+  for (WarpKind warp_kind : {WarpKind::Similarity, WarpKind::Affine, WarpKind::BendWithBumps}) {
+    for (int draw = 0; draw < 2; ++draw) {
+      const Warp warp = drawWarp(bone, warp_kind, rng);
+      const TriangleMesh subject = warpedSubject(bone.mesh, warp, rng);
+      const LandmarkSet picked = subjectLandmarks(bone, atlas_landmarks, warp, subject);
+      const LandmarkPairs pairs = matchLandmarks(atlas_landmarks, addNoise(picked, 1.5 / std::sqrt(3.0), rng()));
+      BoneFitRequest request;
+      request.model = kind.model;
+      request.refine_surface = kind.refine;
+      if (kind.meshes) request.source_mesh = &bone.mesh, request.target_mesh = &subject;
+      const BoneMapping mapping = boneMapping(fitBone(pairs, request));
+      for (const Eigen::Index v : points) {
+        const Eigen::Vector3d x = bone.mesh.vertices.col(v);
+        PointOutcome outcome;
+        outcome.truth = (mapping.apply(x) - warp(x, normals.col(v))).norm();
+        outcome.predicted = mapping.mapError(x).value;
+        outcome.landmark_fle_floor = mapping.error_fle * std::sqrt(1.0 + mapping.treFactor2(x));
+        outcomes.push_back(outcome);
+      }
+    }
+  }
+}
+
+/// The bundled bones' cases, seeded so that each run is the same.
 std::vector<PointOutcome> outcomesOf(const FitKind& kind) {
   const char* bones[] = {"vhf-right/tibia_r.derive.toml", "vhf-left/tibia_l.derive.toml", "vhf-right/femur_r.derive.toml"};
   std::mt19937_64 rng(32);
   std::vector<PointOutcome> outcomes;
-  for (const char* file : bones) {
-    const AtlasBone bone = readAtlasBone(kSpecimens, file);
-    const LandmarkSet atlas_landmarks = deriveLandmarks(bone.mesh, bone.frame, bone.rules);
-    const std::vector<Eigen::Index> points = spreadVertices(bone.mesh, 60);
-    const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
-    for (WarpKind warp_kind : {WarpKind::Similarity, WarpKind::Affine, WarpKind::BendWithBumps}) {
-      for (int draw = 0; draw < 2; ++draw) {
-        const Warp warp = drawWarp(bone, warp_kind, rng);
-        const TriangleMesh subject = warpedSubject(bone.mesh, warp, rng);
-        const LandmarkSet picked = deriveLandmarks(subject, warpedFrame(bone.frame, warp), bone.rules);
-        const LandmarkPairs pairs = matchLandmarks(atlas_landmarks, addNoise(picked, 1.5 / std::sqrt(3.0), rng()));
-        BoneFitRequest request;
-        request.model = kind.model;
-        request.refine_surface = kind.refine;
-        if (kind.meshes) request.source_mesh = &bone.mesh, request.target_mesh = &subject;
-        const BoneMapping mapping = boneMapping(fitBone(pairs, request));
-        for (const Eigen::Index v : points) {
-          const Eigen::Vector3d x = bone.mesh.vertices.col(v);
-          PointOutcome outcome;
-          outcome.truth = (mapping.apply(x) - warp(x, normals.col(v))).norm();
-          outcome.predicted = mapping.mapError(x).value;
-          outcome.landmark_fle_floor = mapping.error_fle * std::sqrt(1.0 + mapping.treFactor2(x));
-          outcomes.push_back(outcome);
-        }
-      }
-    }
-  }
+  for (const char* file : bones) addOutcomes(readAtlasBone(kSpecimens, file), kind, rng, outcomes);
   return outcomes;
 }
 
@@ -197,6 +201,90 @@ TEST(MapError, WithoutMeshesTheLandmarksBoundItAndGrowBeyondTheirHull) {
   const MapError far = mapping.mapError(centroid + Eigen::Vector3d(0, 0, 2000));
   EXPECT_TRUE(far.extrapolated);
   EXPECT_GT(far.value, mapping.error_fle);
+}
+
+/// The median true error at the 60 atlas points of one fit.
+double medianTrueError(const AtlasBone& bone, const Warp& warp, const LandmarkPairs& pairs, const TriangleMesh& subject,
+                       std::optional<ModelKind> model, bool meshes, std::string* chosen = nullptr) {
+  BoneFitRequest request;
+  request.model = model;
+  if (meshes) request.source_mesh = &bone.mesh, request.target_mesh = &subject;
+  const BoneFit fit = fitBone(pairs, request);
+  if (chosen != nullptr) *chosen = fit.models ? std::string(modelKindName(fit.models->choice().kind)) : "similarity";
+  const BoneMapping mapping = boneMapping(fit);
+  const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
+  std::vector<double> errors;
+  for (const Eigen::Index v : spreadVertices(bone.mesh, 60)) {
+    errors.push_back((mapping.apply(bone.mesh.vertices.col(v)) - warp(bone.mesh.vertices.col(v), normals.col(v))).norm());
+  }
+  return median(errors);
+}
+
+TEST(ModelChoice, AutoWithMeshesChoosesTheMapTheSurfacesMeasureBest) {
+  // On every case, auto with meshes is within 10 % of the best of the similarity, affine
+  // and spline maps at the atlas points (true error), and on a similarity truth it costs
+  // nothing beside the similarity.
+  std::mt19937_64 rng(34);
+  double with_surfaces = 0.0, landmarks_only = 0.0, best_sum = 0.0;
+  for (const char* file : {"vhf-right/tibia_r.derive.toml", "vhf-right/femur_r.derive.toml"}) {
+    const AtlasBone bone = readAtlasBone(kSpecimens, file);
+    const LandmarkSet atlas_landmarks = atlasLandmarks(bone);
+    for (WarpKind warp_kind : {WarpKind::Similarity, WarpKind::Affine, WarpKind::BendWithBumps}) {
+      for (int draw = 0; draw < 2; ++draw) {
+        const Warp warp = drawWarp(bone, warp_kind, rng);
+        const TriangleMesh subject = warpedSubject(bone.mesh, warp, rng);
+        const LandmarkPairs pairs = matchLandmarks(
+            atlas_landmarks, addNoise(subjectLandmarks(bone, atlas_landmarks, warp, subject), 1.5 / std::sqrt(3.0), rng()));
+        double best = std::numeric_limits<double>::infinity();
+        for (ModelKind kind : {ModelKind::Similarity, ModelKind::Affine, ModelKind::Tps}) {
+          best = std::min(best, medianTrueError(bone, warp, pairs, subject, kind, true));
+        }
+        std::string chosen;
+        const double automatic = medianTrueError(bone, warp, pairs, subject, std::nullopt, true, &chosen);
+        const double without = medianTrueError(bone, warp, pairs, subject, std::nullopt, false);
+        EXPECT_LE(automatic, 1.1 * best) << file << " " << warpKindName(warp_kind) << " draw " << draw << ": chose " << chosen;
+        if (warp_kind == WarpKind::Similarity) {
+          EXPECT_LE(automatic, 1.1 * medianTrueError(bone, warp, pairs, subject, ModelKind::Similarity, true))
+              << file << " draw " << draw << ": chose " << chosen;
+        }
+        with_surfaces += automatic, landmarks_only += without, best_sum += best;
+        std::printf("%s %-11s draw %d: auto %s %.2f mm, auto without meshes %.2f, best %.2f\n", file,
+                    warpKindName(warp_kind), draw, chosen.c_str(), automatic, without, best);
+      }
+    }
+  }
+  // Measured at seed 34: 1.67 mm against 2.01 mm for auto by the landmarks alone, and
+  // 1.64 mm for the best map of each case.
+  EXPECT_LT(with_surfaces, 0.9 * landmarks_only);
+  std::printf("mean of medians: auto %.2f mm, auto without meshes %.2f, best %.2f\n", with_surfaces / 12,
+              landmarks_only / 12, best_sum / 12);
+}
+
+/// The same check on bones the repository does not hold, named by the environment
+/// (OSTEOSCALE_EXTERNAL_BONES="PATH:UNIT;PATH:UNIT"; docs/math.md says which were checked).
+/// Their landmarks are 10 spread vertices, since no rules exist for most of them. Run with
+/// --gtest_also_run_disabled_tests --gtest_filter='*External*'.
+TEST(MapErrorCalibration, DISABLED_HoldsOnExternalBones) {
+  const char* list = std::getenv("OSTEOSCALE_EXTERNAL_BONES");
+  if (list == nullptr) GTEST_SKIP() << "OSTEOSCALE_EXTERNAL_BONES is not set";
+  std::vector<AtlasBone> bones;
+  std::string text = list;
+  for (std::size_t start = 0; start < text.size();) {
+    std::size_t end = text.find(';', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string entry = text.substr(start, end - start);
+    const std::size_t colon = entry.rfind(':');
+    bones.push_back(readUnruledBone(entry.substr(0, colon), parseLengthUnit(entry.substr(colon + 1))));
+    start = end + 1;
+  }
+  for (const FitKind& kind : kFitKinds) {
+    std::mt19937_64 rng(33);
+    std::vector<PointOutcome> outcomes;
+    for (const AtlasBone& bone : bones) addOutcomes(bone, kind, rng, outcomes);
+    const Calibration c = calibrationOf(outcomes, [](const PointOutcome& o) { return o.predicted; });
+    EXPECT_TRUE(c.holds(kind.meshes ? 0.10 : 0.15)) << kind.name << ": " << describe(c);
+    std::printf("%-22s %s\n", kind.name, describe(c).c_str());
+  }
 }
 
 INSTANTIATE_TEST_SUITE_P(EveryFitKind, MapErrorCalibration, ::testing::ValuesIn(kFitKinds),

@@ -10,6 +10,7 @@
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
 
+#include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
 #include <cmath>
@@ -37,6 +38,24 @@ inline AtlasBone readAtlasBone(const std::string& specimens, const std::string& 
   bone.rules = readLandmarkRules(derivation.rules);
   return bone;
 }
+
+/// A bone with no rules (a pelvis, a fibula): its frame from its principal axes, the
+/// longest as superior; its landmarks are then picked by pickedLandmarks().
+inline AtlasBone readUnruledBone(const std::string& path, LengthUnit unit) {
+  AtlasBone bone;
+  bone.name = path;
+  bone.mesh = readMesh(path, unit);
+  const Eigen::Matrix3Xd centred = bone.mesh.vertices.colwise() - bone.mesh.vertices.rowwise().mean();
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> axes(centred * centred.transpose());
+  bone.frame.superior = axes.eigenvectors().col(2);
+  bone.frame.anterior = axes.eigenvectors().col(1);
+  bone.frame.lateral = bone.frame.anterior.cross(bone.frame.superior);
+  return bone;
+}
+
+/// The bone's landmarks: by its rules, or for a bone without rules @p count vertices
+/// spread by farthest-point sampling, as a careful user spreads them.
+inline LandmarkSet atlasLandmarks(const AtlasBone& bone, std::size_t count = 10);
 
 /// The kinds of warp: what no map of a simpler kind can follow.
 enum class WarpKind { Similarity, Affine, BendWithBumps };
@@ -183,6 +202,33 @@ inline std::vector<Eigen::Index> spreadVertices(const TriangleMesh& mesh, std::s
     nearest = nearest.cwiseMin((mesh.vertices.colwise() - mesh.vertices.col(far)).colwise().norm().transpose());
   }
   return chosen;
+}
+
+inline LandmarkSet atlasLandmarks(const AtlasBone& bone, std::size_t count) {
+  if (!bone.rules.rules.empty()) return deriveLandmarks(bone.mesh, bone.frame, bone.rules);
+  std::vector<std::string> names;
+  const std::vector<Eigen::Index> picked = spreadVertices(bone.mesh, count);
+  Eigen::Matrix3Xd positions(3, static_cast<Eigen::Index>(picked.size()));
+  for (std::size_t k = 0; k < picked.size(); ++k) {
+    names.push_back("point" + std::to_string(k + 1));
+    positions.col(static_cast<Eigen::Index>(k)) = bone.mesh.vertices.col(picked[k]);
+  }
+  return landmarksFromArrays(names, positions, std::vector<double>(picked.size(), 1.0), bone.name);
+}
+
+/// The subject's landmarks before picking noise: by the rules in the warped frame, or for a
+/// bone without rules the warp of the atlas's, moved onto the subject's surface.
+inline LandmarkSet subjectLandmarks(const AtlasBone& bone, const LandmarkSet& atlas, const Warp& warp,
+                                    const TriangleMesh& subject) {
+  if (!bone.rules.rules.empty()) return deriveLandmarks(subject, warpedFrame(bone.frame, warp), bone.rules);
+  const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
+  LandmarkSet out = atlas;
+  for (Landmark& landmark : out.landmarks) {
+    Eigen::Index nearest = 0;
+    (bone.mesh.vertices.colwise() - landmark.position).colwise().squaredNorm().minCoeff(&nearest);
+    landmark.position = warp(landmark.position, normals.col(nearest));
+  }
+  return snapLandmarks(subject, out);
 }
 
 }  // namespace osteoscale::testing

@@ -10,11 +10,8 @@ namespace osteoscale {
 
 namespace {
 
-Eigen::Vector3d fieldAt(const Eigen::Matrix<double, 3, 4>& field, const Eigen::Vector3d& offset,
-                        const Eigen::Vector3d* normal) {
-  Eigen::Vector3d u = field.leftCols<3>() * offset + field.col(3);
-  if (normal != nullptr) u -= u.dot(*normal) * *normal;
-  return u;
+Eigen::Vector3d fieldAt(const Eigen::Matrix<double, 3, 4>& field, const Eigen::Vector3d& offset) {
+  return field.leftCols<3>() * offset + field.col(3);
 }
 
 }  // namespace
@@ -26,8 +23,7 @@ MapError SurfaceErrorModel::errorAt(const Eigen::Vector3d& x) const {
     return error;
   }
   const Eigen::VectorXd d2 = (samples.colwise() - x).colwise().squaredNorm();
-  Eigen::Index nearest = 0;
-  const double d2_min = d2.minCoeff(&nearest);
+  const double d2_min = d2.minCoeff();
   // Weights relative to the nearest sample's, so that a point far off the surface still
   // gets its nearest surface's disagreement instead of 0 / 0.
   double weight_sum = 0.0, local_sum = 0.0;
@@ -44,15 +40,13 @@ MapError SurfaceErrorModel::errorAt(const Eigen::Vector3d& x) const {
     error.extrapolated = true;
     local *= (error.surface_distance / reach) * (error.surface_distance / reach);
   }
-  const Eigen::Vector3d normal = tangential_only ? Eigen::Vector3d(normals.col(nearest)) : Eigen::Vector3d::Zero();
-  const Eigen::Vector3d* projection = tangential_only ? &normal : nullptr;
   const Eigen::Vector3d offset = x - origin;
-  const Eigen::Vector3d u = fieldAt(field, offset, projection);
+  const Eigen::Vector3d u = fieldAt(field, offset);
   double spread2 = 0.0;
   if (jackknife.size() > 1) {
     Eigen::Vector3d mean = Eigen::Vector3d::Zero();
     std::vector<Eigen::Vector3d> refits;
-    for (const auto& refit : jackknife) refits.push_back(fieldAt(refit, offset, projection)), mean += refits.back();
+    for (const auto& refit : jackknife) refits.push_back(fieldAt(refit, offset)), mean += refits.back();
     mean /= static_cast<double>(refits.size());
     for (const Eigen::Vector3d& r : refits) spread2 += (r - mean).squaredNorm();
     spread2 *= static_cast<double>(refits.size() - 1) / static_cast<double>(refits.size());  // the jackknife's variance

@@ -3,6 +3,7 @@
 #include "osteoscale/pipeline/fit_bone.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/report/model_report.h"
 #include "osteoscale/report/surface_report.h"
@@ -54,6 +55,8 @@ CrossValidationOptions crossValidationOptions(const BoneFitRequest& request) {
   return cv;
 }
 
+void chooseBySurfaces(BoneFit& bone, const BoneFitRequest& request);
+
 /// Each model's leave-one-out and the choice; the chosen model's folds replace the
 /// similarity's when it is another model.
 void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request,
@@ -65,6 +68,9 @@ void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest
   options.crossval = cv;
   options.surface_pairs = surface ? &*surface : nullptr;
   bone.models = selectModel(pairs, bone.fit, options);
+  if (bone.models->automatic && request.source_mesh != nullptr && request.target_mesh != nullptr) {
+    chooseBySurfaces(bone, request);
+  }
   const ModelCandidate& chosen = bone.models->choice();
   if (chosen.kind == ModelKind::Similarity) return;
   bone.crossval = chosen.crossval;
@@ -79,22 +85,70 @@ PointMap similarityMap(const SimilarityTransform& transform) {
   return [transform](const Eigen::Matrix3Xd& x) { return transform.apply(x); };
 }
 
+/// The surface error model of one candidate's map (the similarity when @p model is none).
+SurfaceErrorModel surfaceErrorOf(const PointModel* model, const SimilarityTransform& similarity,
+                                 const BoneFitRequest& request) {
+  const TriangleMesh& source = *request.source_mesh;
+  const TriangleMesh& target = *request.target_mesh;
+  const PointMap start = similarityMap(similarity);
+  if (model == nullptr || model->kind == ModelKind::Similarity) return surfaceErrorModel(start, source, target);
+  const PointMap map = [model](const Eigen::Matrix3Xd& x) { return model->apply(x); };
+  return model->kind == ModelKind::TpsSurface ? surfaceErrorModel(start, source, target, &map)
+                                              : surfaceErrorModel(map, source, target);
+}
+
+double medianOverSurface(const SurfaceErrorModel& model) {
+  std::vector<double> errors;
+  for (Eigen::Index i = 0; i < model.samples.cols(); ++i) errors.push_back(model.errorAt(model.samples.col(i)).value);
+  return median(errors);
+}
+
+/// `auto` with both meshes: the surfaces measure each model's map where the attachments
+/// are, which the landmarks' leave-one-out, carrying their picking error, cannot. Another
+/// landmark-driven model than the landmarks' choice is taken only when its median map error over
+/// the specimen's surface is lower by more than 5 %, so that a similarity truth keeps
+/// the similarity (docs/models.md, "Choosing a model").
+void chooseBySurfaces(BoneFit& bone, const BoneFitRequest& request) {
+  ModelSelection& selection = *bone.models;
+  std::vector<SurfaceErrorModel> models(selection.candidates.size());
+  for (std::size_t k = 0; k < selection.candidates.size(); ++k) {
+    ModelCandidate& c = selection.candidates[k];
+    if (!c.available) continue;
+    models[k] = surfaceErrorOf(&c.model, bone.fit.transform, request);
+    c.surface_map_error = medianOverSurface(models[k]);
+  }
+  std::size_t best = selection.chosen;
+  for (std::size_t k = 0; k < selection.candidates.size(); ++k) {
+    const ModelCandidate& c = selection.candidates[k];
+    // tps-surface is driven by closest-point pairs, whose sliding along the surface its own
+    // error model can only estimate (docs/math.md): it is chosen by the landmarks alone.
+    const bool landmark_driven = c.kind != ModelKind::TpsSurface;
+    if (c.available && landmark_driven && c.surface_map_error < 0.95 * selection.candidates[best].surface_map_error) {
+      best = k;
+    }
+  }
+  if (best != selection.chosen) {
+    selection.rule += fmt::format("; the surfaces measure {}'s map at a median {:.2f} mm over the specimen's surface, "
+                                  "{:.2f} mm for {}: {} is chosen",
+                                  modelKindName(selection.candidates[best].kind), selection.candidates[best].surface_map_error,
+                                  selection.candidates[selection.chosen].surface_map_error,
+                                  modelKindName(selection.candidates[selection.chosen].kind),
+                                  modelKindName(selection.candidates[best].kind));
+    selection.candidates[selection.chosen].chosen = false;
+    selection.candidates[best].chosen = true;
+    selection.chosen = best;
+  }
+  bone.surface_error = models[selection.chosen];
+}
+
 /// The chosen map's surface error model, and the landmark fit's beside a refinement.
 void addSurfaceErrorModels(BoneFit& bone, const BoneFitRequest& request) {
   if (request.source_mesh == nullptr || request.target_mesh == nullptr) return;
-  const TriangleMesh& source = *request.source_mesh;
-  const TriangleMesh& target = *request.target_mesh;
-  const PointModel* chosen = bone.models ? &bone.models->choice().model : nullptr;
-  const PointMap similarity = similarityMap(bone.fit.transform);
-  if (chosen == nullptr || chosen->kind == ModelKind::Similarity) {
-    bone.surface_error = surfaceErrorModel(similarity, source, target);
-  } else {
-    const PointMap model = [chosen](const Eigen::Matrix3Xd& x) { return chosen->apply(x); };
-    bone.surface_error = chosen->kind == ModelKind::TpsSurface ? surfaceErrorModel(similarity, source, target, &model)
-                                                               : surfaceErrorModel(model, source, target);
+  if (bone.surface_error.empty()) {  // chooseBySurfaces() has it already
+    bone.surface_error = surfaceErrorOf(bone.models ? &bone.models->choice().model : nullptr, bone.fit.transform, request);
   }
   if (bone.refinement) {
-    bone.landmark_fit_surface_error = surfaceErrorModel(similarityMap(bone.refinement->landmark_fit.transform), source, target);
+    bone.landmark_fit_surface_error = surfaceErrorOf(nullptr, bone.refinement->landmark_fit.transform, request);
   }
 }
 

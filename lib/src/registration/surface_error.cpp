@@ -175,15 +175,25 @@ SurfaceErrorModel surfaceErrorModel(const PointMap& map, const TriangleMesh& sou
     }
     return model;
   }
-  // tps-surface: the spline moved each sample onto the surface along the normal; what is
-  // left is the start's tangential error, and the spline's own normal disagreement.
+  // tps-surface: the spline d(x) = spline(x) - start(x) was meant to cancel the start's
+  // error -u(x) along the normal. What it leaves is its own normal disagreement, and along
+  // the surface d - u: the start's sliding, and any the spline's closest-point pairs add.
   model.tangential_only = true;
-  model.normals = landing.normals;
+  const Eigen::Matrix3Xd start = map(model.samples);
+  const Eigen::Matrix3Xd spline_points = (*surface_spline)(model.samples);
   const Landing spline = land(model.samples, *surface_spline, target_surface);
   for (Eigen::Index i = 0; i < model.samples.cols(); ++i) {
-    model.local2(i) = spline.paired[static_cast<std::size_t>(i)] ? spline.delta(i) * spline.delta(i)
-                                                                 : std::numeric_limits<double>::quiet_NaN();
+    if (!spline.paired[static_cast<std::size_t>(i)]) {
+      model.local2(i) = std::numeric_limits<double>::quiet_NaN();
+      continue;
+    }
+    const Eigen::Vector3d n = landing.normals.col(i);
+    const Eigen::Vector3d u = model.field.leftCols<3>() * (model.samples.col(i) - model.origin) + model.field.col(3);
+    Eigen::Vector3d sliding = spline_points.col(i) - start.col(i) - u;
+    sliding -= sliding.dot(n) * n;
+    model.local2(i) = spline.delta(i) * spline.delta(i) + sliding.squaredNorm();
   }
+  model.field.setZero();  // it is in the local term now
   return model;
 }
 

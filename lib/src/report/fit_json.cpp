@@ -235,14 +235,11 @@ void addSurfaceErrorModel(nlohmann::json& fit_json, const SurfaceErrorModel& mod
     nlohmann::json sample = {rounded(model.samples(0, i), 1e-3), rounded(model.samples(1, i), 1e-3),
                              rounded(model.samples(2, i), 1e-3),
                              std::isfinite(model.local2(i)) ? nlohmann::json(rounded(model.local2(i), 1e-4)) : nlohmann::json(nullptr)};
-    if (model.tangential_only) {
-      for (int r = 0; r < 3; ++r) sample.push_back(rounded(model.normals(r, i), 1e-6));
-    }
     samples.push_back(sample);
   }
   fit_json["error_model"]["surface"] = {
       {"about", "the map's error at a point from the two surfaces (docs/math.md): |u(x)|^2 + jackknife spread^2 + "
-                "local disagreement^2; samples are [x, y, z, local^2] (and the subject normal with tangential_only)"},
+                "local^2, averaged about x; samples are [x, y, z, local^2]"},
       {"origin", vector3(model.origin)},
       {"field", fieldJson(model.field)},
       {"jackknife", jackknife},
@@ -260,12 +257,11 @@ SurfaceErrorModel surfaceErrorModelFromJson(const nlohmann::json& surface, const
   if (!(model.kernel > 0.0)) throw ParseError(origin, 0, "error_model.surface.kernel must be positive");
   model.tangential_only = member(surface, "tangential_only", origin).get<bool>();
   const nlohmann::json& samples = member(surface, "samples", origin);
-  const std::size_t width = model.tangential_only ? 7 : 4;
+  const std::size_t width = 4;
   if (!samples.is_array() || samples.empty()) throw ParseError(origin, 0, "error_model.surface.samples must be a non-empty array");
   const auto n = static_cast<Eigen::Index>(samples.size());
   model.samples.resize(3, n);
   model.local2.resize(n);
-  if (model.tangential_only) model.normals.resize(3, n);
   for (Eigen::Index i = 0; i < n; ++i) {
     const nlohmann::json& sample = samples[static_cast<std::size_t>(i)];
     if (!sample.is_array() || sample.size() != width) {
@@ -274,9 +270,6 @@ SurfaceErrorModel surfaceErrorModelFromJson(const nlohmann::json& surface, const
     for (int r = 0; r < 3; ++r) model.samples(r, i) = finiteNumber(sample[static_cast<std::size_t>(r)], origin, "error_model.surface.samples");
     model.local2(i) = sample[3].is_null() ? std::numeric_limits<double>::quiet_NaN()
                                           : finiteNumber(sample[3], origin, "error_model.surface.samples");
-    if (model.tangential_only) {
-      for (int r = 0; r < 3; ++r) model.normals(r, i) = finiteNumber(sample[static_cast<std::size_t>(4 + r)], origin, "error_model.surface.samples");
-    }
   }
   return model;
 }

@@ -9,6 +9,9 @@
 
 #include <fmt/format.h>
 
+#include <algorithm>
+#include <cmath>
+
 #include <cmath>
 
 namespace osteoscale {
@@ -73,6 +76,7 @@ void addModelSelection(nlohmann::json& fit_json, const ModelSelection& selection
       row["loo_median"] = report_detail::number(c.loo_median);
       row["loo_max"] = report_detail::number(c.loo_max);
       row["loo_mean"] = report_detail::number(c.loo_mean);
+      row["surface_map_error"] = report_detail::number(c.surface_map_error);
       row["prediction_fle"] = report_detail::number(c.crossval.fle);
     } else {
       row["reason"] = c.reason;
@@ -153,16 +157,22 @@ PointModel pointModelFromFitJson(const nlohmann::json& fit, const SimilarityTran
 }
 
 std::string formatModelSelection(const ModelSelection& selection) {
+  const bool surfaces = std::any_of(selection.candidates.begin(), selection.candidates.end(),
+                                    [](const ModelCandidate& c) { return std::isfinite(c.surface_map_error); });
   std::string out = fmt::format("models   leave-one-out distance per model ({}):\n",
-                                selection.automatic ? "auto: chosen by leave-one-out" : "as requested");
-  out += fmt::format("         {:<12} {:>10} {:>10} {:>10}\n", "model", "median", "mean", "max");
+                                !selection.automatic ? "as requested"
+                                : surfaces           ? "auto: chosen by leave-one-out, then by the surfaces"
+                                                     : "auto: chosen by leave-one-out");
+  out += fmt::format("         {:<12} {:>10} {:>10} {:>10}{}\n", "model", "median", "mean", "max",
+                     surfaces ? "  map error over the surface (median)" : "");
   for (const ModelCandidate& c : selection.candidates) {
     if (!c.available) {
       out += fmt::format("         {:<12} {}\n", modelKindName(c.kind), "not available: " + c.reason);
       continue;
     }
-    out += fmt::format("         {:<12} {:>7.2f} mm {:>7.2f} mm {:>7.2f} mm{}\n", modelKindName(c.kind), c.loo_median,
-                       c.loo_mean, c.loo_max, c.chosen ? "  <- chosen" : "");
+    out += fmt::format("         {:<12} {:>7.2f} mm {:>7.2f} mm {:>7.2f} mm{}{}\n", modelKindName(c.kind), c.loo_median,
+                       c.loo_mean, c.loo_max, surfaces ? fmt::format("  {:>7.2f} mm", c.surface_map_error) : "",
+                       c.chosen ? "  <- chosen" : "");
   }
   out += "         " + selection.rule + "\n";
   const PointModel& m = selection.choice().model;

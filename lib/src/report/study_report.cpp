@@ -67,13 +67,14 @@ Table fitTable(const StudyReport& report) {
 
 Table modelTable(const ModelSelection& selection) {
   Table t;
-  t.header = {"model", "leave-one-out median (mm)", "mean (mm)", "max (mm)", "chosen"};
+  t.header = {"model", "leave-one-out median (mm)", "mean (mm)", "max (mm)", "map error over the surface (mm)",
+              "chosen"};
   for (const ModelCandidate& c : selection.candidates) {
     if (!c.available) {
-      t.rows.push_back({std::string(modelKindName(c.kind)), "not available: " + c.reason, "", "", ""});
+      t.rows.push_back({std::string(modelKindName(c.kind)), "not available: " + c.reason, "", "", "", ""});
     } else {
       t.rows.push_back({std::string(modelKindName(c.kind)), cell(c.loo_median, 2), cell(c.loo_mean, 2),
-                        cell(c.loo_max, 2), c.chosen ? "chosen" : ""});
+                        cell(c.loo_max, 2), cell(c.surface_map_error, 2), c.chosen ? "chosen" : ""});
     }
     t.emphasised.push_back(c.chosen);
   }

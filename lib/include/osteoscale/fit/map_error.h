@@ -35,16 +35,16 @@ struct SurfaceErrorModel {
   /// The field refitted without each surface patch in turn.
   std::vector<Eigen::Matrix<double, 3, 4>> jackknife;
   Eigen::Matrix3Xd samples;  ///< specimen surface points, mm, in its frame
-  /// Per sample: the subject surface's unit normal where it lands (tangential_only only).
-  Eigen::Matrix3Xd normals;
-  /// Per sample: the squared normal disagreement the field leaves, mm^2; NaN for a sample
-  /// left out (no partner on the subject: a cut shaft, a hole).
+  /// Per sample: the squared normal disagreement the field leaves, mm^2 (tangential_only:
+  /// the whole squared error there); NaN for a sample left out (no partner on the subject:
+  /// a cut shaft, a hole).
   Eigen::VectorXd local2;
   /// The width of the surface neighbourhood the local disagreement is averaged over, mm.
   double kernel = 5.0;
   /// A map driven by surface correspondences (tps-surface) has pulled the surfaces together
-  /// along their normals, so only the tangential part of the field of the map it started
-  /// from (the refined similarity) is left; local2 is then the spline's own disagreement.
+  /// along their normals: its error is then all in local2 (its own normal disagreement and
+  /// its sliding along the surface, per sample), the field is zero, and only the jackknife
+  /// spread of the field of the map it started from is added.
   bool tangential_only = false;
 
   bool empty() const { return samples.cols() == 0; }

@@ -12,6 +12,7 @@
 
 #include <Eigen/Core>
 
+#include <limits>
 #include <optional>
 #include <string>
 #include <string_view>
@@ -109,6 +110,9 @@ struct ModelCandidate {
   double loo_median = 0.0;
   double loo_max = 0.0;
   double loo_mean = 0.0;
+  /// With both meshes: the median error of this model's map over the specimen's surface,
+  /// as the surfaces measure it (map_error.h); NaN without meshes.
+  double surface_map_error = std::numeric_limits<double>::quiet_NaN();
   bool chosen = false;
 };
 
