@@ -222,12 +222,14 @@ void bindFit(py::module_& m) {
 /// The scaled atlas.
 /// The scaled atlas's JSON, CSV and warnings, as `scale` writes and prints them.
 py::tuple scaledAtlasOutputs(const AtlasTable& atlas, const std::map<std::string, std::string>& fit_jsons,
-                             bool keep_unmapped, bool only_fitted, const std::optional<std::string>& side_labels) {
+                             bool keep_unmapped, bool only_fitted, const std::optional<std::string>& side_labels,
+                             double attachment_sd) {
   std::map<std::string, BoneMapping> bones;
   for (const auto& [body, text] : fit_jsons) bones[body] = parseBoneMapping(text, "fit of " + body);
   ScalingOptions options;
   options.keep_unmapped = keep_unmapped;
   options.only_fitted = only_fitted;
+  options.attachment_sd = attachment_sd;
   if (side_labels) options.side_labels = SideLabels::parse(*side_labels);
   const ScaledAtlas scaled = scaleAtlas(atlas, bones, options);
   return py::make_tuple(formatJson(scaledAtlasToJson(scaled)), formatScaledAtlasCsv(scaled, LengthUnit::Millimetre),
@@ -245,22 +247,22 @@ void bindScaling(py::module_& m) {
       "scale_atlas",
       [](const std::filesystem::path& atlas_path, const std::map<std::string, std::string>& fit_jsons,
          const std::optional<std::string>& units, bool keep_unmapped, bool only_fitted,
-         const std::optional<std::string>& side_labels) {
+         const std::optional<std::string>& side_labels, double attachment_sd) {
         return scaledAtlasOutputs(readAtlas(atlas_path, unitOf(units)), fit_jsons, keep_unmapped, only_fitted,
-                                  side_labels);
+                                  side_labels, attachment_sd);
       },
       py::arg("atlas"), py::arg("fits"), py::arg("units"), py::arg("keep_unmapped"), py::arg("only_fitted"),
-      py::arg("side_labels"));
+      py::arg("side_labels"), py::arg("attachment_sd"));
   m.def(
       "scale_atlas_table",
       [](const std::string& csv_text, const std::map<std::string, std::string>& fit_jsons,
          const std::optional<std::string>& units, bool keep_unmapped, bool only_fitted,
-         const std::optional<std::string>& side_labels) {
+         const std::optional<std::string>& side_labels, double attachment_sd) {
         return scaledAtlasOutputs(parseAtlasCsv(csv_text, "atlas table", unitOf(units)), fit_jsons, keep_unmapped,
-                                  only_fitted, side_labels);
+                                  only_fitted, side_labels, attachment_sd);
       },
       py::arg("csv_text"), py::arg("fits"), py::arg("units"), py::arg("keep_unmapped"), py::arg("only_fitted"),
-      py::arg("side_labels"));
+      py::arg("side_labels"), py::arg("attachment_sd"));
 }
 
 /// A study, run.

@@ -4,6 +4,7 @@ PYTHONPATH at the build's python/ folder, OSTEOSCALE_SPECIMENS and OSTEOSCALE_EX
 
 import gc
 import json
+import math
 import os
 import re
 import resource
@@ -416,3 +417,24 @@ def test_scale_model_reproduces_subject01_and_lengths_follow(tmp_path):
         osteoscale.scale_model(generic, {"tibia_r": [1.0, 2.0]})
     with pytest.raises(osteoscale.Error, match="no body 'tibia_rr'"):
         osteoscale.scale_model(generic, {"tibia_rr": 1.1})
+
+
+def test_the_map_error_comes_from_the_meshes_and_the_anatomical_term_is_added_by_name():
+    # The VHF right tibia mirrored onto the left, as study d: both meshes, no refinement,
+    # measure the map's error at every attachment (docs/math.md); attachment_sd adds in
+    # quadrature and is reported beside it.
+    right = osteoscale.read_landmarks(RIGHT)
+    left = osteoscale.read_landmarks(LEFT)
+    atlas = os.path.join(SPECIMENS, "vhf-right", "tibia_r_attachments.csv")
+    without = osteoscale.fit(right, left, reflection="allow")
+    with_meshes = osteoscale.fit(right, left, reflection="allow", source_mesh=RIGHT_MESH, target_mesh=LEFT_MESH)
+    plain = [r for r in osteoscale.scale_atlas(atlas, {"tibia_r": without}, only_fitted=True).records if r["mapped"]]
+    measured = osteoscale.scale_atlas(atlas, {"tibia_r": with_meshes}, only_fitted=True, attachment_sd=2.0).records
+    measured = [r for r in measured if r["mapped"]]
+    assert {r["map_error_source"] for r in plain} == {"landmarks"}
+    assert {r["map_error_source"] for r in measured} == {"surfaces"}
+    for r in measured:
+        assert r["attachment_sd"] == 2.0
+        assert abs(r["predicted_error"] - math.hypot(r["map_error"], 2.0)) < 1e-9
+    with pytest.raises(osteoscale.Error, match="attachment_sd"):
+        osteoscale.scale_atlas(atlas, {"tibia_r": without}, attachment_sd=-1.0)

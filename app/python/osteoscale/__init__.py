@@ -17,6 +17,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import warnings as _warnings
 from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Tuple, Union
@@ -280,7 +281,8 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
     the same order (with optional ``names`` and ``weights``). ``reflection`` is "forbid",
     "allow" or "force"; ``model`` is "similarity", "affine", "tps", "tps-surface" or
     "auto"; ``refine="surface"`` with both meshes (paths or :class:`Mesh`) refines the fit
-    by the bone surfaces. ``fle`` is a known RMS picking error, mm."""
+    by the bone surfaces; both meshes without ``refine`` measure the map's error at the
+    atlas points (docs/math.md). ``fle`` is a known RMS picking error, mm."""
     if refine not in (None, "surface"):
         raise Error(f"refine must be None or 'surface', not {refine!r}")
     meshes = []
@@ -386,16 +388,23 @@ def _fit_text(value: Any, body: str) -> str:
 
 
 def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None, keep_unmapped: bool = False,
-                only_fitted: bool = False, side_labels: Optional[str] = None) -> ScaledAtlas:
+                only_fitted: bool = False, side_labels: Optional[str] = None,
+                attachment_sd: float = 0.0) -> ScaledAtlas:
     """Maps an atlas onto a subject, each point with the fit of its own bone, as
     ``osteoscale scale`` does. ``atlas`` is an attachment CSV or an OpenSim .osim path, or
     a table (a list of dicts, or a pandas DataFrame) with the CSV's columns, in ``units``
-    (mm by default). ``fits`` maps each body to a :class:`Fit`, its JSON text or path."""
+    (mm by default). ``fits`` maps each body to a :class:`Fit`, its JSON text or path.
+    Each point's ``map_error`` is the error of its bone's map there; ``attachment_sd`` (mm,
+    the anatomical spread of attachments between people, 0 by default) is added to it in
+    quadrature in ``predicted_error`` (docs/math.md)."""
+    if not (isinstance(attachment_sd, (int, float)) and math.isfinite(attachment_sd) and attachment_sd >= 0):
+        raise Error(f"attachment_sd: expected a number of mm, 0 or more, not {attachment_sd!r}")
     if not isinstance(fits, Mapping) or not fits:
         raise Error("fits: expected a non-empty mapping of body name to Fit")
     texts = {str(body): _fit_text(value, str(body)) for body, value in fits.items()}
     if isinstance(atlas, (str, os.PathLike)):
-        return ScaledAtlas(*_native.scale_atlas(os.fspath(atlas), texts, units, keep_unmapped, only_fitted, side_labels))
+        return ScaledAtlas(*_native.scale_atlas(os.fspath(atlas), texts, units, keep_unmapped, only_fitted, side_labels,
+                                                      float(attachment_sd)))
     rows = atlas.to_dict("records") if hasattr(atlas, "to_dict") else list(atlas)
     if not rows or not all(isinstance(r, Mapping) for r in rows):
         raise Error("atlas: expected a path, or a non-empty table of rows (dicts) with the atlas CSV's columns")
@@ -405,7 +414,7 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
     writer.writeheader()
     writer.writerows(rows)
     return ScaledAtlas(*_native.scale_atlas_table(text.getvalue(), texts, units, keep_unmapped, only_fitted,
-                                                  side_labels))
+                                                  side_labels, float(attachment_sd)))
 
 
 def _factors(value: Any, body: str) -> List[float]:
