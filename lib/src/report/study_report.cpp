@@ -203,8 +203,9 @@ void walkCrossValidation(const BoneReport& bone, const Writer& w) {
                 "what the remaining landmarks' own residual leads one to expect, and is optimistic on real bones. "
                 "The predicted error is what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the "
                 "FLE measured from the other folds' distances. It covers mis-picks and shape differences as they "
-                "show at the landmarks; it does not cover a shape difference that no landmark samples. The mapped "
-                "attachments carry the same predicted error (docs/math.md).");
+                "show at the landmarks; it does not cover a shape difference that no landmark samples. It is the "
+                "landmarks' own: a mapped attachment was never picked, and carries the error of the map at it "
+                "instead (the scaled atlas's map error; docs/math.md, \"The error of the map at a mapped point\").");
     if (bone.models && bone.models->choice().kind != ModelKind::Similarity) {
       w.paragraph(fmt::format("These folds are the {} model's, each fitted without its landmark. Its predicted TRE is "
                               "the part of the predicted error that the model's own noise accounts for "
@@ -240,7 +241,11 @@ void walkAtlas(const ScaledAtlas& atlas, const Writer& w) {
     }
   }
   w.paragraph(fmt::format("{} muscles, {} of {} points mapped (the others lie on bones this study does not fit). "
-                          "Coordinates in each subject bone's frame.",
+                          "Coordinates in each subject bone's frame. The map error is the error of the bone's map "
+                          "at the point, RMS: measured by the two surfaces when both meshes are given, else bounded "
+                          "by the landmarks; extrapolated beyond two neighbourhoods (10 mm or more) from the specimen's surface. The "
+                          "predicted error adds the study's attachment_sd, the anatomical spread of attachments, in "
+                          "quadrature (docs/math.md).",
                           atlas.muscles.size(), mapped, total));
   w.table(atlasTable(atlas));
 }
