@@ -8,6 +8,7 @@
 #include "osteoscale/core/statistics.h"
 #include "osteoscale/fit/helical.h"
 
+#include "icp.h"
 #include "nearest_surface.h"
 
 #include <Eigen/Eigenvalues>
@@ -24,6 +25,8 @@
 #include <thread>
 
 namespace osteoscale {
+
+using namespace registration_detail;
 
 namespace {
 
@@ -113,37 +116,6 @@ std::optional<SimilarityTransform> pointToPlaneStep(const SimilarityTransform& t
   return out;
 }
 
-/// One handedness of the refinement, and how its ICP went.
-struct Candidate {
-  Handedness handedness = Handedness::Proper;
-  FitOptions options;            ///< the fit's options with this handedness fixed
-  SimilarityTransform start;     ///< this handedness's own landmark fit
-  SimilarityTransform transform;
-  int iterations = 0;
-  bool converged = false;
-  double inlier_fraction = 0.0;
-  double trimmed_rms = 0.0;  ///< at the last iteration
-  bool stopped_coarse = false;  ///< settled by the coarse levels (see refineBySurface)
-  std::string diverged;  ///< why the refinement ran away, when it did
-};
-
-/// What every ICP iteration of one refinement reads.
-struct IcpProblem {
-  const LandmarkPairs& pairs;
-  const TriangleMesh& source;
-  const TriangleMesh& target;
-  const NearestSurface& source_surface;
-  const NearestSurface& target_surface;
-  const SurfaceRefinementOptions& refine;
-  double landmark_weight_sum;  ///< sum of the landmarks' w^2
-  double round_off;            ///< 1e-12 of the subject's extent: an exact copy's RMS jitter
-};
-
-/// The coarse-to-fine levels (docs/registration.md): the first kCoarseLevels use 1/16 and
-/// 1/4 of the samples.
-constexpr int kLevels = 4;
-constexpr int kCoarseLevels = 2;
-
 /// The closest-point pairs of one iteration under @p transform, in columns [0, n) of @p x
 /// (specimen) and @p y (subject), with the subject's normal at each: first each of
 /// @p from_source's specimen vertices with its closest subject point, then, on a second
@@ -215,6 +187,10 @@ void appendLandmarks(const IcpProblem& p, Eigen::Index n, Eigen::Matrix3Xd& x, E
   }
 }
 
+}  // namespace
+
+namespace registration_detail {
+
 /// ICP on @p c from its transform, through levels [@p first_level, @p end_level), with
 /// its handedness fixed by c.options (Forbid: proper; Force: the mirror across
 /// options.mirror_plane).
@@ -268,18 +244,13 @@ void refineCandidate(Candidate& c, int first_level, int end_level, const IcpProb
   }
 }
 
-}  // namespace
-
-namespace {
-
 /// The exact symmetric distance between @p transform applied to the source surface and
 /// the target surface, without mapping the source mesh: a similarity maps closest points
 /// to closest points, so a target vertex y's distance to T(source) is s times the
 /// distance of T^-1(y) to the source. Each direction's KD-tree is built once for all the
 /// calls of a refinement, and the two directions run on two cores.
 SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const NearestSurface& target,
-                                      const SimilarityTransform& transform,
-                                      std::size_t vertex_limit = kExactDistanceVertices) {
+                                      const SimilarityTransform& transform, std::size_t vertex_limit) {
   const SimilarityTransform inverse = transform.inverse();
   const Eigen::Matrix3Xd& source_vertices = source.mesh().vertices;
   const Eigen::Matrix3Xd& target_vertices = target.mesh().vertices;
@@ -333,7 +304,7 @@ SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const Neares
   return d;
 }
 
-}  // namespace
+}  // namespace registration_detail
 
 SurfaceDistance symmetricSurfaceDistance(const TriangleMesh& a, const TriangleMesh& b, std::size_t vertex_limit) {
   return mappedSurfaceDistance(NearestSurface(a), NearestSurface(b), SimilarityTransform{}, vertex_limit);

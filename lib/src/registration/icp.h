@@ -1,0 +1,56 @@
+#pragma once
+// The ICP of the surface refinement, shared by refineBySurface() and the global alignment
+// (private to registration; docs/registration.md): one candidate pose and what each of its
+// iterations reads.
+
+#include "nearest_surface.h"
+
+#include "osteoscale/registration/registration.h"
+
+#include <string>
+
+namespace osteoscale::registration_detail {
+
+/// One handedness of the refinement, and how its ICP went.
+struct Candidate {
+  Handedness handedness = Handedness::Proper;
+  FitOptions options;            ///< the fit's options with this handedness fixed
+  SimilarityTransform start;     ///< this handedness's own landmark fit
+  SimilarityTransform transform;
+  int iterations = 0;
+  bool converged = false;
+  double inlier_fraction = 0.0;
+  double trimmed_rms = 0.0;  ///< at the last iteration
+  bool stopped_coarse = false;  ///< settled by the coarse levels (see refineBySurface)
+  std::string diverged;  ///< why the refinement ran away, when it did
+};
+
+/// What every ICP iteration of one refinement reads.
+struct IcpProblem {
+  const LandmarkPairs& pairs;
+  const TriangleMesh& source;
+  const TriangleMesh& target;
+  const NearestSurface& source_surface;
+  const NearestSurface& target_surface;
+  const SurfaceRefinementOptions& refine;
+  double landmark_weight_sum;  ///< sum of the landmarks' w^2
+  double round_off;            ///< 1e-12 of the subject's extent: an exact copy's RMS jitter
+};
+
+/// The coarse-to-fine levels (docs/registration.md): the first kCoarseLevels use 1/16 and
+/// 1/4 of the samples.
+constexpr int kLevels = 4;
+constexpr int kCoarseLevels = 2;
+
+/// ICP on @p c from its transform, through levels [@p first_level, @p end_level), with
+/// its handedness fixed by c.options (Forbid: proper; Force: the mirror across
+/// options.mirror_plane).
+void refineCandidate(Candidate& c, int first_level, int end_level, const IcpProblem& p);
+
+/// The exact symmetric distance between @p transform applied to the source surface and
+/// the target surface (refineBySurface()'s measure).
+SurfaceDistance mappedSurfaceDistance(const NearestSurface& source, const NearestSurface& target,
+                                      const SimilarityTransform& transform,
+                                      std::size_t vertex_limit = kExactDistanceVertices);
+
+}  // namespace osteoscale::registration_detail
