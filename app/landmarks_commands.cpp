@@ -5,7 +5,9 @@
 #include "osteoscale/meshio/landmark_rules.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/pipeline/landmark_transfer.h"
 #include "osteoscale/report/report.h"
+#include "osteoscale/core/error.h"
 
 #include <fmt/format.h>
 
@@ -135,6 +137,58 @@ struct DeriveCommand {
   }
 };
 
+struct TransferCommand {
+  std::string subject_mesh;
+  std::string atlas_mesh;
+  std::string atlas_landmarks;
+  std::string output;
+  std::string json;
+  std::string reflection = "forbid";
+  std::string model = "tps-surface";
+  std::string mesh_units;
+  std::string atlas_mesh_units;
+  std::string units;
+  std::string side_labels;
+
+  void run() const {
+    if (output.empty() && json.empty()) throw InvalidArgumentError("give -o OUT (a landmark file) or --json FILE, or both");
+    checkOutputsAreNotInputs({output, json}, {subject_mesh, atlas_mesh, atlas_landmarks});
+    const TriangleMesh subject = readMesh(subject_mesh, optionalUnit(mesh_units));
+    const TriangleMesh atlas = readMesh(atlas_mesh, optionalUnit(atlas_mesh_units));
+    printWarnings(subject.warnings);
+    printWarnings(atlas.warnings);
+    const LandmarkSet landmarks = readLandmarks(atlas_landmarks, std::nullopt, optionalUnit(units));
+    LandmarkTransferRequest request;
+    request.atlas_mesh = &atlas;
+    request.atlas_landmarks = &landmarks;
+    request.subject_mesh = &subject;
+    request.reflection = parseReflectionMode(reflection);
+    request.model = parseModelKind(model);
+    if (!side_labels.empty()) request.side_labels = SideLabels::parse(side_labels);
+    const LandmarkTransfer transfer = transferLandmarks(request);
+    std::vector<std::pair<std::filesystem::path, std::string>> files;
+    const LandmarkSet placed = transfer.landmarkSet("transferred from " + atlas_landmarks);
+    if (!output.empty()) files.emplace_back(output, formatLandmarks(placed, landmarkFormatFromPath(output)));
+    if (!json.empty()) files.emplace_back(json, landmarkTransferJson(transfer));
+    writeFilesAtomically(files);  // all or nothing
+    const GlobalAlignment& a = transfer.alignment;
+    std::cout << fmt::format(
+        "transferred {} landmarks of {} onto {} ({}, {}): s = {:.4f}, mean surface distance {:.2f} mm; the runner-up "
+        "pose fits {:.1f}x worse ({} poses tried)\n",
+        transfer.landmarks.size(), atlas_landmarks, subject_mesh, modelKindName(transfer.model),
+        transfer.mirrored ? "mirrored" : "proper", a.transform.scale, a.after.mean, a.decisiveness(), a.candidates);
+    for (const TransferredLandmark& t : transfer.landmarks) {
+      std::cout << fmt::format("  {:<24} ({:9.3f}, {:9.3f}, {:9.3f}) mm  predicted error {:.2f} mm{}\n", t.name,
+                               t.position.x(), t.position.y(), t.position.z(), t.error.value,
+                               t.error.extrapolated ? " (extrapolated)" : "");
+    }
+    printWarnings(transfer.warnings);
+    for (const std::string& path : {output, json}) {
+      if (!path.empty()) std::cout << "wrote " << path << "\n";
+    }
+  }
+};
+
 }  // namespace
 
 Action addLandmarksCommands(CLI::App& app) {
@@ -186,7 +240,33 @@ Action addLandmarksCommands(CLI::App& app) {
       ->check(CLI::ExistingFile);
   derive_cmd->add_option("-o,--output", derive->output, "Write here instead of the file's own output");
 
-  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive, transform_cmd, transform]() {
+  auto transfer = std::make_shared<TransferCommand>();
+  CLI::App* transfer_cmd = group->add_subcommand(
+      "transfer", "Place an atlas's landmarks on a subject's bone from the two meshes alone (no frame, no landmark)");
+  transfer_cmd->add_option("SUBJECT_MESH", transfer->subject_mesh, "The subject's bone mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("--atlas-mesh", transfer->atlas_mesh, "The atlas's bone mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("--atlas-landmarks", transfer->atlas_landmarks, "The atlas's landmarks on that mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("-o,--output", transfer->output, "Landmark file to write (.csv, .mrk.json, .fcsv, .pp)");
+  transfer_cmd->add_option("--json", transfer->json, "Each landmark with its predicted error, and the pose, as JSON");
+  transfer_cmd->add_option("--reflection", transfer->reflection, "forbid (default), allow or force a mirror")
+      ->check(CLI::IsMember({"forbid", "allow", "force"}));
+  transfer_cmd->add_option("--model", transfer->model, "tps-surface (default) or similarity")
+      ->check(CLI::IsMember({"similarity", "tps-surface"}));
+  transfer_cmd->add_option("--mesh-units", transfer->mesh_units, "Unit of the subject mesh (default mm)");
+  transfer_cmd->add_option("--atlas-mesh-units", transfer->atlas_mesh_units, "Unit of the atlas mesh (default mm)");
+  transfer_cmd->add_option("--units", transfer->units, "Unit of the atlas landmarks when the file does not say");
+  transfer_cmd->add_option("--side-labels", transfer->side_labels,
+                           "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");
+
+  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive, transform_cmd, transform, transfer_cmd,
+          transfer]() {
+    if (transfer_cmd->parsed()) transfer->run();
     if (transform_cmd->parsed()) transform->run();
     if (check_cmd->parsed()) check->run();
     if (convert_cmd->parsed()) convert->run();

@@ -158,6 +158,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 # Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
 osteoscale_module(registration
   SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp src/registration/surface_error.cpp
+          src/registration/global_alignment.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::fit
   PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 
@@ -177,6 +178,7 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
           src/pipeline/fit_bone.cpp src/pipeline/provenance.cpp src/pipeline/study_computation.cpp
+          src/pipeline/landmark_transfer.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)

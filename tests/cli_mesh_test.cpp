@@ -4,6 +4,9 @@
 
 #include <gtest/gtest.h>
 
+#include <Eigen/Core>
+
+#include <fstream>
 #include <regex>
 #include <sstream>
 
@@ -197,6 +200,61 @@ TEST(CliRender, LandmarksImageHasTheRequestedSize) {
   };
   EXPECT_EQ(be32(16), 600);
   EXPECT_EQ(be32(20), 300);
+}
+
+
+TEST(CliMesh, LandmarksTransferPlacesTheRightTibiasLandmarksOnTheLeftFromTheMeshesAlone) {
+  // The VHF right tibia's rule landmarks onto her left tibia, which the command is given no
+  // frame and no landmark of: the mirror is found, the CSV reads back as landmarks, and the
+  // left tibia's own rule-picked tuberosity, 29 mm off where the surfaces put it (study d's
+  // flagged landmark), stands out beside the others.
+  ScratchDir dir;
+  const std::string csv = (dir / "left.csv").string(), json = (dir / "left.json").string();
+  const auto run = runTool({"landmarks", "transfer", specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl"), "--atlas-mesh",
+                            specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), "--atlas-landmarks",
+                            specimen("vhf-right/tibia_r.landmarks.csv"), "--reflection", "allow", "-o", csv, "--json",
+                            json},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  const nlohmann::json transfer = nlohmann::json::parse(slurp(json));
+  EXPECT_TRUE(transfer.at("mirrored").get<bool>());
+  EXPECT_GT(transfer.at("pose").at("decisiveness").get<double>(), 1.5);
+  EXPECT_LT(transfer.at("pose").at("surface_after").at("mean").get<double>(), 1.1);
+  const auto read = runTool({"landmarks", "check", specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl"), csv}, dir);
+  ASSERT_EQ(read.exit_code, 0) << read.err;
+  const std::string rules = slurp(specimen("vhf-left/tibia_l.landmarks.csv"));
+  int far = 0;
+  for (const nlohmann::json& landmark : transfer.at("landmarks")) {
+    EXPECT_LT(landmark.at("predicted_error").get<double>(), 2.0) << landmark.at("name");
+    const std::string name = landmark.at("name");
+    const std::size_t at = rules.find("\n" + name + ",");
+    ASSERT_NE(at, std::string::npos) << name;
+    std::istringstream row(rules.substr(at + name.size() + 2));
+    Eigen::Vector3d rule;
+    char comma = 0;
+    row >> rule.x() >> comma >> rule.y() >> comma >> rule.z();
+    const Eigen::Vector3d placed(landmark.at("position")[0], landmark.at("position")[1], landmark.at("position")[2]);
+    if ((placed - rule).norm() > 15.0) {
+      ++far;
+      EXPECT_EQ(name, "tibial_tuberosity") << (placed - rule).norm() << " mm";
+    }
+  }
+  EXPECT_EQ(far, 1);
+}
+
+TEST(CliMesh, LandmarksTransferRefusesAMeshOfAFewPointsAndWritesNothing) {
+  ScratchDir dir;
+  const std::filesystem::path tiny = dir / "tiny.stl";
+  std::ofstream(tiny) << "solid t\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\nendloop\n"
+                         "endfacet\nendsolid t\n";
+  const std::string out = (dir / "out.csv").string();
+  const auto run = runTool({"landmarks", "transfer", tiny.string(), "--atlas-mesh",
+                            specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), "--atlas-landmarks",
+                            specimen("vhf-right/tibia_r.landmarks.csv"), "-o", out},
+                           dir);
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.err.find("a global alignment needs a bone's surface"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
 }
 
 }  // namespace

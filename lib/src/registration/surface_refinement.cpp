@@ -492,8 +492,12 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count) {
+  return surfaceCorrespondences(refinement.fit.transform, source, target, count);
+}
+
+LandmarkPairs surfaceCorrespondences(const SimilarityTransform& t, const TriangleMesh& source,
+                                     const TriangleMesh& target, std::size_t count) {
   const NearestSurface target_surface(target);
-  const SimilarityTransform& t = refinement.fit.transform;
   const std::vector<Eigen::Index> picked = strideSample(source.vertexCount(), count);
   std::vector<std::pair<double, Eigen::Index>> by_distance;
   Eigen::Matrix3Xd closest(3, static_cast<Eigen::Index>(picked.size()));

@@ -106,6 +106,44 @@ struct SurfaceRefinement {
 SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh& source, const TriangleMesh& target,
                                   const FitOptions& fit_options, const SurfaceRefinementOptions& options = {});
 
+struct GlobalAlignmentOptions {
+  int turns = 6;  ///< start poses about the subject's long axis, per sign choice
+  /// Warn when the runner-up pose fits within this ratio of the chosen one's trimmed RMS.
+  double decisive_ratio = 1.5;
+  SurfaceRefinementOptions refinement;  ///< the ICP's (its landmark weight is unused)
+};
+
+/// Where the specimen's surface lies on the subject's, found without landmarks.
+struct GlobalAlignment {
+  SimilarityTransform transform;  ///< specimen -> subject
+  Handedness handedness = Handedness::Proper;
+  int candidates = 0;    ///< start poses tried
+  int iterations = 0;    ///< of the chosen pose's full refinement
+  double coarse_rms = 0.0;  ///< the chosen pose's trimmed RMS after the coarse levels, mm
+  /// The best pose that is another answer (the other handedness, or turned by over 20
+  /// degrees), at the same levels; infinite when there is none.
+  double runner_up_rms = 0.0;
+  Handedness runner_up_handedness = Handedness::Proper;
+  SurfaceDistance after;  ///< the symmetric distance under the chosen transform
+  std::vector<std::string> warnings;
+  /// runner-up / chosen: how decisive the choice was (above 1; the higher the better).
+  double decisiveness() const { return runner_up_rms / coarse_rms; }
+};
+
+/// The pose of @p source on @p target with no landmarks (docs/registration.md, "Global
+/// alignment"): the principal axes matched with every sign and 6 turns about the long
+/// axis (and the mirrors where @p reflection allows), each refined by the coarse levels of
+/// the refinement's ICP, the best by trimmed RMS then refined in full. Any rotation, any
+/// translation, and a scale the RMS radii give.
+/// @throws InvalidArgumentError for a mesh of fewer than 4 faces, or when no pose overlaps
+///         (a mean distance over 5 % of the subject's extent).
+GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& target, ReflectionMode reflection,
+                              const GlobalAlignmentOptions& options = {});
+
+/// surfaceCorrespondences() under any similarity @p transform of the specimen onto the subject.
+LandmarkPairs surfaceCorrespondences(const SimilarityTransform& transform, const TriangleMesh& source,
+                                     const TriangleMesh& target, std::size_t count = 200);
+
 /// Dense correspondences for a surface-driven thin-plate spline (models.h, tps-surface):
 /// about @p count specimen vertices, taken by a fixed stride, each paired with its exact
 /// closest point on the subject surface under the refined fit. The farthest 10 % are

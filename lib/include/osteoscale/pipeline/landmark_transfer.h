@@ -1,0 +1,63 @@
+#pragma once
+/// @file landmark_transfer.h
+/// An atlas's landmarks placed on a subject's bone from the two meshes alone, with no
+/// anatomical frame and no landmark on the subject (docs/registration.md, "Landmark
+/// transfer"): the global alignment of the atlas's mesh onto the subject's, the
+/// surface-driven spline through its correspondences, each landmark mapped and moved onto
+/// the subject's surface, with the map's error at it (docs/math.md). The one path of
+/// `landmarks transfer` and Python's transfer_landmarks().
+
+#include "osteoscale/landmarks/landmarks.h"
+#include "osteoscale/meshio/mesh.h"
+#include "osteoscale/models/models.h"
+#include "osteoscale/registration/registration.h"
+#include "osteoscale/scaling/scaling.h"
+
+#include <string>
+#include <vector>
+
+namespace osteoscale {
+
+struct LandmarkTransferRequest {
+  const TriangleMesh* atlas_mesh = nullptr;
+  const LandmarkSet* atlas_landmarks = nullptr;  ///< in the atlas mesh's frame, mm
+  const TriangleMesh* subject_mesh = nullptr;
+  ReflectionMode reflection = ReflectionMode::Forbid;
+  /// similarity, or tps-surface (the default): the spline follows the subject's shape.
+  ModelKind model = ModelKind::TpsSurface;
+  SideLabels side_labels;  ///< swapped in the names on a mirror
+  GlobalAlignmentOptions alignment;
+};
+
+struct TransferredLandmark {
+  std::string name;        ///< relabelled on a mirror
+  std::string atlas_name;
+  Eigen::Vector3d atlas = Eigen::Vector3d::Zero();     ///< where the atlas has it, mm
+  Eigen::Vector3d mapped = Eigen::Vector3d::Zero();    ///< the map of it
+  Eigen::Vector3d position = Eigen::Vector3d::Zero();  ///< on the subject's surface: the closest point to `mapped`
+  double surface_distance = 0.0;  ///< |mapped - position|, mm
+  MapError error;                 ///< the map's error at it (map_error.h)
+  bool on_surface = true;         ///< the atlas's landmark is meant to lie on the bone (not a centre)
+};
+
+struct LandmarkTransfer {
+  GlobalAlignment alignment;
+  ModelKind model = ModelKind::TpsSurface;
+  bool mirrored = false;
+  std::vector<TransferredLandmark> landmarks;  ///< of the atlas's landmarks with coordinates, in order
+  std::vector<std::string> warnings;
+  /// The transferred landmarks as a landmark set (their surface positions), each with its
+  /// predicted_error, on_surface and method, so that the file reads back as landmarks.
+  LandmarkSet landmarkSet(const std::string& origin) const;
+};
+
+/// @throws InvalidArgumentError for missing inputs, a model other than similarity or
+///         tps-surface, and the errors of alignGlobally().
+LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request);
+
+/// {"landmarks": [{name, atlas_name, position, mapped, predicted_error, extrapolated,
+/// surface_distance}], "pose": {scale, rotation, translation, handedness, decisiveness,
+/// runner_up_rms, coarse_rms, surface_after}, "model", "warnings", "version"}.
+std::string landmarkTransferJson(const LandmarkTransfer& transfer);
+
+}  // namespace osteoscale

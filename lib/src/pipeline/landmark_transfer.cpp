@@ -1,0 +1,198 @@
+// An atlas's landmarks onto a subject's bone from the meshes alone (landmark_transfer.h).
+
+#include "osteoscale/pipeline/landmark_transfer.h"
+
+#include "osteoscale/core/error.h"
+#include "osteoscale/core/version.h"
+#include "osteoscale/report/report.h"
+
+#include <fmt/format.h>
+
+#include <algorithm>
+#include <cmath>
+#include <limits>
+#include <nlohmann/json.hpp>
+
+namespace osteoscale {
+
+namespace {
+
+void checkTransferRequest(const LandmarkTransferRequest& request) {
+  if (request.atlas_mesh == nullptr || request.subject_mesh == nullptr || request.atlas_landmarks == nullptr) {
+    throw InvalidArgumentError("a landmark transfer needs the atlas's mesh and landmarks, and the subject's mesh");
+  }
+  if (request.model != ModelKind::Similarity && request.model != ModelKind::TpsSurface) {
+    throw InvalidArgumentError(fmt::format("a landmark transfer maps by the similarity or by tps-surface, not {}",
+                                           modelKindName(request.model)));
+  }
+}
+
+/// The atlas landmarks that lie far from the atlas mesh are in another unit or frame.
+void checkAtlasLandmarksOnMesh(const LandmarkTransferRequest& request, std::vector<std::string>& warnings) {
+  std::vector<Eigen::Vector3d> positions;
+  for (const Landmark& landmark : request.atlas_landmarks->landmarks) positions.push_back(landmark.position);
+  const SurfaceIndex index(*request.atlas_mesh);
+  const std::string units =
+      farFromMeshWarning(*request.atlas_mesh, index, positions,
+                         fmt::format("the atlas landmarks of '{}'", request.atlas_landmarks->origin),
+                         request.atlas_landmarks->file_unit);
+  if (!units.empty()) warnings.push_back(units);
+}
+
+/// Pairs of atlas vertices (every k-th, about @p count) with their closest subject points
+/// under @p map, the farthest 10 % left out, as the refinement trims.
+LandmarkPairs closestPairs(const TriangleMesh& atlas, const SurfaceIndex& subject, const PointMap& map,
+                           std::size_t count) {
+  const Eigen::Index stride = std::max<Eigen::Index>(1, atlas.vertexCount() / static_cast<Eigen::Index>(count));
+  std::vector<Eigen::Index> picked;
+  for (Eigen::Index v = 0; v < atlas.vertexCount(); v += stride) picked.push_back(v);
+  Eigen::Matrix3Xd x(3, static_cast<Eigen::Index>(picked.size()));
+  for (std::size_t k = 0; k < picked.size(); ++k) x.col(static_cast<Eigen::Index>(k)) = atlas.vertices.col(picked[k]);
+  const Eigen::Matrix3Xd mapped = map(x);
+  std::vector<std::pair<double, Eigen::Index>> by_distance;
+  Eigen::Matrix3Xd closest(3, x.cols());
+  for (Eigen::Index i = 0; i < x.cols(); ++i) {
+    const SurfacePoint c = subject.closest(mapped.col(i));
+    closest.col(i) = c.position;
+    by_distance.emplace_back(c.distance, i);
+  }
+  std::sort(by_distance.begin(), by_distance.end());
+  by_distance.resize(static_cast<std::size_t>(0.9 * static_cast<double>(by_distance.size())));
+  LandmarkPairs pairs;
+  const auto n = static_cast<Eigen::Index>(by_distance.size());
+  pairs.source.resize(3, n);
+  pairs.target.resize(3, n);
+  pairs.weights = Eigen::VectorXd::Ones(n);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    pairs.source.col(i) = x.col(by_distance[static_cast<std::size_t>(i)].second);
+    pairs.target.col(i) = closest.col(by_distance[static_cast<std::size_t>(i)].second);
+    pairs.names.push_back(fmt::format("surface{}", i + 1));
+  }
+  return pairs;
+}
+
+/// From the pose, an affine ICP (closest points, then the least-squares affine map of
+/// them, until it settles), so that the spline starts from where a stretch or a shear of
+/// the bone puts the atlas and not only its similarity; then the spline through the
+/// closest points under that map, refitted once under itself (docs/registration.md).
+PointModel surfaceSpline(const TriangleMesh& atlas, const SurfaceIndex& subject, const SimilarityTransform& pose,
+                         ReflectionMode reflection) {
+  PointModel affine;
+  PointMap map = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
+  double previous = std::numeric_limits<double>::infinity();
+  for (int iteration = 0; iteration < 30; ++iteration) {
+    const LandmarkPairs pairs = closestPairs(atlas, subject, map, 2000);
+    const double rms = std::sqrt((map(pairs.source) - pairs.target).colwise().squaredNorm().mean());
+    if (previous - rms <= 1e-3 * rms) break;  // settled
+    previous = rms;
+    affine = fitAffine(pairs, ReflectionMode::Allow);
+    const PointModel current = affine;
+    map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
+  }
+  PointModel spline;
+  for (int round = 0; round < 2; ++round) {
+    spline = fitThinPlateSplineChoosingLambda(closestPairs(atlas, subject, map, 200), reflection);
+    const PointModel current = spline;
+    map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
+  }
+  return spline;
+}
+
+}  // namespace
+
+LandmarkSet LandmarkTransfer::landmarkSet(const std::string& origin) const {
+  std::vector<std::string> names;
+  Eigen::Matrix3Xd positions(3, static_cast<Eigen::Index>(landmarks.size()));
+  for (std::size_t k = 0; k < landmarks.size(); ++k) {
+    names.push_back(landmarks[k].name);
+    positions.col(static_cast<Eigen::Index>(k)) = landmarks[k].position;
+  }
+  LandmarkSet set = landmarksFromArrays(names, positions, std::vector<double>(landmarks.size(), 1.0), origin);
+  for (std::size_t k = 0; k < landmarks.size(); ++k) {
+    const TransferredLandmark& t = landmarks[k];
+    set.landmarks[k].extra = {{"predicted_error", fmt::format("{:.3f}", t.error.value)},
+                              {"on_surface", t.on_surface ? "yes" : "no"},
+                              {"method", fmt::format("transferred ({}{}) from {}", modelKindName(model),
+                                                     mirrored ? ", mirrored" : "", t.atlas_name)}};
+  }
+  return set;
+}
+
+LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request) {
+  checkTransferRequest(request);
+  const TriangleMesh& atlas = *request.atlas_mesh;
+  const TriangleMesh& subject = *request.subject_mesh;
+  LandmarkTransfer transfer;
+  checkAtlasLandmarksOnMesh(request, transfer.warnings);
+  transfer.alignment = alignGlobally(atlas, subject, request.reflection, request.alignment);
+  transfer.warnings.insert(transfer.warnings.end(), transfer.alignment.warnings.begin(), transfer.alignment.warnings.end());
+  transfer.model = request.model;
+  transfer.mirrored = transfer.alignment.handedness == Handedness::Mirror;
+  const SimilarityTransform pose = transfer.alignment.transform;
+  const PointMap similarity = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
+  PointModel spline;
+  PointMap map = similarity;
+  SurfaceErrorModel error;
+  const SurfaceIndex subject_index(subject);
+  if (request.model == ModelKind::TpsSurface) {
+    spline = surfaceSpline(atlas, subject_index, pose, request.reflection);
+    map = [&spline](const Eigen::Matrix3Xd& x) { return spline.apply(x); };
+    error = surfaceErrorModel(similarity, atlas, subject, &map);
+  } else {
+    error = surfaceErrorModel(similarity, atlas, subject);
+  }
+  for (const Landmark& landmark : request.atlas_landmarks->landmarks) {
+    if (!landmark.position.allFinite()) continue;
+    TransferredLandmark t;
+    t.atlas_name = landmark.name;
+    t.name = transfer.mirrored ? request.side_labels.swap(landmark.name) : landmark.name;
+    t.atlas = landmark.position;
+    t.mapped = map(Eigen::Matrix3Xd(landmark.position)).col(0);
+    // A landmark meant to lie on the bone goes onto the subject's surface; a centre (of the
+    // femoral head) stays where the map puts it.
+    const SurfacePoint closest = subject_index.closest(t.mapped);
+    t.on_surface = expectedOnSurface(landmark);
+    t.position = t.on_surface ? closest.position : t.mapped;
+    t.surface_distance = closest.distance;
+    t.error = error.errorAt(landmark.position);
+    transfer.landmarks.push_back(t);
+  }
+  return transfer;
+}
+
+std::string landmarkTransferJson(const LandmarkTransfer& transfer) {
+  const auto vector3 = [](const Eigen::Vector3d& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
+  nlohmann::json landmarks = nlohmann::json::array();
+  for (const TransferredLandmark& t : transfer.landmarks) {
+    landmarks.push_back({{"name", t.name},
+                         {"atlas_name", t.atlas_name},
+                         {"position", vector3(t.position)},
+                         {"mapped", vector3(t.mapped)},
+                         {"surface_distance", t.surface_distance},
+                         {"predicted_error", t.error.value},
+                         {"extrapolated", t.error.extrapolated}});
+  }
+  const GlobalAlignment& a = transfer.alignment;
+  nlohmann::json rotation = nlohmann::json::array();
+  for (int r = 0; r < 3; ++r) rotation.push_back(vector3(a.transform.rotation.row(r).transpose()));
+  const nlohmann::json pose = {
+      {"scale", a.transform.scale},
+      {"rotation", rotation},
+      {"translation", vector3(a.transform.translation)},
+      {"handedness", std::string(handednessName(a.handedness))},
+      {"candidates", a.candidates},
+      {"coarse_rms", a.coarse_rms},
+      {"runner_up_rms", std::isfinite(a.runner_up_rms) ? nlohmann::json(a.runner_up_rms) : nlohmann::json(nullptr)},
+      {"decisiveness", std::isfinite(a.decisiveness()) ? nlohmann::json(a.decisiveness()) : nlohmann::json(nullptr)},
+      {"surface_after", {{"mean", a.after.mean}, {"rms", a.after.rms}, {"p95", a.after.p95}, {"max", a.after.max}}}};
+  const nlohmann::json json = {{"version", version()},
+                               {"unit", "mm"},
+                               {"model", std::string(modelKindName(transfer.model))},
+                               {"mirrored", transfer.mirrored},
+                               {"pose", pose},
+                               {"landmarks", landmarks},
+                               {"warnings", transfer.warnings}};
+  return formatJson(json);
+}
+
+}  // namespace osteoscale
