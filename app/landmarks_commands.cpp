@@ -189,6 +189,33 @@ struct TransferCommand {
   }
 };
 
+/// `landmarks transfer`'s arguments into @p transfer.
+CLI::App* addTransferCommand(CLI::App& group, TransferCommand& transfer) {
+  CLI::App* transfer_cmd = group.add_subcommand(
+      "transfer", "Place an atlas's landmarks on a subject's bone from the two meshes alone (no frame, no landmark)");
+  transfer_cmd->add_option("SUBJECT_MESH", transfer.subject_mesh, "The subject's bone mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("--atlas-mesh", transfer.atlas_mesh, "The atlas's bone mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("--atlas-landmarks", transfer.atlas_landmarks, "The atlas's landmarks on that mesh")
+      ->required()
+      ->check(CLI::ExistingFile);
+  transfer_cmd->add_option("-o,--output", transfer.output, "Landmark file to write (.csv, .mrk.json, .fcsv, .pp)");
+  transfer_cmd->add_option("--json", transfer.json, "Each landmark with its predicted error, and the pose, as JSON");
+  transfer_cmd->add_option("--reflection", transfer.reflection, "forbid (default), allow or force a mirror")
+      ->check(CLI::IsMember({"forbid", "allow", "force"}));
+  transfer_cmd->add_option("--model", transfer.model, "tps-surface (default) or similarity")
+      ->check(CLI::IsMember({"similarity", "tps-surface"}));
+  transfer_cmd->add_option("--mesh-units", transfer.mesh_units, "Unit of the subject mesh (default mm)");
+  transfer_cmd->add_option("--atlas-mesh-units", transfer.atlas_mesh_units, "Unit of the atlas mesh (default mm)");
+  transfer_cmd->add_option("--units", transfer.units, "Unit of the atlas landmarks when the file does not say");
+  transfer_cmd->add_option("--side-labels", transfer.side_labels,
+                           "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");
+  return transfer_cmd;
+}
+
 }  // namespace
 
 Action addLandmarksCommands(CLI::App& app) {
@@ -241,31 +268,8 @@ Action addLandmarksCommands(CLI::App& app) {
   derive_cmd->add_option("-o,--output", derive->output, "Write here instead of the file's own output");
 
   auto transfer = std::make_shared<TransferCommand>();
-  CLI::App* transfer_cmd = group->add_subcommand(
-      "transfer", "Place an atlas's landmarks on a subject's bone from the two meshes alone (no frame, no landmark)");
-  transfer_cmd->add_option("SUBJECT_MESH", transfer->subject_mesh, "The subject's bone mesh")
-      ->required()
-      ->check(CLI::ExistingFile);
-  transfer_cmd->add_option("--atlas-mesh", transfer->atlas_mesh, "The atlas's bone mesh")
-      ->required()
-      ->check(CLI::ExistingFile);
-  transfer_cmd->add_option("--atlas-landmarks", transfer->atlas_landmarks, "The atlas's landmarks on that mesh")
-      ->required()
-      ->check(CLI::ExistingFile);
-  transfer_cmd->add_option("-o,--output", transfer->output, "Landmark file to write (.csv, .mrk.json, .fcsv, .pp)");
-  transfer_cmd->add_option("--json", transfer->json, "Each landmark with its predicted error, and the pose, as JSON");
-  transfer_cmd->add_option("--reflection", transfer->reflection, "forbid (default), allow or force a mirror")
-      ->check(CLI::IsMember({"forbid", "allow", "force"}));
-  transfer_cmd->add_option("--model", transfer->model, "tps-surface (default) or similarity")
-      ->check(CLI::IsMember({"similarity", "tps-surface"}));
-  transfer_cmd->add_option("--mesh-units", transfer->mesh_units, "Unit of the subject mesh (default mm)");
-  transfer_cmd->add_option("--atlas-mesh-units", transfer->atlas_mesh_units, "Unit of the atlas mesh (default mm)");
-  transfer_cmd->add_option("--units", transfer->units, "Unit of the atlas landmarks when the file does not say");
-  transfer_cmd->add_option("--side-labels", transfer->side_labels,
-                           "Name tokens swapped on a mirror, as a:b pairs (default r:l,right:left)");
-
-  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive, transform_cmd, transform, transfer_cmd,
-          transfer]() {
+  CLI::App* transfer_cmd = addTransferCommand(*group, *transfer);
+  return [check_cmd, check, convert_cmd, convert, derive_cmd, derive, transform_cmd, transform, transfer_cmd, transfer] {
     if (transfer_cmd->parsed()) transfer->run();
     if (transform_cmd->parsed()) transform->run();
     if (check_cmd->parsed()) check->run();

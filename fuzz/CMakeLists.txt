@@ -21,7 +21,7 @@ add_library(parsers STATIC
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
   ${LIB}/src/fit/moments.cpp ${LIB}/src/fit/quaternion_solver.cpp ${LIB}/src/fit/similarity_fit.cpp
-  ${LIB}/src/fit/helical.cpp ${LIB}/src/fit/error_prediction.cpp ${LIB}/src/fit/map_error.cpp
+  ${LIB}/src/fit/helical.cpp ${LIB}/src/fit/error_prediction.cpp ${LIB}/src/fit/surface_error_evaluation.cpp
   ${LIB}/src/models/point_model.cpp ${LIB}/src/models/linear_smoothers.cpp ${LIB}/src/models/model_selection.cpp
   ${LIB}/src/scaling/atlas_csv.cpp ${LIB}/src/scaling/scale_atlas.cpp
   ${LIB}/src/opensim/osim_model.cpp ${LIB}/src/opensim/osim_functions.cpp ${LIB}/src/opensim/osim_fitted_model.cpp

@@ -75,7 +75,7 @@ osteoscale_module(landmarks
 
 osteoscale_module(fit
   SOURCES src/fit/moments.cpp src/fit/quaternion_solver.cpp src/fit/similarity_fit.cpp src/fit/helical.cpp
-          src/fit/error_prediction.cpp src/fit/map_error.cpp
+          src/fit/error_prediction.cpp src/fit/surface_error_evaluation.cpp
   PUBLIC_DEPS osteoscale::landmarks Eigen3::Eigen
   PRIVATE_DEPS fmt::fmt)
 

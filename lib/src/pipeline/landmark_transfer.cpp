@@ -39,49 +39,17 @@ void checkAtlasLandmarksOnMesh(const LandmarkTransferRequest& request, std::vect
   if (!units.empty()) warnings.push_back(units);
 }
 
-/// Pairs of atlas vertices (every k-th, about @p count) with their closest subject points
-/// under @p map, the farthest 10 % left out, as the refinement trims.
-LandmarkPairs closestPairs(const TriangleMesh& atlas, const SurfaceIndex& subject, const PointMap& map,
-                           std::size_t count) {
-  const Eigen::Index stride = std::max<Eigen::Index>(1, atlas.vertexCount() / static_cast<Eigen::Index>(count));
-  std::vector<Eigen::Index> picked;
-  for (Eigen::Index v = 0; v < atlas.vertexCount(); v += stride) picked.push_back(v);
-  Eigen::Matrix3Xd x(3, static_cast<Eigen::Index>(picked.size()));
-  for (std::size_t k = 0; k < picked.size(); ++k) x.col(static_cast<Eigen::Index>(k)) = atlas.vertices.col(picked[k]);
-  const Eigen::Matrix3Xd mapped = map(x);
-  std::vector<std::pair<double, Eigen::Index>> by_distance;
-  Eigen::Matrix3Xd closest(3, x.cols());
-  for (Eigen::Index i = 0; i < x.cols(); ++i) {
-    const SurfacePoint c = subject.closest(mapped.col(i));
-    closest.col(i) = c.position;
-    by_distance.emplace_back(c.distance, i);
-  }
-  std::sort(by_distance.begin(), by_distance.end());
-  by_distance.resize(static_cast<std::size_t>(0.9 * static_cast<double>(by_distance.size())));
-  LandmarkPairs pairs;
-  const auto n = static_cast<Eigen::Index>(by_distance.size());
-  pairs.source.resize(3, n);
-  pairs.target.resize(3, n);
-  pairs.weights = Eigen::VectorXd::Ones(n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    pairs.source.col(i) = x.col(by_distance[static_cast<std::size_t>(i)].second);
-    pairs.target.col(i) = closest.col(by_distance[static_cast<std::size_t>(i)].second);
-    pairs.names.push_back(fmt::format("surface{}", i + 1));
-  }
-  return pairs;
-}
-
 /// From the pose, an affine ICP (closest points, then the least-squares affine map of
 /// them, until it settles), so that the spline starts from where a stretch or a shear of
 /// the bone puts the atlas and not only its similarity; then the spline through the
 /// closest points under that map, refitted once under itself (docs/registration.md).
-PointModel surfaceSpline(const TriangleMesh& atlas, const SurfaceIndex& subject, const SimilarityTransform& pose,
+PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject, const SimilarityTransform& pose,
                          ReflectionMode reflection) {
   PointModel affine;
   PointMap map = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
   double previous = std::numeric_limits<double>::infinity();
   for (int iteration = 0; iteration < 30; ++iteration) {
-    const LandmarkPairs pairs = closestPairs(atlas, subject, map, 2000);
+    const LandmarkPairs pairs = surfaceCorrespondences(map, atlas, subject, 2000);
     const double rms = std::sqrt((map(pairs.source) - pairs.target).colwise().squaredNorm().mean());
     if (previous - rms <= 1e-3 * rms) break;  // settled
     previous = rms;
@@ -91,7 +59,7 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const SurfaceIndex& subject,
   }
   PointModel spline;
   for (int round = 0; round < 2; ++round) {
-    spline = fitThinPlateSplineChoosingLambda(closestPairs(atlas, subject, map, 200), reflection);
+    spline = fitThinPlateSplineChoosingLambda(surfaceCorrespondences(map, atlas, subject, 200), reflection);
     const PointModel current = spline;
     map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
   }
@@ -135,7 +103,7 @@ LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request) {
   SurfaceErrorModel error;
   const SurfaceIndex subject_index(subject);
   if (request.model == ModelKind::TpsSurface) {
-    spline = surfaceSpline(atlas, subject_index, pose, request.reflection);
+    spline = surfaceSpline(atlas, subject, pose, request.reflection);
     map = [&spline](const Eigen::Matrix3Xd& x) { return spline.apply(x); };
     error = surfaceErrorModel(similarity, atlas, subject, &map);
   } else {

@@ -97,6 +97,25 @@ double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return std::acos(c) * 180.0 / M_PI;
 }
 
+double trimmedRmsOf(const Candidate& c) {
+  return c.diverged.empty() ? c.trimmed_rms : std::numeric_limits<double>::infinity();
+}
+
+/// The runner-up of @p poses, sorted best first: the best pose that is another answer
+/// (another handedness, or turned by more than 20 degrees), not the same one found twice.
+void recordRunnerUp(const std::vector<Candidate>& poses, GlobalAlignment& result) {
+  result.runner_up_rms = std::numeric_limits<double>::infinity();
+  for (std::size_t k = 1; k < poses.size(); ++k) {
+    const bool other = poses[k].handedness != poses.front().handedness ||
+                       angleBetween(poses[k].transform.rotation, poses.front().transform.rotation) > 20.0;
+    if (other && std::isfinite(trimmedRmsOf(poses[k]))) {
+      result.runner_up_rms = trimmedRmsOf(poses[k]);
+      result.runner_up_handedness = poses[k].handedness;
+      return;
+    }
+  }
+}
+
 }  // namespace
 
 GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& target, ReflectionMode reflection,
@@ -114,28 +133,15 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
   fit.mirror_plane = MirrorPlane::X;
   std::vector<Candidate> poses = startPoses(principalFrame(source), principalFrame(target), reflection, fit, options.turns);
   for (Candidate& c : poses) registration_detail::refineCandidate(c, 0, kCoarseLevels, problem);
-  const auto rms = [](const Candidate& c) {
-    return c.diverged.empty() ? c.trimmed_rms : std::numeric_limits<double>::infinity();
-  };
-  std::sort(poses.begin(), poses.end(), [&](const Candidate& a, const Candidate& b) { return rms(a) < rms(b); });
+  std::sort(poses.begin(), poses.end(),
+            [](const Candidate& a, const Candidate& b) { return trimmedRmsOf(a) < trimmedRmsOf(b); });
   GlobalAlignment result;
   result.candidates = static_cast<int>(poses.size());
-  if (!std::isfinite(rms(poses.front()))) {
+  if (!std::isfinite(trimmedRmsOf(poses.front()))) {
     throw InvalidArgumentError(fmt::format("no start pose of '{}' on '{}' converged: {}", source.origin, target.origin,
                                            poses.front().diverged));
   }
-  // The runner-up: the best pose that is another answer (another handedness, or turned
-  // by more than 20 degrees), not the same one found twice.
-  result.runner_up_rms = std::numeric_limits<double>::infinity();
-  for (std::size_t k = 1; k < poses.size(); ++k) {
-    const bool other = poses[k].handedness != poses.front().handedness ||
-                       angleBetween(poses[k].transform.rotation, poses.front().transform.rotation) > 20.0;
-    if (other && std::isfinite(rms(poses[k]))) {
-      result.runner_up_rms = rms(poses[k]);
-      result.runner_up_handedness = poses[k].handedness;
-      break;
-    }
-  }
+  recordRunnerUp(poses, result);
   Candidate best = poses.front();
   result.coarse_rms = best.trimmed_rms;
   registration_detail::refineCandidate(best, kCoarseLevels, kLevels, problem);

@@ -492,17 +492,21 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count) {
-  return surfaceCorrespondences(refinement.fit.transform, source, target, count);
+  const SimilarityTransform t = refinement.fit.transform;
+  return surfaceCorrespondences([t](const Eigen::Matrix3Xd& x) { return t.apply(x); }, source, target, count);
 }
 
-LandmarkPairs surfaceCorrespondences(const SimilarityTransform& t, const TriangleMesh& source,
-                                     const TriangleMesh& target, std::size_t count) {
+LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
+                                     std::size_t count) {
   const NearestSurface target_surface(target);
   const std::vector<Eigen::Index> picked = strideSample(source.vertexCount(), count);
   std::vector<std::pair<double, Eigen::Index>> by_distance;
+  Eigen::Matrix3Xd samples(3, static_cast<Eigen::Index>(picked.size()));
+  for (std::size_t k = 0; k < picked.size(); ++k) samples.col(static_cast<Eigen::Index>(k)) = source.vertices.col(picked[k]);
+  const Eigen::Matrix3Xd mapped = map(samples);
   Eigen::Matrix3Xd closest(3, static_cast<Eigen::Index>(picked.size()));
   for (std::size_t k = 0; k < picked.size(); ++k) {
-    const Eigen::Vector3d p = t.apply(Eigen::Vector3d(source.vertices.col(picked[k])));
+    const Eigen::Vector3d p = mapped.col(static_cast<Eigen::Index>(k));
     closest.col(static_cast<Eigen::Index>(k)) = target_surface.exactClosest(p);
     by_distance.emplace_back((closest.col(static_cast<Eigen::Index>(k)) - p).norm(), static_cast<Eigen::Index>(k));
   }

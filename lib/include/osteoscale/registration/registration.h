@@ -19,6 +19,9 @@
 
 namespace osteoscale {
 
+/// A map of specimen points (columns, mm) to the subject's frame.
+using PointMap = std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>;
+
 struct SurfaceRefinementOptions {
   /// The fraction of closest-point pairs kept each iteration, the nearest ones: a cut
   /// shaft or a partial scan has no partner, and trimming keeps it from pulling.
@@ -140,9 +143,9 @@ struct GlobalAlignment {
 GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& target, ReflectionMode reflection,
                               const GlobalAlignmentOptions& options = {});
 
-/// surfaceCorrespondences() under any similarity @p transform of the specimen onto the subject.
-LandmarkPairs surfaceCorrespondences(const SimilarityTransform& transform, const TriangleMesh& source,
-                                     const TriangleMesh& target, std::size_t count = 200);
+/// surfaceCorrespondences() under any map of the specimen onto the subject.
+LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
+                                     std::size_t count = 200);
 
 /// Dense correspondences for a surface-driven thin-plate spline (models.h, tps-surface):
 /// about @p count specimen vertices, taken by a fixed stride, each paired with its exact
@@ -151,9 +154,6 @@ LandmarkPairs surfaceCorrespondences(const SimilarityTransform& transform, const
 /// The pairs' names are "surface<k>"; all weigh 1.
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count = 200);
-
-/// A map of specimen points (columns, mm) to the subject's frame.
-using PointMap = std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>;
 
 struct SurfaceErrorOptions {
   std::size_t samples = 1500;  ///< specimen vertices taken, by a fixed stride

@@ -1,4 +1,4 @@
-// The map's error at a point from the surface error model (map_error.h; docs/math.md,
+// Evaluating the surface error model at a point (map_error.h; docs/math.md,
 // "The error of the map at a mapped point").
 
 #include "osteoscale/fit/map_error.h"
