@@ -13,7 +13,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/build.sh
 tool=build/app/osteoscale
-for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-truth d-vhf-right-to-vhf-left e-known-truth-bent; do
+for study in a-gait2392-right-to-vhf-left b-gait2392-right-to-vhf-right c-known-truth d-vhf-right-to-vhf-left e-known-truth-bent f-vhf-right-to-vhf-left-meshes-only; do
   letter=${study%%-*}
   "$tool" run "specimens/studies/$study.toml" --output "out/study-$letter" --timings
   echo

@@ -134,6 +134,63 @@ TEST_F(Pipeline, StudyDMirrorsTheVhfRightTibiaOntoTheLeftWithinAMillimetre) {
   EXPECT_NE(result.summary.find("42 points mapped"), std::string::npos) << result.summary;
 }
 
+// Study f: study d from the left tibia's mesh alone, its landmarks transferred from the
+// right tibia's. The transfer is recorded (a note, fits/*.transfer.json, the landmarks it
+// placed, run.json), no rule-picked tuberosity is left to flag, and the 42 attachments land
+// within 2 mm of study d's (0.57 mm median seen).
+TEST_F(Pipeline, StudyFRunsFromTheSubjectsMeshAloneAndAgreesWithStudyD) {
+  RunOptions options;
+  options.render = false;
+  options.output = dir_ / "d";
+  runStudy(readStudy(kStudies / "d-vhf-right-to-vhf-left.toml"), options);
+  options.output = dir_ / "f";
+  const RunResult result = runStudy(readStudy(kStudies / "f-vhf-right-to-vhf-left-meshes-only.toml"), options);
+  EXPECT_NE(result.summary.find("landmarks were transferred from the specimen's by the meshes alone"), std::string::npos)
+      << result.summary;
+  const nlohmann::json transfer = nlohmann::json::parse(slurp(dir_ / "f" / "fits" / "tibia_r.transfer.json"));
+  EXPECT_TRUE(transfer.at("mirrored").get<bool>());
+  EXPECT_EQ(transfer.at("landmarks").size(), 8u);
+  EXPECT_TRUE(std::filesystem::exists(dir_ / "f" / "fits" / "tibia_r.subject-landmarks.csv"));
+  const nlohmann::json record = nlohmann::json::parse(slurp(dir_ / "f" / "run.json"));
+  EXPECT_EQ(record.at("bones").at("tibia_r").at("subject_landmarks"), "transferred");
+  const nlohmann::json cv = nlohmann::json::parse(slurp(dir_ / "f" / "crossval" / "tibia_r.json"));
+  EXPECT_EQ(cv.at("summary").at("flagged_folds").get<int>(), 0);
+  const auto points = [&](const char* study) {
+    std::map<std::pair<std::string, std::string>, Eigen::Vector3d> out;
+    const nlohmann::json scaled = nlohmann::json::parse(slurp(dir_ / study / "atlas" / "scaled.json"));
+    for (const nlohmann::json& p : scaled.at("points")) {
+      if (!p.at("mapped").get<bool>()) continue;
+      out[{p.at("muscle"), p.at("role")}] = Eigen::Vector3d(p.at("subject")[0], p.at("subject")[1], p.at("subject")[2]);
+    }
+    return out;
+  };
+  const auto d = points("d"), f = points("f");
+  ASSERT_EQ(f.size(), 42u);
+  for (const auto& [key, position] : f) {
+    ASSERT_EQ(d.count(key), 1u) << key.first;
+    EXPECT_LT((position - d.at(key)).norm(), 2.0) << key.first << " " << key.second;
+  }
+}
+
+TEST(StudyFile, TransferIsForTheSubjectAndNeedsBothMeshes) {
+  const fs::path dir = fs::temp_directory_path() / ("osteoscale-transfer-" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string specimens = std::string(OSTEOSCALE_SPECIMENS);
+  const auto write = [&](const std::string& name, const std::string& specimen, const std::string& subject) {
+    const std::filesystem::path path = dir / name;
+    std::ofstream(path) << "name = \"t\"\noutput = \"out\"\n[atlas]\ntable = \"" << specimens << "/vhf-right/tibia_r_attachments.csv\"\n"
+                        << "[specimen.tibia_r]\n" << specimen << "\n[subject.tibia_r]\n" << subject << "\n";
+    return path;
+  };
+  const std::string right = "mesh = \"" + specimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl\"\n";
+  EXPECT_THROW_WITH(readStudy(write("a.toml", right + "landmarks = \"transfer\"", right + "landmarks = \"transfer\"")),
+                    ParseError, "\"transfer\" is for the subject");
+  EXPECT_THROW_WITH(readStudy(write("b.toml", right + "landmarks = \"" + specimens + "/vhf-right/tibia_r.landmarks.csv\"",
+                                    "landmarks = \"transfer\"")),
+                    ParseError, "both sides need a mesh");
+  fs::remove_all(dir);
+}
+
 // Study d's atlas is derived: gait2392's tibial attachments as study b maps them onto the
 // VHF right tibia (specimens/vhf-right/PROVENANCE.md gives the commands). If study b's
 // fit changes, the bundled table is stale; this says so, to the table's 9 digits.

@@ -65,6 +65,12 @@ void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
   files.emplace_back(fs::path("fits") / (body + ".json"), formatBoneFitJson(b.fit, boneFitJson(b.fit, b.request)));
   files.emplace_back(fs::path("fits") / (body + ".txt"),
                      boneFitText(b.fit, formatFitSummary(b.fit.fit, b.request.provenance)));
+  if (b.transfer) {
+    // The subject's landmarks as the transfer placed them, which the fit then used.
+    files.emplace_back(fs::path("fits") / (body + ".transfer.json"), landmarkTransferJson(*b.transfer));
+    files.emplace_back(fs::path("fits") / (body + ".subject-landmarks.csv"),
+                       formatLandmarksCsv(b.subject.landmarks, LengthUnit::Millimetre));
+  }
   if (b.fit.models) {
     for (const ModelCandidate& candidate : b.fit.models->candidates) {
       if (!candidate.available || candidate.crossval.folds.empty()) continue;
@@ -272,7 +278,8 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
     record.bones.push_back({bone.body, std::string(fitModeName(bone.fit.mode)),
                             std::string(reflectionModeName(bone.fit.reflection)),
                             std::string(mirrorPlaneName(bone.fit.mirror_plane)),
-                            bone.refine_surface ? "surface" : "none"});
+                            bone.refine_surface ? "surface" : "none",
+                            bone.subject.transfer_landmarks ? "transferred" : "file"});
   }
   return runRecordToJson(record);
 }

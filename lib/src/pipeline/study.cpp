@@ -129,7 +129,9 @@ BoneSource boneSource(const Document& doc, const nlohmann::json& object, const s
     }
     source.derivation = resolved(folder, stringAt(doc, object, path, "derivation", true));
   } else {
-    source.landmarks = resolved(folder, stringAt(doc, object, path, "landmarks", true));
+    const std::string landmarks = stringAt(doc, object, path, "landmarks", true);
+    source.transfer_landmarks = landmarks == "transfer";
+    if (!source.transfer_landmarks) source.landmarks = resolved(folder, landmarks);
     if (object.contains("mesh") && object["mesh"].is_array()) {
       // Several meshes of one body: the first is the bone, the others drawn with it.
       const nlohmann::json& list = object["mesh"];
@@ -295,6 +297,14 @@ void parseBones(const Document& doc, const fs::path& folder, Study& study) {
     bone.specimen = boneSource(doc, specimen, "specimen." + body, folder);
     if (!root["subject"].contains(body)) doc.fail("subject." + body, "missing: the specimen has this bone, the subject not");
     bone.subject = boneSource(doc, root["subject"][body], "subject." + body, folder);
+    if (bone.specimen.transfer_landmarks) {
+      doc.fail("specimen." + body + ".landmarks", "\"transfer\" is for the subject: the specimen's landmarks are what is transferred");
+    }
+    if (bone.subject.transfer_landmarks && (bone.subject.mesh.empty() || (bone.specimen.mesh.empty() &&
+                                                                          bone.specimen.derivation.empty()))) {
+      doc.fail("subject." + body + ".landmarks",
+               "\"transfer\" places the specimen's landmarks on the subject's mesh: both sides need a mesh");
+    }
     if (root.contains("fit") && root["fit"].contains(body)) parseFitSection(doc, root["fit"][body], "fit." + body, bone);
     study.bones.push_back(bone);
   }

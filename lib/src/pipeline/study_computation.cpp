@@ -25,7 +25,7 @@ namespace {
 /// @param more_meshes  further parts of the body beyond the source's own (an .osim's geometry)
 LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_meshes = {}) {
   LoadedSide side;
-  side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
+  if (!source.transfer_landmarks) side.landmarks = readLandmarks(source.landmarks, std::nullopt, source.units);
   if (source.mesh.empty()) return side;
   const std::optional<LengthUnit> mesh_units = source.mesh_units ? source.mesh_units : source.units;
   std::vector<TriangleMesh> parts{readMesh(source.mesh, mesh_units)};
@@ -105,8 +105,35 @@ BoneFitRequest fitRequestOf(const Study& study, const StudyBone& bone, const Loa
   }
   request.flag_factor = study.flag_factor;
   request.flag_min_distance = study.flag_min_distance;
-  request.provenance = {bone.specimen.landmarks.string(), bone.subject.landmarks.string()};
+  request.provenance = {bone.specimen.landmarks.string(),
+                        bone.subject.transfer_landmarks ? subject.landmarks.origin : bone.subject.landmarks.string()};
   return request;
+}
+
+/// `[subject.<body>] landmarks = "transfer"`: the specimen's landmarks placed on the
+/// subject's mesh from the two meshes alone (docs/registration.md, "Landmark transfer").
+void transferSubjectLandmarks(const Study& study, BoneRun& b, StudyRun& run) {
+  const std::string& body = b.bone->body;
+  LandmarkTransferRequest request;
+  request.atlas_mesh = &*b.specimen.bone;
+  request.atlas_landmarks = &b.specimen.landmarks;
+  request.subject_mesh = &*b.subject.bone;
+  request.reflection = b.bone->fit.reflection;
+  request.side_labels = study.scaling.side_labels;
+  b.transfer = transferLandmarks(request);
+  const LandmarkTransfer& t = *b.transfer;
+  b.subject.landmarks = t.landmarkSet(fmt::format("{} transferred onto {}", b.specimen.landmarks.origin,
+                                                  b.subject.bone->origin));
+  b.subject.landmarks.file_unit = LengthUnit::Millimetre;
+  std::vector<double> errors;
+  for (const TransferredLandmark& landmark : t.landmarks) errors.push_back(landmark.error.value);
+  run.notes.push_back(fmt::format(
+      "{}: the subject's {} landmarks were transferred from the specimen's by the meshes alone ({}{}; mean surface "
+      "distance {:.2f} mm, the runner-up pose {:.1f}x worse; predicted errors {:.2f}-{:.2f} mm, median {:.2f})",
+      body, t.landmarks.size(), modelKindName(t.model), t.mirrored ? ", mirrored" : "", t.alignment.after.mean,
+      t.alignment.decisiveness(), *std::min_element(errors.begin(), errors.end()),
+      *std::max_element(errors.begin(), errors.end()), median(errors)));
+  for (const std::string& warning : t.warnings) run.warnings.push_back(body + ": landmark transfer: " + warning);
 }
 
 void loadBones(const Study& study, StudyRun& run, bool display_meshes) {
@@ -120,6 +147,7 @@ void loadBones(const Study& study, StudyRun& run, bool display_meshes) {
         run.model ? modelGeometry(*run.model, study, *b.bone, run.warnings) : std::vector<fs::path>{};
     b.specimen = loadSide(b.bone->specimen, geometry);
     b.subject = loadSide(b.bone->subject);
+    if (b.bone->subject.transfer_landmarks) transferSubjectLandmarks(study, b, run);
     if (display_meshes) run.display.push_back(std::async(std::launch::async, displayMeshesOf, std::cref(b)));
   }
   run.atlas = run.model ? atlasFromModel(*run.model) : readAtlasCsv(study.atlas, study.atlas_units);

@@ -6,6 +6,7 @@
 #include "osteoscale/core/stage_timer.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/pipeline/fit_bone.h"
+#include "osteoscale/pipeline/landmark_transfer.h"
 #include "osteoscale/pipeline/study.h"
 #include "osteoscale/render/summary_scenes.h"
 #include "osteoscale/report/study_report.h"
@@ -32,6 +33,8 @@ struct BoneRun {
   BoneFit fit;
   BoneReport report;
   BoneMapping mapping;
+  /// `landmarks = "transfer"`: how the subject's landmarks were placed.
+  std::optional<LandmarkTransfer> transfer;
 };
 
 /// A bone's meshes as its pictures need them: at most kViewerFacesPerMesh triangles each,

@@ -57,7 +57,9 @@ nlohmann::json runRecordToJson(const RunRecord& r) {
   record["bones"] = nlohmann::json::object();
   for (const RecordedBone& bone : r.bones) {
     record["bones"][bone.body] = {
-        {"mode", bone.mode}, {"reflection", bone.reflection}, {"mirror_plane", bone.mirror_plane}, {"refine", bone.refine}};
+        {"mode", bone.mode},           {"reflection", bone.reflection},
+        {"mirror_plane", bone.mirror_plane}, {"refine", bone.refine},
+        {"subject_landmarks", bone.subject_landmarks}};
   }
   return record;
 }

@@ -27,6 +27,9 @@ struct BoneSource {
   /// measured with it as one surface. An .osim atlas adds its body's other geometry.
   std::vector<std::filesystem::path> extra_meshes;
   std::filesystem::path landmarks;
+  /// `landmarks = "transfer"` (subject only): the specimen's landmarks are transferred onto
+  /// this side's mesh by landmarks transfer (landmark_transfer.h), with no file of its own.
+  bool transfer_landmarks = false;
   std::optional<LengthUnit> units;             ///< of both files, when they do not say
   std::optional<LengthUnit> mesh_units;        ///< of the meshes alone (`mesh_units`), over units
   std::string side;                            ///< "left", "right" or empty

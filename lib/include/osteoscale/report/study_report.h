@@ -83,6 +83,7 @@ struct RecordedFile {
 /// How run.json records one bone's fit options.
 struct RecordedBone {
   std::string body, mode, reflection, mirror_plane, refine;
+  std::string subject_landmarks;  ///< "file", or "transferred" (landmarks = "transfer")
 };
 
 /// What made an output folder (docs/outputs.md, "run.json").
