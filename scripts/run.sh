@@ -30,4 +30,4 @@ cp out/study-d/images/tibia_r_overlay.png renders/study-d_tibia_overlay.png
 # The reports' 3D views, checked in headless Chromium as the browser test does; the first
 # one, pointed at, is the README's screenshot of a report in a browser.
 node tests/browser/view_reports.mjs --screenshot renders/report_viewer.png out/study-*/report.html
-echo "reports: out/study-a/report.html, out/study-b/report.html, out/study-c/report.html, out/study-d/report.html, out/study-e/report.html; images: renders/"
+echo "reports: out/study-a/report.html, out/study-b/report.html, out/study-c/report.html, out/study-d/report.html, out/study-e/report.html, out/study-f/report.html; images: renders/"
