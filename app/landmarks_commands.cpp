@@ -28,9 +28,15 @@ struct CheckCommand {
   std::string format;
   std::string snap;
   double threshold = 2.0;
+  bool against_transfer = false;
+  std::string atlas_mesh;
+  std::string atlas_landmarks;
+  std::string atlas_mesh_units;
+  std::string reflection = "forbid";
 
   void run() const {
     checkOutputsAreNotInputs({snap}, {mesh, landmarks});
+    if (against_transfer) return checkAgainstTransfer();
     const TriangleMesh surface = readMesh(mesh, optionalUnit(mesh_units));
     printWarnings(surface.warnings);
     const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
@@ -63,6 +69,39 @@ struct CheckCommand {
       if (d.far && units.empty()) {
         std::cerr << fmt::format("warning: landmark '{}' is {:.3f} mm from the surface of {} (threshold {:g} mm)\n",
                                  d.name, d.distance, mesh, threshold);
+      }
+    }
+  }
+
+  /// `--against-transfer`: each picked landmark against where the atlas's lands by the
+  /// meshes alone, flagged beyond 3x its predicted error and 3x the median (docs/registration.md).
+  void checkAgainstTransfer() const {
+    if (atlas_mesh.empty() || atlas_landmarks.empty()) {
+      throw InvalidArgumentError("--against-transfer needs --atlas-mesh and --atlas-landmarks: the landmarks to transfer");
+    }
+    const TriangleMesh subject = readMesh(mesh, optionalUnit(mesh_units));
+    const TriangleMesh atlas = readMesh(atlas_mesh, optionalUnit(atlas_mesh_units));
+    const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
+    const LandmarkSet atlas_set = readLandmarks(atlas_landmarks);
+    LandmarkTransferRequest request;
+    request.atlas_mesh = &atlas;
+    request.atlas_landmarks = &atlas_set;
+    request.subject_mesh = &subject;
+    request.reflection = parseReflectionMode(reflection);
+    const LandmarkTransfer transfer = transferLandmarks(request);
+    printWarnings(transfer.warnings);
+    const std::vector<PickAgainstTransfer> checks = checkPicksAgainstTransfer(set, transfer);
+    if (checks.empty()) throw InvalidArgumentError(fmt::format("no landmark of {} is named as one of {}", landmarks, atlas_landmarks));
+    std::cout << fmt::format("{} against the landmarks of {} transferred onto {} (mm):\n", landmarks, atlas_landmarks, mesh);
+    for (const PickAgainstTransfer& c : checks) {
+      std::cout << fmt::format("  {:<24} {:8.2f}  (predicted error {:.2f}){}\n", c.name, c.distance, c.predicted_error,
+                               c.flagged ? "  FLAGGED: likely picked on the wrong feature" : "");
+    }
+    for (const PickAgainstTransfer& c : checks) {
+      if (c.flagged) {
+        std::cerr << fmt::format("warning: landmark '{}' of {} lies {:.1f} mm from where the surfaces put it (> {:g} x its "
+                                 "predicted error {:.2f} mm and the median): re-pick it\n",
+                                 c.name, landmarks, c.distance, kPickFlagFactor, c.predicted_error);
       }
     }
   }
@@ -235,6 +274,15 @@ Action addLandmarksCommands(CLI::App& app) {
       ->check(finiteNumber(0.0))
       ->default_str("2");
   check_cmd->add_option("--snap", check->snap, "Write the landmarks moved onto the surface to this file");
+  check_cmd->add_flag("--against-transfer", check->against_transfer,
+                      "Compare each landmark with the atlas's transferred onto MESH by the surfaces (a mis-pick finder)");
+  check_cmd->add_option("--atlas-mesh", check->atlas_mesh, "With --against-transfer: the atlas's bone mesh")
+      ->check(CLI::ExistingFile);
+  check_cmd->add_option("--atlas-landmarks", check->atlas_landmarks, "With --against-transfer: the atlas's landmarks")
+      ->check(CLI::ExistingFile);
+  check_cmd->add_option("--atlas-mesh-units", check->atlas_mesh_units, "Unit of the atlas mesh (default mm)");
+  check_cmd->add_option("--reflection", check->reflection, "With --against-transfer: forbid (default), allow or force")
+      ->check(CLI::IsMember({"forbid", "allow", "force"}));
 
   auto convert = std::make_shared<ConvertCommand>();
   CLI::App* convert_cmd = group->add_subcommand("convert", "Convert between .csv, .mrk.json, .fcsv and .pp");

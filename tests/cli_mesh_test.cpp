@@ -257,5 +257,28 @@ TEST(CliMesh, LandmarksTransferRefusesAMeshOfAFewPointsAndWritesNothing) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+TEST(CliMesh, LandmarksCheckAgainstTransferFlagsTheMisPickedTuberosityAlone) {
+  // The VHF left tibia's rule landmarks against the right tibia's transferred onto it: the
+  // tuberosity's extreme-vertex pick, 29 mm off, is flagged; the others, 2-7 mm from the
+  // transfer as extreme vertices are, are not.
+  ScratchDir dir;
+  const auto run = runTool({"landmarks", "check", specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl"),
+                            specimen("vhf-left/tibia_l.landmarks.csv"), "--against-transfer", "--atlas-mesh",
+                            specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), "--atlas-landmarks",
+                            specimen("vhf-right/tibia_r.landmarks.csv"), "--reflection", "allow"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  std::istringstream lines(run.out);
+  std::string line;
+  int flagged = 0;
+  while (std::getline(lines, line)) {
+    if (line.find("FLAGGED") == std::string::npos) continue;
+    ++flagged;
+    EXPECT_NE(line.find("tibial_tuberosity"), std::string::npos) << line;
+  }
+  EXPECT_EQ(flagged, 1) << run.out;
+  EXPECT_NE(run.err.find("warning: landmark 'tibial_tuberosity'"), std::string::npos) << run.err;
+}
+
 }  // namespace
 }  // namespace osteoscale

@@ -8,6 +8,7 @@
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"
+#include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/pipeline/landmark_transfer.h"
 #include "test_support.h"
 
@@ -105,6 +106,28 @@ TEST(LandmarkTransfer, PlacesTheAtlasLandmarksOnKnownWarpsWithTheirPredictedErro
   EXPECT_LE(median(all.ratios), 2.0);
   std::printf("all: median %.2f mm, p95 %.2f mm, median true/predicted %.2f\n", median(all.errors), p95,
               median(all.ratios));
+}
+
+TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPutsIt) {
+  // gait2392's 145-vertex tibia onto the VHF right tibia: the surfaces cannot tell a pose
+  // from one turned about the shaft (runner-up within 1.04x), so each bar includes how far
+  // apart the two put the landmark, and the transfer says so.
+  const TriangleMesh atlas = readMesh(kSpecimens + "/gait2392-right/tibia_r.vtp");
+  const TriangleMesh subject = readMesh(kSpecimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  const LandmarkSet landmarks = readLandmarks(kSpecimens + "/gait2392-right/tibia_r.landmarks.csv");
+  LandmarkTransferRequest request;
+  request.atlas_mesh = &atlas;
+  request.atlas_landmarks = &landmarks;
+  request.subject_mesh = &subject;
+  const LandmarkTransfer transfer = transferLandmarks(request);
+  ASSERT_FALSE(transfer.alignment.decisive);
+  ASSERT_FALSE(transfer.warnings.empty());
+  EXPECT_NE(transfer.warnings.back().find("not decisive"), std::string::npos) << transfer.warnings.back();
+  for (const TransferredLandmark& t : transfer.landmarks) {
+    const double apart = (transfer.alignment.runner_up.apply(t.atlas) - transfer.alignment.transform.apply(t.atlas)).norm();
+    EXPECT_GE(t.error.value, apart) << t.name;
+    EXPECT_GT(t.error.value, 5.0) << t.name;
+  }
 }
 
 }  // namespace

@@ -3,6 +3,7 @@
 #include "osteoscale/pipeline/landmark_transfer.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/core/version.h"
 #include "osteoscale/report/report.h"
 
@@ -123,9 +124,37 @@ LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request) {
     t.position = t.on_surface ? closest.position : t.mapped;
     t.surface_distance = closest.distance;
     t.error = error.errorAt(landmark.position);
+    if (!transfer.alignment.decisive) {
+      // Two poses the surfaces cannot tell apart (a nearly round shaft turned about its
+      // axis): where they put the point apart is part of its error.
+      const double ambiguity =
+          (transfer.alignment.runner_up.apply(landmark.position) - pose.apply(landmark.position)).norm();
+      t.error.value = std::hypot(t.error.value, ambiguity);
+    }
     transfer.landmarks.push_back(t);
   }
   return transfer;
+}
+
+std::vector<PickAgainstTransfer> checkPicksAgainstTransfer(const LandmarkSet& picked, const LandmarkTransfer& transfer) {
+  std::vector<PickAgainstTransfer> checks;
+  std::vector<double> distances;
+  for (const TransferredLandmark& t : transfer.landmarks) {
+    const auto found = std::find_if(picked.landmarks.begin(), picked.landmarks.end(),
+                                    [&](const Landmark& l) { return l.name == t.name && l.position.allFinite(); });
+    if (found == picked.landmarks.end()) continue;
+    PickAgainstTransfer check;
+    check.name = t.name;
+    check.distance = (found->position - t.position).norm();
+    check.predicted_error = t.error.value;
+    checks.push_back(check);
+    distances.push_back(check.distance);
+  }
+  const double typical = median(distances);
+  for (PickAgainstTransfer& check : checks) {
+    check.flagged = check.distance > kPickFlagFactor * check.predicted_error && check.distance > kPickFlagFactor * typical;
+  }
+  return checks;
 }
 
 std::string landmarkTransferJson(const LandmarkTransfer& transfer) {

@@ -111,6 +111,7 @@ void recordRunnerUp(const std::vector<Candidate>& poses, GlobalAlignment& result
     if (other && std::isfinite(trimmedRmsOf(poses[k]))) {
       result.runner_up_rms = trimmedRmsOf(poses[k]);
       result.runner_up_handedness = poses[k].handedness;
+      result.runner_up = poses[k].transform;
       return;
     }
   }
@@ -158,10 +159,12 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
         source.origin, target.origin, result.candidates, result.after.mean, 100.0 * result.after.mean / extent.norm(),
         extent.norm()));
   }
-  if (result.decisiveness() < options.decisive_ratio) {
+  result.decisive = !(result.decisiveness() < options.decisive_ratio);
+  if (!result.decisive) {
     result.warnings.push_back(fmt::format(
         "the global alignment was not decisive: the runner-up pose ({}) fits the surfaces with a trimmed RMS of {:.2f} "
-        "mm against the chosen one's {:.2f} mm (ratio {:.2f} < {:g}); check the result, or give landmarks",
+        "mm against the chosen one's {:.2f} mm (ratio {:.2f} < {:g}): the predicted errors include how far apart the two poses put each point; check the "
+        "result, or give landmarks",
         handednessName(result.runner_up_handedness), result.runner_up_rms, result.coarse_rms, result.decisiveness(),
         options.decisive_ratio));
   }

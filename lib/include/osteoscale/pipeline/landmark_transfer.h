@@ -55,6 +55,25 @@ struct LandmarkTransfer {
 ///         tps-surface, and the errors of alignGlobally().
 LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request);
 
+/// A picked landmark against the transferred one of the same name.
+struct PickAgainstTransfer {
+  std::string name;
+  double distance = 0.0;         ///< |picked - transferred|, mm
+  double predicted_error = 0.0;  ///< the transferred landmark's, mm
+  /// Beyond kPickFlagFactor x its predicted error and the same factor x the median
+  /// disagreement: a landmark picked on the wrong feature.
+  bool flagged = false;
+};
+
+/// How far beyond its bar, and beyond the set's median disagreement, a pick is flagged.
+constexpr double kPickFlagFactor = 3.0;
+
+/// Every landmark of @p picked that @p transfer placed too, by name, in @p transfer's order
+/// (docs/registration.md, "Checking picks against a transfer"). The median is over all of
+/// them, so that a rule whose picks all differ from the transfer by a few millimetres (an
+/// extreme vertex against a correspondence) flags only the one far beyond the rest.
+std::vector<PickAgainstTransfer> checkPicksAgainstTransfer(const LandmarkSet& picked, const LandmarkTransfer& transfer);
+
 /// {"landmarks": [{name, atlas_name, position, mapped, predicted_error, extrapolated,
 /// surface_distance}], "pose": {scale, rotation, translation, handedness, decisiveness,
 /// runner_up_rms, coarse_rms, surface_after}, "model", "warnings", "version"}.

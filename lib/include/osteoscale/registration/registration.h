@@ -127,10 +127,13 @@ struct GlobalAlignment {
   /// degrees), at the same levels; infinite when there is none.
   double runner_up_rms = 0.0;
   Handedness runner_up_handedness = Handedness::Proper;
+  SimilarityTransform runner_up;  ///< its pose (after the coarse levels)
   SurfaceDistance after;  ///< the symmetric distance under the chosen transform
   std::vector<std::string> warnings;
   /// runner-up / chosen: how decisive the choice was (above 1; the higher the better).
   double decisiveness() const { return runner_up_rms / coarse_rms; }
+  /// Below GlobalAlignmentOptions::decisive_ratio: the surfaces cannot tell the two poses apart.
+  bool decisive = true;
 };
 
 /// The pose of @p source on @p target with no landmarks (docs/registration.md, "Global
