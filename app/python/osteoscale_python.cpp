@@ -7,6 +7,7 @@
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/json_input.h"
 #include "osteoscale/pipeline/fit_bone.h"
+#include "osteoscale/pipeline/landmark_transfer.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
@@ -145,6 +146,32 @@ void bindMeshes(py::module_& m) {
         return readMesh(path, units ? std::optional(parseLengthUnit(*units)) : std::nullopt);
       },
       py::arg("path"), py::arg("units") = py::none());
+}
+
+/// landmarks transfer (landmark_transfer.h): its JSON, the landmarks it placed as a set,
+/// and its warnings.
+void bindTransfer(py::module_& m) {
+  m.def(
+      "transfer_landmarks",
+      [](const TriangleMesh& subject, const TriangleMesh& atlas, const LandmarkSet& landmarks,
+         const std::string& reflection, const std::string& model, const std::optional<std::string>& side_labels) {
+        LandmarkTransferRequest request;
+        request.atlas_mesh = &atlas;
+        request.atlas_landmarks = &landmarks;
+        request.subject_mesh = &subject;
+        request.reflection = parseReflectionMode(reflection);
+        request.model = parseModelKind(model);
+        if (side_labels) request.side_labels = SideLabels::parse(*side_labels);
+        LandmarkTransfer transfer;
+        {
+          py::gil_scoped_release release;
+          transfer = transferLandmarks(request);
+        }
+        return py::make_tuple(landmarkTransferJson(transfer), transfer.landmarkSet("transferred from " + landmarks.origin),
+                              transfer.warnings);
+      },
+      py::arg("subject"), py::arg("atlas"), py::arg("landmarks"), py::arg("reflection"), py::arg("model"),
+      py::arg("side_labels"));
 }
 
 /// A fit's map, read from its JSON, applied to points.
@@ -393,6 +420,7 @@ PYBIND11_MODULE(_osteoscale, m) {
 
   bindLandmarks(m);
   bindMeshes(m);
+  bindTransfer(m);
   bindModels(m);
   bindFit(m);
   bindScaling(m);

@@ -438,3 +438,18 @@ def test_the_map_error_comes_from_the_meshes_and_the_anatomical_term_is_added_by
         assert abs(r["predicted_error"] - math.hypot(r["map_error"], 2.0)) < 1e-9
     with pytest.raises(osteoscale.Error, match="attachment_sd"):
         osteoscale.scale_atlas(atlas, {"tibia_r": without}, attachment_sd=-1.0)
+
+
+def test_transfer_landmarks_is_the_command_lines(tmp_path):
+    out = tmp_path / "left.json"
+    cli("landmarks", "transfer", LEFT_MESH, "--atlas-mesh", RIGHT_MESH, "--atlas-landmarks", RIGHT,
+        "--reflection", "allow", "--json", str(out))
+    placed, transfer = osteoscale.transfer_landmarks(LEFT_MESH, osteoscale.read_mesh(RIGHT_MESH), RIGHT,
+                                                     reflection="allow")
+    expected = json.loads(out.read_text())
+    assert transfer["landmarks"] == expected["landmarks"]
+    assert transfer["mirrored"]
+    assert placed.names == [landmark["name"] for landmark in expected["landmarks"]]
+    np.testing.assert_allclose(placed.points, [landmark["position"] for landmark in expected["landmarks"]])
+    with pytest.raises(osteoscale.Error, match="reflection"):
+        osteoscale.transfer_landmarks(LEFT_MESH, RIGHT_MESH, RIGHT, reflection="sometimes")

@@ -46,6 +46,7 @@ __all__ = [
     "scale_atlas",
     "scale_model",
     "simulate_cohort",
+    "transfer_landmarks",
     "write_landmarks",
 ]
 
@@ -173,6 +174,32 @@ def read_mesh(path: PathLike, units: Optional[str] = None) -> Mesh:
     """Reads a mesh (.stl, .vtp, .ply, .obj, .off, ...). ``units`` overrides the file's; the
     vertices are returned in mm."""
     return Mesh(_native.read_mesh(_path(path, "read_mesh"), units))
+
+
+def _mesh(value: Any, what: str) -> "Mesh":
+    return value if isinstance(value, Mesh) else read_mesh(_path(value, what))
+
+
+def transfer_landmarks(subject_mesh: Union[PathLike, "Mesh"], atlas_mesh: Union[PathLike, "Mesh"], atlas_landmarks: Any,
+                       reflection: str = "forbid", model: str = "tps-surface",
+                       side_labels: Optional[str] = None) -> Tuple["Landmarks", Dict[str, Any]]:
+    """Places ``atlas_landmarks`` (:class:`Landmarks` or a path) on ``subject_mesh`` from the
+    two meshes alone, as ``osteoscale landmarks transfer`` does (docs/registration.md). Returns
+    the landmarks placed and the transfer's JSON as a dict (each landmark's
+    ``predicted_error``, and the ``pose``); its warnings go to :mod:`warnings` as
+    :class:`osteoscale.Warning`."""
+    if reflection not in ("forbid", "allow", "force"):
+        raise Error(f"reflection must be 'forbid', 'allow' or 'force', not {reflection!r}")
+    if model not in ("tps-surface", "similarity"):
+        raise Error(f"model must be 'tps-surface' or 'similarity', not {model!r}")
+    landmarks = atlas_landmarks if isinstance(atlas_landmarks, Landmarks) else read_landmarks(
+        _path(atlas_landmarks, "atlas_landmarks"))
+    text, placed, warnings = _native.transfer_landmarks(_mesh(subject_mesh, "subject_mesh")._mesh,
+                                                        _mesh(atlas_mesh, "atlas_mesh")._mesh, landmarks._set,
+                                                        reflection, model, side_labels)
+    for warning in warnings:
+        _warnings.warn(warning, Warning, stacklevel=2)
+    return Landmarks._wrap(placed), json.loads(text)
 
 
 class Warning(UserWarning):  # noqa: A001 - osteoscale.Warning, as numpy has its own
