@@ -221,6 +221,7 @@ struct TransferCommand {
                                t.position.x(), t.position.y(), t.position.z(), t.error.value,
                                t.error.extrapolated ? " (extrapolated)" : "");
     }
+    for (const std::string& note : transfer.notes) std::cout << "note: " << note << "\n";
     printWarnings(transfer.warnings);
     for (const std::string& path : {output, json}) {
       if (!path.empty()) std::cout << "wrote " << path << "\n";

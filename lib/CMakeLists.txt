@@ -158,7 +158,7 @@ vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML
 # Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
 osteoscale_module(registration
   SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp src/registration/surface_error.cpp
-          src/registration/global_alignment.cpp
+          src/registration/global_alignment.cpp src/registration/shells.cpp
   PUBLIC_DEPS osteoscale::meshio osteoscale::fit
   PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 

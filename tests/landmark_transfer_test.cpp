@@ -9,6 +9,7 @@
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"
 #include "osteoscale/meshio/mesh_io.h"
+#include "osteoscale/pipeline/fit_bone.h"
 #include "osteoscale/pipeline/landmark_transfer.h"
 #include "test_support.h"
 
@@ -128,6 +129,54 @@ TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPuts
     EXPECT_GE(t.error.value, apart) << t.name;
     EXPECT_GT(t.error.value, 5.0) << t.name;
   }
+}
+
+/// The VHF left tibia with a femur above it as a second shell, as a knee CT's segmented
+/// STL holds them.
+TriangleMesh tibiaWithFemur() {
+  const TriangleMesh tibia = readMesh(kSpecimens + "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl");
+  TriangleMesh femur = readMesh(kSpecimens + "/vhf-right/FemurR.stl", LengthUnit::Metre);
+  const Eigen::Vector3d offset = tibia.vertices.rowwise().mean() - femur.vertices.rowwise().mean() +
+                                 Eigen::Vector3d(0.0, 0.0, 420.0);  // above the tibia (+z superior)
+  femur.vertices.colwise() += offset;
+  TriangleMesh both = mergeMeshes({tibia, femur});
+  both.origin = "tibia and femur";
+  return both;
+}
+
+TEST(MeshShells, TransferAndRefinementUseTheShellTheAtlasBoneIs) {
+  const TriangleMesh both = tibiaWithFemur();
+  ASSERT_EQ(meshShells(both).size(), 2u);
+  const TriangleMesh tibia = meshShells(both).front();
+  const TriangleMesh atlas = readMesh(kSpecimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  const LandmarkSet landmarks = readLandmarks(kSpecimens + "/vhf-right/tibia_r.landmarks.csv");
+  LandmarkTransferRequest request;
+  request.atlas_mesh = &atlas;
+  request.atlas_landmarks = &landmarks;
+  request.reflection = ReflectionMode::Allow;
+  request.subject_mesh = &tibia;
+  const LandmarkTransfer alone = transferLandmarks(request);
+  request.subject_mesh = &both;
+  const LandmarkTransfer onto_both = transferLandmarks(request);
+  ASSERT_TRUE(onto_both.shell);
+  EXPECT_EQ(onto_both.shell->faceCount(), tibia.faceCount());
+  ASSERT_EQ(onto_both.notes.size(), 1u);
+  EXPECT_NE(onto_both.notes[0].find("shell 1 of 2"), std::string::npos) << onto_both.notes[0];
+  for (std::size_t k = 0; k < alone.landmarks.size(); ++k) {
+    EXPECT_LT((onto_both.landmarks[k].position - alone.landmarks[k].position).norm(), 1e-6) << alone.landmarks[k].name;
+  }
+  // A landmark-started refinement onto both shells: the specimen lies on the tibia's.
+  const LandmarkPairs pairs = matchLandmarks(landmarks, alone.landmarkSet("transferred"));
+  BoneFitRequest fit;
+  fit.fit.reflection = ReflectionMode::Allow;
+  fit.refine_surface = true;
+  fit.source_mesh = &atlas;
+  fit.target_mesh = &both;
+  const BoneFit bone = fitBone(pairs, fit);
+  ASSERT_TRUE(bone.target_shell);
+  EXPECT_EQ(bone.target_shell->faceCount(), tibia.faceCount());
+  EXPECT_NE(boneFitText(bone, "").find("the fit uses shell 1"), std::string::npos);
+  EXPECT_LT(bone.refinement->after.mean, 1.0);  // against the tibia's shell alone; the femur would add to it
 }
 
 }  // namespace

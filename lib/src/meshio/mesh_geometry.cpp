@@ -6,6 +6,7 @@
 
 #include <algorithm>
 #include <array>
+#include <map>
 #include <cstdint>
 #include <thread>
 
@@ -142,6 +143,52 @@ double enclosedVolume(const TriangleMesh& mesh) {
         mesh.origin, d.boundary_edges, d.non_manifold_edges, d.duplicate_faces, d.degenerate_faces));
   }
   return d.signed_volume;
+}
+
+namespace {
+
+/// The root of @p v in a union-find forest, with path halving.
+Eigen::Index findRoot(std::vector<Eigen::Index>& parent, Eigen::Index v) {
+  while (parent[static_cast<std::size_t>(v)] != v) {
+    parent[static_cast<std::size_t>(v)] = parent[static_cast<std::size_t>(parent[static_cast<std::size_t>(v)])];
+    v = parent[static_cast<std::size_t>(v)];
+  }
+  return v;
+}
+
+}  // namespace
+
+std::vector<TriangleMesh> meshShells(const TriangleMesh& mesh) {
+  std::vector<Eigen::Index> parent(static_cast<std::size_t>(mesh.vertexCount()));
+  for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) parent[static_cast<std::size_t>(v)] = v;
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const Eigen::Index a = findRoot(parent, mesh.faces(0, f));
+    for (int k = 1; k < 3; ++k) parent[static_cast<std::size_t>(findRoot(parent, mesh.faces(k, f)))] = a;
+  }
+  std::map<Eigen::Index, std::vector<Eigen::Index>> faces_of;  // root -> its faces
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) faces_of[findRoot(parent, mesh.faces(0, f))].push_back(f);
+  std::vector<std::vector<Eigen::Index>> groups;
+  for (auto& [root, faces] : faces_of) groups.push_back(std::move(faces));
+  std::stable_sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
+  std::vector<TriangleMesh> shells;
+  for (std::size_t k = 0; k < groups.size(); ++k) {
+    TriangleMesh shell;
+    shell.file_unit = mesh.file_unit;
+    shell.origin = groups.size() == 1 ? mesh.origin : fmt::format("{} shell {} of {}", mesh.origin, k + 1, groups.size());
+    std::map<Eigen::Index, Eigen::Index> index;  // mesh vertex -> shell vertex
+    shell.faces.resize(3, static_cast<Eigen::Index>(groups[k].size()));
+    for (std::size_t i = 0; i < groups[k].size(); ++i) {
+      for (int c = 0; c < 3; ++c) {
+        const Eigen::Index v = mesh.faces(c, groups[k][i]);
+        const auto [it, added] = index.emplace(v, static_cast<Eigen::Index>(index.size()));
+        shell.faces(c, static_cast<Eigen::Index>(i)) = static_cast<int>(it->second);
+      }
+    }
+    shell.vertices.resize(3, static_cast<Eigen::Index>(index.size()));
+    for (const auto& [v, s] : index) shell.vertices.col(s) = mesh.vertices.col(v);
+    shells.push_back(std::move(shell));
+  }
+  return shells;
 }
 
 TriangleMesh mergeMeshes(const std::vector<TriangleMesh>& parts) {

@@ -32,10 +32,25 @@ void checkBoneFitRequest(const BoneFitRequest& request) {
   }
 }
 
+const TriangleMesh& subjectSurface(const BoneFit& bone, const BoneFitRequest& request) {
+  return bone.target_shell ? *bone.target_shell : *request.target_mesh;
+}
+
 BoneFit fitBoneSimilarity(const LandmarkPairs& pairs, const BoneFitRequest& request) {
   BoneFit bone;
+  if (request.source_mesh != nullptr && request.target_mesh != nullptr) {
+    // A subject mesh of several shells: the fit is about the one the specimen lies on.
+    const SimilarityTransform start = fitSimilarity(pairs, request.fit).transform;
+    std::optional<ShellChoice> shell = nearestShell(
+        *request.source_mesh, *request.target_mesh, [start](const Eigen::Matrix3Xd& x) { return start.apply(x); });
+    if (shell) {
+      bone.target_shell = std::make_shared<const TriangleMesh>(std::move(shell->mesh));
+      bone.target_shell_note = shell->description;
+    }
+  }
   if (request.refine_surface) {
-    bone.refinement = refineBySurface(pairs, *request.source_mesh, *request.target_mesh, request.fit, request.refinement);
+    bone.refinement = refineBySurface(pairs, *request.source_mesh, subjectSurface(bone, request), request.fit,
+                                      request.refinement);
     bone.fit = bone.refinement->fit;
     bone.refinement_warnings = bone.refinement->warnings;
   } else {
@@ -62,7 +77,7 @@ void chooseBySurfaces(BoneFit& bone, const BoneFitRequest& request);
 void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest& request,
                  const CrossValidationOptions& cv) {
   std::optional<LandmarkPairs> surface;
-  if (bone.refinement) surface = surfaceCorrespondences(*bone.refinement, *request.source_mesh, *request.target_mesh);
+  if (bone.refinement) surface = surfaceCorrespondences(*bone.refinement, *request.source_mesh, subjectSurface(bone, request));
   ModelSelectionOptions options;
   options.model = request.model;
   options.crossval = cv;
@@ -87,9 +102,8 @@ PointMap similarityMap(const SimilarityTransform& transform) {
 
 /// The surface error model of one candidate's map (the similarity when @p model is none).
 SurfaceErrorModel surfaceErrorOf(const PointModel* model, const SimilarityTransform& similarity,
-                                 const BoneFitRequest& request) {
+                                 const BoneFitRequest& request, const TriangleMesh& target) {
   const TriangleMesh& source = *request.source_mesh;
-  const TriangleMesh& target = *request.target_mesh;
   const PointMap start = similarityMap(similarity);
   if (model == nullptr || model->kind == ModelKind::Similarity) return surfaceErrorModel(start, source, target);
   const PointMap map = [model](const Eigen::Matrix3Xd& x) { return model->apply(x); };
@@ -114,7 +128,7 @@ void chooseBySurfaces(BoneFit& bone, const BoneFitRequest& request) {
   for (std::size_t k = 0; k < selection.candidates.size(); ++k) {
     ModelCandidate& c = selection.candidates[k];
     if (!c.available) continue;
-    models[k] = surfaceErrorOf(&c.model, bone.fit.transform, request);
+    models[k] = surfaceErrorOf(&c.model, bone.fit.transform, request, subjectSurface(bone, request));
     c.surface_map_error = medianOverSurface(models[k]);
   }
   std::size_t best = selection.chosen;
@@ -145,10 +159,12 @@ void chooseBySurfaces(BoneFit& bone, const BoneFitRequest& request) {
 void addSurfaceErrorModels(BoneFit& bone, const BoneFitRequest& request) {
   if (request.source_mesh == nullptr || request.target_mesh == nullptr) return;
   if (bone.surface_error.empty()) {  // chooseBySurfaces() has it already
-    bone.surface_error = surfaceErrorOf(bone.models ? &bone.models->choice().model : nullptr, bone.fit.transform, request);
+    bone.surface_error = surfaceErrorOf(bone.models ? &bone.models->choice().model : nullptr, bone.fit.transform, request,
+                                        subjectSurface(bone, request));
   }
   if (bone.refinement) {
-    bone.landmark_fit_surface_error = surfaceErrorOf(nullptr, bone.refinement->landmark_fit.transform, request);
+    bone.landmark_fit_surface_error =
+        surfaceErrorOf(nullptr, bone.refinement->landmark_fit.transform, request, subjectSurface(bone, request));
   }
 }
 
@@ -198,6 +214,7 @@ BoneMapping boneMapping(const BoneFit& bone) {
 
 nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
   nlohmann::json json = fitToJsonWithoutLandmarks(bone.fit, request.provenance);
+  if (bone.target_shell) json["target_shell"] = {{"mesh", bone.target_shell->origin}, {"note", bone.target_shell_note}};
   if (bone.refinement) addSurfaceRefinement(json, *bone.refinement);
   if (bone.crossval) {
     addPredictionFle(json, bone.crossval->fle, bone.crossval->fle_source);
@@ -211,7 +228,7 @@ nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
     const PointModel& model = bone.models->choice().model;
     json["surface"]["model_after"] = surfaceDistanceJson(symmetricSurfaceDistance(
         mapMesh(*request.source_mesh, [&](const Eigen::Matrix3Xd& v) { return model.apply(v); }, model.mirrored()),
-        *request.target_mesh));
+        subjectSurface(bone, request)));
   }
   return json;
 }
@@ -224,6 +241,7 @@ std::string formatBoneFitJson(const BoneFit& bone, const nlohmann::json& json) {
 
 std::string boneFitText(const BoneFit& bone, const std::string& summary) {
   std::string text = summary;
+  if (bone.target_shell) text += "shell    " + bone.target_shell_note + "\n";
   if (bone.refinement) text += formatSurfaceRefinement(*bone.refinement);
   if (bone.models) text += formatModelSelection(*bone.models);
   return text;

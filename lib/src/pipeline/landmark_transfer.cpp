@@ -67,6 +67,50 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject,
   return spline;
 }
 
+/// The global alignment onto the subject's mesh, or, when it holds several shells (a tibia
+/// with its fibula), onto each of the three largest, keeping the one the atlas fits best
+/// for its size: the lowest mean distance over the shell's RMS radius.
+/// @return the surface the transfer then uses
+const TriangleMesh& alignToBestShell(const LandmarkTransferRequest& request, LandmarkTransfer& transfer) {
+  std::vector<TriangleMesh> shells = meshShells(*request.subject_mesh);
+  shells.erase(std::remove_if(shells.begin(), shells.end(),
+                              [&](const TriangleMesh& shell) {
+                                return shell.faceCount() * 100 < request.subject_mesh->faceCount();
+                              }),
+               shells.end());
+  if (shells.size() < 2) {
+    transfer.alignment = alignGlobally(*request.atlas_mesh, *request.subject_mesh, request.reflection, request.alignment);
+    return *request.subject_mesh;
+  }
+  if (shells.size() > 3) shells.resize(3);
+  double best = std::numeric_limits<double>::infinity();
+  std::size_t kept = 0;
+  for (std::size_t k = 0; k < shells.size(); ++k) {
+    try {
+      GlobalAlignment alignment = alignGlobally(*request.atlas_mesh, shells[k], request.reflection, request.alignment);
+      const Eigen::Matrix3Xd centred = shells[k].vertices.colwise() - shells[k].vertices.rowwise().mean();
+      const double radius = std::sqrt(centred.colwise().squaredNorm().mean());
+      if (alignment.after.mean / radius < best) {
+        best = alignment.after.mean / radius;
+        kept = k;
+        transfer.alignment = std::move(alignment);
+      }
+    } catch (const InvalidArgumentError&) {
+      // a shell no pose overlaps is not the bone
+    }
+  }
+  if (!std::isfinite(best)) {
+    throw InvalidArgumentError(fmt::format("no pose of '{}' overlaps any of the {} shells of '{}'",
+                                           request.atlas_mesh->origin, shells.size(), request.subject_mesh->origin));
+  }
+  transfer.shell = std::make_shared<const TriangleMesh>(std::move(shells[kept]));
+  transfer.notes.push_back(fmt::format(
+      "'{}' holds several shells; the landmarks were transferred onto {} ({} of its {} faces), which the atlas fits "
+      "best for its size",
+      request.subject_mesh->origin, transfer.shell->origin, transfer.shell->faceCount(), request.subject_mesh->faceCount()));
+  return *transfer.shell;
+}
+
 }  // namespace
 
 LandmarkSet LandmarkTransfer::landmarkSet(const std::string& origin) const {
@@ -90,10 +134,10 @@ LandmarkSet LandmarkTransfer::landmarkSet(const std::string& origin) const {
 LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request) {
   checkTransferRequest(request);
   const TriangleMesh& atlas = *request.atlas_mesh;
-  const TriangleMesh& subject = *request.subject_mesh;
   LandmarkTransfer transfer;
   checkAtlasLandmarksOnMesh(request, transfer.warnings);
-  transfer.alignment = alignGlobally(atlas, subject, request.reflection, request.alignment);
+  const TriangleMesh& surface = alignToBestShell(request, transfer);
+  const TriangleMesh& subject = surface;
   transfer.warnings.insert(transfer.warnings.end(), transfer.alignment.warnings.begin(), transfer.alignment.warnings.end());
   transfer.model = request.model;
   transfer.mirrored = transfer.alignment.handedness == Handedness::Mirror;
@@ -188,7 +232,8 @@ std::string landmarkTransferJson(const LandmarkTransfer& transfer) {
                                {"mirrored", transfer.mirrored},
                                {"pose", pose},
                                {"landmarks", landmarks},
-                               {"warnings", transfer.warnings}};
+                               {"warnings", transfer.warnings},
+                               {"notes", transfer.notes}};
   return formatJson(json);
 }
 

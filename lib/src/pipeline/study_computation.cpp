@@ -134,6 +134,7 @@ void transferSubjectLandmarks(const Study& study, BoneRun& b, StudyRun& run) {
       t.alignment.decisiveness(), *std::min_element(errors.begin(), errors.end()),
       *std::max_element(errors.begin(), errors.end()), median(errors)));
   for (const std::string& warning : t.warnings) run.warnings.push_back(body + ": landmark transfer: " + warning);
+  for (const std::string& note : t.notes) run.notes.push_back(body + ": landmark transfer: " + note);
 }
 
 void loadBones(const Study& study, StudyRun& run, bool display_meshes) {
@@ -223,6 +224,7 @@ void fitBones(const Study& study, StudyRun& run) {
       if (!units.empty()) b.request.source_mesh = b.request.target_mesh = nullptr;
     }
     b.fit = fitBoneSimilarity(b.pairs, b.request);
+    if (!b.fit.target_shell_note.empty()) run.notes.push_back(body + ": " + b.fit.target_shell_note);
     const FitResult& fit = b.fit.fit;
     for (const std::string& warning : b.fit.refinement_warnings) run.warnings.push_back(body + ": " + warning);
     for (const std::string& warning : fit.warnings) run.warnings.push_back(body + ": " + warning);

@@ -90,6 +90,11 @@ TriangleMesh mapMesh(const TriangleMesh& mesh, const std::function<Eigen::Matrix
 Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
                                        const Eigen::Vector3d& c);
 
+/// The mesh's shells: its connected pieces, faces joined through shared vertices, each with
+/// its own vertices, the largest (by faces) first, named "<origin> shell k of n". A
+/// segmented tibia often holds the fibula as a second shell. Vertices on no face are left out.
+std::vector<TriangleMesh> meshShells(const TriangleMesh& mesh);
+
 /// The closest point on the mesh surface to @p point, and its distance.
 struct SurfacePoint {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();

@@ -16,6 +16,7 @@
 
 #include <nlohmann/json.hpp>
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
@@ -50,6 +51,10 @@ struct BoneFit {
   std::optional<ModelSelection> models;  ///< when another model than the similarity, or auto, was asked for
   std::vector<std::string> refinement_warnings;
   std::vector<std::string> model_warnings;  ///< a chosen model whose handedness is not the similarity's
+  /// When the subject's mesh holds several shells (a tibia with its fibula): the one the
+  /// specimen lies on after the landmark fit, which the refinement and the error model use.
+  std::shared_ptr<const TriangleMesh> target_shell;
+  std::string target_shell_note;  ///< which shell, and why
   /// The chosen map's error from the two surfaces (map_error.h), when both meshes are given.
   SurfaceErrorModel surface_error;
   /// With surface refinement: the same for the landmark fit it started from, to show what
@@ -71,6 +76,9 @@ void crossValidateBone(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitR
 
 /// checkBoneFitRequest(), then both stages.
 BoneFit fitBone(const LandmarkPairs& pairs, const BoneFitRequest& request);
+
+/// The subject's surface the fit uses: its chosen shell, or the request's whole mesh.
+const TriangleMesh& subjectSurface(const BoneFit& bone, const BoneFitRequest& request);
 
 /// How the bone's points are mapped, by the chosen model, with the FLE leave-one-out measured.
 BoneMapping boneMapping(const BoneFit& bone);

@@ -13,6 +13,7 @@
 #include "osteoscale/registration/registration.h"
 #include "osteoscale/scaling/scaling.h"
 
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -45,7 +46,10 @@ struct LandmarkTransfer {
   ModelKind model = ModelKind::TpsSurface;
   bool mirrored = false;
   std::vector<TransferredLandmark> landmarks;  ///< of the atlas's landmarks with coordinates, in order
+  /// When the subject's mesh holds several shells: the one transferred onto.
+  std::shared_ptr<const TriangleMesh> shell;
   std::vector<std::string> warnings;
+  std::vector<std::string> notes;  ///< what was done that a user should know (the shell)
   /// The transferred landmarks as a landmark set (their surface positions), each with its
   /// predicted_error, on_surface and method, so that the file reads back as landmarks.
   LandmarkSet landmarkSet(const std::string& origin) const;

@@ -150,6 +150,20 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
 LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
                                      std::size_t count = 200);
 
+/// One shell of a subject mesh that holds several (meshShells(): a tibia with its fibula).
+struct ShellChoice {
+  std::size_t index = 0;  ///< in meshShells() order, the largest first
+  std::size_t count = 0;  ///< shells of 1 % of the faces or more
+  TriangleMesh mesh;
+  double mean_distance = 0.0;  ///< of the mapped specimen samples from it, mm
+  std::string description;     ///< a sentence for the outputs
+};
+
+/// The shell of @p target that @p source lies on under @p map: the nearest, by the mean
+/// distance of 500 mapped specimen vertices (docs/registration.md, "Meshes of several
+/// shells"). std::nullopt when @p target has one shell of 1 % of its faces or more.
+std::optional<ShellChoice> nearestShell(const TriangleMesh& source, const TriangleMesh& target, const PointMap& map);
+
 /// Dense correspondences for a surface-driven thin-plate spline (models.h, tps-surface):
 /// about @p count specimen vertices, taken by a fixed stride, each paired with its exact
 /// closest point on the subject surface under the refined fit. The farthest 10 % are
