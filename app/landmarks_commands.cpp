@@ -83,12 +83,7 @@ struct CheckCommand {
     const TriangleMesh atlas = readMesh(atlas_mesh, optionalUnit(atlas_mesh_units));
     const LandmarkSet set = readLandmarks(landmarks, optionalFormat(format), optionalUnit(units));
     const LandmarkSet atlas_set = readLandmarks(atlas_landmarks);
-    LandmarkTransferRequest request;
-    request.atlas_mesh = &atlas;
-    request.atlas_landmarks = &atlas_set;
-    request.subject_mesh = &subject;
-    request.reflection = parseReflectionMode(reflection);
-    const LandmarkTransfer transfer = transferLandmarks(request);
+    const LandmarkTransfer transfer = transferLandmarks(transferRequest(atlas, atlas_set, subject, reflection));
     printWarnings(transfer.warnings);
     const std::vector<PickAgainstTransfer> checks = checkPicksAgainstTransfer(set, transfer);
     if (checks.empty()) throw InvalidArgumentError(fmt::format("no landmark of {} is named as one of {}", landmarks, atlas_landmarks));
@@ -197,14 +192,8 @@ struct TransferCommand {
     printWarnings(subject.warnings);
     printWarnings(atlas.warnings);
     const LandmarkSet landmarks = readLandmarks(atlas_landmarks, std::nullopt, optionalUnit(units));
-    LandmarkTransferRequest request;
-    request.atlas_mesh = &atlas;
-    request.atlas_landmarks = &landmarks;
-    request.subject_mesh = &subject;
-    request.reflection = parseReflectionMode(reflection);
-    request.model = parseModelKind(model);
-    if (!side_labels.empty()) request.side_labels = SideLabels::parse(side_labels);
-    const LandmarkTransfer transfer = transferLandmarks(request);
+    const LandmarkTransfer transfer =
+        transferLandmarks(transferRequest(atlas, landmarks, subject, reflection, model, side_labels));
     std::vector<std::pair<std::filesystem::path, std::string>> files;
     const LandmarkSet placed = transfer.landmarkSet("transferred from " + atlas_landmarks);
     if (!output.empty()) files.emplace_back(output, formatLandmarks(placed, landmarkFormatFromPath(output)));
@@ -228,6 +217,31 @@ struct TransferCommand {
     }
   }
 };
+
+/// `landmarks check`'s arguments into @p check.
+CLI::App* addCheckCommand(CLI::App& group, CheckCommand& check, const CLI::Validator& formats) {
+  CLI::App* check_cmd = group.add_subcommand("check", "Distance of each landmark to the mesh surface");
+  check_cmd->add_option("MESH", check.mesh, "Bone mesh")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("LANDMARKS", check.landmarks, "Landmark file")->required()->check(CLI::ExistingFile);
+  check_cmd->add_option("--mesh-units", check.mesh_units, "Unit of the mesh file (default mm)");
+  check_cmd->add_option("--units", check.units, "Unit of the landmark file when it does not say (default mm)");
+  check_cmd->add_option("--format", check.format, "Landmark file format (default: from the extension)")
+      ->check(formats);
+  check_cmd->add_option("--max-distance", check.threshold, "Warn about landmarks farther than this (mm)")
+      ->check(finiteNumber(0.0))
+      ->default_str("2");
+  check_cmd->add_option("--snap", check.snap, "Write the landmarks moved onto the surface to this file");
+  check_cmd->add_flag("--against-transfer", check.against_transfer,
+                      "Compare each landmark with the atlas's transferred onto MESH by the surfaces (a mis-pick finder)");
+  check_cmd->add_option("--atlas-mesh", check.atlas_mesh, "With --against-transfer: the atlas's bone mesh")
+      ->check(CLI::ExistingFile);
+  check_cmd->add_option("--atlas-landmarks", check.atlas_landmarks, "With --against-transfer: the atlas's landmarks")
+      ->check(CLI::ExistingFile);
+  check_cmd->add_option("--atlas-mesh-units", check.atlas_mesh_units, "Unit of the atlas mesh (default mm)");
+  check_cmd->add_option("--reflection", check.reflection, "With --against-transfer: forbid (default), allow or force")
+      ->check(CLI::IsMember({"forbid", "allow", "force"}));
+  return check_cmd;
+}
 
 /// `landmarks transfer`'s arguments into @p transfer.
 CLI::App* addTransferCommand(CLI::App& group, TransferCommand& transfer) {
@@ -261,29 +275,10 @@ CLI::App* addTransferCommand(CLI::App& group, TransferCommand& transfer) {
 Action addLandmarksCommands(CLI::App& app) {
   CLI::App* group = app.add_subcommand("landmarks", "Check landmarks against a mesh and convert landmark files");
   group->require_subcommand(1);
-  const auto formats = CLI::IsMember({"csv", "mrk.json", "fcsv", "pp"}, CLI::ignore_case);
 
+  const auto formats = CLI::IsMember({"csv", "mrk.json", "fcsv", "pp"}, CLI::ignore_case);
   auto check = std::make_shared<CheckCommand>();
-  CLI::App* check_cmd = group->add_subcommand("check", "Distance of each landmark to the mesh surface");
-  check_cmd->add_option("MESH", check->mesh, "Bone mesh")->required()->check(CLI::ExistingFile);
-  check_cmd->add_option("LANDMARKS", check->landmarks, "Landmark file")->required()->check(CLI::ExistingFile);
-  check_cmd->add_option("--mesh-units", check->mesh_units, "Unit of the mesh file (default mm)");
-  check_cmd->add_option("--units", check->units, "Unit of the landmark file when it does not say (default mm)");
-  check_cmd->add_option("--format", check->format, "Landmark file format (default: from the extension)")
-      ->check(formats);
-  check_cmd->add_option("--max-distance", check->threshold, "Warn about landmarks farther than this (mm)")
-      ->check(finiteNumber(0.0))
-      ->default_str("2");
-  check_cmd->add_option("--snap", check->snap, "Write the landmarks moved onto the surface to this file");
-  check_cmd->add_flag("--against-transfer", check->against_transfer,
-                      "Compare each landmark with the atlas's transferred onto MESH by the surfaces (a mis-pick finder)");
-  check_cmd->add_option("--atlas-mesh", check->atlas_mesh, "With --against-transfer: the atlas's bone mesh")
-      ->check(CLI::ExistingFile);
-  check_cmd->add_option("--atlas-landmarks", check->atlas_landmarks, "With --against-transfer: the atlas's landmarks")
-      ->check(CLI::ExistingFile);
-  check_cmd->add_option("--atlas-mesh-units", check->atlas_mesh_units, "Unit of the atlas mesh (default mm)");
-  check_cmd->add_option("--reflection", check->reflection, "With --against-transfer: forbid (default), allow or force")
-      ->check(CLI::IsMember({"forbid", "allow", "force"}));
+  CLI::App* check_cmd = addCheckCommand(*group, *check, formats);
 
   auto convert = std::make_shared<ConvertCommand>();
   CLI::App* convert_cmd = group->add_subcommand("convert", "Convert between .csv, .mrk.json, .fcsv and .pp");

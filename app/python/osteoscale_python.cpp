@@ -155,13 +155,8 @@ void bindTransfer(py::module_& m) {
       "transfer_landmarks",
       [](const TriangleMesh& subject, const TriangleMesh& atlas, const LandmarkSet& landmarks,
          const std::string& reflection, const std::string& model, const std::optional<std::string>& side_labels) {
-        LandmarkTransferRequest request;
-        request.atlas_mesh = &atlas;
-        request.atlas_landmarks = &landmarks;
-        request.subject_mesh = &subject;
-        request.reflection = parseReflectionMode(reflection);
-        request.model = parseModelKind(model);
-        if (side_labels) request.side_labels = SideLabels::parse(*side_labels);
+        const LandmarkTransferRequest request =
+            transferRequest(atlas, landmarks, subject, reflection, model, side_labels.value_or(""));
         LandmarkTransfer transfer;
         {
           py::gil_scoped_release release;

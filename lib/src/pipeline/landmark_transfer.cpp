@@ -113,6 +113,19 @@ const TriangleMesh& alignToBestShell(const LandmarkTransferRequest& request, Lan
 
 }  // namespace
 
+LandmarkTransferRequest transferRequest(const TriangleMesh& atlas_mesh, const LandmarkSet& atlas_landmarks,
+                                        const TriangleMesh& subject_mesh, std::string_view reflection,
+                                        std::string_view model, std::string_view side_labels) {
+  LandmarkTransferRequest request;
+  request.atlas_mesh = &atlas_mesh;
+  request.atlas_landmarks = &atlas_landmarks;
+  request.subject_mesh = &subject_mesh;
+  request.reflection = parseReflectionMode(reflection);
+  request.model = parseModelKind(model);
+  if (!side_labels.empty()) request.side_labels = SideLabels::parse(side_labels);
+  return request;
+}
+
 LandmarkSet LandmarkTransfer::landmarkSet(const std::string& origin) const {
   std::vector<std::string> names;
   Eigen::Matrix3Xd positions(3, static_cast<Eigen::Index>(landmarks.size()));

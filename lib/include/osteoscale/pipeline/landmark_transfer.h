@@ -15,6 +15,7 @@
 
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace osteoscale {
@@ -29,6 +30,14 @@ struct LandmarkTransferRequest {
   SideLabels side_labels;  ///< swapped in the names on a mirror
   GlobalAlignmentOptions alignment;
 };
+
+/// A request from the front ends' words: @p reflection "forbid", "allow" or "force",
+/// @p model "tps-surface" or "similarity", @p side_labels as SideLabels::parse() reads them
+/// (empty: the default). The meshes and landmarks must outlive it.
+/// @throws InvalidArgumentError for a word it does not know
+LandmarkTransferRequest transferRequest(const TriangleMesh& atlas_mesh, const LandmarkSet& atlas_landmarks,
+                                        const TriangleMesh& subject_mesh, std::string_view reflection,
+                                        std::string_view model = "tps-surface", std::string_view side_labels = "");
 
 struct TransferredLandmark {
   std::string name;        ///< relabelled on a mirror
