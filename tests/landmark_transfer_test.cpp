@@ -17,6 +17,7 @@
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdlib>
 
 namespace osteoscale {
 namespace {
@@ -64,40 +65,41 @@ struct TransferOutcome {
   std::vector<double> ratios;  ///< error / predicted
 };
 
-TEST(LandmarkTransfer, PlacesTheAtlasLandmarksOnKnownWarpsWithTheirPredictedErrors) {
-  std::mt19937_64 rng(33);
-  TransferOutcome all;
-  for (const char* file : {"vhf-right/tibia_r.derive.toml", "vhf-right/femur_r.derive.toml"}) {
-    const AtlasBone bone = readAtlasBone(kSpecimens, file);
-    const LandmarkSet atlas = atlasLandmarks(bone);
-    const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
-    for (Case c : {Case::Turned, Case::Affine, Case::BendWithBumps, Case::Mirror}) {
-      for (int draw = 0; draw < 2; ++draw) {
-        const Warp warp = warpOf(bone, c, rng);
-        const TriangleMesh subject = subjectOf(bone, warp, rng);
-        LandmarkTransferRequest request;
-        request.atlas_mesh = &bone.mesh;
-        request.atlas_landmarks = &atlas;
-        request.subject_mesh = &subject;
-        request.reflection = ReflectionMode::Allow;
-        const LandmarkTransfer transfer = transferLandmarks(request);
-        EXPECT_EQ(transfer.mirrored, c == Case::Mirror) << file << " " << caseName(c) << " " << draw;
-        ASSERT_EQ(transfer.landmarks.size(), atlas.landmarks.size());
-        std::vector<double> errors;
-        for (const TransferredLandmark& t : transfer.landmarks) {
-          Eigen::Index nearest = 0;
-          (bone.mesh.vertices.colwise() - t.atlas).colwise().squaredNorm().minCoeff(&nearest);
-          const double error = (t.position - warp(t.atlas, normals.col(nearest))).norm();
-          errors.push_back(error);
-          all.errors.push_back(error);
-          all.ratios.push_back(error / t.error.value);
-        }
-        std::printf("%s %-17s draw %d: median %.2f mm, max %.2f mm, decisiveness %.1f\n", file, caseName(c), draw,
-                    median(errors), *std::max_element(errors.begin(), errors.end()),
-                    transfer.alignment.decisiveness());
+/// Every case of @p bone (two draws of each warp) transferred, into @p all.
+void addTransferOutcomes(const AtlasBone& bone, std::mt19937_64& rng, TransferOutcome& all) {
+  const LandmarkSet atlas = atlasLandmarks(bone);
+  const Eigen::Matrix3Xd normals = vertexNormals(bone.mesh);
+  for (Case c : {Case::Turned, Case::Affine, Case::BendWithBumps, Case::Mirror}) {
+    for (int draw = 0; draw < 2; ++draw) {
+      const Warp warp = warpOf(bone, c, rng);
+      const TriangleMesh subject = subjectOf(bone, warp, rng);
+      LandmarkTransferRequest request;
+      request.atlas_mesh = &bone.mesh;
+      request.atlas_landmarks = &atlas;
+      request.subject_mesh = &subject;
+      request.reflection = ReflectionMode::Allow;
+      const LandmarkTransfer transfer = transferLandmarks(request);
+      EXPECT_EQ(transfer.mirrored, c == Case::Mirror) << bone.name << " " << caseName(c) << " " << draw;
+      ASSERT_EQ(transfer.landmarks.size(), atlas.landmarks.size());
+      std::vector<double> errors;
+      for (const TransferredLandmark& t : transfer.landmarks) {
+        Eigen::Index nearest = 0;
+        (bone.mesh.vertices.colwise() - t.atlas).colwise().squaredNorm().minCoeff(&nearest);
+        const double error = (t.position - warp(t.atlas, normals.col(nearest))).norm();
+        errors.push_back(error);
+        all.errors.push_back(error);
+        all.ratios.push_back(error / t.error.value);
       }
+      std::printf("%s %-17s draw %d: median %.2f mm, max %.2f mm, decisiveness %.1f\n", bone.name.c_str(), caseName(c),
+                  draw, median(errors), *std::max_element(errors.begin(), errors.end()),
+                  transfer.alignment.decisiveness());
     }
   }
+}
+
+/// The goals over all the cases: median <= 1.5 mm, p95 <= 4 mm, median true /
+/// predicted in [0.5, 2].
+void expectTransferGoals(const TransferOutcome& all) {
   std::vector<double> sorted = all.errors;
   std::sort(sorted.begin(), sorted.end());
   const double p95 = sorted[static_cast<std::size_t>(0.95 * static_cast<double>(sorted.size() - 1))];
@@ -107,6 +109,35 @@ TEST(LandmarkTransfer, PlacesTheAtlasLandmarksOnKnownWarpsWithTheirPredictedErro
   EXPECT_LE(median(all.ratios), 2.0);
   std::printf("all: median %.2f mm, p95 %.2f mm, median true/predicted %.2f\n", median(all.errors), p95,
               median(all.ratios));
+}
+
+TEST(LandmarkTransfer, PlacesTheAtlasLandmarksOnKnownWarpsWithTheirPredictedErrors) {
+  std::mt19937_64 rng(33);
+  TransferOutcome all;
+  for (const char* file : {"vhf-right/tibia_r.derive.toml", "vhf-right/femur_r.derive.toml"}) {
+    addTransferOutcomes(readAtlasBone(kSpecimens, file), rng, all);
+  }
+  expectTransferGoals(all);
+}
+
+/// The same on bones the repository does not hold (OSTEOSCALE_EXTERNAL_BONES="PATH:UNIT;...",
+/// as for MapErrorCalibration; docs/registration.md gives the figures). Their landmarks are
+/// 10 spread vertices. Run with --gtest_also_run_disabled_tests --gtest_filter='*External*'.
+TEST(LandmarkTransfer, DISABLED_PlacesLandmarksOnExternalBones) {
+  const char* list = std::getenv("OSTEOSCALE_EXTERNAL_BONES");
+  if (list == nullptr) GTEST_SKIP() << "OSTEOSCALE_EXTERNAL_BONES is not set";
+  std::mt19937_64 rng(35);
+  TransferOutcome all;
+  const std::string text = list;
+  for (std::size_t start = 0; start < text.size();) {
+    std::size_t end = text.find(';', start);
+    if (end == std::string::npos) end = text.size();
+    const std::string entry = text.substr(start, end - start);
+    const std::size_t colon = entry.rfind(':');
+    addTransferOutcomes(readUnruledBone(entry.substr(0, colon), parseLengthUnit(entry.substr(colon + 1))), rng, all);
+    start = end + 1;
+  }
+  expectTransferGoals(all);
 }
 
 TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPutsIt) {
