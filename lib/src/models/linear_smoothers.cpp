@@ -105,12 +105,27 @@ void requireAffineSpan(const DrivingSet& set, Eigen::Index minimum, const char* 
   }
 }
 
-Smoother affineSmoother(const DrivingSet& set) {
-  const Eigen::MatrixXd basis = polynomialBasis(set);  // 4 x n
+namespace {
+
+/// The affine least-squares coefficients per unit target, 4 x n, in the solving frame.
+Eigen::MatrixXd affineCoefficients(const DrivingSet& set, const Eigen::MatrixXd& basis) {
   const Eigen::VectorXd w2 = set.noise.cwiseInverse();
   const Eigen::Matrix4d normal = basis * w2.asDiagonal() * basis.transpose();
-  const Eigen::MatrixXd g = normal.inverse() * basis * w2.asDiagonal();  // 4 x n: coefficients per unit target
-  const Eigen::MatrixXd hat = basis.transpose() * g;                     // n x n
+  return normal.inverse() * basis * w2.asDiagonal();
+}
+
+}  // namespace
+
+Smoother affineMapOnly(const DrivingSet& set) {
+  Smoother s;
+  s.influence = toSolvingFrame(set).transpose() * affineCoefficients(set, polynomialBasis(set));
+  return s;
+}
+
+Smoother affineSmoother(const DrivingSet& set) {
+  const Eigen::MatrixXd basis = polynomialBasis(set);  // 4 x n
+  const Eigen::MatrixXd g = affineCoefficients(set, basis);
+  const Eigen::MatrixXd hat = basis.transpose() * g;  // n x n
   Smoother s;
   s.influence = toSolvingFrame(set).transpose() * g;
   const auto n = hat.rows();
@@ -254,7 +269,7 @@ std::vector<double> lambdaGrid(const Eigen::Matrix3Xd& centres) {
 PointModel fitAffine(const LandmarkPairs& pairs, ReflectionMode reflection) {
   const models_detail::DrivingSet set = models_detail::drivingSet(pairs);
   models_detail::requireAffineSpan(set, 4, "affine");
-  PointModel model = models_detail::affineModel(set, models_detail::affineSmoother(set));
+  PointModel model = models_detail::affineModel(set, models_detail::affineMapOnly(set));
   models_detail::checkHandedness(model, reflection);
   return model;
 }

@@ -44,6 +44,9 @@ struct Smoother {
 
 /// The affine least-squares smoother of @p set (H = X^T (X W X^T)^-1 X W, e_i = r_i / (1 - H_ii)).
 Smoother affineSmoother(const DrivingSet& set);
+/// Its influence alone, without the leave-one-out algebra: O(n), where the smoother's
+/// n x n weights would not fit a few thousand surface pairs (an affine ICP) in memory.
+Smoother affineMapOnly(const DrivingSet& set);
 /// The thin-plate spline smoother for @p lambda: M = [K - lambda W^-1, P; P^T, 0],
 /// Z = M^-1 [I; 0], and e_i = c_i / Z_ii.
 Smoother splineSmoother(const DrivingSet& set, double lambda);

@@ -166,7 +166,7 @@ CrossValidationResult leaveOneOutModelNaive(const LandmarkPairs& pairs, ModelKin
     try {
       if (kind == ModelKind::Affine) {
         models_detail::requireAffineSpan(others, 4, "affine");
-        recordRefitFold(fold, models_detail::affineModel(others, models_detail::affineSmoother(others)), others,
+        recordRefitFold(fold, models_detail::affineModel(others, models_detail::affineMapOnly(others)), others,
                         set.source.col(i));
       } else {
         models_detail::requireAffineSpan(others, 5, "tps");

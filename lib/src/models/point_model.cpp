@@ -140,7 +140,7 @@ double PointModel::treFactor2(const Eigen::Vector3d& x) const {
 void PointModel::restoreInfluence() {
   if (kind != ModelKind::Affine && kind != ModelKind::Tps) return;
   const models_detail::DrivingSet set = models_detail::drivingSet(centres, centres, noise);
-  influence = kind == ModelKind::Affine ? models_detail::affineSmoother(set).influence
+  influence = kind == ModelKind::Affine ? models_detail::affineMapOnly(set).influence
                                         : models_detail::splineSmoother(set, lambda).influence;
 }
 
