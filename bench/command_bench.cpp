@@ -98,9 +98,9 @@ void BM_FitCommandMillionRows(benchmark::State& state) {
 }
 
 /// The Visible Human tibia @p stl subdivided until every triangle is under 2.0 times the
-/// area a 1.9-million-triangle mesh would have (flat: the surface is unchanged, only
+/// area a mesh of @p triangles triangles would have (flat: the surface is unchanged, only
 /// finer), written once as a binary STL.
-fs::path ctResolution(const std::string& stl, const std::string& name) {
+fs::path subdivided(const std::string& stl, const std::string& name, double triangles) {
   const fs::path out = scratch() / name;
   if (fs::exists(out)) return out;
   vtkNew<vtkSTLReader> reader;
@@ -112,7 +112,7 @@ fs::path ctResolution(const std::string& stl, const std::string& name) {
   vtkNew<vtkAdaptiveSubdivisionFilter> subdivide;
   subdivide->SetInputData(reader->GetOutput());
   subdivide->SetMaximumEdgeLength(1e9);
-  subdivide->SetMaximumTriangleArea(2.0 * mass->GetSurfaceArea() / 1.9e6);
+  subdivide->SetMaximumTriangleArea(2.0 * mass->GetSurfaceArea() / triangles);
   subdivide->SetMaximumNumberOfPasses(100);
   vtkNew<vtkSTLWriter> writer;
   writer->SetInputConnection(subdivide->GetOutputPort());
@@ -121,6 +121,12 @@ fs::path ctResolution(const std::string& stl, const std::string& name) {
   writer->Write();
   return out;
 }
+
+/// CT resolution: 2.26 and 2.32 million triangles for the two tibiae.
+fs::path ctResolution(const std::string& stl, const std::string& name) { return subdivided(stl, name, 1.9e6); }
+
+/// The triangles of a binary STL, from its size.
+double stlTriangles(const fs::path& stl) { return static_cast<double>(fs::file_size(stl) - 84) / 50.0; }
 
 struct CtPair {
   fs::path right, left, start_json;
@@ -184,8 +190,38 @@ void BM_Open3dIcpCtResolution(benchmark::State& state) {
   }
 }
 
+/// `osteoscale landmarks transfer` as a user runs it: the right Visible Human tibia's
+/// landmarks onto the left tibia, from the two meshes alone (global alignment, mirror
+/// allowed, affine ICP, surface-driven spline, error model), with the CSV and JSON
+/// written. Arg 0 takes the meshes as bundled (60k triangles); otherwise both are
+/// subdivided to at least that many. Goal (issue 33): under 2 s at 100k triangles;
+/// CT resolution within 24 GB.
+void BM_TransferCommand(benchmark::State& state) {
+  const std::string right_stl = std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl";
+  const std::string left_stl = std::string(OSTEOSCALE_SPECIMENS) + "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl";
+  const auto wanted = static_cast<double>(state.range(0));
+  fs::path atlas = right_stl, subject = left_stl;
+  if (wanted >= 1.9e6) {
+    atlas = ctPair().right;
+    subject = ctPair().left;
+  } else if (wanted > 0.0) {
+    // 2.0 times the area of a mesh of 1.1 x the triangles wanted: at least that many here.
+    atlas = subdivided(right_stl, "right_transfer.stl", 1.1 * wanted);
+    subject = subdivided(left_stl, "left_transfer.stl", 1.1 * wanted);
+  }
+  for (auto _ : state) {
+    report(state, runProcess({OSTEOSCALE_EXE, "landmarks", "transfer", subject.string(), "--atlas-mesh", atlas.string(),
+                              "--atlas-landmarks", std::string(OSTEOSCALE_SPECIMENS) + "/vhf-right/tibia_r.landmarks.csv",
+                              "--reflection", "allow", "-o", (scratch() / "transferred.csv").string(), "--json",
+                              (scratch() / "transferred.json").string()}));
+  }
+  state.counters["atlas_triangles"] = stlTriangles(atlas);
+  state.counters["subject_triangles"] = stlTriangles(subject);
+}
+
 }  // namespace
 
+BENCHMARK(BM_TransferCommand)->Arg(0)->Arg(100000)->Arg(1900000)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
 BENCHMARK(BM_FitCommandMillionRows)->Arg(1000000)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
 BENCHMARK(BM_RefineCtResolution)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();
 BENCHMARK(BM_Open3dIcpCtResolution)->Unit(benchmark::kSecond)->Iterations(3)->UseManualTime();

@@ -257,6 +257,19 @@ TEST(CliMesh, LandmarksTransferRefusesAMeshOfAFewPointsAndWritesNothing) {
   EXPECT_FALSE(std::filesystem::exists(out));
 }
 
+TEST(CliMesh, LandmarksTransferRefusesAFibulaForATibiaAndWritesNothing) {
+  ScratchDir dir;
+  const std::string out = (dir / "out.csv").string(), json = (dir / "out.json").string();
+  const auto run = runTool({"landmarks", "transfer", specimen("gait2392-right/fibula.vtp"), "--mesh-units", "m",
+                            "--atlas-mesh", specimen("vhf-right/VHF_Right_Bone_Tibia_smooth.stl"), "--atlas-landmarks",
+                            specimen("vhf-right/tibia_r.landmarks.csv"), "-o", out, "--json", json},
+                           dir);
+  EXPECT_NE(run.exit_code, 0);
+  EXPECT_NE(run.err.find("is not shaped like"), std::string::npos) << run.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_FALSE(std::filesystem::exists(json));
+}
+
 TEST(CliMesh, LandmarksCheckAgainstTransferFlagsTheMisPickedTuberosityAlone) {
   // The VHF left tibia's rule landmarks against the right tibia's transferred onto it: the
   // tuberosity's extreme-vertex pick, 29 mm off, is flagged; the others, 2-7 mm from the

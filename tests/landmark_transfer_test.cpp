@@ -162,6 +162,42 @@ TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPuts
   }
 }
 
+TEST(GlobalAlignment, RefusesABoneOfAnotherShapeNamingBothShapes) {
+  // gait2392's fibula is 0.05 of its length across, the VHF tibia 0.11: no similarity
+  // makes one the other, and the refusal names both shapes before any pose is tried.
+  const TriangleMesh fibula = readMesh(kSpecimens + "/gait2392-right/fibula.vtp", LengthUnit::Metre);
+  const TriangleMesh tibia = readMesh(kSpecimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  for (const auto& [atlas, subject] : {std::pair{&fibula, &tibia}, std::pair{&tibia, &fibula}}) {
+    try {
+      alignGlobally(*atlas, *subject, ReflectionMode::Allow);
+      ADD_FAILURE() << atlas->origin << " onto " << subject->origin << " was aligned";
+    } catch (const InvalidArgumentError& e) {
+      const std::string message = e.what();
+      EXPECT_NE(message.find("is not shaped like"), std::string::npos) << message;
+      EXPECT_NE(message.find("0.108"), std::string::npos) << message;  // the tibia's shortest radius over its longest
+      EXPECT_NE(message.find("same bone as the atlas"), std::string::npos) << message;
+    }
+  }
+}
+
+TEST(GlobalAlignment, WarnsThatALongBoneLaidOnAnotherMayBeAnotherKind) {
+  // The VHF tibia onto the femur of the same body: both 0.11 of their length across, so
+  // the shape check passes, but no pose is preferred (runner-up within 1.05x) and the best
+  // leaves 5.6 mm, 1.3 % of the femur's extent. Her right tibia onto her left leaves
+  // 0.84 mm and is decisive: no warning.
+  const TriangleMesh tibia = readMesh(kSpecimens + "/vhf-right/VHF_Right_Bone_Tibia_smooth.stl");
+  const TriangleMesh femur = readMesh(kSpecimens + "/vhf-right/FemurR.stl", LengthUnit::Metre);
+  const GlobalAlignment on_femur = alignGlobally(tibia, femur, ReflectionMode::Allow);
+  EXPECT_FALSE(on_femur.decisive);
+  ASSERT_EQ(on_femur.warnings.size(), 2u);
+  EXPECT_NE(on_femur.warnings[1].find("a bone of another kind"), std::string::npos) << on_femur.warnings[1];
+  const TriangleMesh left = readMesh(kSpecimens + "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl");
+  const GlobalAlignment on_left = alignGlobally(tibia, left, ReflectionMode::Allow);
+  EXPECT_TRUE(on_left.decisive);
+  EXPECT_TRUE(on_left.warnings.empty()) << on_left.warnings.front();
+  EXPECT_LT(on_left.after.mean, 0.25 * on_femur.after.mean);
+}
+
 /// The VHF left tibia with a femur above it as a second shell, as a knee CT's segmented
 /// STL holds them.
 TriangleMesh tibiaWithFemur() {

@@ -46,11 +46,12 @@ void checkAtlasLandmarksOnMesh(const LandmarkTransferRequest& request, std::vect
 /// closest points under that map, refitted once under itself (docs/registration.md).
 PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject, const SimilarityTransform& pose,
                          ReflectionMode reflection) {
+  const CorrespondenceSearch on_subject(subject);
   PointModel affine;
   PointMap map = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
   double previous = std::numeric_limits<double>::infinity();
   for (int iteration = 0; iteration < 30; ++iteration) {
-    const LandmarkPairs pairs = surfaceCorrespondences(map, atlas, subject, 2000);
+    const LandmarkPairs pairs = on_subject.pairs(map, atlas, 2000);
     const double rms = std::sqrt((map(pairs.source) - pairs.target).colwise().squaredNorm().mean());
     if (previous - rms <= 1e-3 * rms) break;  // settled
     previous = rms;
@@ -60,7 +61,7 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject,
   }
   PointModel spline;
   for (int round = 0; round < 2; ++round) {
-    spline = fitThinPlateSplineChoosingLambda(surfaceCorrespondences(map, atlas, subject, 200), reflection);
+    spline = fitThinPlateSplineChoosingLambda(on_subject.pairs(map, atlas, 200), reflection);
     const PointModel current = spline;
     map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
   }

@@ -46,12 +46,49 @@ PrincipalFrame principalFrame(const TriangleMesh& mesh) {
   return frame;
 }
 
-void checkAlignmentInputs(const TriangleMesh& source, const TriangleMesh& target) {
+/// The principal radii of a mesh's surface, shortest first: the square roots of the
+/// eigenvalues of its area-weighted second moments, which a mesh's density does not move
+/// (a display mesh's few large faces count as much as a CT mesh's many small ones).
+Eigen::Vector3d surfaceRadii(const TriangleMesh& mesh) {
+  double area = 0.0;
+  Eigen::Vector3d first = Eigen::Vector3d::Zero();
+  Eigen::Matrix3d second = Eigen::Matrix3d::Zero();
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    const Eigen::Vector3d a = mesh.vertices.col(mesh.faces(0, f)), b = mesh.vertices.col(mesh.faces(1, f)),
+                          c = mesh.vertices.col(mesh.faces(2, f));
+    const double face_area = 0.5 * (b - a).cross(c - a).norm();
+    const Eigen::Vector3d centre = (a + b + c) / 3.0;
+    area += face_area;
+    first += face_area * centre;
+    second += face_area * centre * centre.transpose();
+  }
+  if (!(area > 0.0)) return Eigen::Vector3d::Zero();
+  const Eigen::Vector3d mean = first / area;
+  const Eigen::Matrix3d covariance = second / area - mean * mean.transpose();
+  return Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d>(covariance).eigenvalues().cwiseMax(0.0).cwiseSqrt();
+}
+
+void checkAlignmentInputs(const TriangleMesh& source, const TriangleMesh& target, double shape_factor) {
   for (const TriangleMesh* mesh : {&source, &target}) {
     if (mesh->faceCount() < 4 || mesh->vertexCount() < 4) {
       throw InvalidArgumentError(fmt::format(
           "mesh '{}' has {} vertices and {} faces: a global alignment needs a bone's surface", mesh->origin,
           mesh->vertexCount(), mesh->faceCount()));
+    }
+  }
+  // A similarity keeps a bone's slenderness, and bones of one kind share it closely
+  // (tibiae 0.11 and 0.14, fibulae 0.05, patellae 0.56 and 0.99: docs/registration.md).
+  const Eigen::Vector3d s = surfaceRadii(source), t = surfaceRadii(target);
+  if (!(s(2) > 0.0 && t(2) > 0.0)) return;
+  for (int axis = 0; axis < 2; ++axis) {
+    const double ratio = (t(axis) / t(2)) / (s(axis) / s(2));
+    if (!(ratio <= shape_factor && ratio >= 1.0 / shape_factor)) {
+      throw InvalidArgumentError(fmt::format(
+          "'{}' is not shaped like '{}': their principal radii are {:.1f}, {:.1f}, {:.1f} mm against {:.1f}, {:.1f}, "
+          "{:.1f} mm, so the {} radius over the longest is {:.3f} against {:.3f}, {:.2f} times apart (at most {:g}); "
+          "is the subject the same bone as the atlas, and whole?",
+          target.origin, source.origin, t(0), t(1), t(2), s(0), s(1), s(2), axis == 0 ? "shortest" : "middle",
+          t(axis) / t(2), s(axis) / s(2), std::max(ratio, 1.0 / ratio), shape_factor));
     }
   }
 }
@@ -60,6 +97,9 @@ void checkAlignmentInputs(const TriangleMesh& source, const TriangleMesh& target
 /// the two shorter axes (the longest's sign fixed by the handedness) and turns about the
 /// subject's long axis, for a bone whose cross-section is nearly round and whose shorter
 /// axes the data do not fix. Each handedness the reflection mode allows.
+/// A half turn about the long axis flips both shorter axes, so with an even number of
+/// turns those of one sign pair already hold its opposite's: only the first shorter
+/// axis's two signs are then taken.
 std::vector<Candidate> startPoses(const PrincipalFrame& source, const PrincipalFrame& target, ReflectionMode reflection,
                                   const FitOptions& fit, int turns) {
   std::vector<Candidate> poses;
@@ -70,7 +110,8 @@ std::vector<Candidate> startPoses(const PrincipalFrame& source, const PrincipalF
   const Eigen::Vector3d long_axis = target.axes.col(2);
   for (Handedness handedness : handednesses) {
     const double wanted = handedness == Handedness::Mirror ? -1.0 : 1.0;
-    for (int signs = 0; signs < 4; ++signs) {
+    const int sign_pairs = turns % 2 == 0 ? 2 : 4;
+    for (int signs = 0; signs < sign_pairs; ++signs) {
       Eigen::Vector3d d(signs & 1 ? -1.0 : 1.0, signs & 2 ? -1.0 : 1.0, 1.0);
       const Eigen::Matrix3d base = target.axes * d.asDiagonal() * source.axes.transpose();
       if (base.determinant() * wanted < 0.0) d(2) = -1.0;
@@ -101,14 +142,75 @@ double trimmedRmsOf(const Candidate& c) {
   return c.diverged.empty() ? c.trimmed_rms : std::numeric_limits<double>::infinity();
 }
 
-/// The runner-up of @p poses, sorted best first: the best pose that is another answer
-/// (another handedness, or turned by more than 20 degrees), not the same one found twice.
+/// Whether two poses are two answers, not the same one found twice: another handedness,
+/// or turned by more than 20 degrees.
+bool otherAnswer(const Candidate& a, const Candidate& b) {
+  return a.handedness != b.handedness || angleBetween(a.transform.rotation, b.transform.rotation) > 20.0;
+}
+
+void sortBestFirst(std::vector<Candidate>& poses) {
+  std::sort(poses.begin(), poses.end(),
+            [](const Candidate& a, const Candidate& b) { return trimmedRmsOf(a) < trimmedRmsOf(b); });
+}
+
+/// The best @p count distinct answers of @p poses, sorted best first: the many starts that
+/// settled on one pose at the first level go on as one, so the second level refines each
+/// answer once and the runner-up is still the best other answer.
+std::vector<Candidate> distinctAnswers(const std::vector<Candidate>& poses, std::size_t count) {
+  std::vector<Candidate> kept;
+  for (const Candidate& c : poses) {
+    if (kept.size() == count || !std::isfinite(trimmedRmsOf(c))) break;
+    if (std::all_of(kept.begin(), kept.end(), [&](const Candidate& k) { return otherAnswer(c, k); })) kept.push_back(c);
+  }
+  return kept;
+}
+
+/// Sorts @p poses best first and keeps their best @p answers distinct answers.
+/// @throws InvalidArgumentError when no pose converged
+void keepBestAnswers(std::vector<Candidate>& poses, int answers, const TriangleMesh& source, const TriangleMesh& target) {
+  sortBestFirst(poses);
+  if (!std::isfinite(trimmedRmsOf(poses.front()))) {
+    throw InvalidArgumentError(fmt::format("no start pose of '{}' on '{}' converged: {}", source.origin, target.origin,
+                                           poses.front().diverged));
+  }
+  poses = distinctAnswers(poses, static_cast<std::size_t>(answers));
+}
+
+/// Refuses a pose that overlaps nothing, and warns of one that the surfaces cannot tell
+/// from another, saying also when it overlaps as loosely as a bone of another kind.
+void judgeOverlap(GlobalAlignment& result, const GlobalAlignmentOptions& options, const TriangleMesh& source,
+                  const TriangleMesh& target) {
+  const double extent = (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+  if (result.after.mean > 0.05 * extent) {
+    throw InvalidArgumentError(fmt::format(
+        "no pose of '{}' overlaps '{}': the best of {} leaves a mean distance of {:.1f} mm, {:.0f} % of the subject's "
+        "{:.0f} mm extent; are they the same kind of bone, in one unit?",
+        source.origin, target.origin, result.candidates, result.after.mean, 100.0 * result.after.mean / extent, extent));
+  }
+  result.decisive = !(result.decisiveness() < options.decisive_ratio);
+  if (result.decisive) return;
+  result.warnings.push_back(fmt::format(
+      "the global alignment was not decisive: the runner-up pose ({}) fits the surfaces with a trimmed RMS of {:.2f} "
+      "mm against the chosen one's {:.2f} mm (ratio {:.2f} < {:g}): the predicted errors include how far apart the "
+      "two poses put each point; check the result, or give landmarks",
+      handednessName(result.runner_up_handedness), result.runner_up_rms, result.coarse_rms, result.decisiveness(),
+      options.decisive_ratio));
+  if (result.after.mean > options.loose_overlap * extent) {
+    // Bones of one kind that the surfaces cannot orient still overlap closely (a round
+    // shaft turned about its axis); two kinds of long bone overlap loosely in many poses.
+    result.warnings.push_back(fmt::format(
+        "the chosen pose also overlaps loosely: a mean distance of {:.1f} mm, {:.1f} % of the subject's {:.0f} mm "
+        "extent, as a bone of another kind leaves (the VHF tibia laid on her femur: 1.3 %) and as a coarse display "
+        "mesh may; check that '{}' and '{}' are the same bone",
+        result.after.mean, 100.0 * result.after.mean / extent, extent, source.origin, target.origin));
+  }
+}
+
+/// The runner-up of @p poses, sorted best first: the best pose that is another answer.
 void recordRunnerUp(const std::vector<Candidate>& poses, GlobalAlignment& result) {
   result.runner_up_rms = std::numeric_limits<double>::infinity();
   for (std::size_t k = 1; k < poses.size(); ++k) {
-    const bool other = poses[k].handedness != poses.front().handedness ||
-                       angleBetween(poses[k].transform.rotation, poses.front().transform.rotation) > 20.0;
-    if (other && std::isfinite(trimmedRmsOf(poses[k]))) {
+    if (otherAnswer(poses[k], poses.front()) && std::isfinite(trimmedRmsOf(poses[k]))) {
       result.runner_up_rms = trimmedRmsOf(poses[k]);
       result.runner_up_handedness = poses[k].handedness;
       result.runner_up = poses[k].transform;
@@ -121,7 +223,7 @@ void recordRunnerUp(const std::vector<Candidate>& poses, GlobalAlignment& result
 
 GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& target, ReflectionMode reflection,
                               const GlobalAlignmentOptions& options) {
-  checkAlignmentInputs(source, target);
+  checkAlignmentInputs(source, target, options.shape_factor);
   std::optional<NearestSurface> target_built;
   std::thread second_core([&] { target_built.emplace(target); });
   const NearestSurface source_surface(source);
@@ -130,18 +232,21 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
   const LandmarkPairs no_landmarks;
   const double round_off = 1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
   const IcpProblem problem{no_landmarks, source, target, source_surface, target_surface, options.refinement, 0.0, round_off};
+  // The search ranks every start by where a short ICP takes it: a start near an answer
+  // settles in 5-17 iterations (the VHF tibiae), one that is still moving after
+  // search_iterations is far from any, and its rank is all that is needed of it.
+  SurfaceRefinementOptions search_options = options.refinement;
+  search_options.max_iterations = std::min(search_options.max_iterations, options.search_iterations);
+  const IcpProblem search{no_landmarks, source, target, source_surface, target_surface, search_options, 0.0, round_off};
   FitOptions fit;
   fit.mirror_plane = MirrorPlane::X;
   std::vector<Candidate> poses = startPoses(principalFrame(source), principalFrame(target), reflection, fit, options.turns);
-  for (Candidate& c : poses) registration_detail::refineCandidate(c, 0, kCoarseLevels, problem);
-  std::sort(poses.begin(), poses.end(),
-            [](const Candidate& a, const Candidate& b) { return trimmedRmsOf(a) < trimmedRmsOf(b); });
   GlobalAlignment result;
   result.candidates = static_cast<int>(poses.size());
-  if (!std::isfinite(trimmedRmsOf(poses.front()))) {
-    throw InvalidArgumentError(fmt::format("no start pose of '{}' on '{}' converged: {}", source.origin, target.origin,
-                                           poses.front().diverged));
-  }
+  registration_detail::refineOnTwoCores(poses, 0, 1, search);
+  keepBestAnswers(poses, options.answers, source, target);
+  registration_detail::refineOnTwoCores(poses, 1, kCoarseLevels, problem);
+  keepBestAnswers(poses, options.answers, source, target);
   recordRunnerUp(poses, result);
   Candidate best = poses.front();
   result.coarse_rms = best.trimmed_rms;
@@ -151,23 +256,7 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
   result.handedness = best.handedness;
   result.iterations = best.iterations;
   result.after = registration_detail::mappedSurfaceDistance(source_surface, target_surface, best.transform);
-  const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
-  if (result.after.mean > 0.05 * extent.norm()) {
-    throw InvalidArgumentError(fmt::format(
-        "no pose of '{}' overlaps '{}': the best of {} leaves a mean distance of {:.1f} mm, {:.0f} % of the subject's "
-        "{:.0f} mm extent; are they the same kind of bone, in one unit?",
-        source.origin, target.origin, result.candidates, result.after.mean, 100.0 * result.after.mean / extent.norm(),
-        extent.norm()));
-  }
-  result.decisive = !(result.decisiveness() < options.decisive_ratio);
-  if (!result.decisive) {
-    result.warnings.push_back(fmt::format(
-        "the global alignment was not decisive: the runner-up pose ({}) fits the surfaces with a trimmed RMS of {:.2f} "
-        "mm against the chosen one's {:.2f} mm (ratio {:.2f} < {:g}): the predicted errors include how far apart the two poses put each point; check the "
-        "result, or give landmarks",
-        handednessName(result.runner_up_handedness), result.runner_up_rms, result.coarse_rms, result.decisiveness(),
-        options.decisive_ratio));
-  }
+  judgeOverlap(result, options, source, target);
   return result;
 }
 

@@ -8,6 +8,7 @@
 #include "osteoscale/registration/registration.h"
 
 #include <string>
+#include <vector>
 
 namespace osteoscale::registration_detail {
 
@@ -35,6 +36,9 @@ struct IcpProblem {
   const SurfaceRefinementOptions& refine;
   double landmark_weight_sum;  ///< sum of the landmarks' w^2
   double round_off;            ///< 1e-12 of the subject's extent: an exact copy's RMS jitter
+  /// Each iteration's two directions of closest points on two cores; off where the
+  /// candidates themselves are shared between the cores (refineOnTwoCores()).
+  bool pairs_on_two_cores = true;
 };
 
 /// The coarse-to-fine levels (docs/registration.md): the first kCoarseLevels use 1/16 and
@@ -46,6 +50,11 @@ constexpr int kCoarseLevels = 2;
 /// its handedness fixed by c.options (Forbid: proper; Force: the mirror across
 /// options.mirror_plane).
 void refineCandidate(Candidate& c, int first_level, int end_level, const IcpProblem& p);
+
+/// refineCandidate() on every pose of @p poses, the poses shared between two cores and
+/// each pose's closest points then on its own core: many short ICPs keep both cores busy
+/// without a thread an iteration. Each pose's result is what refineCandidate() gives it.
+void refineOnTwoCores(std::vector<Candidate>& poses, int first_level, int end_level, const IcpProblem& p);
 
 /// The exact symmetric distance between @p transform applied to the source surface and
 /// the target surface (refineBySurface()'s measure).

@@ -18,8 +18,11 @@
 
 #include <algorithm>
 #include <array>
+#include <atomic>
+#include <exception>
 #include <cmath>
 #include <limits>
+#include <mutex>
 #include <optional>
 #include <string>
 #include <thread>
@@ -125,21 +128,27 @@ void closestPointPairs(const IcpProblem& p, const SimilarityTransform& transform
                        Eigen::Matrix3Xd& x, Eigen::Matrix3Xd& y, Eigen::Matrix3Xd& normals) {
   const SimilarityTransform inverse = transform.inverse();
   const auto forward_pairs = static_cast<Eigen::Index>(from_source.size());
-  std::thread second_core([&] {  // subject -> specimen, into the columns after the forward pairs
+  const auto backward = [&] {  // subject -> specimen, into the columns after the forward pairs
     for (std::size_t j = 0; j < from_target.size(); ++j) {
       const Eigen::Index k = forward_pairs + static_cast<Eigen::Index>(j);
       y.col(k) = p.target.vertices.col(from_target[j]);
       x.col(k) = p.source_surface.closest(inverse.apply(Eigen::Vector3d(y.col(k))));
       normals.col(k) = p.target_surface.vertexNormal(from_target[j]);
     }
-  });
+  };
+  std::optional<std::thread> second_core;
+  if (p.pairs_on_two_cores) second_core.emplace(backward);
   for (Eigen::Index k = 0; k < forward_pairs; ++k) {  // specimen -> subject
     x.col(k) = p.source.vertices.col(from_source[static_cast<std::size_t>(k)]);
     Eigen::Index face = -1;
     y.col(k) = p.target_surface.closest(transform.apply(Eigen::Vector3d(x.col(k))), &face);
     normals.col(k) = face >= 0 ? p.target_surface.faceNormal(face) : Eigen::Vector3d::Zero();
   }
-  second_core.join();
+  if (second_core) {
+    second_core->join();
+  } else {
+    backward();
+  }
 }
 
 struct TrimmedPairs {
@@ -242,6 +251,28 @@ void refineCandidate(Candidate& c, int first_level, int end_level, const IcpProb
       }
     }
   }
+}
+
+void refineOnTwoCores(std::vector<Candidate>& poses, int first_level, int end_level, const IcpProblem& p) {
+  IcpProblem one_core = p;
+  one_core.pairs_on_two_cores = false;
+  std::atomic<std::size_t> next{0};
+  std::exception_ptr failure;
+  std::mutex failure_lock;
+  const auto work = [&] {
+    for (std::size_t k = next++; k < poses.size(); k = next++) {
+      try {
+        refineCandidate(poses[k], first_level, end_level, one_core);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(failure_lock);
+        if (!failure) failure = std::current_exception();
+      }
+    }
+  };
+  std::thread second_core(work);
+  work();
+  second_core.join();
+  if (failure) std::rethrow_exception(failure);
 }
 
 /// The exact symmetric distance between @p transform applied to the source surface and
@@ -498,7 +529,16 @@ LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const 
 
 LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
                                      std::size_t count) {
-  const NearestSurface target_surface(target);
+  return CorrespondenceSearch(target).pairs(map, source, count);
+}
+
+CorrespondenceSearch::CorrespondenceSearch(const TriangleMesh& target)
+    : target_(std::make_unique<const NearestSurface>(target)) {}
+
+CorrespondenceSearch::~CorrespondenceSearch() = default;
+
+LandmarkPairs CorrespondenceSearch::pairs(const PointMap& map, const TriangleMesh& source, std::size_t count) const {
+  const NearestSurface& target_surface = *target_;
   const std::vector<Eigen::Index> picked = strideSample(source.vertexCount(), count);
   std::vector<std::pair<double, Eigen::Index>> by_distance;
   Eigen::Matrix3Xd samples(3, static_cast<Eigen::Index>(picked.size()));

@@ -12,12 +12,17 @@
 
 
 #include <functional>
+#include <memory>
 #include <optional>
 #include <string>
 #include <string_view>
 #include <vector>
 
 namespace osteoscale {
+
+namespace registration_detail {
+class NearestSurface;  // nanoflann stays out of this header
+}
 
 /// A map of specimen points (columns, mm) to the subject's frame.
 using PointMap = std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>;
@@ -111,8 +116,20 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 
 struct GlobalAlignmentOptions {
   int turns = 6;  ///< start poses about the subject's long axis, per sign choice
+  /// The distinct answers of the first, coarsest level refined further (the rest are the
+  /// same poses found again, or worse ones).
+  int answers = 6;
+  /// The most ICP iterations a start pose gets at the first level.
+  int search_iterations = 20;
   /// Warn when the runner-up pose fits within this ratio of the chosen one's trimmed RMS.
   double decisive_ratio = 1.5;
+  /// Refuse when the two bones' slenderness (their shorter principal radii over their
+  /// longest) differs by more than this factor: a fibula is not a tibia.
+  double shape_factor = 1.5;
+  /// Warn that a pose that is not decisive and leaves a mean distance over this fraction
+  /// of the subject's extent may be a bone of another kind: a tibia laid along a femur
+  /// (docs/registration.md).
+  double loose_overlap = 0.01;
   SurfaceRefinementOptions refinement;  ///< the ICP's (its landmark weight is unused)
 };
 
@@ -138,17 +155,35 @@ struct GlobalAlignment {
 
 /// The pose of @p source on @p target with no landmarks (docs/registration.md, "Global
 /// alignment"): the principal axes matched with every sign and 6 turns about the long
-/// axis (and the mirrors where @p reflection allows), each refined by the coarse levels of
-/// the refinement's ICP, the best by trimmed RMS then refined in full. Any rotation, any
+/// axis (and the mirrors where @p reflection allows), each refined by the first level of
+/// the refinement's ICP, the best distinct answers by the second, the best by trimmed RMS
+/// then refined in full. Any rotation, any
 /// translation, and a scale the RMS radii give.
-/// @throws InvalidArgumentError for a mesh of fewer than 4 faces, or when no pose overlaps
-///         (a mean distance over 5 % of the subject's extent).
+/// @throws InvalidArgumentError for a mesh of fewer than 4 faces; for bones of other
+///         shapes (GlobalAlignmentOptions::shape_factor); and when no pose overlaps (a
+///         mean distance over 5 % of the subject's extent).
 GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& target, ReflectionMode reflection,
                               const GlobalAlignmentOptions& options = {});
 
 /// surfaceCorrespondences() under any map of the specimen onto the subject.
 LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,
                                      std::size_t count = 200);
+
+/// The subject's surface indexed once for many surfaceCorrespondences() under a map that
+/// changes (an ICP of affine maps): each call then costs its queries, not a new index.
+class CorrespondenceSearch {
+ public:
+  /// @p target must outlive the search.
+  explicit CorrespondenceSearch(const TriangleMesh& target);
+  ~CorrespondenceSearch();
+  CorrespondenceSearch(const CorrespondenceSearch&) = delete;
+  CorrespondenceSearch& operator=(const CorrespondenceSearch&) = delete;
+  /// surfaceCorrespondences(map, source, target, count) on the indexed target.
+  LandmarkPairs pairs(const PointMap& map, const TriangleMesh& source, std::size_t count = 200) const;
+
+ private:
+  std::unique_ptr<const registration_detail::NearestSurface> target_;
+};
 
 /// One shell of a subject mesh that holds several (meshShells(): a tibia with its fibula).
 struct ShellChoice {
