@@ -12,6 +12,8 @@
 #include <optional>
 #include <sstream>
 #include <csignal>
+#include <cstdint>
+#include <cstring>
 #include <filesystem>
 #include <fstream>
 #include <regex>
@@ -25,16 +27,23 @@ namespace {
 
 namespace fs = std::filesystem;
 
-/// Study c as a template: its subject tibia's landmarks come from the manifest's
-/// `tibia_landmarks` column, and its paths point into the bundled specimens.
-fs::path writeTemplate(const ScratchDir& dir) {
-  std::string text = slurp(specimen("studies/c-known-truth.toml"));
-  text = std::regex_replace(text, std::regex("\\.\\./known-truth/tibia_r\\.landmarks\\.csv"), "{tibia_landmarks}");
+/// The bundled @p study as a template: its path matching @p pattern becomes
+/// @p placeholder, its other paths point into the bundled specimens, and it names no output.
+fs::path writeTemplateOf(const ScratchDir& dir, const std::string& study, const std::string& pattern,
+                         const std::string& placeholder) {
+  std::string text = slurp(specimen("studies/" + study));
+  text = std::regex_replace(text, std::regex(pattern), placeholder);
   text = std::regex_replace(text, std::regex("\"\\.\\./"), "\"" + specimen(""));
   text = std::regex_replace(text, std::regex("\noutput = [^\n]*"), "");
   const fs::path path = dir / "template.toml";
   std::ofstream(path) << text;
   return path;
+}
+
+/// Study c as a template: its subject tibia's landmarks come from the manifest's
+/// `tibia_landmarks` column.
+fs::path writeTemplate(const ScratchDir& dir) {
+  return writeTemplateOf(dir, "c-known-truth.toml", "\\.\\./known-truth/tibia_r\\.landmarks\\.csv", "{tibia_landmarks}");
 }
 
 /// A manifest of @p subjects rows, each with its own copy of the known-truth landmarks.
@@ -78,6 +87,61 @@ TEST(CliBatch, RunsEverySubjectAndSummarisesTheCohort) {
   // Each subject's run.json records its manifest row.
   const nlohmann::json record = nlohmann::json::parse(slurp(dir / "out" / "s102" / "run.json"));
   EXPECT_EQ(record.at("batch").at("row").at("age"), "42");
+}
+
+/// A copy of the binary STL @p from with every vertex scaled by @p scale about the origin
+/// (the facet normals are unchanged by a uniform scale).
+void writeScaledStl(const fs::path& from, const fs::path& to, float scale) {
+  std::string bytes = slurp(from);
+  std::uint32_t triangles = 0;
+  std::memcpy(&triangles, bytes.data() + 80, sizeof triangles);
+  ASSERT_EQ(bytes.size(), 84u + 50u * triangles) << from;
+  for (std::uint32_t t = 0; t < triangles; ++t) {
+    for (int k = 3; k < 12; ++k) {  // the three corners, after the normal
+      char* at = bytes.data() + 84 + 50 * static_cast<std::size_t>(t) + 4 * static_cast<std::size_t>(k);
+      float value = 0.0F;
+      std::memcpy(&value, at, sizeof value);
+      value *= scale;
+      std::memcpy(at, &value, sizeof value);
+    }
+  }
+  std::ofstream(to, std::ios::binary) << bytes;
+}
+
+TEST(CliBatch, ACohortOfMeshesAloneHasItsLandmarksTransferredForEverySubject) {
+  // Study f as a template whose subject mesh comes from the manifest: the left VHF tibia,
+  // and the same tibia 1.1 times larger. Nobody picked a landmark on either; each
+  // subject's landmarks are the right tibia's, transferred by the meshes.
+  ScratchDir dir;
+  const fs::path templ = writeTemplateOf(dir, "f-vhf-right-to-vhf-left-meshes-only.toml",
+                                         "\\.\\./vhf-left/VHF_Left_Bone_Tibia_smooth\\.stl", "{tibia_mesh}");
+  const fs::path left = specimen("vhf-left/VHF_Left_Bone_Tibia_smooth.stl");
+  writeScaledStl(left, dir / "larger.stl", 1.1F);
+  std::ofstream(dir / "manifest.csv") << "subject,tibia_mesh\nas_is," << left.string() << "\nlarger,"
+                                      << (dir / "larger.stl").string() << "\n";
+  const auto run = runTool({"batch", templ.string(), (dir / "manifest.csv").string(), "--output",
+                            (dir / "out").string(), "--no-render", "--jobs", "2"},
+                           dir);
+  ASSERT_EQ(run.exit_code, 0) << run.err;
+  EXPECT_EQ(countOf(run.out, "done"), 2);
+  std::map<std::string, double> scale;
+  for (const std::string subject : {"as_is", "larger"}) {
+    const nlohmann::json record = nlohmann::json::parse(slurp(dir / "out" / subject / "run.json"));
+    EXPECT_EQ(record.at("bones").at("tibia_r").at("subject_landmarks"), "transferred") << subject;
+    const nlohmann::json transfer = nlohmann::json::parse(slurp(dir / "out" / subject / "fits" / "tibia_r.transfer.json"));
+    EXPECT_TRUE(transfer.at("mirrored").get<bool>()) << subject;
+    EXPECT_EQ(transfer.at("landmarks").size(), 8u) << subject;
+    EXPECT_TRUE(fs::exists(dir / "out" / subject / "fits" / "tibia_r.subject-landmarks.csv")) << subject;
+  }
+  const nlohmann::json cohort = nlohmann::json::parse(slurp(dir / "out" / "cohort.json"));
+  for (const nlohmann::json& row : cohort.at("rows")) {
+    ASSERT_EQ(row.at("status"), "done") << row.dump();
+    scale[row.at("subject").get<std::string>()] = row.at("scale").get<double>();
+  }
+  ASSERT_EQ(scale.size(), 2u);
+  // The same bone, larger by 1.1: the refined fits' scales differ by that factor, to the
+  // surface refinement's convergence.
+  EXPECT_NEAR(scale["larger"] / scale["as_is"], 1.1, 1e-3);
 }
 
 // --timings: each stage summed over the subjects run, per run, and as a share of the
