@@ -652,6 +652,13 @@ TEST_F(Pipeline, AnEmptyFolderATrailingSlashAndAbandonedStagingAreHandled) {
   const fs::path foreign = dir_ / ".out.tmp-4999997-0badf00d";  // not osteoscale's: kept
   fs::create_directories(foreign);
   std::ofstream(foreign / "mine.txt") << "mine";
+  // Killed between creating its staging folder and renaming its marker into place: empty,
+  // or holding only the marker's temporary file.
+  const fs::path unmarked = dir_ / ".out.tmp-4999996-0badf00d";
+  fs::create_directories(unmarked);
+  const fs::path half_marked = dir_ / ".out.tmp-4999995-0badf00d";
+  fs::create_directories(half_marked);
+  std::ofstream(half_marked / "..osteoscale-staging.tmp-4999995-12345678") << "49";
   RunOptions options;
   options.output = fs::path(out.string() + "/");
   options.render = false;
@@ -660,6 +667,8 @@ TEST_F(Pipeline, AnEmptyFolderATrailingSlashAndAbandonedStagingAreHandled) {
   EXPECT_TRUE(fs::exists(out / "run.json"));
   EXPECT_FALSE(fs::exists(abandoned));
   EXPECT_FALSE(fs::exists(swapped));
+  EXPECT_FALSE(fs::exists(unmarked));
+  EXPECT_FALSE(fs::exists(half_marked));
   EXPECT_EQ(slurp(foreign / "mine.txt"), "mine");
 }
 

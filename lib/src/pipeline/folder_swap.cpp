@@ -37,10 +37,23 @@ std::string stagingPrefix(const fs::path& destination) { return "." + destinatio
 /// True when some process @p pid exists (it may be another user's).
 bool processAlive(long pid) { return pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM); }
 
+/// True for a folder that holds nothing but the staging marker, or the temporary file it
+/// is written through: a run killed between creating its staging folder and finishing
+/// the marker leaves such a folder, empty or nearly.
+bool holdsOnlyTheMarker(const fs::path& folder) {
+  std::error_code ec;
+  const std::string temporary = std::string(".") + kStagingMarker + ".tmp-";  // writeFileAtomically's name for it
+  for (const fs::directory_entry& entry : fs::directory_iterator(folder, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name != kStagingMarker && name.rfind(temporary, 0) != 0) return false;
+  }
+  return !ec;
+}
+
 /// Removes the staging siblings of @p destination whose owner is gone: folders named as
 /// StagingFolder names them (".NAME.tmp-PID-TAG") whose process is dead and that are
-/// osteoscale's, holding the staging marker or, when a run died between swapping and
-/// cleaning up, the old results' run.json.
+/// osteoscale's, holding the staging marker (or only its temporary file) or, when a run
+/// died between swapping and cleaning up, the old results' run.json.
 void removeAbandonedStaging(const fs::path& destination) {
   const fs::path parent = destination.parent_path().empty() ? fs::path(".") : destination.parent_path();
   const std::string prefix = stagingPrefix(destination);
@@ -52,7 +65,10 @@ void removeAbandonedStaging(const fs::path& destination) {
     char* end = nullptr;
     const long pid = std::strtol(digits, &end, 10);
     if (end == digits || *end != '-' || processAlive(pid)) continue;
-    if (!fs::exists(entry.path() / kStagingMarker, ec) && !isOsteoscaleOutput(entry.path())) continue;
+    if (!fs::exists(entry.path() / kStagingMarker, ec) && !holdsOnlyTheMarker(entry.path()) &&
+        !isOsteoscaleOutput(entry.path())) {
+      continue;
+    }
     fs::remove_all(entry.path(), ec);
   }
 }
