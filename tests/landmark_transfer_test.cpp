@@ -5,6 +5,7 @@
 // each transferred landmark is the warp of the atlas's.
 
 #include "known_truth_cases.h"
+#include "mesh_shapes.h"
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"
@@ -16,8 +17,10 @@
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
+#include <array>
 #include <cmath>
 #include <cstdlib>
+#include <iostream>
 
 namespace osteoscale {
 namespace {
@@ -120,6 +123,29 @@ TEST(LandmarkTransfer, PlacesTheAtlasLandmarksOnKnownWarpsWithTheirPredictedErro
   expectTransferGoals(all);
 }
 
+TEST(LandmarkTransfer, FindsTheDiscShapedPatellaUnderKnownWarps) {
+  // The VHF patella is a disc (principal radii 6.5, 11.7 and 11.7 mm): its start poses turn
+  // about its short axis. Turned about its in-plane "long" axis instead, as for a shaft,
+  // the affine and bent draws took a pose 20-40 mm wrong (p95 30 mm, 13 of 80 landmarks
+  // beyond 2.5 times their bars). Where the surfaces cannot decide the pose, the bars
+  // include how far apart the poses put each landmark and are wide; where they just can
+  // (decisiveness 1.5), the pose may still be 2-3 mm off, and 6 of the 80 lie beyond 2.5
+  // times their bars (docs/registration.md).
+  std::mt19937_64 rng(35);
+  TransferOutcome patella;
+  addTransferOutcomes(readUnruledBone(kSpecimens + "/vhf-right/VHF_Right_Bone_Patella_smooth.stl", LengthUnit::Millimetre),
+                      rng, patella);
+  std::vector<double> sorted = patella.errors;
+  std::sort(sorted.begin(), sorted.end());
+  const double p95 = sorted[static_cast<std::size_t>(0.95 * static_cast<double>(sorted.size() - 1))];
+  EXPECT_LE(median(patella.errors), 2.0);
+  EXPECT_LE(p95, 8.0);
+  const auto beyond = std::count_if(patella.ratios.begin(), patella.ratios.end(), [](double r) { return r > 2.5; });
+  EXPECT_LE(static_cast<double>(beyond), 0.1 * static_cast<double>(patella.ratios.size()));
+  std::printf("patella: median %.2f mm, p95 %.2f mm, median true/predicted %.2f, %ld beyond 2.5x\n",
+              median(patella.errors), p95, median(patella.ratios), static_cast<long>(beyond));
+}
+
 /// The same on bones the repository does not hold (OSTEOSCALE_EXTERNAL_BONES="PATH:UNIT;...",
 /// as for MapErrorCalibration; docs/registration.md gives the figures). Their landmarks are
 /// 10 spread vertices. Run with --gtest_also_run_disabled_tests --gtest_filter='*External*'.
@@ -159,6 +185,50 @@ TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPuts
     const double apart = (transfer.alignment.runner_up.apply(t.atlas) - transfer.alignment.transform.apply(t.atlas)).norm();
     EXPECT_GE(t.error.value, apart) << t.name;
     EXPECT_GT(t.error.value, 5.0) << t.name;
+  }
+}
+
+/// A disc-shaped bone with a patella's principal radii (6.5, 11.7 and 11.7 mm): an
+/// icosphere squashed, with three bumps of different heights that fix its pose but not its
+/// principal axes in the disc's plane, which are equal.
+TriangleMesh lumpyDisc() {
+  TriangleMesh disc = makeSphere(1.0, 4);
+  // Three equal bumps around the rim, 120 degrees apart, leave the disc's in-plane second
+  // moments equal; a fourth on one face, near the rim, tells the three apart.
+  const std::array<Eigen::Vector3d, 4> bumps = {Eigen::Vector3d(0.0, 1.0, 0.0), Eigen::Vector3d(0.0, -0.5, 0.866),
+                                                Eigen::Vector3d(0.0, -0.5, -0.866), Eigen::Vector3d(0.8, 0.6, 0.0)};
+  const std::array<double, 4> heights = {0.3, 0.3, 0.3, 0.2};
+  for (Eigen::Index v = 0; v < disc.vertexCount(); ++v) {
+    const Eigen::Vector3d u = disc.vertices.col(v).normalized();
+    double gain = 1.0;
+    for (std::size_t k = 0; k < bumps.size(); ++k) {
+      gain += heights[k] * std::exp(-(u - bumps[k].normalized()).squaredNorm() / 0.15);
+    }
+    disc.vertices.col(v) = (gain * u).cwiseProduct(Eigen::Vector3d(6.5, 11.7, 11.7));
+  }
+  disc.origin = "lumpy disc";
+  return disc;
+}
+
+TEST(GlobalAlignment, FindsADiscTurnedInItsOwnPlane) {
+  // A disc turned in its own plane, whose in-plane second moments are equal: each subject
+  // is the disc re-meshed, turned in its plane, then turned anywhere, scaled 1.2x and moved.
+  const TriangleMesh atlas = lumpyDisc();
+  std::mt19937_64 rng(33);
+  for (const double degrees : {40.0, 90.0, 130.0}) {
+    Warp warp;
+    warp.linear = 1.2 * randomRotation(rng) * Eigen::AngleAxisd(degrees * M_PI / 180.0, Eigen::Vector3d::UnitX());
+    warp.translation = Eigen::Vector3d(120.0, -40.0, 300.0);
+    const TriangleMesh subject = warpedSubject(atlas, warp, rng);
+    const GlobalAlignment alignment = alignGlobally(atlas, subject, ReflectionMode::Forbid);
+    // The truth's best similarity: what the alignment should find.
+    const Eigen::Matrix3Xd truth = (warp.linear * atlas.vertices).colwise() + warp.translation;
+    const SimilarityTransform best =
+        fitSimilarity(atlas.vertices, truth, Eigen::VectorXd::Ones(atlas.vertexCount())).transform;
+    const double mean_error = (alignment.transform.apply(atlas.vertices) - best.apply(atlas.vertices)).colwise().norm().mean();
+    EXPECT_LT(mean_error, 0.5) << "turned " << degrees << " degrees in its plane";
+    std::cout << degrees << " degrees: " << mean_error << " mm from the truth's best similarity, decisiveness "
+              << alignment.decisiveness() << "\n";
   }
 }
 

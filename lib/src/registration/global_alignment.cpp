@@ -32,6 +32,7 @@ using registration_detail::NearestSurface;
 struct PrincipalFrame {
   Eigen::Vector3d centroid;
   Eigen::Matrix3d axes;
+  Eigen::Vector3d radii;  ///< along the axes, shortest first
   double rms_radius = 0.0;
 };
 
@@ -42,6 +43,7 @@ PrincipalFrame principalFrame(const TriangleMesh& mesh) {
   const Eigen::Matrix3d covariance = centred * centred.transpose() / static_cast<double>(mesh.vertexCount());
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> solver(covariance);
   frame.axes = solver.eigenvectors();
+  frame.radii = solver.eigenvalues().cwiseMax(0.0).cwiseSqrt();
   frame.rms_radius = std::sqrt(covariance.trace());
   return frame;
 }
@@ -93,13 +95,18 @@ void checkAlignmentInputs(const TriangleMesh& source, const TriangleMesh& target
   }
 }
 
+/// A bone whose middle principal radius is over this fraction of its longest is a disc.
+constexpr double kDiscRatio = 0.85;
+
 /// The start poses: the specimen's principal axes onto the subject's, with every sign of
 /// the two shorter axes (the longest's sign fixed by the handedness) and turns about the
 /// subject's long axis, for a bone whose cross-section is nearly round and whose shorter
-/// axes the data do not fix. Each handedness the reflection mode allows.
+/// axes the data do not fix (about the short axis for a disc). Each handedness the
+/// reflection mode allows.
 /// A half turn about the long axis flips both shorter axes, so with an even number of
 /// turns those of one sign pair already hold its opposite's: only the first shorter
-/// axis's two signs are then taken.
+/// axis's two signs are then taken. About the short axis, a half turn flips the two
+/// longer axes, and the same two sign pairs hold the other two.
 std::vector<Candidate> startPoses(const PrincipalFrame& source, const PrincipalFrame& target, ReflectionMode reflection,
                                   const FitOptions& fit, int turns) {
   std::vector<Candidate> poses;
@@ -107,7 +114,12 @@ std::vector<Candidate> startPoses(const PrincipalFrame& source, const PrincipalF
   std::vector<Handedness> handednesses;
   if (reflection != ReflectionMode::Force) handednesses.push_back(Handedness::Proper);
   if (reflection != ReflectionMode::Forbid) handednesses.push_back(Handedness::Mirror);
-  const Eigen::Vector3d long_axis = target.axes.col(2);
+  // The axis the data do not orient the bone about: the long axis of a rod (a shaft's
+  // two shorter radii nearly equal), but the short axis of a disc (a patella's two longer
+  // radii nearly equal, 11.7 and 11.7 mm), about which its in-plane axes are arbitrary.
+  const Eigen::Vector3d& r = target.radii;
+  const bool disc = r(1) > kDiscRatio * r(2) && r(1) * r(1) > r(0) * r(2);
+  const Eigen::Vector3d turn_axis = target.axes.col(disc ? 0 : 2);
   for (Handedness handedness : handednesses) {
     const double wanted = handedness == Handedness::Mirror ? -1.0 : 1.0;
     const int sign_pairs = turns % 2 == 0 ? 2 : 4;
@@ -122,7 +134,7 @@ std::vector<Candidate> startPoses(const PrincipalFrame& source, const PrincipalF
         c.options = fit;
         c.options.reflection = handedness == Handedness::Mirror ? ReflectionMode::Force : ReflectionMode::Forbid;
         c.start.scale = scale;
-        c.start.rotation = Eigen::AngleAxisd(2.0 * M_PI * turn / turns, long_axis).toRotationMatrix() * aligned;
+        c.start.rotation = Eigen::AngleAxisd(2.0 * M_PI * turn / turns, turn_axis).toRotationMatrix() * aligned;
         c.start.translation = target.centroid - scale * c.start.rotation * source.centroid;
         c.transform = c.start;
         poses.push_back(c);
