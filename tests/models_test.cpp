@@ -129,6 +129,52 @@ TEST(ThinPlateSpline, TendsToTheAffineLeastSquaresFitAsLambdaGrows) {
   EXPECT_LT(previous, 1e-3);  // mm, at lambda = 1e8 (the kernel's mean is ~190 mm)
 }
 
+TEST(LeaveOneOut, TheAffineClosedFormNeedsNoNByNMatrixAndEqualsRefitsOnTwentyThousandRows) {
+  // 20,000 rows: the n x n leave-one-out weights were 3.2 GB and 26 s in `fit`; the
+  // closed form from the hat matrix's diagonal is O(n). Sampled folds against refits
+  // without the row.
+  std::mt19937_64 rng(12);
+  const Eigen::Index n = 20000;
+  const Eigen::Matrix3Xd x = boxPoints(n, 12);
+  LandmarkPairs pairs = pairsOf(x, withNoise(applyAffine(knownAffine(false), x), 1.0, rng));
+  pairs.weights(5) = 0.5;
+  const CrossValidationResult closed = leaveOneOutModel(pairs, ModelKind::Affine, {});
+  ASSERT_EQ(closed.folds.size(), static_cast<std::size_t>(n));
+  for (const Eigen::Index i : {Eigen::Index{0}, Eigen::Index{5}, Eigen::Index{7777}, n - 1}) {
+    LandmarkPairs others;
+    others.source.resize(3, n - 1);
+    others.target.resize(3, n - 1);
+    others.weights.resize(n - 1);
+    for (Eigen::Index j = 0, k = 0; j < n; ++j) {
+      if (j == i) continue;
+      others.source.col(k) = pairs.source.col(j);
+      others.target.col(k) = pairs.target.col(j);
+      others.weights(k) = pairs.weights(j);
+      others.names.push_back(pairs.names[static_cast<std::size_t>(j)]);
+      ++k;
+    }
+    const Eigen::Vector3d refit = fitAffine(others, ReflectionMode::Forbid).apply(Eigen::Vector3d(x.col(i)));
+    EXPECT_LT((closed.folds[static_cast<std::size_t>(i)].predicted - refit).norm(), 1e-9) << "fold " << i;
+  }
+}
+
+TEST(ThinPlateSpline, MoreLandmarksThanASplineCanHoldAreRefusedAndAutoGoesOnWithoutIt) {
+  // 2,001 landmarks: a spline through each is a dense 2005^2 system solved in O(n^3);
+  // beyond 2,000 it is refused with the count and what to use, and auto leaves it out.
+  std::mt19937_64 rng(13);
+  const Eigen::Matrix3Xd x = boxPoints(2001, 13);
+  const LandmarkPairs pairs = pairsOf(x, withNoise(applyAffine(knownAffine(false), x), 1.0, rng));
+  EXPECT_THROW_WITH(fitThinPlateSplineChoosingLambda(pairs, ReflectionMode::Forbid), InvalidArgumentError,
+                    "every one of its 2001 landmarks");
+  const ModelSelection selection = selectModel(pairs, fitSimilarity(pairs), {});
+  for (const ModelCandidate& c : selection.candidates) {
+    if (c.kind != ModelKind::Tps) continue;
+    EXPECT_FALSE(c.available);
+    EXPECT_NE(c.reason.find("above 2000 landmarks use the affine or similarity model"), std::string::npos) << c.reason;
+  }
+  EXPECT_EQ(selection.candidates[selection.chosen].kind, ModelKind::Affine);
+}
+
 TEST(LeaveOneOut, TheClosedFormsEqualNaiveRefits) {
   std::mt19937_64 rng(9);
   const Eigen::Matrix3Xd x = boxPoints(10, 10);

@@ -122,28 +122,49 @@ Smoother affineMapOnly(const DrivingSet& set) {
   return s;
 }
 
-Smoother affineSmoother(const DrivingSet& set) {
+std::vector<LeaveOneOutPrediction> affineLeaveOneOut(const DrivingSet& set) {
+  // With H = B^T G, G = (B W B^T)^-1 B W: y^(-i)(x_i) = (yhat_i - H_ii y_i) / (1 - H_ii),
+  // and sum_j g_ij^2 noise_j = (b_i^T M b_i - H_ii^2 noise_i) / (1 - H_ii)^2 with
+  // M = G diag(noise) G^T (docs/models.md): no row of H is formed.
   const Eigen::MatrixXd basis = polynomialBasis(set);  // 4 x n
   const Eigen::MatrixXd g = affineCoefficients(set, basis);
-  const Eigen::MatrixXd hat = basis.transpose() * g;  // n x n
-  Smoother s;
-  s.influence = toSolvingFrame(set).transpose() * g;
-  const auto n = hat.rows();
-  s.loo_weights = Eigen::MatrixXd::Zero(n, n);
-  for (Eigen::Index i = 0; i < n; ++i) {
-    const double free = 1.0 - hat(i, i);
-    if (!(free > 1e-10)) {  // the point alone fixes a direction of the map: no prediction without it
-      s.loo_weights.row(i).setConstant(kNaN);
-      continue;
-    }
-    s.loo_weights.row(i) = hat.row(i) / free;
-    s.loo_weights(i, i) = 0.0;
+  const Eigen::Matrix<double, 4, 3> coefficients = g * set.target.transpose();
+  const Eigen::Matrix4d spread = g * set.noise.asDiagonal() * g.transpose();
+  std::vector<LeaveOneOutPrediction> folds(static_cast<std::size_t>(set.source.cols()));
+  for (Eigen::Index i = 0; i < set.source.cols(); ++i) {
+    LeaveOneOutPrediction& fold = folds[static_cast<std::size_t>(i)];
+    const Eigen::Vector4d b = basis.col(i);
+    const double leverage = b.dot(g.col(i));
+    const double free = 1.0 - leverage;
+    if (!(free > 1e-10)) continue;  // the point alone fixes a direction of the map: no prediction without it
+    fold.determined = true;
+    fold.predicted = (coefficients.transpose() * b - leverage * set.target.col(i)) / free;
+    fold.tre_factor2 = (b.dot(spread * b) - leverage * leverage * set.noise(i)) / (free * free);
   }
-  return s;
+  return folds;
+}
+
+std::vector<LeaveOneOutPrediction> leaveOneOutOf(const DrivingSet& set, const Smoother& smoother) {
+  std::vector<LeaveOneOutPrediction> folds(static_cast<std::size_t>(set.source.cols()));
+  for (Eigen::Index i = 0; i < set.source.cols(); ++i) {
+    const Eigen::VectorXd g = smoother.loo_weights.row(i).transpose();
+    if (!g.allFinite()) continue;
+    LeaveOneOutPrediction& fold = folds[static_cast<std::size_t>(i)];
+    fold.determined = true;
+    fold.predicted = set.target * g;
+    fold.tre_factor2 = g.cwiseAbs2().dot(set.noise);
+  }
+  return folds;
 }
 
 Smoother splineSmoother(const DrivingSet& set, double lambda) {
   const auto n = set.source.cols();
+  if (n > kMaxSplineCentres) {
+    throw InvalidArgumentError(fmt::format(
+        "the thin-plate spline passes through every one of its {} landmarks: its {} x {} system takes {:.1f} GB and "
+        "a solve of order n^3; above {} landmarks use the affine or similarity model, or thin the landmarks",
+        n, n + 4, n + 4, 8.0 * static_cast<double>((n + 4) * (n + 4)) * 3.0 / 1e9, kMaxSplineCentres));
+  }
   Eigen::MatrixXd system = Eigen::MatrixXd::Zero(n + 4, n + 4);
   for (Eigen::Index i = 0; i < n; ++i) {
     for (Eigen::Index j = 0; j < i; ++j) {

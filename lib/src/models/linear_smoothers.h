@@ -42,11 +42,28 @@ struct Smoother {
   Eigen::MatrixXd loo_weights;
 };
 
-/// The affine least-squares smoother of @p set (H = X^T (X W X^T)^-1 X W, e_i = r_i / (1 - H_ii)).
-Smoother affineSmoother(const DrivingSet& set);
-/// Its influence alone, without the leave-one-out algebra: O(n), where the smoother's
-/// n x n weights would not fit a few thousand surface pairs (an affine ICP) in memory.
+/// The affine least-squares map of @p set: its influence, O(n).
 Smoother affineMapOnly(const DrivingSet& set);
+
+/// One driving point's leave-one-out prediction by a linear smoother, y^(-i)(x_i) =
+/// sum_j g_ij y_j, with sum_j g_ij^2 noise_j; not determined where the point alone fixes
+/// a direction of the map.
+struct LeaveOneOutPrediction {
+  bool determined = false;
+  Eigen::Vector3d predicted = Eigen::Vector3d::Zero();
+  double tre_factor2 = 0.0;
+};
+
+/// The affine map's leave-one-out predictions from its hat matrix's diagonal
+/// (H = X^T (X W X^T)^-1 X W, e_i = r_i / (1 - H_ii)): O(n) in time and memory, so a fit
+/// of 10^5 rows needs no n x n matrix.
+std::vector<LeaveOneOutPrediction> affineLeaveOneOut(const DrivingSet& set);
+/// A solved smoother's, from its weights.
+std::vector<LeaveOneOutPrediction> leaveOneOutOf(const DrivingSet& set, const Smoother& smoother);
+
+/// The most landmarks a thin-plate spline passes through: its dense (n + 4)^2 system,
+/// solved in O(n^3), takes 0.1 GB and a few seconds at 2000.
+constexpr Eigen::Index kMaxSplineCentres = 2000;
 /// The thin-plate spline smoother for @p lambda: M = [K - lambda W^-1, P; P^T, 0],
 /// Z = M^-1 [I; 0], and e_i = c_i / Z_ii.
 Smoother splineSmoother(const DrivingSet& set, double lambda);

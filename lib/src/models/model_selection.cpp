@@ -72,19 +72,19 @@ void recordRefitFold(CrossValidationFold& fold, const PointModel& fold_model, co
 }
 
 /// The closed-form folds of a linear smoother.
-void closedFormFolds(CrossValidationResult& result, const DrivingSet& set, const models_detail::Smoother& smoother,
-                     bool mirrored) {
+void closedFormFolds(CrossValidationResult& result, const DrivingSet& set,
+                     const std::vector<models_detail::LeaveOneOutPrediction>& predictions, bool mirrored) {
   for (Eigen::Index i = 0; i < set.source.cols(); ++i) {
     CrossValidationFold& fold = result.folds.emplace_back(foldFor(set, i));
-    const Eigen::VectorXd g = smoother.loo_weights.row(i).transpose();
-    if (!g.allFinite()) {
+    const models_detail::LeaveOneOutPrediction& prediction = predictions[static_cast<std::size_t>(i)];
+    if (!prediction.determined) {
       fold.degenerate = true;
       fold.degenerate_reason =
           fmt::format("the fold without '{}': the other landmarks do not determine the map", fold.name);
       continue;
     }
-    fold.predicted = set.target * g;
-    fold.tre_factor2 = g.cwiseAbs2().dot(set.noise);
+    fold.predicted = prediction.predicted;
+    fold.tre_factor2 = prediction.tre_factor2;
     fold.mirrored = mirrored;
     fold.fold_rms = kNaN;
     completeFold(fold);
@@ -127,13 +127,14 @@ CrossValidationResult leaveOneOutModel(const LandmarkPairs& pairs, ModelKind kin
   }
   const bool affine = kind == ModelKind::Affine;
   models_detail::requireAffineSpan(set, affine ? 5 : 6, affine ? "affine leave-one-out" : "tps leave-one-out");
-  if (affine || tps_lambda || n > kNestedLambdaLimit) {
-    const double lambda = tps_lambda ? *tps_lambda : (affine ? 0.0 : models_detail::splineChoosingLambda(set, kind).lambda);
-    const models_detail::Smoother smoother =
-        affine ? models_detail::affineSmoother(set) : models_detail::splineSmoother(set, lambda);
-    const PointModel full = affine ? models_detail::affineModel(set, smoother)
-                                   : models_detail::splineModel(set, smoother, lambda, kind);
-    closedFormFolds(result, set, smoother, full.mirrored());
+  if (affine) {
+    const PointModel full = models_detail::affineModel(set, models_detail::affineMapOnly(set));
+    closedFormFolds(result, set, models_detail::affineLeaveOneOut(set), full.mirrored());
+  } else if (tps_lambda || n > kNestedLambdaLimit) {
+    const double lambda = tps_lambda ? *tps_lambda : models_detail::splineChoosingLambda(set, kind).lambda;
+    const models_detail::Smoother smoother = models_detail::splineSmoother(set, lambda);
+    const PointModel full = models_detail::splineModel(set, smoother, lambda, kind);
+    closedFormFolds(result, set, models_detail::leaveOneOutOf(set, smoother), full.mirrored());
   } else {
     // The spline's lambda chosen again without the left-out landmark, so that its own
     // distance does not tune the fold that measures it.
