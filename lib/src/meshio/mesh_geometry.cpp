@@ -6,7 +6,6 @@
 
 #include <algorithm>
 #include <array>
-#include <map>
 #include <cstdint>
 #include <thread>
 
@@ -159,35 +158,68 @@ Eigen::Index findRoot(std::vector<Eigen::Index>& parent, Eigen::Index v) {
 }  // namespace
 
 std::vector<TriangleMesh> meshShells(const TriangleMesh& mesh) {
-  std::vector<Eigen::Index> parent(static_cast<std::size_t>(mesh.vertexCount()));
+  const auto vertices = static_cast<std::size_t>(mesh.vertexCount());
+  std::vector<Eigen::Index> parent(vertices);
   for (Eigen::Index v = 0; v < mesh.vertexCount(); ++v) parent[static_cast<std::size_t>(v)] = v;
   for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
     const Eigen::Index a = findRoot(parent, mesh.faces(0, f));
     for (int k = 1; k < 3; ++k) parent[static_cast<std::size_t>(findRoot(parent, mesh.faces(k, f)))] = a;
   }
-  std::map<Eigen::Index, std::vector<Eigen::Index>> faces_of;  // root -> its faces
-  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) faces_of[findRoot(parent, mesh.faces(0, f))].push_back(f);
+  // Each root's faces, the roots in ascending order, in arrays: a CT mesh's millions of
+  // faces through a std::map were most of this function's time.
+  std::vector<Eigen::Index> root_of_face(static_cast<std::size_t>(mesh.faceCount()));
+  std::vector<std::size_t> faces_at_root(vertices, 0);
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    root_of_face[static_cast<std::size_t>(f)] = findRoot(parent, mesh.faces(0, f));
+    ++faces_at_root[static_cast<std::size_t>(root_of_face[static_cast<std::size_t>(f)])];
+  }
+  std::vector<std::size_t> group_of_root(vertices, 0);
   std::vector<std::vector<Eigen::Index>> groups;
-  for (auto& [root, faces] : faces_of) groups.push_back(std::move(faces));
+  for (std::size_t v = 0; v < vertices; ++v) {
+    if (faces_at_root[v] == 0) continue;
+    group_of_root[v] = groups.size();
+    groups.emplace_back().reserve(faces_at_root[v]);
+  }
+  for (Eigen::Index f = 0; f < mesh.faceCount(); ++f) {
+    groups[group_of_root[static_cast<std::size_t>(root_of_face[static_cast<std::size_t>(f)])]].push_back(f);
+  }
   std::stable_sort(groups.begin(), groups.end(), [](const auto& a, const auto& b) { return a.size() > b.size(); });
   std::vector<TriangleMesh> shells;
+  std::vector<Eigen::Index> index(vertices, -1);  // mesh vertex -> shell vertex, for the shell being built
   for (std::size_t k = 0; k < groups.size(); ++k) {
     TriangleMesh shell;
     shell.file_unit = mesh.file_unit;
     shell.origin = groups.size() == 1 ? mesh.origin : fmt::format("{} shell {} of {}", mesh.origin, k + 1, groups.size());
-    std::map<Eigen::Index, Eigen::Index> index;  // mesh vertex -> shell vertex
+    std::vector<Eigen::Index> used;  // the shell's vertices, in the order its faces first name them
     shell.faces.resize(3, static_cast<Eigen::Index>(groups[k].size()));
     for (std::size_t i = 0; i < groups[k].size(); ++i) {
       for (int c = 0; c < 3; ++c) {
         const Eigen::Index v = mesh.faces(c, groups[k][i]);
-        const auto [it, added] = index.emplace(v, static_cast<Eigen::Index>(index.size()));
-        shell.faces(c, static_cast<Eigen::Index>(i)) = static_cast<int>(it->second);
+        Eigen::Index& s = index[static_cast<std::size_t>(v)];
+        if (s < 0) {
+          s = static_cast<Eigen::Index>(used.size());
+          used.push_back(v);
+        }
+        shell.faces(c, static_cast<Eigen::Index>(i)) = static_cast<int>(s);
       }
     }
-    shell.vertices.resize(3, static_cast<Eigen::Index>(index.size()));
-    for (const auto& [v, s] : index) shell.vertices.col(s) = mesh.vertices.col(v);
+    shell.vertices.resize(3, static_cast<Eigen::Index>(used.size()));
+    for (std::size_t s = 0; s < used.size(); ++s) {
+      shell.vertices.col(static_cast<Eigen::Index>(s)) = mesh.vertices.col(used[s]);
+      index[static_cast<std::size_t>(used[s])] = -1;
+    }
     shells.push_back(std::move(shell));
   }
+  return shells;
+}
+
+std::vector<TriangleMesh> significantShells(const TriangleMesh& mesh) {
+  std::vector<TriangleMesh> shells = meshShells(mesh);
+  // Largest first, so the significant ones are the first few.
+  const auto speck = std::find_if(shells.begin(), shells.end(), [&](const TriangleMesh& shell) {
+    return shell.faceCount() * 100 < mesh.faceCount();
+  });
+  shells.erase(speck, shells.end());
   return shells;
 }
 

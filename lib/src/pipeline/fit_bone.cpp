@@ -42,7 +42,7 @@ BoneFit fitBoneSimilarity(const LandmarkPairs& pairs, const BoneFitRequest& requ
     // A subject mesh of several shells: the fit is about the one the specimen lies on.
     const SimilarityTransform start = fitSimilarity(pairs, request.fit).transform;
     std::optional<ShellChoice> shell = nearestShell(
-        *request.source_mesh, *request.target_mesh, [start](const Eigen::Matrix3Xd& x) { return start.apply(x); });
+        *request.source_mesh, *request.target_mesh, pointMapOf(start));
     if (shell) {
       bone.target_shell = std::make_shared<const TriangleMesh>(std::move(shell->mesh));
       bone.target_shell_note = shell->description;
@@ -96,15 +96,11 @@ void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest
   }
 }
 
-PointMap similarityMap(const SimilarityTransform& transform) {
-  return [transform](const Eigen::Matrix3Xd& x) { return transform.apply(x); };
-}
-
 /// The surface error model of one candidate's map (the similarity when @p model is none).
 SurfaceErrorModel surfaceErrorOf(const PointModel* model, const SimilarityTransform& similarity,
                                  const BoneFitRequest& request, const TriangleMesh& target) {
   const TriangleMesh& source = *request.source_mesh;
-  const PointMap start = similarityMap(similarity);
+  const PointMap start = pointMapOf(similarity);
   if (model == nullptr || model->kind == ModelKind::Similarity) return surfaceErrorModel(start, source, target);
   const PointMap map = [model](const Eigen::Matrix3Xd& x) { return model->apply(x); };
   return model->kind == ModelKind::TpsSurface ? surfaceErrorModel(start, source, target, &map)

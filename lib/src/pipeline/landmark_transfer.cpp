@@ -48,7 +48,7 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject,
                          ReflectionMode reflection) {
   const CorrespondenceSearch on_subject(subject);
   PointModel affine;
-  PointMap map = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
+  PointMap map = pointMapOf(pose);
   double previous = std::numeric_limits<double>::infinity();
   for (int iteration = 0; iteration < 30; ++iteration) {
     const LandmarkPairs pairs = on_subject.pairs(map, atlas, 2000);
@@ -56,14 +56,12 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject,
     if (previous - rms <= 1e-3 * rms) break;  // settled
     previous = rms;
     affine = fitAffine(pairs, ReflectionMode::Allow);
-    const PointModel current = affine;
-    map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
+    map = pointMapOf(affine);
   }
   PointModel spline;
   for (int round = 0; round < 2; ++round) {
     spline = fitThinPlateSplineChoosingLambda(on_subject.pairs(map, atlas, 200), reflection);
-    const PointModel current = spline;
-    map = [current](const Eigen::Matrix3Xd& x) { return current.apply(x); };
+    map = pointMapOf(spline);
   }
   return spline;
 }
@@ -73,12 +71,7 @@ PointModel surfaceSpline(const TriangleMesh& atlas, const TriangleMesh& subject,
 /// for its size: the lowest mean distance over the shell's RMS radius.
 /// @return the surface the transfer then uses
 const TriangleMesh& alignToBestShell(const LandmarkTransferRequest& request, LandmarkTransfer& transfer) {
-  std::vector<TriangleMesh> shells = meshShells(*request.subject_mesh);
-  shells.erase(std::remove_if(shells.begin(), shells.end(),
-                              [&](const TriangleMesh& shell) {
-                                return shell.faceCount() * 100 < request.subject_mesh->faceCount();
-                              }),
-               shells.end());
+  std::vector<TriangleMesh> shells = significantShells(*request.subject_mesh);
   if (shells.size() < 2) {
     transfer.alignment = alignGlobally(*request.atlas_mesh, *request.subject_mesh, request.reflection, request.alignment);
     return *request.subject_mesh;
@@ -150,13 +143,12 @@ LandmarkTransfer transferLandmarks(const LandmarkTransferRequest& request) {
   const TriangleMesh& atlas = *request.atlas_mesh;
   LandmarkTransfer transfer;
   checkAtlasLandmarksOnMesh(request, transfer.warnings);
-  const TriangleMesh& surface = alignToBestShell(request, transfer);
-  const TriangleMesh& subject = surface;
+  const TriangleMesh& subject = alignToBestShell(request, transfer);
   transfer.warnings.insert(transfer.warnings.end(), transfer.alignment.warnings.begin(), transfer.alignment.warnings.end());
   transfer.model = request.model;
   transfer.mirrored = transfer.alignment.handedness == Handedness::Mirror;
   const SimilarityTransform pose = transfer.alignment.transform;
-  const PointMap similarity = [pose](const Eigen::Matrix3Xd& x) { return pose.apply(x); };
+  const PointMap similarity = pointMapOf(pose);
   PointModel spline;
   PointMap map = similarity;
   SurfaceErrorModel error;

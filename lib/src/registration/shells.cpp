@@ -12,11 +12,8 @@
 namespace osteoscale {
 
 std::optional<ShellChoice> nearestShell(const TriangleMesh& source, const TriangleMesh& target, const PointMap& map) {
-  std::vector<TriangleMesh> shells = meshShells(target);
-  // Specks of a segmentation (a few faces) are no bone: only shells of 1 % of the faces count.
-  const auto significant = [&](const TriangleMesh& shell) { return shell.faceCount() * 100 >= target.faceCount(); };
-  std::size_t candidates = 0;
-  for (const TriangleMesh& shell : shells) candidates += significant(shell) ? 1 : 0;
+  std::vector<TriangleMesh> shells = significantShells(target);
+  const std::size_t candidates = shells.size();
   if (candidates < 2) return std::nullopt;
   const std::vector<Eigen::Index> picked = registration_detail::strideSample(source.vertexCount(), 500);
   Eigen::Matrix3Xd samples(3, static_cast<Eigen::Index>(picked.size()));
@@ -26,7 +23,6 @@ std::optional<ShellChoice> nearestShell(const TriangleMesh& source, const Triang
   choice.count = candidates;
   choice.mean_distance = std::numeric_limits<double>::infinity();
   for (std::size_t k = 0; k < shells.size(); ++k) {
-    if (!significant(shells[k])) continue;
     const registration_detail::NearestSurface surface(shells[k]);
     double sum = 0.0;
     for (Eigen::Index i = 0; i < mapped.cols(); ++i) {

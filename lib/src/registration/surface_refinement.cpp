@@ -524,7 +524,7 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
 LandmarkPairs surfaceCorrespondences(const SurfaceRefinement& refinement, const TriangleMesh& source,
                                      const TriangleMesh& target, std::size_t count) {
   const SimilarityTransform t = refinement.fit.transform;
-  return surfaceCorrespondences([t](const Eigen::Matrix3Xd& x) { return t.apply(x); }, source, target, count);
+  return surfaceCorrespondences(pointMapOf(t), source, target, count);
 }
 
 LandmarkPairs surfaceCorrespondences(const PointMap& map, const TriangleMesh& source, const TriangleMesh& target,

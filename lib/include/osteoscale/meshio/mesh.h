@@ -95,6 +95,10 @@ Eigen::Vector3d closestPointOnTriangle(const Eigen::Vector3d& p, const Eigen::Ve
 /// segmented tibia often holds the fibula as a second shell. Vertices on no face are left out.
 std::vector<TriangleMesh> meshShells(const TriangleMesh& mesh);
 
+/// The shells that may be a bone: those of 1 % of the mesh's faces or more, the largest
+/// first (a segmentation's specks are not). Their indices are meshShells()'s.
+std::vector<TriangleMesh> significantShells(const TriangleMesh& mesh);
+
 /// The closest point on the mesh surface to @p point, and its distance.
 struct SurfacePoint {
   Eigen::Vector3d position = Eigen::Vector3d::Zero();

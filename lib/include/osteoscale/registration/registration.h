@@ -16,6 +16,7 @@
 #include <optional>
 #include <string>
 #include <string_view>
+#include <utility>
 #include <vector>
 
 namespace osteoscale {
@@ -26,6 +27,13 @@ class NearestSurface;  // nanoflann stays out of this header
 
 /// A map of specimen points (columns, mm) to the subject's frame.
 using PointMap = std::function<Eigen::Matrix3Xd(const Eigen::Matrix3Xd&)>;
+
+/// @p map (a SimilarityTransform, a PointModel: anything with apply(Matrix3Xd)) as a
+/// PointMap that holds its own copy.
+template <typename Map>
+PointMap pointMapOf(Map map) {
+  return [map = std::move(map)](const Eigen::Matrix3Xd& x) { return map.apply(x); };
+}
 
 struct SurfaceRefinementOptions {
   /// The fraction of closest-point pairs kept each iteration, the nearest ones: a cut
