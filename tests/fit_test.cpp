@@ -106,6 +106,37 @@ TEST(SimilarityFit, ScaleEqualsRatioOfSpreadsForExactData) {
   EXPECT_NEAR(fit.transform.scale, 0.75, 1e-14);
 }
 
+// The moments pass has two loops: one without a weight test, taken when every weight
+// counts, and one that skips missing landmarks. A missing landmark (weight 0, NaN
+// coordinates) appended to the data sends the same landmarks through the other loop; the
+// sums must agree to the bit, or the bundled outputs would change with a missing row.
+TEST(SimilarityFit, AMissingLandmarkLeavesTheMomentsUnchangedToTheBit) {
+  std::mt19937_64 rng(31);
+  const Known k = makeKnown(rng, 40, 120.0, 1.1);
+  Eigen::Matrix3Xd x(3, 41), y(3, 41);
+  x << k.x, Eigen::Vector3d::Constant(std::nan(""));
+  y << k.y, Eigen::Vector3d::Constant(std::nan(""));
+  Eigen::VectorXd w = Eigen::VectorXd::LinSpaced(41, 0.5, 2.0);
+  w(40) = 0.0;
+  const CentredMoments all = computeMoments(k.x, k.y, w.head(40));
+  const CentredMoments skipped = computeMoments(x, y, w);
+  EXPECT_EQ(skipped.count, 40);
+  EXPECT_EQ(all.count, 40);
+  EXPECT_EQ(skipped.total_weight, all.total_weight);
+  EXPECT_EQ(skipped.source_mean, all.source_mean);
+  EXPECT_EQ(skipped.target_mean, all.target_mean);
+  EXPECT_EQ(skipped.cross_dispersion, all.cross_dispersion);
+  EXPECT_EQ(skipped.source_scatter, all.source_scatter);
+  EXPECT_EQ(skipped.target_scatter, all.target_scatter);
+  // And both agree with the definition, eqs. (30)-(32), summed directly.
+  const Eigen::VectorXd w2 = w.head(40).array().square();
+  const Eigen::Vector3d xbar = k.x * w2 / w2.sum(), ybar = k.y * w2 / w2.sum();
+  const Eigen::Matrix3d c =
+      (k.y.colwise() - ybar) * w2.asDiagonal() * (k.x.colwise() - xbar).transpose() / w2.sum();
+  EXPECT_LT(maxDiff(all.cross_dispersion, c), 1e-10 * c.norm());
+  EXPECT_LT((all.source_mean - xbar).norm(), 1e-12 * xbar.norm());
+}
+
 TEST(Reflection, ProperFitOfMirroredDataReportsTheCorrection) {
   std::mt19937_64 rng(4);
   const Known k = makeKnown(rng, 10, 100.0, 1.2, /*mirror=*/true);

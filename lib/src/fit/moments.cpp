@@ -11,14 +11,24 @@
 
 namespace osteoscale {
 
-CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
-                              const Eigen::VectorXd& weights) {
-  const Eigen::Index n = source.cols();
-  Eigen::Index first = 0;
-  while (first < n && weights(first) == 0.0) ++first;
-  CentredMoments m;
-  if (first == n) return m;
+namespace {
 
+/// True when no landmark is skipped: every weight is > 0 and its square does not underflow.
+/// The usual case; its pass over the weights is cheap beside the test it saves per landmark.
+bool everyWeightCounts(const Eigen::VectorXd& weights) {
+  bool counts = true;
+  for (Eigen::Index i = 0; i < weights.size(); ++i) counts &= weights(i) > 0.0 && weights(i) * weights(i) > 0.0;
+  return counts;
+}
+
+/// The 28 running sums about the landmark @p first. kSkipZero tests each landmark's weight;
+/// the loop without the test is the faster one (docs/performance.md, "The fit"). Both add
+/// the same products in the same order, so their sums agree to the bit.
+template <bool kSkipZero>
+CentredMoments accumulate(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                          const Eigen::VectorXd& weights, Eigen::Index first) {
+  const Eigen::Index n = source.cols();
+  CentredMoments m;
   // Every sum is taken about the first landmark with w > 0 rather than the frame's
   // origin: the products are then of the spread, and coordinates 1e6 mm away lose
   // nothing (docs/math.md, "Precision far from the origin").
@@ -30,11 +40,13 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
          syy[3][3] = {{0, 0, 0}, {0, 0, 0}, {0, 0, 0}};
   const double* xs = source.data();
   const double* ys = target.data();
-  Eigen::Index count = 0;  // a local: counted in the result, it was a store and a load per landmark
+  Eigen::Index count = kSkipZero ? 0 : n - first;  // a local: counted in the result, it was a store and a load per landmark
   for (Eigen::Index i = first; i < n; ++i) {
     const double w2 = weights(i) * weights(i);
-    if (w2 == 0.0) continue;  // a missing landmark: its coordinates may even be NaN
-    ++count;
+    if constexpr (kSkipZero) {
+      if (w2 == 0.0) continue;  // a missing landmark: its coordinates may even be NaN
+      ++count;
+    }
     const double dx[3] = {xs[3 * i] - ox(0), xs[3 * i + 1] - ox(1), xs[3 * i + 2] - ox(2)};
     const double dy[3] = {ys[3 * i] - oy(0), ys[3 * i + 1] - oy(1), ys[3 * i + 2] - oy(2)};
     total += w2;
@@ -66,7 +78,15 @@ CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matri
   return m;
 }
 
-namespace {
+/// computeMoments(), told whether every weight counts (everyWeightCounts()).
+CentredMoments momentsOf(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                         const Eigen::VectorXd& weights, bool every_weight_counts) {
+  if (every_weight_counts) return source.cols() == 0 ? CentredMoments{} : accumulate<false>(source, target, weights, 0);
+  const Eigen::Index n = source.cols();
+  Eigen::Index first = 0;
+  while (first < n && weights(first) == 0.0) ++first;
+  return first == n ? CentredMoments{} : accumulate<true>(source, target, weights, first);
+}
 
 bool allFinite(const CentredMoments& m) {
   return std::isfinite(m.total_weight) && m.source_mean.allFinite() && m.target_mean.allFinite() &&
@@ -75,11 +95,17 @@ bool allFinite(const CentredMoments& m) {
 
 }  // namespace
 
+CentredMoments computeMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
+                              const Eigen::VectorXd& weights) {
+  return momentsOf(source, target, weights, everyWeightCounts(weights));
+}
+
 CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target,
                                      const Eigen::VectorXd& weights, const std::vector<std::string>& names) {
   validateFitSizes(source, target, weights, names);
-  const CentredMoments moments = computeMoments(source, target, weights);
-  const Eigen::Index positive = (weights.array() > 0.0).count();
+  const bool every_weight_counts = everyWeightCounts(weights);
+  const CentredMoments moments = momentsOf(source, target, weights, every_weight_counts);
+  const Eigen::Index positive = every_weight_counts ? moments.count : (weights.array() > 0.0).count();
   if (moments.count < positive && (weights.array() == weights.array()).all()) {
     throw InvalidArgumentError(fmt::format(
         "{} weight(s) are > 0 but so small that their squares underflow to 0 (smallest {:.3g}); rescale the "
@@ -88,7 +114,7 @@ CentredMoments computeCheckedMoments(const Eigen::Matrix3Xd& source, const Eigen
   }
   // A non-finite coordinate (w > 0) or weight makes the sums non-finite; only then is the
   // data searched for the landmark to name. Negative weights are looked for directly.
-  if (!allFinite(moments) || !(weights.size() == 0 || weights.minCoeff() >= 0.0)) {
+  if (!allFinite(moments) || !(every_weight_counts || weights.size() == 0 || weights.minCoeff() >= 0.0)) {
     validateFitInputs(source, target, weights, names);
     const double heaviest = weights.cwiseAbs().maxCoeff();
     const double largest = std::max(source.cwiseAbs().maxCoeff(), target.cwiseAbs().maxCoeff());
