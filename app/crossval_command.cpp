@@ -44,7 +44,7 @@ struct CrossValidationCommand {
     // Everything is computed first, then written all or nothing.
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;
     if (!csv.empty()) outputs.emplace_back(csv, formatCrossValidationCsv(result));
-    if (!json.empty()) outputs.emplace_back(json, formatJson(crossValidationToJson(result)));
+    if (!json.empty()) outputs.emplace_back(json, formatCrossValidationJson(result));
     if (!markdown.empty()) outputs.emplace_back(markdown, formatCrossValidationMarkdown(result, source + " → " + target));
     writeFilesAtomically(outputs);
     std::cout << formatCrossValidationSummary(result);

@@ -22,7 +22,7 @@ struct ModelLengthsCommand {
     checkOutputsAreNotInputs({json}, {model});
     const OsimModel parsed = readOsimModel(model);
     const std::vector<MusculotendonLength> lengths = defaultPoseLengths(parsed, readMechanics(parsed));
-    if (!json.empty()) writeFilesAtomically({{json, formatJson(musculotendonLengthsJson(lengths, model))}});
+    if (!json.empty()) writeFilesAtomically({{json, formatMusculotendonLengthsJson(lengths, model)}});
     std::cout << formatMusculotendonLengths(lengths, model);
     if (!json.empty()) std::cout << fmt::format("wrote {}\n", json);
   }

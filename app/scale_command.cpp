@@ -76,7 +76,7 @@ struct ScaleCommand {
     options.subject_mass = subject_mass;
     const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(atlas), options);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs{{osim, scaled.text}};
-    if (!changes_json.empty()) outputs.emplace_back(changes_json, formatJson(scaledMechanicsJson(scaled)));
+    if (!changes_json.empty()) outputs.emplace_back(changes_json, formatScaledMechanicsJson(scaled));
     writeFilesAtomically(outputs);
     std::cout << formatScaledMechanics(scaled, options);
     std::cout << fmt::format("wrote {}\n", osim);
@@ -132,7 +132,7 @@ struct ScaleCommand {
     const LengthUnit unit = parseLengthUnit(output_units);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs;  // all or nothing
     if (!csv.empty()) outputs.emplace_back(csv, formatScaledAtlasCsv(scaled, unit));
-    if (!json.empty()) outputs.emplace_back(json, formatJson(scaledAtlasToJson(scaled)));
+    if (!json.empty()) outputs.emplace_back(json, formatScaledAtlasJson(scaled));
     std::optional<ScaledModel> scaled_model;
     if (!osim.empty()) {
       ScaledModelOptions model_options;
@@ -141,7 +141,7 @@ struct ScaleCommand {
       model_options.scale_factors = factors;
       scaled_model = scaleModel(*model, bones, model_options);
       outputs.emplace_back(osim, scaled_model->text);
-      if (!changes_json.empty()) outputs.emplace_back(changes_json, formatJson(scaledModelJson(*scaled_model)));
+      if (!changes_json.empty()) outputs.emplace_back(changes_json, formatScaledModelJson(*scaled_model));
     }
     writeFilesAtomically(outputs);
     std::cout << formatScalingSummary(scaled, bones, atlas);

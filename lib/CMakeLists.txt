@@ -144,8 +144,7 @@ osteoscale_module(report
           src/report/opensim_report.cpp
           ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::opensim osteoscale::render osteoscale::registration osteoscale::meshio
-              nlohmann_json::nlohmann_json
-  PRIVATE_DEPS fmt::fmt)
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json)
 
 osteoscale_module(meshio
   SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtk.cpp
@@ -187,7 +186,15 @@ osteoscale_module(pipeline
 # cohort summary; and `simulate cohort`, a cohort with a known truth (docs/batch.md).
 osteoscale_module(cohort
   SOURCES src/cohort/batch.cpp src/cohort/cohort_summary.cpp src/cohort/cohort_simulation.cpp
-  PUBLIC_DEPS osteoscale::pipeline nlohmann_json::nlohmann_json
-  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus Threads::Threads)
+  PUBLIC_DEPS osteoscale::pipeline
+  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus Threads::Threads)
 
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
+
+# The library's internal headers, src/<module>/*.h, shared between modules but never
+# installed: the JSON documents as nlohmann::json values (src/report/json_documents.h) and
+# the strict JSON reader (src/core/json_input.h), so that no public header includes
+# nlohmann (docs/architecture.md, "Public headers").
+foreach(module IN ITEMS landmarks report pipeline cohort)
+  target_include_directories(osteoscale_${module} PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+endforeach()

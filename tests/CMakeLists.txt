@@ -16,14 +16,19 @@ osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp fast_path_test.c
 # The fast-path tests hold the quaternion solver to the SVD through the fit module's
 # private seam (src/fit/moment_solver.h).
 target_include_directories(fit_tests PRIVATE ${PROJECT_SOURCE_DIR}/lib/src/fit)
-osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt)
+osteoscale_test(crossval_tests SOURCES crossval_test.cpp LIBS osteoscale::report fmt::fmt nlohmann_json::nlohmann_json)
 osteoscale_test(landmarks_tests SOURCES landmarks_csv_test.cpp landmark_formats_test.cpp LIBS osteoscale::landmarks)
 osteoscale_test(meshio_tests SOURCES meshio_test.cpp LIBS osteoscale::meshio)
 osteoscale_test(specimens_tests SOURCES specimens_test.cpp LIBS osteoscale::meshio osteoscale::crossval)
 osteoscale_test(render_tests SOURCES render_test.cpp LIBS osteoscale::render)
-osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report GTest::gmock)
-osteoscale_test(models_tests SOURCES models_test.cpp LIBS osteoscale::report)
-osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt GTest::gmock)
+osteoscale_test(scaling_tests SOURCES scaling_test.cpp LIBS osteoscale::report GTest::gmock nlohmann_json::nlohmann_json)
+osteoscale_test(models_tests SOURCES models_test.cpp LIBS osteoscale::report nlohmann_json::nlohmann_json)
+osteoscale_test(study_tests SOURCES study_test.cpp LIBS osteoscale::pipeline fmt::fmt GTest::gmock nlohmann_json::nlohmann_json)
+# The JSON documents are checked as nlohmann::json values through the library's internal
+# headers (src/report/json_documents.h; no public header includes nlohmann).
+foreach(test IN ITEMS crossval_tests scaling_tests models_tests study_tests)
+  target_include_directories(${test} PRIVATE ${PROJECT_SOURCE_DIR}/lib/src)
+endforeach()
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)

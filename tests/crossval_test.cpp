@@ -3,6 +3,7 @@
 #include "osteoscale/fit/error_prediction.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/report/surface_report.h"
+#include "report/json_documents.h"
 #include "test_support.h"
 
 #include <fmt/format.h>

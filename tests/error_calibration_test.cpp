@@ -162,7 +162,7 @@ TEST(MapError, TheFitJsonCarriesItSoThatScaleAgreesWithRun) {
   c.request.target_mesh = &c.subject;
   const BoneFit fit = fitBone(c.pairs, c.request);
   const BoneMapping direct = boneMapping(fit);
-  const BoneMapping read = parseBoneMapping(formatBoneFitJson(fit, boneFitJson(fit, c.request)), "fit.json");
+  const BoneMapping read = parseBoneMapping(formatBoneFitJson(fit, c.request), "fit.json");
   ASSERT_FALSE(read.surface_error.empty());
   EXPECT_TRUE(read.surface_error.tangential_only);
   for (Eigen::Index v = 0; v < c.bone.mesh.vertexCount(); v += 997) {

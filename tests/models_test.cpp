@@ -1,6 +1,7 @@
 #include "osteoscale/models/models.h"
 #include "osteoscale/fit/error_prediction.h"
 #include "osteoscale/report/model_report.h"
+#include "report/json_documents.h"
 #include "test_support.h"
 
 #include <Eigen/Geometry>

@@ -1,6 +1,7 @@
 #include "osteoscale/models/models.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/scaling/scaling.h"
+#include "report/json_documents.h"
 #include "test_support.h"
 
 #include <gmock/gmock.h>

@@ -6,6 +6,7 @@
 #include "osteoscale/scaling/scaling.h"
 #include "osteoscale/report/study_report.h"
 #include "osteoscale/pipeline/study.h"
+#include "report/json_documents.h"
 #include "test_support.h"
 
 #include <fmt/format.h>

@@ -5,7 +5,6 @@
 #include "osteoscale/crossval/crossval.h"
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/core/error.h"
-#include "osteoscale/core/json_input.h"
 #include "osteoscale/pipeline/fit_bone.h"
 #include "osteoscale/pipeline/landmark_transfer.h"
 #include "osteoscale/landmarks/landmarks.h"
@@ -172,10 +171,7 @@ void bindTransfer(py::module_& m) {
 /// A fit's map, read from its JSON, applied to points.
 void bindModels(py::module_& m) {
   py::class_<PointModel>(m, "PointModel")
-      .def(py::init([](const std::string& fit_json, const std::string& origin) {
-             const nlohmann::json fit = parseJsonInput(fit_json, origin);
-             return pointModelFromFitJson(fit, transformFromFitJson(fit, origin), origin);
-           }),
+      .def(py::init([](const std::string& fit_json, const std::string& origin) { return parsePointModel(fit_json, origin); }),
            py::arg("fit_json"), py::arg("origin") = "fit")
       .def("apply",
            [](const PointModel& model, const Points& points) {
@@ -235,7 +231,7 @@ void bindFit(py::module_& m) {
                                      "refine=\"surface\"), which cross-validates every model it fits");
         }
         const LandmarkPairs pairs = matchLandmarks(source, target);
-        return formatJson(crossValidationToJson(leaveOneOutModel(pairs, kind, options)));
+        return formatCrossValidationJson(leaveOneOutModel(pairs, kind, options));
       },
       py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
       py::arg("model"), py::arg("fle"), py::arg("flag_factor"), py::arg("flag_min"));
@@ -254,7 +250,7 @@ py::tuple scaledAtlasOutputs(const AtlasTable& atlas, const std::map<std::string
   options.attachment_sd = attachment_sd;
   if (side_labels) options.side_labels = SideLabels::parse(*side_labels);
   const ScaledAtlas scaled = scaleAtlas(atlas, bones, options);
-  return py::make_tuple(formatJson(scaledAtlasToJson(scaled)), formatScaledAtlasCsv(scaled, LengthUnit::Millimetre),
+  return py::make_tuple(formatScaledAtlasJson(scaled), formatScaledAtlasCsv(scaled, LengthUnit::Millimetre),
                         scaled.warnings);
 }
 
@@ -390,7 +386,7 @@ void bindOpenSim(py::module_& m) {
           checkOutputsAreNotInputs({*output}, {model});
           writeFilesAtomically({{*output, scaled.text}});
         }
-        return py::make_tuple(scaled.text, formatJson(scaledMechanicsJson(scaled)),
+        return py::make_tuple(scaled.text, formatScaledMechanicsJson(scaled),
                               formatScaledMechanics(scaled, options), scaled.warnings);
       },
       py::arg("model"), py::arg("factors"), py::arg("subject_mass"), py::arg("output"));
@@ -398,7 +394,7 @@ void bindOpenSim(py::module_& m) {
       "model_lengths",
       [](const std::filesystem::path& model) {
         const OsimModel parsed = readOsimModel(model);
-        return formatJson(musculotendonLengthsJson(defaultPoseLengths(parsed, readMechanics(parsed)), model.string()));
+        return formatMusculotendonLengthsJson(defaultPoseLengths(parsed, readMechanics(parsed)), model.string());
       },
       py::arg("model"));
 }

@@ -12,6 +12,7 @@
 #include "osteoscale/pipeline/provenance.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <toml++/toml.h>
 
 #include <algorithm>
@@ -78,17 +79,18 @@ bool upToDate(const fs::path& folder, const nlohmann::json& batch_record) {
   return true;
 }
 
+/// The manifest's row as {column: value}, as run.json records it.
+nlohmann::json rowJson(const Manifest& manifest, std::size_t row) {
+  nlohmann::json out = nlohmann::json::object();
+  for (std::size_t c = 0; c < manifest.columns.size(); ++c) out[manifest.columns[c]] = manifest.rows[row][c];
+  return out;
+}
+
 }  // namespace
 
 const std::string& Manifest::subject(std::size_t row) const {
   const auto column = std::find(columns.begin(), columns.end(), "subject") - columns.begin();
   return rows[row][static_cast<std::size_t>(column)];
-}
-
-nlohmann::json Manifest::rowJson(std::size_t row) const {
-  nlohmann::json out = nlohmann::json::object();
-  for (std::size_t c = 0; c < columns.size(); ++c) out[columns[c]] = rows[row][c];
-  return out;
 }
 
 Manifest readManifest(const fs::path& path) {
@@ -251,7 +253,7 @@ void runSubject(const StudyTemplate& study_template, const Manifest& manifest, s
   outcome.subject = manifest.subject(row);
   const fs::path folder = options.output / outcome.subject;
   const nlohmann::json batch_record = {{"template", {{"path", study_template.path().string()}, {"sha256", template_sha}}},
-                                       {"row", manifest.rowJson(row)},
+                                       {"row", rowJson(manifest, row)},
                                        {"render", options.render}};
   const auto subject_started = std::chrono::steady_clock::now();
   std::error_code ec;
@@ -264,7 +266,7 @@ void runSubject(const StudyTemplate& study_template, const Manifest& manifest, s
       run.output = folder;
       run.render = options.render;
       run.command = options.command;
-      run.batch = batch_record;
+      run.batch_json = batch_record.dump();
       const auto filling = std::chrono::steady_clock::now();
       const Study study = study_template.studyFor(manifest, row);
       const double filled = secondsSince(filling);
@@ -279,7 +281,7 @@ void runSubject(const StudyTemplate& study_template, const Manifest& manifest, s
       outcome.error = e.what();
       const nlohmann::json failure = {{"subject", outcome.subject},
                                       {"error", outcome.error},
-                                      {"row", manifest.rowJson(row)},
+                                      {"row", rowJson(manifest, row)},
                                       {"manifest_line", manifest.lines[row]},
                                       {"version", version()}};
       writeFileAtomically(failureRecord(options.output, outcome.subject), failure.dump(2) + "\n");

@@ -11,6 +11,7 @@
 #include "osteoscale/core/version.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 #include <fmt/ranges.h>
 
 #include <algorithm>

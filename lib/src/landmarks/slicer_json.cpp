@@ -6,7 +6,7 @@
 #include "osteoscale/landmarks/landmarks.h"
 
 #include "csv_fields.h"
-#include "osteoscale/core/json_input.h"
+#include "core/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

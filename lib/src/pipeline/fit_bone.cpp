@@ -1,6 +1,7 @@
 // One bone's fit (fit_bone.h): the one path of `fit`, Python's fit() and `run`.
 
 #include "osteoscale/pipeline/fit_bone.h"
+#include "report/json_documents.h"
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"
@@ -208,7 +209,10 @@ BoneMapping boneMapping(const BoneFit& bone) {
   return mapping;
 }
 
-nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
+namespace {
+
+/// The fit JSON but for its landmarks, which formatFitJson() writes one at a time.
+nlohmann::json boneFitJsonWithoutLandmarks(const BoneFit& bone, const BoneFitRequest& request) {
   nlohmann::json json = fitToJsonWithoutLandmarks(bone.fit, request.provenance);
   if (bone.target_shell) json["target_shell"] = {{"mesh", bone.target_shell->origin}, {"note", bone.target_shell_note}};
   if (bone.refinement) addSurfaceRefinement(json, *bone.refinement);
@@ -229,10 +233,12 @@ nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
   return json;
 }
 
-std::string formatBoneFitJson(const BoneFit& bone, const nlohmann::json& json) {
+}  // namespace
+
+std::string formatBoneFitJson(const BoneFit& bone, const BoneFitRequest& request) {
   LandmarkSurfaceFields surface;
   if (bone.refinement) surface = {&bone.refinement->discrepancy, &bone.refinement->inconsistent};
-  return formatFitJson(json, bone.fit, surface);
+  return formatFitJson(boneFitJsonWithoutLandmarks(bone, request), bone.fit, surface);
 }
 
 std::string boneFitText(const BoneFit& bone, const std::string& summary) {
@@ -252,7 +258,7 @@ FormattedBoneFit fitAndFormatBone(const LandmarkPairs& pairs, const BoneFitReque
   std::future<std::string> summary =
       std::async(std::launch::async, [&] { return formatFitSummary(out.bone.fit, request.provenance); });
   crossValidateBone(out.bone, pairs, request);
-  if (with_json) out.json = formatBoneFitJson(out.bone, boneFitJson(out.bone, request));
+  if (with_json) out.json = formatBoneFitJson(out.bone, request);
   out.text = boneFitText(out.bone, summary.get());
   return out;
 }

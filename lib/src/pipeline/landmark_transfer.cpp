@@ -1,6 +1,7 @@
 // An atlas's landmarks onto a subject's bone from the meshes alone (landmark_transfer.h).
 
 #include "osteoscale/pipeline/landmark_transfer.h"
+#include "report/json_documents.h"
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"

@@ -24,7 +24,6 @@
 #include <fmt/format.h>
 #include <fmt/ranges.h>
 
-#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cctype>
@@ -62,7 +61,7 @@ void writeOutputs(const fs::path& folder, const OutputFiles& files) {
 /// folds), and beside them every other model's folds as crossval/<bone>.<model>.*.
 void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
   const std::string& body = b.bone->body;
-  files.emplace_back(fs::path("fits") / (body + ".json"), formatBoneFitJson(b.fit, boneFitJson(b.fit, b.request)));
+  files.emplace_back(fs::path("fits") / (body + ".json"), formatBoneFitJson(b.fit, b.request));
   files.emplace_back(fs::path("fits") / (body + ".txt"),
                      boneFitText(b.fit, formatFitSummary(b.fit.fit, b.request.provenance)));
   if (b.transfer) {
@@ -75,14 +74,14 @@ void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
     for (const ModelCandidate& candidate : b.fit.models->candidates) {
       if (!candidate.available || candidate.crossval.folds.empty()) continue;
       const std::string stem = body + "." + std::string(modelKindName(candidate.kind));
-      files.emplace_back(fs::path("crossval") / (stem + ".json"), formatJson(crossValidationToJson(candidate.crossval)));
+      files.emplace_back(fs::path("crossval") / (stem + ".json"), formatCrossValidationJson(candidate.crossval));
       files.emplace_back(fs::path("crossval") / (stem + ".csv"), formatCrossValidationCsv(candidate.crossval));
     }
   }
   if (b.fit.crossval) {
     const CrossValidationResult& crossval = *b.fit.crossval;
     files.emplace_back(fs::path("crossval") / (body + ".csv"), formatCrossValidationCsv(crossval));
-    files.emplace_back(fs::path("crossval") / (body + ".json"), formatJson(crossValidationToJson(crossval)));
+    files.emplace_back(fs::path("crossval") / (body + ".json"), formatCrossValidationJson(crossval));
     files.emplace_back(fs::path("crossval") / (body + ".md"), formatCrossValidationMarkdown(crossval, body));
   }
 }
@@ -136,7 +135,7 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   }
   const ScaledModel scaled = scaleModel(model, mappings, options);
   writeFileAtomically(folder / "scaled.osim", scaled.text);
-  writeFileAtomically(folder / "changes.json", formatJson(scaledModelJson(scaled)));
+  writeFileAtomically(folder / "changes.json", formatScaledModelJson(scaled));
   for (const std::string& note : scaled.notes) result.notes.push_back("model: " + note);
   for (const std::string& warning : scaled.warnings) warnings.push_back("model: " + warning);
 }
@@ -153,7 +152,7 @@ void writeStudyFiles(const Study& study, const StudyRun& run, const fs::path& ou
   }
   const LengthUnit atlas_unit = subject_units.size() == 1 ? *subject_units.begin() : LengthUnit::Millimetre;
   files.emplace_back(fs::path("atlas") / "scaled.csv", formatScaledAtlasCsv(*run.scaled, atlas_unit));
-  files.emplace_back(fs::path("atlas") / "scaled.json", formatJson(scaledAtlasToJson(*run.scaled)));
+  files.emplace_back(fs::path("atlas") / "scaled.json", formatScaledAtlasJson(*run.scaled));
   writeOutputs(out, files);
   std::vector<detail::BoneExport> exports;
   for (const BoneRun& b : run.bones) {
@@ -250,8 +249,8 @@ std::string writeReport(const Study& study, const RunOptions& options, const Stu
 
 /// run.json: what made this folder (docs/outputs.md). Its "tool" key is the marker that
 /// lets a later run replace the folder.
-nlohmann::json runRecord(const Study& study, const RunOptions& options, const std::vector<fs::path>& inputs,
-                         const fs::path& staged, const std::string& started) {
+std::string runRecordJson(const Study& study, const RunOptions& options, const std::vector<fs::path>& inputs,
+                          const fs::path& staged, const std::string& started) {
   RunRecord record;
   record.command = options.command;
   record.study = study.file.string();
@@ -273,7 +272,7 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
   }
   std::sort(outputs.begin(), outputs.end());
   for (const std::string& output : outputs) record.outputs.push_back({output, std::nullopt, detail::sha256Hex(staged / output)});
-  record.batch = options.batch;
+  record.batch_json = options.batch_json;
   for (const StudyBone& bone : study.bones) {
     record.bones.push_back({bone.body, std::string(fitModeName(bone.fit.mode)),
                             std::string(reflectionModeName(bone.fit.reflection)),
@@ -281,7 +280,7 @@ nlohmann::json runRecord(const Study& study, const RunOptions& options, const st
                             bone.refine_surface ? "surface" : "none",
                             bone.subject.transfer_landmarks ? "transferred" : "file"});
   }
-  return runRecordToJson(record);
+  return formatRunRecordJson(record);
 }
 
 }  // namespace
@@ -328,7 +327,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   result.summary = writeReport(study, options, run, result, started, out);
   stage->next("record");
   // Last: the marker that makes the folder osteoscale's, so that a later run may replace it.
-  writeFileAtomically(out / detail::kRunMarker, formatJson(runRecord(study, options, inputs, out, started)));
+  writeFileAtomically(out / detail::kRunMarker, runRecordJson(study, options, inputs, out, started));
   replaceFolder(out, destination);
   staging.release();
   stage.reset();  // run.json's hashes and the swap: the one stage the report cannot list

@@ -6,7 +6,7 @@
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
-#include "osteoscale/core/json_input.h"
+#include "core/json_input.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>

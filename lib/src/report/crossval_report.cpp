@@ -1,5 +1,5 @@
 #include "osteoscale/core/version.h"
-#include "osteoscale/report/crossval_report.h"
+#include "report/json_documents.h"
 
 #include "json_numbers.h"
 
@@ -81,6 +81,10 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
             {"median", statisticJson(s, &FoldStatistics::median)},
             {"max", statisticJson(s, &FoldStatistics::max)},
             {"rms", statisticJson(s, &FoldStatistics::rms)}}}};
+}
+
+std::string formatCrossValidationJson(const CrossValidationResult& result) {
+  return formatJson(crossValidationToJson(result));
 }
 
 std::string formatCrossValidationCsv(const CrossValidationResult& result) {

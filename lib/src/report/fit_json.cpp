@@ -1,6 +1,6 @@
 #include "osteoscale/core/version.h"
-#include "osteoscale/report/report.h"
-#include "osteoscale/core/json_input.h"
+#include "report/json_documents.h"
+#include "core/json_input.h"
 
 #include "json_numbers.h"
 
@@ -325,9 +325,15 @@ BoneMapping parseBoneMapping(std::string_view text, const std::string& path) {
   return mapping;
 }
 
-PointModel readPointModel(const std::string& path) {
-  const nlohmann::json fit = parseJsonFile(path);
-  return pointModelFromFitJson(fit, transformFromFitJson(fit, path), path);
+PointModel readPointModel(const std::string& path) { return parsePointModel(readFile(path), path); }
+
+PointModel parsePointModel(std::string_view text, const std::string& origin) {
+  const nlohmann::json fit = parseJsonInput(text, origin);
+  return pointModelFromFitJson(fit, transformFromFitJson(fit, origin), origin);
+}
+
+std::string formatFitJson(const FitResult& fit, const FitProvenance& provenance) {
+  return formatFitJson(fitToJsonWithoutLandmarks(fit, provenance), fit);
 }
 
 }  // namespace osteoscale

@@ -1,7 +1,7 @@
 // A model's JSON in a fit file, and back (docs/outputs.md): the chosen model's name and
 // parameters, every candidate's leave-one-out, and the table `fit` prints.
 
-#include "osteoscale/report/model_report.h"
+#include "report/json_documents.h"
 
 #include "osteoscale/core/error.h"
 

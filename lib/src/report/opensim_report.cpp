@@ -1,6 +1,6 @@
 // What `model lengths` and the Scale Tool path of `scale` write (opensim_report.h).
 
-#include "osteoscale/report/opensim_report.h"
+#include "report/json_documents.h"
 
 #include "json_numbers.h"
 
@@ -37,6 +37,10 @@ nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& 
     muscles.push_back(std::move(entry));
   }
   return {{"model", model}, {"pose", "default"}, {"unit", "m"}, {"muscles", std::move(muscles)}};
+}
+
+std::string formatMusculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
+  return formatJson(musculotendonLengthsJson(lengths, model));
 }
 
 std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
@@ -80,6 +84,8 @@ nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled) {
           {"warnings", scaled.warnings},
           {"notes", scaled.notes}};
 }
+
+std::string formatScaledMechanicsJson(const ScaledMechanics& scaled) { return formatJson(scaledMechanicsJson(scaled)); }
 
 namespace {
 
@@ -153,6 +159,8 @@ nlohmann::json scaledModelJson(const ScaledModel& scaled) {
   }
   return out;
 }
+
+std::string formatScaledModelJson(const ScaledModel& scaled) { return formatJson(scaledModelJson(scaled)); }
 
 std::string formatScaledModel(const ScaledModel& scaled, std::size_t largest) {
   std::string out;

@@ -2,6 +2,7 @@
 // record of what made the folder (docs/outputs.md).
 
 #include "osteoscale/report/study_report.h"
+#include "report/json_documents.h"
 
 #include "osteoscale/core/version.h"
 
@@ -33,7 +34,7 @@ std::string formatStudySummary(const StudyReport& report) {
   return summary;
 }
 
-nlohmann::json runRecordToJson(const RunRecord& r) {
+std::string formatRunRecordJson(const RunRecord& r) {
   nlohmann::json record;
   record["tool"] = "osteoscale";
   record["version"] = version();
@@ -53,7 +54,9 @@ nlohmann::json runRecordToJson(const RunRecord& r) {
   };
   record["inputs"] = files(r.inputs);
   record["outputs"] = files(r.outputs);
-  if (!r.batch.is_null()) record["batch"] = r.batch;
+  // The batch record comes as text from the cohort module; parsed and written again it
+  // reads as it was built (every number round-trips).
+  if (!r.batch_json.empty()) record["batch"] = nlohmann::json::parse(r.batch_json);
   record["bones"] = nlohmann::json::object();
   for (const RecordedBone& bone : r.bones) {
     record["bones"][bone.body] = {
@@ -61,7 +64,7 @@ nlohmann::json runRecordToJson(const RunRecord& r) {
         {"mirror_plane", bone.mirror_plane}, {"refine", bone.refine},
         {"subject_landmarks", bone.subject_landmarks}};
   }
-  return record;
+  return formatJson(record);
 }
 
 }  // namespace osteoscale

@@ -1,5 +1,5 @@
 #include "osteoscale/core/version.h"
-#include "osteoscale/report/report.h"
+#include "report/json_documents.h"
 
 #include "json_numbers.h"
 
@@ -96,6 +96,8 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
   }
   return {{"unit", "mm"}, {"version", version()}, {"points", points}, {"muscles", muscles}, {"warnings", atlas.warnings}};
 }
+
+std::string formatScaledAtlasJson(const ScaledAtlas& atlas) { return formatJson(scaledAtlasToJson(atlas)); }
 
 std::string formatScalingSummary(const ScaledAtlas& scaled, const std::map<std::string, BoneMapping>& bones,
                                  const std::string& atlas) {

@@ -2,7 +2,7 @@
 // handedness candidates and each landmark's discrepancy, as JSON and as the text `fit`
 // prints.
 
-#include "osteoscale/report/surface_report.h"
+#include "report/json_documents.h"
 
 #include "json_numbers.h"
 

@@ -1,6 +1,7 @@
 #include "viewer_html.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <algorithm>
 #include <cstdint>
@@ -25,7 +26,7 @@ std::string base64(const std::string& bytes) {
 }
 
 std::string viewerContainer(const BoneViewer& viewer, const std::string& title) {
-  nlohmann::json scene = viewer.scene;
+  nlohmann::json scene = nlohmann::json::parse(viewer.scene_json);
   scene["glb"] = base64(viewer.glb);
   // Inside <script>, "</" would end the element early; "<\/" is the same JSON string.
   std::string json = scene.dump();

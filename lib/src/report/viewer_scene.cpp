@@ -4,6 +4,7 @@
 #include "osteoscale/meshio/mesh_io.h"
 
 #include <fmt/format.h>
+#include <nlohmann/json.hpp>
 
 #include <cmath>
 
@@ -56,11 +57,12 @@ BoneViewer boneViewer(const BoneImageData& bone, const ScaledAtlas& atlas) {
   }
   const Eigen::Vector3d extent = subject.vertices.rowwise().maxCoeff() - subject.vertices.rowwise().minCoeff();
   const ViewSpec first = bone.views.empty() ? ViewSpec{} : bone.views.front();
-  viewer.scene = {{"landmarks", landmarks},
-                  {"attachments", attachments},
-                  {"toward_camera", point(first.toward_camera)},
-                  {"up", point(first.up)},
-                  {"marker_radius_mm", std::max(0.5, 0.01 * extent.maxCoeff())}};
+  const nlohmann::json scene = {{"landmarks", landmarks},
+                                {"attachments", attachments},
+                                {"toward_camera", point(first.toward_camera)},
+                                {"up", point(first.up)},
+                                {"marker_radius_mm", std::max(0.5, 0.01 * extent.maxCoeff())}};
+  viewer.scene_json = scene.dump();
   return viewer;
 }
 

@@ -7,8 +7,6 @@
 
 #include "osteoscale/pipeline/study.h"
 
-#include <nlohmann/json.hpp>
-
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -26,8 +24,6 @@ struct Manifest {
   std::vector<std::vector<std::string>> rows;  ///< one value per column
   std::vector<std::size_t> lines;              ///< each row's line in the file
   const std::string& subject(std::size_t row) const;
-  /// The row as {column: value}.
-  nlohmann::json rowJson(std::size_t row) const;
 };
 
 /// @throws ParseError naming the file and line (no subject column, a repeated or empty

@@ -14,8 +14,6 @@
 #include "osteoscale/report/report.h"
 #include "osteoscale/scaling/scaling.h"
 
-#include <nlohmann/json.hpp>
-
 #include <memory>
 #include <optional>
 #include <string>
@@ -83,14 +81,11 @@ const TriangleMesh& subjectSurface(const BoneFit& bone, const BoneFitRequest& re
 /// How the bone's points are mapped, by the chosen model, with the FLE leave-one-out measured.
 BoneMapping boneMapping(const BoneFit& bone);
 
-/// The fit JSON but for its landmarks (formatBoneFitJson() writes them): the fit, the
-/// refinement, the prediction FLE, the models, and how far the chosen model brings the
-/// specimen's surface (`surface.model_after`).
-nlohmann::json boneFitJson(const BoneFit& bone, const BoneFitRequest& request);
 
-/// What `fit --json` writes, and `run` as fits/<bone>.json: @p json (boneFitJson()) with
-/// the fit's landmarks, formatted one at a time.
-std::string formatBoneFitJson(const BoneFit& bone, const nlohmann::json& json);
+/// What `fit --json` writes, and `run` as fits/<bone>.json: the fit, the refinement, the
+/// prediction FLE, the models, how far the chosen model brings the specimen's surface
+/// (`surface.model_after`), and the landmarks, formatted one at a time.
+std::string formatBoneFitJson(const BoneFit& bone, const BoneFitRequest& request);
 
 /// The text `fit` prints, and `run` writes as fits/<bone>.txt, after @p summary
 /// (formatFitSummary() of the fit).

@@ -8,7 +8,6 @@
 #include "osteoscale/render/render.h"
 #include "osteoscale/pipeline/study.h"
 
-#include <nlohmann/json.hpp>
 
 #include <filesystem>
 #include <optional>
@@ -23,9 +22,9 @@ struct RunOptions {
   bool render = true;                           ///< draw the summary images
   ImageSize image_size{1600, 900};
   std::vector<std::string> command;  ///< the command line, recorded in run.json
-  /// When `batch` runs the study: its template and manifest row, recorded in run.json as
-  /// "batch", by which a rerun knows an unchanged subject (batch.h).
-  nlohmann::json batch;
+  /// When `batch` runs the study: its template and manifest row, as JSON text, recorded
+  /// in run.json as "batch" (docs/outputs.md); empty otherwise.
+  std::string batch_json;
 };
 
 struct RunResult {

@@ -5,18 +5,17 @@
 
 #include "osteoscale/crossval/crossval.h"
 
-#include <nlohmann/json.hpp>
-
 #include <string>
 
 namespace osteoscale {
 
-/// `{unit, mode, reflection, flag_factor, folds: [{name, measured, predicted, error,
-/// distance, relative_difference, predicted_tre, fold_rms, mirrored, flagged,
-/// degenerate, degenerate_reason}], summary: {folds, degenerate_folds, flagged_folds,
-/// mean, median, max, rms}}`, where each statistic holds distance, predicted_tre,
-/// relative_difference [x,y,z] and absolute_error [x,y,z]. NaN is written as null.
-nlohmann::json crossValidationToJson(const CrossValidationResult& result);
+/// The leave-one-out JSON `crossval --json` writes: `{unit, mode, reflection, flag_factor,
+/// folds: [{name, measured, predicted, error, distance, relative_difference,
+/// predicted_tre, fold_rms, mirrored, flagged, degenerate, degenerate_reason}], summary:
+/// {folds, degenerate_folds, flagged_folds, mean, median, max, rms}}`, where each
+/// statistic holds distance, predicted_tre, relative_difference [x,y,z] and
+/// absolute_error [x,y,z]. NaN is written as null.
+std::string formatCrossValidationJson(const CrossValidationResult& result);
 
 /// One row per landmark; empty fields where a fold is degenerate or a value undefined.
 std::string formatCrossValidationCsv(const CrossValidationResult& result);
@@ -28,10 +27,5 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
 
 /// A fixed-width table for the terminal.
 std::string formatCrossValidationSummary(const CrossValidationResult& result);
-
-/// Adds to a fit's JSON (fitToJson()) the FLE that predicted errors use and where it came
-/// from: error_model.prediction_fle (mm) and error_model.prediction_fle_source
-/// ("leave-one-out" or "given"), which readBoneMapping() reads back.
-void addPredictionFle(nlohmann::json& fit_json, double fle, const std::string& source);
 
 }  // namespace osteoscale

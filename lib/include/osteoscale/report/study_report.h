@@ -7,8 +7,6 @@
 #include "osteoscale/crossval/crossval.h"
 #include "osteoscale/models/models.h"
 
-#include <nlohmann/json.hpp>
-
 #include <cstdint>
 #include <filesystem>
 #include <limits>
@@ -25,10 +23,10 @@ struct BoneViewer {
   /// Binary glTF 2.0: the nodes "subject" and "mapped_specimen", in the subject's frame, in
   /// metres as glTF requires (the viewer scales it to mm).
   std::string glb;
-  /// The rest of the scene, in the same frame: `landmarks` [{name, subject, mapped,
-  /// residual_mm}], `attachments` [{muscle, role, position, predicted_error_mm}],
+  /// The rest of the scene, in the same frame, as JSON text: `landmarks` [{name, subject,
+  /// mapped, residual_mm}], `attachments` [{muscle, role, position, predicted_error_mm}],
   /// `toward_camera` and `up` (the first view of the images), `marker_radius_mm`.
-  nlohmann::json scene;
+  std::string scene_json;
 };
 
 /// One bone of a study, for its report.
@@ -91,13 +89,14 @@ struct RunRecord {
   std::vector<std::string> command;
   std::string study, started, finished, host;
   std::vector<RecordedFile> inputs, outputs;
-  nlohmann::json batch;  ///< when `batch` ran it: its template and manifest row; else null
+  /// When `batch` ran it: its template and manifest row, as JSON text; else empty.
+  std::string batch_json;
   std::vector<RecordedBone> bones;
 };
 
 /// run.json, with the version that wrote it; its "tool" key is the marker that lets a
 /// later run replace the folder.
-nlohmann::json runRecordToJson(const RunRecord& record);
+std::string formatRunRecordJson(const RunRecord& record);
 
 /// The report as Markdown; images are linked by their relative paths.
 std::string formatStudyMarkdown(const StudyReport& report);

@@ -4,7 +4,8 @@
 /// error names the file and line, a number out of range is an error rather than a library
 /// exception, and a key given twice in one object is refused, since the JSON standard
 /// leaves its meaning open and a silently kept second value hides a user's typo.
-/// Header-only: for the modules that already read JSON (nlohmann_json).
+/// Header-only and internal to the library (not installed): included as
+/// "core/json_input.h" by the modules that read JSON (docs/architecture.md, "Public headers").
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/text_fields.h"
