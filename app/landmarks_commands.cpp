@@ -5,9 +5,10 @@
 #include "osteoscale/meshio/landmark_rules.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh_io.h"
-#include "osteoscale/pipeline/landmark_transfer.h"
+#include "osteoscale/registration/landmark_transfer.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/core/error.h"
+#include "osteoscale/report/transfer_report.h"
 
 #include <fmt/format.h>
 

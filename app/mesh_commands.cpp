@@ -4,6 +4,7 @@
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/report/report.h"
+#include "osteoscale/report/mesh_report.h"
 
 #include <fmt/format.h>
 

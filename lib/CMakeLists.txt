@@ -3,7 +3,8 @@
 #   core <- landmarks <- fit (the similarity fit, helical angles, predicted TRE)
 #     fit <- crossval <- models (affine, TPS, auto) <- scaling <- opensim (pugixml)
 #     fit <- simulation
-#     fit <- meshio (assimp; VTK's readers) <- registration (nanoflann: ICP)
+#     fit <- meshio (assimp; VTK's readers) <- registration (nanoflann: ICP, global alignment,
+#       landmark transfer, which also uses models and scaling)
 #     meshio, crossval, scaling <- render (VTK, OSMesa, libpng)
 #     crossval, scaling, opensim, render <- report (every JSON, CSV, Markdown and HTML)
 #     everything <- pipeline (study files and `run`) <- cohort (batch, summary, simulation)
@@ -141,24 +142,24 @@ osteoscale_module(report
   SOURCES src/report/fit_json.cpp src/report/json_format.cpp src/report/fit_summary.cpp src/report/crossval_report.cpp
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
           src/report/model_report.cpp src/report/surface_report.cpp src/report/run_record.cpp
-          src/report/opensim_report.cpp
+          src/report/opensim_report.cpp src/report/mesh_report.cpp src/report/transfer_report.cpp
           ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::opensim osteoscale::render osteoscale::registration osteoscale::meshio
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json)
 
 osteoscale_module(meshio
   SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtk.cpp
-          src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp src/meshio/mesh_report.cpp
+          src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp
   PUBLIC_DEPS osteoscale::fit
-  PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
+  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
                VTK::FiltersCore)
 vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::IOGeometry VTK::FiltersCore)
 
 # Surface refinement of a fit: ICP on the meshes, nanoflann's KD-tree for closest points.
 osteoscale_module(registration
   SOURCES src/registration/surface_refinement.cpp src/registration/nearest_surface.cpp src/registration/surface_error.cpp
-          src/registration/global_alignment.cpp src/registration/shells.cpp
-  PUBLIC_DEPS osteoscale::meshio osteoscale::fit
+          src/registration/global_alignment.cpp src/registration/shells.cpp src/registration/landmark_transfer.cpp
+  PUBLIC_DEPS osteoscale::meshio osteoscale::fit osteoscale::models osteoscale::scaling
   PRIVATE_DEPS fmt::fmt nanoflann::nanoflann Threads::Threads)
 
 # OSMesa comes first so that direct gl* calls bind to it (see osmesa_context.cpp).
@@ -177,7 +178,6 @@ vtk_module_autoinit(TARGETS osteoscale_render MODULES VTK::RenderingOpenGL2 VTK:
 osteoscale_module(pipeline
   SOURCES src/pipeline/study.cpp src/pipeline/pipeline.cpp src/pipeline/folder_swap.cpp src/pipeline/exports.cpp
           src/pipeline/fit_bone.cpp src/pipeline/provenance.cpp src/pipeline/study_computation.cpp
-          src/pipeline/landmark_transfer.cpp
   PUBLIC_DEPS osteoscale::report osteoscale::render osteoscale::meshio osteoscale::crossval osteoscale::scaling
               osteoscale::opensim osteoscale::registration
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus OpenSSL::Crypto Threads::Threads)

@@ -11,7 +11,7 @@
 #include "osteoscale/core/statistics.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/pipeline/fit_bone.h"
-#include "osteoscale/pipeline/landmark_transfer.h"
+#include "osteoscale/registration/landmark_transfer.h"
 #include "test_support.h"
 
 #include <gtest/gtest.h>

@@ -6,7 +6,7 @@
 #include "osteoscale/report/crossval_report.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/pipeline/fit_bone.h"
-#include "osteoscale/pipeline/landmark_transfer.h"
+#include "osteoscale/registration/landmark_transfer.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
@@ -23,6 +23,7 @@
 #include "osteoscale/pipeline/study.h"
 #include "osteoscale/core/version.h"
 #include "osteoscale/report/model_report.h"
+#include "osteoscale/report/transfer_report.h"
 
 #include <fmt/format.h>
 #include <pybind11/numpy.h>

@@ -16,6 +16,7 @@
 #include "osteoscale/report/report.h"
 #include "osteoscale/report/study_report.h"
 #include "osteoscale/report/viewer_scene.h"
+#include "osteoscale/report/transfer_report.h"
 
 #include "exports.h"
 #include "folder_swap.h"

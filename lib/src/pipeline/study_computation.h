@@ -6,7 +6,7 @@
 #include "osteoscale/core/stage_timer.h"
 #include "osteoscale/opensim/opensim.h"
 #include "osteoscale/pipeline/fit_bone.h"
-#include "osteoscale/pipeline/landmark_transfer.h"
+#include "osteoscale/registration/landmark_transfer.h"
 #include "osteoscale/pipeline/study.h"
 #include "osteoscale/render/summary_scenes.h"
 #include "osteoscale/report/study_report.h"

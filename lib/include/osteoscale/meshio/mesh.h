@@ -58,11 +58,6 @@ std::vector<std::string> meshDefectWarnings(const std::string& origin, const Mes
 
 /// The volume enclosed by a closed mesh, by the divergence theorem: sum over faces of
 /// v0 . (v1 x v2) / 6. Positive when the faces wind counter-clockwise seen from outside.
-/// `mesh info --json`: vertices, faces, bounds_mm {min, max}, extent_mm [x, y, z],
-/// closed, clean, boundary_edges, non_manifold_edges, duplicate_faces,
-/// degenerate_faces, volume_mm3 (null unless clean), file_unit and warnings.
-std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics& d);
-
 /// Meaningful only for a clean mesh; see enclosedVolume().
 double signedVolume(const TriangleMesh& mesh);
 

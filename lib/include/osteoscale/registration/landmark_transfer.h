@@ -87,9 +87,4 @@ constexpr double kPickFlagFactor = 3.0;
 /// extreme vertex against a correspondence) flags only the one far beyond the rest.
 std::vector<PickAgainstTransfer> checkPicksAgainstTransfer(const LandmarkSet& picked, const LandmarkTransfer& transfer);
 
-/// {"landmarks": [{name, atlas_name, position, mapped, predicted_error, extrapolated,
-/// surface_distance}], "pose": {scale, rotation, translation, handedness, decisiveness,
-/// runner_up_rms, coarse_rms, surface_after}, "model", "warnings", "version"}.
-std::string landmarkTransferJson(const LandmarkTransfer& transfer);
-
 }  // namespace osteoscale

@@ -1,19 +1,15 @@
 // An atlas's landmarks onto a subject's bone from the meshes alone (landmark_transfer.h).
 
-#include "osteoscale/pipeline/landmark_transfer.h"
-#include "report/json_documents.h"
+#include "osteoscale/registration/landmark_transfer.h"
 
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/statistics.h"
-#include "osteoscale/core/version.h"
-#include "osteoscale/report/report.h"
 
 #include <fmt/format.h>
 
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <nlohmann/json.hpp>
 
 namespace osteoscale {
 
@@ -206,42 +202,6 @@ std::vector<PickAgainstTransfer> checkPicksAgainstTransfer(const LandmarkSet& pi
     check.flagged = check.distance > kPickFlagFactor * check.predicted_error && check.distance > kPickFlagFactor * typical;
   }
   return checks;
-}
-
-std::string landmarkTransferJson(const LandmarkTransfer& transfer) {
-  const auto vector3 = [](const Eigen::Vector3d& v) { return nlohmann::json{v.x(), v.y(), v.z()}; };
-  nlohmann::json landmarks = nlohmann::json::array();
-  for (const TransferredLandmark& t : transfer.landmarks) {
-    landmarks.push_back({{"name", t.name},
-                         {"atlas_name", t.atlas_name},
-                         {"position", vector3(t.position)},
-                         {"mapped", vector3(t.mapped)},
-                         {"surface_distance", t.surface_distance},
-                         {"predicted_error", t.error.value},
-                         {"extrapolated", t.error.extrapolated}});
-  }
-  const GlobalAlignment& a = transfer.alignment;
-  nlohmann::json rotation = nlohmann::json::array();
-  for (int r = 0; r < 3; ++r) rotation.push_back(vector3(a.transform.rotation.row(r).transpose()));
-  const nlohmann::json pose = {
-      {"scale", a.transform.scale},
-      {"rotation", rotation},
-      {"translation", vector3(a.transform.translation)},
-      {"handedness", std::string(handednessName(a.handedness))},
-      {"candidates", a.candidates},
-      {"coarse_rms", a.coarse_rms},
-      {"runner_up_rms", std::isfinite(a.runner_up_rms) ? nlohmann::json(a.runner_up_rms) : nlohmann::json(nullptr)},
-      {"decisiveness", std::isfinite(a.decisiveness()) ? nlohmann::json(a.decisiveness()) : nlohmann::json(nullptr)},
-      {"surface_after", {{"mean", a.after.mean}, {"rms", a.after.rms}, {"p95", a.after.p95}, {"max", a.after.max}}}};
-  const nlohmann::json json = {{"version", version()},
-                               {"unit", "mm"},
-                               {"model", std::string(modelKindName(transfer.model))},
-                               {"mirrored", transfer.mirrored},
-                               {"pose", pose},
-                               {"landmarks", landmarks},
-                               {"warnings", transfer.warnings},
-                               {"notes", transfer.notes}};
-  return formatJson(json);
 }
 
 }  // namespace osteoscale

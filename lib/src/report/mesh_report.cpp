@@ -1,17 +1,16 @@
 // The machine-readable form of a mesh check, for `mesh info --json`.
 
+#include "osteoscale/report/mesh_report.h"
+
+#include "json_numbers.h"
 #include "osteoscale/core/version.h"
-#include "osteoscale/meshio/mesh.h"
+#include "report/json_documents.h"
 
 #include <nlohmann/json.hpp>
 
 namespace osteoscale {
 
-namespace {
-
-nlohmann::json vector3(const Eigen::Vector3d& v) { return nlohmann::json::array({v.x(), v.y(), v.z()}); }
-
-}  // namespace
+using report_detail::vector3;
 
 std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics& d) {
   nlohmann::json out;
@@ -31,7 +30,7 @@ std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics&
   // The divergence-theorem sum counts defects' volume twice or not at all.
   out["volume_mm3"] = d.clean() ? nlohmann::json(d.signed_volume) : nlohmann::json(nullptr);
   out["warnings"] = mesh.warnings;
-  return out.dump(2) + "\n";
+  return formatJson(out);
 }
 
 }  // namespace osteoscale
