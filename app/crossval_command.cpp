@@ -21,7 +21,7 @@ struct CrossValidationCommand {
   std::string csv;
   std::string json;
   std::string markdown;
-  double flag_factor = 3.0;
+  double flag_factor = 0.0;
   double flag_min = 1.0;
   double fle = 0.0;  // 0: measured by leave-one-out
   std::string model = "similarity";
@@ -65,9 +65,10 @@ Action addCrossValidationCommand(CLI::App& app) {
       ->check(finiteNumber(0.0, false));
   addFitOptions(*sub, command->fit);
   sub->add_option("--flag-factor", command->flag_factor,
-                  "Flag a landmark whose error exceeds this multiple of the median error")
-      ->check(finiteNumber(0.0, false))
-      ->default_str("3");
+                  "Also flag a landmark whose error exceeds this multiple of the median error (the earlier rule; "
+                  "0: off). Every landmark beyond its predicted error at 5 % false flags per set is flagged anyway")
+      ->check(finiteNumber(0.0))
+      ->default_str("0");
   sub->add_option("--flag-min", command->flag_min,
                   "... and exceeds this distance in mm (errors below picking precision are never flagged)")
       ->check(finiteNumber(0.0))

@@ -250,6 +250,109 @@ TEST(LeaveOneOut, ALandmarkMovedByTenMillimetresIsFlaggedAndNoOther) {
   EXPECT_GT(result.folds[4].distance, 9.0);
 }
 
+/// A long bone's landmarks (spreads 15, 15 and 120 mm) mapped by a similarity, with a
+/// Gaussian picking error of RMS @p fle mm per point on the subject, as
+/// scripts/loo-flag-thresholds.py draws them.
+LandmarkPairs gaussianPairs(std::mt19937_64& rng, Eigen::Index n, double fle) {
+  std::normal_distribution<double> normal(0.0, 1.0);
+  Eigen::Matrix3Xd x(3, n), y(3, n);
+  const Eigen::Matrix3d R = randomRotation(rng);
+  for (Eigen::Index i = 0; i < n; ++i) {
+    x.col(i) = Eigen::Vector3d(15.0 * normal(rng), 15.0 * normal(rng), 120.0 * normal(rng));
+    const Eigen::Vector3d e(normal(rng), normal(rng), normal(rng));
+    y.col(i) = 1.1 * R * x.col(i) + Eigen::Vector3d(5.0, 5.0, 5.0) + fle / std::sqrt(3.0) * e;
+  }
+  return makePairs(x, y);
+}
+
+/// sqrt(q / 3), q the upper @p tail quantile of a chi-square of 3 degrees of freedom: the
+/// ratio d / e that one fold exceeds with probability @p tail when its error e is known.
+double knownErrorRatio(double tail) {
+  const auto survival = [](double q) {  // P(chi2_3 > q)
+    return std::erfc(std::sqrt(q / 2.0)) + std::sqrt(2.0 * q / M_PI) * std::exp(-q / 2.0);
+  };
+  double lo = 0.0, hi = 100.0;
+  for (int k = 0; k < 200; ++k) (survival(0.5 * (lo + hi)) > tail ? lo : hi) = 0.5 * (lo + hi);
+  return std::sqrt(0.5 * (lo + hi) / 3.0);
+}
+
+// The flag rule's calibration: sets with no misplaced landmark show a flag in 5 % of
+// cases at every n. 1,000 sets give the rate to +-0.7 % (one binomial SD), so the bounds
+// hold it to 5 +-2.5 %. The wrong estimator beside it, Bonferroni's ratio for folds whose
+// error were known (not measured from the other folds), flags clean sets far more often:
+// the calibration can tell the two apart.
+TEST(LeaveOneOutFlags, ASetWithNoMisplacedLandmarkShowsAFlagInFivePercentOfCases) {
+  std::mt19937_64 rng(2026);
+  CrossValidationOptions options;
+  options.flag_min_distance = 0.0;  // the ratio alone
+  for (Eigen::Index n : {6, 12, 100}) {
+    const int sets = 1000;
+    int flagged = 0, flagged_by_known_error = 0;
+    const double bonferroni = knownErrorRatio(0.05 / static_cast<double>(n));
+    for (int t = 0; t < sets; ++t) {
+      const CrossValidationResult result = leaveOneOut(gaussianPairs(rng, n, 1.0), options);
+      flagged += result.summary.flagged_folds > 0 ? 1 : 0;
+      const bool beyond = std::any_of(result.folds.begin(), result.folds.end(), [&](const CrossValidationFold& f) {
+        return f.error_ratio > bonferroni;
+      });
+      flagged_by_known_error += beyond ? 1 : 0;
+    }
+    const double rate = flagged / static_cast<double>(sets);
+    EXPECT_GT(rate, 0.025) << "n = " << n;
+    EXPECT_LT(rate, 0.075) << "n = " << n;
+    std::printf("n = %d: %.3f of clean sets flagged; %.3f by the ratio of a known error\n", static_cast<int>(n), rate,
+                flagged_by_known_error / static_cast<double>(sets));
+    // Only where few folds measure the FLE does its uncertainty matter: at n = 100 the two
+    // rules are close (6 % against 5 %).
+    if (n <= 12) EXPECT_GT(flagged_by_known_error / static_cast<double>(sets), 0.075) << "n = " << n;
+  }
+}
+
+// A landmark far from the others (an ankle landmark beside seven at the knee) is predicted
+// by a long lever, so its fold's distance is large for a well-placed landmark too. Its
+// predicted error says so; three times the median distance does not, and the earlier rule
+// (the default until now) flagged it in most sets.
+TEST(LeaveOneOutFlags, AFarLandmarkIsNotFlaggedForItsLeverage) {
+  std::mt19937_64 rng(7);
+  std::normal_distribution<double> normal(0.0, 1.0);
+  const int sets = 200;
+  int flagged = 0, flagged_by_median = 0;
+  CrossValidationOptions by_median;
+  by_median.flag_factor = 3.0;
+  for (int t = 0; t < sets; ++t) {
+    Eigen::Matrix3Xd x = randomPoints(rng, 8, 40.0);
+    x.col(7) = Eigen::Vector3d(0.0, 0.0, -350.0);
+    const Eigen::Matrix3d R = randomRotation(rng);
+    Eigen::Matrix3Xd y(3, 8);
+    for (Eigen::Index i = 0; i < 8; ++i) {
+      y.col(i) = R * x.col(i) + Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) / std::sqrt(3.0);
+    }
+    const LandmarkPairs pairs = makePairs(x, y);
+    flagged += leaveOneOut(pairs).folds[7].flagged ? 1 : 0;
+    flagged_by_median += leaveOneOut(pairs, by_median).folds[7].flagged ? 1 : 0;
+  }
+  EXPECT_LT(flagged, sets / 10);
+  EXPECT_GT(flagged_by_median, sets / 2);
+}
+
+// ... and a landmark misplaced by 6 mm among twelve picked to 1 mm RMS is flagged in
+// nearly every set, with hardly any other landmark beside it.
+TEST(LeaveOneOutFlags, AMisplacedLandmarkIsFlaggedAgainstItsPredictedError) {
+  std::mt19937_64 rng(99);
+  const int sets = 200;
+  int found = 0, others = 0;
+  for (int t = 0; t < sets; ++t) {
+    LandmarkPairs pairs = gaussianPairs(rng, 12, 1.0);
+    pairs.target.col(3) += 6.0 * randomRotation(rng).col(0);
+    const CrossValidationResult result = leaveOneOut(pairs);
+    found += result.folds[3].flagged ? 1 : 0;
+    others += static_cast<int>(result.summary.flagged_folds) - (result.folds[3].flagged ? 1 : 0);
+    EXPECT_GT(result.folds[3].error_ratio, 2.0) << "set " << t;
+  }
+  EXPECT_GT(found, sets * 95 / 100);
+  EXPECT_LT(others, sets / 10);
+}
+
 TEST(LeaveOneOut, ADegenerateFoldIsReportedNotSkipped) {
   // Four landmarks on a line and one off it: without the fifth, the rest are collinear.
   Eigen::Matrix3Xd x(3, 5);

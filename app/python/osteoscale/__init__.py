@@ -331,7 +331,7 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
 class LeaveOneOut:
     """Leave-one-out cross-validation: per fold (one per landmark with weight > 0, in
     ``names`` order) its ``measured`` and ``predicted`` positions ((n, 3) mm), ``distance``,
-    ``predicted_error``, ``predicted_tre``, ``flagged`` and ``degenerate``; the ``summary``
+    ``predicted_error``, ``predicted_tre``, ``error_ratio``, ``flagged`` and ``degenerate``; the ``summary``
     and the ``fle`` the predicted errors use."""
 
     def __init__(self, json_text: str) -> None:
@@ -353,6 +353,7 @@ class LeaveOneOut:
         self.distance = column("distance")
         self.predicted_error = column("predicted_error")
         self.predicted_tre = column("predicted_tre")
+        self.error_ratio = column("error_ratio")
         self.flagged = np.array([bool(f["flagged"]) for f in folds])
         self.degenerate = np.array([bool(f["degenerate"]) for f in folds])
         self.summary: Dict[str, Any] = data["summary"]
@@ -369,7 +370,7 @@ class LeaveOneOut:
 
 def leave_one_out(source: Any, target: Any, weights: Any = None, rigid: bool = False, reflection: str = "forbid",
                   mirror_plane: str = "x", model: str = "similarity", names: Optional[Sequence[str]] = None,
-                  fle: Optional[float] = None, flag_factor: float = 3.0, flag_min: float = 1.0) -> LeaveOneOut:
+                  fle: Optional[float] = None, flag_factor: float = 0.0, flag_min: float = 1.0) -> LeaveOneOut:
     """Leave-one-out cross-validation, as ``osteoscale crossval`` does: each landmark left
     out, predicted from a fit of ``model`` ("similarity", "affine" or "tps") to the others,
     and compared with where it was measured."""

@@ -103,10 +103,16 @@ void summarizeFolds(CrossValidationResult& result) {
     summary.relative_difference[k] = over([k](const CrossValidationFold& f) { return f.relative_difference(k); });
     summary.absolute_error[k] = over([k](const CrossValidationFold& f) { return std::abs(f.error(k)); });
   }
-  const double threshold =
-      std::max(result.options.flag_factor * summary.distance.median, result.options.flag_min_distance);
+  // Against each fold's own predicted error, at a ratio calibrated to 5 % false flags
+  // per set (docs/math.md, "Flagged landmarks"); the median rule only when asked for.
+  summary.flag_error_ratio = looFlagRatio(static_cast<std::size_t>(summary.folds - summary.degenerate_folds));
+  const double median_threshold = result.options.flag_factor > 0.0
+                                      ? result.options.flag_factor * summary.distance.median
+                                      : std::numeric_limits<double>::infinity();
   for (CrossValidationFold& fold : result.folds) {
-    fold.flagged = !fold.degenerate && fold.distance > threshold;
+    fold.error_ratio = fold.degenerate ? std::numeric_limits<double>::quiet_NaN() : fold.distance / fold.predicted_error;
+    const bool beyond = fold.error_ratio > summary.flag_error_ratio || fold.distance > median_threshold;
+    fold.flagged = !fold.degenerate && beyond && fold.distance > result.options.flag_min_distance;
     if (fold.flagged) ++summary.flagged_folds;
   }
 }

@@ -5,8 +5,10 @@
 #include <Eigen/Eigenvalues>
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 namespace osteoscale {
 
@@ -150,6 +152,32 @@ std::vector<double> crossValidatedFleWithoutEach(const std::vector<double>& dist
     without[j] = fleFromMedian(m % 2 == 0 ? 0.5 * (upper + lower) : upper);
   }
   return without;
+}
+
+double looFlagRatio(std::size_t folds) {
+  if (folds < 4) return std::numeric_limits<double>::quiet_NaN();
+  // (n, the 95th percentile of max_j d_j / e_j among n folds with no misplaced landmark),
+  // the larger of a long bone's and a compact configuration, from 4,000 sets (1,000 from
+  // n = 100): scripts/loo-flag-thresholds.py, made non-decreasing (8 to 20 measured 2.38,
+  // 2.37, 2.36). Interpolated in log n; held above 1,000.
+  static constexpr std::array<std::pair<double, double>, 10> kTable{{{4, 1.96},
+                                                                     {5, 2.05},
+                                                                     {6, 2.29},
+                                                                     {8, 2.38},
+                                                                     {12, 2.38},
+                                                                     {20, 2.38},
+                                                                     {36, 2.40},
+                                                                     {100, 2.50},
+                                                                     {300, 2.64},
+                                                                     {1000, 2.76}}};
+  const double x = static_cast<double>(folds);
+  for (std::size_t k = 1; k < kTable.size(); ++k) {
+    if (x > kTable[k].first) continue;
+    const auto& [n0, r0] = kTable[k - 1];
+    const auto& [n1, r1] = kTable[k];
+    return r0 + std::log(x / n0) / std::log(n1 / n0) * (r1 - r0);
+  }
+  return kTable.back().second;
 }
 
 }  // namespace osteoscale

@@ -328,9 +328,9 @@ void parseSettings(const Document& doc, Study& study) {
       study.fle = numberAt(doc, crossval, "crossval", "fle", 0.0);
       if (!(*study.fle > 0.0) || !std::isfinite(*study.fle)) doc.fail("crossval.fle", "must be a positive number of mm");
     }
-    study.flag_factor = numberAt(doc, crossval, "crossval", "flag_factor", 3.0);
+    study.flag_factor = numberAt(doc, crossval, "crossval", "flag_factor", 0.0);
     study.flag_min_distance = numberAt(doc, crossval, "crossval", "flag_min", 1.0);
-    if (!(study.flag_factor > 0.0)) doc.fail("crossval.flag_factor", "must be positive");
+    if (!(study.flag_factor >= 0.0)) doc.fail("crossval.flag_factor", "must not be negative (0: off)");
     if (!(study.flag_min_distance >= 0.0)) doc.fail("crossval.flag_min", "must not be negative");
   }
   if (root.contains("images")) {

@@ -267,7 +267,7 @@ void reportAttachmentError(BoneRun& b, const std::vector<Eigen::Vector3d>& point
 
 /// Each bone's leave-one-out and model choice, the flagged landmarks, and the mapping its
 /// points then take.
-void crossValidateBones(const Study& study, StudyRun& run) {
+void crossValidateBones(StudyRun& run) {
   StageTimer timer(run.timings, "crossval");
   for (BoneRun& b : run.bones) {
     const std::string& body = b.bone->body;
@@ -285,9 +285,12 @@ void crossValidateBones(const Study& study, StudyRun& run) {
     if (!b.fit.crossval) continue;
     for (const CrossValidationFold& fold : b.fit.crossval->folds) {
       if (fold.flagged) {
-        run.warnings.push_back(fmt::format("{}: landmark '{}' is predicted {:.1f} mm from where it was measured "
-                                           "(> {:g} x the median): likely misplaced or mislabelled",
-                                           body, fold.name, fold.distance, study.flag_factor));
+        run.warnings.push_back(fmt::format(
+            "{}: landmark '{}' is predicted {:.1f} mm from where it was measured, {:.1f} x its predicted error of "
+            "{:.1f} mm (a set with no misplaced landmark has one beyond {:.2f} x in 5 % of cases): likely misplaced "
+            "or mislabelled",
+            body, fold.name, fold.distance, fold.error_ratio, fold.predicted_error,
+            b.fit.crossval->summary.flag_error_ratio));
       }
       if (fold.degenerate) run.warnings.push_back(fmt::format("{}: {}", body, fold.degenerate_reason));
     }
@@ -353,7 +356,7 @@ void scaleStudyAtlas(const Study& study, StudyRun& run) {
 void computeStudy(const Study& study, StudyRun& run, bool display_meshes) {
   loadBones(study, run, display_meshes);
   fitBones(study, run);
-  crossValidateBones(study, run);
+  crossValidateBones(run);
   scaleStudyAtlas(study, run);
 }
 

@@ -43,6 +43,14 @@ std::string csvText(const std::string& text) {
   return quoted + "\"";
 }
 
+/// The flag rule in words, with its numbers (docs/math.md, "Flagged landmarks").
+std::string flagRule(const CrossValidationResult& result) {
+  const CrossValidationOptions& o = result.options;
+  std::string rule = fmt::format("> {:.2f} × its predicted error", result.summary.flag_error_ratio);
+  if (o.flag_factor > 0.0) rule += fmt::format(" or > {:g} × the median", o.flag_factor);
+  return rule + fmt::format(", and > {:g} mm", o.flag_min_distance);
+}
+
 }  // namespace
 
 nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
@@ -57,6 +65,7 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
                      {"relative_difference", ok ? vector3(f.relative_difference) : nlohmann::json(nullptr)},
                      {"predicted_tre", ok ? number(f.predicted_tre) : nlohmann::json(nullptr)},
                      {"predicted_error", ok ? number(f.predicted_error) : nlohmann::json(nullptr)},
+                     {"error_ratio", ok ? number(f.error_ratio) : nlohmann::json(nullptr)},
                      {"fold_rms", ok ? number(f.fold_rms) : nlohmann::json(nullptr)},
                      {"mirrored", f.mirrored},
                      {"flagged", f.flagged},
@@ -70,6 +79,7 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
           {"reflection", reflectionModeName(result.options.fit.reflection)},
           {"flag_factor", number(result.options.flag_factor)},
           {"flag_min_distance", number(result.options.flag_min_distance)},
+          {"flag_error_ratio", number(s.flag_error_ratio)},
           {"fle", number(result.fle)},
           {"fle_source", result.fle_source},
           {"folds", folds},
@@ -138,8 +148,9 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
   row("RMS", &FoldStatistics::rms);
   out += fmt::format(
       "\nx, y, z: absolute relative differences |(y − ŷ)/y| per axis, as in Challis (1995) Table 1; they depend on "
-      "where the coordinate origin is, the distance does not. Flagged: distance > {:g} × the median and > {:g} mm. ",
-      result.options.flag_factor, result.options.flag_min_distance);
+      "where the coordinate origin is, the distance does not. Flagged: distance {} (a set with no misplaced landmark "
+      "shows a flag in 5 % of cases). ",
+      flagRule(result));
   out += fmt::format("{} folds, {} degenerate, {} flagged.\n", s.folds, s.degenerate_folds, s.flagged_folds);
   out += fmt::format(
       "\nPredicted TRE: Fitzpatrick, West and Maurer's, with the FLE from the fold's own fit residual. Predicted error: "
@@ -177,10 +188,9 @@ std::string formatCrossValidationSummary(const CrossValidationResult& result) {
                      cell(s.predicted_error.mean, 3));
   out += fmt::format("  predicted error: FLE {} mm ({}) x sqrt(1 + (TRE/FLE)^2) (docs/math.md)\n", cell(result.fle, 3),
                      result.fle_source);
-  out += fmt::format("  distance median {} mm, max {} mm, RMS {} mm; {} flagged (> {:g} x median and > {:g} mm), {} "
-                     "degenerate\n",
+  out += fmt::format("  distance median {} mm, max {} mm, RMS {} mm; {} flagged (distance {}), {} degenerate\n",
                      cell(s.distance.median, 3), cell(s.distance.max, 3), cell(s.distance.rms, 3), s.flagged_folds,
-                     result.options.flag_factor, result.options.flag_min_distance, s.degenerate_folds);
+                     flagRule(result), s.degenerate_folds);
   return out;
 }
 

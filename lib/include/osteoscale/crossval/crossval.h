@@ -18,9 +18,13 @@ namespace osteoscale {
 
 struct CrossValidationOptions {
   FitOptions fit;             ///< the same options for every fold; Allow decides afresh per fold
-  double flag_factor = 3.0;   ///< flag a fold whose distance exceeds flag_factor x the median
-  /// ... and this many mm: errors below landmark-picking precision are never called
-  /// misplaced, however small the median.
+  /// A fold is flagged when its distance exceeds looFlagRatio(n) x its predicted error
+  /// (error_prediction.h; docs/math.md, "Flagged landmarks"). With flag_factor > 0, also
+  /// when it exceeds flag_factor x the median distance: the earlier rule,
+  /// which ignores each fold's leverage and whose false flags grow with n. 0: off.
+  double flag_factor = 0.0;
+  /// ... and in either case this many mm: errors below landmark-picking precision are
+  /// never called misplaced, however small the predicted error.
   double flag_min_distance = 1.0;
   /// The user's RMS discrepancy per point, mm (`--fle`), when known; otherwise it is
   /// measured from the folds themselves (crossValidatedFle()).
@@ -42,9 +46,14 @@ struct CrossValidationFold {
   /// from the other folds' distances (or the user's): what leave-one-out confirms
   /// (docs/math.md, "Predicted error").
   double predicted_error = 0.0;
+  /// distance / predicted_error: about 1 for a landmark placed as well as the others, and
+  /// beyond CrossValidationSummary::flag_error_ratio for a flagged one.
+  double error_ratio = 0.0;
   double fold_rms = 0.0;       ///< RMS residual of the fold's own fit, mm
   bool mirrored = false;       ///< the fold's fit has det R = -1
-  bool flagged = false;  ///< distance > max(flag_factor x median, flag_min_distance): likely misplaced or mislabelled
+  /// distance > flag_error_ratio x predicted_error (or > flag_factor x the median) and
+  /// > flag_min_distance: likely misplaced or mislabelled
+  bool flagged = false;
   bool degenerate = false;     ///< the remaining landmarks admit no unique fit
   std::string degenerate_reason;
 };
@@ -61,6 +70,9 @@ struct CrossValidationSummary {
   Eigen::Index folds = 0;             ///< landmarks with weight > 0
   Eigen::Index degenerate_folds = 0;
   Eigen::Index flagged_folds = 0;
+  /// looFlagRatio() of the non-degenerate folds: the error_ratio beyond which a fold is
+  /// flagged; NaN with fewer than 4.
+  double flag_error_ratio = 0.0;
   FoldStatistics distance;
   FoldStatistics predicted_tre;
   FoldStatistics predicted_error;

@@ -66,4 +66,11 @@ double crossValidatedFle(const std::vector<double>& distances, const std::vector
 std::vector<double> crossValidatedFleWithoutEach(const std::vector<double>& distances,
                                                  const std::vector<double>& tre_factor2s);
 
+/// How many times its predicted error a leave-one-out distance must be for the fold to be
+/// flagged, among @p folds folds: the 95th percentile of max_j d_j / e_j over sets of
+/// Gaussian discrepancies with no misplaced landmark, the FLE of e_j measured from the
+/// other folds, so that such a set shows a flag in 5 % of cases at every n (docs/math.md,
+/// "Flagged landmarks"; scripts/loo-flag-thresholds.py measured it). NaN below 4 folds.
+double looFlagRatio(std::size_t folds);
+
 }  // namespace osteoscale

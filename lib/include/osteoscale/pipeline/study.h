@@ -60,7 +60,7 @@ struct Study {
   ScalingOptions scaling;
   /// `[atlas] subject_mass`, kg: the scaled model's mass, distributed as the atlas model's.
   std::optional<double> subject_mass;
-  double flag_factor = 3.0;
+  double flag_factor = 0.0;
   double flag_min_distance = 1.0;       ///< mm
   /// `[crossval] fle`: the RMS picking error the user knows, mm; else leave-one-out measures it.
   std::optional<double> fle;
