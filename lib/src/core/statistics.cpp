@@ -26,16 +26,7 @@ double outlierThreshold(std::size_t n) {
                                                                      {500, 3.92},
                                                                      {1000, 4.10},
                                                                      {2000, 4.21}}};
-  const double x = static_cast<double>(n);
-  if (x >= kTable.back().first) return kTable.back().second;
-  for (std::size_t k = 1; k < kTable.size(); ++k) {
-    if (x > kTable[k].first) continue;
-    const auto& [n0, t0] = kTable[k - 1];
-    const auto& [n1, t1] = kTable[k];
-    const double f = std::log(x / n0) / std::log(n1 / n0);
-    return t0 + f * (t1 - t0);
-  }
-  return kTable.back().second;
+  return interpolateInLogN(kTable, static_cast<double>(n));
 }
 
 }  // namespace osteoscale

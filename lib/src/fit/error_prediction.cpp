@@ -170,14 +170,7 @@ double looFlagRatio(std::size_t folds) {
                                                                      {100, 2.50},
                                                                      {300, 2.64},
                                                                      {1000, 2.76}}};
-  const double x = static_cast<double>(folds);
-  for (std::size_t k = 1; k < kTable.size(); ++k) {
-    if (x > kTable[k].first) continue;
-    const auto& [n0, r0] = kTable[k - 1];
-    const auto& [n1, r1] = kTable[k];
-    return r0 + std::log(x / n0) / std::log(n1 / n0) * (r1 - r0);
-  }
-  return kTable.back().second;
+  return interpolateInLogN(kTable, static_cast<double>(folds));
 }
 
 }  // namespace osteoscale

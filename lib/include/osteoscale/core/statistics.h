@@ -4,10 +4,11 @@
 /// takes, and the outlier rule built on it.
 
 #include <algorithm>
-#include <cmath>
 #include <array>
+#include <cmath>
 #include <cstddef>
 #include <limits>
+#include <utility>
 #include <vector>
 
 namespace osteoscale {
@@ -26,6 +27,20 @@ inline double medianInPlace(std::vector<double>& values) {
 
 /// medianInPlace() of a copy.
 inline double median(std::vector<double> values) { return medianInPlace(values); }
+
+/// The value at @p n of a table of (n, value) rows in increasing n, linear in log n between
+/// rows, and the last row's value beyond it: for thresholds measured by simulation at a
+/// few sizes (outlierThreshold(), looFlagRatio() of error_prediction.h).
+template <std::size_t Rows>
+double interpolateInLogN(const std::array<std::pair<double, double>, Rows>& table, double n) {
+  for (std::size_t k = 1; k < Rows; ++k) {
+    if (n > table[k].first) continue;
+    const auto& [n0, v0] = table[k - 1];
+    const auto& [n1, v1] = table[k];
+    return v0 + std::log(n / n0) / std::log(n1 / n0) * (v1 - v0);
+  }
+  return table[Rows - 1].second;
+}
 
 /// The fewest values among which an outlier is called at all: below it a median and a MAD
 /// say too little (docs/batch.md, "Outliers").
