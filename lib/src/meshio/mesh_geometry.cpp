@@ -356,7 +356,7 @@ std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& ind
   std::nth_element(distances.begin(), distances.begin() + distances.size() / 2, distances.end());
   const double median = distances[distances.size() / 2];
   if (!(median > kFarMm)) return {};
-  const Eigen::Vector3d mesh_extent = mesh.vertices.rowwise().maxCoeff() - mesh.vertices.rowwise().minCoeff();
+  const Eigen::Vector3d mesh_extent = mesh.extent();
   const double ratio = distances.size() > 1 ? mesh_extent.norm() / (high - low).norm() : 1.0;
   const std::string mix_up = unitMixUp(ratio, 3.0);
   return fmt::format(

@@ -360,7 +360,7 @@ void checkRefinementInputs(const TriangleMesh& source, const TriangleMesh& targe
 /// After the landmark fit the bones should lie on each other; if most of the subject is
 /// far from the mapped specimen, the fit or the meshes are wrong and ICP would wander.
 void checkOverlap(const SurfaceDistance& before, const TriangleMesh& source, const TriangleMesh& target) {
-  const Eigen::Vector3d extent = target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff();
+  const Eigen::Vector3d extent = target.extent();
   if (before.mean > 0.2 * extent.norm()) {
     throw InvalidArgumentError(fmt::format(
         "the meshes do not overlap after the landmark fit: their mean distance is {:.1f} mm, {:.0f} % of the subject "
@@ -496,7 +496,7 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
   checkOverlap(result.before, source, target);
   double landmark_weight_sum = 0.0;
   for (Eigen::Index i = 0; i < pairs.source.cols(); ++i) landmark_weight_sum += pairs.weights(i) * pairs.weights(i);
-  const double round_off = 1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+  const double round_off = 1e-12 * target.extent().norm();
   const IcpProblem problem{pairs, source, target, source_surface, target_surface, options, landmark_weight_sum, round_off};
   std::vector<Candidate> candidates = handednessCandidates(pairs, fit_options, start.transform);
   refineCoarse(candidates, problem);

@@ -15,7 +15,7 @@ constexpr Rgb kLandmark{0.85, 0.1, 0.1};
 
 /// A marker size that reads at the bone's scale: @p fraction of its largest extent.
 double markerRadius(const TriangleMesh& mesh, double fraction = 0.01) {
-  const Eigen::Vector3d extent = mesh.vertices.rowwise().maxCoeff() - mesh.vertices.rowwise().minCoeff();
+  const Eigen::Vector3d extent = mesh.extent();
   return std::max(0.5, fraction * extent.maxCoeff());
 }
 
@@ -73,7 +73,7 @@ Scene landmarkScene(const TriangleMesh& mesh, const LandmarkSet& landmarks, cons
     markers.radius *= 0.5;
     scene.markers.back().radius = markers.radius;
   }
-  const Eigen::Vector3d extent = mesh.vertices.rowwise().maxCoeff() - mesh.vertices.rowwise().minCoeff();
+  const Eigen::Vector3d extent = mesh.extent();
   scene.legend.push_back(fmt::format("{}: {} vertices, {} faces, extent {:.1f} x {:.1f} x {:.1f} mm", mesh.origin,
                                      mesh.vertexCount(), mesh.faceCount(), extent.x(), extent.y(), extent.z()));
   scene.legend.push_back(fmt::format("{} landmarks (red spheres) from {}", landmarks.landmarks.size(), landmarks.origin));
@@ -90,7 +90,7 @@ std::vector<ViewSpec> summaryViews(const std::optional<AnatomicalFrame>& frame, 
     // y for OpenSim's), as the anatomical views go round the superior axis.
     int up = 2;
     if (mesh != nullptr && mesh->vertexCount() > 0) {
-      (mesh->vertices.rowwise().maxCoeff() - mesh->vertices.rowwise().minCoeff()).maxCoeff(&up);
+      mesh->extent().maxCoeff(&up);
     }
     const int first = (up + 1) % 3, second = (up + 2) % 3;
     const char* names = "xyz";

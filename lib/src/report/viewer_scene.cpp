@@ -55,7 +55,7 @@ BoneViewer boneViewer(const BoneImageData& bone, const ScaledAtlas& atlas) {
                              {"predicted_error_mm", finiteOrNull(p.predicted_error)}});
     }
   }
-  const Eigen::Vector3d extent = subject.vertices.rowwise().maxCoeff() - subject.vertices.rowwise().minCoeff();
+  const Eigen::Vector3d extent = subject.extent();
   const ViewSpec first = bone.views.empty() ? ViewSpec{} : bone.views.front();
   const nlohmann::json scene = {{"landmarks", landmarks},
                                 {"attachments", attachments},

@@ -29,6 +29,8 @@ struct TriangleMesh {
 
   Eigen::Index vertexCount() const { return vertices.cols(); }
   Eigen::Index faceCount() const { return faces.cols(); }
+  /// The size of its axis-aligned bounding box along x, y and z, mm (a mesh with vertices).
+  Eigen::Vector3d extent() const { return vertices.rowwise().maxCoeff() - vertices.rowwise().minCoeff(); }
 };
 
 /// What a mesh check finds.
