@@ -27,11 +27,13 @@ std::string systemReason() { return std::strerror(errno); }
 // system and is therefore atomic (POSIX rename(2)).
 fs::path temporarySibling(const fs::path& path) {
   std::random_device entropy;
-  const auto tag = fmt::format(".{}.tmp-{}-{:08x}", path.filename().string(), ::getpid(), entropy());
+  const auto tag = temporaryNamePrefix(path.filename().string()) + fmt::format("{}-{:08x}", ::getpid(), entropy());
   return path.parent_path() / tag;
 }
 
 }  // namespace
+
+std::string temporaryNamePrefix(const std::string& filename) { return "." + filename + ".tmp-"; }
 
 fs::path resolveOutputFile(const fs::path& path) {
   std::error_code ec;

@@ -32,7 +32,7 @@ namespace {
 
 constexpr const char* kStagingMarker = ".osteoscale-staging";
 
-std::string stagingPrefix(const fs::path& destination) { return "." + destination.filename().string() + ".tmp-"; }
+std::string stagingPrefix(const fs::path& destination) { return temporaryNamePrefix(destination.filename().string()); }
 
 /// True when some process @p pid exists (it may be another user's).
 bool processAlive(long pid) { return pid > 0 && (::kill(static_cast<pid_t>(pid), 0) == 0 || errno == EPERM); }
@@ -42,7 +42,7 @@ bool processAlive(long pid) { return pid > 0 && (::kill(static_cast<pid_t>(pid),
 /// the marker leaves such a folder, empty or nearly.
 bool holdsOnlyTheMarker(const fs::path& folder) {
   std::error_code ec;
-  const std::string temporary = std::string(".") + kStagingMarker + ".tmp-";  // writeFileAtomically's name for it
+  const std::string temporary = temporaryNamePrefix(kStagingMarker);  // writeFileAtomically's name for it
   for (const fs::directory_entry& entry : fs::directory_iterator(folder, ec)) {
     const std::string name = entry.path().filename().string();
     if (name != kStagingMarker && name.rfind(temporary, 0) != 0) return false;

@@ -30,6 +30,12 @@ void writeFileAtomically(const std::filesystem::path& path, std::string_view con
 /// @throws IoError naming the path that failed and the system's reason.
 void writeFilesAtomically(const std::vector<std::pair<std::filesystem::path, std::string>>& files);
 
+/// How the name of a temporary sibling of a file or folder named @p filename begins:
+/// ".NAME.tmp-", then the writing process's id and a random tag. The one naming scheme of
+/// writeFileAtomically()'s temporaries and of `run`'s staging folders, by which their
+/// leftovers are known.
+std::string temporaryNamePrefix(const std::string& filename);
+
 /// Where an output named @p path is really written: the target of a symbolic link
 /// (links followed), else @p path. @throws IoError for a device node, FIFO, socket or
 /// folder at that place.
