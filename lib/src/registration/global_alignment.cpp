@@ -192,7 +192,7 @@ void keepBestAnswers(std::vector<Candidate>& poses, int answers, const TriangleM
 /// from another, saying also when it overlaps as loosely as a bone of another kind.
 void judgeOverlap(GlobalAlignment& result, const GlobalAlignmentOptions& options, const TriangleMesh& source,
                   const TriangleMesh& target) {
-  const double extent = (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
+  const double extent = target.extent().norm();
   if (result.after.mean > 0.05 * extent) {
     throw InvalidArgumentError(fmt::format(
         "no pose of '{}' overlaps '{}': the best of {} leaves a mean distance of {:.1f} mm, {:.0f} % of the subject's "
@@ -242,14 +242,17 @@ GlobalAlignment alignGlobally(const TriangleMesh& source, const TriangleMesh& ta
   second_core.join();
   const NearestSurface& target_surface = *target_built;
   const LandmarkPairs no_landmarks;
-  const double round_off = 1e-12 * (target.vertices.rowwise().maxCoeff() - target.vertices.rowwise().minCoeff()).norm();
-  const IcpProblem problem{no_landmarks, source, target, source_surface, target_surface, options.refinement, 0.0, round_off};
+  const double round_off = 1e-12 * target.extent().norm();
+  const auto icpWith = [&](const SurfaceRefinementOptions& refine) {  // @p refine outlives the problem
+    return IcpProblem{no_landmarks, source, target, source_surface, target_surface, refine, 0.0, round_off};
+  };
+  const IcpProblem problem = icpWith(options.refinement);
   // The search ranks every start by where a short ICP takes it: a start near an answer
   // settles in 5-17 iterations (the VHF tibiae), one that is still moving after
   // search_iterations is far from any, and its rank is all that is needed of it.
   SurfaceRefinementOptions search_options = options.refinement;
   search_options.max_iterations = std::min(search_options.max_iterations, options.search_iterations);
-  const IcpProblem search{no_landmarks, source, target, source_surface, target_surface, search_options, 0.0, round_off};
+  const IcpProblem search = icpWith(search_options);
   FitOptions fit;
   fit.mirror_plane = MirrorPlane::X;
   std::vector<Candidate> poses = startPoses(principalFrame(source), principalFrame(target), reflection, fit, options.turns);

@@ -1,6 +1,6 @@
 #pragma once
 // The JSON documents of the report module as nlohmann::json values, for the library's own
-// modules (pipeline, cohort) that add to a document before it is written, and for the
+// modules (pipeline) that add to a document before it is written, and for the
 // tests. Private to the library and not installed: the public headers give each document
 // as text (formatScaledAtlasJson(), formatCrossValidationJson(), ...), so that no public
 // header includes nlohmann (docs/architecture.md, "Public headers").
@@ -65,9 +65,10 @@ std::string formatJson(const nlohmann::json& json);
 
 // Leave-one-out (crossval_report.h)
 
-/// `{unit, mode, reflection, flag_factor, folds: [{name, measured, predicted, error,
-/// distance, relative_difference, predicted_tre, fold_rms, mirrored, flagged,
-/// degenerate, degenerate_reason}], summary: {folds, degenerate_folds, flagged_folds,
+/// `{unit, mode, reflection, flag_factor, flag_min_distance, flag_error_ratio, fle,
+/// fle_source, folds: [{name, measured, predicted, error, distance, relative_difference,
+/// predicted_tre, predicted_error, error_ratio, fold_rms, mirrored, flagged, degenerate,
+/// degenerate_reason}], summary: {folds, degenerate_folds, flagged_folds,
 /// mean, median, max, rms}}`, where each statistic holds distance, predicted_tre,
 /// relative_difference [x,y,z] and absolute_error [x,y,z]. NaN is written as null.
 nlohmann::json crossValidationToJson(const CrossValidationResult& result);

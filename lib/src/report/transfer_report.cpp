@@ -10,6 +10,7 @@
 
 namespace osteoscale {
 
+using report_detail::matrix3;
 using report_detail::number;
 using report_detail::vector3;
 
@@ -25,11 +26,9 @@ std::string landmarkTransferJson(const LandmarkTransfer& transfer) {
                          {"extrapolated", t.error.extrapolated}});
   }
   const GlobalAlignment& a = transfer.alignment;
-  nlohmann::json rotation = nlohmann::json::array();
-  for (int r = 0; r < 3; ++r) rotation.push_back(vector3(a.transform.rotation.row(r).transpose()));
   const nlohmann::json pose = {
       {"scale", a.transform.scale},
-      {"rotation", rotation},
+      {"rotation", matrix3(a.transform.rotation)},
       {"translation", vector3(a.transform.translation)},
       {"handedness", std::string(handednessName(a.handedness))},
       {"candidates", a.candidates},

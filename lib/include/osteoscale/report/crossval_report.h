@@ -10,8 +10,9 @@
 namespace osteoscale {
 
 /// The leave-one-out JSON `crossval --json` writes: `{unit, mode, reflection, flag_factor,
-/// folds: [{name, measured, predicted, error, distance, relative_difference,
-/// predicted_tre, fold_rms, mirrored, flagged, degenerate, degenerate_reason}], summary:
+/// flag_min_distance, flag_error_ratio, fle, fle_source, folds: [{name, measured,
+/// predicted, error, distance, relative_difference, predicted_tre, predicted_error,
+/// error_ratio, fold_rms, mirrored, flagged, degenerate, degenerate_reason}], summary:
 /// {folds, degenerate_folds, flagged_folds, mean, median, max, rms}}`, where each
 /// statistic holds distance, predicted_tre, relative_difference [x,y,z] and
 /// absolute_error [x,y,z]. NaN is written as null.
