@@ -55,7 +55,7 @@ endfunction()
 include(GNUInstallDirs)
 
 osteoscale_module(core
-  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp src/core/text_fields.cpp src/core/version.cpp src/core/statistics.cpp
+  SOURCES src/core/error.cpp src/core/atomic_file.cpp src/core/units.cpp src/core/text_fields.cpp src/core/version.cpp src/core/statistics.cpp src/core/warning.cpp
   PRIVATE_DEPS fmt::fmt)
 # The version every output records: the project's, and the source's git describe when
 # there is one (read at configure time).

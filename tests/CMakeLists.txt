@@ -31,6 +31,8 @@ foreach(test IN ITEMS crossval_tests scaling_tests models_tests study_tests)
 endforeach()
 osteoscale_test(simulation_tests SOURCES simulation_test.cpp LIBS osteoscale::simulation)
 osteoscale_test(core_tests SOURCES core_test.cpp LIBS osteoscale::core)
+# The warning codes' list in docs/warnings.md is held to the library's catalogue.
+target_compile_definitions(core_tests PRIVATE OSTEOSCALE_DOCS="${PROJECT_SOURCE_DIR}/docs")
 osteoscale_test(opensim_tests SOURCES opensim_test.cpp LIBS osteoscale::opensim pugixml::pugixml)
 osteoscale_test(scale_tool_tests SOURCES scale_tool_test.cpp wrapping_test.cpp LIBS osteoscale::opensim pugixml::pugixml fmt::fmt)
 osteoscale_test(registration_tests SOURCES registration_test.cpp LIBS osteoscale::registration nanoflann::nanoflann)

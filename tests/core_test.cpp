@@ -1,6 +1,7 @@
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/core/units.h"
+#include "osteoscale/core/warning.h"
 #include "test_support.h"
 
 #include "osteoscale/core/statistics.h"
@@ -19,6 +20,9 @@
 
 #include <filesystem>
 #include <fstream>
+#include <map>
+#include <regex>
+#include <set>
 #include <sys/stat.h>
 
 namespace osteoscale {
@@ -196,6 +200,61 @@ TEST(Median, IsTheMiddleOrTheMeanOfTheTwoMiddlesOfTheFiniteValues) {
   EXPECT_EQ(median({4.0, 1.0, 3.0, 2.0}), 2.5);
   EXPECT_EQ(median({NAN, 5.0, INFINITY, 1.0}), 3.0);
   EXPECT_TRUE(std::isnan(median({NAN})));
+}
+
+// ---- warnings as data ---------------------------------------------------------------
+
+/// docs/warnings.md's code tables: each row "| `code` | severity | ... |", code -> severity.
+std::map<std::string, std::string> documentedWarningCodes() {
+  std::ifstream in(fs::path(OSTEOSCALE_DOCS) / "warnings.md");
+  std::map<std::string, std::string> codes;
+  const std::regex row(R"(^\| `([a-z_.]+)` \| (high|medium|low) \|)");
+  std::smatch m;
+  for (std::string line; std::getline(in, line);) {
+    if (std::regex_search(line, m, row)) codes[m[1]] = m[2];
+  }
+  return codes;
+}
+
+TEST(Warnings, EveryCodeIsDocumentedWithItsSeverityAndNoOtherIs) {
+  const std::map<std::string, std::string> documented = documentedWarningCodes();
+  ASSERT_FALSE(documented.empty()) << "docs/warnings.md has no code table";
+  std::set<std::string> codes;
+  for (int k = 0; k < kWarningCodeCount; ++k) {
+    const auto code = static_cast<WarningCode>(k);
+    const std::string name(warningCode(code));
+    EXPECT_TRUE(codes.insert(name).second) << "two kinds share the code " << name;
+    EXPECT_NE(name, "unknown") << "WarningCode " << k << " has no entry in kindOf()";
+    const auto it = documented.find(name);
+    ASSERT_NE(it, documented.end()) << name << " is not in docs/warnings.md";
+    EXPECT_EQ(it->second, severityName(warningSeverity(code))) << name;
+  }
+  for (const auto& [name, severity] : documented) EXPECT_EQ(codes.count(name), 1u) << name << " is documented but never given";
+}
+
+TEST(Warnings, AWarningTakesItsCodesNameAndSeverity) {
+  const Warning w(WarningCode::FitScaleImplausible, "the scale s = 915");
+  EXPECT_EQ(w.code, "fit.scale_implausible");
+  EXPECT_EQ(w.severity, Severity::High);
+  const Warning where = prefixed("tibia_r", w);
+  EXPECT_EQ(where.message, "tibia_r: the scale s = 915");
+  EXPECT_EQ(where.code, w.code);  // where it arose changes the message, not the kind
+  EXPECT_EQ(prefixed("", w).message, w.message);
+  EXPECT_EQ(warningLines({w}), std::vector<std::string>{"[high] fit.scale_implausible: the scale s = 915"});
+  for (Severity s : {Severity::High, Severity::Medium, Severity::Low}) EXPECT_EQ(parseSeverity(severityName(s)), s);
+  EXPECT_THROW(parseSeverity("severe"), InvalidArgumentError);
+}
+
+TEST(Warnings, BySeverityPutsHighFirstAndKeepsEachSeveritysOrder) {
+  const std::vector<Warning> given{{WarningCode::MeshDuplicateFaces, "low 1"},
+                                   {WarningCode::FitHandednessWeak, "medium 1"},
+                                   {WarningCode::FitScaleImplausible, "high 1"},
+                                   {WarningCode::ImagesUnknownLabel, "low 2"},
+                                   {WarningCode::PointsOffMesh, "high 2"}};
+  EXPECT_EQ(messagesOf(bySeverity(given)),
+            (std::vector<std::string>{"high 1", "high 2", "medium 1", "low 1", "low 2"}));
+  EXPECT_TRUE(hasWarning(given, WarningCode::PointsOffMesh));
+  EXPECT_FALSE(hasWarning(given, WarningCode::RefinementNoGain));
 }
 
 }  // namespace
