@@ -84,7 +84,7 @@ struct BatchCommand {
                                         : fmt::format("wrote {}/cohort.csv, cohort.json, cohort.html", output));
     if (timings) std::cout << batchTimingsText(result);
     for (const SubjectOutcome& s : result.subjects) {  // a weak handedness, an inconsistent landmark, ...
-      for (const std::string& warning : s.warnings) std::cout << fmt::format("warning: {}: {}\n", s.subject, warning);
+      for (const Warning& warning : s.warnings) std::cout << fmt::format("warning: {}: {}\n", s.subject, warning.message);
     }
     if (result.failed() > 0) {
       for (const SubjectOutcome& s : result.subjects) {

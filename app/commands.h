@@ -2,6 +2,8 @@
 // The subcommands of the osteoscale tool. Each registers its options on the CLI11 app
 // and returns the action to run once parsing succeeded.
 
+#include "osteoscale/core/warning.h"
+
 #include <CLI/CLI.hpp>
 
 #include <functional>
@@ -13,7 +15,7 @@ namespace osteoscale::cli {
 using Action = std::function<void()>;
 
 /// Prints each warning as one line `warning: ...` on stderr, control characters escaped.
-void printWarnings(const std::vector<std::string>& warnings);
+void printWarnings(const std::vector<Warning>& warnings);
 
 /// `osteoscale fit SOURCE TARGET ...`
 Action addFitCommand(CLI::App& app);

@@ -60,8 +60,14 @@ struct FitCommand {
     const FormattedBoneFit outcome = fitAndFormatBone(pairs, request, !json.empty());
     if (!json.empty()) writeFileAtomically(json, outcome.json);
     std::cout << outcome.text;
-    for (const std::string& warning : outcome.bone.refinement_warnings) std::cout << "warning: " << warning << "\n";
-    for (const std::string& warning : outcome.bone.model_warnings) std::cout << "warning: " << warning << "\n";
+    // The fit's own warnings are in its text; those of the refinement, the model and the
+    // leave-one-out follow it.
+    for (const auto* more : {&outcome.bone.refinement_warnings, &outcome.bone.model_warnings}) {
+      for (const Warning& warning : *more) std::cout << "warning: " << warning.message << "\n";
+    }
+    if (outcome.bone.crossval) {
+      for (const Warning& warning : outcome.bone.crossval->warnings) std::cout << "warning: " << warning.message << "\n";
+    }
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }
 };

@@ -63,11 +63,11 @@ struct CheckCommand {
     }
     std::vector<Eigen::Vector3d> positions;
     for (const Landmark& landmark : set.landmarks) positions.push_back(landmark.position);
-    const std::string units =
+    const std::optional<Warning> units =
         farFromMeshWarning(surface, index, positions, "the landmarks of '" + landmarks + "'", set.file_unit);
-    if (!units.empty()) printWarnings({units});
+    if (units) printWarnings({*units});
     for (const auto& d : distances) {
-      if (d.far && units.empty()) {
+      if (d.far && !units) {
         std::cerr << fmt::format("warning: landmark '{}' is {:.3f} mm from the surface of {} (threshold {:g} mm)\n",
                                  d.name, d.distance, mesh, threshold);
       }

@@ -25,8 +25,8 @@ std::string printable(std::string_view text) { return osteoscale::text::printabl
 
 }  // namespace
 
-void osteoscale::cli::printWarnings(const std::vector<std::string>& warnings) {
-  for (const std::string& warning : warnings) std::cerr << "warning: " << printable(warning) << "\n";
+void osteoscale::cli::printWarnings(const std::vector<Warning>& warnings) {
+  for (const Warning& warning : warnings) std::cerr << "warning: " << printable(warning.message) << "\n";
 }
 
 int main(int argc, char** argv) {

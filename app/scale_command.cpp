@@ -154,8 +154,8 @@ struct ScaleCommand {
       for (const std::string& note : scaled_model->notes) std::cout << "  note: " << note << "\n";
     }
     for (const std::string& note : scaled.notes) std::cout << "  note: " << note << "\n";
-    std::vector<std::string> warnings = scaled.warnings;
-    if (scaled_model) warnings.insert(warnings.end(), scaled_model->warnings.begin(), scaled_model->warnings.end());
+    std::vector<Warning> warnings = scaled.warnings;
+    if (scaled_model) appendWarnings(warnings, scaled_model->warnings);
     printWarnings(warnings);
   }
 };

@@ -143,6 +143,7 @@ osteoscale_module(report
           src/report/scaled_atlas_report.cpp src/report/study_report.cpp src/report/viewer_html.cpp src/report/viewer_scene.cpp
           src/report/model_report.cpp src/report/surface_report.cpp src/report/run_record.cpp
           src/report/opensim_report.cpp src/report/mesh_report.cpp src/report/transfer_report.cpp
+          src/report/warning_json.cpp
           ${viewer_source}
   PUBLIC_DEPS osteoscale::crossval osteoscale::scaling osteoscale::opensim osteoscale::render osteoscale::registration osteoscale::meshio
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json)

@@ -7,9 +7,14 @@ tool's own leave-one-out (the Python module) on two kinds of configuration: a lo
 (spreads 15, 15, 120 mm; the picking error on the subject only) and a compact one (50 mm
 each way; error on both sides); the larger percentile of the two is the table's.
     PYTHONPATH=build/python python3 scripts/loo-flag-thresholds.py"""
+import warnings
+
 import numpy as np
 import osteoscale
 
+# Some clean sets show a flag, 5 % of them by construction: their warnings are the
+# quantity measured here, not news.
+warnings.simplefilter("ignore", osteoscale.Warning)
 rng = np.random.default_rng(1995)
 
 

@@ -396,7 +396,11 @@ TEST(CliBatch, TheCohortPageHighlightsASubjectBeyondThreeMads) {
   ASSERT_TRUE(std::regex_search(row_text, cells, std::regex("^(<tr[^>]*>)(<td[^>]*>.*?</td>){4}(<td[^>]*>)")));
   EXPECT_EQ(cells[3].str(), "<td class=\"outlier\">") << row_text;
   EXPECT_NE(html.find("fill=\"#c0392b\""), std::string::npos);  // red in the strip plot
-  EXPECT_NE(row_text.find("<td class=\"warned\" title=\"the scale s = 2.7"), std::string::npos) << row_text;
+  // Counted with its severity, and in full on pointing with its code (docs/warnings.md).
+  EXPECT_NE(row_text.find("<td class=\"warned high\" title=\"[high] fit.scale_implausible: the scale s = 2.7"),
+            std::string::npos)
+      << row_text;
+  EXPECT_NE(row_text.find(">1 (high)</td>"), std::string::npos) << row_text;
   EXPECT_NE(run.out.find("warning: sim0005: tibia_r: the scale s = 2.7"), std::string::npos) << run.out;
   // Only the fits' own warnings: one line, not every landmark check of every subject.
   EXPECT_EQ(std::count(run.out.begin(), run.out.end(), '\n'), 2) << run.out;

@@ -146,7 +146,9 @@ TEST(Reflection, ProperFitOfMirroredDataReportsTheCorrection) {
   EXPECT_FALSE(fit.mirrored);
   EXPECT_GT(fit.rms, 1.0);  // a rotation cannot fit a mirror image
   ASSERT_FALSE(fit.warnings.empty());
-  EXPECT_NE(fit.warnings.front().find("eq. 24"), std::string::npos);
+  EXPECT_NE(fit.warnings.front().message.find("eq. 24"), std::string::npos);
+  EXPECT_EQ(fit.warnings.front().code, "fit.reflection_corrected");
+  EXPECT_EQ(fit.warnings.front().severity, Severity::High);
 }
 
 TEST(Reflection, AllowRecoversAMirrorFromFourOrMoreNonCoplanarPoints) {
@@ -544,7 +546,9 @@ TEST(Degenerate, AllowWarnsWhenHandednessIsWeak) {
   ASSERT_TRUE(fit.handedness.has_value());
   EXPECT_LT(fit.handedness->ratio(), 2.0);
   ASSERT_FALSE(fit.warnings.empty());
-  EXPECT_NE(fit.warnings.back().find("handedness is weakly determined"), std::string::npos);
+  EXPECT_NE(fit.warnings.back().message.find("handedness is weakly determined"), std::string::npos);
+  EXPECT_EQ(fit.warnings.back().code, "fit.handedness_weak");
+  EXPECT_EQ(fit.warnings.back().severity, Severity::Medium);
 }
 
 // Near-degenerate input gets either a correct result or the proper error, never a guess.

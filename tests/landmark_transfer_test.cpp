@@ -180,7 +180,8 @@ TEST(LandmarkTransfer, ANonDecisiveAlignmentWidensEveryBarByWhereTheRunnerUpPuts
   const LandmarkTransfer transfer = transferLandmarks(request);
   ASSERT_FALSE(transfer.alignment.decisive);
   ASSERT_FALSE(transfer.warnings.empty());
-  EXPECT_NE(transfer.warnings.back().find("not decisive"), std::string::npos) << transfer.warnings.back();
+  EXPECT_NE(transfer.warnings.back().message.find("not decisive"), std::string::npos) << transfer.warnings.back().message;
+  EXPECT_EQ(transfer.warnings.back().code, "alignment.not_decisive");
   for (const TransferredLandmark& t : transfer.landmarks) {
     const double apart = (transfer.alignment.runner_up.apply(t.atlas) - transfer.alignment.transform.apply(t.atlas)).norm();
     EXPECT_GE(t.error.value, apart) << t.name;
@@ -260,11 +261,13 @@ TEST(GlobalAlignment, WarnsThatALongBoneLaidOnAnotherMayBeAnotherKind) {
   const GlobalAlignment on_femur = alignGlobally(tibia, femur, ReflectionMode::Allow);
   EXPECT_FALSE(on_femur.decisive);
   ASSERT_EQ(on_femur.warnings.size(), 2u);
-  EXPECT_NE(on_femur.warnings[1].find("a bone of another kind"), std::string::npos) << on_femur.warnings[1];
+  EXPECT_NE(on_femur.warnings[1].message.find("a bone of another kind"), std::string::npos) << on_femur.warnings[1].message;
+  EXPECT_EQ(on_femur.warnings[1].code, "alignment.loose_overlap");
+  EXPECT_EQ(on_femur.warnings[1].severity, Severity::High);
   const TriangleMesh left = readMesh(kSpecimens + "/vhf-left/VHF_Left_Bone_Tibia_smooth.stl");
   const GlobalAlignment on_left = alignGlobally(tibia, left, ReflectionMode::Allow);
   EXPECT_TRUE(on_left.decisive);
-  EXPECT_TRUE(on_left.warnings.empty()) << on_left.warnings.front();
+  EXPECT_TRUE(on_left.warnings.empty()) << on_left.warnings.front().message;
   EXPECT_LT(on_left.after.mean, 0.25 * on_femur.after.mean);
 }
 

@@ -119,7 +119,9 @@ TEST(MeshGeometry, OnlyAVolumeNeedsACleanSurface) {
   EXPECT_THROW_WITH(enclosedVolume(doubled), InvalidArgumentError, "3 non-manifold edge(s)");
   const auto warnings = meshDefectWarnings("cube", d);
   ASSERT_EQ(warnings.size(), 2u);
-  EXPECT_NE(warnings[0].find("Remove Duplicate Faces"), std::string::npos) << warnings[0];
+  EXPECT_NE(warnings[0].message.find("Remove Duplicate Faces"), std::string::npos) << warnings[0].message;
+  EXPECT_EQ(warnings[0].code, "mesh.duplicate_faces");
+  EXPECT_EQ(warnings[0].severity, Severity::Low);  // a closest point does not mind it
   // Nearest points and mapping do not mind.
   EXPECT_NEAR(closestSurfacePoint(doubled, Eigen::Vector3d(8, 0, 0)).distance, 3.0, 1e-12);
   EXPECT_NEAR(SurfaceIndex(doubled).closest(Eigen::Vector3d(8, 0, 0)).distance, 3.0, 1e-12);
@@ -130,8 +132,12 @@ TEST(MeshGeometry, PointsFarFromTheirBoneNameTheUnitMixUp) {
   const SurfaceIndex index(bone);
   std::vector<Eigen::Vector3d> near{{150, 0, 0}, {0, 149, 3}, {-151, 20, 20}}, in_metres;
   for (const auto& p : near) in_metres.push_back(p / 1000.0 + Eigen::Vector3d(0, 0, 0.1));
-  EXPECT_EQ(farFromMeshWarning(bone, index, near, "near", LengthUnit::Millimetre), "");
-  const std::string warning = farFromMeshWarning(bone, index, in_metres, "the tibia's points", LengthUnit::Millimetre);
+  EXPECT_FALSE(farFromMeshWarning(bone, index, near, "near", LengthUnit::Millimetre));
+  const std::optional<Warning> far = farFromMeshWarning(bone, index, in_metres, "the tibia's points", LengthUnit::Millimetre);
+  ASSERT_TRUE(far);
+  EXPECT_EQ(far->code, "points.off_mesh");
+  EXPECT_EQ(far->severity, Severity::High);
+  const std::string& warning = far->message;
   EXPECT_NE(warning.find("the tibia's points lie a median 149.8 mm"), std::string::npos) << warning;
   EXPECT_NE(warning.find("as between m and mm"), std::string::npos) << warning;
 }
@@ -274,8 +280,10 @@ TEST(MeshIo, VtpIsInMetresUnlessItStatesItsUnit) {
   const TriangleMesh as_mm = readMesh(std::string(OSTEOSCALE_SPECIMENS) + "/gait2392-right/tibia_r.vtp",
                                       LengthUnit::Millimetre);
   ASSERT_EQ(as_mm.warnings.size(), 1u);
-  EXPECT_NE(as_mm.warnings[0].find("0.387 mm across, read as mm"), std::string::npos) << as_mm.warnings[0];
-  EXPECT_NE(as_mm.warnings[0].find("--units m"), std::string::npos);
+  EXPECT_NE(as_mm.warnings[0].message.find("0.387 mm across, read as mm"), std::string::npos) << as_mm.warnings[0].message;
+  EXPECT_NE(as_mm.warnings[0].message.find("--units m"), std::string::npos);
+  EXPECT_EQ(as_mm.warnings[0].code, "mesh.size_implausible");
+  EXPECT_EQ(as_mm.warnings[0].severity, Severity::High);
   // osteoscale's own .vtp states its unit, so a round trip in mm needs no declaration.
   ScratchFolder dir;
   writeMesh(dir / "mm.vtp", makeCube(100.0), LengthUnit::Millimetre);

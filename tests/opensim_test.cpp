@@ -344,10 +344,11 @@ TEST(ScaledModel, TheKneeCentreByTheFemursFitAndByTheTibiasAgreeWhenTheFitsDo) {
       scaleModel(model, {{"femur_r", poseFit("femur_r", scanner)}, {"tibia_r", poseFit("tibia_r", shifted)}});
   EXPECT_NEAR(disagreeing.joints[0].distance, 40.0, 1e-9);
   ASSERT_EQ(disagreeing.warnings.size(), 1u);
-  EXPECT_NE(disagreeing.warnings[0].find("joint 'knee_r': the fits of 'femur_r' and 'tibia_r' put its centre 40.0 mm "
+  EXPECT_NE(disagreeing.warnings[0].message.find("joint 'knee_r': the fits of 'femur_r' and 'tibia_r' put its centre 40.0 mm "
                                          "apart"),
             std::string::npos)
-      << disagreeing.warnings[0];
+      << disagreeing.warnings[0].message;
+  EXPECT_EQ(disagreeing.warnings[0].code, "osim.joint_centres_apart");
 }
 
 TEST(ScaledModel, TheSubjectsBoneIsTheBodysFirstGeometry) {

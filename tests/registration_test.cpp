@@ -174,7 +174,8 @@ TEST(SurfaceRefinement, ADisplacedLandmarkIsTheOneMarkedInconsistent) {
   }
   EXPECT_NEAR(r.discrepancy[moved], 15.0, 1.5);  // the surfaces put it back where it was
   ASSERT_FALSE(r.warnings.empty());
-  EXPECT_NE(r.warnings.back().find("re-pick it, or give it weight 0"), std::string::npos);
+  EXPECT_NE(r.warnings.back().message.find("re-pick it, or give it weight 0"), std::string::npos);
+  EXPECT_EQ(r.warnings.back().code, "refinement.landmark_inconsistent");
 }
 
 TEST(SurfaceRefinement, NeverRaisesTheSurfaceDistance) {

@@ -334,11 +334,14 @@ TEST(Kinematics, AWrapThatCannotBeComputedLeavesItsMuscleUnscaledWithAWarning) {
   const ScaledMechanics scaled = scaleModelMechanics(model, options);
   // Two warnings: the muscle left unscaled, and the object whose size cannot be scaled.
   ASSERT_EQ(scaled.warnings.size(), 2u);
-  EXPECT_NE(scaled.warnings[0].find("wrap object 'cyl' on 'a' is a WrapCylinderObst, whose size is not scaled"),
+  EXPECT_NE(scaled.warnings[0].message.find("wrap object 'cyl' on 'a' is a WrapCylinderObst, whose size is not scaled"),
             std::string::npos)
-      << scaled.warnings[0];
-  EXPECT_NE(scaled.warnings[1].find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos)
-      << scaled.warnings[1];
+      << scaled.warnings[0].message;
+  EXPECT_NE(scaled.warnings[1].message.find("muscle 'm' is left unscaled: its path wraps over 'cyl'"), std::string::npos)
+      << scaled.warnings[1].message;
+  EXPECT_EQ(scaled.warnings[0].code, "osim.wrap_size_unscaled");
+  EXPECT_EQ(scaled.warnings[1].code, "osim.muscle_unscaled");
+  EXPECT_EQ(scaled.warnings[1].severity, Severity::High);
   EXPECT_FALSE(scaled.muscles[0].scaled);
   EXPECT_DOUBLE_EQ(*scaled.muscles[0].optimal_fiber_length_after, 0.1);
 }

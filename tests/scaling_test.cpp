@@ -121,24 +121,27 @@ TEST(ScaleAtlas, AnAtlasReadInTheWrongUnitIsAWarningNamingIt) {
   ScalingOptions options;
   options.keep_unmapped = true;
   const ScaledAtlas right = scaleAtlas(parseAtlasCsv(kAtlas, "atlas.csv"), {{"tibia_r", tibia}}, options);
-  for (const std::string& warning : right.warnings) EXPECT_EQ(warning.find("spread"), std::string::npos) << warning;
+  EXPECT_FALSE(hasWarning(right.warnings, WarningCode::AtlasPointsSpread));
   const ScaledAtlas wrong =
       scaleAtlas(parseAtlasCsv(no_unit, "atlas.csv", LengthUnit::Millimetre), {{"tibia_r", tibia}}, options);
-  const auto warning = std::find_if(wrong.warnings.begin(), wrong.warnings.end(),
-                                    [](const std::string& w) { return w.find("spread") != std::string::npos; });
-  ASSERT_NE(warning, wrong.warnings.end());
-  EXPECT_NE(warning->find("the 4 atlas points on 'tibia_r' spread 0.08698 mm"), std::string::npos) << *warning;
-  EXPECT_NE(warning->find("as between m and mm"), std::string::npos) << *warning;
-  EXPECT_NE(warning->find("--units"), std::string::npos) << *warning;
+  const auto found = std::find_if(wrong.warnings.begin(), wrong.warnings.end(),
+                                  [](const Warning& w) { return w.code == "atlas.points_spread"; });
+  ASSERT_NE(found, wrong.warnings.end());
+  const std::string& warning = found->message;
+  EXPECT_EQ(found->severity, Severity::High);
+  EXPECT_NE(warning.find("the 4 atlas points on 'tibia_r' spread 0.08698 mm"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("as between m and mm"), std::string::npos) << warning;
+  EXPECT_NE(warning.find("--units"), std::string::npos) << warning;
 }
 
 TEST(ScaleAtlas, PointsOnABoneWithoutAFitAreLeftOutOrKeptAndTheWarningCountsThem) {
   const AtlasTable table = parseAtlasCsv(kAtlas, "atlas.csv");
   const ScaledAtlas omitted = scaleAtlas(table, {{"tibia_r", mappingOf({})}});
   ASSERT_EQ(omitted.warnings.size(), 2u);
-  EXPECT_EQ(omitted.warnings[0], "no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s) (soleus_r) are left out; fit "
+  EXPECT_EQ(omitted.warnings[0].message, "no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s) (soleus_r) are left out; fit "
                                  "that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)");
-  EXPECT_NE(omitted.warnings[1].find("'femur_r': its 1 point(s) of 1 muscle(s) (vas_lat_r)"), std::string::npos);
+  EXPECT_NE(omitted.warnings[1].message.find("'femur_r': its 1 point(s) of 1 muscle(s) (vas_lat_r)"), std::string::npos);
+  EXPECT_EQ(omitted.warnings[0].code, "atlas.bone_unfitted");
   const ScaledPoint& origin = omitted.muscles[0].points.front();  // vas_lat_r's, on the femur
   EXPECT_TRUE(origin.omitted);
   EXPECT_EQ(origin.frame(), "omitted");
@@ -200,7 +203,9 @@ TEST(ScaleAtlas, OmittedPointsOfAScaledTableStayOmittedWhenItIsScaledAgain) {
   EXPECT_FALSE(second.muscles[0].points.front().mapped);
   EXPECT_LT((second.muscles[0].points.back().subject - 0.9 * first.muscles[0].points.back().subject).norm(), 1e-5);
   // No warning counts them again: the first scaling did.
-  for (const std::string& warning : second.warnings) EXPECT_EQ(warning.find("femur_r"), std::string::npos) << warning;
+  for (const Warning& warning : second.warnings) {
+    EXPECT_EQ(warning.message.find("femur_r"), std::string::npos) << warning.message;
+  }
   const std::string csv = formatScaledAtlasCsv(second, LengthUnit::Millimetre);
   EXPECT_NE(csv.find("\nvas_lat_r,,,,femur_r,omitted,"), std::string::npos) << csv;
   const std::string header = csv.substr(csv.find("muscle,"), csv.find('\n', csv.find("muscle,")) - csv.find("muscle,"));
@@ -253,7 +258,7 @@ TEST(ScaleAtlas, AMirrorSwapsSideLabels) {
   // to give its coordinates there, and calcn_r's would be the other side's: left out.
   EXPECT_EQ(scaled.muscles[1].points[1].subject_body, "calcn_l");
   EXPECT_EQ(scaled.muscles[1].points[1].frame(), "omitted");
-  EXPECT_THAT(scaled.warnings, ::testing::Contains(::testing::HasSubstr(
+  EXPECT_THAT(messagesOf(scaled.warnings), ::testing::Contains(::testing::HasSubstr(
                                    "1 unmapped point(s) of mirrored muscles are left out: the atlas has no counterpart")));
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
   EXPECT_NE(csv.find(",femur_l,subject,"), std::string::npos) << csv;
@@ -301,7 +306,7 @@ TEST(ScaleAtlas, AMirroredMusclesUnmappedPointsAreItsOwnSidesAndNoMuscleIsListed
   const std::string csv = formatScaledAtlasCsv(scaled, LengthUnit::Millimetre);
   EXPECT_EQ(csv.find("71.5"), std::string::npos) << "a right coordinate on the left: " << csv;
   // The unfitted bones' points are counted as the atlas has them (they said 0 on a mirror).
-  const std::vector<std::string>& unfitted = options.keep_unmapped ? scaled.notes : scaled.warnings;
+  const std::vector<std::string> unfitted = options.keep_unmapped ? scaled.notes : messagesOf(scaled.warnings);
   EXPECT_THAT(unfitted, ::testing::Contains(::testing::HasSubstr("no fit for bone 'pelvis': its 1 point(s) of 1 muscle(s)")));
   EXPECT_THAT(unfitted, ::testing::Contains(::testing::HasSubstr("no fit for bone 'calcn_r': its 1 point(s) of 1 muscle(s)")));
 }
@@ -315,7 +320,7 @@ TEST(ScaleAtlas, MixedMirrorsKeepTheNameAndWarn) {
   const ScaledAtlas scaled = scaleAtlas(table, {{"tibia_r", mappingOf(mirror)}, {"femur_r", mappingOf({})}}, options);
   EXPECT_EQ(scaled.muscles[0].subject_name, "vas_lat_r");
   ASSERT_FALSE(scaled.warnings.empty());
-  EXPECT_NE(scaled.warnings.front().find("spans a mirrored and an unmirrored bone"), std::string::npos);
+  EXPECT_NE(scaled.warnings.front().message.find("spans a mirrored and an unmirrored bone"), std::string::npos);
 }
 
 TEST(SideLabels, SwapWholeTokensKeepingCase) {

@@ -502,7 +502,7 @@ TEST_F(Pipeline, AnOpenSimAtlasGivesAScaledModelThatAgreesWithTheScaledTable) {
                          [](const std::string& w) { return w.find("tibia_r: the fit is a mirror") == 0; }),
             result.notes.end());
   EXPECT_EQ(std::find_if(result.warnings.begin(), result.warnings.end(),
-                         [](const std::string& w) { return w.find("mirror") != std::string::npos; }),
+                         [](const Warning& w) { return w.message.find("mirror") != std::string::npos; }),
             result.warnings.end());
   const std::string html = slurp(dir_ / "a" / "report.html");
   EXPECT_NE(html.find("<details class=\"notes\"><summary>Notes ("), std::string::npos);
@@ -586,10 +586,56 @@ TEST_F(Pipeline, UnknownLabelledMusclesAreAWarningNotSilence) {
   options.output = dir_ / "out";
   options.render = false;
   const RunResult result = runStudy(readStudy(study), options);
-  const bool warned = std::any_of(result.warnings.begin(), result.warnings.end(), [](const std::string& w) {
-    return w.find("label_muscles names 'soleus_rr', which is no muscle of the atlas") != std::string::npos;
+  const bool warned = std::any_of(result.warnings.begin(), result.warnings.end(), [](const Warning& w) {
+    return w.code == "images.unknown_label" &&
+           w.message.find("label_muscles names 'soleus_rr', which is no muscle of the atlas") != std::string::npos;
   });
   EXPECT_TRUE(warned);
+  // run.json carries every warning with its code and severity, as the run gave them.
+  const nlohmann::json record = nlohmann::json::parse(slurp(dir_ / "out" / "run.json"));
+  ASSERT_EQ(record.at("warnings").size(), result.warnings.size());
+  for (std::size_t i = 0; i < result.warnings.size(); ++i) {
+    EXPECT_EQ(record["warnings"][i].at("code"), result.warnings[i].code);
+    EXPECT_EQ(record["warnings"][i].at("severity"), std::string(severityName(result.warnings[i].severity)));
+    EXPECT_EQ(record["warnings"][i].at("message"), result.warnings[i].message);
+  }
+  EXPECT_EQ(record.at("notes").size(), result.notes.size());
+  // The label draws nothing, and changes no result: the report keeps it with the notes.
+  const std::string md = slurp(dir_ / "out" / "report.md");
+  const std::size_t notes = md.find("\n## Notes (");
+  ASSERT_NE(notes, std::string::npos) << md;
+  EXPECT_GT(md.find("- **low** `images.unknown_label`: images: label_muscles names 'soleus_rr'"), notes) << md;
+}
+
+TEST(StudyReportWarnings, TheOnesToActOnComeFirstAndThoseThatChangeNoResultGoWithTheNotes) {
+  StudyReport report;
+  report.name = "order";
+  report.warnings = {{WarningCode::MeshDuplicateFaces, "tibia_r: mesh 'geometry/tibia.vtp' has 3 duplicate face(s)"},
+                     {WarningCode::FitHandednessWeak, "tibia_r: handedness is weakly determined"},
+                     {WarningCode::FitScaleImplausible, "femur_r: the scale s = 915"}};
+  report.notes = {"tibia_r: the fit is a mirror"};
+  const std::string md = formatStudyMarkdown(report);
+  const std::size_t high = md.find("- **high** `fit.scale_implausible`: femur_r: the scale s = 915");
+  const std::size_t medium = md.find("- **medium** `fit.handedness_weak`: tibia_r: handedness");
+  const std::size_t notes = md.find("## Notes (2)");
+  const std::size_t low = md.find("- **low** `mesh.duplicate_faces`: tibia_r: mesh");
+  ASSERT_NE(high, std::string::npos) << md;
+  ASSERT_NE(medium, std::string::npos) << md;
+  ASSERT_NE(notes, std::string::npos) << md;
+  ASSERT_NE(low, std::string::npos) << md;
+  EXPECT_LT(high, medium);
+  EXPECT_LT(medium, notes);
+  EXPECT_LT(notes, low);
+  const std::string html = formatStudyHtml(report, {});
+  const std::size_t details = html.find("<details class=\"notes\"><summary>Notes (2): what was done as the study asks, "
+                                        "and what changes no result</summary>");
+  ASSERT_NE(details, std::string::npos) << html;
+  EXPECT_LT(html.find("<li class=\"high\"><span class=\"severity\">high</span> <code>fit.scale_implausible</code>"),
+            html.find("<li class=\"medium\">"));
+  EXPECT_GT(html.find("<li class=\"low\"><span class=\"severity\">low</span> <code>mesh.duplicate_faces</code>"), details);
+  // No warning to act on: the list says so.
+  report.warnings.erase(report.warnings.begin() + 1, report.warnings.end());
+  EXPECT_NE(formatStudyMarkdown(report).find("## Warnings\n\n- none\n"), std::string::npos) << formatStudyMarkdown(report);
 }
 
 // The trial that deleted a home folder: `run --output ~` must refuse, and touch nothing.

@@ -67,6 +67,14 @@ LandmarkSet landmarkSet(const std::vector<std::string>& names, const Points& poi
   return landmarksFromArrays(names, Eigen::Matrix3Xd(mapPoints(points)), w, origin);
 }
 
+/// Each warning as (code, severity, message), which the Python package makes an
+/// osteoscale.Warning.
+py::list warningTuples(const std::vector<Warning>& warnings) {
+  py::list out;
+  for (const Warning& w : warnings) out.append(py::make_tuple(w.code, std::string(severityName(w.severity)), w.message));
+  return out;
+}
+
 FitOptions fitOptions(bool rigid, const std::string& reflection, const std::string& mirror_plane) {
   FitOptions o;
   o.mode = rigid ? FitMode::Rigid : FitMode::Similarity;
@@ -139,7 +147,7 @@ void bindMeshes(py::module_& m) {
                              })
       .def_property_readonly("unit", [](const TriangleMesh& mesh) { return std::string(unitName(mesh.file_unit)); })
       .def_readonly("origin", &TriangleMesh::origin)
-      .def_readonly("warnings", &TriangleMesh::warnings);
+      .def_property_readonly("warnings", [](const TriangleMesh& mesh) { return warningTuples(mesh.warnings); });
   m.def(
       "read_mesh",
       [](const std::filesystem::path& path, const std::optional<std::string>& units) {
@@ -163,7 +171,7 @@ void bindTransfer(py::module_& m) {
           transfer = transferLandmarks(request);
         }
         return py::make_tuple(landmarkTransferJson(transfer), transfer.landmarkSet("transferred from " + landmarks.origin),
-                              transfer.warnings);
+                              warningTuples(transfer.warnings));
       },
       py::arg("subject"), py::arg("atlas"), py::arg("landmarks"), py::arg("reflection"), py::arg("model"),
       py::arg("side_labels"));
@@ -210,7 +218,7 @@ void bindFit(py::module_& m) {
           py::gil_scoped_release release;
           outcome = fitAndFormatBone(matchLandmarks(source, target), request);
         }
-        return py::make_tuple(outcome.json, outcome.text, boneFitWarnings(outcome.bone));
+        return py::make_tuple(outcome.json, outcome.text, warningTuples(boneFitWarnings(outcome.bone)));
       },
       py::arg("source"), py::arg("target"), py::arg("rigid"), py::arg("reflection"), py::arg("mirror_plane"),
       py::arg("model"), py::arg("fle"), py::arg("refine"), py::arg("source_mesh"), py::arg("target_mesh"), py::arg("trim"),
@@ -252,7 +260,7 @@ py::tuple scaledAtlasOutputs(const AtlasTable& atlas, const std::map<std::string
   if (side_labels) options.side_labels = SideLabels::parse(*side_labels);
   const ScaledAtlas scaled = scaleAtlas(atlas, bones, options);
   return py::make_tuple(formatScaledAtlasJson(scaled), formatScaledAtlasCsv(scaled, LengthUnit::Millimetre),
-                        scaled.warnings);
+                        warningTuples(scaled.warnings));
 }
 
 std::optional<LengthUnit> unitOf(const std::optional<std::string>& units) {
@@ -302,7 +310,7 @@ void bindStudies(py::module_& m) {
         py::dict out;
         out["output"] = result.output;
         out["summary"] = result.summary;
-        out["warnings"] = result.warnings;
+        out["warnings"] = warningTuples(result.warnings);
         out["notes"] = result.notes;
         out["wrote_model"] = result.wrote_model;
         const auto seconds = [](const std::vector<std::pair<std::string, double>>& entries) {
@@ -388,7 +396,7 @@ void bindOpenSim(py::module_& m) {
           writeFilesAtomically({{*output, scaled.text}});
         }
         return py::make_tuple(scaled.text, formatScaledMechanicsJson(scaled),
-                              formatScaledMechanics(scaled, options), scaled.warnings);
+                              formatScaledMechanics(scaled, options), warningTuples(scaled.warnings));
       },
       py::arg("model"), py::arg("factors"), py::arg("subject_mass"), py::arg("output"));
   m.def(

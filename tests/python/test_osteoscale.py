@@ -63,8 +63,14 @@ def test_a_surface_refined_auto_fit_is_the_command_lines_json(tmp_path):
 def test_leave_one_out_is_the_command_lines(tmp_path):
     out = tmp_path / "cv.json"
     cli("crossval", RIGHT, LEFT, "--reflection", "allow", "--json", str(out))
-    cv = osteoscale.leave_one_out(osteoscale.read_landmarks(RIGHT), osteoscale.read_landmarks(LEFT), reflection="allow")
+    with pytest.warns(osteoscale.Warning) as issued:
+        cv = osteoscale.leave_one_out(osteoscale.read_landmarks(RIGHT), osteoscale.read_landmarks(LEFT),
+                                      reflection="allow")
     assert cv.to_json() == out.read_text()
+    # The flagged fold is a warning with its code, in the JSON, in .warnings and issued.
+    assert [(w.code, w.severity) for w in cv.warnings] == [("crossval.landmark_flagged", "medium")]
+    assert "landmark 'tibial_tuberosity'" in cv.warnings[0].message
+    assert [w.message for w in issued] == cv.warnings
     data = json.loads(out.read_text())
     assert cv.names == [f["name"] for f in data["folds"]]
     np.testing.assert_array_equal(cv.distance, [f["distance"] for f in data["folds"]])
@@ -114,7 +120,12 @@ def test_run_study_writes_what_the_command_line_writes(tmp_path):
     assert result["render_timings"] == {}  # no images drawn
     # Study c keeps the other bones' points unmapped, as it asks: notes, not warnings.
     assert any("kept unmapped" in note for note in result["notes"])
-    assert not any("kept unmapped" in warning for warning in result["warnings"])
+    assert not any("kept unmapped" in str(warning) for warning in result["warnings"])
+    # Its one warning, a landmark 2.54 mm off its mesh, with its code, as run.json has it.
+    assert [(w.code, w.severity) for w in result["warnings"]] == [("landmarks.off_surface", "medium")]
+    record = json.loads((tmp_path / "py" / "run.json").read_text())
+    assert record["warnings"] == [{"code": w.code, "severity": w.severity, "message": w.message}
+                                  for w in result["warnings"]]
     for name in ("fits/tibia_r.json", "fits/femur_r.json", "crossval/tibia_r.json", "atlas/scaled.json"):
         assert (tmp_path / "py" / name).read_text() == (tmp_path / "cli" / name).read_text(), name
     # And a fit of the study's own landmark files gives the study's fit.
@@ -148,17 +159,33 @@ def test_a_fits_warnings_are_in_fit_warnings_and_issued_as_osteoscale_warnings()
         mixed_up = osteoscale.fit(a.points, 1000.0 * a.points, names=a.names)
     assert mixed_up.scale == pytest.approx(1000.0)
     assert mixed_up.warnings, "the fit's own warnings reach Fit.warnings"
-    assert any("unit" in w for w in mixed_up.warnings), mixed_up.warnings
-    assert [str(w.message) for w in issued if w.category is osteoscale.Warning] == mixed_up.warnings
-    assert all(w in mixed_up.summary for w in mixed_up.warnings)  # the text gives them too
+    assert any("unit" in str(w) for w in mixed_up.warnings), mixed_up.warnings
+    # Each a warning with its code and severity (docs/warnings.md), the one that was issued.
+    # The two sets' extents differ 1000-fold: the unit mix-up is named (and not a second
+    # time as a scale out of range).
+    assert [(w.code, w.severity) for w in mixed_up.warnings] == [("landmarks.units_differ", "high")]
+    assert [w.message for w in issued if w.category is osteoscale.Warning] == mixed_up.warnings
+    assert issued[0].message.code == "landmarks.units_differ"
+    assert all(w.message in mixed_up.summary for w in mixed_up.warnings)  # the text gives them too
+    # The fit's JSON carries them, and a fit read back from it has them.
+    assert json.loads(mixed_up.to_json())["warnings"] == [
+        {"code": "landmarks.units_differ", "severity": "high", "message": mixed_up.warnings[0].message}]
+    assert osteoscale.Fit.from_json(mixed_up.to_json()).warnings == mixed_up.warnings
     with warnings.catch_warnings():
         warnings.simplefilter("error", osteoscale.Warning)
         with pytest.raises(osteoscale.Warning):
             osteoscale.fit(a.points, 1000.0 * a.points, names=a.names)
-    # A plain fit warns of nothing.
+    # A plain fit warns of nothing: the same tibia scaled by 1.08 and moved.
     with warnings.catch_warnings():
         warnings.simplefilter("error", osteoscale.Warning)
-        assert osteoscale.fit(a, osteoscale.read_landmarks(LEFT), reflection="allow").warnings == []
+        assert osteoscale.fit(a.points, 1.08 * a.points + 40.0, names=a.names).warnings == []
+    # The bundled right-to-left tibia fit flags its tibial tuberosity (docs/results.md), and
+    # its leave-one-out warning is one of the fit's.
+    with pytest.warns(osteoscale.Warning) as issued:
+        real = osteoscale.fit(a, osteoscale.read_landmarks(LEFT), reflection="allow")
+    assert [(w.code, w.severity) for w in real.warnings] == [("crossval.landmark_flagged", "medium")]
+    assert "landmark 'tibial_tuberosity'" in real.warnings[0].message
+    assert [w.message for w in issued] == real.warnings
 
 
 def test_weights_of_zero_leave_a_landmark_out():

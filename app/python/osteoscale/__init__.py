@@ -164,7 +164,7 @@ class Mesh:
     faces = property(lambda self: self._mesh.faces)
     unit = property(lambda self: self._mesh.unit)
     origin = property(lambda self: self._mesh.origin)
-    warnings = property(lambda self: list(self._mesh.warnings))
+    warnings = property(lambda self: _warnings_of(self._mesh.warnings))
 
     def __repr__(self) -> str:
         return f"Mesh({len(self.vertices)} vertices, {len(self.faces)} faces from {self.origin!r})"
@@ -197,14 +197,61 @@ def transfer_landmarks(subject_mesh: Union[PathLike, "Mesh"], atlas_mesh: Union[
     text, placed, warnings = _native.transfer_landmarks(_mesh(subject_mesh, "subject_mesh")._mesh,
                                                         _mesh(atlas_mesh, "atlas_mesh")._mesh, landmarks._set,
                                                         reflection, model, side_labels)
-    for warning in warnings:
-        _warnings.warn(warning, Warning, stacklevel=2)
+    _issue(_warnings_of(warnings))
     return Landmarks._wrap(placed), json.loads(text)
 
 
 class Warning(UserWarning):  # noqa: A001 - osteoscale.Warning, as numpy has its own
     """A warning of osteoscale's: input that is legal but suspicious (a scale of 900, a
-    handedness the landmarks barely decide, a dirty mesh), with its likely cause and fix."""
+    handedness the landmarks barely decide, a dirty mesh), with its likely cause and fix.
+
+    ``code`` is its stable name ("fit.handedness_weak"), ``severity`` "high" (the result is
+    likely wrong until the input is fixed), "medium" (check what it names) or "low" (it
+    changes no result), and ``message`` the sentence; docs/warnings.md lists every code.
+    ``str()`` gives the message."""
+
+    def __init__(self, message: str, code: str = "", severity: str = "medium") -> None:
+        super().__init__(message)
+        self.message: str = message
+        self.code: str = code
+        self.severity: str = severity
+
+    def __str__(self) -> str:
+        return self.message
+
+    def __repr__(self) -> str:
+        return f"osteoscale.Warning({self.code!r}, {self.severity!r}, {self.message!r})"
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, Warning):
+            return NotImplemented
+        return (self.code, self.severity, self.message) == (other.code, other.severity, other.message)
+
+    def __hash__(self) -> int:
+        return hash((self.code, self.severity, self.message))
+
+
+def _warnings_of(entries: Iterable[Any]) -> List[Warning]:
+    """Warnings from the native module's (code, severity, message) tuples, from JSON's
+    {code, severity, message} objects, or as they are."""
+    out = []
+    for entry in entries:
+        if isinstance(entry, Warning):
+            out.append(entry)
+        elif isinstance(entry, str):  # a fit JSON from before warnings had codes
+            out.append(Warning(entry))
+        elif isinstance(entry, Mapping):
+            out.append(Warning(entry["message"], entry["code"], entry["severity"]))
+        else:
+            code, severity, message = entry
+            out.append(Warning(message, code, severity))
+    return out
+
+
+def _issue(warnings: Iterable[Warning]) -> None:
+    """Each through Python's warnings module, attributed to the caller of the public function."""
+    for warning in warnings:
+        _warnings.warn(warning, stacklevel=3)
 
 
 class Fit:
@@ -214,12 +261,14 @@ class Fit:
     tps-surface). ``transform(points)`` maps specimen points onto the subject.
     ``to_json()`` and ``Fit.from_json()`` read and write the command line's fit JSON."""
 
-    def __init__(self, json_text: str, text: str = "", warnings: Iterable[str] = (), origin: str = "fit") -> None:
+    def __init__(self, json_text: str, text: str = "", warnings: Optional[Iterable[Any]] = None,
+                 origin: str = "fit") -> None:
         self._text = json_text
         self._json = json.loads(json_text)
         self._model = _native.PointModel(json_text, origin)
         self.summary: str = text
-        self.warnings: List[str] = list(warnings)
+        # A fit read from its JSON has the warnings the JSON holds.
+        self.warnings: List[Warning] = _warnings_of(self._json.get("warnings") or [] if warnings is None else warnings)
 
     @classmethod
     def from_json(cls, text_or_path: Union[str, "os.PathLike[str]"]) -> "Fit":
@@ -323,9 +372,9 @@ def fit(source: Any, target: Any, weights: Any = None, rigid: bool = False, refl
     text, summary, warnings = _native.fit(source_set, target_set, rigid, reflection, mirror_plane, model, fle,
                                           refine is not None, meshes[0]._mesh if meshes[0] else None,
                                           meshes[1]._mesh if meshes[1] else None, trim, landmark_weight)
-    for warning in warnings:
-        _warnings.warn(warning, Warning, stacklevel=2)
-    return Fit(text, summary, warnings)
+    result = Fit(text, summary, warnings)
+    _issue(result.warnings)
+    return result
 
 
 class LeaveOneOut:
@@ -359,6 +408,7 @@ class LeaveOneOut:
         self.summary: Dict[str, Any] = data["summary"]
         self.fle: float = nan if data.get("fle") is None else float(data["fle"])
         self.fle_source: str = data.get("fle_source", "")
+        self.warnings: List[Warning] = _warnings_of(data.get("warnings", []))
 
     def to_json(self) -> str:
         """The cross-validation JSON, as ``osteoscale crossval --json`` writes it."""
@@ -373,11 +423,14 @@ def leave_one_out(source: Any, target: Any, weights: Any = None, rigid: bool = F
                   fle: Optional[float] = None, flag_factor: float = 0.0, flag_min: float = 1.0) -> LeaveOneOut:
     """Leave-one-out cross-validation, as ``osteoscale crossval`` does: each landmark left
     out, predicted from a fit of ``model`` ("similarity", "affine" or "tps") to the others,
-    and compared with where it was measured."""
+    and compared with where it was measured. A flagged or degenerate fold is in its
+    ``warnings`` and is issued as an :class:`osteoscale.Warning`."""
     source_set = _landmarks(source, "source", names, weights)
     target_set = _landmarks(target, "target", names, None)
-    return LeaveOneOut(_native.leave_one_out(source_set, target_set, rigid, reflection, mirror_plane, model, fle,
-                                             flag_factor, flag_min))
+    result = LeaveOneOut(_native.leave_one_out(source_set, target_set, rigid, reflection, mirror_plane, model, fle,
+                                               flag_factor, flag_min))
+    _issue(result.warnings)
+    return result
 
 
 class ScaledAtlas:
@@ -385,10 +438,10 @@ class ScaledAtlas:
     specimen, subject, predicted_error, ...), the ``warnings``, and the table as ``csv``
     text and ``json`` text, as ``osteoscale scale`` writes them."""
 
-    def __init__(self, json_text: str, csv_text: str, warnings: Iterable[str]) -> None:
+    def __init__(self, json_text: str, csv_text: str, warnings: Iterable[Any]) -> None:
         self.json: str = json_text
         self.csv: str = csv_text
-        self.warnings: List[str] = list(warnings)
+        self.warnings: List[Warning] = _warnings_of(warnings)
         self.records: List[Dict[str, Any]] = json.loads(json_text)["points"]
 
     def to_dataframe(self) -> Any:
@@ -431,8 +484,10 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
         raise Error("fits: expected a non-empty mapping of body name to Fit")
     texts = {str(body): _fit_text(value, str(body)) for body, value in fits.items()}
     if isinstance(atlas, (str, os.PathLike)):
-        return ScaledAtlas(*_native.scale_atlas(os.fspath(atlas), texts, units, keep_unmapped, only_fitted, side_labels,
-                                                      float(attachment_sd)))
+        scaled = ScaledAtlas(*_native.scale_atlas(os.fspath(atlas), texts, units, keep_unmapped, only_fitted,
+                                                  side_labels, float(attachment_sd)))
+        _issue(scaled.warnings)
+        return scaled
     rows = atlas.to_dict("records") if hasattr(atlas, "to_dict") else list(atlas)
     if not rows or not all(isinstance(r, Mapping) for r in rows):
         raise Error("atlas: expected a path, or a non-empty table of rows (dicts) with the atlas CSV's columns")
@@ -441,8 +496,10 @@ def scale_atlas(atlas: Any, fits: Mapping[str, Any], units: Optional[str] = None
     writer = csv.DictWriter(text, fieldnames=list(rows[0].keys()), lineterminator="\n")
     writer.writeheader()
     writer.writerows(rows)
-    return ScaledAtlas(*_native.scale_atlas_table(text.getvalue(), texts, units, keep_unmapped, only_fitted,
-                                                  side_labels, float(attachment_sd)))
+    scaled = ScaledAtlas(*_native.scale_atlas_table(text.getvalue(), texts, units, keep_unmapped, only_fitted,
+                                                    side_labels, float(attachment_sd)))
+    _issue(scaled.warnings)
+    return scaled
 
 
 def _factors(value: Any, body: str) -> List[float]:
@@ -467,9 +524,9 @@ def scale_model(model: PathLike, factors: Mapping[str, Any], subject_mass: Optio
     osim, changes, summary, warnings = _native.scale_model(
         _path(model, "scale_model"), texts, None if subject_mass is None else float(subject_mass),
         None if output is None else _path(output, "output"))
-    for warning in warnings:
-        _warnings.warn(warning, Warning, stacklevel=2)
-    return {"osim": osim, "changes": json.loads(changes), "summary": summary, "warnings": list(warnings)}
+    issued = _warnings_of(warnings)
+    _issue(issued)
+    return {"osim": osim, "changes": json.loads(changes), "summary": summary, "warnings": issued}
 
 
 def model_lengths(model: PathLike) -> Dict[str, Optional[float]]:
@@ -492,6 +549,8 @@ def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = 
                    for root, _, names in os.walk(folder) for name in names)
     result["output"] = folder
     result["files"] = files
+    result["warnings"] = _warnings_of(result["warnings"])
+    _issue(result["warnings"])
     return result
 
 

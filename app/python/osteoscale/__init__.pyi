@@ -15,7 +15,11 @@ class Error(ValueError):
     """Every error of osteoscale, with the command line's message."""
 
 class Warning(UserWarning):
-    """A warning of osteoscale's, with its likely cause and fix."""
+    """A warning of osteoscale's, with its likely cause and fix (docs/warnings.md)."""
+    message: str
+    code: str
+    severity: str
+    def __init__(self, message: str, code: str = ..., severity: str = ...) -> None: ...
 
 class Landmarks:
     def __init__(self, points: ArrayLike, names: Optional[Sequence[str]] = ..., weights: Optional[ArrayLike] = ...,
@@ -42,12 +46,13 @@ class Mesh:
     @property
     def origin(self) -> str: ...
     @property
-    def warnings(self) -> List[str]: ...
+    def warnings(self) -> List[Warning]: ...
 
 class Fit:
     summary: str
-    warnings: List[str]
-    def __init__(self, json_text: str, text: str = ..., warnings: Iterable[str] = ..., origin: str = ...) -> None: ...
+    warnings: List[Warning]
+    def __init__(self, json_text: str, text: str = ..., warnings: Optional[Iterable[Any]] = ...,
+                 origin: str = ...) -> None: ...
     @classmethod
     def from_json(cls, text_or_path: Union[str, os.PathLike[str]]) -> Fit: ...
     def to_json(self) -> str: ...
@@ -92,12 +97,13 @@ class LeaveOneOut:
     summary: Dict[str, Any]
     fle: float
     fle_source: str
+    warnings: List[Warning]
     def to_json(self) -> str: ...
 
 class ScaledAtlas:
     json: str
     csv: str
-    warnings: List[str]
+    warnings: List[Warning]
     records: List[Dict[str, Any]]
     def to_dataframe(self) -> Any: ...
     def __len__(self) -> int: ...

@@ -10,6 +10,7 @@
 #include "osteoscale/core/version.h"
 
 #include "osteoscale/pipeline/provenance.h"
+#include "report/json_documents.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -231,16 +232,19 @@ std::vector<std::size_t> rowsToRun(const Manifest& manifest, const BatchOptions&
 }
 
 /// Each bone's fit warnings, from the fit JSON the run wrote into @p folder.
-std::vector<std::string> fitWarnings(const Study& study, const fs::path& folder) {
-  std::vector<std::string> warnings;
+std::vector<Warning> fitWarnings(const Study& study, const fs::path& folder) {
+  std::vector<Warning> warnings;
   for (const StudyBone& bone : study.bones) {
     const fs::path file = folder / "fits" / (bone.body + ".json");
     std::error_code ec;
     if (!fs::is_regular_file(file, ec)) continue;
     const nlohmann::json fit = nlohmann::json::parse(readFile(file), nullptr, false);  // a bad file: no warnings
     if (!fit.is_object()) continue;
-    for (const nlohmann::json& warning : fit.value("warnings", nlohmann::json::array())) {
-      if (warning.is_string()) warnings.push_back(bone.body + ": " + warning.get<std::string>());
+    try {
+      appendWarnings(warnings, warningsFromJson(fit.value("warnings", nlohmann::json::array()), file.string()),
+                     bone.body);
+    } catch (const ParseError&) {
+      continue;  // not a fit JSON of this version: no warnings, as for a bad file
     }
   }
   return warnings;

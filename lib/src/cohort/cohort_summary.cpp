@@ -9,6 +9,8 @@
 #include "osteoscale/report/study_report.h"
 #include "osteoscale/core/text_fields.h"
 #include "osteoscale/core/version.h"
+#include "osteoscale/core/warning.h"
+#include "report/json_documents.h"
 
 #include <fmt/format.h>
 #include <nlohmann/json.hpp>
@@ -33,7 +35,7 @@ struct CohortRow {
   double scale = kNaN, det_r = kNaN, rms = kNaN, loo_median = kNaN, loo_max = kNaN, surface_mean = kNaN;
   int flagged = -1, inconsistent = -1;
   bool report = false;
-  std::vector<std::string> fit_warnings;  ///< the fit's own: a weak handedness, a scale out of range
+  std::vector<Warning> fit_warnings;  ///< the fit's own: a weak handedness, a scale out of range
 };
 
 double number(const nlohmann::json& j, std::initializer_list<const char*> path) {
@@ -86,8 +88,11 @@ std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output)
         row.det_r = number(*fit, {"determinant"});
         row.rms = number(*fit, {"rms"});
         row.surface_mean = number(*fit, {"surface", "after", "mean"});
-        for (const nlohmann::json& warning : fit->value("warnings", nlohmann::json::array())) {
-          if (warning.is_string()) row.fit_warnings.push_back(warning.get<std::string>());
+        try {
+          row.fit_warnings = bySeverity(
+              warningsFromJson(fit->value("warnings", nlohmann::json::array()), (folder / "fits" / (bone + ".json")).string()));
+        } catch (const ParseError&) {
+          row.fit_warnings.clear();  // a fit JSON of another version: its warnings are not shown
         }
         if (fit->contains("landmarks")) {
           row.inconsistent = static_cast<int>(std::count_if((*fit)["landmarks"].begin(), (*fit)["landmarks"].end(),
@@ -248,12 +253,15 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
     };
     const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))
                                            : escapeHtml(row.subject);
-    // The fit's own warnings (a weak handedness): counted, each in full on pointing.
+    // The fit's own warnings (a weak handedness): counted with the most severe, each in
+    // full on pointing, the ones to act on first.
     const std::string warnings =
         row.fit_warnings.empty()
             ? std::string()
-            : fmt::format("<td class=\"warned\" title=\"{}\">{}</td>",
-                          escapeHtml(fmt::format("{}", fmt::join(row.fit_warnings, "\n"))), row.fit_warnings.size());
+            : fmt::format("<td class=\"warned {0}\" title=\"{1}\">{2} ({0})</td>",
+                          severityName(row.fit_warnings.front().severity),
+                          escapeHtml(fmt::format("{}", fmt::join(warningLines(row.fit_warnings), "\n"))),
+                          row.fit_warnings.size());
     body += fmt::format("<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td>{}{}<td>{}</td><td>{}</td>"
                         "<td>{}</td><td>{}</td>{}<td class=\"error\">{}</td></tr>\n",
                         escapeHtml(row.status), subject, escapeHtml(row.bone), escapeHtml(row.status), escapeHtml(row.model),
@@ -270,6 +278,7 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
          "td:nth-child(-n+4), th:nth-child(-n+4), td.error { text-align: left; }\n"
          "td.outlier { background: #f6c6c0; font-weight: bold; }\n"
          "td.warned { background: #fff0c2; cursor: help; }\n"
+         "td.warned.high { background: #f6c6c0; font-weight: bold; }\n"
          "tr.failed td { background: #fde2e2; }\n"
          ".plots { display: flex; flex-wrap: wrap; gap: 1em; }\n"
          "figure.strip { margin: 0; } figcaption { font-size: 0.9em; color: #444; }\n"
@@ -290,7 +299,7 @@ void writeCohortSummary(const Manifest& manifest, const fs::path& output) {
                        text::quoteIfNeeded(row.bone), row.status, text::quoteIfNeeded(row.model), cell(row.scale),
                        cell(row.det_r), cell(row.rms), cell(row.loo_median), cell(row.loo_max), cell(row.flagged),
                        cell(row.inconsistent), cell(row.surface_mean),
-                       text::quoteIfNeeded(fmt::format("{}", fmt::join(row.fit_warnings, "; "))),
+                       text::quoteIfNeeded(fmt::format("{}", fmt::join(warningLines(row.fit_warnings), "; "))),
                        text::quoteIfNeeded(row.error));
     json_rows.push_back({{"subject", row.subject},
                          {"bone", row.bone.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.bone)},
@@ -304,7 +313,7 @@ void writeCohortSummary(const Manifest& manifest, const fs::path& output) {
                          {"flagged_landmarks", jsonCount(row.flagged)},
                          {"inconsistent_landmarks", jsonCount(row.inconsistent)},
                          {"surface_mean_mm", jsonNumber(row.surface_mean)},
-                         {"fit_warnings", row.fit_warnings},
+                         {"fit_warnings", warningsToJson(row.fit_warnings)},
                          {"error", row.error.empty() ? nlohmann::json(nullptr) : nlohmann::json(row.error)}});
   }
   const nlohmann::json json = {{"version", version()},

@@ -63,6 +63,24 @@ FoldStatistics statisticsOf(std::vector<double>& values) {
   return stats;
 }
 
+/// One warning per flagged fold and per degenerate one, in fold order.
+std::vector<Warning> foldWarnings(const CrossValidationResult& result) {
+  std::vector<Warning> warnings;
+  for (const CrossValidationFold& fold : result.folds) {
+    if (fold.flagged) {
+      warnings.emplace_back(
+          WarningCode::CrossvalLandmarkFlagged,
+          fmt::format("landmark '{}' is predicted {:.1f} mm from where it was measured, {:.1f} x its predicted error "
+                      "of {:.1f} mm (a set with no misplaced landmark has one beyond {:.2f} x in 5 % of cases): "
+                      "likely misplaced or mislabelled",
+                      fold.name, fold.distance, fold.error_ratio, fold.predicted_error,
+                      result.summary.flag_error_ratio));
+    }
+    if (fold.degenerate) warnings.emplace_back(WarningCode::CrossvalFoldDegenerate, fold.degenerate_reason);
+  }
+  return warnings;
+}
+
 }  // namespace
 
 void summarizeFolds(CrossValidationResult& result) {
@@ -115,6 +133,7 @@ void summarizeFolds(CrossValidationResult& result) {
     fold.flagged = !fold.degenerate && beyond && fold.distance > result.options.flag_min_distance;
     if (fold.flagged) ++summary.flagged_folds;
   }
+  result.warnings = foldWarnings(result);
 }
 
 namespace {

@@ -379,7 +379,7 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
                                : helicalVector(solution.mirrored ? Eigen::Matrix3d(R * reflectionMatrix(options.mirror_plane)) : R));
 
   if (solution.reflection_corrected) {
-    result.warnings.push_back(fmt::format(
+    result.warnings.emplace_back(WarningCode::FitReflectionCorrected, fmt::format(
         "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
         "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
         "force",
@@ -387,7 +387,7 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
   }
   if (result.handedness && result.handedness->ratio() < options.handedness_warning_ratio) {
     const HandednessDecision& h = *result.handedness;
-    result.warnings.push_back(fmt::format(
+    result.warnings.emplace_back(WarningCode::FitHandednessWeak, fmt::format(
         "handedness is weakly determined: the best {} fit has RMS {:.4g} mm and the best {} fit {:.4g} mm "
         "(ratio {:.3g} < {:.3g}); consider --reflection force or forbid",
         h.mirror_chosen ? "mirrored" : "proper", std::min(h.proper_rms, h.mirror_rms),
@@ -469,7 +469,7 @@ FitResult fitSimilarity(const LandmarkPairs& pairs, const FitOptions& options) {
   const double s = result.transform.scale;
   if (options.mode == FitMode::Similarity && (s < 0.5 || s > 2.0) && pairs.warnings.empty()) {
     const std::string mix_up = unitMixUp(s);
-    result.warnings.push_back(fmt::format(
+    result.warnings.emplace_back(WarningCode::FitScaleImplausible, fmt::format(
         "the scale s = {:.4g} lies outside [0.5, 2]{}: check the units of both landmark files (--source-units / "
         "--target-units, `units` in a study)",
         s, mix_up.empty() ? "" : fmt::format(", as between {}", mix_up)));

@@ -41,7 +41,7 @@ void checkExtents(LandmarkPairs& pairs, const LandmarkSet& source, const Landmar
   const std::string mix_up = unitMixUp(ratio);
   const LandmarkSet& small = ratio > 1.0 ? source : target;
   const LandmarkSet& large = ratio > 1.0 ? target : source;
-  pairs.warnings.push_back(fmt::format(
+  pairs.warnings.emplace_back(WarningCode::LandmarkUnitsDiffer, fmt::format(
       "the landmarks of '{}' span {:.4g} mm and those of '{}' {:.4g} mm (read as {} and {}), {:.3g} times as much{}: "
       "declare the unit of the file that is wrong (--source-units / --target-units, `units` in a study, or a "
       "`# unit:` line)",

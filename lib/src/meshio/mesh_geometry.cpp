@@ -112,20 +112,20 @@ MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh) {
   return d;
 }
 
-std::vector<std::string> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d) {
-  std::vector<std::string> warnings;
+std::vector<Warning> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d) {
+  std::vector<Warning> warnings;
   if (d.duplicate_faces > 0) {
-    warnings.push_back(fmt::format("mesh '{}' has {} duplicate face(s) (the same three vertices as another face); "
+    warnings.emplace_back(WarningCode::MeshDuplicateFaces, fmt::format("mesh '{}' has {} duplicate face(s) (the same three vertices as another face); "
                                    "MeshLab's 'Remove Duplicate Faces' removes them",
                                    origin, d.duplicate_faces));
   }
   if (d.non_manifold_edges > 0) {
-    warnings.push_back(fmt::format("mesh '{}' has {} non-manifold edge(s) shared by more than two faces; MeshLab's "
+    warnings.emplace_back(WarningCode::MeshNonManifoldEdges, fmt::format("mesh '{}' has {} non-manifold edge(s) shared by more than two faces; MeshLab's "
                                    "'Repair non Manifold Edges' repairs them",
                                    origin, d.non_manifold_edges));
   }
   if (d.degenerate_faces > 0) {
-    warnings.push_back(fmt::format("mesh '{}' has {} zero-area face(s) (of {}); MeshLab's 'Remove Zero Area Faces' "
+    warnings.emplace_back(WarningCode::MeshZeroAreaFaces, fmt::format("mesh '{}' has {} zero-area face(s) (of {}); MeshLab's 'Remove Zero Area Faces' "
                                    "removes them",
                                    origin, d.degenerate_faces, d.faces));
   }
@@ -340,9 +340,9 @@ std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const SurfaceIndex
   return distances;
 }
 
-std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
-                               const std::vector<Eigen::Vector3d>& points, const std::string& what,
-                               LengthUnit points_unit) {
+std::optional<Warning> farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
+                                          const std::vector<Eigen::Vector3d>& points, const std::string& what,
+                                          LengthUnit points_unit) {
   constexpr double kFarMm = 50.0;  // farther than any attachment or landmark lies from its bone (docs/units.md)
   std::vector<double> distances;
   Eigen::Vector3d low = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity()), high = -low;
@@ -352,19 +352,19 @@ std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& ind
     low = low.cwiseMin(p);
     high = high.cwiseMax(p);
   }
-  if (distances.empty()) return {};
+  if (distances.empty()) return std::nullopt;
   std::nth_element(distances.begin(), distances.begin() + distances.size() / 2, distances.end());
   const double median = distances[distances.size() / 2];
-  if (!(median > kFarMm)) return {};
+  if (!(median > kFarMm)) return std::nullopt;
   const Eigen::Vector3d mesh_extent = mesh.extent();
   const double ratio = distances.size() > 1 ? mesh_extent.norm() / (high - low).norm() : 1.0;
   const std::string mix_up = unitMixUp(ratio, 3.0);
-  return fmt::format(
+  return Warning(WarningCode::PointsOffMesh, fmt::format(
       "{} lie a median {:.4g} mm from the surface of '{}' (points read as {}, mesh as {}){}; declare the unit that "
       "is wrong (--units / --mesh-units, `units` or `mesh_units` in a study, or a `# unit:` line), or check that both are in the "
       "same bone frame",
       what, median, mesh.origin, unitName(points_unit), unitName(mesh.file_unit),
-      mix_up.empty() ? "" : fmt::format(": their extents differ {:.3g}-fold, as between {}", std::max(ratio, 1.0 / ratio), mix_up));
+      mix_up.empty() ? "" : fmt::format(": their extents differ {:.3g}-fold, as between {}", std::max(ratio, 1.0 / ratio), mix_up)));
 }
 
 LandmarkSet snapLandmarks(const TriangleMesh& mesh, const LandmarkSet& set) {

@@ -52,12 +52,12 @@ TriangleMesh validated(TriangleMesh mesh, MeshDiagnostics* diagnostics) {
   mesh.warnings = meshDefectWarnings(mesh.origin, d);
   const double extent = (d.bounds_max - d.bounds_min).maxCoeff();
   if (extent < 5.0) {
-    mesh.warnings.push_back(fmt::format(
+    mesh.warnings.emplace_back(WarningCode::MeshSizeImplausible, fmt::format(
         "mesh '{}' is {:.3g} mm across, read as {}: no bone is that small; if the file is in metres (as OpenSim's "
         "are), pass --units m",
         mesh.origin, extent, unitName(mesh.file_unit)));
   } else if (extent > 2000.0) {
-    mesh.warnings.push_back(fmt::format(
+    mesh.warnings.emplace_back(WarningCode::MeshSizeImplausible, fmt::format(
         "mesh '{}' is {:.4g} mm across, read as {}: no bone is that large; if the file is in mm, pass --units mm",
         mesh.origin, extent, unitName(mesh.file_unit)));
   }
@@ -101,7 +101,7 @@ TriangleMesh readMesh(const std::filesystem::path& path, std::optional<LengthUni
     if (const std::optional<std::uint32_t> facets = binaryStlFacets(path, size)) {
       TriangleMesh mesh = validated(meshio_detail::readStl(path, unit), diagnostics);
       if (const auto dropped = static_cast<Eigen::Index>(*facets) - mesh.faceCount(); dropped > 0) {
-        mesh.warnings.push_back(fmt::format("mesh '{}': {} of its {} facets have corners that coincide and were "
+        mesh.warnings.emplace_back(WarningCode::MeshCoincidentCorners, fmt::format("mesh '{}': {} of its {} facets have corners that coincide and were "
                                             "dropped as zero-area",
                                             mesh.origin, dropped, *facets));
       }

@@ -89,7 +89,7 @@ double predictedError(const BoneMapping& mapping, const Eigen::Vector3d& x) {
 
 /// Every joint between two fitted bodies: where each side's fit puts its centre.
 std::vector<JointCentreCheck> jointCentreChecks(const OsimModel& model, const std::map<std::string, BoneMapping>& bones,
-                                                std::vector<std::string>& warnings) {
+                                                std::vector<Warning>& warnings) {
   std::vector<JointCentreCheck> checks;
   const OsimMechanics mechanics = readMechanics(model);
   for (const OsimJoint& joint : mechanics.joints) {
@@ -111,7 +111,7 @@ std::vector<JointCentreCheck> jointCentreChecks(const OsimModel& model, const st
     const double combined = std::hypot(predictedError(parent->second, in_parent), predictedError(child->second, in_child));
     check.bound = 3.0 * combined + kJointPlacementMm;
     if (check.distance > check.bound) {
-      warnings.push_back(fmt::format(
+      warnings.emplace_back(WarningCode::OsimJointCentresApart, fmt::format(
           "joint '{}': the fits of '{}' and '{}' put its centre {:.1f} mm apart, beyond the {:.1f} mm their errors "
           "allow (3 x {:.1f} mm + {:.0f} mm): the two subject bones may not share one frame (scanned or segmented "
           "apart), or one of the fits is off",

@@ -101,8 +101,9 @@ void scaleWrapObject(pugi::xml_node wrap, const BodyScaling& scaling, const std:
     multiply("inner_radius", 0.5 * (along_x + along_y));
     multiply("outer_radius", 0.5 * (along_x + along_y));
   } else {
-    result.warnings.push_back(fmt::format("wrap object '{}' on '{}' is a {}, whose size is not scaled",
-                                          wrap.attribute("name").value(), body, type));
+    result.warnings.emplace_back(WarningCode::OsimWrapSizeUnscaled,
+                                 fmt::format("wrap object '{}' on '{}' is a {}, whose size is not scaled",
+                                             wrap.attribute("name").value(), body, type));
   }
 }
 
@@ -332,12 +333,13 @@ void scaleMuscles(const OsimMechanics& mechanics, const std::vector<Musculotendo
     result.muscles.push_back(std::move(muscle));
   }
   for (const auto& [reason, muscles] : unscaled) {
-    result.warnings.push_back(fmt::format("{} left unscaled: {}; {} optimal_fiber_length and tendon_slack_length "
-                                          "are the generic model's",
-                                          muscles.size() == 1 ? fmt::format("muscle '{}' is", muscles.front())
-                                                              : fmt::format("{} muscles ({}) are", muscles.size(),
-                                                                            text::joinLimited(muscles, 6)),
-                                          reason, muscles.size() == 1 ? "its" : "their"));
+    result.warnings.emplace_back(
+        WarningCode::OsimMuscleUnscaled,
+        fmt::format("{} left unscaled: {}; {} optimal_fiber_length and tendon_slack_length are the generic model's",
+                    muscles.size() == 1
+                        ? fmt::format("muscle '{}' is", muscles.front())
+                        : fmt::format("{} muscles ({}) are", muscles.size(), text::joinLimited(muscles, 6)),
+                    reason, muscles.size() == 1 ? "its" : "their"));
   }
 }
 

@@ -91,9 +91,10 @@ void chooseModel(BoneFit& bone, const LandmarkPairs& pairs, const BoneFitRequest
   if (chosen.kind == ModelKind::Similarity) return;
   bone.crossval = chosen.crossval;
   if (chosen.model.mirrored() != bone.fit.mirrored) {
-    bone.model_warnings.push_back(fmt::format("the {} model {} while the similarity {}", modelKindName(chosen.kind),
-                                              chosen.model.mirrored() ? "mirrors" : "does not mirror",
-                                              bone.fit.mirrored ? "does" : "does not"));
+    bone.model_warnings.emplace_back(WarningCode::ModelMirrorDisagrees,
+                                     fmt::format("the {} model {} while the similarity {}", modelKindName(chosen.kind),
+                                                 chosen.model.mirrored() ? "mirrors" : "does not mirror",
+                                                 bone.fit.mirrored ? "does" : "does not"));
   }
 }
 
@@ -223,6 +224,7 @@ nlohmann::json boneFitJsonWithoutLandmarks(const BoneFit& bone, const BoneFitReq
   }
   if (bone.models) addModelSelection(json, *bone.models);
   addSurfaceErrorModel(json, bone.surface_error);
+  json["warnings"] = warningsToJson(boneFitWarnings(bone));
   if (bone.models && bone.refinement && bone.models->choice().kind != ModelKind::Similarity) {
     // How far the chosen model brings the specimen's surface, beside the refined similarity.
     const PointModel& model = bone.models->choice().model;
@@ -263,10 +265,11 @@ FormattedBoneFit fitAndFormatBone(const LandmarkPairs& pairs, const BoneFitReque
   return out;
 }
 
-std::vector<std::string> boneFitWarnings(const BoneFit& bone) {
-  std::vector<std::string> all = bone.fit.warnings;
-  all.insert(all.end(), bone.refinement_warnings.begin(), bone.refinement_warnings.end());
-  all.insert(all.end(), bone.model_warnings.begin(), bone.model_warnings.end());
+std::vector<Warning> boneFitWarnings(const BoneFit& bone) {
+  std::vector<Warning> all = bone.fit.warnings;
+  appendWarnings(all, bone.refinement_warnings);
+  appendWarnings(all, bone.model_warnings);
+  if (bone.crossval) appendWarnings(all, bone.crossval->warnings);
   return all;
 }
 

@@ -92,7 +92,7 @@ void formatBoneFiles(const BoneRun& b, OutputFiles& files) {
 /// body's meshes mapped by its fit (docs/opensim.md, "Body frames on the subject").
 void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun& run, const fs::path& folder,
                       RunResult& result) {
-  std::vector<std::string>& warnings = result.warnings;
+  std::vector<Warning>& warnings = result.warnings;
   fs::create_directories(folder);
   std::map<std::string, BoneMapping> mappings;
   ScaledModelOptions options;
@@ -124,8 +124,9 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
                                         bone_model.mirrored()));
     }
     if (mapped.size() != body->geometry.size()) {
-      warnings.push_back(fmt::format("model: body '{}' keeps its own meshes, scaled, as not all of them were found",
-                                     body->name));
+      warnings.emplace_back(
+          WarningCode::OsimGeometryMissing,
+          fmt::format("model: body '{}' keeps its own meshes, scaled, as not all of them were found", body->name));
       continue;
     }
     std::vector<std::string>& names = options.specimen_geometry[b.bone->body];
@@ -138,7 +139,7 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   writeFileAtomically(folder / "scaled.osim", scaled.text);
   writeFileAtomically(folder / "changes.json", formatScaledModelJson(scaled));
   for (const std::string& note : scaled.notes) result.notes.push_back("model: " + note);
-  for (const std::string& warning : scaled.warnings) warnings.push_back("model: " + warning);
+  appendWarnings(warnings, scaled.warnings, "model");
 }
 
 /// The write stage: each bone's fit and leave-one-out files, the scaled atlas, the
@@ -251,8 +252,10 @@ std::string writeReport(const Study& study, const RunOptions& options, const Stu
 /// run.json: what made this folder (docs/outputs.md). Its "tool" key is the marker that
 /// lets a later run replace the folder.
 std::string runRecordJson(const Study& study, const RunOptions& options, const std::vector<fs::path>& inputs,
-                          const fs::path& staged, const std::string& started) {
+                          const fs::path& staged, const std::string& started, const RunResult& result) {
   RunRecord record;
+  record.warnings = result.warnings;
+  record.notes = result.notes;
   record.command = options.command;
   record.study = study.file.string();
   record.started = started;
@@ -328,7 +331,7 @@ RunResult runStudy(const Study& study, const RunOptions& options) {
   result.summary = writeReport(study, options, run, result, started, out);
   stage->next("record");
   // Last: the marker that makes the folder osteoscale's, so that a later run may replace it.
-  writeFileAtomically(out / detail::kRunMarker, runRecordJson(study, options, inputs, out, started));
+  writeFileAtomically(out / detail::kRunMarker, runRecordJson(study, options, inputs, out, started, result));
   replaceFolder(out, destination);
   staging.release();
   stage.reset();  // run.json's hashes and the swap: the one stage the report cannot list

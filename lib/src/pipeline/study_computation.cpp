@@ -39,7 +39,7 @@ LoadedSide loadSide(const BoneSource& source, const std::vector<fs::path>& more_
 /// The files of an .osim body's geometry that the specimen side does not already name,
 /// found as OpenSim finds them; a missing one is a warning, since only drawing needs it.
 std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, const StudyBone& bone,
-                                    std::vector<std::string>& warnings) {
+                                    std::vector<Warning>& warnings) {
   std::vector<fs::path> files;
   const OsimBody* body = model.body(bone.body);
   if (body == nullptr) return files;
@@ -50,9 +50,10 @@ std::vector<fs::path> modelGeometry(const OsimModel& model, const Study& study, 
   for (const OsimGeometry& geometry : body->geometry) {
     const fs::path found = findGeometryFile(study.atlas, geometry.file);
     if (found.empty()) {
-      warnings.push_back(fmt::format("{}: the model's geometry '{}' is neither beside {} nor in its Geometry/ folder; "
-                                     "the specimen is drawn without it",
-                                     bone.body, geometry.file, study.atlas.string()));
+      warnings.emplace_back(WarningCode::OsimGeometryMissing,
+                            fmt::format("{}: the model's geometry '{}' is neither beside {} nor in its Geometry/ "
+                                        "folder; the specimen is drawn without it",
+                                        bone.body, geometry.file, study.atlas.string()));
       continue;
     }
     const BoneSource& specimen = bone.specimen;
@@ -133,7 +134,7 @@ void transferSubjectLandmarks(const Study& study, BoneRun& b, StudyRun& run) {
       body, t.landmarks.size(), modelKindName(t.model), t.mirrored ? ", mirrored" : "", t.alignment.after.mean,
       t.alignment.decisiveness(), *std::min_element(errors.begin(), errors.end()),
       *std::max_element(errors.begin(), errors.end()), median(errors)));
-  for (const std::string& warning : t.warnings) run.warnings.push_back(body + ": landmark transfer: " + warning);
+  appendWarnings(run.warnings, t.warnings, body + ": landmark transfer");
   for (const std::string& note : t.notes) run.notes.push_back(body + ": landmark transfer: " + note);
 }
 
@@ -171,32 +172,33 @@ std::vector<Eigen::Vector3d> atlasPointsOn(const AtlasTable& atlas, const std::s
 /// The three checks of one side's mesh: its own defects, the atlas points (specimen side)
 /// and the landmarks far from it, one warning for a set that looks like another unit.
 /// @return the landmarks' unit warning, when there is one
-std::string checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side, const AtlasTable& atlas,
-                         std::vector<std::string>& warnings) {
+std::optional<Warning> checkSurface(const Study& study, const BoneRun& b, const LoadedSide& side,
+                                    const AtlasTable& atlas, std::vector<Warning>& warnings) {
   const std::string& body = b.bone->body;
-  for (const std::string& warning : side.mesh->warnings) warnings.push_back(body + ": " + warning);
+  appendWarnings(warnings, side.mesh->warnings, body);
   const SurfaceIndex index(*side.mesh);  // once for the three checks of this mesh
   if (&side == &b.specimen) {
-    const std::string units =
+    const std::optional<Warning> units =
         farFromMeshWarning(*side.mesh, index, atlasPointsOn(atlas, body),
                            fmt::format("the atlas points on '{}' of '{}'", body, atlas.origin), atlas.file_unit);
-    if (!units.empty()) warnings.push_back("atlas: " + units);
+    if (units) warnings.push_back(prefixed("atlas", *units));
   }
   std::vector<Eigen::Vector3d> positions;
   for (const Landmark& landmark : side.landmarks.landmarks) positions.push_back(landmark.position);
-  const std::string units = farFromMeshWarning(
+  const std::optional<Warning> units = farFromMeshWarning(
       *side.mesh, index, positions, fmt::format("the landmarks of '{}'", side.landmarks.origin), side.landmarks.file_unit);
-  if (!units.empty()) {
-    warnings.push_back(body + ": " + units);
-    return body + ": " + units;  // one warning for the set, not one per landmark
+  if (units) {
+    warnings.push_back(prefixed(body, *units));
+    return warnings.back();  // one warning for the set, not one per landmark
   }
   for (const auto& d : landmarkSurfaceDistances(index, side.landmarks, study.surface_warning_distance)) {
     if (d.far) {
-      warnings.push_back(fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", body, d.name,
-                                     side.landmarks.origin, d.distance));
+      warnings.emplace_back(WarningCode::LandmarkOffSurface,
+                            fmt::format("{}: landmark '{}' of {} is {:.2f} mm from its mesh surface", body, d.name,
+                                        side.landmarks.origin, d.distance));
     }
   }
-  return {};
+  return std::nullopt;
 }
 
 /// Each bone's similarity fit, or its surface refinement, with what the fit says of
@@ -210,42 +212,48 @@ void fitBones(const Study& study, StudyRun& run) {
     b.request = fitRequestOf(study, *b.bone, b.specimen, b.subject);
     checkBoneFitRequest(b.request);
     // The meshes' checks before the fit, their warnings after its own (as the report lists them).
-    std::vector<std::string> surface_warnings;
+    std::vector<Warning> surface_warnings;
     for (const LoadedSide* side : {&b.specimen, &b.subject}) {
       if (!side->mesh) continue;
-      const std::string units = checkSurface(study, b, *side, run.atlas, surface_warnings);
-      if (!units.empty() && b.bone->refine_surface) {
+      const std::optional<Warning> units = checkSurface(study, b, *side, run.atlas, surface_warnings);
+      if (units && b.bone->refine_surface) {
         throw InvalidArgumentError(fmt::format(
             "{}; the surface refinement needs the landmarks and the mesh in one unit: give [{}.{}] mesh_units (or "
             "units)",
-            units, side == &b.specimen ? "specimen" : "subject", body));
+            units->message, side == &b.specimen ? "specimen" : "subject", body));
       }
       // A mesh in another unit than its landmarks says nothing of the map's error.
-      if (!units.empty()) b.request.source_mesh = b.request.target_mesh = nullptr;
+      if (units) b.request.source_mesh = b.request.target_mesh = nullptr;
     }
     b.fit = fitBoneSimilarity(b.pairs, b.request);
     if (!b.fit.target_shell_note.empty()) run.notes.push_back(body + ": " + b.fit.target_shell_note);
     const FitResult& fit = b.fit.fit;
-    for (const std::string& warning : b.fit.refinement_warnings) run.warnings.push_back(body + ": " + warning);
-    for (const std::string& warning : fit.warnings) run.warnings.push_back(body + ": " + warning);
+    appendWarnings(run.warnings, b.fit.refinement_warnings, body);
+    appendWarnings(run.warnings, fit.warnings, body);
     const std::string body_side = study.scaling.side_labels.sideOf(body);
     const std::string& subject_side = b.bone->subject.side;
     if (fit.mirrored) {
       // A mirror the sides ask for is a note; one they do not is warned about just below.
       const bool expected = !body_side.empty() && !subject_side.empty() && body_side != subject_side;
-      (expected ? run.notes : run.warnings)
-          .push_back(fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas",
-                                 body, b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data"));
+      const std::string mirror =
+          fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body,
+                      b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data");
+      if (expected) {
+        run.notes.push_back(mirror);
+      } else {
+        run.warnings.emplace_back(WarningCode::FitMirrorUnasked, mirror);
+      }
     }
     if (!body_side.empty() && !subject_side.empty() && (body_side != subject_side) != fit.mirrored) {
-      run.warnings.push_back(fmt::format(
+      run.warnings.emplace_back(WarningCode::FitSidesDisagree, fmt::format(
           "{}: the fit {} although the subject's bone is {} and the atlas body {}: check [subject.{}] side, and the "
           "landmarks' names on both sides",
           body, fit.mirrored ? "mirrors" : "does not mirror", subject_side, body_side, body));
     }
     if (!fit.unmatched.empty()) {
-      run.warnings.push_back(
-          fmt::format("{}: landmarks on one side only, left out: {}", body, fmt::join(fit.unmatched, ", ")));
+      run.warnings.emplace_back(WarningCode::LandmarksOneSideOnly,
+                                fmt::format("{}: landmarks on one side only, left out: {}", body,
+                                            fmt::join(fit.unmatched, ", ")));
     }
     run.warnings.insert(run.warnings.end(), surface_warnings.begin(), surface_warnings.end());
   }
@@ -272,7 +280,7 @@ void crossValidateBones(StudyRun& run) {
   for (BoneRun& b : run.bones) {
     const std::string& body = b.bone->body;
     crossValidateBone(b.fit, b.pairs, b.request);
-    for (const std::string& warning : b.fit.model_warnings) run.warnings.push_back(body + ": " + warning);
+    appendWarnings(run.warnings, b.fit.model_warnings, body);
     b.mapping = boneMapping(b.fit);
     b.report.body = body;
     b.report.provenance = b.request.provenance;
@@ -282,18 +290,7 @@ void crossValidateBones(StudyRun& run) {
     b.report.models = b.fit.models;
     if (b.fit.refinement) b.report.surface_mean = std::pair{b.fit.refinement->before.mean, b.fit.refinement->after.mean};
     reportAttachmentError(b, atlasPointsOn(run.atlas, body));
-    if (!b.fit.crossval) continue;
-    for (const CrossValidationFold& fold : b.fit.crossval->folds) {
-      if (fold.flagged) {
-        run.warnings.push_back(fmt::format(
-            "{}: landmark '{}' is predicted {:.1f} mm from where it was measured, {:.1f} x its predicted error of "
-            "{:.1f} mm (a set with no misplaced landmark has one beyond {:.2f} x in 5 % of cases): likely misplaced "
-            "or mislabelled",
-            body, fold.name, fold.distance, fold.error_ratio, fold.predicted_error,
-            b.fit.crossval->summary.flag_error_ratio));
-      }
-      if (fold.degenerate) run.warnings.push_back(fmt::format("{}: {}", body, fold.degenerate_reason));
-    }
+    if (b.fit.crossval) appendWarnings(run.warnings, b.fit.crossval->warnings, body);
   }
 }
 
@@ -301,7 +298,7 @@ void crossValidateBones(StudyRun& run) {
 /// beyond farFromMeshWarning()'s 50 mm means the specimen was not the atlas's bone in the
 /// atlas's frame, as when [specimen] and [subject] are swapped; beyond 20 mm is a warning.
 /// @throws InvalidArgumentError naming the bone, the distance and the likely causes
-void checkMappedPointsOnSubject(const BoneRun& b, const ScaledAtlas& scaled, std::vector<std::string>& warnings) {
+void checkMappedPointsOnSubject(const BoneRun& b, const ScaledAtlas& scaled, std::vector<Warning>& warnings) {
   if (!b.subject.bone) return;
   std::vector<double> distances;
   const SurfaceIndex index(*b.subject.bone);
@@ -316,7 +313,7 @@ void checkMappedPointsOnSubject(const BoneRun& b, const ScaledAtlas& scaled, std
   constexpr double kNearMm = 20.0, kFarMm = 50.0;
   if (!(median_mm > kNearMm)) return;
   if (!(median_mm > kFarMm)) {
-    warnings.push_back(fmt::format(
+    warnings.emplace_back(WarningCode::AtlasPointsOffSubject, fmt::format(
         "{}: after the fit, the atlas points on '{}' lie a median {:.0f} mm from the subject's bone '{}' (attachments "
         "lie within millimetres of their bone): is the subject's mesh only part of the bone, or the specimen not the "
         "atlas's bone?",
@@ -337,16 +334,17 @@ void scaleStudyAtlas(const Study& study, StudyRun& run) {
   for (const BoneRun& b : run.bones) mappings[b.bone->body] = b.mapping;
   run.scaled = scaleAtlas(run.atlas, mappings, study.scaling);
   for (const BoneRun& b : run.bones) checkMappedPointsOnSubject(b, *run.scaled, run.warnings);
-  for (const std::string& warning : run.scaled->warnings) run.warnings.push_back("atlas: " + warning);
+  appendWarnings(run.warnings, run.scaled->warnings, "atlas");
   for (const std::string& note : run.scaled->notes) run.notes.push_back("atlas: " + note);
   for (const std::string& label : study.label_muscles) {
     const bool known = std::any_of(run.scaled->muscles.begin(), run.scaled->muscles.end(), [&](const ScaledMuscle& m) {
       return m.specimen_name == label || m.subject_name == label;
     });
     if (!known) {
-      run.warnings.push_back(fmt::format("images: label_muscles names '{}', which is no muscle of the atlas ({}); "
-                                         "check the spelling, or the side suffix on a mirror",
-                                         text::printable(label), study.atlas.string()));
+      run.warnings.emplace_back(WarningCode::ImagesUnknownLabel,
+                                fmt::format("images: label_muscles names '{}', which is no muscle of the atlas ({}); "
+                                            "check the spelling, or the side suffix on a mirror",
+                                            text::printable(label), study.atlas.string()));
     }
   }
 }

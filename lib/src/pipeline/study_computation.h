@@ -52,7 +52,7 @@ struct StudyRun {
   /// when the study draws images (declared after bones, so that they end before it does).
   std::vector<std::future<DisplayMeshes>> display;
   std::optional<ScaledAtlas> scaled;
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
   std::vector<std::string> notes;  ///< what was done as asked (RunResult::notes)
   StageTimings timings;
 };

@@ -201,7 +201,7 @@ void judgeOverlap(GlobalAlignment& result, const GlobalAlignmentOptions& options
   }
   result.decisive = !(result.decisiveness() < options.decisive_ratio);
   if (result.decisive) return;
-  result.warnings.push_back(fmt::format(
+  result.warnings.emplace_back(WarningCode::AlignmentNotDecisive, fmt::format(
       "the global alignment was not decisive: the runner-up pose ({}) fits the surfaces with a trimmed RMS of {:.2f} "
       "mm against the chosen one's {:.2f} mm (ratio {:.2f} < {:g}): the predicted errors include how far apart the "
       "two poses put each point; check the result, or give landmarks",
@@ -210,7 +210,7 @@ void judgeOverlap(GlobalAlignment& result, const GlobalAlignmentOptions& options
   if (result.after.mean > options.loose_overlap * extent) {
     // Bones of one kind that the surfaces cannot orient still overlap closely (a round
     // shaft turned about its axis); two kinds of long bone overlap loosely in many poses.
-    result.warnings.push_back(fmt::format(
+    result.warnings.emplace_back(WarningCode::AlignmentLooseOverlap, fmt::format(
         "the chosen pose also overlaps loosely: a mean distance of {:.1f} mm, {:.1f} % of the subject's {:.0f} mm "
         "extent, as a bone of another kind leaves (the VHF tibia laid on her femur: 1.3 %) and as a coarse display "
         "mesh may; check that '{}' and '{}' are the same bone",

@@ -26,15 +26,15 @@ void checkTransferRequest(const LandmarkTransferRequest& request) {
 }
 
 /// The atlas landmarks that lie far from the atlas mesh are in another unit or frame.
-void checkAtlasLandmarksOnMesh(const LandmarkTransferRequest& request, std::vector<std::string>& warnings) {
+void checkAtlasLandmarksOnMesh(const LandmarkTransferRequest& request, std::vector<Warning>& warnings) {
   std::vector<Eigen::Vector3d> positions;
   for (const Landmark& landmark : request.atlas_landmarks->landmarks) positions.push_back(landmark.position);
   const SurfaceIndex index(*request.atlas_mesh);
-  const std::string units =
+  const std::optional<Warning> units =
       farFromMeshWarning(*request.atlas_mesh, index, positions,
                          fmt::format("the atlas landmarks of '{}'", request.atlas_landmarks->origin),
                          request.atlas_landmarks->file_unit);
-  if (!units.empty()) warnings.push_back(units);
+  if (units) warnings.push_back(*units);
 }
 
 /// From the pose, an affine ICP (closest points, then the least-squares affine map of

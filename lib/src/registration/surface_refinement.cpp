@@ -421,7 +421,8 @@ std::pair<Candidate, SurfaceDistance> refineAndChoose(std::vector<Candidate>& ca
       // does is there no refinement.
       if (candidates.size() == 1 || dropped) throw InvalidArgumentError(c.diverged);
       dropped = true;
-      result.warnings.push_back(fmt::format("the {} candidate was dropped: {}", handednessName(c.handedness), c.diverged));
+      result.warnings.emplace_back(WarningCode::RefinementCandidateDropped,
+                                   fmt::format("the {} candidate was dropped: {}", handednessName(c.handedness), c.diverged));
       continue;
     }
     const SurfaceDistance distance =
@@ -470,7 +471,7 @@ void flagInconsistentLandmarks(SurfaceRefinement& result, const LandmarkPairs& p
     const bool inconsistent = result.discrepancy[i] > threshold;
     result.inconsistent.push_back(inconsistent);
     if (inconsistent) {
-      result.warnings.push_back(fmt::format(
+      result.warnings.emplace_back(WarningCode::RefinementLandmarkInconsistent, fmt::format(
           "landmark '{}' lies {:.1f} mm from where the surface fit puts it (> {:.1f} mm, {:g} x the median): re-pick "
           "it, or give it weight 0",
           pairs.names[i], result.discrepancy[i], threshold, options.inconsistent_factor));
@@ -512,7 +513,7 @@ SurfaceRefinement refineBySurface(const LandmarkPairs& pairs, const TriangleMesh
     result.fit = start;
     result.after = result.before;
     result.converged = false;
-    result.warnings.push_back(fmt::format(
+    result.warnings.emplace_back(WarningCode::RefinementNoGain, fmt::format(
         "the surface refinement did not bring the meshes closer than the landmark fit ({:.3f} mm); the landmark fit is "
         "kept",
         result.before.mean));

@@ -90,7 +90,8 @@ nlohmann::json crossValidationToJson(const CrossValidationResult& result) {
             {"mean", statisticJson(s, &FoldStatistics::mean)},
             {"median", statisticJson(s, &FoldStatistics::median)},
             {"max", statisticJson(s, &FoldStatistics::max)},
-            {"rms", statisticJson(s, &FoldStatistics::rms)}}}};
+            {"rms", statisticJson(s, &FoldStatistics::rms)}}},
+          {"warnings", warningsToJson(result.warnings)}};
 }
 
 std::string formatCrossValidationJson(const CrossValidationResult& result) {

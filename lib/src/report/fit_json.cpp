@@ -114,7 +114,7 @@ nlohmann::json fitToJsonWithoutLandmarks(const FitResult& fit, const FitProvenan
                       {"axes", matrix3(fiducials.axes)},
                       {"variances", vector3(fiducials.variances)},
                       {"fle", number(estimateFle(fit.rms, fit.usedLandmarks(), fit.options.mode))}};
-  j["warnings"] = fit.warnings;
+  j["warnings"] = warningsToJson(fit.warnings);
   return j;
 }
 

@@ -53,7 +53,7 @@ std::string formatFitSummary(const FitResult& fit, const FitProvenance& provenan
                    r.weight > 0.0 ? "" : "  (missing: predicted, not fitted)");
   }
   if (!fit.unmatched.empty()) line(fmt::format("unmatched (left out): {}", fmt::join(fit.unmatched, ", ")));
-  for (const std::string& warning : fit.warnings) line("warning: " + warning);
+  for (const Warning& warning : fit.warnings) line("warning: " + warning.message);
   return out;
 }
 

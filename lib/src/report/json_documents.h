@@ -18,6 +18,16 @@
 
 namespace osteoscale {
 
+// Warnings (core/warning.h)
+
+/// `[{code, severity, message}, ...]`, as every document gives its warnings
+/// (docs/warnings.md).
+nlohmann::json warningsToJson(const std::vector<Warning>& warnings);
+
+/// The warnings of a document's `warnings` array, as warningsToJson() writes them.
+/// @throws ParseError naming @p origin when an entry is not such an object
+std::vector<Warning> warningsFromJson(const nlohmann::json& warnings, const std::string& origin);
+
 // The fit (report.h)
 
 /// The fit as JSON: scale, rotation (row-major nested arrays), translation,
@@ -69,7 +79,7 @@ std::string formatJson(const nlohmann::json& json);
 /// fle_source, folds: [{name, measured, predicted, error, distance, relative_difference,
 /// predicted_tre, predicted_error, error_ratio, fold_rms, mirrored, flagged, degenerate,
 /// degenerate_reason}], summary: {folds, degenerate_folds, flagged_folds,
-/// mean, median, max, rms}}`, where each statistic holds distance, predicted_tre,
+/// mean, median, max, rms}, warnings}`, where each statistic holds distance, predicted_tre,
 /// relative_difference [x,y,z] and absolute_error [x,y,z]. NaN is written as null.
 nlohmann::json crossValidationToJson(const CrossValidationResult& result);
 

@@ -29,7 +29,7 @@ std::string meshDiagnosticsJson(const TriangleMesh& mesh, const MeshDiagnostics&
   out["degenerate_faces"] = d.degenerate_faces;
   // The divergence-theorem sum counts defects' volume twice or not at all.
   out["volume_mm3"] = d.clean() ? nlohmann::json(d.signed_volume) : nlohmann::json(nullptr);
-  out["warnings"] = mesh.warnings;
+  out["warnings"] = warningsToJson(mesh.warnings);
   return formatJson(out);
 }
 

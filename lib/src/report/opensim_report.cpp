@@ -81,7 +81,7 @@ nlohmann::json scaledMechanicsJson(const ScaledMechanics& scaled) {
           {"muscles", std::move(muscles)},
           {"bodies", std::move(bodies)},
           {"model_mass", {number(scaled.model_mass_before), number(scaled.model_mass_after)}},
-          {"warnings", scaled.warnings},
+          {"warnings", warningsToJson(scaled.warnings)},
           {"notes", scaled.notes}};
 }
 

@@ -29,7 +29,7 @@ std::string formatStudySummary(const StudyReport& report) {
     for (const ScaledPoint& p : m.points) mapped += p.mapped ? 1 : 0;
   }
   summary += fmt::format("  atlas: {} muscles, {} points mapped\n", report.atlas->muscles.size(), mapped);
-  for (const std::string& warning : report.warnings) summary += "  warning: " + warning + "\n";
+  for (const Warning& warning : report.warnings) summary += "  warning: " + warning.message + "\n";
   for (const std::string& note : report.notes) summary += "  note: " + note + "\n";
   return summary;
 }
@@ -64,6 +64,8 @@ std::string formatRunRecordJson(const RunRecord& r) {
         {"mirror_plane", bone.mirror_plane}, {"refine", bone.refine},
         {"subject_landmarks", bone.subject_landmarks}};
   }
+  record["warnings"] = warningsToJson(r.warnings);
+  record["notes"] = r.notes;
   return formatJson(record);
 }
 

@@ -94,7 +94,7 @@ nlohmann::json scaledAtlasToJson(const ScaledAtlas& atlas) {
     }
     muscles.push_back(entry);
   }
-  return {{"unit", "mm"}, {"version", version()}, {"points", points}, {"muscles", muscles}, {"warnings", atlas.warnings}};
+  return {{"unit", "mm"}, {"version", version()}, {"points", points}, {"muscles", muscles}, {"warnings", warningsToJson(atlas.warnings)}};
 }
 
 std::string formatScaledAtlasJson(const ScaledAtlas& atlas) { return formatJson(scaledAtlasToJson(atlas)); }

@@ -166,6 +166,28 @@ std::string htmlTable(const Table& t) {
   return out + "</table>\n";
 }
 
+/// report.html's stylesheet: tables, the warnings' severity badges, figures and the 3D view.
+constexpr const char* kReportStyle =
+    "body { font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }\n"
+    "table { border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }\n"
+    "th, td { border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }\n"
+    "th:first-child, td:first-child { text-align: left; }\n"
+    "tr.flagged td { background: #fbdcdc; font-weight: bold; }\n"
+    "ul.warnings { list-style: none; padding-left: 0.5em; }\n"
+    "ul.warnings li { margin: 0.35em 0; }\n"
+    ".severity { display: inline-block; min-width: 4.5em; text-align: center; border-radius: 3px; padding: 0 0.3em; "
+    "font-size: 0.85em; font-weight: bold; color: #fff; }\n"
+    "li.high .severity { background: #b3261e; }\n"
+    "li.medium .severity { background: #b86e00; }\n"
+    "li.low .severity { background: #777; }\n"
+    "img { max-width: 100%; border: 1px solid #ddd; }\n"
+    "figcaption { font-style: italic; color: #555; }\n"
+    ".viewer [data-viewer] { position: relative; border: 1px solid #ddd; min-height: 120px; }\n"
+    ".viewer-controls { padding: 0.3em 0.5em; font-size: 0.9em; display: flex; flex-wrap: wrap; gap: 1em; }\n"
+    ".viewer-swatch { display: inline-block; width: 0.8em; height: 0.8em; border-radius: 50%; margin-left: 0.6em; }\n"
+    ".viewer-tooltip { position: absolute; right: 0.5em; bottom: 0.5em; background: rgba(255,255,255,0.9); "
+    "padding: 0.2em 0.5em; font-size: 0.9em; }\n";
+
 /// Walks the report once; the Markdown and HTML writers supply how each piece looks.
 struct Writer {
   std::function<void(int, const std::string&)> heading;
@@ -173,8 +195,11 @@ struct Writer {
   std::function<void(const Table&)> table;
   std::function<void(const std::string&, const std::filesystem::path&)> image;
   std::function<void(const std::vector<std::string>&)> list;
-  /// What was done as asked: after the warnings, folded away in HTML, one heading in Markdown.
-  std::function<void(const std::vector<std::string>&)> notes;
+  /// Warnings, each with its severity and code (docs/warnings.md).
+  std::function<void(const std::vector<Warning>&)> warnings;
+  /// What was done as asked, and the warnings that change no result: after the warnings,
+  /// folded away in HTML, one heading in Markdown.
+  std::function<void(const std::vector<std::string>&, const std::vector<Warning>&)> notes;
   std::function<void(const BoneReport&)> viewer;  ///< the bone's interactive 3D view, when it has one
 };
 
@@ -257,9 +282,19 @@ void walk(const StudyReport& report, const Writer& w) {
                           "similarity fit (Challis 1995) of the bone it lies on, or with the model its bone's fit "
                           "names (affine, thin-plate spline).",
                           report.study_file));
+  // The ones a user can act on first; those that change no result (a display mesh's
+  // defects) with the notes.
+  std::vector<Warning> actionable, minor;
+  for (const Warning& warning : bySeverity(report.warnings)) {
+    (warning.severity == Severity::Low ? minor : actionable).push_back(warning);
+  }
   w.heading(2, "Warnings");
-  w.list(report.warnings.empty() ? std::vector<std::string>{"none"} : report.warnings);
-  if (!report.notes.empty()) w.notes(report.notes);
+  if (actionable.empty()) {
+    w.list({"none"});
+  } else {
+    w.warnings(actionable);
+  }
+  if (!report.notes.empty() || !minor.empty()) w.notes(report.notes, minor);
   w.heading(2, "Fits");
   w.table(fitTable(report));
   for (const BoneReport& bone : report.bones) walkBone(bone, w);
@@ -309,9 +344,16 @@ std::string formatStudyMarkdown(const StudyReport& report) {
     for (const std::string& item : items) out += "- " + item + "\n";
     out += "\n";
   };
-  w.notes = [&](const std::vector<std::string>& items) {
-    w.heading(2, fmt::format("Notes ({})", items.size()));
-    w.list(items);
+  w.warnings = [&](const std::vector<Warning>& items) {
+    for (const Warning& item : items) {
+      out += fmt::format("- **{}** `{}`: {}\n", severityName(item.severity), item.code, item.message);
+    }
+    out += "\n";
+  };
+  w.notes = [&](const std::vector<std::string>& items, const std::vector<Warning>& minor) {
+    w.heading(2, fmt::format("Notes ({})", items.size() + minor.size()));
+    if (!items.empty()) w.list(items);
+    if (!minor.empty()) w.warnings(minor);
   };
   w.viewer = [&](const BoneReport& bone) {
     out += fmt::format("*{}: an interactive 3D view is in report.html.*\n\n", bone.viewer->title);
@@ -340,31 +382,29 @@ std::string formatStudyHtml(const StudyReport& report, const std::filesystem::pa
     for (const std::string& item : items) body += "<li>" + escapeHtml(item) + "</li>\n";
     body += "</ul>\n";
   };
-  w.notes = [&](const std::vector<std::string>& items) {
-    body += fmt::format("<details class=\"notes\"><summary>Notes ({}): what was done as the study asks</summary>\n",
-                        items.size());
-    w.list(items);
+  w.warnings = [&](const std::vector<Warning>& items) {
+    body += "<ul class=\"warnings\">\n";
+    for (const Warning& item : items) {
+      const std::string_view severity = severityName(item.severity);
+      body += fmt::format("<li class=\"{0}\"><span class=\"severity\">{0}</span> <code>{1}</code> {2}</li>\n",
+                          severity, escapeHtml(item.code), escapeHtml(item.message));
+    }
+    body += "</ul>\n";
+  };
+  w.notes = [&](const std::vector<std::string>& items, const std::vector<Warning>& minor) {
+    body += fmt::format("<details class=\"notes\"><summary>Notes ({}): what was done as the study asks{}</summary>\n",
+                        items.size() + minor.size(), minor.empty() ? "" : ", and what changes no result");
+    if (!items.empty()) w.list(items);
+    if (!minor.empty()) w.warnings(minor);
     body += "</details>\n";
   };
   walk(report, w);
   // One copy of the viewer script for all the bones' views, after them.
   if (viewers) body += "<script>\n" + report_detail::viewerScript() + "\n</script>\n";
   return fmt::format(
-      "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>\n"
-      "body {{ font-family: sans-serif; max-width: 1200px; margin: 2em auto; color: #222; }}\n"
-      "table {{ border-collapse: collapse; margin: 1em 0; font-size: 0.9em; }}\n"
-      "th, td {{ border: 1px solid #bbb; padding: 0.25em 0.6em; text-align: right; }}\n"
-      "th:first-child, td:first-child {{ text-align: left; }}\n"
-      "tr.flagged td {{ background: #fbdcdc; font-weight: bold; }}\n"
-      "img {{ max-width: 100%; border: 1px solid #ddd; }}\n"
-      "figcaption {{ font-style: italic; color: #555; }}\n"
-      ".viewer [data-viewer] {{ position: relative; border: 1px solid #ddd; min-height: 120px; }}\n"
-      ".viewer-controls {{ padding: 0.3em 0.5em; font-size: 0.9em; display: flex; flex-wrap: wrap; gap: 1em; }}\n"
-      ".viewer-swatch {{ display: inline-block; width: 0.8em; height: 0.8em; border-radius: 50%; margin-left: 0.6em; }}\n"
-      ".viewer-tooltip {{ position: absolute; right: 0.5em; bottom: 0.5em; background: rgba(255,255,255,0.9); "
-      "padding: 0.2em 0.5em; font-size: 0.9em; }}\n"
+      "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>{}</title>\n<style>\n{}"
       "</style>\n</head>\n<body>\n{}</body>\n</html>\n",
-      escapeHtml(report.name), body);
+      escapeHtml(report.name), kReportStyle, body);
 }
 
 }  // namespace osteoscale

@@ -42,7 +42,7 @@ std::string landmarkTransferJson(const LandmarkTransfer& transfer) {
                                {"mirrored", transfer.mirrored},
                                {"pose", pose},
                                {"landmarks", landmarks},
-                               {"warnings", transfer.warnings},
+                               {"warnings", warningsToJson(transfer.warnings)},
                                {"notes", transfer.notes}};
   return formatJson(json);
 }

@@ -86,7 +86,7 @@ bool isSeparator(char c) { return c == '_' || c == '.' || c == '-' || c == ' '; 
 /// Attachments may cluster, so only a factor of 30 (m against mm or cm) is flagged,
 /// and a spread over 3x the landmarks' (docs/units.md).
 void checkAtlasSpread(const AtlasTable& atlas, const std::map<std::string, BoneMapping>& bones,
-                      std::vector<std::string>& warnings) {
+                      std::vector<Warning>& warnings) {
   for (const auto& [body, mapping] : bones) {
     std::vector<Eigen::Vector3d> points;
     for (const AtlasMuscle& muscle : atlas.muscles) {
@@ -104,7 +104,7 @@ void checkAtlasSpread(const AtlasTable& atlas, const std::map<std::string, BoneM
     const double ratio = landmark_radius / radius;
     if (ratio < 30.0 && ratio > 1.0 / 3.0) continue;
     const std::string mix_up = unitMixUp(ratio, 3.0);
-    warnings.push_back(fmt::format(
+    warnings.emplace_back(WarningCode::AtlasPointsSpread, fmt::format(
         "the {} atlas points on '{}' spread {:.4g} mm (RMS about their centre, read as {}), the bone's landmarks "
         "{:.4g} mm: {:.3g} times {}{}; if the atlas is in another unit, declare it (--units, `units` under [atlas], "
         "or a `# unit:` line)",
@@ -313,7 +313,7 @@ void dropReplacedMuscles(ScaledAtlas& scaled) {
   for (const ScaledMuscle& muscle : scaled.muscles) ++uses[muscle.subject_name];
   for (const auto& [name, count] : uses) {
     if (count > 1) {
-      scaled.warnings.push_back(fmt::format(
+      scaled.warnings.emplace_back(WarningCode::AtlasNamesRepeated, fmt::format(
           "{} muscles are called '{}' after side relabelling: the atlas holds both sides; consider --only-fitted",
           count, name));
     }
@@ -340,12 +340,17 @@ void warnUnfittedBones(ScaledAtlas& scaled, const std::map<std::string, std::vec
       for (const AtlasPoint& p : m.points) points += !p.omitted && p.body == body;
     }
     // Kept as asked, they are a note; left out, a warning, since the table then lacks them.
-    (options.keep_unmapped ? scaled.notes : scaled.warnings).push_back(fmt::format(
+    std::string text = fmt::format(
         "no fit for bone '{}': its {} point(s) of {} muscle(s) ({}) are {}", body, points, muscles.size(),
         fmt::format("{}{}", fmt::join(muscles.begin(), muscles.begin() + std::min<std::ptrdiff_t>(muscles.size(), 8), ", "),
                     muscles.size() > 8 ? ", ..." : ""),
         options.keep_unmapped ? "kept unmapped, in the atlas frame of that bone"
-                              : "left out; fit that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)"));
+                              : "left out; fit that bone too, or keep them unmapped (--keep-unmapped, keep_unmapped)");
+    if (options.keep_unmapped) {
+      scaled.notes.push_back(std::move(text));
+    } else {
+      scaled.warnings.emplace_back(WarningCode::AtlasBoneUnfitted, std::move(text));
+    }
   }
 }
 
@@ -405,8 +410,9 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const BoneMappings& bones, const
     out.subject_name = mirrored ? options.side_labels.swap(muscle.name) : muscle.name;
     if (mirrored) without_counterpart += takeCounterpartPoints(out, muscle, atlas_muscle, options);
     if (mirror_states.size() == 2) {
-      scaled.warnings.push_back(fmt::format("muscle '{}' spans a mirrored and an unmirrored bone; its name is kept",
-                                            muscle.name));
+      scaled.warnings.emplace_back(
+          WarningCode::AtlasMuscleMixedMirror,
+          fmt::format("muscle '{}' spans a mirrored and an unmirrored bone; its name is kept", muscle.name));
     }
     const ScaledPoint& origin = out.points.front();
     const ScaledPoint& insertion = out.points.back();
@@ -417,7 +423,7 @@ ScaledAtlas scaleAtlas(const AtlasTable& input, const BoneMappings& bones, const
     scaled.muscles.push_back(std::move(out));
   }
   if (without_counterpart > 0) {
-    scaled.warnings.push_back(fmt::format(
+    scaled.warnings.emplace_back(WarningCode::AtlasCounterpartMissing, fmt::format(
         "{} unmapped point(s) of mirrored muscles are left out: the atlas has no counterpart muscle to give their own "
         "side's coordinates, and the other side's would be wrong",
         without_counterpart));

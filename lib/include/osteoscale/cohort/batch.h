@@ -5,6 +5,7 @@
 /// into <output>/<subject>/ as `run` does; a rerun skips the subjects whose inputs and
 /// row are unchanged, and the cohort summary is rebuilt from the subject folders.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/pipeline/study.h"
 
 #include <cstddef>
@@ -79,7 +80,7 @@ struct SubjectOutcome {
   double seconds = 0.0;  ///< this subject's wall time: the up-to-date check, the run, the move into place
   /// Each fit's own warnings ("tibia_r: ..."; a weak handedness, a scale out of range),
   /// as its fits/<bone>.json holds them, for a subject run here.
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
 };
 
 struct BatchResult {

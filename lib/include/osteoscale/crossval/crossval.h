@@ -5,6 +5,7 @@
 /// with its measured position. All folds cost O(n) together: the sums of the full set
 /// are downdated by the left-out landmark's terms, and each fold is a 3 x 3 solve.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/landmarks/landmarks.h"
 
@@ -88,6 +89,9 @@ struct CrossValidationResult {
   std::string fle_source;
   std::vector<CrossValidationFold> folds;  ///< one per landmark with weight > 0, in input order
   CrossValidationSummary summary;
+  /// One per flagged fold (WarningCode::CrossvalLandmarkFlagged) and per degenerate one
+  /// (WarningCode::CrossvalFoldDegenerate), in fold order.
+  std::vector<Warning> warnings;
 };
 
 /// Leave-one-out in O(n) by downdating the sums (docs/math.md, "Leave-one-out"). Points

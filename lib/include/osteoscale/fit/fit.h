@@ -9,6 +9,7 @@
 /// Naming: x is the source (specimen) frame, y the target (subject) frame; a
 /// SimilarityTransform maps source coordinates into the target frame.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/core/error.h"
 #include "osteoscale/landmarks/landmarks.h"
 
@@ -151,7 +152,7 @@ struct FitResult {
   std::vector<std::string> unmatched;  ///< names on one side only (filled by the LandmarkPairs overload)
   /// Of the landmarks with w > 0 (their count, W = sum w^2), for error prediction.
   CentredMoments moments;
-  std::vector<std::string> warnings;   ///< human-readable, each a full sentence
+  std::vector<Warning> warnings;  ///< each with its code and severity, the message a full sentence
 
   /// Singular values of C, descending (eq. 20), by the SVD on request: the fast solver
   /// does not need them, and most callers never ask.

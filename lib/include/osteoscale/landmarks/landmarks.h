@@ -5,6 +5,7 @@
 /// unit its file was written in.
 
 #include "osteoscale/core/units.h"
+#include "osteoscale/core/warning.h"
 
 #include <Eigen/Core>
 
@@ -148,7 +149,7 @@ struct LandmarkPairs {
   std::vector<std::string> target_only;  ///< Names in the target set only, left out.
   /// Suspicious but legal: the two sides' extents differ by more than 3x (a unit
   /// mix-up, most likely; the sentence names the pair and the fix).
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
 };
 
 /// Pairs @p source and @p target landmarks by name, in source order.

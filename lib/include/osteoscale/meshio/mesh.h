@@ -7,10 +7,12 @@
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/core/units.h"
+#include "osteoscale/core/warning.h"
 
 #include <Eigen/Core>
 
 #include <memory>
+#include <optional>
 #include <functional>
 #include <string>
 #include <vector>
@@ -25,7 +27,7 @@ struct TriangleMesh {
   Eigen::Matrix3Xi faces;                         ///< 3 x F vertex indices, counter-clockwise seen from outside
   /// What reading found suspicious but usable (duplicate faces, non-manifold edges, zero
   /// areas, an open surface, a unit that looks wrong), each a full sentence naming the fix.
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
 
   Eigen::Index vertexCount() const { return vertices.cols(); }
   Eigen::Index faceCount() const { return faces.cols(); }
@@ -56,7 +58,7 @@ MeshDiagnostics diagnoseMesh(const TriangleMesh& mesh);
 /// One sentence per defect that @p d found, naming its count and a repair. Real meshes
 /// have them (OpenSim's Rajagopal tibia has non-manifold edges and duplicate faces) and
 /// drawing, nearest points and fits do not mind, so they are warnings, not errors.
-std::vector<std::string> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d);
+std::vector<Warning> meshDefectWarnings(const std::string& origin, const MeshDiagnostics& d);
 
 /// The volume enclosed by a closed mesh, by the divergence theorem: sum over faces of
 /// v0 . (v1 x v2) / 6. Positive when the faces wind counter-clockwise seen from outside.
@@ -146,9 +148,9 @@ std::vector<LandmarkSurfaceDistance> landmarkSurfaceDistances(const SurfaceIndex
 /// Points meant to lie on or near a bone (its landmarks, or an atlas's attachments on
 /// it) that lie, at the median, farther than 50 mm from its surface are in another unit
 /// or frame than the mesh: a sentence naming @p what, the distance, the unit pair their
-/// extents suggest, and the fix; empty when they are near. Points with non-finite
-/// coordinates are skipped.
-std::string farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
+/// extents suggest, and the fix (WarningCode::PointsOffMesh); none when they are near.
+/// Points with non-finite coordinates are skipped.
+std::optional<Warning> farFromMeshWarning(const TriangleMesh& mesh, const SurfaceIndex& index,
                                const std::vector<Eigen::Vector3d>& points, const std::string& what,
                                LengthUnit points_unit);
 

@@ -6,6 +6,7 @@
 /// of the model (joints, muscle-tendon parameters, masses) is scaled as OpenSim's Scale
 /// Tool scales it (scale_tool.h).
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/opensim/scale_tool.h"
 #include "osteoscale/scaling/scaling.h"
 
@@ -73,7 +74,7 @@ struct ScaledModel {
   ScaledMechanics mechanics;  ///< the Scale Tool part: muscles, masses
   std::vector<JointCentreCheck> joints;
   std::vector<std::string> notes;
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
 };
 
 /// @p model with every body of @p bones (or its counterpart, on a mirror) in the frame

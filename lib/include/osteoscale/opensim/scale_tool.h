@@ -6,6 +6,7 @@
 /// muscle's optimal fibre length and tendon slack length by the ratio of its
 /// musculotendon length after to before, in the default pose.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/opensim/kinematics.h"
 
 #include <Eigen/Core>
@@ -73,7 +74,7 @@ struct ScaledMechanics {
   std::vector<BodyMassScaling> bodies;
   double model_mass_before = 0.0, model_mass_after = 0.0;  ///< kg
   std::optional<double> subject_mass;  ///< kg, when the masses were set from it
-  std::vector<std::string> warnings;  ///< muscles left unscaled, with why
+  std::vector<Warning> warnings;  ///< muscles left unscaled, with why
   std::vector<std::string> notes;
 };
 

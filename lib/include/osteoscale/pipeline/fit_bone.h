@@ -5,6 +5,7 @@
 /// predicted error, the model choice, and the fit's JSON and text. The front ends only
 /// parse their arguments into a BoneFitRequest; every check of the request is here.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/crossval/crossval.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/landmarks/landmarks.h"
@@ -47,8 +48,8 @@ struct BoneFit {
   std::string crossval_note;
   std::optional<double> given_fle;  ///< the request's FLE, which stands in when there is no leave-one-out
   std::optional<ModelSelection> models;  ///< when another model than the similarity, or auto, was asked for
-  std::vector<std::string> refinement_warnings;
-  std::vector<std::string> model_warnings;  ///< a chosen model whose handedness is not the similarity's
+  std::vector<Warning> refinement_warnings;
+  std::vector<Warning> model_warnings;  ///< a chosen model whose handedness is not the similarity's
   /// When the subject's mesh holds several shells (a tibia with its fibula): the one the
   /// specimen lies on after the landmark fit, which the refinement and the error model use.
   std::shared_ptr<const TriangleMesh> target_shell;
@@ -100,8 +101,8 @@ struct FormattedBoneFit {
 };
 FormattedBoneFit fitAndFormatBone(const LandmarkPairs& pairs, const BoneFitRequest& request, bool with_json = true);
 
-/// Every warning of the fit: the fit's own (which its text also gives), the refinement's
-/// and the model's.
-std::vector<std::string> boneFitWarnings(const BoneFit& bone);
+/// Every warning of the fit: the fit's own (which its text also gives), the refinement's,
+/// the model's and its leave-one-out's (a flagged landmark), as its JSON gives them.
+std::vector<Warning> boneFitWarnings(const BoneFit& bone);
 
 }  // namespace osteoscale

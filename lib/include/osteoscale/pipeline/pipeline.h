@@ -5,6 +5,7 @@
 /// built beside its destination and moved into place only when complete, so a failed
 /// run leaves no partial folder and an earlier result intact.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/render/render.h"
 #include "osteoscale/pipeline/study.h"
 
@@ -34,7 +35,7 @@ struct RunResult {
   /// Within the render stage: each image ("tibia_r overlay"), the wait for a bone's display
   /// meshes, and its 3D view, in seconds.
   std::vector<std::pair<std::string, double>> render_timings;
-  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<Warning> warnings;  ///< what may be wrong, and what to do
   std::vector<std::string> notes;     ///< what was done as asked that a user should know (a mirror, points kept unmapped)
   bool wrote_model = false;  ///< model/scaled.osim, for an OpenSim atlas
 };

@@ -7,6 +7,7 @@
 /// the subject's surface, with the map's error at it (docs/math.md). The one path of
 /// `landmarks transfer` and Python's transfer_landmarks().
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/models/models.h"
@@ -57,7 +58,7 @@ struct LandmarkTransfer {
   std::vector<TransferredLandmark> landmarks;  ///< of the atlas's landmarks with coordinates, in order
   /// When the subject's mesh holds several shells: the one transferred onto.
   std::shared_ptr<const TriangleMesh> shell;
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
   std::vector<std::string> notes;  ///< what was done that a user should know (the shell)
   /// The transferred landmarks as a landmark set (their surface positions), each with its
   /// predicted_error, on_surface and method, so that the file reads back as landmarks.

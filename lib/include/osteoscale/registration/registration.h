@@ -5,6 +5,7 @@
 /// landmarks in its objective (docs/registration.md). The landmark fit gives the start
 /// and the handedness; the refined fit says which landmarks disagree with the surfaces.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/fit/map_error.h"
 #include "osteoscale/landmarks/landmarks.h"
@@ -109,7 +110,7 @@ struct SurfaceRefinement {
   /// Per landmark of fit: |T(x_i) - y_i| after refinement, mm (NaN for weight 0).
   std::vector<double> discrepancy;
   std::vector<bool> inconsistent;
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
 };
 
 /// Refines the landmark fit of @p pairs by the surfaces of @p source (specimen frame) and
@@ -154,7 +155,7 @@ struct GlobalAlignment {
   Handedness runner_up_handedness = Handedness::Proper;
   SimilarityTransform runner_up;  ///< its pose (after the coarse levels)
   SurfaceDistance after;  ///< the symmetric distance under the chosen transform
-  std::vector<std::string> warnings;
+  std::vector<Warning> warnings;
   /// runner-up / chosen: how decisive the choice was (above 1; the higher the better).
   double decisiveness() const { return runner_up_rms / coarse_rms; }
   /// Below GlobalAlignmentOptions::decisive_ratio: the surfaces cannot tell the two poses apart.

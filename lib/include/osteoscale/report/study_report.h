@@ -3,6 +3,7 @@
 /// The report of a study run (`osteoscale run`): what it shows per bone, as Markdown and
 /// as one self-contained HTML page.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/report/report.h"
 #include "osteoscale/crossval/crossval.h"
 #include "osteoscale/models/models.h"
@@ -59,7 +60,7 @@ struct StudyReport {
   std::string study_file;
   std::vector<BoneReport> bones;
   const ScaledAtlas* atlas = nullptr;
-  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<Warning> warnings;  ///< what may be wrong, and what to do
   std::vector<std::string> notes;     ///< what was done as asked that a user should know
   std::vector<std::pair<std::string, double>> timings;  ///< stage, seconds
   /// The footer: which version made the report, when, and by what command (run.json has
@@ -92,6 +93,8 @@ struct RunRecord {
   /// When `batch` ran it: its template and manifest row, as JSON text; else empty.
   std::string batch_json;
   std::vector<RecordedBone> bones;
+  std::vector<Warning> warnings;   ///< the run's, as summary.txt lists them
+  std::vector<std::string> notes;  ///< what was done as asked
 };
 
 /// run.json, with the version that wrote it; its "tool" key is the marker that lets a

@@ -10,6 +10,7 @@
 /// empty via body means the muscle has no k-th via point). Further columns are kept as
 /// they are. The unit is stated by a `# unit: m` line or declared.
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/models/models.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/fit/map_error.h"
@@ -181,7 +182,7 @@ struct ScaledMuscle {
 struct ScaledAtlas {
   AtlasTable atlas;  ///< the input, for its columns
   std::vector<ScaledMuscle> muscles;
-  std::vector<std::string> warnings;  ///< what may be wrong, and what to do
+  std::vector<Warning> warnings;  ///< what may be wrong, and what to do
   std::vector<std::string> notes;     ///< what was done as asked that a user should know (points kept unmapped)
 };
 
