@@ -151,6 +151,25 @@ TEST(Reflection, ProperFitOfMirroredDataReportsTheCorrection) {
   EXPECT_EQ(fit.warnings.front().severity, Severity::High);
 }
 
+TEST(Reflection, AForcedMirrorOfUnmirroredDataSaysTheSidesLookTheSame) {
+  // The same side on both: the mirror, forced, cannot fit, and the advice is the other way
+  // round from an unasked-for reflection's.
+  std::mt19937_64 rng(4);
+  const Known k = makeKnown(rng, 10, 100.0, 1.2, /*mirror=*/false);
+  FitOptions options;
+  options.reflection = ReflectionMode::Force;
+  const FitResult fit = fitSimilarity(k.x, k.y, ones(10), options);
+  EXPECT_NEAR(fit.transform.determinant(), -1.0, 1e-12);
+  EXPECT_TRUE(fit.reflection_corrected);
+  EXPECT_GT(fit.rms, 1.0);
+  ASSERT_EQ(fit.warnings.size(), 1u);
+  EXPECT_EQ(fit.warnings.front().code, "fit.reflection_corrected");
+  const std::string& message = fit.warnings.front().message;
+  EXPECT_NE(message.find("the forced mirror is not what the landmarks show"), std::string::npos) << message;
+  EXPECT_NE(message.find("kept det R = -1"), std::string::npos) << message;
+  EXPECT_NE(message.find("use --reflection forbid or allow"), std::string::npos) << message;
+}
+
 TEST(Reflection, AllowRecoversAMirrorFromFourOrMoreNonCoplanarPoints) {
   std::mt19937_64 rng(5);
   FitOptions options;

@@ -378,7 +378,14 @@ FitResult fit(const Eigen::Matrix3Xd& source, const Eigen::Matrix3Xd& target, co
                                ? helicalVector(*solution.proper_quaternion)
                                : helicalVector(solution.mirrored ? Eigen::Matrix3d(R * reflectionMatrix(options.mirror_plane)) : R));
 
-  if (solution.reflection_corrected) {
+  if (solution.reflection_corrected && options.reflection == ReflectionMode::Force) {
+    // The mirrored specimen's own optimum is a reflection again: the data show no mirror.
+    result.warnings.emplace_back(WarningCode::FitReflectionCorrected, fmt::format(
+        "the forced mirror is not what the landmarks show: mirrored, the specimen's unconstrained optimum is a "
+        "reflection again (det U det V = -1), and the eq. 24 correction kept det R = -1 (sigma3 = {:.3g}). If the "
+        "specimen is the same side of the body as the subject, use --reflection forbid or allow",
+        result.singularValues()(2)));
+  } else if (solution.reflection_corrected) {
     result.warnings.emplace_back(WarningCode::FitReflectionCorrected, fmt::format(
         "the unconstrained optimum was a reflection (det U det V = -1); the eq. 24 correction was applied to keep "
         "det R = +1 (sigma3 = {:.3g}). If the specimen is the other side of the body, use --reflection allow or "
