@@ -607,6 +607,22 @@ TEST_F(Pipeline, UnknownLabelledMusclesAreAWarningNotSilence) {
   EXPECT_GT(md.find("- **low** `images.unknown_label`: images: label_muscles names 'soleus_rr'"), notes) << md;
 }
 
+TEST(StudyReportWarnings, JsonRoundTripsThemAndReadsAnOlderDocumentsSentencesAsUnclassified) {
+  const std::vector<Warning> given{{WarningCode::FitScaleImplausible, "the scale s = 915"},
+                                   {WarningCode::MeshZeroAreaFaces, "mesh 'a.stl' has 2 zero-area face(s)"}};
+  EXPECT_EQ(warningsFromJson(warningsToJson(given), "fit.json"), given);
+  const std::vector<Warning> older = warningsFromJson(nlohmann::json::array({"handedness is weakly determined"}), "fit.json");
+  ASSERT_EQ(older.size(), 1u);
+  EXPECT_EQ(older[0].code, "unclassified");
+  EXPECT_EQ(older[0].severity, Severity::Medium);
+  EXPECT_EQ(older[0].message, "handedness is weakly determined");
+  EXPECT_THROW_WITH(warningsFromJson(nlohmann::json::array({{{"code", "fit.scale_implausible"}}}), "old/fit.json"),
+                    ParseError, "old/fit.json");
+  EXPECT_THROW_WITH(
+      warningsFromJson(nlohmann::json::array({{{"code", "x"}, {"severity", "severe"}, {"message", "m"}}}), "fit.json"),
+      ParseError, "expected high, medium or low");
+}
+
 TEST(StudyReportWarnings, TheOnesToActOnComeFirstAndThoseThatChangeNoResultGoWithTheNotes) {
   StudyReport report;
   report.name = "order";

@@ -239,7 +239,7 @@ def _warnings_of(entries: Iterable[Any]) -> List[Warning]:
         if isinstance(entry, Warning):
             out.append(entry)
         elif isinstance(entry, str):  # a fit JSON from before warnings had codes
-            out.append(Warning(entry))
+            out.append(Warning(entry, "unclassified", "medium"))
         elif isinstance(entry, Mapping):
             out.append(Warning(entry["message"], entry["code"], entry["severity"]))
         else:

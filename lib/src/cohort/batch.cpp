@@ -244,7 +244,7 @@ std::vector<Warning> fitWarnings(const Study& study, const fs::path& folder) {
       appendWarnings(warnings, warningsFromJson(fit.value("warnings", nlohmann::json::array()), file.string()),
                      bone.body);
     } catch (const ParseError&) {
-      continue;  // not a fit JSON of this version: no warnings, as for a bad file
+      continue;  // a malformed warnings array: no warnings, as for a bad file
     }
   }
   return warnings;

@@ -92,7 +92,7 @@ std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output)
           row.fit_warnings = bySeverity(
               warningsFromJson(fit->value("warnings", nlohmann::json::array()), (folder / "fits" / (bone + ".json")).string()));
         } catch (const ParseError&) {
-          row.fit_warnings.clear();  // a fit JSON of another version: its warnings are not shown
+          row.fit_warnings.clear();  // a malformed warnings array: none shown, as for a bad file
         }
         if (fit->contains("landmarks")) {
           row.inconsistent = static_cast<int>(std::count_if((*fit)["landmarks"].begin(), (*fit)["landmarks"].end(),

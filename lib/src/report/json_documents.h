@@ -14,6 +14,7 @@
 #include <nlohmann/json.hpp>
 
 #include <string>
+#include <string_view>
 #include <vector>
 
 namespace osteoscale {
@@ -24,8 +25,12 @@ namespace osteoscale {
 /// (docs/warnings.md).
 nlohmann::json warningsToJson(const std::vector<Warning>& warnings);
 
-/// The warnings of a document's `warnings` array, as warningsToJson() writes them.
-/// @throws ParseError naming @p origin when an entry is not such an object
+/// The code of a warning read from a document written before warnings had codes.
+inline constexpr std::string_view kUnclassifiedWarning = "unclassified";
+
+/// The warnings of a document's `warnings` array, as warningsToJson() writes them; a plain
+/// string (an older document's) is a medium warning of code kUnclassifiedWarning.
+/// @throws ParseError naming @p origin when an entry is neither
 std::vector<Warning> warningsFromJson(const nlohmann::json& warnings, const std::string& origin);
 
 // The fit (report.h)

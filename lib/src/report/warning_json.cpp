@@ -18,6 +18,12 @@ std::vector<Warning> warningsFromJson(const nlohmann::json& warnings, const std:
   std::vector<Warning> out;
   if (!warnings.is_array()) throw ParseError(origin, 0, "`warnings` is not an array");
   for (const nlohmann::json& w : warnings) {
+    // A document from before warnings had codes holds the sentence alone: kept, unclassified,
+    // so that a cohort of older subject folders loses none (docs/warnings.md).
+    if (w.is_string()) {
+      out.emplace_back(std::string(kUnclassifiedWarning), Severity::Medium, w.get<std::string>());
+      continue;
+    }
     const auto text = [&](const char* key) -> std::string {
       const auto it = w.is_object() ? w.find(key) : w.end();
       if (it == w.end() || !it->is_string()) {
