@@ -16,7 +16,7 @@ find_package(Threads REQUIRED)
 set(LIB ${CMAKE_CURRENT_SOURCE_DIR}/../lib)
 add_library(parsers STATIC
   ${LIB}/src/core/error.cpp ${LIB}/src/core/atomic_file.cpp ${LIB}/src/core/units.cpp ${LIB}/src/core/text_fields.cpp
-  ${LIB}/src/core/version.cpp ${LIB}/src/core/statistics.cpp
+  ${LIB}/src/core/version.cpp ${LIB}/src/core/statistics.cpp ${LIB}/src/core/warning.cpp
   ${LIB}/src/landmarks/landmark_set.cpp ${LIB}/src/landmarks/csv_fields.cpp ${LIB}/src/landmarks/csv.cpp
   ${LIB}/src/landmarks/slicer_json.cpp ${LIB}/src/landmarks/slicer_fcsv.cpp ${LIB}/src/landmarks/meshlab_pp.cpp
   ${LIB}/src/landmarks/formats.cpp ${LIB}/src/landmarks/matching.cpp
@@ -28,7 +28,8 @@ add_library(parsers STATIC
   ${LIB}/src/opensim/osim_xml.cpp ${LIB}/src/opensim/osim_mechanics.cpp ${LIB}/src/opensim/osim_kinematics.cpp
   ${LIB}/src/opensim/osim_scale_tool.cpp ${LIB}/src/opensim/osim_wrapping.cpp
   ${LIB}/src/meshio/landmark_rules.cpp ${LIB}/src/meshio/mesh_geometry.cpp
-  ${LIB}/src/report/fit_json.cpp ${LIB}/src/report/json_format.cpp ${LIB}/src/report/model_report.cpp ${LIB}/src/crossval/leave_one_out.cpp
+  ${LIB}/src/report/fit_json.cpp ${LIB}/src/report/json_format.cpp ${LIB}/src/report/model_report.cpp
+  ${LIB}/src/report/warning_json.cpp ${LIB}/src/crossval/leave_one_out.cpp
   ${LIB}/src/pipeline/study.cpp)
 target_include_directories(parsers PRIVATE ${LIB}/src)
 set_source_files_properties(${LIB}/src/core/version.cpp PROPERTIES COMPILE_DEFINITIONS
