@@ -346,6 +346,33 @@ TEST(Kinematics, AWrapThatCannotBeComputedLeavesItsMuscleUnscaledWithAWarning) {
   EXPECT_DOUBLE_EQ(*scaled.muscles[0].optimal_fiber_length_after, 0.1);
 }
 
+TEST(Kinematics, AQuadrantIsReadAsOpenSimReadsItAndAnUnknownOneNamesItsObject) {
+  // Rajagopal2015's BF_at_gastroc_r is held to quadrant "y": OpenSim reads it as "+y".
+  const auto lengthWith = [](const std::string& quadrant) {
+    std::string text = chainModel(kCylinderWrap);
+    text.replace(text.find("<radius>0.02</radius>"), 21, "<quadrant>" + quadrant + "</quadrant><radius>0.02</radius>");
+    const OsimModel model = parseOsimModel(text, "held");
+    return defaultPoseLengths(model, readMechanics(model))[0].length;
+  };
+  EXPECT_DOUBLE_EQ(lengthWith("y"), lengthWith("+y"));
+  EXPECT_DOUBLE_EQ(lengthWith("Y"), lengthWith("+y"));
+  EXPECT_DOUBLE_EQ(lengthWith("-X"), lengthWith("-x"));
+  EXPECT_DOUBLE_EQ(lengthWith("X"), lengthWith("+x"));
+  // The quadrant matters here, so the test would see it misread: -y wraps the other way.
+  EXPECT_DOUBLE_EQ(lengthWith("x"), lengthWith("+x"));
+  // The quadrant matters here, so a misread would show: held to +x, the path goes the long
+  // way round, 0.63 mm longer than the free wrap that -x and all give.
+  EXPECT_GT(lengthWith("x") - lengthWith("-x"), 5e-4);
+  EXPECT_DOUBLE_EQ(lengthWith("-x"), lengthWith("all"));
+  try {
+    lengthWith("up");
+    FAIL() << "quadrant 'up' was accepted";
+  } catch (const InvalidArgumentError& e) {
+    EXPECT_NE(std::string(e.what()).find("held:4: WrapCylinder 'cyl': wrap quadrant 'up' is not one of"), std::string::npos)
+        << e.what();
+  }
+}
+
 TEST(Kinematics, AJointThatCannotBeEvaluatedIsAnErrorNamingIt) {
   std::string model = chainModel();
   model.replace(model.find("<PinJoint name=\"hip\">"), 21, "<EllipsoidJoint name=\"hip\">");

@@ -122,6 +122,11 @@ TEST(Wrapping, AQuadrantHoldsThePathToItsSide) {
   EXPECT_GT(0.5 * (over->first_tangent + over->second_tangent).y(), 0.0);
   EXPECT_GT(over->length, through->length);
   EXPECT_THROW(WrapQuadrant::parse("up"), std::exception);
+  // OpenSim's unsigned spelling is the positive side, in either case.
+  EXPECT_EQ(WrapQuadrant::parse("y").axis, 1);
+  EXPECT_EQ(WrapQuadrant::parse("Y").sign, 1);
+  EXPECT_EQ(WrapQuadrant::parse("-Z").axis, 2);
+  EXPECT_EQ(WrapQuadrant::parse("-Z").sign, -1);
 }
 
 TEST(Wrapping, AnEllipsoidOfEqualRadiiIsTheSphere) {

@@ -233,7 +233,11 @@ std::vector<PlacedWrap> placeWraps(const std::string& origin, const OsimMechanic
     PlacedWrap wrap;
     wrap.object = &*object;
     wrap.in_ground = pose->second * object->inBody();
-    wrap.quadrant = WrapQuadrant::parse(object->quadrant);
+    try {
+      wrap.quadrant = WrapQuadrant::parse(object->quadrant);
+    } catch (const InvalidArgumentError& e) {
+      throw InvalidArgumentError(fmt::format("{}:{}: {} '{}': {}", origin, object->line, object->type, object->name, e.what()));
+    }
     placed.push_back(wrap);
   }
   return placed;

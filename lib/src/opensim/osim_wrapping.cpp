@@ -73,11 +73,14 @@ WrapQuadrant WrapQuadrant::parse(const std::string& text) {
     if (c != ' ' && c != '\t' && c != '\n' && c != '\r') t += static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
   }
   if (t.empty() || t == "all") return {};
+  // OpenSim reads an unsigned axis as the positive side ("y" is "+y"); Rajagopal2015's
+  // BF_at_gastroc_r is written so.
+  if (t.size() == 1 && t[0] >= 'x' && t[0] <= 'z') return {t[0] - 'x', 1};
   if (t.size() == 2 && (t[0] == '+' || t[0] == '-') && t[1] >= 'x' && t[1] <= 'z') {
     return {t[1] - 'x', t[0] == '+' ? 1 : -1};
   }
   throw InvalidArgumentError(
-      fmt::format("wrap quadrant '{}' is not one of all, +x, -x, +y, -y, +z, -z", text));
+      fmt::format("wrap quadrant '{}' is not one of all, +x, -x, +y, -y, +z, -z (or x, y, z for +)", text));
 }
 
 std::optional<WrapResultPath> wrapOverSphere(const Eigen::Vector3d& p1, const Eigen::Vector3d& p2, double radius,
