@@ -60,13 +60,11 @@ struct FitCommand {
     const FormattedBoneFit outcome = fitAndFormatBone(pairs, request, !json.empty());
     if (!json.empty()) writeFileAtomically(json, outcome.json);
     std::cout << outcome.text;
-    // The fit's own warnings are in its text; those of the refinement, the model and the
-    // leave-one-out follow it.
-    for (const auto* more : {&outcome.bone.refinement_warnings, &outcome.bone.model_warnings}) {
-      for (const Warning& warning : *more) std::cout << "warning: " << warning.message << "\n";
-    }
-    if (outcome.bone.crossval) {
-      for (const Warning& warning : outcome.bone.crossval->warnings) std::cout << "warning: " << warning.message << "\n";
+    // The fit's own warnings open the list and are in its text already; those of the
+    // refinement, the model and the leave-one-out follow it.
+    const std::vector<Warning> all = boneFitWarnings(outcome.bone);
+    for (std::size_t k = outcome.bone.fit.warnings.size(); k < all.size(); ++k) {
+      std::cout << "warning: " << all[k].message << "\n";
     }
     if (!json.empty()) std::cout << "wrote " << json << "\n";
   }

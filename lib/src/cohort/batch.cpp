@@ -239,13 +239,7 @@ std::vector<Warning> fitWarnings(const Study& study, const fs::path& folder) {
     std::error_code ec;
     if (!fs::is_regular_file(file, ec)) continue;
     const nlohmann::json fit = nlohmann::json::parse(readFile(file), nullptr, false);  // a bad file: no warnings
-    if (!fit.is_object()) continue;
-    try {
-      appendWarnings(warnings, warningsFromJson(fit.value("warnings", nlohmann::json::array()), file.string()),
-                     bone.body);
-    } catch (const ParseError&) {
-      continue;  // a malformed warnings array: no warnings, as for a bad file
-    }
+    appendWarnings(warnings, fitDocumentWarnings(fit, file.string()), bone.body);
   }
   return warnings;
 }

@@ -88,12 +88,7 @@ std::vector<CohortRow> collect(const Manifest& manifest, const fs::path& output)
         row.det_r = number(*fit, {"determinant"});
         row.rms = number(*fit, {"rms"});
         row.surface_mean = number(*fit, {"surface", "after", "mean"});
-        try {
-          row.fit_warnings = bySeverity(
-              warningsFromJson(fit->value("warnings", nlohmann::json::array()), (folder / "fits" / (bone + ".json")).string()));
-        } catch (const ParseError&) {
-          row.fit_warnings.clear();  // a malformed warnings array: none shown, as for a bad file
-        }
+        row.fit_warnings = bySeverity(fitDocumentWarnings(*fit, (folder / "fits" / (bone + ".json")).string()));
         if (fit->contains("landmarks")) {
           row.inconsistent = static_cast<int>(std::count_if((*fit)["landmarks"].begin(), (*fit)["landmarks"].end(),
                                                             [](const nlohmann::json& l) { return l.value("inconsistent", false); }));

@@ -33,6 +33,11 @@ inline constexpr std::string_view kUnclassifiedWarning = "unclassified";
 /// @throws ParseError naming @p origin when an entry is neither
 std::vector<Warning> warningsFromJson(const nlohmann::json& warnings, const std::string& origin);
 
+/// The warnings of a subject folder's fits/<bone>.json, for the cohort's pages: none when
+/// the document has no valid `warnings` array, as for a fit file that does not parse, so
+/// that one damaged subject folder does not stop a cohort summary.
+std::vector<Warning> fitDocumentWarnings(const nlohmann::json& fit, const std::string& origin);
+
 // The fit (report.h)
 
 /// The fit as JSON: scale, rotation (row-major nested arrays), translation,

@@ -40,4 +40,13 @@ std::vector<Warning> warningsFromJson(const nlohmann::json& warnings, const std:
   return out;
 }
 
+std::vector<Warning> fitDocumentWarnings(const nlohmann::json& fit, const std::string& origin) {
+  if (!fit.is_object()) return {};
+  try {
+    return warningsFromJson(fit.value("warnings", nlohmann::json::array()), origin);
+  } catch (const ParseError&) {
+    return {};
+  }
+}
+
 }  // namespace osteoscale
