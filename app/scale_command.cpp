@@ -37,6 +37,7 @@ struct ScaleCommand {
   std::vector<std::string> scale_factors;  // BODY=S or BODY=SX,SY,SZ
   std::string scale_setup;
   std::optional<double> subject_mass;
+  std::string inertia = "stretch";
   std::string changes_json;
 
   /// --fit BODY=FIT.json, each bone once; each file read is added to @p inputs.
@@ -74,6 +75,7 @@ struct ScaleCommand {
     ModelScalingOptions options;
     for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors(f);
     options.subject_mass = subject_mass;
+    options.inertia = parseInertiaRule(inertia);
     const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(atlas), options);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs{{osim, scaled.text}};
     if (!changes_json.empty()) outputs.emplace_back(changes_json, formatScaledMechanicsJson(scaled));
@@ -90,15 +92,16 @@ struct ScaleCommand {
     if (!fitted && !scaled) {
       throw InvalidArgumentError("give --fit BODY=FIT.json, or --scale-factors / --scale-setup");
     }
-    if (!isOsimPath(atlas) && (!osim.empty() || scaled || subject_mass || !changes_json.empty())) {
+    const bool model_option = subject_mass || !changes_json.empty() || inertia != "stretch";
+    if (!isOsimPath(atlas) && (!osim.empty() || scaled || model_option)) {
       throw InvalidArgumentError(fmt::format(
-          "--osim, --scale-factors, --scale-setup, --subject-mass and --changes-json need an OpenSim model as the "
-          "atlas, not '{}'",
+          "--osim, --scale-factors, --scale-setup, --subject-mass, --inertia and --changes-json need an OpenSim model "
+          "as the atlas, not '{}'",
           atlas));
     }
-    if (osim.empty() && (scaled || subject_mass || !changes_json.empty())) {
-      throw InvalidArgumentError("--scale-factors, --scale-setup, --subject-mass and --changes-json scale the model: "
-                                 "give --osim OUT.osim");
+    if (osim.empty() && (scaled || model_option)) {
+      throw InvalidArgumentError("--scale-factors, --scale-setup, --subject-mass, --inertia and --changes-json scale "
+                                 "the model: give --osim OUT.osim");
     }
   }
 
@@ -138,6 +141,7 @@ struct ScaleCommand {
       ScaledModelOptions model_options;
       model_options.side_labels = options.side_labels;
       model_options.subject_mass = subject_mass;
+      model_options.inertia = parseInertiaRule(inertia);
       model_options.scale_factors = factors;
       scaled_model = scaleModel(*model, bones, model_options);
       outputs.emplace_back(osim, scaled_model->text);
@@ -178,6 +182,10 @@ Action addScaleCommand(CLI::App& app) {
       ->check(CLI::ExistingFile);
   sub->add_option("--subject-mass", command->subject_mass,
                   "kg: the scaled model's mass, distributed as the generic model's (else masses follow volume)");
+  sub->add_option("--inertia", command->inertia,
+                  "How a scaled body's inertia is found: stretch (its mass distribution stretched with it, the "
+                  "default) or scale-tool (OpenSim's Scale Tool: a cylinder under unequal factors)")
+      ->check(CLI::IsMember({"stretch", "scale-tool"}));
   sub->add_option("--changes-json", command->changes_json,
                   "With --osim: write every body's frame or factors, the joint checks, and every muscle's lengths and parameters before and after, as JSON");
   sub->add_option("--csv", command->csv, "Write the scaled atlas as CSV (same columns, plus 'mapping')");

@@ -8,6 +8,8 @@
 #include <cmath>
 #include <fstream>
 #include <regex>
+#include <sstream>
+#include <array>
 
 namespace osteoscale::testing {
 namespace {
@@ -105,6 +107,7 @@ TEST(CliModel, WhatIsNotAScaleIsRefusedAndNothingIsWritten) {
       {{"--scale-factors", "tibia_r=1.1", "--subject-mass", "-3"}, "the subject mass must be a finite number"},
       {{"--scale-factors", "tibia_r=1.1", "--fit", "tibia_r=" + fit}, "body 'tibia_r' has both a fit (--fit) and scale factors"},
       {{"--subject-mass", "70"}, "give --fit BODY=FIT.json, or --scale-factors"},
+      {{"--scale-factors", "tibia_r=1.1", "--inertia", "cylinder"}, "--inertia: cylinder not in {stretch,scale-tool}"},
   };
   for (const auto& [extra, message] : cases) {
     std::vector<std::string> args{"scale", kGait2392, "--osim", out};
@@ -114,6 +117,34 @@ TEST(CliModel, WhatIsNotAScaleIsRefusedAndNothingIsWritten) {
     EXPECT_NE(run.err.find(message), std::string::npos) << run.err;
     EXPECT_FALSE(std::filesystem::exists(out)) << message;
   }
+}
+
+TEST(CliModel, UnequalFactorsNoteTheInertiaRuleAndScaleToolGivesTheCylinder) {
+  // Unequal factors on the tibia: by default its inertia follows the stretched mass
+  // distribution, and a note says so and names --inertia scale-tool; with it, the Scale
+  // Tool's cylinder along the tibia's smallest moment (y) gives Ixx = Izz.
+  ScratchDir scratch;
+  const std::vector<std::string> base{"scale", kGait2392, "--scale-factors", "tibia_r=1.1,0.9,1.05"};
+  std::vector<std::string> stretch = base, cylinder = base;
+  stretch.insert(stretch.end(), {"--osim", (scratch / "a.osim").string()});
+  cylinder.insert(cylinder.end(), {"--inertia", "scale-tool", "--osim", (scratch / "b.osim").string()});
+  const ToolRun a = runTool(stretch, scratch), b = runTool(cylinder, scratch);
+  ASSERT_EQ(a.exit_code, 0) << a.err;
+  ASSERT_EQ(b.exit_code, 0) << b.err;
+  EXPECT_NE(a.out.find("note: body 'tibia_r' is scaled unequally (1.1, 0.9, 1.05)"), std::string::npos) << a.out;
+  EXPECT_EQ(b.out.find("is scaled unequally"), std::string::npos) << b.out;
+  const auto inertiaOf = [](const std::string& text) {
+    std::smatch match;
+    const std::regex tibia(R"(<Body name="tibia_r">[\s\S]*?<inertia>([^<]+)</inertia>)");
+    EXPECT_TRUE(std::regex_search(text, match, tibia));
+    std::istringstream numbers(match[1].str());
+    std::array<double, 6> i{};
+    for (double& v : i) numbers >> v;
+    return i;
+  };
+  const std::array<double, 6> i = inertiaOf(slurp(scratch / "a.osim")), j = inertiaOf(slurp(scratch / "b.osim"));
+  EXPECT_NEAR(j[0], j[2], 1e-15);
+  EXPECT_GT(std::abs(i[0] - i[2]), 1e-4);
 }
 
 TEST(CliModel, AFitAndScaleFactorsCombineBodyByBody) {

@@ -165,6 +165,73 @@ TEST(ScaleTool, AUniformFactorScalesEveryLengthByIt) {
   for (const BodyMassScaling& b : scaled.bodies) EXPECT_NEAR(b.mass_after / b.mass_before, s * s * s, 1e-12) << b.body;
 }
 
+/// One body welded to ground, with the given mass and inertia (Ixx Iyy Izz Ixy Ixz Iyz).
+std::string oneBodyModel(double mass, const std::array<double, 6>& i) {
+  return fmt::format(R"(<OpenSimDocument Version="40000"><Model name="m"><Ground name="ground"/>
+<BodySet><objects><Body name="pelvis"><mass>{}</mass><mass_center>0 0 0</mass_center>
+<inertia>{} {} {} {} {} {}</inertia></Body></objects></BodySet>
+<JointSet><objects><WeldJoint name="w"><socket_parent_frame>/ground</socket_parent_frame>
+<socket_child_frame>/bodyset/pelvis</socket_child_frame></WeldJoint></objects></JointSet></Model></OpenSimDocument>)",
+                     mass, i[0], i[1], i[2], i[3], i[4], i[5]);
+}
+
+TEST(ScaleTool, TheScaleToolsInertiaRuleReproducesRajagopalsNonUniformPelvis) {
+  // OpenSim's Scale Tool output for Rajagopal 2015, subject 1 (opensim-models,
+  // Pipelines/Rajagopal/outputReference/subject01_scaled.osim): the pelvis, 11.777 kg with
+  // moments (0.1028, 0.0871, 0.0579) kg m^2, scaled by (0.988696729499681, 1.01946721299727,
+  // 1.12645062541196) with the mass distribution kept (every mass x 0.9668555955241115),
+  // became 11.3866583484875 kg with moments (0.118814541524064, 0.118814541524064,
+  // 0.0564256459240921): Iyy rose 36 %, the cylinder the Scale Tool takes the body for.
+  const std::string model = oneBodyModel(11.777, {0.1028, 0.0871, 0.0579, 0, 0, 0});
+  ModelScalingOptions options;
+  options.bodies["pelvis"] = BodyScaling::factors({0.988696729499681, 1.01946721299727, 1.12645062541196});
+  options.subject_mass = 11.777 * 0.9668555955241115;
+  options.inertia = InertiaRule::ScaleTool;
+  const ScaledMechanics scaled = scaleModelMechanics(parseOsimModel(model, "m"), options);
+  const OsimMechanics read = readMechanics(parseOsimModel(scaled.text, "scaled"));
+  EXPECT_NEAR(read.inertial.at("pelvis").mass / 11.3866583484875 - 1.0, 0.0, 1e-14);
+  const std::array<double, 6>& i = read.inertial.at("pelvis").inertia;
+  EXPECT_NEAR(i[0] / 0.118814541524064 - 1.0, 0.0, 1e-13);
+  EXPECT_NEAR(i[1] / 0.118814541524064 - 1.0, 0.0, 1e-13);
+  EXPECT_NEAR(i[2] / 0.0564256459240921 - 1.0, 0.0, 1e-13);
+  EXPECT_TRUE(scaled.notes.empty());
+  // The default rule stretches the mass distribution instead, and says where the two part.
+  options.inertia = InertiaRule::Stretch;
+  const ScaledMechanics stretched = scaleModelMechanics(parseOsimModel(model, "m"), options);
+  const std::array<double, 6>& j = readMechanics(parseOsimModel(stretched.text, "s")).inertial.at("pelvis").inertia;
+  EXPECT_GT(std::abs(j[1] / i[1] - 1.0), 0.1);
+  ASSERT_EQ(stretched.notes.size(), 1u);
+  EXPECT_NE(stretched.notes[0].find("body 'pelvis' is scaled unequally (0.988697, 1.01947, 1.12645)"), std::string::npos)
+      << stretched.notes[0];
+}
+
+TEST(ScaleTool, TheScaleToolsInertiaRuleAgreesWithTheStretchUnderEqualFactors) {
+  // Equal factors, and without a subject mass (each mass follows its volume, s^3): both
+  // rules give I s^5, products of inertia included.
+  const std::array<double, 6> before{0.1028, 0.0871, 0.0579, 0.003, -0.002, 0.001};
+  const std::string model = oneBodyModel(11.777, before);
+  ModelScalingOptions options;
+  options.bodies["pelvis"] = BodyScaling::factors(Eigen::Vector3d::Constant(1.07));
+  for (const InertiaRule rule : {InertiaRule::Stretch, InertiaRule::ScaleTool}) {
+    options.inertia = rule;
+    const std::array<double, 6> i =
+        readMechanics(parseOsimModel(scaleModelMechanics(parseOsimModel(model, "m"), options).text, "s")).inertial.at("pelvis").inertia;
+    for (int k = 0; k < 6; ++k) EXPECT_NEAR(i[k], before[k] * std::pow(1.07, 5), 1e-15) << k;
+  }
+  // Unequal factors: the products of inertia go by s_i s_j and the volume, as OpenSim scales them.
+  options.bodies["pelvis"] = BodyScaling::factors({1.1, 0.9, 1.2});
+  options.inertia = InertiaRule::ScaleTool;
+  const std::array<double, 6> i =
+      readMechanics(parseOsimModel(scaleModelMechanics(parseOsimModel(model, "m"), options).text, "s")).inertial.at("pelvis").inertia;
+  const double volume = 1.1 * 0.9 * 1.2;
+  EXPECT_NEAR(i[3], 0.003 * 1.1 * 0.9 * volume, 1e-15);
+  EXPECT_NEAR(i[4], -0.002 * 1.1 * 1.2 * volume, 1e-15);
+  EXPECT_NEAR(i[5], 0.001 * 0.9 * 1.2 * volume, 1e-15);
+  // The cylinder along z (the smallest moment): Ixx = Iyy.
+  EXPECT_NEAR(i[0], i[1], 1e-15);
+  EXPECT_THROW(parseInertiaRule("cylinder"), InvalidArgumentError);
+}
+
 TEST(ScaleTool, InertiaFollowsTheStretchOfTheMassDistribution) {
   // A point-mass model of the body: masses m_i at r_i about the centre. Scaling every
   // r_i by diag(f) and every mass by g gives the inertia the rule must give.

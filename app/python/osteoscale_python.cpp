@@ -386,10 +386,12 @@ void bindOpenSim(py::module_& m) {
   m.def(
       "scale_model",
       [](const std::filesystem::path& model, const std::map<std::string, std::array<double, 3>>& factors,
-         const std::optional<double>& subject_mass, const std::optional<std::filesystem::path>& output) {
+         const std::optional<double>& subject_mass, const std::string& inertia,
+         const std::optional<std::filesystem::path>& output) {
         ModelScalingOptions options;
         for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors({f[0], f[1], f[2]});
         options.subject_mass = subject_mass;
+        options.inertia = parseInertiaRule(inertia);
         const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(model), options);
         if (output) {
           checkOutputsAreNotInputs({*output}, {model});
@@ -398,7 +400,7 @@ void bindOpenSim(py::module_& m) {
         return py::make_tuple(scaled.text, formatScaledMechanicsJson(scaled),
                               formatScaledMechanics(scaled, options), warningTuples(scaled.warnings));
       },
-      py::arg("model"), py::arg("factors"), py::arg("subject_mass"), py::arg("output"));
+      py::arg("model"), py::arg("factors"), py::arg("subject_mass"), py::arg("inertia"), py::arg("output"));
   m.def(
       "model_lengths",
       [](const std::filesystem::path& model) {

@@ -446,6 +446,25 @@ def test_scale_model_reproduces_subject01_and_lengths_follow(tmp_path):
         osteoscale.scale_model(generic, {"tibia_rr": 1.1})
 
 
+def test_scale_model_takes_the_scale_tools_inertia_rule_under_unequal_factors():
+    generic = os.path.join(SPECIMENS, "gait2392-right", "gait2392_millard2012muscle.osim")
+
+    def tibia_inertia(osim):
+        body = osim[osim.index('<Body name="tibia_r">'):]
+        return [float(v) for v in re.search(r"<inertia>([^<]+)<", body).group(1).split()]
+
+    stretch = osteoscale.scale_model(generic, {"tibia_r": [1.1, 0.9, 1.05]})
+    cylinder = osteoscale.scale_model(generic, {"tibia_r": [1.1, 0.9, 1.05]}, inertia="scale-tool")
+    i, j = tibia_inertia(stretch["osim"]), tibia_inertia(cylinder["osim"])
+    # The Scale Tool takes the tibia for a cylinder along its smallest moment (y): Ixx = Izz.
+    assert abs(j[0] - j[2]) < 1e-15
+    assert abs(i[0] - i[2]) > 1e-4
+    assert any("body 'tibia_r' is scaled unequally" in n for n in stretch["changes"]["notes"])
+    assert not any("scaled unequally" in n for n in cylinder["changes"]["notes"])
+    with pytest.raises(osteoscale.Error, match="inertia rule 'cylinder'"):
+        osteoscale.scale_model(generic, {"tibia_r": 1.1}, inertia="cylinder")
+
+
 def test_the_map_error_comes_from_the_meshes_and_the_anatomical_term_is_added_by_name():
     # The VHF right tibia mirrored onto the left, as study d: both meshes, no refinement,
     # measure the map's error at every attachment (docs/math.md); attachment_sd adds in

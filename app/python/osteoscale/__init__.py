@@ -512,17 +512,19 @@ def _factors(value: Any, body: str) -> List[float]:
 
 
 def scale_model(model: PathLike, factors: Mapping[str, Any], subject_mass: Optional[float] = None,
-                output: Optional[PathLike] = None) -> Dict[str, Any]:
+                output: Optional[PathLike] = None, inertia: str = "stretch") -> Dict[str, Any]:
     """Scales an OpenSim model body by body as OpenSim's Scale Tool does (docs/opensim.md): each
     body of ``factors`` by one factor or three (x, y, z), with the fibre and tendon slack lengths
     following each muscle's length in the default pose, and the masses ``subject_mass`` kg kept in
-    the generic model's distribution (else each by its volume). Returns ``osim`` (the document),
+    the generic model's distribution (else each by its volume). ``inertia`` is ``"stretch"`` (the
+    body's mass distribution stretched with it) or ``"scale-tool"`` (the Scale Tool's cylinder
+    under unequal factors, to reproduce its model). Returns ``osim`` (the document),
     ``changes`` (every muscle and body before and after, as ``--changes-json`` writes it) and
     ``summary``; writes ``output`` when given. Muscles that cannot be measured (a WrapTorus)
     are warned about through ``warnings`` with the ``osteoscale.Warning`` category."""
     texts = {str(body): _factors(value, str(body)) for body, value in factors.items()}
     osim, changes, summary, warnings = _native.scale_model(
-        _path(model, "scale_model"), texts, None if subject_mass is None else float(subject_mass),
+        _path(model, "scale_model"), texts, None if subject_mass is None else float(subject_mass), str(inertia),
         None if output is None else _path(output, "output"))
     issued = _warnings_of(warnings)
     _issue(issued)

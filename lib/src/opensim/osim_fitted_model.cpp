@@ -53,6 +53,7 @@ ModelScalingOptions bodyScalings(const OsimModel& model, const std::map<std::str
                                  const ScaledModelOptions& options, ScaledModel& result) {
   ModelScalingOptions scaling;
   scaling.subject_mass = options.subject_mass;
+  scaling.inertia = options.inertia;
   for (const auto& [body, mapping] : bones) {
     const SubjectBodyFrame frame = subjectBodyFrame(body, mapping, options.side_labels);
     if (model.body(frame.body) == nullptr) {

@@ -264,6 +264,32 @@ std::array<double, 6> scaledInertia(const std::array<double, 6>& i, double mass_
   return {scaled(0, 0), scaled(1, 1), scaled(2, 2), scaled(0, 1), scaled(0, 2), scaled(1, 2)};
 }
 
+/// OpenSim's Scale Tool's inertia under unequal axis factors @p s: the body taken for a
+/// cylinder along its smallest principal moment (about the mass centre: that moment is
+/// m r^2 / 2, either other m (L^2/12 + r^2/4)), its radius scaled by the two factors across
+/// the axis and its length by the one along it; the products of inertia by s_i s_j. All is
+/// then multiplied by @p mass_factor. Under equal factors, I m s^2, as scaledInertia() gives.
+std::array<double, 6> scaleToolInertia(const std::array<double, 6>& i, double mass_factor, const Eigen::Vector3d& s) {
+  const auto equal = [](double a, double b) { return std::abs(a - b) <= 1e-14 * std::max({1.0, std::abs(a), std::abs(b)}); };
+  if (equal(s[0], s[1]) && equal(s[1], s[2])) return scaledInertia(i, mass_factor, s.asDiagonal());
+  const int axis = i[0] <= i[1] ? (i[0] <= i[2] ? 0 : 2) : (i[1] <= i[2] ? 1 : 2);
+  const int other = axis == 0 ? 1 : 0;
+  // In units of the unscaled mass, which cancels: r^2 = 2 I_axis / m, L^2 = 12 (I_other - m r^2 / 4) / m.
+  const double radius2 = std::max(0.0, 2.0 * i[axis]);
+  const double length2 = std::max(0.0, 12.0 * (i[other] - 0.25 * radius2));
+  const int a = (axis + 1) % 3, b = (axis + 2) % 3;
+  const double scaled_radius2 = radius2 * s[a] * s[b];
+  const double scaled_length2 = length2 * s[axis] * s[axis];
+  std::array<double, 6> out{};
+  for (int k = 0; k < 3; ++k) {
+    out[k] = mass_factor * (k == axis ? 0.5 * scaled_radius2 : scaled_length2 / 12.0 + 0.25 * scaled_radius2);
+  }
+  out[3] = mass_factor * i[3] * s[0] * s[1];
+  out[4] = mass_factor * i[4] * s[0] * s[2];
+  out[5] = mass_factor * i[5] * s[1] * s[2];
+  return out;
+}
+
 void scaleMasses(const OsimMechanics& mechanics, const ModelScalingOptions& options, pugi::xml_node root,
                  ScaledMechanics& result) {
   for (const auto& [body, inertial] : mechanics.inertial) result.model_mass_before += inertial.mass;
@@ -286,7 +312,18 @@ void scaleMasses(const OsimMechanics& mechanics, const ModelScalingOptions& opti
     result.bodies.push_back({name, inertial->second.mass, mass});
     if (scaling == nullptr && factor == 1.0) continue;
     if (pugi::xml_node element = body.child("mass")) setText(element, fullPrecision(&mass, 1));
-    const std::array<double, 6> inertia = scaledInertia(inertial->second.inertia, factor, stretch);
+    const bool axis_factors = scaling != nullptr && scaling->isAxisScale();
+    const bool scale_tool = options.inertia == InertiaRule::ScaleTool && axis_factors;
+    if (axis_factors && options.inertia == InertiaRule::Stretch && !stretch.diagonal().isConstant(stretch(0, 0))) {
+      // The two rules part only here; say so, since a lab comparing with its Scale Tool model will see it.
+      result.notes.push_back(fmt::format(
+          "body '{}' is scaled unequally ({:.6g}, {:.6g}, {:.6g}): its inertia follows its stretched mass "
+          "distribution; OpenSim's Scale Tool takes the body for a cylinder instead (--inertia scale-tool)",
+          name, stretch(0, 0), stretch(1, 1), stretch(2, 2)));
+    }
+    const std::array<double, 6> inertia = scale_tool
+                                              ? scaleToolInertia(inertial->second.inertia, factor, stretch.diagonal())
+                                              : scaledInertia(inertial->second.inertia, factor, stretch);
     if (pugi::xml_node six = body.child("inertia")) {
       setText(six, fullPrecision(inertia.data(), 6));
     } else {
@@ -387,6 +424,12 @@ double BodyScaling::meanFactor() const {
 
 bool BodyScaling::isAxisScale() const {
   return !map && stretch.isDiagonal(0.0);
+}
+
+InertiaRule parseInertiaRule(std::string_view text) {
+  if (text == "stretch") return InertiaRule::Stretch;
+  if (text == "scale-tool") return InertiaRule::ScaleTool;
+  throw InvalidArgumentError(fmt::format("inertia rule '{}' is not one of stretch, scale-tool", text));
 }
 
 ScaledMechanics scaleModelMechanics(const OsimModel& model, const ModelScalingOptions& options) {

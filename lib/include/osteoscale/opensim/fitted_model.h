@@ -56,6 +56,7 @@ struct JointCentreCheck {
 struct ScaledModelOptions {
   SideLabels side_labels;
   std::optional<double> subject_mass;  ///< kg, as in ModelScalingOptions
+  InertiaRule inertia = InertiaRule::Stretch;  ///< as in ModelScalingOptions
   /// Bodies without a fit scaled by the Scale Tool's factors (sx, sy, sz).
   std::map<std::string, Eigen::Vector3d> scale_factors;
   /// Per fitted body (atlas name): the subject's own bone, a mesh file in the written

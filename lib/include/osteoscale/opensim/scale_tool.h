@@ -45,12 +45,26 @@ struct BodyScaling {
   bool isAxisScale() const;
 };
 
+/// How a scaled body's inertia is found (docs/opensim.md, "Masses and inertias").
+enum class InertiaRule {
+  /// The body's mass distribution stretched with it: exact for any stretch.
+  Stretch,
+  /// OpenSim's Scale Tool: under unequal axis factors the body is taken for a cylinder
+  /// along its smallest moment, whose radius and length are scaled. Equal factors, and
+  /// any stretch that is not along the body's axes, follow Stretch (the two agree there).
+  ScaleTool,
+};
+
+/// "stretch" or "scale-tool". @throws InvalidArgumentError naming @p text otherwise
+InertiaRule parseInertiaRule(std::string_view text);
+
 struct ModelScalingOptions {
   std::map<std::string, BodyScaling> bodies;  ///< by body name; the others are not scaled
   /// kg: the model's masses are multiplied by subject mass / model mass, so that their
   /// distribution is kept (the Scale Tool's preserve_mass_distribution). Without it each
   /// scaled body's mass follows its volume, det(stretch).
   std::optional<double> subject_mass;
+  InertiaRule inertia = InertiaRule::Stretch;
 };
 
 struct MuscleScaling {
