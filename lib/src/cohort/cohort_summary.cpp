@@ -197,23 +197,11 @@ std::string stripPlot(const std::string& title, const std::vector<std::pair<std:
   return svg + "</svg></figure>\n";
 }
 
-std::string cohortHtml(const std::vector<CohortRow>& rows) {
-  std::map<std::string, std::vector<const CohortRow*>> by_bone;
-  std::map<std::string, std::size_t> status_counts;
-  for (const CohortRow& row : rows) {
-    if (!row.bone.empty()) by_bone[row.bone].push_back(&row);
-    ++status_counts[row.status];
-  }
-  std::string body = "<h1>Cohort</h1>\n<p>";
-  for (const auto& [status, count] : status_counts) body += fmt::format("{} {} &nbsp; ", count, escapeHtml(status));
-  body += fmt::format(
-      "(rows of subject and bone). Red: an outlier, farther from the bone's median than a cohort of this size "
-      "without outliers would put any of its values in 19 cases of 20 (in robust SDs, the MAD scaled to a normal "
-      "SD: 4.96 for 8 subjects, 3.84 for 30, 3.75 for 100; docs/batch.md). With fewer than {} subjects no outlier "
-      "is called: a median and a MAD of so few say too little. Made by osteoscale {}.</p>\n",
-      kFewestForOutliers, escapeHtml(version()));
-  // Per bone and metric: the median, the MAD, and the plot.
-  std::map<std::pair<std::string, std::string>, MetricSpread> spread;
+using SpreadByBoneMetric = std::map<std::pair<std::string, std::string>, MetricSpread>;
+
+/// Per bone, a strip plot of each metric; @p spread gets each bone's and metric's median and MAD.
+std::string boneSections(const std::map<std::string, std::vector<const CohortRow*>>& by_bone, SpreadByBoneMetric& spread) {
+  std::string body;
   for (const auto& [bone, members] : by_bone) {
     body += fmt::format("<h2>{}</h2>\n", escapeHtml(bone));
     if (members.size() < kFewestForOutliers) {
@@ -237,48 +225,71 @@ std::string cohortHtml(const std::vector<CohortRow>& rows) {
     }
     body += "</div>\n";
   }
+  return body;
+}
+
+/// One row of the subjects' table, its outliers red and its fit warnings counted.
+std::string subjectRow(const CohortRow& row, const SpreadByBoneMetric& spread) {
+  const auto metricCell = [&](const char* key, double value) {
+    const auto it = spread.find({row.bone, key});
+    const bool outlier = it != spread.end() && isOutlier(value, it->second);
+    return fmt::format("<td{}>{}</td>", outlier ? " class=\"outlier\"" : "", cell(value));
+  };
+  const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))
+                                         : escapeHtml(row.subject);
+  // The fit's own warnings (a weak handedness): counted with the most severe, each in
+  // full on pointing, the ones to act on first.
+  const std::string warnings =
+      row.fit_warnings.empty()
+          ? std::string("<td></td>")
+          : fmt::format("<td class=\"warned {0}\" title=\"{1}\">{2} ({0})</td>",
+                        severityName(row.fit_warnings.front().severity),
+                        escapeHtml(fmt::format("{}", fmt::join(warningLines(row.fit_warnings), "\n"))),
+                        row.fit_warnings.size());
+  return fmt::format("<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td>{}{}<td>{}</td><td>{}</td>"
+                     "<td>{}</td><td>{}</td>{}<td class=\"error\">{}</td></tr>\n",
+                     escapeHtml(row.status), subject, escapeHtml(row.bone), escapeHtml(row.status), escapeHtml(row.model),
+                     metricCell("scale", row.scale), cell(row.det_r), metricCell("rms_mm", row.rms),
+                     metricCell("loo_median_mm", row.loo_median), cell(row.loo_max), cell(row.flagged),
+                     cell(row.inconsistent), cell(row.surface_mean), warnings, escapeHtml(row.error));
+}
+
+constexpr const char* kCohortStyle =
+    "body { font-family: sans-serif; max-width: 1400px; margin: 2em auto; color: #222; }\n"
+    "table { border-collapse: collapse; font-size: 0.85em; }\n"
+    "th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }\n"
+    "td:nth-child(-n+4), th:nth-child(-n+4), td.error { text-align: left; }\n"
+    "td.outlier { background: #f6c6c0; font-weight: bold; }\n"
+    "td.warned { background: #fff0c2; cursor: help; }\n"
+    "td.warned.high { background: #f6c6c0; font-weight: bold; }\n"
+    "tr.failed td { background: #fde2e2; }\n"
+    ".plots { display: flex; flex-wrap: wrap; gap: 1em; }\n"
+    "figure.strip { margin: 0; } figcaption { font-size: 0.9em; color: #444; }\n";
+
+std::string cohortHtml(const std::vector<CohortRow>& rows) {
+  std::map<std::string, std::vector<const CohortRow*>> by_bone;
+  std::map<std::string, std::size_t> status_counts;
+  for (const CohortRow& row : rows) {
+    if (!row.bone.empty()) by_bone[row.bone].push_back(&row);
+    ++status_counts[row.status];
+  }
+  std::string body = "<h1>Cohort</h1>\n<p>";
+  for (const auto& [status, count] : status_counts) body += fmt::format("{} {} &nbsp; ", count, escapeHtml(status));
+  body += fmt::format(
+      "(rows of subject and bone). Red: an outlier, farther from the bone's median than a cohort of this size "
+      "without outliers would put any of its values in 19 cases of 20 (in robust SDs, the MAD scaled to a normal "
+      "SD: 4.96 for 8 subjects, 3.84 for 30, 3.75 for 100; docs/batch.md). With fewer than {} subjects no outlier "
+      "is called: a median and a MAD of so few say too little. Made by osteoscale {}.</p>\n",
+      kFewestForOutliers, escapeHtml(version()));
+  SpreadByBoneMetric spread;  // per bone and metric: the median, the MAD
+  body += boneSections(by_bone, spread);
   body += "<h2>Subjects</h2>\n<table>\n<tr><th>subject</th><th>bone</th><th>status</th><th>model</th><th>scale</th>"
           "<th>det R</th><th>RMS (mm)</th><th>LOO median (mm)</th><th>LOO max (mm)</th><th>flagged</th>"
           "<th>inconsistent</th><th>surface mean (mm)</th><th>fit warnings</th><th>error</th></tr>\n";
-  for (const CohortRow& row : rows) {
-    const auto metricCell = [&](const char* key, double value) {
-      const auto it = spread.find({row.bone, key});
-      const bool outlier = it != spread.end() && isOutlier(value, it->second);
-      return fmt::format("<td{}>{}</td>", outlier ? " class=\"outlier\"" : "", cell(value));
-    };
-    const std::string subject = row.report ? fmt::format("<a href=\"{0}/report.html\">{0}</a>", escapeHtml(row.subject))
-                                           : escapeHtml(row.subject);
-    // The fit's own warnings (a weak handedness): counted with the most severe, each in
-    // full on pointing, the ones to act on first.
-    const std::string warnings =
-        row.fit_warnings.empty()
-            ? std::string()
-            : fmt::format("<td class=\"warned {0}\" title=\"{1}\">{2} ({0})</td>",
-                          severityName(row.fit_warnings.front().severity),
-                          escapeHtml(fmt::format("{}", fmt::join(warningLines(row.fit_warnings), "\n"))),
-                          row.fit_warnings.size());
-    body += fmt::format("<tr class=\"{}\"><td>{}</td><td>{}</td><td>{}</td><td>{}</td>{}<td>{}</td>{}{}<td>{}</td><td>{}</td>"
-                        "<td>{}</td><td>{}</td>{}<td class=\"error\">{}</td></tr>\n",
-                        escapeHtml(row.status), subject, escapeHtml(row.bone), escapeHtml(row.status), escapeHtml(row.model),
-                        metricCell("scale", row.scale), cell(row.det_r), metricCell("rms_mm", row.rms),
-                        metricCell("loo_median_mm", row.loo_median), cell(row.loo_max), cell(row.flagged),
-                        cell(row.inconsistent), cell(row.surface_mean), warnings.empty() ? "<td></td>" : warnings,
-                        escapeHtml(row.error));
-  }
+  for (const CohortRow& row : rows) body += subjectRow(row, spread);
   body += "</table>\n";
-  return "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>Cohort</title>\n<style>\n"
-         "body { font-family: sans-serif; max-width: 1400px; margin: 2em auto; color: #222; }\n"
-         "table { border-collapse: collapse; font-size: 0.85em; }\n"
-         "th, td { border: 1px solid #bbb; padding: 0.2em 0.5em; text-align: right; }\n"
-         "td:nth-child(-n+4), th:nth-child(-n+4), td.error { text-align: left; }\n"
-         "td.outlier { background: #f6c6c0; font-weight: bold; }\n"
-         "td.warned { background: #fff0c2; cursor: help; }\n"
-         "td.warned.high { background: #f6c6c0; font-weight: bold; }\n"
-         "tr.failed td { background: #fde2e2; }\n"
-         ".plots { display: flex; flex-wrap: wrap; gap: 1em; }\n"
-         "figure.strip { margin: 0; } figcaption { font-size: 0.9em; color: #444; }\n"
-         "</style>\n</head>\n<body>\n" +
-         body + "</body>\n</html>\n";
+  return std::string("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n<title>Cohort</title>\n<style>\n") +
+         kCohortStyle + "</style>\n</head>\n<body>\n" + body + "</body>\n</html>\n";
 }
 
 }  // namespace
