@@ -133,6 +133,35 @@ TEST_F(Pipeline, StudyDMirrorsTheVhfRightTibiaOntoTheLeftWithinAMillimetre) {
   const std::string table = slurp(dir_ / "d" / "atlas" / "scaled.csv");
   EXPECT_NE(table.find("\ntib_ant_l,"), std::string::npos);
   EXPECT_NE(result.summary.find("42 points mapped"), std::string::npos) << result.summary;
+  // The mirror the sides ask for is a note, not a warning.
+  EXPECT_FALSE(hasWarning(result.warnings, WarningCode::FitMirrorUnasked));
+  EXPECT_FALSE(hasWarning(result.warnings, WarningCode::FitSidesDisagree));
+  EXPECT_TRUE(std::any_of(result.notes.begin(), result.notes.end(),
+                          [](const std::string& n) { return n.find("tibia_r: the fit is a mirror") != std::string::npos; }));
+}
+
+// One cause, one warning. Study c's right tibia forced to mirror onto a right tibia: the
+// sides forbid it, fit.sides_disagree (high) alone. Study d's mirror with no subject side
+// stated: fit.mirror_unasked (medium) alone.
+TEST_F(Pipeline, AMirrorTheSidesDoNotAskForIsOneWarning) {
+  RunOptions options;
+  options.render = false;
+  options.output = dir_ / "same-sides";
+  const RunResult same = runStudy(
+      readStudy(variant("c-known-truth.toml", "[fit.tibia_r]\nreflection = \"allow\"", "[fit.tibia_r]\nreflection = \"force\"")),
+      options);
+  EXPECT_TRUE(hasWarning(same.warnings, WarningCode::FitSidesDisagree));
+  EXPECT_FALSE(hasWarning(same.warnings, WarningCode::FitMirrorUnasked));
+  const auto disagree = std::find_if(same.warnings.begin(), same.warnings.end(),
+                                     [](const Warning& w) { return w.code == "fit.sides_disagree"; });
+  ASSERT_NE(disagree, same.warnings.end());
+  EXPECT_NE(disagree->message.find("tibia_r: the fit mirrors (det R = -1; forced) although the subject's bone is right"),
+            std::string::npos)
+      << disagree->message;
+  options.output = dir_ / "no-side";
+  const RunResult unstated = runStudy(readStudy(variant("d-vhf-right-to-vhf-left.toml", "\nside = \"left\"", "")), options);
+  EXPECT_TRUE(hasWarning(unstated.warnings, WarningCode::FitMirrorUnasked));
+  EXPECT_FALSE(hasWarning(unstated.warnings, WarningCode::FitSidesDisagree));
 }
 
 // Study f: study d from the left tibia's mesh alone, its landmarks transferred from the

@@ -232,23 +232,26 @@ void fitBones(const Study& study, StudyRun& run) {
     appendWarnings(run.warnings, fit.warnings, body);
     const std::string body_side = study.scaling.side_labels.sideOf(body);
     const std::string& subject_side = b.bone->subject.side;
-    if (fit.mirrored) {
-      // A mirror the sides ask for is a note; one they do not is warned about just below.
-      const bool expected = !body_side.empty() && !subject_side.empty() && body_side != subject_side;
-      const std::string mirror =
-          fmt::format("{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body,
-                      b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data");
-      if (expected) {
+    const bool sides_known = !body_side.empty() && !subject_side.empty();
+    const std::string how = b.bone->fit.reflection == ReflectionMode::Force ? "forced" : "chosen by the data";
+    if (fit.mirrored && (!sides_known || body_side != subject_side)) {
+      // A mirror the sides ask for is a note; one that no stated side asks for is warned
+      // about. One that stated sides forbid is the sides' disagreement, below: one cause,
+      // one warning.
+      const std::string mirror = fmt::format(
+          "{}: the fit is a mirror (det R = -1; {}); side labels are swapped in the scaled atlas", body, how);
+      if (sides_known) {
         run.notes.push_back(mirror);
       } else {
         run.warnings.emplace_back(WarningCode::FitMirrorUnasked, mirror);
       }
     }
-    if (!body_side.empty() && !subject_side.empty() && (body_side != subject_side) != fit.mirrored) {
+    if (sides_known && (body_side != subject_side) != fit.mirrored) {
       run.warnings.emplace_back(WarningCode::FitSidesDisagree, fmt::format(
           "{}: the fit {} although the subject's bone is {} and the atlas body {}: check [subject.{}] side, and the "
           "landmarks' names on both sides",
-          body, fit.mirrored ? "mirrors" : "does not mirror", subject_side, body_side, body));
+          body, fit.mirrored ? fmt::format("mirrors (det R = -1; {})", how) : "does not mirror", subject_side,
+          body_side, body));
     }
     if (!fit.unmatched.empty()) {
       run.warnings.emplace_back(WarningCode::LandmarksOneSideOnly,
