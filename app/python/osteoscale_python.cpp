@@ -357,6 +357,7 @@ void bindCohorts(py::module_& m) {
           for (const auto& [stage, seconds] : s.timings) timings[py::str(stage)] = seconds;
           row["timings"] = timings;
           row["seconds"] = s.seconds;
+          row["warnings"] = warningTuples(s.warnings);
           subjects.append(row);
         }
         return subjects;

@@ -421,6 +421,25 @@ def test_batch_over_a_simulated_cohort_matches_the_command_line(tmp_path):
         osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "x", shard=(3, 2))
 
 
+def test_batch_rows_carry_each_subjects_fit_warnings_as_the_cohort_json_does(tmp_path):
+    # Seed 7's cohort (the bundled one): one simulated femur flags a landmark in its
+    # leave-one-out, at 2.4 x its predicted error. Each row's warnings are osteoscale.Warning
+    # objects, the ones cohort.json gives for that subject's bones, prefixed by the bone.
+    cohort = tmp_path / "cohort"
+    osteoscale.simulate_cohort(cohort, subjects=4, seed=7, specimens=SPECIMENS)
+    subjects = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", jobs=2, render=False)
+    rows = json.loads((tmp_path / "py" / "cohort.json").read_text())["rows"]
+    for s in subjects:
+        assert all(isinstance(w, osteoscale.Warning) for w in s["warnings"])
+        expected = [(r["bone"] + ": " + w["message"], w["code"], w["severity"])
+                    for r in rows if r["subject"] == s["subject"] for w in r["fit_warnings"]]
+        assert sorted((w.message, w.code, w.severity) for w in s["warnings"]) == sorted(expected)
+    assert sum(len(s["warnings"]) for s in subjects) >= 1
+    assert any(w.code == "crossval.landmark_flagged" for s in subjects for w in s["warnings"])
+    again = osteoscale.batch(cohort / "template.toml", cohort / "manifest.csv", tmp_path / "py", render=False)
+    assert all(s["warnings"] == [] for s in again)  # skipped: not run here
+
+
 # ---- OpenSim's Scale Tool --------------------------------------------------------------------
 
 def test_scale_model_reproduces_subject01_and_lengths_follow(tmp_path):

@@ -559,19 +559,24 @@ def run_study(path: PathLike, output: Optional[PathLike] = None, render: bool = 
 def batch(template: PathLike, manifest: PathLike, output: PathLike, jobs: int = 1, shard: Tuple[int, int] = (1, 1),
           render: bool = True, force: bool = False) -> List[Dict[str, Any]]:
     """Runs a study template once per manifest row, as ``osteoscale batch`` does (docs/batch.md),
-    and returns one ``{subject, status, error, timings, seconds}`` per subject of the shard:
+    and returns one ``{subject, status, error, timings, seconds, warnings}`` per subject of the shard:
     status ``done``, ``skipped`` (unchanged since the last run) or ``failed`` (with its error;
     the others go on); ``timings`` maps each stage of a subject run here (prepare, load, fit,
     crossval, scale, write, wait, render, report, record) to its wall time in seconds, and ``seconds``
-    is the subject's whole wall time, checks included.
+    is the subject's whole wall time, checks included; ``warnings`` holds, as ``osteoscale.Warning``
+    objects, every warning of the subject's fits ("tibia_r: ..."), as cohort.json gives them, for
+    a subject run here (they are returned, not issued: the cohort's pages gather them).
     ``shard=(i, n)`` takes every n-th subject from the i-th (1-based). ``output/cohort.csv``,
     ``cohort.json`` and ``cohort.html`` summarise the cohort. Raises Error for a bad template or
     manifest, before anything runs."""
     index, count = shard
     if not (1 <= index <= count):
         raise Error(f"shard {index}/{count} does not exist: shards are 1/n to n/n")
-    return _native.batch(_path(template, "template"), _path(manifest, "manifest"), _path(output, "output"),
-                         int(jobs), index - 1, count, bool(render), bool(force))
+    subjects = _native.batch(_path(template, "template"), _path(manifest, "manifest"), _path(output, "output"),
+                             int(jobs), index - 1, count, bool(render), bool(force))
+    for subject in subjects:
+        subject["warnings"] = _warnings_of(subject["warnings"])
+    return subjects
 
 
 def simulate_cohort(output: PathLike, subjects: int = 20, seed: int = 1, noise: float = 1.0, bow: float = 0.03,
