@@ -198,7 +198,7 @@ TEST(ScaleTool, TheScaleToolsInertiaRuleReproducesRajagopalsNonUniformPelvis) {
   // The default rule stretches the mass distribution instead, and says where the two part.
   options.inertia = InertiaRule::Stretch;
   const ScaledMechanics stretched = scaleModelMechanics(parseOsimModel(model, "m"), options);
-  const std::array<double, 6>& j = readMechanics(parseOsimModel(stretched.text, "s")).inertial.at("pelvis").inertia;
+  const std::array<double, 6> j = readMechanics(parseOsimModel(stretched.text, "s")).inertial.at("pelvis").inertia;
   EXPECT_GT(std::abs(j[1] / i[1] - 1.0), 0.1);
   ASSERT_EQ(stretched.notes.size(), 1u);
   EXPECT_NE(stretched.notes[0].find("body 'pelvis' is scaled unequally (0.988697, 1.01947, 1.12645)"), std::string::npos)
