@@ -19,6 +19,8 @@ option(OSTEOSCALE_BUILD_APP "Build the osteoscale command-line tool" ON)
 option(OSTEOSCALE_INSTALL "Generate install rules" ${PROJECT_IS_TOP_LEVEL})
 option(OSTEOSCALE_BUILD_BENCH "Build the benchmarks (bench/)" ${PROJECT_IS_TOP_LEVEL})
 option(OSTEOSCALE_BUILD_PYTHON "Build the Python module (pybind11; app/python)" ON)
+# The parsers' libFuzzer targets (fuzz/), for the clang sanitizer build of scripts/sanitize.sh.
+option(OSTEOSCALE_BUILD_FUZZ "Build the libFuzzer targets (clang with -fsanitize=fuzzer-no-link)" OFF)
 
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
 find_package(fmt REQUIRED)
@@ -60,6 +62,11 @@ endif()
 if(OSTEOSCALE_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+
+if(OSTEOSCALE_BUILD_FUZZ)
+  # Built on request (the fuzz_targets target, scripts/fuzz.sh), not by the suite's build.
+  add_subdirectory(fuzz EXCLUDE_FROM_ALL)
 endif()
 
 if(OSTEOSCALE_BUILD_BENCH)

@@ -1,6 +1,8 @@
 # Writes the text file INPUT into the C++ source OUTPUT as the function NAME(), which
 # returns it as one std::string. The text goes in as raw string literals of at most 30,000
-# bytes, kept apart (a single long literal trips -Woverlength-strings) and joined once.
+# bytes, kept apart (a single long literal trips -Woverlength-strings) and joined once, at
+# run time: as constexpr string_views, clang's constant evaluator runs out of steps measuring
+# them.
 # Usage: cmake -DINPUT=... -DOUTPUT=... -DNAME=... -DNAMESPACE=... -P embed_text.cmake
 file(READ "${INPUT}" content)
 set(delimiter "osteoscale_js")  # at most 16 characters
@@ -18,13 +20,13 @@ while(offset LESS length)
 endwhile()
 file(WRITE "${OUTPUT}.tmp"
   "// Generated from ${INPUT} by cmake/embed_text.cmake; do not edit.\n"
-  "#include <string>\n#include <string_view>\n\n"
+  "#include <string>\n\n"
   "namespace ${NAMESPACE} {\n\n"
   "const std::string& ${NAME}() {\n"
-  "  static constexpr std::string_view kChunks[] = {\n${chunks}  };\n"
+  "  static const char* const kChunks[] = {\n${chunks}  };\n"
   "  static const std::string text = [] {\n"
   "    std::string joined;\n"
-  "    for (const std::string_view chunk : kChunks) joined += chunk;\n"
+  "    for (const char* chunk : kChunks) joined += chunk;\n"
   "    return joined;\n"
   "  }();\n"
   "  return text;\n"

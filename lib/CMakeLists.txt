@@ -190,6 +190,18 @@ osteoscale_module(cohort
   PUBLIC_DEPS osteoscale::pipeline
   PRIVATE_DEPS fmt::fmt nlohmann_json::nlohmann_json tomlplusplus::tomlplusplus Threads::Threads)
 
+# The clang sanitizer build also links the libFuzzer targets (fuzz/): the modules that hold
+# the parsers of user files carry libFuzzer's coverage instrumentation, which guides the
+# fuzzers through them. The numeric modules do not: the fuzzers still run through them, and
+# the instrumentation of every comparison slowed their tests under the sanitizers (with -O2
+# for -O1 as well, the two slowest went from 248 s and 206 s to 105 s and 97 s;
+# docs/performance.md, "CI").
+if(OSTEOSCALE_BUILD_FUZZ)
+  foreach(module IN ITEMS core landmarks scaling opensim report pipeline)
+    target_compile_options(osteoscale_${module} PRIVATE -fsanitize=fuzzer-no-link)
+  endforeach()
+endif()
+
 set(OSTEOSCALE_MODULES ${OSTEOSCALE_MODULES} PARENT_SCOPE)
 
 # The library's internal headers, src/<module>/*.h, shared between modules but never

@@ -339,10 +339,11 @@ std::string batchTimingsText(const BatchResult& result) {
   for (const SubjectOutcome& s : result.subjects) {
     subjects_seconds += s.seconds;
     run += !s.timings.empty();
-    for (const auto& [stage, seconds] : s.timings) {
+    for (const auto& timing : s.timings) {  // a pair, not a structured binding: a lambda may not capture one in C++17
+      const std::string& stage = timing.first;
       auto found = std::find_if(stages.begin(), stages.end(), [&](const auto& entry) { return entry.first == stage; });
       if (found == stages.end()) found = stages.insert(stages.end(), {stage, 0.0});
-      found->second += seconds;
+      found->second += timing.second;
     }
   }
   double staged = 0.0;

@@ -37,11 +37,16 @@ void mapRange(const PointModel& m, const Eigen::Matrix3Xd& x, Eigen::Matrix3Xd& 
   const Eigen::Matrix3d linear = m.affine.leftCols<3>();
   const Eigen::Vector3d shift = m.affine.col(3);
   const Eigen::Index k_count = m.kind == ModelKind::Affine ? 0 : m.centres.cols();
-  const Eigen::VectorXd cx = m.centres.row(0).head(k_count).transpose(), cy = m.centres.row(1).head(k_count).transpose(),
-                        cz = m.centres.row(2).head(k_count).transpose();
-  const Eigen::VectorXd ax = m.coefficients.row(0).head(k_count).transpose(),
-                        ay = m.coefficients.row(1).head(k_count).transpose(),
-                        az = m.coefficients.row(2).head(k_count).transpose();
+  // An affine map has no centres: a row of an empty matrix would offset a null pointer.
+  Eigen::VectorXd cx, cy, cz, ax, ay, az;
+  if (k_count > 0) {
+    cx = m.centres.row(0).head(k_count).transpose();
+    cy = m.centres.row(1).head(k_count).transpose();
+    cz = m.centres.row(2).head(k_count).transpose();
+    ax = m.coefficients.row(0).head(k_count).transpose();
+    ay = m.coefficients.row(1).head(k_count).transpose();
+    az = m.coefficients.row(2).head(k_count).transpose();
+  }
   const double *px_c = cx.data(), *py_c = cy.data(), *pz_c = cz.data();
   const double *pa = ax.data(), *pb = ay.data(), *pc = az.data();
   for (Eigen::Index i = begin; i < end; ++i) {
