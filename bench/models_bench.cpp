@@ -4,6 +4,7 @@
 // model to run side by side; vtkThinPlateSplineTransform interpolates only, so it is the
 // peer of the application (BM_VtkTpsApply, same centres, same points).
 
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/models/models.h"
 
 #include <Eigen/Geometry>
@@ -26,11 +27,12 @@ osteoscale::LandmarkPairs bentPairs(Eigen::Index n) {
   p.source.resize(3, n);
   p.target.resize(3, n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    const Eigen::Vector3d x(80 * u(rng), 70 * u(rng), 340 * u(rng));
+    const auto d = osteoscale::randomDraws<3>(u, rng), e = osteoscale::randomDraws<3>(noise, rng);
+    const Eigen::Vector3d x(80 * d[0], 70 * d[1], 340 * d[2]);
     const double t = x.z() / 170.0;
     p.source.col(i) = x;
-    p.target.col(i) = Eigen::Vector3d(1.1 * x.x() + 0.1 * x.z() + 8 * t * t + noise(rng), 0.94 * x.y() + noise(rng),
-                                      1.04 * x.z() + 4 * t * t * t + noise(rng));
+    p.target.col(i) = Eigen::Vector3d(1.1 * x.x() + 0.1 * x.z() + 8 * t * t + e[0], 0.94 * x.y() + e[1],
+                                      1.04 * x.z() + 4 * t * t * t + e[2]);
     p.names.push_back("p" + std::to_string(i));
   }
   p.weights = Eigen::VectorXd::Ones(n);
@@ -41,7 +43,10 @@ Eigen::Matrix3Xd meshSizedCloud(Eigen::Index n) {
   std::mt19937_64 rng(7);
   std::uniform_real_distribution<double> u(-0.5, 0.5);
   Eigen::Matrix3Xd x(3, n);
-  for (Eigen::Index i = 0; i < n; ++i) x.col(i) = Eigen::Vector3d(80 * u(rng), 70 * u(rng), 340 * u(rng));
+  for (Eigen::Index i = 0; i < n; ++i) {
+    const auto d = osteoscale::randomDraws<3>(u, rng);
+    x.col(i) = Eigen::Vector3d(80 * d[0], 70 * d[1], 340 * d[2]);
+  }
   return x;
 }
 

@@ -2,6 +2,7 @@
 // million rows matched by name and fitted, and a thousand landmarks measured against a
 // mesh of four million triangles. One iteration each is seconds, so they run once.
 
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh.h"
@@ -83,7 +84,8 @@ void BM_CheckLandmarksOnLargeMesh(benchmark::State& state) {
   for (int i = 0; i < state.range(0); ++i) {
     osteoscale::Landmark landmark;
     landmark.name = fmt::format("lm{}", i);
-    landmark.position = 42.0 * Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const auto d = osteoscale::randomDraws<3>(normal, rng);  // one order whatever the compiler
+    landmark.position = 42.0 * Eigen::Vector3d(d[0], d[1], d[2]).normalized();
     set.landmarks.push_back(landmark);
   }
   for (auto _ : state) {

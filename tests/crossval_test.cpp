@@ -163,7 +163,7 @@ TEST(PredictedError, LeaveOneOutConfirmsItOnGaussianTruth) {
     const Eigen::Matrix3d R = randomRotation(rng);
     const Eigen::Matrix3Xd x = randomPoints(rng, 8, 120.0, Eigen::Vector3d(300.0, -50.0, 800.0));
     Eigen::Matrix3Xd y = (1.1 * R * x).colwise() + Eigen::Vector3d(-40.0, 10.0, 5.0);
-    for (Eigen::Index i = 0; i < y.cols(); ++i) y.col(i) += Eigen::Vector3d(gaussian(rng), gaussian(rng), gaussian(rng));
+    for (Eigen::Index i = 0; i < y.cols(); ++i) y.col(i) += testing::draw3(gaussian, rng);
     const CrossValidationResult cv = leaveOneOut(makePairs(x, y));
     EXPECT_EQ(cv.fle_source, "leave-one-out");
     for (const CrossValidationFold& f : cv.folds) {
@@ -258,8 +258,8 @@ LandmarkPairs gaussianPairs(std::mt19937_64& rng, Eigen::Index n, double fle) {
   Eigen::Matrix3Xd x(3, n), y(3, n);
   const Eigen::Matrix3d R = randomRotation(rng);
   for (Eigen::Index i = 0; i < n; ++i) {
-    x.col(i) = Eigen::Vector3d(15.0 * normal(rng), 15.0 * normal(rng), 120.0 * normal(rng));
-    const Eigen::Vector3d e(normal(rng), normal(rng), normal(rng));
+    x.col(i) = testing::draw3(normal, rng).cwiseProduct(Eigen::Vector3d(15.0, 15.0, 120.0));
+    const Eigen::Vector3d e = testing::draw3(normal, rng);
     y.col(i) = 1.1 * R * x.col(i) + Eigen::Vector3d(5.0, 5.0, 5.0) + fle / std::sqrt(3.0) * e;
   }
   return makePairs(x, y);
@@ -325,7 +325,7 @@ TEST(LeaveOneOutFlags, AFarLandmarkIsNotFlaggedForItsLeverage) {
     const Eigen::Matrix3d R = randomRotation(rng);
     Eigen::Matrix3Xd y(3, 8);
     for (Eigen::Index i = 0; i < 8; ++i) {
-      y.col(i) = R * x.col(i) + Eigen::Vector3d(normal(rng), normal(rng), normal(rng)) / std::sqrt(3.0);
+      y.col(i) = R * x.col(i) + testing::draw3(normal, rng) / std::sqrt(3.0);
     }
     const LandmarkPairs pairs = makePairs(x, y);
     flagged += leaveOneOut(pairs).folds[7].flagged ? 1 : 0;

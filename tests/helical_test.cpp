@@ -17,7 +17,7 @@ TEST(Helical, RoundTripOverTheWholeRange) {
   std::uniform_real_distribution<double> angle(0.0, M_PI);
   std::normal_distribution<double> normal;
   for (int trial = 0; trial < 2000; ++trial) {
-    const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d axis = testing::draw3(normal, rng).normalized();
     const double theta = angle(rng);
     const Eigen::Vector3d theta_n = helicalVector(rotation(theta, axis));
     EXPECT_LT((theta_n - theta * axis).norm(), 1e-12) << "theta " << theta;
@@ -51,7 +51,7 @@ TEST(HelicalOfQuaternion, AgreesWithTheMatrixFormOverTheWholeRange) {
   std::uniform_real_distribution<double> length(1e-3, 1e3);
   std::normal_distribution<double> normal;
   for (int trial = 0; trial < 2000; ++trial) {
-    const Eigen::Vector3d axis = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d axis = testing::draw3(normal, rng).normalized();
     const double theta = angle(rng);
     const Eigen::Quaterniond unit(Eigen::AngleAxisd(theta, axis));
     // Neither the length nor the sign of q changes the rotation, or its helical vector.

@@ -10,6 +10,8 @@
 #include "osteoscale/meshio/mesh.h"
 #include "osteoscale/meshio/mesh_io.h"
 
+#include "test_support.h"
+
 #include <Eigen/Eigenvalues>
 #include <Eigen/Geometry>
 
@@ -115,11 +117,12 @@ inline Eigen::Matrix3Xd vertexNormals(const TriangleMesh& mesh) {
 inline Warp drawWarp(const AtlasBone& bone, WarpKind kind, std::mt19937_64& rng) {
   std::uniform_real_distribution<double> uniform(-1.0, 1.0);
   Warp warp;
+  // Drawn in one order whatever the compiler (randomDraws()): the axis's y, its x, the angle.
+  const auto draws = randomDraws<3>(uniform, rng);
   const Eigen::Matrix3d rotation =
-      Eigen::AngleAxisd(0.6 * uniform(rng), Eigen::Vector3d(uniform(rng), uniform(rng), 1).normalized())
-          .toRotationMatrix();
+      Eigen::AngleAxisd(0.6 * draws[0], Eigen::Vector3d(draws[1], draws[2], 1).normalized()).toRotationMatrix();
   const double scale = 1.0 + 0.2 * uniform(rng);
-  warp.translation = Eigen::Vector3d(uniform(rng), uniform(rng), uniform(rng)) * 50.0;
+  warp.translation = testing::draw3(uniform, rng) * 50.0;
   Eigen::Matrix3d stretch = Eigen::Matrix3d::Identity();
   if (kind != WarpKind::Similarity) {
     // Axis scales of 0.9-1.1 and shears of up to 0.08, in the bone's frame.
@@ -149,7 +152,8 @@ inline Warp drawWarp(const AtlasBone& bone, WarpKind kind, std::mt19937_64& rng)
   std::uniform_int_distribution<Eigen::Index> vertex(0, bone.mesh.vertexCount() - 1);
   for (int k = 0; k < 8; ++k) {
     warp.bump_centres.push_back(bone.mesh.vertices.col(vertex(rng)));
-    warp.bump_heights.push_back((uniform(rng) > 0 ? 1 : -1) * ((bent ? 3.0 : 2.0) + uniform(rng)));
+    const double sign = uniform(rng) > 0 ? 1 : -1;  // drawn before the height, whatever the compiler
+    warp.bump_heights.push_back(sign * ((bent ? 3.0 : 2.0) + uniform(rng)));
   }
   return warp;
 }

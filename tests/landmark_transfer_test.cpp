@@ -51,7 +51,7 @@ Warp warpOf(const AtlasBone& bone, Case c, std::mt19937_64& rng) {
   const double scale = 0.7 + 0.7 * unit(rng);
   const Eigen::Matrix3d turn = Eigen::AngleAxisd(angle, randomRotation(rng).col(0)).toRotationMatrix();
   warp.linear = turn * warp.linear / std::cbrt(std::abs(warp.linear.determinant())) * scale;
-  warp.translation = Eigen::Vector3d(unit(rng), unit(rng), unit(rng)) * 400.0;
+  warp.translation = testing::draw3(unit, rng) * 400.0;
   if (c == Case::Mirror) warp.linear = warp.linear * Eigen::Vector3d(1, 1, -1).asDiagonal();
   return warp;
 }

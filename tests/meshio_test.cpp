@@ -177,7 +177,7 @@ TEST(MeshGeometry, ClosestPointsOnASphereMatchTheRadius) {
   std::mt19937_64 rng(52);
   std::normal_distribution<double> normal;
   for (int i = 0; i < 50; ++i) {
-    const Eigen::Vector3d direction = Eigen::Vector3d(normal(rng), normal(rng), normal(rng)).normalized();
+    const Eigen::Vector3d direction = testing::draw3(normal, rng).normalized();
     const double r = 10.0 + 40.0 * (i % 5);
     // The polyhedron lies within 30 (1 - cos(edge/2r)) < 0.1 mm of the sphere.
     EXPECT_NEAR(closestSurfacePoint(sphere, r * direction).distance, std::abs(r - 30.0), 0.1) << r;
@@ -191,7 +191,7 @@ TEST(MeshGeometry, TheSurfaceIndexFindsWhatCheckingEveryFaceFinds) {
   for (const TriangleMesh& mesh : {makeSphere(30.0, 4), makeCube(10.0)}) {
     const SurfaceIndex index(mesh);
     for (int i = 0; i < 300; ++i) {
-      const Eigen::Vector3d query = (5.0 + 40.0 * (i % 7)) * Eigen::Vector3d(normal(rng), normal(rng), normal(rng));
+      const Eigen::Vector3d query = (5.0 + 40.0 * (i % 7)) * testing::draw3(normal, rng);
       const SurfacePoint fast = index.closest(query);
       const SurfacePoint brute = closestSurfacePoint(mesh, query);
       // The same distance to rounding; the point may be another face's where two are equally close.

@@ -19,7 +19,7 @@ Eigen::Matrix3Xd boxPoints(Eigen::Index n, std::uint64_t seed) {
   std::mt19937_64 rng(seed);
   std::uniform_real_distribution<double> u(-0.5, 0.5);
   Eigen::Matrix3Xd x(3, n);
-  for (Eigen::Index i = 0; i < n; ++i) x.col(i) = Eigen::Vector3d(600 + 80 * u(rng), 420 + 70 * u(rng), 320 + 340 * u(rng));
+  for (Eigen::Index i = 0; i < n; ++i) x.col(i) = Eigen::Vector3d(600, 420, 320) + testing::draw3(u, rng).cwiseProduct(Eigen::Vector3d(80, 70, 340));
   return x;
 }
 
@@ -34,7 +34,7 @@ LandmarkPairs pairsOf(const Eigen::Matrix3Xd& x, const Eigen::Matrix3Xd& y) {
 
 Eigen::Matrix3Xd withNoise(Eigen::Matrix3Xd y, double sigma, std::mt19937_64& rng) {
   std::normal_distribution<double> g(0.0, sigma);
-  for (Eigen::Index i = 0; i < y.cols(); ++i) y.col(i) += Eigen::Vector3d(g(rng), g(rng), g(rng));
+  for (Eigen::Index i = 0; i < y.cols(); ++i) y.col(i) += testing::draw3(g, rng);
   return y;
 }
 

@@ -55,7 +55,7 @@ TriangleMesh subjectOf(const TriangleMesh& specimen, const SimilarityTransform& 
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> noise(0.0, sigma);
   for (Eigen::Index v = 0; v < subject.vertexCount(); ++v) {
-    subject.vertices.col(v) += Eigen::Vector3d(noise(rng), noise(rng), noise(rng));
+    subject.vertices.col(v) += testing::draw3(noise, rng);
   }
   subject.origin = "subject";
   return subject;
@@ -214,7 +214,7 @@ TEST(SymmetricSurfaceDistance, ItsClosestPointsAreThoseOfCheckingEveryFace) {
     std::uint32_t hint = registration_detail::NearestSurface::kNoRecord;
     for (int i = 0; i < 300; ++i) {
       const Eigen::Index v = (static_cast<Eigen::Index>(i) * 7919) % mesh->vertexCount();
-      const Eigen::Vector3d p = mesh->vertices.col(v) + Eigen::Vector3d(offset(rng), offset(rng), offset(rng)) +
+      const Eigen::Vector3d p = mesh->vertices.col(v) + testing::draw3(offset, rng) +
                                 (i % 10 == 0 ? Eigen::Vector3d(200.0, 0.0, 0.0) : Eigen::Vector3d::Zero());
       const double exact = closestSurfacePoint(*mesh, p).distance;
       EXPECT_NEAR((surface.exactClosest(p) - p).norm(), exact, 1e-9) << mesh->origin << " " << i;

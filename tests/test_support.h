@@ -5,15 +5,26 @@
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
 
+#include "osteoscale/core/statistics.h"
+
 #include <random>
 #include <string>
 
 namespace osteoscale::testing {
 
+/// Three draws of @p distribution as a vector, in one order whatever the compiler
+/// (randomDraws(): a constructor's arguments are evaluated in an unspecified order).
+template <class Distribution>
+Eigen::Vector3d draw3(Distribution& distribution, std::mt19937_64& rng) {
+  const auto d = randomDraws<3>(distribution, rng);
+  return Eigen::Vector3d(d[0], d[1], d[2]);
+}
+
 /// A uniformly distributed proper rotation (normalised Gaussian quaternion).
 inline Eigen::Matrix3d randomRotation(std::mt19937_64& rng) {
   std::normal_distribution<double> normal;
-  Eigen::Quaterniond q(normal(rng), normal(rng), normal(rng), normal(rng));
+  const auto d = randomDraws<4>(normal, rng);
+  Eigen::Quaterniond q(d[0], d[1], d[2], d[3]);
   q.normalize();
   return q.toRotationMatrix();
 }
@@ -24,7 +35,7 @@ inline Eigen::Matrix3Xd randomPoints(std::mt19937_64& rng, Eigen::Index n, doubl
   std::uniform_real_distribution<double> uniform(-0.5, 0.5);
   Eigen::Matrix3Xd points(3, n);
   for (Eigen::Index i = 0; i < n; ++i) {
-    points.col(i) = centre + extent * Eigen::Vector3d(uniform(rng), uniform(rng), uniform(rng));
+    points.col(i) = centre + extent * draw3(uniform, rng);
   }
   return points;
 }

@@ -6,6 +6,8 @@
 
 #include <gtest/gtest.h>
 
+#include "test_support.h"
+
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -58,7 +60,7 @@ TEST(Wrapping, ASphereWrapIsTheShortestPathOverIt) {
   int wrapped = 0;
   for (int trial = 0; trial < 40 && wrapped < 8; ++trial) {
     const double r = 0.03;
-    Eigen::Vector3d a(gauss(rng), gauss(rng), gauss(rng)), b = -a + 0.3 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    Eigen::Vector3d a = testing::draw3(gauss, rng), b = -a + 0.3 * testing::draw3(gauss, rng);
     a *= 0.08;
     b *= 0.08;
     const auto path = wrapOverSphere(a, b, r, {});
@@ -78,8 +80,10 @@ TEST(Wrapping, ACylinderWrapIsTheShortestPathOverIt) {
   int wrapped = 0;
   for (int trial = 0; trial < 60 && wrapped < 8; ++trial) {
     const double r = 0.02;
-    const Eigen::Vector3d a(0.07 * uniform(rng), -0.08, 0.05 * uniform(rng));
-    const Eigen::Vector3d b(0.07 * uniform(rng), 0.08, 0.05 * uniform(rng));
+    // Declarators are sequenced: one order whatever the compiler (randomDraws()).
+    const double az = uniform(rng), ax = uniform(rng), bz = uniform(rng), bx = uniform(rng);
+    const Eigen::Vector3d a(0.07 * ax, -0.08, 0.05 * az);
+    const Eigen::Vector3d b(0.07 * bx, 0.08, 0.05 * bz);
     const auto path = wrapOverCylinder(a, b, r, 1.0, {});
     if (!path) continue;
     ++wrapped;
@@ -134,7 +138,7 @@ TEST(Wrapping, AnEllipsoidOfEqualRadiiIsTheSphere) {
   std::normal_distribution<double> gauss(0.0, 1.0);
   int wrapped = 0;
   for (int trial = 0; trial < 40 && wrapped < 4; ++trial) {
-    Eigen::Vector3d a(gauss(rng), gauss(rng), gauss(rng)), b = -a + 0.3 * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    Eigen::Vector3d a = testing::draw3(gauss, rng), b = -a + 0.3 * testing::draw3(gauss, rng);
     a *= 0.08;
     b *= 0.08;
     const auto sphere = wrapOverSphere(a, b, 0.03, {});

@@ -5,6 +5,7 @@
 
 #include "osteoscale/core/atomic_file.h"
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/landmarks/landmarks.h"
 #include "osteoscale/meshio/mesh_io.h"
 #include "osteoscale/scaling/scaling.h"
@@ -99,7 +100,8 @@ nlohmann::json simulateBone(const SpecimenBones& specimen, std::size_t b, const 
   writeMesh(folder / (std::string(bone) + ".stl"), subject_mesh);
   LandmarkSet landmarks = specimen.landmarks[b];
   for (Landmark& l : landmarks.landmarks) {
-    l.position = bone_map.apply(l.position) + options.landmark_noise * Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng));
+    const auto noise = randomDraws<3>(gauss, rng);
+    l.position = bone_map.apply(l.position) + options.landmark_noise * Eigen::Vector3d(noise[0], noise[1], noise[2]);
     l.extra.clear();
   }
   writeLandmarksCsv(folder / (std::string(bone) + ".landmarks.csv"), landmarks);
@@ -156,9 +158,11 @@ void simulateCohort(const CohortSimulation& options) {
     // One similarity per subject (both bones: one body), a bow per bone.
     TrueMap map;
     map.scale = 0.85 + 0.3 * unit(rng);
-    const Eigen::Vector3d axis = Eigen::Vector3d(gauss(rng), gauss(rng), gauss(rng)).normalized();
+    const auto direction = randomDraws<3>(gauss, rng);
+    const Eigen::Vector3d axis = Eigen::Vector3d(direction[0], direction[1], direction[2]).normalized();
     map.rotation = Eigen::AngleAxisd((unit(rng) - 0.5) * 1.0, axis).toRotationMatrix();  // up to +-29 degrees
-    map.translation = Eigen::Vector3d(200.0 * (unit(rng) - 0.5), 200.0 * (unit(rng) - 0.5), 900.0 + 100.0 * unit(rng));
+    const auto place = randomDraws<3>(unit, rng);
+    map.translation = Eigen::Vector3d(200.0 * (place[0] - 0.5), 200.0 * (place[1] - 0.5), 900.0 + 100.0 * place[2]);
     const double bow = s % 2 == 1 ? options.max_bow * unit(rng) : 0.0;  // every other subject bent
     nlohmann::json truth = {{"subject", subject}, {"seed", options.seed}, {"landmark_noise_mm", options.landmark_noise}};
     std::vector<std::string> row{subject};

@@ -3,6 +3,7 @@
 #include "osteoscale/simulation/simulation.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/statistics.h"
 #include "osteoscale/fit/fit.h"
 #include "osteoscale/fit/helical.h"
 
@@ -48,7 +49,8 @@ namespace {
 Eigen::Vector3d randomHelical(std::mt19937_64& rng) {
   std::uniform_real_distribution<double> component(-M_PI, M_PI);
   while (true) {
-    const Eigen::Vector3d theta_n(component(rng), component(rng), component(rng));
+    const auto draws = randomDraws<3>(component, rng);
+    const Eigen::Vector3d theta_n(draws[0], draws[1], draws[2]);
     if (theta_n.norm() < M_PI) return theta_n;
   }
 }

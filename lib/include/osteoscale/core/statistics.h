@@ -53,4 +53,16 @@ constexpr std::size_t kFewestForOutliers = 8;
 /// kFewestForOutliers.
 double outlierThreshold(std::size_t n);
 
+/// @p N draws of @p distribution from @p engine, the last element drawn first. C++ leaves
+/// the order of a call's arguments unspecified: Eigen::Vector3d(d(e), d(e), d(e)) draws z
+/// first under GCC and x first under clang, so a seeded simulation gave another answer
+/// with another compiler. Every seeded draw of several numbers goes through this, in GCC's
+/// order, in which the seeded outputs so far were made.
+template <std::size_t N, class Distribution, class Engine>
+std::array<double, N> randomDraws(Distribution& distribution, Engine& engine) {
+  std::array<double, N> draws{};
+  for (std::size_t k = N; k-- > 0;) draws[k] = static_cast<double>(distribution(engine));
+  return draws;
+}
+
 }  // namespace osteoscale
