@@ -1,5 +1,6 @@
 // Whole commands as a user runs them, each a process of its own, timed from outside with
-// its peak memory (the child's maximum resident set, from wait4):
+// its own peak memory (its maximum resident set as /usr/bin/time reports it: wait4's
+// ru_maxrss of a child forked from this process would count this process's memory too):
 //   BM_FitCommandMillionRows: `osteoscale fit` on two tables of 10^6 named rows, the fit
 //     JSON written (goal: under 5 s here);
 //   BM_RefineCtResolution / BM_Open3dIcpCtResolution: `osteoscale fit --refine surface`
@@ -26,7 +27,6 @@
 #include <fstream>
 #include <sstream>
 #include <string>
-#include <sys/resource.h>
 #include <sys/wait.h>
 #include <unistd.h>
 #include <vector>
@@ -54,25 +54,35 @@ struct ProcessRun {
 };
 
 /// Runs @p argv with stdout to @p stdout_file (or /dev/null), waits, and reports its wall
-/// time and peak resident memory.
+/// time and its own peak resident memory. The command runs under /usr/bin/time (Debian's
+/// `time`), which forks it from its own small process: a child forked from this one starts
+/// with this process's resident set, the benchmark's data included, in its ru_maxrss.
 ProcessRun runProcess(const std::vector<std::string>& argv, const fs::path& stdout_file = "/dev/null") {
+  const fs::path peak_file = scratch() / "peak_kb.txt";
+  std::vector<std::string> timed{"/usr/bin/time", "-f", "%M", "-o", peak_file.string()};
+  timed.insert(timed.end(), argv.begin(), argv.end());
   const auto start = std::chrono::steady_clock::now();
   const pid_t child = ::fork();
   if (child == 0) {
     if (std::freopen(stdout_file.c_str(), "w", stdout) == nullptr) std::_Exit(126);
     std::vector<char*> args;
-    for (const std::string& a : argv) args.push_back(const_cast<char*>(a.c_str()));
+    for (const std::string& a : timed) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
-    ::execvp(args[0], args.data());
+    ::execv(args[0], args.data());
     std::_Exit(127);
   }
   int status = 0;
-  rusage usage{};
-  ::wait4(child, &status, 0, &usage);
+  ::waitpid(child, &status, 0);
   ProcessRun run;
   run.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
-  run.peak_mb = static_cast<double>(usage.ru_maxrss) / 1024.0;  // kB on Linux
   run.status = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  // The last line is the peak in kB (a failed command's status line comes before it).
+  std::ifstream peak(peak_file);
+  std::string line, last;
+  while (std::getline(peak, line)) {
+    if (!line.empty()) last = line;
+  }
+  run.peak_mb = last.empty() ? -1.0 : std::stod(last) / 1024.0;
   return run;
 }
 
