@@ -17,13 +17,15 @@ namespace {
 struct ModelLengthsCommand {
   std::string model;
   std::string json;
+  std::vector<std::string> pose;
+  std::vector<std::string> moment_arms;
 
   void run() const {
     checkOutputsAreNotInputs({json}, {model});
     const OsimModel parsed = readOsimModel(model);
-    const std::vector<MusculotendonLength> lengths = defaultPoseLengths(parsed, readMechanics(parsed));
-    if (!json.empty()) writeFilesAtomically({{json, formatMusculotendonLengthsJson(lengths, model)}});
-    std::cout << formatMusculotendonLengths(lengths, model);
+    const PoseMeasurement measured = measurePose(parsed, readMechanics(parsed), pose, moment_arms);
+    if (!json.empty()) writeFilesAtomically({{json, formatMusculotendonLengthsJson(measured, model)}});
+    std::cout << formatMusculotendonLengths(measured, model);
     if (!json.empty()) std::cout << fmt::format("wrote {}\n", json);
   }
 };
@@ -34,9 +36,15 @@ Action addModelCommands(CLI::App& app) {
   CLI::App* model = app.add_subcommand("model", "Inspect an OpenSim model");
   model->require_subcommand(1);
   auto lengths = std::make_shared<ModelLengthsCommand>();
-  CLI::App* sub = model->add_subcommand("lengths", "Every muscle's musculotendon length in the model's default pose");
+  CLI::App* sub = model->add_subcommand(
+      "lengths", "Every muscle's musculotendon length, and its moment arms, in the default pose or a given one");
   sub->add_option("MODEL", lengths->model, "An OpenSim model (.osim)")->required()->check(CLI::ExistingFile);
-  sub->add_option("--json", lengths->json, "Write the lengths as JSON");
+  sub->add_option("--pose", lengths->pose,
+                  "COORD=VALUE, repeatable: a rotational coordinate in degrees, a translational one in metres, as "
+                  "OpenSim's GUI shows them; the others stay at their defaults");
+  sub->add_option("--moment-arms", lengths->moment_arms,
+                  "COORD, repeatable: each muscle's moment arm about it, -dL/dq as OpenSim's computeMomentArm gives it");
+  sub->add_option("--json", lengths->json, "Write the lengths (and moment arms) as JSON");
   return [sub, lengths]() {
     if (sub->parsed()) lengths->run();
   };

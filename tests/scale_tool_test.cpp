@@ -321,6 +321,49 @@ TEST(Kinematics, PlacesAChainAsComputedByHand) {
   EXPECT_NEAR(lengths[0].length, truth, 1e-15);
 }
 
+TEST(Kinematics, MomentArmsAreMinusTheLengthsDerivativeAsComputedByHand) {
+  const OsimModel model = parseOsimModel(chainModel(), "chain");
+  const OsimMechanics mechanics = readMechanics(model);
+  // The insertion in a's frame at knee angle q: (0.1 q + 0.2 sin q, -0.5 - 0.2 cos q, 0);
+  // the origin (0.1, 0.2, 0); so dL/dq = (p - o) . p' / L.
+  for (const double degrees : {-40.0, 0.0, 17.0, 60.0}) {
+    const double q = degrees * M_PI / 180.0;
+    const Eigen::Vector3d p(0.1 * q + 0.2 * std::sin(q), -0.5 - 0.2 * std::cos(q), 0.0);
+    const Eigen::Vector3d dp(0.1 + 0.2 * std::cos(q), 0.2 * std::sin(q), 0.0);
+    const Eigen::Vector3d d = p - Eigen::Vector3d(0.1, 0.2, 0.0);
+    const PoseMeasurement measured =
+        measurePose(model, mechanics, {fmt::format("q2={}", degrees)}, {"q2", "q1"});
+    EXPECT_NEAR(measured.q.at("q2"), q, 1e-15) << "a rotational coordinate is given in degrees";
+    EXPECT_NEAR(measured.lengths[0].length, d.norm(), 1e-15);
+    // The central difference's rounding, 1e-16 L / h at h = 1e-6, is near 1e-10 m.
+    EXPECT_NEAR(measured.moment_arms.at("q2")[0], -d.dot(dp) / d.norm(), 1e-9) << degrees;
+    // The pin to ground moves both bodies alike: no moment arm.
+    EXPECT_NEAR(measured.moment_arms.at("q1")[0], 0.0, 1e-9);
+  }
+}
+
+TEST(Kinematics, APoseNamesTheCoordinateItCannotSet) {
+  const OsimModel model = parseOsimModel(chainModel(), "chain");
+  const OsimMechanics mechanics = readMechanics(model);
+  ASSERT_EQ(mechanics.coordinates.size(), 2u);
+  EXPECT_TRUE(mechanics.coordinates[0].rotational);
+  EXPECT_TRUE(mechanics.coordinates[1].rotational) << "q2 drives the knee's rotation1 before its translation1";
+  const auto message = [&](const std::vector<std::string>& pose, const std::vector<std::string>& arms = {}) {
+    try {
+      (void)measurePose(model, mechanics, pose, arms);
+    } catch (const InvalidArgumentError& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message({"q22=10"}), "--pose 'q22=10': the model has no coordinate 'q22'; did you mean 'q2'? (it has q1, q2)");
+  EXPECT_EQ(message({"q2"}), "--pose 'q2': expected COORD=VALUE (degrees for a rotational coordinate, metres for a "
+                             "translational one)");
+  EXPECT_EQ(message({"q2=ten"}), "--pose 'q2=ten': the value is not a finite number");
+  EXPECT_EQ(message({"q2=1", "q2=2"}), "--pose 'q2=2': coordinate 'q2' is named twice");
+  EXPECT_EQ(message({}, {"knee"}), "--moment-arms: the model has no coordinate 'knee' (it has q1, q2)");
+}
+
 const char* kCylinderWrap =
     "<PathWrapSet><objects><PathWrap name=\"pw\"><wrap_object>cyl</wrap_object></PathWrap></objects></PathWrapSet>";
 

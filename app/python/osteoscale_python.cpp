@@ -406,7 +406,7 @@ void bindOpenSim(py::module_& m) {
       "model_lengths",
       [](const std::filesystem::path& model) {
         const OsimModel parsed = readOsimModel(model);
-        return formatMusculotendonLengthsJson(defaultPoseLengths(parsed, readMechanics(parsed)), model.string());
+        return formatMusculotendonLengthsJson(measurePose(parsed, readMechanics(parsed), {}, {}), model.string());
       },
       py::arg("model"));
 }

@@ -4,6 +4,7 @@
 #include "osteoscale/opensim/kinematics.h"
 
 #include "osteoscale/core/error.h"
+#include "osteoscale/core/text_fields.h"
 #include "osteoscale/opensim/wrapping.h"
 
 #include <fmt/format.h>
@@ -317,6 +318,81 @@ std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, co
 std::vector<MusculotendonLength> defaultPoseLengths(const OsimModel& model, const OsimMechanics& mechanics) {
   return musculotendonLengths(model, mechanics, bodyPoses(model, mechanics, model.coordinate_defaults),
                               model.coordinate_defaults);
+}
+
+namespace {
+
+const OsimCoordinate& coordinateNamed(const OsimMechanics& mechanics, const std::string& name, const std::string& what) {
+  for (const OsimCoordinate& c : mechanics.coordinates) {
+    if (c.name == name) return c;
+  }
+  std::vector<std::string> names;
+  for (const OsimCoordinate& c : mechanics.coordinates) names.push_back(c.name);
+  const std::vector<std::string> near = text::nearestNames(name, names);
+  throw InvalidArgumentError(fmt::format("{}: the model has no coordinate '{}'{} (it has {})", what, text::printable(name),
+                                         near.empty() ? "" : fmt::format("; did you mean '{}'?", near.front()),
+                                         text::joinLimited(names, 12)));
+}
+
+}  // namespace
+
+std::map<std::string, double> poseFromArguments(const OsimModel& model, const OsimMechanics& mechanics,
+                                                const std::vector<std::string>& arguments) {
+  std::map<std::string, double> q = model.coordinate_defaults;
+  std::set<std::string> named;
+  for (const std::string& argument : arguments) {
+    const std::string what = fmt::format("--pose '{}'", text::printable(argument));
+    const std::size_t equals = argument.find('=');
+    if (equals == std::string::npos || equals == 0) {
+      throw InvalidArgumentError(
+          what + ": expected COORD=VALUE (degrees for a rotational coordinate, metres for a translational one)");
+    }
+    const std::string name(text::trim(std::string_view(argument).substr(0, equals)));
+    const OsimCoordinate& coordinate = coordinateNamed(mechanics, name, what);
+    const std::optional<double> value = text::tryParseNumber(std::string_view(argument).substr(equals + 1));
+    if (!value) throw InvalidArgumentError(what + ": the value is not a finite number");
+    if (!named.insert(name).second) throw InvalidArgumentError(fmt::format("{}: coordinate '{}' is named twice", what, name));
+    q[name] = coordinate.rotational ? *value * M_PI / 180.0 : *value;
+  }
+  return q;
+}
+
+std::vector<double> momentArms(const OsimModel& model, const OsimMechanics& mechanics,
+                               const std::map<std::string, double>& q, const std::string& coordinate) {
+  (void)coordinateNamed(mechanics, coordinate, "--moment-arms");
+  // A central difference of the exact lengths: its truncation (h^2/6 times the third
+  // derivative; 2e-9 m at gait2392's knee) and its rounding (1e-16 L / h, 1e-11 m) at h = 1e-6.
+  constexpr double h = 1e-6;
+  const double at = q.count(coordinate) != 0 ? q.at(coordinate) : 0.0;
+  const auto lengthsAt = [&](double value) {
+    std::map<std::string, double> shifted = q;
+    shifted[coordinate] = value;
+    return musculotendonLengths(model, mechanics, bodyPoses(model, mechanics, shifted), shifted);
+  };
+  const std::vector<MusculotendonLength> up = lengthsAt(at + h), down = lengthsAt(at - h);
+  std::vector<double> arms(up.size());
+  for (std::size_t m = 0; m < up.size(); ++m) arms[m] = -(up[m].length - down[m].length) / (2.0 * h);
+  return arms;
+}
+
+PoseMeasurement measurePose(const OsimModel& model, const OsimMechanics& mechanics,
+                            const std::vector<std::string>& pose_arguments,
+                            const std::vector<std::string>& moment_arm_coordinates) {
+  PoseMeasurement measured;
+  measured.q = poseFromArguments(model, mechanics, pose_arguments);
+  for (const std::string& argument : pose_arguments) {
+    const std::size_t equals = argument.find('=');
+    const std::string name(text::trim(std::string_view(argument).substr(0, equals)));
+    measured.given.emplace_back(name, *text::tryParseNumber(std::string_view(argument).substr(equals + 1)));
+  }
+  measured.lengths = musculotendonLengths(model, mechanics, bodyPoses(model, mechanics, measured.q), measured.q);
+  for (const std::string& coordinate : moment_arm_coordinates) {
+    if (measured.moment_arms.count(coordinate) != 0) {
+      throw InvalidArgumentError(fmt::format("--moment-arms names coordinate '{}' twice", text::printable(coordinate)));
+    }
+    measured.moment_arms[coordinate] = momentArms(model, mechanics, measured.q, coordinate);
+  }
+  return measured;
 }
 
 }  // namespace osteoscale

@@ -107,8 +107,41 @@ OsimFrame oldFrame(const Reader& reader, const pugi::xml_node& joint, const std:
   return frame;
 }
 
+/// Whether @p coordinate turns @p joint, as OpenSim sets a coordinate's motion type: from
+/// the kind of the first transform axis of a CustomJoint that it drives, from the joint's
+/// kind otherwise (a slider translates; a free or planar joint's translations are named
+/// after its rotations).
+bool turnsItsJoint(const OsimJoint& joint, std::size_t index) {
+  if (joint.type == "CustomJoint") {
+    for (const OsimTransformAxis& axis : joint.spatial_transform) {
+      if (axis.coordinate == joint.coordinates[index]) return axis.rotation;
+    }
+    return true;
+  }
+  if (joint.type == "SliderJoint") return false;
+  if (joint.type == "FreeJoint") return index < 3;
+  if (joint.type == "PlanarJoint") return index == 0;
+  return true;
+}
+
+OsimCoordinate readCoordinate(const Reader& reader, const pugi::xml_node& node, const std::string& joint) {
+  OsimCoordinate coordinate;
+  coordinate.name = node.attribute("name").value();
+  coordinate.joint = joint;
+  coordinate.line = reader.lineOf(node);
+  const std::string what = fmt::format("coordinate '{}'", text::printable(coordinate.name));
+  coordinate.default_value = reader.numberOr(node, "default_value", 0.0, what);
+  if (node.child("range")) {
+    const std::vector<double> range = reader.numbersOf(node, "range", 2, what);
+    coordinate.range = {range[0], range[1]};
+  }
+  const std::string locked(text::trim(node.child_value(node.child("locked") ? "locked" : "default_locked")));
+  coordinate.locked = locked == "true";
+  return coordinate;
+}
+
 OsimJoint readJoint(const Reader& reader, const pugi::xml_node& node, const std::set<std::string>& bodies,
-                    const std::string& old_child_body) {
+                    const std::string& old_child_body, std::vector<OsimCoordinate>& coordinates) {
   OsimJoint joint;
   joint.name = node.attribute("name").value();
   joint.type = node.name();
@@ -117,9 +150,6 @@ OsimJoint readJoint(const Reader& reader, const pugi::xml_node& node, const std:
   if (old_child_body.empty()) {
     joint.parent = frameOf(reader, node, "socket_parent_frame", bodies, what);
     joint.child = frameOf(reader, node, "socket_child_frame", bodies, what);
-    for (const pugi::xml_node c : node.child("coordinates").children("Coordinate")) {
-      joint.coordinates.push_back(c.attribute("name").value());
-    }
   } else {  // OpenSim 3.x
     const std::string parent = std::string(text::trim(node.child_value("parent_body")));
     if (bodies.count(parent) == 0) {
@@ -127,11 +157,16 @@ OsimJoint readJoint(const Reader& reader, const pugi::xml_node& node, const std:
     }
     joint.parent = oldFrame(reader, node, parent, "location_in_parent", "orientation_in_parent", what);
     joint.child = oldFrame(reader, node, old_child_body, "location", "orientation", what);
-    for (const pugi::xml_node c : node.child("CoordinateSet").child("objects").children("Coordinate")) {
-      joint.coordinates.push_back(c.attribute("name").value());
-    }
+  }
+  const pugi::xml_node coordinate_list =
+      old_child_body.empty() ? node.child("coordinates") : node.child("CoordinateSet").child("objects");
+  const std::size_t first = coordinates.size();
+  for (const pugi::xml_node c : coordinate_list.children("Coordinate")) {
+    coordinates.push_back(readCoordinate(reader, c, joint.name));
+    joint.coordinates.push_back(coordinates.back().name);
   }
   if (joint.type == "CustomJoint") joint.spatial_transform = spatialTransform(reader, node, what);
+  for (std::size_t k = 0; k < joint.coordinates.size(); ++k) coordinates[first + k].rotational = turnsItsJoint(joint, k);
   return joint;
 }
 
@@ -193,8 +228,9 @@ OsimMechanics readMechanics(const OsimModel& model) {
   for (const pugi::xml_node joint : osim_detail::jointElements(model_node)) {
     // A 3.x joint sits in <Body><Joint>, and its child is that body.
     const bool old = std::strcmp(joint.parent().name(), "Joint") == 0;
-    mechanics.joints.push_back(
-        readJoint(reader, joint, bodies, old ? joint.parent().parent().attribute("name").value() : std::string()));
+    mechanics.joints.push_back(readJoint(reader, joint, bodies,
+                                         old ? joint.parent().parent().attribute("name").value() : std::string(),
+                                         mechanics.coordinates));
   }
   for (const pugi::xml_node body : model_node.child("BodySet").child("objects").children("Body")) {
     const std::string name = body.attribute("name").value();

@@ -127,7 +127,7 @@ PointModel pointModelFromFitJson(const nlohmann::json& fit, const SimilarityTran
 /// {"model": FILE, "pose": "default", "muscles": [{"muscle", "length" (m, null when it
 /// cannot be computed), "active_points", "wraps", "wrapped" (those it wraps over in the
 /// pose), "unsupported"}]}
-nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model);
+nlohmann::json musculotendonLengthsJson(const PoseMeasurement& measured, const std::string& model);
 
 /// {"muscles": [{"muscle", "length_before", "length_after", "ratio", "scaled",
 /// "optimal_fiber_length": [before, after], "tendon_slack_length": [before, after]}],

@@ -28,34 +28,54 @@ double fibreChange(const MuscleScaling& m) {
 
 }  // namespace
 
-nlohmann::json musculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
+nlohmann::json musculotendonLengthsJson(const PoseMeasurement& measured, const std::string& model) {
   nlohmann::json muscles = nlohmann::json::array();
-  for (const MusculotendonLength& l : lengths) {
+  for (std::size_t m = 0; m < measured.lengths.size(); ++m) {
+    const MusculotendonLength& l = measured.lengths[m];
     nlohmann::json entry{{"muscle", l.muscle}, {"length", number(l.length)}, {"active_points", l.active_points},
                          {"wraps", l.wraps}, {"wrapped", l.wrapped}};
     if (!l.unsupported.empty()) entry["unsupported"] = l.unsupported;
+    if (!measured.moment_arms.empty()) {
+      nlohmann::json arms = nlohmann::json::object();
+      for (const auto& [coordinate, values] : measured.moment_arms) arms[coordinate] = number(values[m]);
+      entry["moment_arms"] = std::move(arms);
+    }
     muscles.push_back(std::move(entry));
   }
-  return {{"model", model}, {"pose", "default"}, {"unit", "m"}, {"muscles", std::move(muscles)}};
+  nlohmann::json pose = "default";
+  if (!measured.given.empty()) {
+    pose = nlohmann::json::object();
+    for (const auto& [coordinate, value] : measured.given) pose[coordinate] = number(value);
+  }
+  return {{"model", model}, {"pose", std::move(pose)}, {"unit", "m"}, {"muscles", std::move(muscles)}};
 }
 
-std::string formatMusculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
-  return formatJson(musculotendonLengthsJson(lengths, model));
+std::string formatMusculotendonLengthsJson(const PoseMeasurement& measured, const std::string& model) {
+  return formatJson(musculotendonLengthsJson(measured, model));
 }
 
-std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& lengths, const std::string& model) {
-  std::string out = fmt::format("{}: {} muscle(s), musculotendon lengths in the default pose\n", model, lengths.size());
-  out += fmt::format("  {:<20} {:>10}  {}\n", "muscle", "length mm", "active points");
+std::string formatMusculotendonLengths(const PoseMeasurement& measured, const std::string& model) {
+  std::vector<std::string> given;
+  for (const auto& [coordinate, value] : measured.given) given.push_back(fmt::format("{}={}", coordinate, value));
+  std::string out = fmt::format("{}: {} muscle(s), musculotendon lengths in {}\n", model, measured.lengths.size(),
+                                given.empty() ? "the default pose" : fmt::format("the pose {}", fmt::join(given, " ")));
+  std::string arm_headers;
+  for (const auto& entry : measured.moment_arms) arm_headers += fmt::format(" {:>14}", "r " + entry.first);
+  out += fmt::format("  {:<20} {:>10}{}  {}\n", "muscle", "length mm", arm_headers, "active points");
   std::size_t missing = 0;
-  for (const MusculotendonLength& l : lengths) {
+  for (std::size_t m = 0; m < measured.lengths.size(); ++m) {
+    const MusculotendonLength& l = measured.lengths[m];
     if (!std::isfinite(l.length)) {
       ++missing;
       out += fmt::format("  {:<20} {:>10}  not computed: {}\n", l.muscle, "-", l.unsupported);
       continue;
     }
-    out += fmt::format("  {:<20} {:>10.2f}  {}{}\n", l.muscle, 1000.0 * l.length, fmt::join(l.active_points, " "),
+    std::string arms;
+    for (const auto& entry : measured.moment_arms) arms += fmt::format(" {:>14.3f}", 1000.0 * entry.second[m]);
+    out += fmt::format("  {:<20} {:>10.2f}{}  {}{}\n", l.muscle, 1000.0 * l.length, arms, fmt::join(l.active_points, " "),
                        l.wrapped.empty() ? "" : fmt::format("  over {}", fmt::join(l.wrapped, ", ")));
   }
+  if (!measured.moment_arms.empty()) out += "moment arms (r) in mm: -dL/dq per radian, or per metre of a translation\n";
   if (missing > 0) out += fmt::format("{} length(s) not computed\n", missing);
   return out;
 }

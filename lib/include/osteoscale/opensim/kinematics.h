@@ -40,6 +40,20 @@ struct OsimTransformAxis {
   OsimFunction function;
 };
 
+/// A joint's generalized coordinate. OpenSim stores a rotational coordinate in radians and
+/// shows it in degrees; a translational one is metres in both.
+struct OsimCoordinate {
+  std::string name;
+  std::string joint;
+  /// Rotational: the coordinate turns its joint (a CustomJoint's rotation axis, a pin, a
+  /// ball...), as OpenSim decides it (docs/opensim.md, "Poses").
+  bool rotational = true;
+  double default_value = 0.0;
+  std::array<double, 2> range{-std::numeric_limits<double>::infinity(), std::numeric_limits<double>::infinity()};
+  bool locked = false;
+  std::size_t line = 0;
+};
+
 /// A joint between two bodies: the parent frame F and child frame M, and the transform
 /// from F to M as a function of the joint's coordinates.
 struct OsimJoint {
@@ -99,6 +113,7 @@ struct OsimWrapObject {
 /// A model's mechanics, read from its element tree.
 struct OsimMechanics {
   std::vector<OsimJoint> joints;
+  std::vector<OsimCoordinate> coordinates;  ///< every joint's, in the model's order
   std::map<std::string, OsimInertial> inertial;  ///< per body (ground has none)
   std::map<std::string, OsimMuscleParameters> muscles;
   std::vector<OsimWrapObject> wrap_objects;
@@ -138,6 +153,36 @@ std::vector<MusculotendonLength> musculotendonLengths(const OsimModel& model, co
 
 /// The same at the model's default pose (every coordinate at its default_value).
 std::vector<MusculotendonLength> defaultPoseLengths(const OsimModel& model, const OsimMechanics& mechanics);
+
+/// The pose of COORD=VALUE @p arguments, each coordinate as OpenSim's GUI shows it: a
+/// rotational one in degrees, a translational one in metres; the others at their defaults.
+/// Returns the model's values (radians and metres).
+/// @throws InvalidArgumentError naming the argument: no COORD=, a value that is not a finite
+///         number, a coordinate the model lacks (with the names it has), or one named twice
+std::map<std::string, double> poseFromArguments(const OsimModel& model, const OsimMechanics& mechanics,
+                                                const std::vector<std::string>& arguments);
+
+/// Every muscle's moment arm about @p coordinate at @p q, metres: -dL/dq, as OpenSim's
+/// computeMomentArm defines it (positive where raising the coordinate shortens the path),
+/// by a central difference of the exact lengths (docs/opensim.md, "Poses"). NaN where the
+/// length is. @throws InvalidArgumentError for a coordinate the model lacks
+std::vector<double> momentArms(const OsimModel& model, const OsimMechanics& mechanics,
+                               const std::map<std::string, double>& q, const std::string& coordinate);
+
+/// What `model lengths` measures in one pose: every muscle's length and its moment arms
+/// about the coordinates asked for.
+struct PoseMeasurement {
+  std::vector<std::pair<std::string, double>> given;  ///< the pose's arguments, as given (degrees or metres)
+  std::map<std::string, double> q;                    ///< every coordinate (radians or metres)
+  std::vector<MusculotendonLength> lengths;
+  std::map<std::string, std::vector<double>> moment_arms;  ///< per coordinate, in the muscles' order (metres)
+};
+
+/// Measures the model in the pose of @p pose_arguments (poseFromArguments()), with the
+/// moment arms about each of @p moment_arm_coordinates.
+PoseMeasurement measurePose(const OsimModel& model, const OsimMechanics& mechanics,
+                            const std::vector<std::string>& pose_arguments,
+                            const std::vector<std::string>& moment_arm_coordinates);
 
 /// Body-fixed X, then Y, then Z rotations: OpenSim's orientation convention.
 Eigen::Matrix3d bodyFixedXYZ(const Eigen::Vector3d& angles);

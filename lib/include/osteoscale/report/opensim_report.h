@@ -13,13 +13,15 @@
 
 namespace osteoscale {
 
-/// What `model lengths --json` writes: {"model": FILE, "pose": "default", "muscles":
-/// [{"muscle", "length" (m, null when it cannot be computed), "active_points", "wraps",
-/// "wrapped" (those it wraps over in the pose), "unsupported"}]}
-std::string formatMusculotendonLengthsJson(const std::vector<MusculotendonLength>& lengths, const std::string& model);
+/// What `model lengths --json` writes: {"model": FILE, "pose": "default" or {COORD: value
+/// as given (degrees or metres)}, "unit": "m", "muscles": [{"muscle", "length" (m, null
+/// when it cannot be computed), "active_points", "wraps", "wrapped" (those it wraps over in
+/// the pose), "unsupported", "moment_arms": {COORD: m}}]}
+std::string formatMusculotendonLengthsJson(const PoseMeasurement& measured, const std::string& model);
 
-/// One line per muscle: name, length in mm, active points, and why a length is missing.
-std::string formatMusculotendonLengths(const std::vector<MusculotendonLength>& lengths, const std::string& model);
+/// One line per muscle: name, length in mm, its moment arms in mm, active points, and why
+/// a length is missing.
+std::string formatMusculotendonLengths(const PoseMeasurement& measured, const std::string& model);
 
 /// What `scale --changes-json` writes for the Scale Tool path: {"muscles": [{"muscle",
 /// "length_before", "length_after", "ratio", "scaled", "optimal_fiber_length": [before,
