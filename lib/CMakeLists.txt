@@ -152,7 +152,7 @@ osteoscale_module(meshio
   SOURCES src/meshio/mesh_geometry.cpp src/meshio/mesh_io.cpp src/meshio/mesh_assimp.cpp src/meshio/mesh_vtk.cpp
           src/meshio/landmark_rules.cpp src/meshio/surface_index.cpp
   PUBLIC_DEPS osteoscale::fit
-  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
+  PRIVATE_DEPS fmt::fmt tomlplusplus::tomlplusplus pugixml::pugixml Threads::Threads assimp::assimp VTK::CommonCore VTK::CommonDataModel VTK::CommonExecutionModel VTK::IOXML VTK::IOGeometry
                VTK::FiltersCore)
 vtk_module_autoinit(TARGETS osteoscale_meshio MODULES VTK::CommonCore VTK::IOXML VTK::IOGeometry VTK::FiltersCore)
 

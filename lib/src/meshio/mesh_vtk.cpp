@@ -32,10 +32,13 @@
 #include <vtkXMLPolyDataReader.h>
 #include <vtkXMLPolyDataWriter.h>
 
+#include <pugixml.hpp>
+
 #include <cstdint>
 #include <cstring>
 #include <limits>
 #include <optional>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -317,6 +320,25 @@ vtkSmartPointer<vtkPolyData> toVtkPolyData(const TriangleMesh& mesh, double scal
   return data;
 }
 
+namespace {
+
+/// @p xml, VTK's XML, without the <InformationKey> elements VTK 9 writes into the points'
+/// DataArray (their cached L2 norm range): an array holding an element is not a value to
+/// Simbody's reader, so OpenSim could not show the mesh (docs/meshes.md, "Writing").
+std::string withoutInformationKeys(const std::string& xml, const std::filesystem::path& path) {
+  if (xml.find("<InformationKey") == std::string::npos) return xml;
+  pugi::xml_document document;
+  if (!document.load_buffer(xml.data(), xml.size(), pugi::parse_default | pugi::parse_declaration)) {
+    throw MeshError(fmt::format("cannot write '{}': VTK's writer gave XML that does not parse", path.string()));
+  }
+  for (const pugi::xpath_node key : document.select_nodes("//InformationKey")) key.parent().remove_child(key.node());
+  std::ostringstream out;
+  document.save(out, "  ");
+  return out.str();
+}
+
+}  // namespace
+
 void writePolyData(const std::filesystem::path& path, vtkPolyData* data, LengthUnit unit) {
   vtkNew<vtkStringArray> stated_unit;
   stated_unit->SetName(kUnitArray);
@@ -329,7 +351,7 @@ void writePolyData(const std::filesystem::path& path, vtkPolyData* data, LengthU
   if (writer->Write() == 0) {
     throw MeshError(fmt::format("cannot write '{}': VTK's writer failed", path.string()));
   }
-  writeFileAtomically(path, writer->GetOutputString());
+  writeFileAtomically(path, withoutInformationKeys(writer->GetOutputString(), path));
 }
 
 void writeVtp(const std::filesystem::path& path, const TriangleMesh& mesh, LengthUnit unit) {
