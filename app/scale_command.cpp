@@ -22,6 +22,15 @@ namespace osteoscale::cli {
 
 namespace {
 
+/// What was copied beside the model for OpenSim, and what could not be.
+void printGeometryCopies(const ModelGeometryCopies& geometry) {
+  if (!geometry.files.empty()) {
+    std::cout << fmt::format("wrote {} mesh(es) into {}, where OpenSim looks for them\n", geometry.files.size(),
+                             geometry.files.front().first.parent_path().string());
+  }
+  printWarnings(geometry.warnings);
+}
+
 struct ScaleCommand {
   std::string atlas;
   std::vector<std::string> fits;  // BODY=FIT.json
@@ -76,14 +85,17 @@ struct ScaleCommand {
     for (const auto& [body, f] : factors) options.bodies[body] = BodyScaling::factors(f);
     options.subject_mass = subject_mass;
     options.inertia = parseInertiaRule(inertia);
-    const ScaledMechanics scaled = scaleModelMechanics(readOsimModel(atlas), options);
+    const OsimModel model = readOsimModel(atlas);
+    const ScaledMechanics scaled = scaleModelMechanics(model, options);
     std::vector<std::pair<std::filesystem::path, std::string>> outputs{{osim, scaled.text}};
     if (!changes_json.empty()) outputs.emplace_back(changes_json, formatScaledMechanicsJson(scaled));
-    writeFilesAtomically(outputs);
+    const ModelGeometryCopies geometry = geometryBesideOutput(model, atlas, osim);
+    writeModelOutputs(outputs, geometry);
     std::cout << formatScaledMechanics(scaled, options);
     std::cout << fmt::format("wrote {}\n", osim);
     if (!changes_json.empty()) std::cout << fmt::format("wrote {}\n", changes_json);
     for (const std::string& note : scaled.notes) std::cout << "  note: " << note << "\n";
+    printGeometryCopies(geometry);
     printWarnings(scaled.warnings);
   }
 
@@ -137,6 +149,7 @@ struct ScaleCommand {
     if (!csv.empty()) outputs.emplace_back(csv, formatScaledAtlasCsv(scaled, unit));
     if (!json.empty()) outputs.emplace_back(json, formatScaledAtlasJson(scaled));
     std::optional<ScaledModel> scaled_model;
+    ModelGeometryCopies geometry;
     if (!osim.empty()) {
       ScaledModelOptions model_options;
       model_options.side_labels = options.side_labels;
@@ -146,8 +159,9 @@ struct ScaleCommand {
       scaled_model = scaleModel(*model, bones, model_options);
       outputs.emplace_back(osim, scaled_model->text);
       if (!changes_json.empty()) outputs.emplace_back(changes_json, formatScaledModelJson(*scaled_model));
+      geometry = geometryBesideOutput(*model, atlas, osim);
     }
-    writeFilesAtomically(outputs);
+    writeModelOutputs(outputs, geometry);
     std::cout << formatScalingSummary(scaled, bones, atlas);
     if (!csv.empty()) std::cout << fmt::format("wrote {} (in {})\n", csv, unitName(unit));
     if (!json.empty()) std::cout << fmt::format("wrote {} (in mm)\n", json);
@@ -156,6 +170,7 @@ struct ScaleCommand {
       std::cout << formatScaledModel(*scaled_model);
       if (!changes_json.empty()) std::cout << fmt::format("wrote {}\n", changes_json);
       for (const std::string& note : scaled_model->notes) std::cout << "  note: " << note << "\n";
+      printGeometryCopies(geometry);
     }
     for (const std::string& note : scaled.notes) std::cout << "  note: " << note << "\n";
     std::vector<Warning> warnings = scaled.warnings;

@@ -238,4 +238,70 @@ std::filesystem::path findGeometryFile(const std::filesystem::path& model_path, 
   return {};
 }
 
+ModelGeometryCopies geometryBesideOutput(const OsimModel& model, const std::filesystem::path& model_path,
+                                         const std::filesystem::path& output,
+                                         const std::set<std::string>& replaced_bodies) {
+  namespace fs = std::filesystem;
+  ModelGeometryCopies copies;
+  const fs::path folder = output.parent_path() / "Geometry";
+  std::set<std::string> done;
+  for (const OsimBody& body : model.bodies) {
+    if (replaced_bodies.count(body.name) != 0) continue;
+    for (const OsimGeometry& geometry : body.geometry) {
+      if (!done.insert(geometry.file).second) continue;
+      const fs::path found = findGeometryFile(model_path, geometry.file);
+      if (found.empty()) {
+        copies.warnings.emplace_back(
+            WarningCode::OsimGeometryMissing,
+            fmt::format("body '{}' names mesh '{}', which is neither beside {} nor in its Geometry folder: OpenSim "
+                        "will show the body without it (put the file there and write the model again)",
+                        body.name, text::printable(geometry.file), model_path.filename().string()));
+        continue;
+      }
+      // OpenSim resolves a relative name against the model's folder, then its Geometry/;
+      // an absolute one it finds where it is.
+      const fs::path name(geometry.file);
+      if (name.is_absolute()) continue;
+      const bool plain = !name.has_parent_path() || std::find(name.begin(), name.end(), "..") != name.end();
+      const fs::path target = plain ? folder / name.filename() : output.parent_path() / name;
+      std::string bytes = readFile(found);
+      std::error_code error;
+      if (fs::exists(target, error)) {
+        if (readFile(target) != bytes) {
+          copies.warnings.emplace_back(
+              WarningCode::OsimGeometryMissing,
+              fmt::format("{} already holds another mesh named '{}', which OpenSim will show for body '{}': it is "
+                          "kept (write the model into a folder of its own)",
+                          folder.string(), geometry.file, body.name));
+        }
+        continue;
+      }
+      copies.files.emplace_back(target, std::move(bytes));
+    }
+  }
+  return copies;
+}
+
+void writeModelOutputs(std::vector<std::pair<std::filesystem::path, std::string>> outputs,
+                       const ModelGeometryCopies& geometry) {
+  namespace fs = std::filesystem;
+  std::vector<fs::path> made;
+  for (const auto& [path, bytes] : geometry.files) {
+    std::error_code error;
+    if (!fs::exists(path.parent_path(), error) && fs::create_directories(path.parent_path(), error)) {
+      made.push_back(path.parent_path());
+    }
+    outputs.emplace_back(path, bytes);
+  }
+  try {
+    writeFilesAtomically(outputs);
+  } catch (...) {
+    for (const fs::path& folder : made) {
+      std::error_code error;
+      fs::remove(folder, error);  // only when empty: nothing of the failed write is left
+    }
+    throw;
+  }
+}
+
 }  // namespace osteoscale

@@ -137,6 +137,19 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   }
   const ScaledModel scaled = scaleModel(model, mappings, options);
   writeFileAtomically(folder / "scaled.osim", scaled.text);
+  // The other bodies' meshes, so that OpenSim shows the whole model. A fitted body's own
+  // meshes were replaced by the mapped ones on the body it became (its counterpart under
+  // a mirror), which keeps no mesh of its own.
+  std::set<std::string> replaced;
+  for (const auto& entry : options.specimen_geometry) {
+    replaced.insert(subjectBodyFrame(entry.first, mappings.at(entry.first), options.side_labels).body);
+  }
+  ModelGeometryCopies geometry = geometryBesideOutput(model, study.atlas, folder / "scaled.osim", replaced);
+  for (const auto& [path, bytes] : geometry.files) {
+    fs::create_directories(path.parent_path());
+    writeFileAtomically(path, bytes);
+  }
+  appendWarnings(warnings, geometry.warnings, "model");
   writeFileAtomically(folder / "changes.json", formatScaledModelJson(scaled));
   for (const std::string& note : scaled.notes) result.notes.push_back("model: " + note);
   appendWarnings(warnings, scaled.warnings, "model");

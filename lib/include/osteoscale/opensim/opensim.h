@@ -11,6 +11,7 @@
 /// Written: see scale_tool.h (a model scaled body by body, as OpenSim's Scale Tool does)
 /// and fitted_model.h (a model whose bodies follow bone fits).
 
+#include "osteoscale/core/warning.h"
 #include "osteoscale/scaling/scaling.h"
 
 #include <Eigen/Core>
@@ -20,6 +21,7 @@
 #include <map>
 #include <memory>
 #include <optional>
+#include <set>
 #include <string>
 #include <string_view>
 #include <vector>
@@ -116,5 +118,24 @@ bool isOsimPath(const std::filesystem::path& path);
 /// Where a body's geometry file is: beside the model, or in its Geometry/ folder, as
 /// OpenSim looks. Empty when neither exists.
 std::filesystem::path findGeometryFile(const std::filesystem::path& model_path, const std::string& file);
+
+/// The meshes a model written to @p output needs beside it so that OpenSim finds them
+/// (docs/opensim.md, "Meshes beside the model"): every file that @p model's bodies name,
+/// except those of @p replaced_bodies (their meshes are written by the caller), found
+/// beside @p model_path, to be written byte for byte into Geometry/ beside @p output. A
+/// file already there with the same bytes is not written again; one with other bytes is
+/// kept, with a warning, and so is a mesh found nowhere.
+struct ModelGeometryCopies {
+  std::vector<std::pair<std::filesystem::path, std::string>> files;  ///< output path, bytes
+  std::vector<Warning> warnings;
+};
+ModelGeometryCopies geometryBesideOutput(const OsimModel& model, const std::filesystem::path& model_path,
+                                         const std::filesystem::path& output,
+                                         const std::set<std::string>& replaced_bodies = {});
+
+/// Writes @p outputs and the meshes of @p geometry all or nothing (writeFilesAtomically()),
+/// making the Geometry folder they go into, and removing it again when the write fails.
+void writeModelOutputs(std::vector<std::pair<std::filesystem::path, std::string>> outputs,
+                       const ModelGeometryCopies& geometry);
 
 }  // namespace osteoscale
