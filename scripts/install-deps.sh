@@ -2,7 +2,8 @@
 # Installs every build and test dependency of osteoscale: Debian 12's packages through
 # apt-get, then the pinned npm packages of the report's 3D viewer (third_party/three:
 # three.js and esbuild) and of its browser test (tests/browser: playwright-core, which
-# drives Debian's Chromium), each by `npm ci` from its package-lock.json.
+# drives Debian's Chromium), each by `npm ci` from its package-lock.json; last, OpenSim 4.6
+# from PyPI into .venv-opensim/, the tests' oracle (scripts/install-opensim.sh).
 # Idempotent: packages already installed are skipped, apt is not touched at all when
 # nothing is missing, and npm runs only when a lock file is newer than its install.
 set -euo pipefail
@@ -16,6 +17,7 @@ packages=(
   libpng-dev             # PNG encoding of the images (render)
   libgtest-dev libgmock-dev googletest  # tests
   libbenchmark-dev       # bench/
+  time                   # /usr/bin/time: a benchmarked command's own peak memory (bench/command_bench.cpp)
   libcli11-dev           # argument parsing (app)
   nlohmann-json3-dev     # JSON (landmarks, fits, reports)
   libfmt-dev             # formatting
@@ -24,6 +26,7 @@ packages=(
   libnanoflann-dev       # KD-tree of the surface refinement (registration)
   libssl-dev             # SHA-256 of every run's inputs and outputs (run.json)
   pybind11-dev python3-dev python3-numpy python3-pytest  # the Python module (app/python) and its tests
+  python3-venv           # OpenSim 4.6's own environment, the tests' oracle (scripts/install-opensim.sh)
   clang libclang-rt-14-dev  # libFuzzer targets (scripts/fuzz.sh)
   chromium               # the report's 3D view, tested headless (tests/browser)
   snakemake              # workflows/Snakefile, and its test against osteoscale batch
@@ -60,3 +63,5 @@ for dir in third_party/three tests/browser; do
   echo "install-deps: $dir: npm ci"
   (cd "$root/$dir" && npm ci --no-audit --no-fund --loglevel=error)
 done
+
+bash "$root/scripts/install-opensim.sh"

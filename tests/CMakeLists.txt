@@ -1,15 +1,20 @@
 find_package(GTest REQUIRED)
 include(GoogleTest)
 
-# One test executable per area.
+# One test executable per area. COST (seconds, roughly) starts a slow executable's tests
+# first: on a fresh clone ctest has no timings of its own, and the slowest tests, last in
+# the list, would otherwise run alone at the end while the other core waits.
 function(osteoscale_test name)
-  cmake_parse_arguments(T "" "" "SOURCES;LIBS" ${ARGN})
+  cmake_parse_arguments(T "" "COST" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${T_SOURCES})
   target_link_libraries(${name} PRIVATE ${T_LIBS} Eigen3::Eigen GTest::gtest GTest::gtest_main)
   target_compile_definitions(${name} PRIVATE
     OSTEOSCALE_TEST_DATA="${CMAKE_CURRENT_SOURCE_DIR}/data"
     OSTEOSCALE_SPECIMENS="${PROJECT_SOURCE_DIR}/specimens")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30)
+  if(NOT T_COST)
+    set(T_COST 0)
+  endif()
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 30 PROPERTIES COST ${T_COST})
 endfunction()
 
 osteoscale_test(fit_tests SOURCES fit_test.cpp helical_test.cpp fast_path_test.cpp LIBS osteoscale::fit)
@@ -57,18 +62,38 @@ endif()
 if(TARGET osteoscale)
   find_program(OSTEOSCALE_NODE node REQUIRED)
   set(browser_reports ${CMAKE_CURRENT_BINARY_DIR}/browser-reports)
-  file(GLOB bundled_studies ${PROJECT_SOURCE_DIR}/specimens/studies/*.toml)
+  # [a-z]*: not the dot-named variants that study_test.cpp writes there for a moment.
+  file(GLOB bundled_studies ${PROJECT_SOURCE_DIR}/specimens/studies/[a-z]*.toml)
   set(report_files "")
   foreach(study IN LISTS bundled_studies)
     get_filename_component(stem ${study} NAME_WE)
     add_test(NAME browser_report_${stem} COMMAND osteoscale run ${study} --output ${browser_reports}/${stem})
-    set_tests_properties(browser_report_${stem} PROPERTIES FIXTURES_SETUP browser_reports TIMEOUT 600)
+    set_tests_properties(browser_report_${stem} PROPERTIES FIXTURES_SETUP bundled_study_outputs TIMEOUT 600)
     list(APPEND report_files ${browser_reports}/${stem}/report.html)
   endforeach()
   add_test(NAME browser_viewer
     COMMAND ${OSTEOSCALE_NODE} ${CMAKE_CURRENT_SOURCE_DIR}/browser/view_reports.mjs
             --screenshot ${CMAKE_CURRENT_BINARY_DIR}/browser-viewer.png ${report_files})
-  set_tests_properties(browser_viewer PROPERTIES FIXTURES_REQUIRED browser_reports TIMEOUT 300)
+  set_tests_properties(browser_viewer PROPERTIES FIXTURES_REQUIRED bundled_study_outputs TIMEOUT 300)
+endif()
+
+# OpenSim 4.6 itself as the oracle (tests/opensim; docs/opensim.md, "Checked by OpenSim
+# itself"), in its own environment, .venv-opensim, which scripts/install-deps.sh makes
+# (scripts/install-opensim.sh): every model the bundled studies and `scale` write is loaded,
+# measured in eight poses against `model lengths`, and scaled by OpenSim's own Scale Tool
+# against `scale`. Each file is a test of its own, so that ctest runs them side by side.
+if(TARGET osteoscale)
+  set(OSTEOSCALE_OPENSIM_PYTHON ${PROJECT_SOURCE_DIR}/.venv-opensim/bin/python)
+  if(NOT EXISTS ${OSTEOSCALE_OPENSIM_PYTHON})
+    message(FATAL_ERROR ".venv-opensim/bin/python is missing: run scripts/install-deps.sh, which installs OpenSim 4.6 there")
+  endif()
+  foreach(check IN ITEMS written_models scale_tool_live simulation wrapping)
+    add_test(NAME opensim_${check}
+      COMMAND ${OSTEOSCALE_OPENSIM_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/opensim/test_${check}.py)
+    set_tests_properties(opensim_${check} PROPERTIES TIMEOUT 900 ENVIRONMENT
+      "OSTEOSCALE_EXE=$<TARGET_FILE:osteoscale>;OSTEOSCALE_SPECIMENS=${PROJECT_SOURCE_DIR}/specimens;OSTEOSCALE_STUDY_OUTPUTS=${browser_reports}")
+  endforeach()
+  set_tests_properties(opensim_written_models opensim_simulation PROPERTIES FIXTURES_REQUIRED bundled_study_outputs)
 endif()
 
 # workflows/Snakefile against `osteoscale batch` on a simulated cohort (Debian's snakemake,
@@ -126,5 +151,6 @@ if(OSTEOSCALE_INSTALL)
       -P ${CMAKE_CURRENT_SOURCE_DIR}/consumer/check.cmake)
   set_tests_properties(install_and_consume PROPERTIES TIMEOUT 600)
 endif()
-osteoscale_test(error_calibration_tests SOURCES error_calibration_test.cpp LIBS osteoscale::pipeline fmt::fmt)
-osteoscale_test(landmark_transfer_tests SOURCES landmark_transfer_test.cpp LIBS osteoscale::pipeline nlohmann_json::nlohmann_json)
+osteoscale_test(error_calibration_tests SOURCES error_calibration_test.cpp LIBS osteoscale::pipeline fmt::fmt COST 200)
+osteoscale_test(landmark_transfer_tests SOURCES landmark_transfer_test.cpp LIBS osteoscale::pipeline nlohmann_json::nlohmann_json
+                COST 100)
