@@ -1,7 +1,10 @@
 # The Python module (pybind11): <build>/python/osteoscale/, importable with
 # PYTHONPATH=<build>/python; `cmake --install` puts it into site-packages.
 find_package(pybind11 2.6 CONFIG REQUIRED)
-pybind11_add_module(_osteoscale MODULE osteoscale_python.cpp)
+# NO_EXTRAS: without pybind11's link-time optimisation of this one unit, which took 33 s of
+# the build for 15 s without it (the module calls into the static libraries, which are not
+# LTO objects, so nothing of theirs was optimised across).
+pybind11_add_module(_osteoscale MODULE NO_EXTRAS osteoscale_python.cpp)
 target_link_libraries(_osteoscale PRIVATE osteoscale::cohort fmt::fmt)
 target_compile_definitions(_osteoscale PRIVATE OSTEOSCALE_VERSION="${PROJECT_VERSION}")
 set(OSTEOSCALE_PYTHON_PACKAGE ${CMAKE_BINARY_DIR}/python/osteoscale)
