@@ -20,7 +20,7 @@ namespace {
 
 using models_detail::DrivingSet;
 
-constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kNotComputed = std::numeric_limits<double>::quiet_NaN();  // a degenerate fold's figures
 
 /// Above this many landmarks the spline's lambda is chosen once, on all of them, instead
 /// of again inside each fold: the nested choice costs O(grid n^4).
@@ -86,7 +86,7 @@ void closedFormFolds(CrossValidationResult& result, const DrivingSet& set,
     fold.predicted = prediction.predicted;
     fold.tre_factor2 = prediction.tre_factor2;
     fold.mirrored = mirrored;
-    fold.fold_rms = kNaN;
+    fold.fold_rms = kNotComputed;
     completeFold(fold);
   }
 }
@@ -96,7 +96,7 @@ void closedFormFolds(CrossValidationResult& result, const DrivingSet& set,
 void completeModelResult(CrossValidationResult& result) {
   summarizeFolds(result);
   for (CrossValidationFold& f : result.folds) {
-    f.predicted_tre = f.degenerate ? kNaN : f.predicted_error * std::sqrt(f.tre_factor2 / (1.0 + f.tre_factor2));
+    f.predicted_tre = f.degenerate ? kNotComputed : f.predicted_error * std::sqrt(f.tre_factor2 / (1.0 + f.tre_factor2));
   }
   summarizeFolds(result);  // again, for the summary of predicted_tre
 }
@@ -119,7 +119,7 @@ CrossValidationResult leaveOneOutModel(const LandmarkPairs& pairs, ModelKind kin
       fold.predicted = surface_model->apply(Eigen::Vector3d(set.source.col(i)));
       fold.tre_factor2 = 0.0;
       fold.mirrored = surface_model->mirrored();
-      fold.fold_rms = kNaN;
+      fold.fold_rms = kNotComputed;
       completeFold(fold);
     }
     completeModelResult(result);
@@ -254,8 +254,8 @@ ModelSelection selectModel(const LandmarkPairs& pairs, const FitResult& similari
     } catch (const Error& e) {
       // Too few landmarks for a fold: the model maps, but nothing measures it.
       c.crossval = CrossValidationResult{};
-      c.crossval.fle = kNaN;
-      c.loo_median = c.loo_max = c.loo_mean = kNaN;
+      c.crossval.fle = kNotComputed;
+      c.loo_median = c.loo_max = c.loo_mean = kNotComputed;
       c.reason = e.what();
       if (!options.model) c.available = false;
     }

@@ -2,6 +2,7 @@
 #include "report/json_documents.h"
 
 #include "json_numbers.h"
+#include "table_cell.h"
 
 #include <fmt/format.h>
 
@@ -29,10 +30,7 @@ nlohmann::json statisticJson(const CrossValidationSummary& s, double FoldStatist
           {"absolute_error", absolute}};
 }
 
-/// A number for a table cell: fixed decimals, or "–" where undefined.
-std::string cell(double value, int decimals) {
-  return std::isfinite(value) ? fmt::format("{:.{}f}", value, decimals) : "–";
-}
+using report_detail::tableCell;
 
 std::string csvNumber(double value) { return std::isfinite(value) ? fmt::format("{:.9g}", value) : ""; }
 
@@ -134,14 +132,14 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
       continue;
     }
     if (f.flagged) label = fmt::format("**{}** (flagged)", label);
-    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", label, cell(f.relative_difference.x(), 3),
-                       cell(f.relative_difference.y(), 3), cell(f.relative_difference.z(), 3), cell(f.distance, 2),
-                       cell(f.predicted_tre, 2), cell(f.predicted_error, 2));
+    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", label, tableCell(f.relative_difference.x(), 3),
+                       tableCell(f.relative_difference.y(), 3), tableCell(f.relative_difference.z(), 3), tableCell(f.distance, 2),
+                       tableCell(f.predicted_tre, 2), tableCell(f.predicted_error, 2));
   }
   const auto row = [&](const char* name, double FoldStatistics::*field) {
-    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", name, cell(s.relative_difference[0].*field, 3),
-                       cell(s.relative_difference[1].*field, 3), cell(s.relative_difference[2].*field, 3),
-                       cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2), cell(s.predicted_error.*field, 2));
+    out += fmt::format("| {} | {} | {} | {} | {} | {} | {} |\n", name, tableCell(s.relative_difference[0].*field, 3),
+                       tableCell(s.relative_difference[1].*field, 3), tableCell(s.relative_difference[2].*field, 3),
+                       tableCell(s.distance.*field, 2), tableCell(s.predicted_tre.*field, 2), tableCell(s.predicted_error.*field, 2));
   };
   row("Mean", &FoldStatistics::mean);
   row("Median", &FoldStatistics::median);
@@ -157,7 +155,7 @@ std::string formatCrossValidationMarkdown(const CrossValidationResult& result, c
       "\nPredicted TRE: Fitzpatrick, West and Maurer's, with the FLE from the fold's own fit residual. Predicted error: "
       "what the fold's distance should be, RMS: FLE × √(1 + (TRE/FLE)²), with the FLE ({} mm, {}) measured from the "
       "other folds' distances; it covers mis-picks and shape differences as they show at landmarks (docs/math.md).\n",
-      cell(result.fle, 2), result.fle_source);
+      tableCell(result.fle, 2), result.fle_source);
   for (const CrossValidationFold& f : result.folds) {
     if (f.degenerate) out += fmt::format("\n- {}: degenerate fold: {}\n", f.name, f.degenerate_reason);
   }
@@ -178,19 +176,19 @@ std::string formatCrossValidationSummary(const CrossValidationResult& result) {
       continue;
     }
     out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}{}\n", f.name, width,
-                       cell(f.relative_difference.x(), 3), cell(f.relative_difference.y(), 3),
-                       cell(f.relative_difference.z(), 3), cell(f.distance, 3), cell(f.predicted_tre, 3),
-                       cell(f.predicted_error, 3), f.flagged ? "  FLAGGED: likely misplaced or mislabelled" : "");
+                       tableCell(f.relative_difference.x(), 3), tableCell(f.relative_difference.y(), 3),
+                       tableCell(f.relative_difference.z(), 3), tableCell(f.distance, 3), tableCell(f.predicted_tre, 3),
+                       tableCell(f.predicted_error, 3), f.flagged ? "  FLAGGED: likely misplaced or mislabelled" : "");
   }
   const CrossValidationSummary& s = result.summary;
   out += fmt::format("  {:<{}} {:>8} {:>8} {:>8} {:>10} {:>10} {:>10}\n", "mean", width,
-                     cell(s.relative_difference[0].mean, 3), cell(s.relative_difference[1].mean, 3),
-                     cell(s.relative_difference[2].mean, 3), cell(s.distance.mean, 3), cell(s.predicted_tre.mean, 3),
-                     cell(s.predicted_error.mean, 3));
-  out += fmt::format("  predicted error: FLE {} mm ({}) x sqrt(1 + (TRE/FLE)^2) (docs/math.md)\n", cell(result.fle, 3),
+                     tableCell(s.relative_difference[0].mean, 3), tableCell(s.relative_difference[1].mean, 3),
+                     tableCell(s.relative_difference[2].mean, 3), tableCell(s.distance.mean, 3), tableCell(s.predicted_tre.mean, 3),
+                     tableCell(s.predicted_error.mean, 3));
+  out += fmt::format("  predicted error: FLE {} mm ({}) x sqrt(1 + (TRE/FLE)^2) (docs/math.md)\n", tableCell(result.fle, 3),
                      result.fle_source);
   out += fmt::format("  distance median {} mm, max {} mm, RMS {} mm; {} flagged (distance {}), {} degenerate\n",
-                     cell(s.distance.median, 3), cell(s.distance.max, 3), cell(s.distance.rms, 3), s.flagged_folds,
+                     tableCell(s.distance.median, 3), tableCell(s.distance.max, 3), tableCell(s.distance.rms, 3), s.flagged_folds,
                      flagRule(result), s.degenerate_folds);
   return out;
 }

@@ -4,6 +4,7 @@
 #include "osteoscale/report/study_report.h"
 
 #include "viewer_html.h"
+#include "table_cell.h"
 
 #include "osteoscale/core/atomic_file.h"
 
@@ -16,9 +17,7 @@ namespace osteoscale {
 
 namespace {
 
-std::string cell(double value, int decimals) {
-  return std::isfinite(value) ? fmt::format("{:.{}f}", value, decimals) : "–";
-}
+using report_detail::tableCell;
 
 /// A table as rows of cells; the writers below render it as Markdown or HTML.
 struct Table {
@@ -52,11 +51,11 @@ Table fitTable(const StudyReport& report) {
     t.rows.push_back({bone.body, std::to_string(f.usedLandmarks()), std::string(fitModeName(f.options.mode)),
                       std::string(reflectionModeName(f.options.reflection)), fmt::format("{:.4f}", f.transform.scale),
                       fmt::format("{:+.0f}", f.transform.determinant()), f.reflection_corrected ? "applied" : "–", handed,
-                      cell(f.rms, 2),
+                      tableCell(f.rms, 2),
                       bone.surface_mean ? fmt::format("{:.2f} → {:.2f} refined", bone.surface_mean->first,
                                                       bone.surface_mean->second)
                                         : std::string("–"),
-                      attachmentErrorCell(bone), cell(f.helical_angles_deg.norm(), 1),
+                      attachmentErrorCell(bone), tableCell(f.helical_angles_deg.norm(), 1),
                       bone.models ? std::string(modelKindName(bone.models->choice().kind)) +
                                         (bone.models->automatic ? " (auto)" : "")
                                   : std::string("similarity")});
@@ -73,8 +72,8 @@ Table modelTable(const ModelSelection& selection) {
     if (!c.available) {
       t.rows.push_back({std::string(modelKindName(c.kind)), "not available: " + c.reason, "", "", "", ""});
     } else {
-      t.rows.push_back({std::string(modelKindName(c.kind)), cell(c.loo_median, 2), cell(c.loo_mean, 2),
-                        cell(c.loo_max, 2), cell(c.surface_map_error, 2), c.chosen ? "chosen" : ""});
+      t.rows.push_back({std::string(modelKindName(c.kind)), tableCell(c.loo_median, 2), tableCell(c.loo_mean, 2),
+                        tableCell(c.loo_max, 2), tableCell(c.surface_map_error, 2), c.chosen ? "chosen" : ""});
     }
     t.emphasised.push_back(c.chosen);
   }
@@ -86,8 +85,8 @@ Table residualTable(const BoneReport& bone) {
   t.header = {"landmark", "weight", "dx (mm)", "dy (mm)", "dz (mm)", "distance (mm)"};
   for (Eigen::Index i = 0; i < bone.fit.landmarkCount(); ++i) {
     const LandmarkResidual r = bone.fit.landmark(i);
-    t.rows.push_back({r.name, fmt::format("{:g}", r.weight), cell(r.residual.x(), 2), cell(r.residual.y(), 2),
-                      cell(r.residual.z(), 2), cell(r.distance, 2)});
+    t.rows.push_back({r.name, fmt::format("{:g}", r.weight), tableCell(r.residual.x(), 2), tableCell(r.residual.y(), 2),
+                      tableCell(r.residual.z(), 2), tableCell(r.distance, 2)});
     t.emphasised.push_back(false);
   }
   return t;
@@ -102,17 +101,17 @@ Table crossvalTable(const CrossValidationResult& cv) {
     if (f.degenerate) {
       t.rows.push_back({label, "degenerate", "", "", "", "", ""});
     } else {
-      t.rows.push_back({label, cell(f.relative_difference.x(), 3), cell(f.relative_difference.y(), 3),
-                        cell(f.relative_difference.z(), 3), cell(f.distance, 2), cell(f.predicted_tre, 2),
-                        cell(f.predicted_error, 2)});
+      t.rows.push_back({label, tableCell(f.relative_difference.x(), 3), tableCell(f.relative_difference.y(), 3),
+                        tableCell(f.relative_difference.z(), 3), tableCell(f.distance, 2), tableCell(f.predicted_tre, 2),
+                        tableCell(f.predicted_error, 2)});
     }
     t.emphasised.push_back(f.flagged);
   }
   const CrossValidationSummary& s = cv.summary;
   const auto row = [&](const char* name, double FoldStatistics::*field) {
-    t.rows.push_back({name, cell(s.relative_difference[0].*field, 3), cell(s.relative_difference[1].*field, 3),
-                      cell(s.relative_difference[2].*field, 3), cell(s.distance.*field, 2), cell(s.predicted_tre.*field, 2),
-                      cell(s.predicted_error.*field, 2)});
+    t.rows.push_back({name, tableCell(s.relative_difference[0].*field, 3), tableCell(s.relative_difference[1].*field, 3),
+                      tableCell(s.relative_difference[2].*field, 3), tableCell(s.distance.*field, 2), tableCell(s.predicted_tre.*field, 2),
+                      tableCell(s.predicted_error.*field, 2)});
     t.emphasised.push_back(false);
   };
   row("Mean", &FoldStatistics::mean);
@@ -129,9 +128,9 @@ Table atlasTable(const ScaledAtlas& atlas) {
   for (const ScaledMuscle& m : atlas.muscles) {
     for (const ScaledPoint& p : m.points) {
       if (!p.mapped) continue;
-      t.rows.push_back({m.subject_name, p.role, p.subject_body, cell(p.subject.x(), 2), cell(p.subject.y(), 2),
-                        cell(p.subject.z(), 2), cell(p.map_error, 2),
-                        p.map_error_source + (p.error_extrapolated ? " (extrapolated)" : ""), cell(p.predicted_error, 2)});
+      t.rows.push_back({m.subject_name, p.role, p.subject_body, tableCell(p.subject.x(), 2), tableCell(p.subject.y(), 2),
+                        tableCell(p.subject.z(), 2), tableCell(p.map_error, 2),
+                        p.map_error_source + (p.error_extrapolated ? " (extrapolated)" : ""), tableCell(p.predicted_error, 2)});
       t.emphasised.push_back(false);
     }
   }
