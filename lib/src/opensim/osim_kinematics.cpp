@@ -336,9 +336,13 @@ const OsimCoordinate& coordinateNamed(const OsimMechanics& mechanics, const std:
 
 }  // namespace
 
-std::map<std::string, double> poseFromArguments(const OsimModel& model, const OsimMechanics& mechanics,
-                                                const std::vector<std::string>& arguments) {
-  std::map<std::string, double> q = model.coordinate_defaults;
+namespace {
+
+/// The pose's arguments, checked, as given: each coordinate with its value in degrees or
+/// metres (poseFromArguments()).
+std::vector<std::pair<std::string, double>> givenPose(const OsimMechanics& mechanics,
+                                                      const std::vector<std::string>& arguments) {
+  std::vector<std::pair<std::string, double>> given;
   std::set<std::string> named;
   for (const std::string& argument : arguments) {
     const std::string what = fmt::format("--pose '{}'", text::printable(argument));
@@ -348,13 +352,30 @@ std::map<std::string, double> poseFromArguments(const OsimModel& model, const Os
           what + ": expected COORD=VALUE (degrees for a rotational coordinate, metres for a translational one)");
     }
     const std::string name(text::trim(std::string_view(argument).substr(0, equals)));
-    const OsimCoordinate& coordinate = coordinateNamed(mechanics, name, what);
+    (void)coordinateNamed(mechanics, name, what);
     const std::optional<double> value = text::tryParseNumber(std::string_view(argument).substr(equals + 1));
     if (!value) throw InvalidArgumentError(what + ": the value is not a finite number");
     if (!named.insert(name).second) throw InvalidArgumentError(fmt::format("{}: coordinate '{}' is named twice", what, name));
-    q[name] = coordinate.rotational ? *value * M_PI / 180.0 : *value;
+    given.emplace_back(name, *value);
+  }
+  return given;
+}
+
+/// The model's coordinates (radians and metres) in the pose @p given, the others at their defaults.
+std::map<std::string, double> poseOf(const OsimModel& model, const OsimMechanics& mechanics,
+                                     const std::vector<std::pair<std::string, double>>& given) {
+  std::map<std::string, double> q = model.coordinate_defaults;
+  for (const auto& [name, value] : given) {
+    q[name] = coordinateNamed(mechanics, name, "--pose").rotational ? value * M_PI / 180.0 : value;
   }
   return q;
+}
+
+}  // namespace
+
+std::map<std::string, double> poseFromArguments(const OsimModel& model, const OsimMechanics& mechanics,
+                                                const std::vector<std::string>& arguments) {
+  return poseOf(model, mechanics, givenPose(mechanics, arguments));
 }
 
 std::vector<double> momentArms(const OsimModel& model, const OsimMechanics& mechanics,
@@ -379,12 +400,8 @@ PoseMeasurement measurePose(const OsimModel& model, const OsimMechanics& mechani
                             const std::vector<std::string>& pose_arguments,
                             const std::vector<std::string>& moment_arm_coordinates) {
   PoseMeasurement measured;
-  measured.q = poseFromArguments(model, mechanics, pose_arguments);
-  for (const std::string& argument : pose_arguments) {
-    const std::size_t equals = argument.find('=');
-    const std::string name(text::trim(std::string_view(argument).substr(0, equals)));
-    measured.given.emplace_back(name, *text::tryParseNumber(std::string_view(argument).substr(equals + 1)));
-  }
+  measured.given = givenPose(mechanics, pose_arguments);
+  measured.q = poseOf(model, mechanics, measured.given);
   measured.lengths = musculotendonLengths(model, mechanics, bodyPoses(model, mechanics, measured.q), measured.q);
   for (const std::string& coordinate : moment_arm_coordinates) {
     if (measured.moment_arms.count(coordinate) != 0) {

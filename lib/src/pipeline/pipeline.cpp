@@ -144,11 +144,8 @@ void writeScaledModel(const OsimModel& model, const Study& study, const StudyRun
   for (const auto& entry : options.specimen_geometry) {
     replaced.insert(subjectBodyFrame(entry.first, mappings.at(entry.first), options.side_labels).body);
   }
-  ModelGeometryCopies geometry = geometryBesideOutput(model, study.atlas, folder / "scaled.osim", replaced);
-  for (const auto& [path, bytes] : geometry.files) {
-    fs::create_directories(path.parent_path());
-    writeFileAtomically(path, bytes);
-  }
+  const ModelGeometryCopies geometry = geometryBesideOutput(model, study.atlas, folder / "scaled.osim", replaced);
+  writeModelOutputs({}, geometry);
   appendWarnings(warnings, geometry.warnings, "model");
   writeFileAtomically(folder / "changes.json", formatScaledModelJson(scaled));
   for (const std::string& note : scaled.notes) result.notes.push_back("model: " + note);
